@@ -1,0 +1,43 @@
+# The two commands of the README: `make demo` and `make test`. Each creates .venv, installs the
+# project into it, and installs missing system GL libraries (as root) or prints the command.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test lint typecheck pytest bench clean system-deps
+
+$(STAMP): pyproject.toml
+	@bash tools/system-deps.sh
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+system-deps:
+	@bash tools/system-deps.sh
+
+demo: $(STAMP)
+	$(BIN)/quadprobe validate experiments/demo.yaml
+	$(BIN)/quadprobe render experiments/demo.yaml --scene egg --gbuffer demo-output/egg.npz --png demo-output/egg.png
+	$(BIN)/quadprobe render experiments/demo.yaml --scene saddle --gbuffer demo-output/saddle.npz --png demo-output/saddle.png
+	$(BIN)/quadprobe probes experiments/demo.yaml --out demo-output/probes.csv
+	@echo "demo: wrote demo-output/egg.npz, demo-output/saddle.npz, their PNGs and demo-output/probes.csv"
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+typecheck: $(STAMP)
+	$(BIN)/mypy
+
+pytest: $(STAMP)
+	$(BIN)/python -m pytest
+
+test: lint typecheck pytest
+
+bench: $(STAMP)
+	$(BIN)/python bench/reference.py
+
+clean:
+	rm -rf $(VENV) demo-output bench-output .pytest_cache .mypy_cache .ruff_cache
