@@ -1,0 +1,755 @@
+"""The NumPy reference kernel: per-pixel ray solve (Eq. 5-6), normals (Eq. 7-8), the G-buffer.
+
+This is the float64 truth that the GLSL kernel is checked against and that the CSV truth
+columns come from. The per-pixel functions (`ray_direction`, `ray_origin`,
+`quadratic_coefficients`, `solve_quadratic`, `clip_coordinates`, `surface_normal`) are
+mirrored by the shader with the same names, step comments and order of operations. A float32
+mode runs the same algorithm in float32 for error studies.
+
+The robust method (DESIGN section 4):
+
+1. On the CPU, in float64, each quadric is re-expressed in its local frame about a point x1 near
+   it (the centre of its extent box, or the eye when the eye is close to or inside it):
+   f(x1 + p) = f1 + 2 h1 . p + p^T A p, with f1 and h1 computed exactly, and scaled by a power
+   of two so the largest entry of A is about 1.
+2. For a surface away from the eye, each pixel's ray origin is moved next to it: with d0 the ray
+   of the pixel centre nearest x1's image and t0 = x1_z / z_p, the origin relative to x1 is
+   t0 (d - d0) + (t0 d0 - x1), where d - d0 is an exact pixel offset and the second term a
+   float64 constant. The ray is then p(s) = o + s d, t = t0 + s.
+3. Where b^2 - ac would cancel (ac > b^2 / 4) the origin is shifted to the closest point of the
+   parabola, s_c = -b/a, before taking the discriminant; otherwise (including a = 0, rays along
+   an asymptote) the coefficients are used as they are.
+4. Stable roots: q = -(b' + sign(b') sqrt(disc)), u1 = q/a, u2 = c'/q; the near root of the
+   original quadratic is recovered as c / (a s_far), never by cancellation.
+
+The textbook method (a homogeneous eye-frame Q, t = (-b - sqrt(b^2 - ac)) / a) is kept only
+for error studies.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from stimuli.camera import Camera
+from stimuli.geometry import Quadric
+from stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from stimuli.scene import Scene
+from stimuli.shading import shade
+
+FloatArray = NDArray[np.floating]
+Precision = Literal["fp64", "fp32"]
+Method = Literal["robust", "textbook"]
+Vec3 = tuple[FloatArray, FloatArray, FloatArray]
+
+DTYPES: dict[str, type[np.floating]] = {"fp64": np.float64, "fp32": np.float32}
+
+#: The eye counts as far from a bounded surface (so the ray origin is moved next to the surface)
+#: when its distance from the centre of the surface's extent box exceeds this many half-diagonals.
+FAR_FACTOR = 2.0
+
+#: Rows per block of the G-buffer: blocks of about 64k pixels keep every temporary array of the
+#: kernel in the second-level cache.
+BLOCK_PIXELS = 1 << 16
+
+
+# --------------------------------------------------------------------------------------------
+# CPU preparation (float64, once per surface)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PreparedSurface:
+    """What the CPU computes per surface, in float64, for the per-pixel kernel.
+
+    Attributes
+    ----------
+    mode
+        ``"centre"`` (ray origins moved next to the surface) or ``"eye"`` (origin at the eye).
+    rotation
+        Columns: the local axes in the eye frame; a local vector is ``v @ rotation``.
+    A, h1, f1
+        The local equation about x1, divided by `scale`: f(x1 + p) / scale.
+    t0, pixel0, e_local
+        The ray origin: t = t0 + s, origin relative to x1 = t0 (d - d0) + e with d0 the ray
+        through image point `pixel0`; `e_local` is e in local coordinates.
+    u1
+        x1 in local coordinates about the quadric's centre (for texture and local clipping).
+    clip_matrix, clip_offset
+        Clip-frame coordinates of the hit: clip_matrix @ p + clip_offset (p local, about x1).
+    bounds
+        Pixel rectangle (i_lo, i_hi, j_lo, j_hi), half-open, that the surface can cover.
+    """
+
+    quadric: Quadric
+    mode: Literal["centre", "eye"]
+    rotation: NDArray[np.float64]
+    A: NDArray[np.float64]
+    h1: NDArray[np.float64]
+    f1: float
+    scale: float
+    t0: float
+    pixel0: tuple[float, float]
+    e_local: NDArray[np.float64]
+    u1: NDArray[np.float64]
+    clip_matrix: NDArray[np.float64]
+    clip_offset: NDArray[np.float64]
+    bounds: tuple[int, int, int, int]
+
+
+def _exact_local_expansion(q: Quadric, u1: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    """Return (A u1 + g, f(u1)) of the local equation, computed exactly and rounded once."""
+    A = [[Fraction(float(v)) for v in row] for row in q.A]
+    u = [Fraction(float(v)) for v in u1]
+    g = [Fraction(float(v)) for v in q.g]
+    Au = [sum((A[i][j] * u[j] for j in range(3)), Fraction(0)) for i in range(3)]
+    h = [Au[i] + g[i] for i in range(3)]
+    f = sum((u[i] * (Au[i] + 2 * g[i]) for i in range(3)), Fraction(0)) + Fraction(q.k)
+    return np.array([float(v) for v in h]), float(f)
+
+
+def screen_bounds(q: Quadric, camera: Camera) -> tuple[int, int, int, int]:
+    """Return the half-open pixel rectangle (i_lo, i_hi, j_lo, j_hi) the surface can cover.
+
+    The projection of the corners of the surface's extent box (and, for an eye-frame clip, of
+    the clip box) bound its image, as long as every corner lies in front of the eye; otherwise,
+    or for an unbounded surface, the whole screen.
+    """
+    full = (0, camera.width, 0, camera.height)
+    boxes: list[NDArray[np.float64]] = []
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64)
+    if q.is_bounded():
+        local = q.extent_lo + corners * (q.extent_hi - q.extent_lo)
+        boxes.append(q.to_eye(local))
+    if q.clip is not None and q.clip.frame == "eye":
+        lo, hi = q.clip.lo, q.clip.hi
+        if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+            boxes.append(lo + corners * (hi - lo))
+    rect = [0.0, float(camera.width), 0.0, float(camera.height)]
+    found = False
+    for pts in boxes:
+        if np.any(pts[:, 2] <= 0):
+            continue
+        xy = camera.project(pts)
+        rect = [
+            max(rect[0], float(xy[:, 0].min())),
+            min(rect[1], float(xy[:, 0].max())),
+            max(rect[2], float(xy[:, 1].min())),
+            min(rect[3], float(xy[:, 1].max())),
+        ]
+        found = True
+    if not found:
+        return full
+    # one pixel of margin: a pixel is drawn when its centre (or a supersample) is inside
+    i_lo = max(0, math.floor(rect[0]) - 1)
+    i_hi = min(camera.width, math.ceil(rect[1]) + 1)
+    j_lo = max(0, math.floor(rect[2]) - 1)
+    j_hi = min(camera.height, math.ceil(rect[3]) + 1)
+    if i_lo >= i_hi or j_lo >= j_hi:
+        return (0, 0, 0, 0)
+    return (i_lo, i_hi, j_lo, j_hi)
+
+
+def prepare_surface(q: Quadric, camera: Camera) -> PreparedSurface:
+    """Return the per-surface uniforms of the kernel (step 1 of the module docstring)."""
+    mode: Literal["centre", "eye"] = "eye"
+    u1 = q.to_local(np.zeros(3))  # the eye, in local coordinates
+    x1 = np.zeros(3)
+    if q.is_bounded():
+        mid = 0.5 * (q.extent_lo + q.extent_hi)
+        half_diag = float(np.linalg.norm(0.5 * (q.extent_hi - q.extent_lo)))
+        centre = q.to_eye(mid)
+        if centre[2] > 0 and float(np.linalg.norm(centre)) > FAR_FACTOR * half_diag:
+            mode, u1, x1 = "centre", mid, centre
+    h1, f1 = _exact_local_expansion(q, u1)
+    # power-of-two scale: exact, so the float64 results do not depend on it
+    amax = float(np.max(np.abs(q.A)))
+    ref = amax if amax > 0 else float(np.max(np.abs(h1)))
+    scale = 2.0 ** round(math.log2(ref)) if ref > 0 else 1.0
+    R = q.rotation
+    if mode == "centre":
+        t0 = float(x1[2] / camera.z_p)
+        img = camera.project(x1)
+        pixel0 = (math.floor(float(img[0])) + 0.5, math.floor(float(img[1])) + 0.5)
+        d0 = camera.ray_through_image_point(np.array(pixel0))
+        e = t0 * d0 - x1
+    else:
+        t0, pixel0, e = 0.0, (0.5, 0.5), np.zeros(3)
+    if q.clip is not None and q.clip.frame == "eye":
+        clip_matrix, clip_offset = R.copy(), x1.copy()
+    else:
+        clip_matrix, clip_offset = np.eye(3), np.array(u1, dtype=np.float64)
+    return PreparedSurface(
+        quadric=q,
+        mode=mode,
+        rotation=R,
+        A=q.A / scale,
+        h1=h1 / scale,
+        f1=f1 / scale,
+        scale=scale,
+        t0=t0,
+        pixel0=pixel0,
+        e_local=e @ R,
+        u1=np.array(u1, dtype=np.float64),
+        clip_matrix=clip_matrix,
+        clip_offset=clip_offset,
+        bounds=screen_bounds(q, camera),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Per-pixel kernel (mirrored by stimuli/shaders/*.glsl)
+# --------------------------------------------------------------------------------------------
+
+
+def _matvec(M: NDArray[np.floating], v: Vec3) -> Vec3:
+    """Return M v for a 3x3 matrix of scalars; exact zero entries contribute no operation."""
+    out = []
+    for i in range(3):
+        acc: FloatArray | None = None
+        for j in range(3):
+            m = M[i, j]
+            if m == 0:
+                continue
+            term = m * v[j]
+            acc = term if acc is None else acc + term
+        out.append(acc if acc is not None else np.zeros_like(v[0]))
+    return (out[0], out[1], out[2])
+
+
+def _dot(a: Vec3, b: Vec3) -> FloatArray:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _local(R: NDArray[np.floating], v: Vec3) -> Vec3:
+    """Return v @ R, the local components of an eye-frame vector."""
+    return _matvec(R.T, v)
+
+
+@dataclass(frozen=True)
+class KernelConstants:
+    """The prepared surface and camera cast to the working precision."""
+
+    dtype: type[np.floating]
+    cx: np.floating
+    cy: np.floating
+    z_p: np.floating
+    R: NDArray[np.floating]
+    A: NDArray[np.floating]
+    h1: NDArray[np.floating]
+    f1: np.floating
+    t0: np.floating
+    p0x: np.floating
+    p0y: np.floating
+    e: NDArray[np.floating]
+    u1: NDArray[np.floating]
+    clip_matrix: NDArray[np.floating]
+    clip_offset: NDArray[np.floating]
+    clip_lo: NDArray[np.floating] | None
+    clip_hi: NDArray[np.floating] | None
+
+    @classmethod
+    def of(cls, s: PreparedSurface, camera: Camera, precision: Precision) -> KernelConstants:
+        """Return the constants of a prepared surface in the given precision."""
+        dt = DTYPES[precision]
+        cx, cy = camera.axis_px
+        clip = s.quadric.clip
+        return cls(
+            dtype=dt,
+            cx=dt(cx),
+            cy=dt(cy),
+            z_p=dt(camera.z_p),
+            R=s.rotation.astype(dt),
+            A=s.A.astype(dt),
+            h1=s.h1.astype(dt),
+            f1=dt(s.f1),
+            t0=dt(s.t0),
+            p0x=dt(s.pixel0[0]),
+            p0y=dt(s.pixel0[1]),
+            e=s.e_local.astype(dt),
+            u1=s.u1.astype(dt),
+            clip_matrix=s.clip_matrix.astype(dt),
+            clip_offset=s.clip_offset.astype(dt),
+            clip_lo=None if clip is None else clip.lo.astype(dt),
+            clip_hi=None if clip is None else clip.hi.astype(dt),
+        )
+
+
+def ray_direction(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
+    """Return the eye-frame ray d through image points (px, py) (Eq. 5)."""
+    dx = px - k.cx
+    dy = k.cy - py
+    return (dx, dy, np.full_like(dx, k.z_p))
+
+
+def ray_origin(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
+    """Return the local ray origin relative to x1: t0 (d - d0) + e, d - d0 an exact offset."""
+    if k.t0 == 0:
+        z = np.zeros_like(px)
+        return (z + k.e[0], z + k.e[1], z + k.e[2])
+    # d - d0 = (px - p0x, p0y - py, 0): exact for pixel centres
+    ox = k.t0 * (px - k.p0x)
+    oy = k.t0 * (k.p0y - py)
+    return (
+        ox * k.R[0, 0] + oy * k.R[1, 0] + k.e[0],
+        ox * k.R[0, 1] + oy * k.R[1, 1] + k.e[1],
+        ox * k.R[0, 2] + oy * k.R[1, 2] + k.e[2],
+    )
+
+
+def quadratic_coefficients(o: Vec3, d: Vec3, k: KernelConstants) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return (a, b, c) of f(x1 + o + s d) = a s^2 + 2 b s + c in the local frame (Eq. 6)."""
+    Ad = _matvec(k.A, d)
+    Ao = _matvec(k.A, o)
+    a = _dot(d, Ad)
+    # half-gradient at the origin: A o + h1
+    go = (Ao[0] + k.h1[0], Ao[1] + k.h1[1], Ao[2] + k.h1[2])
+    b = _dot(d, go)
+    # f(x1 + o) = f1 + o . (A o + 2 h1)
+    c = k.f1 + _dot(o, (go[0] + k.h1[0], go[1] + k.h1[1], go[2] + k.h1[2]))
+    return a, b, c
+
+
+def solve_quadratic(
+    a: FloatArray, b: FloatArray, c: FloatArray, o: Vec3, d: Vec3, k: KernelConstants
+) -> tuple[FloatArray, FloatArray]:
+    """Return both roots s (ascending; NaN where there is none) of a s^2 + 2 b s + c = 0.
+
+    Steps 3-4 of the module docstring: closest-point shift where b^2 - ac would cancel, stable
+    roots, and the near root recovered from the product of the roots.
+    """
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # closest-point shift where the discriminant would cancel
+        shift = a * c > 0.25 * (b * b)
+        s_c = np.where(shift, -b / np.where(shift, a, 1), 0).astype(a.dtype)
+        p = (o[0] + s_c * d[0], o[1] + s_c * d[1], o[2] + s_c * d[2])
+        Ap = _matvec(k.A, p)
+        gp = (Ap[0] + k.h1[0], Ap[1] + k.h1[1], Ap[2] + k.h1[2])
+        b_s = np.where(shift, _dot(d, gp), b)
+        c_s = np.where(shift, k.f1 + _dot(p, (gp[0] + k.h1[0], gp[1] + k.h1[1], gp[2] + k.h1[2])), c)
+        disc = b_s * b_s - a * c_s
+        real = disc >= 0
+        root = np.sqrt(np.where(real, disc, 0))
+        # stable roots of the (shifted) quadratic
+        q = -(b_s + np.copysign(root, b_s))
+        u_far = np.where(a != 0, q / np.where(a != 0, a, 1), np.nan)
+        u_near = np.where(q != 0, c_s / np.where(q != 0, q, 1), np.where(a != 0, 0, np.nan))
+        s1 = s_c + u_far
+        s2 = s_c + u_near
+        # after a shift the root of larger magnitude has no cancellation; the other one comes
+        # from the product of the roots, s1 s2 = c / a, with the unshifted c
+        one_is_far = np.abs(s1) >= np.abs(s2)
+        s_far = np.where(one_is_far, s1, s2)
+        denom = a * s_far
+        vieta = shift & (denom != 0)
+        near = c / np.where(vieta, denom, 1)
+        s1 = np.where(vieta & ~one_is_far, near, s1)
+        s2 = np.where(vieta & one_is_far, near, s2)
+        swap = np.isnan(s1) | (s2 < s1)
+        lo = np.where(real, np.where(swap, s2, s1), np.nan)
+        hi = np.where(real, np.where(swap, s1, s2), np.nan)
+    return lo.astype(a.dtype), hi.astype(a.dtype)
+
+
+def clip_coordinates(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> Vec3:
+    """Return the clip-frame coordinates of the point o + s d (local, about x1)."""
+    p = (o[0] + s * d[0], o[1] + s * d[1], o[2] + s * d[2])
+    m = _matvec(k.clip_matrix, p)
+    return (m[0] + k.clip_offset[0], m[1] + k.clip_offset[1], m[2] + k.clip_offset[2])
+
+
+def _inside_clip(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> NDArray[np.bool_]:
+    if k.clip_lo is None or k.clip_hi is None:
+        return np.ones(s.shape, dtype=bool)
+    cc = clip_coordinates(o, d, s, k)
+    ok = np.ones(s.shape, dtype=bool)
+    for i in range(3):
+        if np.isfinite(k.clip_lo[i]):
+            ok &= cc[i] >= k.clip_lo[i]
+        if np.isfinite(k.clip_hi[i]):
+            ok &= cc[i] <= k.clip_hi[i]
+    return ok
+
+
+def surface_normal(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> Vec3:
+    """Return the visible-side unit normal (eye frame) at o + s d (Eq. 7-8): n . d < 0.
+
+    NaN where the gradient is exactly zero (a ray through a cone's apex).
+    """
+    p = (o[0] + s * d[0], o[1] + s * d[1], o[2] + s * d[2])
+    Ap = _matvec(k.A, p)
+    g_local = (Ap[0] + k.h1[0], Ap[1] + k.h1[1], Ap[2] + k.h1[2])
+    # facing test in the local frame, where d is given (rotations keep the dot product)
+    sign_local = _dot(g_local, d) > 0
+    g = _matvec(k.R, g_local)
+    norm2 = _dot(g, g)
+    # the gradient vanishes only at a cone's apex, where no normal exists: NaN there
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.where(norm2 > 0, 1 / np.sqrt(norm2), np.nan)
+    sign = np.where(sign_local, -inv, inv)
+    return (g[0] * sign, g[1] * sign, g[2] * sign)
+
+
+@dataclass(frozen=True)
+class SurfaceHits:
+    """The first visible hit of one surface for a set of rays (NaN t where none)."""
+
+    t: FloatArray
+    s: FloatArray
+    o: Vec3
+    d: Vec3
+
+
+def intersect_surface(px: FloatArray, py: FloatArray, k: KernelConstants) -> SurfaceHits:
+    """Return the first unclipped hit in front of the eye; a clipped near root yields the far."""
+    d = ray_direction(px, py, k)
+    d_local = _local(k.R, d)
+    o = ray_origin(px, py, k)
+    a, b, c = quadratic_coefficients(o, d_local, k)
+    s_lo, s_hi = solve_quadratic(a, b, c, o, d_local, k)
+    with np.errstate(invalid="ignore"):
+        ok_lo = (s_lo > -k.t0) & _inside_clip(o, d_local, s_lo, k)
+        ok_hi = (s_hi > -k.t0) & _inside_clip(o, d_local, s_hi, k)
+    s = np.where(ok_lo, s_lo, np.where(ok_hi, s_hi, np.nan)).astype(k.dtype)
+    return SurfaceHits(t=(k.t0 + s).astype(k.dtype), s=s, o=o, d=d_local)
+
+
+# --------------------------------------------------------------------------------------------
+# Textbook method (error studies only)
+# --------------------------------------------------------------------------------------------
+
+
+def intersect_textbook(
+    px: FloatArray, py: FloatArray, q: Quadric, camera: Camera, precision: Precision
+) -> tuple[FloatArray, Vec3]:
+    """Return (t, eye-frame gradient) by Eq. 6 on the homogeneous Q in the given precision."""
+    dt = DTYPES[precision]
+    Q = q.homogeneous
+    Q = (Q / 2.0 ** round(math.log2(float(np.max(np.abs(Q[:3, :3]))) or 1.0))).astype(dt)
+    cx, cy = camera.axis_px
+    d = (px - dt(cx), dt(cy) - py, np.full_like(px, dt(camera.z_p)))
+    Ad = _matvec(Q[:3, :3], d)
+    a = _dot(d, Ad)
+    b = d[0] * Q[0, 3] + d[1] * Q[1, 3] + d[2] * Q[2, 3]
+    c = Q[3, 3]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        disc = b * b - a * c
+        root = np.sqrt(np.where(disc >= 0, disc, np.nan))
+        t1 = (-b - root) / a
+        t2 = (-b + root) / a
+        lo, hi = np.fmin(t1, t2), np.fmax(t1, t2)
+        pts_lo = np.stack([lo * d[0], lo * d[1], lo * d[2]], axis=-1).astype(np.float64)
+        pts_hi = np.stack([hi * d[0], hi * d[1], hi * d[2]], axis=-1).astype(np.float64)
+        ok_lo = (lo > 0) & q.inside_clip(np.nan_to_num(pts_lo))
+        ok_hi = (hi > 0) & q.inside_clip(np.nan_to_num(pts_hi))
+    t = np.where(ok_lo, lo, np.where(ok_hi, hi, np.nan)).astype(dt)
+    x = (t * d[0], t * d[1], t * d[2])
+    Ax = _matvec(Q[:3, :3], x)
+    g = (Ax[0] + Q[0, 3], Ax[1] + Q[1, 3], Ax[2] + Q[2, 3])
+    return t, g
+
+
+# --------------------------------------------------------------------------------------------
+# Scenes: nearest hit over surfaces, and the G-buffer
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GBuffer:
+    """Per-pixel geometry and luminance (DESIGN section 5), held over the traced window.
+
+    Only the rectangle ``window = (i_lo, i_hi, j_lo, j_hi)`` that the scene's surfaces can cover
+    is traced and stored; every pixel outside it is a miss with the background luminance.
+    `arrays()` returns the full H x W arrays of the .npz contract (row 0 = top).
+    """
+
+    width: int
+    height: int
+    window: tuple[int, int, int, int]
+    hit: NDArray[np.bool_]
+    surface: NDArray[np.int64]
+    t: NDArray[np.float64]
+    point: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    slant_deg: NDArray[np.float64]
+    tilt_deg: NDArray[np.float64]
+    slant_axis_deg: NDArray[np.float64]
+    tilt_axis_deg: NDArray[np.float64]
+    luminance: NDArray[np.float64]
+    background_luminance: float
+    render_ms: float
+
+    def full(self, name: str) -> NDArray[np.generic]:
+        """Return one named array over the whole screen, filled outside the window."""
+        win: NDArray[np.generic] = getattr(self, name)
+        fill: object = {"hit": False, "surface": -1, "luminance": self.background_luminance}.get(
+            name, np.nan
+        )
+        out = np.full((self.height, self.width, *win.shape[2:]), fill, dtype=win.dtype)
+        i_lo, i_hi, j_lo, j_hi = self.window
+        out[j_lo:j_hi, i_lo:i_hi] = win
+        return out
+
+    def arrays(self) -> dict[str, NDArray[np.generic]]:
+        """Return the G-buffer as the named full-screen arrays of the .npz contract."""
+        names = (
+            "hit", "surface", "t", "point", "normal", "slant_deg", "tilt_deg",
+            "slant_axis_deg", "tilt_axis_deg", "luminance",
+        )  # fmt: skip
+        out = {n: self.full(n) for n in names}
+        out["render_ms"] = np.array(self.render_ms)
+        return out
+
+
+@dataclass(frozen=True)
+class RayHits:
+    """Nearest hits of a scene for a flat set of rays given by image points (NaN where none)."""
+
+    surface: NDArray[np.int64]
+    t: NDArray[np.float64]
+    normal: Vec3
+    direction: Vec3
+    local: Vec3
+    luminance: NDArray[np.float64]
+
+
+def _take(v: Vec3, idx: NDArray[np.intp] | slice) -> Vec3:
+    return (v[0][idx], v[1][idx], v[2][idx])
+
+
+class SceneTracer:
+    """Casts rays through image points into a scene with the reference kernel."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        camera: Camera,
+        *,
+        precision: Precision = "fp64",
+        method: Method = "robust",
+    ) -> None:
+        self.scene = scene
+        self.camera = camera
+        self.precision: Precision = precision
+        self.method: Method = method
+        self.dtype = DTYPES[precision]
+        self.prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
+        self.constants = [KernelConstants.of(p, camera, precision) for p in self.prepared]
+
+    def _hits(
+        self, idx: int, px: FloatArray, py: FloatArray
+    ) -> tuple[FloatArray, SurfaceHits | tuple[FloatArray, Vec3]]:
+        if self.method == "robust":
+            hits = intersect_surface(px, py, self.constants[idx])
+            return hits.t, hits
+        tb = intersect_textbook(px, py, self.prepared[idx].quadric, self.camera, self.precision)
+        return tb[0], tb
+
+    def trace(self, px: FloatArray, py: FloatArray, *, shading: bool = True) -> RayHits:
+        """Return the nearest hits of rays through image points (px, py), and their luminance.
+
+        Geometry is computed for every surface whose screen bounds contain the ray; normals,
+        local coordinates and shading only for the surface that is nearest.
+        """
+        dt = self.dtype
+        px = np.asarray(px, dtype=dt)
+        py = np.asarray(py, dtype=dt)
+        n = px.shape[0]
+        best_t = np.empty(n, dtype=dt)
+        best_t.fill(np.inf)
+        best = np.empty(n, dtype=np.int64)
+        best.fill(-1)
+        per_surface: list[
+            tuple[int, NDArray[np.intp] | slice, SurfaceHits | tuple[FloatArray, Vec3]]
+        ] = []
+        for idx, prep in enumerate(self.prepared):
+            i_lo, i_hi, j_lo, j_hi = prep.bounds
+            inside = (px >= i_lo) & (px < i_hi) & (py >= j_lo) & (py < j_hi)
+            sel: NDArray[np.intp] | slice
+            if inside.all():
+                sel = slice(None)
+            else:
+                sel = np.flatnonzero(inside)
+                if sel.size == 0:
+                    continue
+            t, hits = self._hits(idx, px[sel], py[sel])
+            with np.errstate(invalid="ignore"):
+                nearer = t < best_t[sel]
+            if isinstance(sel, slice):
+                best_t[nearer] = t[nearer]
+                best[nearer] = idx
+            else:
+                best_t[sel[nearer]] = t[nearer]
+                best[sel[nearer]] = idx
+            per_surface.append((idx, sel, hits))
+
+        cx, cy = self.camera.axis_px
+        direction = (px - dt(cx), dt(cy) - py, np.full(n, dt(self.camera.z_p)))
+        normal = tuple(np.full(n, np.nan, dtype=dt) for _ in range(3))
+        local = tuple(np.full(n, np.nan, dtype=dt) for _ in range(3))
+        lum = np.empty(n, dtype=np.float64)
+        lum.fill(self.scene.background_luminance)
+        for idx, sel, hits in per_surface:
+            won_local = best[sel] == idx
+            if not won_local.any():
+                continue
+            if won_local.all():
+                won_local = slice(None)  # type: ignore[assignment]
+                rows = sel
+            else:
+                rows = np.flatnonzero(won_local) if isinstance(sel, slice) else sel[won_local]
+            if isinstance(hits, SurfaceHits):
+                k = self.constants[idx]
+                o = _take(hits.o, won_local)
+                d = _take(hits.d, won_local)
+                s = hits.s[won_local]
+                nv = surface_normal(o, d, s, k)
+                lp = tuple(o[i] + s * d[i] + k.u1[i] for i in range(3))
+            else:
+                g = _take(hits[1], won_local)
+                dd = _take(direction, rows)
+                inv = 1 / np.sqrt(_dot(g, g))
+                inv = np.where(_dot(g, dd) > 0, -inv, inv)
+                nv = (g[0] * inv, g[1] * inv, g[2] * inv)
+                q = self.prepared[idx].quadric
+                tt = best_t[rows].astype(np.float64)
+                pts = np.stack([tt * dd[i] for i in range(3)], axis=-1)
+                loc = q.to_local(pts).astype(dt)
+                lp = (loc[:, 0], loc[:, 1], loc[:, 2])
+            for i in range(3):
+                normal[i][rows] = nv[i]
+                local[i][rows] = lp[i]
+            if shading:
+                surf = self.scene.surfaces[idx]
+                view = -np.stack(_take(direction, rows), axis=-1)
+                lum[rows] = shade(
+                    np.stack(nv, axis=-1),
+                    view,
+                    np.stack(lp, axis=-1),
+                    self.scene.light,
+                    surf.material,
+                    surf.texture,
+                )
+        with np.errstate(invalid="ignore"):
+            t_out = np.where(best >= 0, best_t, np.nan).astype(np.float64)
+        return RayHits(
+            surface=best,
+            t=t_out,
+            normal=(normal[0], normal[1], normal[2]),
+            direction=direction,
+            local=(local[0], local[1], local[2]),
+            luminance=lum,
+        )
+
+
+def _union(rects: list[tuple[int, int, int, int]]) -> tuple[int, int, int, int]:
+    live = [r for r in rects if r[0] < r[1] and r[2] < r[3]]
+    if not live:
+        return (0, 0, 0, 0)
+    return (
+        min(r[0] for r in live),
+        max(r[1] for r in live),
+        min(r[2] for r in live),
+        max(r[3] for r in live),
+    )
+
+
+def _empty(shape: tuple[int, ...], fill: float, dtype: type[np.generic] = np.float64) -> NDArray[np.generic]:
+    # np.empty + fill is several times faster than np.full for NaN on large arrays
+    out = np.empty(shape, dtype=dtype)
+    out.fill(fill)
+    return out
+
+
+def render_gbuffer(
+    scene: Scene,
+    camera: Camera,
+    *,
+    precision: Precision = "fp64",
+    method: Method = "robust",
+    workers: int | None = None,
+) -> GBuffer:
+    """Return the G-buffer of a scene: the nearest visible hit of each pixel centre's ray.
+
+    Only pixels inside the screen bounds of some surface are traced; the rest are misses.
+    With ``antialias: n`` the luminance averages n x n rays per pixel; the geometry is that of
+    the pixel centre. Blocks of rows are traced on `workers` threads (default: one per CPU);
+    NumPy releases the interpreter lock inside its array operations.
+    """
+    start = time.perf_counter()
+    tracer = SceneTracer(scene, camera, precision=precision, method=method)
+    window = _union([p.bounds for p in tracer.prepared])
+    i_lo, i_hi, j_lo, j_hi = window
+    h, w = j_hi - j_lo, i_hi - i_lo
+    hit = np.zeros((h, w), dtype=bool)
+    surface = np.empty((h, w), dtype=np.int64)
+    t = np.empty((h, w))
+    point = np.empty((h, w, 3))
+    normal = np.empty((h, w, 3))
+    angles = np.empty((4, h, w))
+    lum = np.empty((h, w))
+    n_aa = scene.antialias
+    offsets = (np.arange(n_aa) + 0.5) / n_aa
+    rows_per_block = max(1, BLOCK_PIXELS // max(1, w))
+
+    def block(j0: int) -> None:
+        j1 = min(j_hi, j0 + rows_per_block)
+        bh = j1 - j0
+        ii = np.tile(np.arange(i_lo, i_hi, dtype=np.float64), bh)
+        jj = np.repeat(np.arange(j0, j1, dtype=np.float64), w)
+        hits = tracer.trace(ii + 0.5, jj + 0.5)
+        r = slice(j0 - j_lo, j1 - j_lo)
+        hit[r] = (hits.surface >= 0).reshape(bh, w)
+        surface[r] = hits.surface.reshape(bh, w)
+        t[r] = hits.t.reshape(bh, w)
+        nrm = np.stack(hits.normal, axis=-1).astype(np.float64, copy=False)
+        dirs = np.stack(hits.direction, axis=-1).astype(np.float64, copy=False)
+        normal[r] = nrm.reshape(bh, w, 3)
+        point[r] = (hits.t[:, None] * dirs).reshape(bh, w, 3)
+        sv, tv = slant_tilt_view(nrm, dirs)
+        sa, ta = slant_tilt_axis(nrm)
+        for a_i, arr in enumerate((sv, tv, sa, ta)):
+            angles[a_i, r] = arr.reshape(bh, w)
+        if n_aa == 1:
+            lum[r] = hits.luminance.reshape(bh, w)
+        else:
+            acc = np.zeros(ii.shape[0])
+            for oy in offsets:
+                for ox in offsets:
+                    acc += tracer.trace(ii + ox, jj + oy).luminance
+            lum[r] = (acc / n_aa**2).reshape(bh, w)
+
+    starts = list(range(j_lo, j_hi, rows_per_block))
+    n_workers = workers if workers is not None else (os.cpu_count() or 1)
+    if n_workers > 1 and len(starts) > 1:
+        with ThreadPoolExecutor(max_workers=n_workers) as pool:
+            list(pool.map(block, starts))
+    else:
+        for j0 in starts:
+            block(j0)
+    elapsed = (time.perf_counter() - start) * 1000.0
+    return GBuffer(
+        width=camera.width,
+        height=camera.height,
+        window=window,
+        hit=hit,
+        surface=surface,
+        t=t,
+        point=point,
+        normal=normal,
+        slant_deg=angles[0],
+        tilt_deg=angles[1],
+        slant_axis_deg=angles[2],
+        tilt_axis_deg=angles[3],
+        luminance=lum,
+        background_luminance=scene.background_luminance,
+        render_ms=elapsed,
+    )

@@ -1,0 +1,120 @@
+"""The float64 reference kernel against mpmath (60 digits) on every type and stiff case.
+
+Tolerances (issue 2): normals within 1e-6 degrees, t within 1e-9 relative, slant/tilt within
+1e-6 degrees, hit/miss identical except within 1e-3 px of a silhouette or clip edge. Float64
+carries 16 digits; the robust kernel's error on these cases is a few ulps of the geometry, so
+these bounds leave a margin of 1e3 or more while still failing the textbook formula where it
+breaks.
+"""
+
+from __future__ import annotations
+
+import mpmath as mp
+import numpy as np
+import pytest
+
+from stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from stimuli.reference import SceneTracer, render_gbuffer
+from stimuli.scene import Scene, SceneSurface
+from tests import truth
+from tests.cases import ALL_CASES, FAR, Case
+
+NORMAL_TOL_DEG = 1e-6
+T_REL_TOL = 1e-9
+ANGLE_TOL_DEG = 1e-6
+
+
+def sample_pixels(case: Case, rng: np.random.Generator, n_inside: int = 40, n_edge: int = 30, n_miss: int = 10):
+    """Return image points: random hits, silhouette/clip-edge hits, and misses in the window."""
+    g = render_gbuffer(Scene(case.name, (SceneSurface(case.quadric()),)), case.camera)
+    i_lo, _, j_lo, _ = g.window
+    hit = g.hit
+    pts = []
+    ys, xs = np.nonzero(hit)
+    assert len(xs) > 0, f"{case.name}: no pixel hits the surface"
+    for idx in rng.choice(len(xs), size=min(n_inside, len(xs)), replace=False):
+        pts.append((xs[idx], ys[idx]))
+    pad = np.pad(hit, 1)
+    edge = hit & ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
+    ys, xs = np.nonzero(edge)
+    if len(xs):
+        for idx in rng.choice(len(xs), size=min(n_edge, len(xs)), replace=False):
+            pts.append((xs[idx], ys[idx]))
+    ys, xs = np.nonzero(~hit)
+    if len(xs):
+        for idx in rng.choice(len(xs), size=min(n_miss, len(xs)), replace=False):
+            pts.append((xs[idx], ys[idx]))
+    arr = np.array(pts, dtype=np.float64)
+    return arr[:, 0] + i_lo + 0.5, arr[:, 1] + j_lo + 0.5
+
+
+@pytest.mark.parametrize("case", ALL_CASES, ids=lambda c: c.name)
+def test_reference_matches_mpmath(case: Case) -> None:
+    rng = np.random.default_rng(abs(hash(case.name)) % 2**32)
+    px, py = sample_pixels(case, rng)
+    tracer = SceneTracer(Scene(case.name, (SceneSurface(case.quadric()),)), case.camera)
+    hits = tracer.trace(px, py, shading=False)
+    ts = case.truth()
+    worst_n = worst_t = worst_a = 0.0
+    compared = 0
+    for m in range(len(px)):
+        th = truth.hit(ts, case.camera, px[m], py[m])
+        got = hits.surface[m] >= 0
+        if (th is not None) != got:
+            assert truth.near_edge(ts, case.camera, px[m], py[m]), (
+                f"{case.name}: hit/miss differs at ({px[m]}, {py[m]}) away from any edge "
+                f"(truth {'hit' if th else 'miss'})"
+            )
+            continue
+        if th is None:
+            continue
+        n = np.array([hits.normal[i][m] for i in range(3)])
+        if np.isnan(th.normal[0]):  # the ray passes through a cone's apex: no normal exists
+            assert np.all(np.isnan(n)), f"{case.name}: a normal where none exists"
+            continue
+        compared += 1
+        worst_n = max(worst_n, truth.angle_deg(n, th.normal))
+        worst_t = max(worst_t, float(abs((mp.mpf(hits.t[m]) - th.t) / th.t)))
+        d = np.array([hits.direction[i][m] for i in range(3)])
+        sv, tv = slant_tilt_view(n, d)
+        st, tt = slant_tilt_view(np.array(th.normal), d)
+        sa, ta = slant_tilt_axis(n)
+        sat, tat = slant_tilt_axis(np.array(th.normal))
+        worst_a = max(worst_a, abs(float(sv - st)), abs(float(sa - sat)))
+        for a, b in ((tv, tt), (ta, tat)):
+            if np.isfinite(b) and np.isfinite(a):
+                worst_a = max(worst_a, abs((float(a - b) + 180) % 360 - 180))
+    assert compared >= 10, f"{case.name}: only {compared} hits compared"
+    assert worst_n <= NORMAL_TOL_DEG, f"{case.name}: normal error {worst_n:.3g} deg"
+    assert worst_t <= T_REL_TOL, f"{case.name}: t relative error {worst_t:.3g}"
+    assert worst_a <= ANGLE_TOL_DEG, f"{case.name}: slant/tilt error {worst_a:.3g} deg"
+
+
+def test_asymptote_ray_has_exact_zero_a() -> None:
+    """The asymptote case really exercises a = 0: the ray through (1585, 539) is exactly parallel."""
+    case = next(c for c in ALL_CASES if c.name == "asymptote_a0")
+    q = case.quadric()
+    d = FAR.ray_directions(np.array(1585), np.array(539))
+    dl = d @ q.rotation
+    assert float(dl @ q.A @ dl) == 0.0
+    hits = SceneTracer(Scene("a", (SceneSurface(q),)), FAR).trace(np.array([1585.5]), np.array([539.5]))
+    th = truth.hit(case.truth(), FAR, 1585.5, 539.5)
+    assert th is not None and hits.surface[0] == 0
+    assert float(abs((mp.mpf(hits.t[0]) - th.t) / th.t)) <= T_REL_TOL
+
+
+@pytest.mark.parametrize("name", ["far_sphere_1e4", "pancake_1e3", "huge_translation"])
+def test_textbook_float64_fails_the_stiff_cases(name: str) -> None:
+    """The stiff cases are stiff: Eq. 6 on the homogeneous Q misses the normal tolerance by 10x."""
+    case = next(c for c in ALL_CASES if c.name == name)
+    px, py = sample_pixels(case, np.random.default_rng(7))
+    scene = Scene(name, (SceneSurface(case.quadric()),))
+    hits = SceneTracer(scene, case.camera, method="textbook").trace(px, py, shading=False)
+    ts = case.truth()
+    worst = 0.0
+    for m in range(len(px)):
+        th = truth.hit(ts, case.camera, px[m], py[m])
+        if th is None or hits.surface[m] < 0:
+            continue
+        worst = max(worst, truth.angle_deg([hits.normal[i][m] for i in range(3)], th.normal))
+    assert worst > 10 * NORMAL_TOL_DEG
