@@ -616,9 +616,11 @@ class SceneTracer:
             else:
                 g = _take(hits[1], won_local)
                 dd = _take(direction, rows)
-                inv = 1 / np.sqrt(_dot(g, g))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    inv = 1 / np.sqrt(_dot(g, g))
                 inv = np.where(_dot(g, dd) > 0, -inv, inv)
-                nv = (g[0] * inv, g[1] * inv, g[2] * inv)
+                with np.errstate(invalid="ignore"):
+                    nv = (g[0] * inv, g[1] * inv, g[2] * inv)
                 q = self.prepared[idx].quadric
                 tt = best_t[rows].astype(np.float64)
                 pts = np.stack([tt * dd[i] for i in range(3)], axis=-1)

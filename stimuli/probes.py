@@ -1,0 +1,307 @@
+"""Probe points: the surface point under a pixel, or the visible point with a given normal.
+
+The second is Mingolla & Todd's procedure (d): the points where the gradient is parallel to a
+unit normal n satisfy A x + b = R n (Eq. 11), and then D1 = R^2 D2 (Eq. 9), with D1 the
+determinant of Q and D2 the determinant bordered by n; for an ellipsoid this is Eq. 10. Where A
+is singular the condition changes form: a paraboloid has one point (a linear condition), a
+cylinder's or cone's points form a line, and the probe picks the visible point on it nearest a
+`near_px` hint.
+
+Visible means: on the side facing the eye (the visible-side normal is n), unclipped, the first
+hit of its own eye ray, and on screen.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from stimuli.camera import Camera
+from stimuli.geometry import RANK_TOLERANCE, Quadric
+from stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from stimuli.reference import SceneTracer
+
+FloatArray = NDArray[np.float64]
+
+#: A requested normal counts as lying on the set a cylinder or cone can realise when its
+#: constraint residual is below this (relative): slant/tilt given in degrees and converted in
+#: float64 land within 1e-15 of the set when they are meant to be on it.
+CONSTRAINT_TOLERANCE = 1e-9
+
+#: A candidate point is the first hit of its own ray when the traced t agrees to this relative
+#: tolerance; the reference kernel's t is good to about 1e-13 (tests/test_reference_truth.py).
+SAME_HIT_TOLERANCE = 1e-7
+
+
+class ProbeError(ValueError):
+    """A probe has no visible point; the message says why."""
+
+
+@dataclass(frozen=True)
+class ProbePoint:
+    """A resolved probe: the surface point, its image position and its orientation."""
+
+    surface: int
+    image_xy: tuple[float, float]
+    point: FloatArray
+    normal: FloatArray
+    slant_deg: float
+    tilt_deg: float
+    slant_axis_deg: float
+    tilt_axis_deg: float
+
+
+def _probe_point(surface: int, image_xy: tuple[float, float], point: FloatArray, normal: FloatArray) -> ProbePoint:
+    sv, tv = slant_tilt_view(normal, point)
+    sa, ta = slant_tilt_axis(normal)
+    return ProbePoint(surface, image_xy, point, normal, float(sv), float(tv), float(sa), float(ta))
+
+
+def resolve_pixel(tracer: SceneTracer, i: int, j: int) -> ProbePoint:
+    """Return the nearest hit at the centre of pixel (i, j).
+
+    Raises
+    ------
+    ProbeError
+        If the pixel is off screen, or its ray meets no surface.
+    """
+    cam = tracer.camera
+    if not (0 <= i < cam.width and 0 <= j < cam.height):
+        raise ProbeError(f"pixel [{i}, {j}] is outside the {cam.width} x {cam.height} screen")
+    hits = tracer.trace(np.array([i + 0.5]), np.array([j + 0.5]), shading=False)
+    if hits.surface[0] < 0:
+        raise ProbeError(f"pixel [{i}, {j}] shows the background: its ray meets no surface")
+    d = np.array([hits.direction[c][0] for c in range(3)])
+    n = np.array([hits.normal[c][0] for c in range(3)])
+    if not np.all(np.isfinite(n)):
+        raise ProbeError(f"pixel [{i}, {j}] looks exactly at a cone's apex, where no normal exists")
+    return _probe_point(int(hits.surface[0]), (i + 0.5, j + 0.5), hits.t[0] * d, n)
+
+
+# --------------------------------------------------------------------------------------------
+# Candidate points with a given normal
+# --------------------------------------------------------------------------------------------
+
+
+def tangent_scale_squared(Q: FloatArray, n: FloatArray) -> float:
+    """Return R^2 = D1 / D2 of Eq. 9 for a quadric Q (4x4, eye frame) and unit normal n.
+
+    D1 = det Q; D2 = det of A bordered by n. For a centred ellipsoid this equals
+    1 / sum(n_i^2 / a_ii) (Eq. 10). Returns inf where D2 = 0 (the point is at infinity).
+    """
+    d1 = float(np.linalg.det(Q))
+    bordered = np.zeros((4, 4))
+    bordered[:3, :3] = Q[:3, :3]
+    bordered[:3, 3] = n
+    bordered[3, :3] = n
+    d2 = float(np.linalg.det(bordered))
+    return math.inf if d2 == 0.0 else d1 / d2
+
+
+def _canonical(q: Quadric) -> tuple[FloatArray, FloatArray, float]:
+    """Return the idealised canonical (lam, g, k) of a quadric in its local frame."""
+    lam = np.diag(q.A).copy()
+    scale = float(np.max(np.abs(lam)))
+    lam[np.abs(lam) <= RANK_TOLERANCE * scale] = 0.0
+    g = np.where(lam == 0.0, q.g, 0.0)
+    return lam, g, q.k
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """Points with the requested normal: isolated points, or lines p + s v (eye frame)."""
+
+    points: list[FloatArray]
+    lines: list[tuple[FloatArray, FloatArray]]
+    reason: str = ""
+
+
+def candidates_with_normal(q: Quadric, n: FloatArray) -> Candidates:
+    """Return every point of q where the gradient is parallel to the unit normal n (eye frame)."""
+    if q.kind in ("plane", "intersecting_planes", "parallel_planes"):
+        return Candidates([], [], f"a {q.kind.replace('_', ' ')} has one orientation per plane; use a pixel probe")
+    lam, g, k = _canonical(q)
+    nl = q.rotation.T @ n  # n in the local frame
+    null = lam == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_lam = np.where(null, 0.0, 1.0 / np.where(null, 1.0, lam))
+    if not null.any():
+        # central quadric: Eq. 9 in the rotated (eye-frame) form, centred at x0
+        if k == 0.0:
+            return _cone_line(q, nl, lam)
+        Qc = np.zeros((4, 4))
+        Qc[:3, :3] = q.rotation @ q.A @ q.rotation.T
+        Qc[3, 3] = k
+        r2 = tangent_scale_squared(Qc, n)
+        if not (math.isfinite(r2) and r2 > 0.0):
+            return Candidates([], [], "no point of this surface has that orientation")
+        pts = []
+        for rho in (math.sqrt(r2), -math.sqrt(r2)):
+            # Eq. 11 in the principal frame, where A is (nearly) diagonal: u = rho A^-1 n
+            u = np.linalg.solve(q.A, rho * nl)
+            pts.append(q.to_eye(u))
+        return Candidates(pts, [])
+    linear = null & (g != 0.0)
+    if linear.any():
+        # paraboloids and the parabolic cylinder: the gradient's axial part is fixed
+        w = int(np.flatnonzero(linear)[0])
+        if abs(nl[w]) <= CONSTRAINT_TOLERANCE:
+            return Candidates([], [], "that orientation is reached only at infinity on this surface")
+        rho = g[w] / nl[w]
+        free = null & ~linear
+        if free.any() and abs(nl[free]).max() > CONSTRAINT_TOLERANCE:
+            return Candidates([], [], "no point of this surface has that orientation")
+        u = rho * nl * inv_lam
+        u[w] = -(float(np.sum(lam * u * u)) + k) / (2.0 * g[w])
+        if free.any():
+            v = np.zeros(3)
+            v[int(np.flatnonzero(free)[0])] = 1.0
+            return Candidates([], [(q.to_eye(u), q.rotation @ v)])
+        return Candidates([q.to_eye(u)], [])
+    # cylinders: normals perpendicular to the axis only; the points form two lines
+    w = int(np.flatnonzero(null)[0])
+    if abs(nl[w]) > CONSTRAINT_TOLERANCE:
+        return Candidates([], [], "a cylinder's normals are perpendicular to its axis; this one is not")
+    nl = nl.copy()
+    nl[w] = 0.0
+    denom = float(np.sum(nl * nl * inv_lam))
+    r2 = -k / denom if denom != 0.0 else math.inf
+    if not (math.isfinite(r2) and r2 > 0.0):
+        return Candidates([], [], "no point of this surface has that orientation")
+    axis = q.rotation[:, w]
+    lines = [(q.to_eye(rho * nl * inv_lam), axis) for rho in (math.sqrt(r2), -math.sqrt(r2))]
+    return Candidates([], lines)
+
+
+def _cone_line(q: Quadric, nl: FloatArray, lam: FloatArray) -> Candidates:
+    terms = nl * nl / lam
+    if abs(float(np.sum(terms))) > CONSTRAINT_TOLERANCE * float(np.sum(np.abs(terms))):
+        return Candidates([], [], "no point of this cone has that orientation")
+    direction = q.rotation @ (nl / lam)
+    return Candidates([], [(q.center.copy(), direction / np.linalg.norm(direction))])
+
+
+# --------------------------------------------------------------------------------------------
+# Visibility and choice
+# --------------------------------------------------------------------------------------------
+
+
+def _visibility(
+    tracer: SceneTracer, index: int, n: FloatArray, pts: FloatArray
+) -> tuple[NDArray[np.bool_], list[str]]:
+    """Return which candidate points are visible, and why each invisible one is not."""
+    cam = tracer.camera
+    q = tracer.scene.surfaces[index].quadric
+    reasons = [""] * len(pts)
+    ok = np.ones(len(pts), dtype=bool)
+    img = cam.project(pts)
+    for m, x in enumerate(pts):
+        if x[2] <= 0:
+            ok[m], reasons[m] = False, "behind the eye"
+        elif float(n @ x) >= 0:
+            ok[m], reasons[m] = False, "on the side facing away from the eye"
+        elif not bool(q.inside_clip(x)):
+            ok[m], reasons[m] = False, "clipped away"
+        elif not bool(cam.on_screen(img[m])):
+            ok[m], reasons[m] = False, f"off screen (at image x, y = {img[m][0]:.1f}, {img[m][1]:.1f})"
+    idx = np.flatnonzero(ok)
+    if idx.size:
+        hits = tracer.trace(img[idx, 0], img[idx, 1], shading=False)
+        t_pt = pts[idx, 2] / cam.z_p
+        for r, m in enumerate(idx):
+            s = int(hits.surface[r])
+            same = s == index and abs(hits.t[r] - t_pt[r]) <= SAME_HIT_TOLERANCE * t_pt[r]
+            if not same:
+                ok[m] = False
+                if s == index:
+                    reasons[m] = "occluded by the surface itself (it faces the eye from behind)"
+                elif s >= 0:
+                    reasons[m] = f"occluded by surface {s}"
+                else:
+                    reasons[m] = "not hit by its own eye ray"
+    return ok, reasons
+
+
+def _line_samples(cam: Camera, p: FloatArray, v: FloatArray, hint: FloatArray) -> FloatArray:
+    """Return points of the line p + s v whose images sample the on-screen part every 0.5 px,
+    plus the point whose image is nearest the hint."""
+    # image of the line: through the images of two points in front of the eye
+    s_vals = np.linspace(-1.0, 1.0, 5) * max(1.0, float(np.linalg.norm(p)))
+    pts = p + s_vals[:, None] * v
+    front = pts[:, 2] > 0
+    if front.sum() < 2:
+        return np.empty((0, 3))
+    img = cam.project(pts[front])
+    a, b = img[0], img[-1]
+    direc = b - a
+    length = float(np.linalg.norm(direc))
+    if length == 0.0:
+        return pts[front][:1]
+    u = direc / length
+    # screen-spanning range along the image line, and the foot of the hint
+    diag = math.hypot(cam.width, cam.height)
+    foot = float((hint - a) @ u)
+    c_img = np.array([cam.width / 2, cam.height / 2])
+    mid = float((c_img - a) @ u)
+    taus = np.concatenate([[foot], np.arange(mid - diag, mid + diag, 0.5)])
+    targets = a + taus[:, None] * u
+    # back-project each image point onto the 3D line: x ~ s v + p along the target's ray
+    rays = cam.ray_through_image_point(targets)
+    out = []
+    for r in rays:
+        # least squares for p + s v = t r: columns [v, -r]
+        M = np.column_stack([v, -r])
+        sol, *_ = np.linalg.lstsq(M, -p, rcond=None)
+        out.append(p + sol[0] * v)
+    return np.array(out)
+
+
+def resolve_normal(
+    tracer: SceneTracer,
+    index: int,
+    normal: FloatArray,
+    near_px: tuple[float, float] | None = None,
+) -> ProbePoint:
+    """Return the visible point of surface `index` whose visible-side normal is `normal`.
+
+    Raises
+    ------
+    ProbeError
+        If no such visible point exists; the message gives the reason.
+    """
+    if not 0 <= index < len(tracer.scene.surfaces):
+        raise ProbeError(f"surface index {index} is out of range (the scene has {len(tracer.scene.surfaces)})")
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    q = tracer.scene.surfaces[index].quadric
+    cand = candidates_with_normal(q, n)
+    cam = tracer.camera
+    if cand.lines and near_px is None:
+        raise ProbeError(
+            f"on a {q.kind.replace('_', ' ')} the points with this orientation form a line; "
+            "give near_px: [x, y] to choose one"
+        )
+    pts_list = list(cand.points)
+    if cand.lines:
+        hint = np.asarray(near_px, dtype=np.float64)
+        for p, v in cand.lines:
+            pts_list.extend(_line_samples(cam, p, v, hint))
+    if not pts_list:
+        raise ProbeError(cand.reason or "no point of this surface has that orientation")
+    pts = np.array(pts_list)
+    ok, reasons = _visibility(tracer, index, n, pts)
+    if not ok.any():
+        shown = sorted({r for r in reasons if r})
+        raise ProbeError("the points with this orientation are not visible: " + "; ".join(shown))
+    idx = np.flatnonzero(ok)
+    if near_px is not None:
+        img = cam.project(pts[idx])
+        best = idx[int(np.argmin(np.linalg.norm(img - np.asarray(near_px), axis=1)))]
+    else:
+        best = idx[int(np.argmin(pts[idx, 2]))]
+    x = pts[best]
+    img_x = cam.project(x)
+    return _probe_point(index, (float(img_x[0]), float(img_x[1])), x, n)
