@@ -1,0 +1,572 @@
+"""The experiment file (schema_version 1): YAML -> frozen pydantic models -> plain domain objects.
+
+Validation happens once, here. Every problem a user can cause becomes one line naming the file,
+the line where known, and the key path (``scenes[1].surfaces[0].semi_axes_px``); the engine in
+`stimuli/` never sees pydantic. ``data_schema/experiment.schema.json`` is generated from
+`ExperimentModel` (``python -m app.schemas``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    NonNegativeInt,
+    PositiveFloat,
+    PositiveInt,
+    Tag,
+    ValidationError,
+)
+
+from stimuli.camera import Camera, CameraError
+from stimuli.geometry import GeometryError, Quadric, make_general, make_surface
+from stimuli.orientation import normal_from_slant_tilt_axis
+from stimuli.probes import ProbeError, ProbePoint, resolve_normal, resolve_pixel
+from stimuli.reference import SceneTracer
+from stimuli.scene import Light, Material, Scene, SceneSurface, Texture
+
+Unit = Annotated[float, Field(ge=0.0, le=1.0)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# --- display ------------------------------------------------------------------------------
+
+
+class SRGBCalibration(_Strict):
+    """The display follows the sRGB transfer function (IEC 61966-2-1)."""
+
+    eotf: Literal["sRGB"]
+
+
+class BT1886Calibration(_Strict):
+    """The display follows ITU-R BT.1886 (a 2.4 power law for a zero black level)."""
+
+    eotf: Literal["BT.1886"]
+
+
+class GammaCalibration(_Strict):
+    """The display's luminance is code value ** gamma (normalised)."""
+
+    eotf: Literal["gamma"]
+    gamma: PositiveFloat = 2.2
+
+
+class LutCalibration(_Strict):
+    """A measured table: CSV of code value (0-255) and luminance in cd/m^2, monotonic."""
+
+    eotf: Literal["lut"]
+    lut_csv: str = Field(description="path to the CSV, relative to the experiment file")
+
+
+Calibration = Annotated[
+    SRGBCalibration | BT1886Calibration | GammaCalibration | LutCalibration,
+    Field(discriminator="eotf"),
+]
+
+
+class DisplayModel(_Strict):
+    """The lab display and where the observer's eye is."""
+
+    resolution_px: tuple[PositiveInt, PositiveInt]
+    size_cm: tuple[PositiveFloat, PositiveFloat]
+    viewing_distance_cm: PositiveFloat
+    refresh_hz: PositiveFloat = 60.0
+    eye_offset_px: tuple[float, float] = (0.0, 0.0)
+    calibration: Calibration = SRGBCalibration(eotf="sRGB")
+    max_luminance_cd_m2: PositiveFloat = 100.0
+    background_luminance: Unit = 0.05
+
+
+# --- scenes -------------------------------------------------------------------------------
+
+
+class LightModel(_Strict):
+    """Direction towards the light by slant/tilt (axis convention), ambient and intensity."""
+
+    slant_deg: Annotated[float, Field(ge=0.0, le=180.0)] = 30.0
+    tilt_deg: float = 135.0
+    ambient: Unit = 0.1
+    intensity: Annotated[float, Field(ge=0.0)] = 0.9
+
+
+class MaterialModel(_Strict):
+    """Lambertian albedo plus an optional Blinn-Phong highlight."""
+
+    albedo: Unit = 0.8
+    specular: Annotated[float, Field(ge=0.0)] = 0.0
+    shininess: PositiveFloat = 20.0
+
+
+class TextureModel(_Strict):
+    """A solid texture in the surface's local frame (none, checker or dots)."""
+
+    kind: Literal["none", "checker", "dots"] = "none"
+    size_px: PositiveFloat = 20.0
+    contrast: Unit = 0.5
+    dot_radius_px: PositiveFloat | None = Field(default=None, description="default: size_px / 4")
+
+
+Slab = tuple[float, float]
+Rotation = tuple[Literal["x", "y", "z"], float]
+
+
+class _NamedSurface(_Strict):
+    rotate_deg: list[Rotation] = Field(default_factory=list, description="applied in order")
+    translate_px: tuple[float, float, float]
+    material: MaterialModel = MaterialModel()
+    texture: TextureModel = TextureModel()
+    clip: dict[Literal["u", "v", "w"], Slab] | None = Field(
+        default=None, description="local-frame slabs [lo, hi]"
+    )
+
+
+class SphereModel(_NamedSurface):
+    type: Literal["sphere"]
+    radius_px: PositiveFloat
+
+
+class ThreeAxisModel(_NamedSurface):
+    type: Literal["ellipsoid", "hyperboloid_one_sheet", "hyperboloid_two_sheets", "elliptic_cone"]
+    semi_axes_px: tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+
+
+class CylinderModel(_NamedSurface):
+    type: Literal["elliptic_cylinder", "hyperbolic_cylinder"]
+    semi_axes_px: tuple[PositiveFloat, PositiveFloat]
+
+
+class ParaboloidModel(_NamedSurface):
+    type: Literal["elliptic_paraboloid", "hyperbolic_paraboloid"]
+    semi_axes_px: tuple[PositiveFloat, PositiveFloat]
+    depth_scale_px: PositiveFloat
+
+
+class ParabolicCylinderModel(_NamedSurface):
+    type: Literal["parabolic_cylinder"]
+    semi_axes_px: tuple[PositiveFloat]
+    depth_scale_px: PositiveFloat
+
+
+class Coefficients(_Strict):
+    """The ten coefficients of Eq. 1 in the eye frame (px units)."""
+
+    a11: float
+    a22: float
+    a33: float
+    a12: float
+    a13: float
+    a23: float
+    a14: float
+    a24: float
+    a34: float
+    a44: float
+
+
+class GeneralModel(_Strict):
+    type: Literal["general"]
+    coefficients: Coefficients
+    material: MaterialModel = MaterialModel()
+    texture: TextureModel = TextureModel()
+    clip: dict[Literal["x", "y", "z"], Slab] | None = Field(
+        default=None, description="eye-frame slabs [lo, hi]"
+    )
+
+
+Surface = Annotated[
+    SphereModel | ThreeAxisModel | CylinderModel | ParaboloidModel | ParabolicCylinderModel | GeneralModel,
+    Field(discriminator="type"),
+]
+
+
+class SceneModel(_Strict):
+    id: Annotated[str, Field(min_length=1)]
+    light: LightModel = LightModel()
+    antialias: Annotated[int, Field(ge=1, le=8)] = 1
+    surfaces: Annotated[list[Surface], Field(min_length=1)]
+
+
+# --- probes, design, trial, output --------------------------------------------------------
+
+
+class NormalSpec(_Strict):
+    """A visible-side normal by slant and tilt in the axis convention (degrees)."""
+
+    slant_deg: Annotated[float, Field(ge=0.0, lt=90.0)]
+    tilt_deg: float
+
+
+class PixelProbeModel(_Strict):
+    id: Annotated[str, Field(min_length=1)]
+    scene: str
+    pixel: tuple[NonNegativeInt, NonNegativeInt]
+
+
+class NormalProbeModel(_Strict):
+    id: Annotated[str, Field(min_length=1)]
+    scene: str
+    normal: NormalSpec
+    surface: NonNegativeInt = 0
+    near_px: tuple[float, float] | None = Field(
+        default=None, description="required on cylinders and cones: pick the point nearest this"
+    )
+
+
+def _probe_kind(value: Any) -> str | None:
+    if isinstance(value, dict):
+        if "pixel" in value:
+            return "pixel"
+        if "normal" in value:
+            return "normal"
+        return None
+    return "pixel" if isinstance(value, PixelProbeModel) else "normal"
+
+
+Probe = Annotated[
+    Annotated[PixelProbeModel, Tag("pixel")] | Annotated[NormalProbeModel, Tag("normal")],
+    Discriminator(
+        _probe_kind,
+        custom_error_type="probe_kind",
+        custom_error_message="a probe needs either pixel: [i, j] or normal: {slant_deg, tilt_deg}",
+    ),
+]
+
+
+class DesignModel(_Strict):
+    repetitions: PositiveInt = 1
+    order: Literal["random", "sequential", "blocked_by_scene"] = "random"
+    practice_trials: NonNegativeInt = 0
+    break_every: NonNegativeInt = Field(default=0, description="0: no breaks")
+
+
+class ProbeMarkModel(_Strict):
+    blink_hz: PositiveFloat = 2.0
+    radius_px: PositiveFloat = 3.0
+
+
+class GaugeModel(_Strict):
+    radius_px: PositiveFloat = 30.0
+
+
+class TrialModel(_Strict):
+    probe: ProbeMarkModel = ProbeMarkModel()
+    gauge: GaugeModel = GaugeModel()
+
+
+class OutputModel(_Strict):
+    dir: str = "data"
+
+
+class ExperimentModel(_Strict):
+    """A quadprobe experiment: display, scenes, probes and design (schema_version 1)."""
+
+    schema_version: Literal[1]
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")]
+    seed: int = 0
+    display: DisplayModel
+    scenes: Annotated[list[SceneModel], Field(min_length=1)]
+    probes: list[Probe] = Field(default_factory=list)
+    design: DesignModel = DesignModel()
+    trial: TrialModel = TrialModel()
+    output: OutputModel = OutputModel()
+
+
+# --- errors with file, key path and line ----------------------------------------------------
+
+
+class ConfigError(Exception):
+    """The experiment file has problems; `problems` holds one line per problem."""
+
+    def __init__(self, problems: list[str]) -> None:
+        super().__init__("\n".join(problems))
+        self.problems = problems
+
+
+Loc = tuple[str | int, ...]
+
+
+def _format_path(loc: Loc) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "(top level)"
+
+
+class _Lines:
+    """Line numbers of the YAML nodes, by key path."""
+
+    def __init__(self, root: yaml.Node | None) -> None:
+        self.root = root
+
+    def resolve(self, loc: Loc) -> tuple[Loc, int | None]:
+        """Return the path with pydantic's union tags dropped, and the line of its deepest node."""
+        node = self.root
+        line = node.start_mark.line + 1 if node is not None else None
+        clean: list[str | int] = []
+        for part in loc:
+            if isinstance(node, yaml.MappingNode) and isinstance(part, str):
+                child = next((v for k, v in node.value if getattr(k, "value", None) == part), None)
+                clean.append(part)
+                if child is None:
+                    node = None
+                    continue
+                node = child
+                line = node.start_mark.line + 1
+            elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
+                clean.append(part)
+                if part < len(node.value):
+                    node = node.value[part]
+                    line = node.start_mark.line + 1
+                else:
+                    node = None
+            elif node is None:
+                if not (isinstance(part, str) and _is_tag(part)):
+                    clean.append(part)
+            # otherwise: a discriminated-union tag that is not a YAML key; skip it
+        return tuple(clean), line
+
+
+def _is_tag(part: str) -> bool:
+    return part in {"pixel", "normal"} or "[" in part or part in _SURFACE_TAGS
+
+
+_SURFACE_TAGS = {
+    "sphere", "ellipsoid", "hyperboloid_one_sheet", "hyperboloid_two_sheets", "elliptic_cone",
+    "elliptic_cylinder", "hyperbolic_cylinder", "elliptic_paraboloid", "hyperbolic_paraboloid",
+    "parabolic_cylinder", "general", "sRGB", "BT.1886", "gamma", "lut",
+}  # fmt: skip
+
+
+def _check_duplicate_keys(node: yaml.Node | None, path: Loc, problems: list[str], fname: str) -> None:
+    if isinstance(node, yaml.MappingNode):
+        seen: set[str] = set()
+        for k, v in node.value:
+            key = str(getattr(k, "value", k))
+            if key in seen:
+                problems.append(f"{fname}:{k.start_mark.line + 1}: {_format_path((*path, key))}: duplicate key")
+            seen.add(key)
+            _check_duplicate_keys(v, (*path, key), problems, fname)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, v in enumerate(node.value):
+            _check_duplicate_keys(v, (*path, i), problems, fname)
+
+
+def read_yaml(path: Path) -> tuple[Any, _Lines]:
+    """Return the parsed YAML and its line map, or raise ConfigError for unreadable input."""
+    fname = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError([f"{fname}: no such file"]) from None
+    except IsADirectoryError:
+        raise ConfigError([f"{fname}: is a directory, not an experiment file"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError([f"{fname}: cannot read: {exc}"]) from None
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{fname}:{mark.line + 1}" if mark is not None else fname
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError([f"{where}: not valid YAML: {problem}"]) from None
+    problems: list[str] = []
+    _check_duplicate_keys(node, (), problems, fname)
+    if problems:
+        raise ConfigError(problems)
+    if not isinstance(data, dict):
+        raise ConfigError([f"{fname}: an experiment file must be a YAML mapping (key: value), not {type(data).__name__}"])
+    return data, _Lines(node)
+
+
+def _describe(err: dict[str, Any]) -> str:
+    msg = str(err["msg"])
+    if err["type"] == "extra_forbidden":
+        return "unknown key"
+    if err["type"] == "missing":
+        return "required key is missing"
+    if err["type"] == "union_tag_invalid":
+        ctx = err.get("ctx", {})
+        return f"unknown {ctx.get('discriminator', 'type')} {ctx.get('tag')!r}; expected one of {ctx.get('expected_tags')}"
+    return msg
+
+
+def parse_experiment(path: Path) -> tuple[ExperimentModel, _Lines]:
+    """Return the validated model of an experiment file, or raise ConfigError."""
+    data, lines = read_yaml(path)
+    try:
+        return ExperimentModel.model_validate(data), lines
+    except ValidationError as exc:
+        problems = []
+        for err in exc.errors():
+            clean, line = lines.resolve(tuple(err["loc"]))
+            where = f"{path}:{line}" if line is not None else str(path)
+            problems.append(f"{where}: {_format_path(clean)}: {_describe(dict(err))}")
+        raise ConfigError(problems) from None
+
+
+# --- domain objects ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ProbeSpec:
+    """A probe as the engine uses it: by pixel, or by visible normal (axis convention)."""
+
+    id: str
+    scene: str
+    pixel: tuple[int, int] | None = None
+    slant_axis_deg: float | None = None
+    tilt_axis_deg: float | None = None
+    surface: int = 0
+    near_px: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class ResolvedProbe:
+    """A probe with its point found in its scene."""
+
+    spec: ProbeSpec
+    point: ProbePoint
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A validated experiment as plain objects."""
+
+    name: str
+    seed: int
+    source: Path
+    model: ExperimentModel
+    camera: Camera
+    scenes: dict[str, Scene]
+    probes: tuple[ProbeSpec, ...]
+
+    def tracer(self, scene_id: str) -> SceneTracer:
+        """Return the float64 reference tracer of one scene."""
+        return SceneTracer(self.scenes[scene_id], self.camera)
+
+
+def _quadric(model: Any) -> Quadric:
+    if isinstance(model, GeneralModel):
+        clip = {k: (float(v[0]), float(v[1])) for k, v in (model.clip or {}).items()}
+        return make_general(model.coefficients.model_dump(), clip or None)
+    semi = [model.radius_px] if isinstance(model, SphereModel) else list(model.semi_axes_px)
+    clip = {k: (float(v[0]), float(v[1])) for k, v in (model.clip or {}).items()}
+    return make_surface(
+        model.type,
+        semi_axes=semi,
+        depth_scale=getattr(model, "depth_scale_px", None),
+        rotate_deg=[(a, float(d)) for a, d in model.rotate_deg],
+        translate=model.translate_px,
+        clip=clip or None,
+    )
+
+
+def _texture(m: TextureModel) -> Texture:
+    radius = m.dot_radius_px if m.dot_radius_px is not None else m.size_px / 4
+    return Texture(kind=m.kind, size_px=m.size_px, contrast=m.contrast, dot_radius_px=radius)
+
+
+def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, list[ResolvedProbe]]:
+    """Return the experiment of a file and its resolved probes, or raise ConfigError.
+
+    Checks beyond the schema: unique scene and probe ids, probes naming existing scenes and
+    surfaces, square pixels, surfaces that exist (real points, clip slabs keeping some of it),
+    a calibration table that exists, and (with `resolve`) every probe having a visible point.
+    """
+    model, lines = parse_experiment(path)
+    problems: list[str] = []
+
+    def add(loc: Loc, msg: str) -> None:
+        clean, line = lines.resolve(loc)
+        where = f"{path}:{line}" if line is not None else str(path)
+        problems.append(f"{where}: {_format_path(clean)}: {msg}")
+
+    d = model.display
+    camera: Camera | None = None
+    try:
+        camera = Camera.from_display(d.resolution_px, d.size_cm, d.viewing_distance_cm, d.eye_offset_px)
+    except CameraError as exc:
+        add(("display", "size_cm"), str(exc))
+    if isinstance(d.calibration, LutCalibration):
+        lut = (path.parent / d.calibration.lut_csv).resolve()
+        if not lut.is_file():
+            add(("display", "calibration", "lut_csv"), f"calibration table {lut} does not exist")
+
+    scenes: dict[str, Scene] = {}
+    for si, sm in enumerate(model.scenes):
+        if sm.id in scenes:
+            add(("scenes", si, "id"), f"duplicate scene id {sm.id!r}")
+            continue
+        surfaces = []
+        for qi, surf in enumerate(sm.surfaces):
+            try:
+                q = _quadric(surf)
+            except GeometryError as exc:
+                add(("scenes", si, "surfaces", qi), str(exc))
+                continue
+            mat = Material(albedo=surf.material.albedo, specular=surf.material.specular, shininess=surf.material.shininess)
+            surfaces.append(SceneSurface(q, mat, _texture(surf.texture)))
+        light = Light(sm.light.slant_deg, sm.light.tilt_deg, sm.light.ambient, sm.light.intensity)
+        scenes[sm.id] = Scene(sm.id, tuple(surfaces), light, sm.antialias, d.background_luminance)
+
+    specs: list[ProbeSpec] = []
+    seen: set[str] = set()
+    for pi, pm in enumerate(model.probes):
+        if pm.id in seen:
+            add(("probes", pi, "id"), f"duplicate probe id {pm.id!r}")
+        seen.add(pm.id)
+        if pm.scene not in scenes:
+            known = ", ".join(repr(s) for s in scenes) or "none"
+            add(("probes", pi, "scene"), f"no scene {pm.scene!r} (scenes: {known})")
+            continue
+        if isinstance(pm, PixelProbeModel):
+            w, h = d.resolution_px
+            if not (pm.pixel[0] < w and pm.pixel[1] < h):
+                add(("probes", pi, "pixel"), f"pixel {list(pm.pixel)} is outside the {w} x {h} screen")
+                continue
+            specs.append(ProbeSpec(pm.id, pm.scene, pixel=(pm.pixel[0], pm.pixel[1])))
+        else:
+            n_surf = len(next(s for s in model.scenes if s.id == pm.scene).surfaces)
+            if pm.surface >= n_surf:
+                add(("probes", pi, "surface"), f"scene {pm.scene!r} has {n_surf} surface(s); index {pm.surface} is out of range")
+                continue
+            specs.append(
+                ProbeSpec(pm.id, pm.scene, slant_axis_deg=pm.normal.slant_deg, tilt_axis_deg=pm.normal.tilt_deg,
+                          surface=pm.surface, near_px=pm.near_px)  # fmt: skip
+            )
+    if problems or camera is None:
+        raise ConfigError(problems)
+    exp = Experiment(model.name, model.seed, path, model, camera, scenes, tuple(specs))
+    resolved: list[ResolvedProbe] = []
+    if resolve:
+        index = {p.id: i for i, p in enumerate(model.probes)}
+        tracers: dict[str, SceneTracer] = {}
+        for spec in specs:
+            tracer = tracers.setdefault(spec.scene, exp.tracer(spec.scene))
+            try:
+                resolved.append(ResolvedProbe(spec, resolve_probe(tracer, spec)))
+            except ProbeError as exc:
+                add(("probes", index[spec.id]), f"probe {spec.id!r}: {exc}")
+        if problems:
+            raise ConfigError(problems)
+    return exp, resolved
+
+
+def resolve_probe(tracer: SceneTracer, spec: ProbeSpec) -> ProbePoint:
+    """Return the point of one probe in its scene (raises ProbeError)."""
+    if spec.pixel is not None:
+        return resolve_pixel(tracer, *spec.pixel)
+    assert spec.slant_axis_deg is not None and spec.tilt_axis_deg is not None
+    n = normal_from_slant_tilt_axis(spec.slant_axis_deg, spec.tilt_axis_deg)
+    return resolve_normal(tracer, spec.surface, np.asarray(n), spec.near_px)

@@ -1,0 +1,38 @@
+"""Writes data_schema/*.schema.json from the models: ``python -m app.schemas [DIR]``."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from app.config import ExperimentModel
+
+SCHEMA_DIR = Path(__file__).resolve().parent.parent / "data_schema"
+
+
+def experiment_schema() -> dict[str, Any]:
+    """Return the JSON Schema of the experiment file, generated from `ExperimentModel`."""
+    schema = ExperimentModel.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    return schema
+
+
+def render(schema: dict[str, Any]) -> str:
+    """Return the schema as the exact text stored in data_schema/."""
+    return json.dumps(schema, indent=2, sort_keys=True) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write the schemas into DIR (default: data_schema/ of the source tree)."""
+    args = sys.argv[1:] if argv is None else argv
+    out = Path(args[0]) if args else SCHEMA_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "experiment.schema.json").write_text(render(experiment_schema()), encoding="utf-8")
+    print(f"wrote {out / 'experiment.schema.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

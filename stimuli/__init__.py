@@ -1,0 +1,1 @@
+"""quadprobe's quadric engine: geometry, camera, reference kernel, orientation, probes."""
