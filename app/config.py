@@ -309,14 +309,22 @@ class _Lines:
         self.root = root
 
     def resolve(self, loc: Loc) -> tuple[Loc, int | None]:
-        """Return the path with pydantic's union tags dropped, and the line of its deepest node."""
+        """Return the path with pydantic's union tags dropped, and the line of its deepest node.
+
+        A tag is a name in the error's location that is not a key of the mapping it sits in,
+        while the next name is (or is a known tag with more path after it).
+        """
         node = self.root
         line = node.start_mark.line + 1 if node is not None else None
         clean: list[str | int] = []
-        for part in loc:
+        for pos, part in enumerate(loc):
+            nxt = loc[pos + 1] if pos + 1 < len(loc) else None
             if isinstance(node, yaml.MappingNode) and isinstance(part, str):
-                child = next((v for k, v in node.value if getattr(k, "value", None) == part), None)
+                keys = {getattr(k, "value", None): v for k, v in node.value}
+                if part not in keys and nxt is not None and (nxt in keys or part in _TAGS):
+                    continue  # a discriminated-union tag
                 clean.append(part)
+                child = keys.get(part)
                 if child is None:
                     node = None
                     continue
@@ -329,21 +337,18 @@ class _Lines:
                     line = node.start_mark.line + 1
                 else:
                     node = None
-            elif node is None:
-                if not (isinstance(part, str) and _is_tag(part)):
-                    clean.append(part)
-            # otherwise: a discriminated-union tag that is not a YAML key; skip it
+            elif isinstance(part, str) and part in _TAGS and nxt is not None:
+                continue
+            else:
+                clean.append(part)
+                node = None
         return tuple(clean), line
 
 
-def _is_tag(part: str) -> bool:
-    return part in {"pixel", "normal"} or "[" in part or part in _SURFACE_TAGS
-
-
-_SURFACE_TAGS = {
-    "sphere", "ellipsoid", "hyperboloid_one_sheet", "hyperboloid_two_sheets", "elliptic_cone",
-    "elliptic_cylinder", "hyperbolic_cylinder", "elliptic_paraboloid", "hyperbolic_paraboloid",
-    "parabolic_cylinder", "general", "sRGB", "BT.1886", "gamma", "lut",
+_TAGS = {
+    "pixel", "normal", "sphere", "ellipsoid", "hyperboloid_one_sheet", "hyperboloid_two_sheets",
+    "elliptic_cone", "elliptic_cylinder", "hyperbolic_cylinder", "elliptic_paraboloid",
+    "hyperbolic_paraboloid", "parabolic_cylinder", "general", "sRGB", "BT.1886", "gamma", "lut",
 }  # fmt: skip
 
 
@@ -397,7 +402,8 @@ def _describe(err: dict[str, Any]) -> str:
         return "required key is missing"
     if err["type"] == "union_tag_invalid":
         ctx = err.get("ctx", {})
-        return f"unknown {ctx.get('discriminator', 'type')} {ctx.get('tag')!r}; expected one of {ctx.get('expected_tags')}"
+        key = str(ctx.get("discriminator", "type")).strip("'")
+        return f"unknown {key} {ctx.get('tag')!r}; expected one of {ctx.get('expected_tags')}"
     return msg
 
 

@@ -30,6 +30,10 @@ FloatArray = NDArray[np.float64]
 #: while still telling a genuinely thin ellipsoid (axis ratio up to 1e5) from a cylinder.
 RANK_TOLERANCE = 1e-10
 
+#: A general ellipsoid whose eigenvalues agree to this relative tolerance is reported as a sphere
+#: (a sphere's coefficients, given to 16 digits, agree to about 1e-16).
+SPHERE_TOLERANCE = 1e-12
+
 SURFACE_TYPES = (
     "sphere",
     "ellipsoid",
@@ -496,9 +500,11 @@ def classify_general(coefficients: dict[str, float]) -> Quadric:
             return _reduced("elliptic_cone", Q, _order_axes(V, lam, "odd_last"), x0, magnitude, zero_k=True)
         npos = int(np.count_nonzero(-lam / k > 0))
         kind = {3: "ellipsoid", 2: "hyperboloid_one_sheet", 1: "hyperboloid_two_sheets"}.get(npos)
+        if kind == "ellipsoid" and float(np.ptp(lam)) <= SPHERE_TOLERANCE * scale:
+            kind = "sphere"
         if kind is None:
             raise GeometryError("general quadric has no real points (an imaginary ellipsoid)")
-        if kind == "ellipsoid":
+        if kind in ("ellipsoid", "sphere"):
             order = "as_is"
         elif kind == "hyperboloid_one_sheet":
             order = "negative_last"

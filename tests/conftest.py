@@ -4,6 +4,11 @@ import pytest
 
 @pytest.fixture(autouse=True)
 def _raise_on_float_errors():
-    old = np.seterr(all="raise")
+    """Division by zero, overflow and invalid operations raise in every test (STYLE 6).
+
+    Underflow is left alone: gradual underflow of products of tiny numbers is correctly
+    rounded and harmless to every result checked here.
+    """
+    old = np.seterr(all="raise", under="ignore")
     yield
     np.seterr(**old)
