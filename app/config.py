@@ -184,7 +184,12 @@ class GeneralModel(_Strict):
 
 
 Surface = Annotated[
-    SphereModel | ThreeAxisModel | CylinderModel | ParaboloidModel | ParabolicCylinderModel | GeneralModel,
+    SphereModel
+    | ThreeAxisModel
+    | CylinderModel
+    | ParaboloidModel
+    | ParabolicCylinderModel
+    | GeneralModel,
     Field(discriminator="type"),
 ]
 
@@ -346,19 +351,37 @@ class _Lines:
 
 
 _TAGS = {
-    "pixel", "normal", "sphere", "ellipsoid", "hyperboloid_one_sheet", "hyperboloid_two_sheets",
-    "elliptic_cone", "elliptic_cylinder", "hyperbolic_cylinder", "elliptic_paraboloid",
-    "hyperbolic_paraboloid", "parabolic_cylinder", "general", "sRGB", "BT.1886", "gamma", "lut",
-}  # fmt: skip
+    "pixel",
+    "normal",
+    "sphere",
+    "ellipsoid",
+    "hyperboloid_one_sheet",
+    "hyperboloid_two_sheets",
+    "elliptic_cone",
+    "elliptic_cylinder",
+    "hyperbolic_cylinder",
+    "elliptic_paraboloid",
+    "hyperbolic_paraboloid",
+    "parabolic_cylinder",
+    "general",
+    "sRGB",
+    "BT.1886",
+    "gamma",
+    "lut",
+}
 
 
-def _check_duplicate_keys(node: yaml.Node | None, path: Loc, problems: list[str], fname: str) -> None:
+def _check_duplicate_keys(
+    node: yaml.Node | None, path: Loc, problems: list[str], fname: str
+) -> None:
     if isinstance(node, yaml.MappingNode):
         seen: set[str] = set()
         for k, v in node.value:
             key = str(getattr(k, "value", k))
             if key in seen:
-                problems.append(f"{fname}:{k.start_mark.line + 1}: {_format_path((*path, key))}: duplicate key")
+                problems.append(
+                    f"{fname}:{k.start_mark.line + 1}: {_format_path((*path, key))}: duplicate key"
+                )
             seen.add(key)
             _check_duplicate_keys(v, (*path, key), problems, fname)
     elif isinstance(node, yaml.SequenceNode):
@@ -390,7 +413,12 @@ def read_yaml(path: Path) -> tuple[Any, _Lines]:
     if problems:
         raise ConfigError(problems)
     if not isinstance(data, dict):
-        raise ConfigError([f"{fname}: an experiment file must be a YAML mapping (key: value), not {type(data).__name__}"])
+        raise ConfigError(
+            [
+                f"{fname}: an experiment file must be a YAML mapping (key: value), "
+                f"not {type(data).__name__}"
+            ]
+        )
     return data, _Lines(node)
 
 
@@ -464,10 +492,12 @@ class Experiment:
 
 def _quadric(model: Any) -> Quadric:
     if isinstance(model, GeneralModel):
-        clip = {k: (float(v[0]), float(v[1])) for k, v in (model.clip or {}).items()}
+        clip: dict[str, tuple[float, float]] = {
+            str(k): (float(v[0]), float(v[1])) for k, v in (model.clip or {}).items()
+        }
         return make_general(model.coefficients.model_dump(), clip or None)
     semi = [model.radius_px] if isinstance(model, SphereModel) else list(model.semi_axes_px)
-    clip = {k: (float(v[0]), float(v[1])) for k, v in (model.clip or {}).items()}
+    clip = {str(k): (float(v[0]), float(v[1])) for k, v in (model.clip or {}).items()}
     return make_surface(
         model.type,
         semi_axes=semi,
@@ -501,7 +531,9 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
     d = model.display
     camera: Camera | None = None
     try:
-        camera = Camera.from_display(d.resolution_px, d.size_cm, d.viewing_distance_cm, d.eye_offset_px)
+        camera = Camera.from_display(
+            d.resolution_px, d.size_cm, d.viewing_distance_cm, d.eye_offset_px
+        )
     except CameraError as exc:
         add(("display", "size_cm"), str(exc))
     if isinstance(d.calibration, LutCalibration):
@@ -521,7 +553,11 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
             except GeometryError as exc:
                 add(("scenes", si, "surfaces", qi), str(exc))
                 continue
-            mat = Material(albedo=surf.material.albedo, specular=surf.material.specular, shininess=surf.material.shininess)
+            mat = Material(
+                albedo=surf.material.albedo,
+                specular=surf.material.specular,
+                shininess=surf.material.shininess,
+            )
             surfaces.append(SceneSurface(q, mat, _texture(surf.texture)))
         light = Light(sm.light.slant_deg, sm.light.tilt_deg, sm.light.ambient, sm.light.intensity)
         scenes[sm.id] = Scene(sm.id, tuple(surfaces), light, sm.antialias, d.background_luminance)
@@ -539,17 +575,30 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
         if isinstance(pm, PixelProbeModel):
             w, h = d.resolution_px
             if not (pm.pixel[0] < w and pm.pixel[1] < h):
-                add(("probes", pi, "pixel"), f"pixel {list(pm.pixel)} is outside the {w} x {h} screen")
+                add(
+                    ("probes", pi, "pixel"),
+                    f"pixel {list(pm.pixel)} is outside the {w} x {h} screen",
+                )
                 continue
             specs.append(ProbeSpec(pm.id, pm.scene, pixel=(pm.pixel[0], pm.pixel[1])))
         else:
             n_surf = len(next(s for s in model.scenes if s.id == pm.scene).surfaces)
             if pm.surface >= n_surf:
-                add(("probes", pi, "surface"), f"scene {pm.scene!r} has {n_surf} surface(s); index {pm.surface} is out of range")
+                add(
+                    ("probes", pi, "surface"),
+                    f"scene {pm.scene!r} has {n_surf} surface(s); "
+                    f"index {pm.surface} is out of range",
+                )
                 continue
             specs.append(
-                ProbeSpec(pm.id, pm.scene, slant_axis_deg=pm.normal.slant_deg, tilt_axis_deg=pm.normal.tilt_deg,
-                          surface=pm.surface, near_px=pm.near_px)  # fmt: skip
+                ProbeSpec(
+                    pm.id,
+                    pm.scene,
+                    slant_axis_deg=pm.normal.slant_deg,
+                    tilt_axis_deg=pm.normal.tilt_deg,
+                    surface=pm.surface,
+                    near_px=pm.near_px,
+                )
             )
     if problems or camera is None:
         raise ConfigError(problems)

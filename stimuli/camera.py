@@ -85,11 +85,13 @@ class Camera:
 
     @property
     def axis_px(self) -> tuple[float, float]:
-        """Return the image coordinates (x right, y down) where the optical axis meets the screen."""
+        """Return the image point (x right, y down) where the optical axis meets the screen."""
         return (self.width / 2 + self.eye_offset[0], self.height / 2 - self.eye_offset[1])
 
     def ray_directions(
-        self, i: NDArray[np.integer] | NDArray[np.floating], j: NDArray[np.integer] | NDArray[np.floating]
+        self,
+        i: NDArray[np.integer] | NDArray[np.floating],
+        j: NDArray[np.integer] | NDArray[np.floating],
     ) -> FloatArray:
         """Return the rays d (..., 3) through the centres of pixels (i, j) (Eq. 5), float64."""
         cx, cy = self.axis_px

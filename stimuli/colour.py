@@ -66,7 +66,9 @@ def load_lut(path: Path) -> DisplayEncoding:
     except (OSError, ValueError) as exc:
         raise CalibrationError(f"{path}: cannot read calibration table: {exc}") from None
     if table.shape[0] < 2 or table.shape[1] != 2:
-        raise CalibrationError(f"{path}: needs rows of 'code value, cd/m^2' (two columns, two rows or more)")
+        raise CalibrationError(
+            f"{path}: needs rows of 'code value, cd/m^2' (two columns, two rows or more)"
+        )
     code, cd = table[:, 0], table[:, 1]
     order = np.argsort(code)
     code, cd = code[order], cd[order]

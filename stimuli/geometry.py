@@ -16,8 +16,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
 from fractions import Fraction
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -74,7 +74,8 @@ class Clip:
 
     def inside(self, coords: FloatArray) -> NDArray[np.bool_]:
         """Return whether clip-frame coordinates (..., 3) lie inside every slab."""
-        return np.all((coords >= self.lo) & (coords <= self.hi), axis=-1)
+        inside: NDArray[np.bool_] = np.all((coords >= self.lo) & (coords <= self.hi), axis=-1)
+        return inside
 
 
 @dataclass(frozen=True)
@@ -142,7 +143,8 @@ class Quadric:
     def value(self, points: FloatArray) -> FloatArray:
         """Return f at eye-frame points (..., 3), in the local form (zero on the surface)."""
         u = self.to_local(points)
-        return np.einsum("...i,ij,...j->...", u, self.A, u) + 2.0 * u @ self.g + self.k
+        f: FloatArray = np.einsum("...i,ij,...j->...", u, self.A, u) + 2.0 * u @ self.g + self.k
+        return f
 
     def gradient(self, points: FloatArray) -> FloatArray:
         """Return the gradient of f (Eq. 7) at eye-frame points (..., 3), in the eye frame."""
@@ -335,7 +337,9 @@ def canonical_coefficients(
         a, b = _positive_lengths("semi_axes_px", semi_axes, 2)
         sv = 1.0 if kind == "elliptic_paraboloid" else -1.0
         return np.array([1 / (a * a), sv / (b * b), 0.0]), g, 0.0
-    raise GeometryError(f"unknown surface type {kind!r}; expected one of {', '.join(SURFACE_TYPES)}")
+    raise GeometryError(
+        f"unknown surface type {kind!r}; expected one of {', '.join(SURFACE_TYPES)}"
+    )
 
 
 def _clip_bounds(
@@ -468,7 +472,9 @@ def classify_general(coefficients: dict[str, float]) -> Quadric:
     h_null = V[:, ~nonzero].T @ h if rank < 3 else np.zeros(0)
     magnitude = float(abs(x0 @ A @ x0) + 2 * abs(b @ x0) + abs(Q[3, 3]))
     linear_scale = float(np.linalg.norm(b)) + scale * float(np.linalg.norm(x0))
-    has_linear = rank < 3 and float(np.linalg.norm(h_null)) > RANK_TOLERANCE * max(linear_scale, 1e-300)
+    has_linear = rank < 3 and float(np.linalg.norm(h_null)) > RANK_TOLERANCE * max(
+        linear_scale, 1e-300
+    )
 
     if has_linear:
         # paraboloid or parabolic cylinder: w along the null-space part of the gradient
@@ -497,13 +503,16 @@ def classify_general(coefficients: dict[str, float]) -> Quadric:
         if zero_k:
             if pos in (0, 3):
                 raise GeometryError("general quadric has a single real point (a point cone)")
-            return _reduced("elliptic_cone", Q, _order_axes(V, lam, "odd_last"), x0, magnitude, zero_k=True)
+            return _reduced(
+                "elliptic_cone", Q, _order_axes(V, lam, "odd_last"), x0, magnitude, zero_k=True
+            )
         npos = int(np.count_nonzero(-lam / k > 0))
-        kind = {3: "ellipsoid", 2: "hyperboloid_one_sheet", 1: "hyperboloid_two_sheets"}.get(npos)
+        central = {3: "ellipsoid", 2: "hyperboloid_one_sheet", 1: "hyperboloid_two_sheets"}
+        if npos not in central:
+            raise GeometryError("general quadric has no real points (an imaginary ellipsoid)")
+        kind = central[npos]
         if kind == "ellipsoid" and float(np.ptp(lam)) <= SPHERE_TOLERANCE * scale:
             kind = "sphere"
-        if kind is None:
-            raise GeometryError("general quadric has no real points (an imaginary ellipsoid)")
         if kind in ("ellipsoid", "sphere"):
             order = "as_is"
         elif kind == "hyperboloid_one_sheet":

@@ -34,7 +34,8 @@ def visible_normal(gradient: ArrayLike, point: ArrayLike) -> FloatArray:
     norm = np.linalg.norm(g, axis=-1, keepdims=True)
     n = g / norm
     facing = np.sum(n * x, axis=-1, keepdims=True)
-    return np.where(facing > 0, -n, n)
+    out: FloatArray = np.where(facing > 0, -n, n)
+    return out
 
 
 def _tilt_deg(y: FloatArray, x: FloatArray, slant_deg: FloatArray) -> FloatArray:
@@ -69,7 +70,9 @@ def slant_tilt_view(normal: ArrayLike, point: ArrayLike) -> tuple[FloatArray, Fl
     cx = pz * ny - py * nz
     cy = px * nz - pz * nx
     cz = py * nx - px * ny
-    slant = np.degrees(np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), -(nx * px + ny * py + nz * pz)))
+    slant = np.degrees(
+        np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), -(nx * px + ny * py + nz * pz))
+    )
     ty = ny * pz - py * nz
     tx = nx * pz - px * nz
     return slant, _tilt_deg(ty, tx, slant)
@@ -82,7 +85,9 @@ def normal_from_slant_tilt_axis(slant_deg: ArrayLike, tilt_deg: ArrayLike) -> Fl
     """
     s = np.radians(np.asarray(slant_deg, dtype=np.float64))
     t = np.radians(np.nan_to_num(np.asarray(tilt_deg, dtype=np.float64), nan=0.0))
-    return np.stack(np.broadcast_arrays(np.sin(s) * np.cos(t), np.sin(s) * np.sin(t), -np.cos(s)), axis=-1)
+    return np.stack(
+        np.broadcast_arrays(np.sin(s) * np.cos(t), np.sin(s) * np.sin(t), -np.cos(s)), axis=-1
+    )
 
 
 def normal_from_slant_tilt_view(
@@ -121,4 +126,5 @@ def normal_from_slant_tilt_view(
     beta = (ax * st - ay * ct) / det
     m = alpha[..., None] * a + beta[..., None] * b
     m /= np.linalg.norm(m, axis=-1, keepdims=True)
-    return np.cos(s)[..., None] * e + np.sin(s)[..., None] * m
+    out: FloatArray = np.cos(s)[..., None] * e + np.sin(s)[..., None] * m
+    return out

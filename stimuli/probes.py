@@ -54,7 +54,9 @@ class ProbePoint:
     tilt_axis_deg: float
 
 
-def _probe_point(surface: int, image_xy: tuple[float, float], point: FloatArray, normal: FloatArray) -> ProbePoint:
+def _probe_point(
+    surface: int, image_xy: tuple[float, float], point: FloatArray, normal: FloatArray
+) -> ProbePoint:
     sv, tv = slant_tilt_view(normal, point)
     sa, ta = slant_tilt_axis(normal)
     return ProbePoint(surface, image_xy, point, normal, float(sv), float(tv), float(sa), float(ta))
@@ -122,7 +124,9 @@ class Candidates:
 def candidates_with_normal(q: Quadric, n: FloatArray) -> Candidates:
     """Return every point of q where the gradient is parallel to the unit normal n (eye frame)."""
     if q.kind in ("plane", "intersecting_planes", "parallel_planes"):
-        return Candidates([], [], f"a {q.kind.replace('_', ' ')} has one orientation per plane; use a pixel probe")
+        return Candidates(
+            [], [], f"a {q.kind.replace('_', ' ')} has one orientation per plane; use a pixel probe"
+        )
     lam, g, k = _canonical(q)
     nl = q.rotation.T @ n  # n in the local frame
     null = lam == 0.0
@@ -141,7 +145,7 @@ def candidates_with_normal(q: Quadric, n: FloatArray) -> Candidates:
         pts = []
         for rho in (math.sqrt(r2), -math.sqrt(r2)):
             # Eq. 11 in the principal frame, where A is (nearly) diagonal: u = rho A^-1 n
-            u = np.linalg.solve(q.A, rho * nl)
+            u = np.asarray(np.linalg.solve(q.A, rho * nl), dtype=np.float64)
             pts.append(q.to_eye(u))
         return Candidates(pts, [])
     linear = null & (g != 0.0)
@@ -149,7 +153,9 @@ def candidates_with_normal(q: Quadric, n: FloatArray) -> Candidates:
         # paraboloids and the parabolic cylinder: the gradient's axial part is fixed
         w = int(np.flatnonzero(linear)[0])
         if abs(nl[w]) <= CONSTRAINT_TOLERANCE:
-            return Candidates([], [], "that orientation is reached only at infinity on this surface")
+            return Candidates(
+                [], [], "that orientation is reached only at infinity on this surface"
+            )
         rho = g[w] / nl[w]
         free = null & ~linear
         if free.any() and abs(nl[free]).max() > CONSTRAINT_TOLERANCE:
@@ -164,7 +170,9 @@ def candidates_with_normal(q: Quadric, n: FloatArray) -> Candidates:
     # cylinders: normals perpendicular to the axis only; the points form two lines
     w = int(np.flatnonzero(null)[0])
     if abs(nl[w]) > CONSTRAINT_TOLERANCE:
-        return Candidates([], [], "a cylinder's normals are perpendicular to its axis; this one is not")
+        return Candidates(
+            [], [], "a cylinder's normals are perpendicular to its axis; this one is not"
+        )
     nl = nl.copy()
     nl[w] = 0.0
     denom = float(np.sum(nl * nl * inv_lam))
@@ -206,12 +214,15 @@ def _visibility(
         elif not bool(q.inside_clip(x)):
             ok[m], reasons[m] = False, "clipped away"
         elif not bool(cam.on_screen(img[m])):
-            ok[m], reasons[m] = False, f"off screen (at image x, y = {img[m][0]:.1f}, {img[m][1]:.1f})"
+            ok[m], reasons[m] = (
+                False,
+                f"off screen (at image x, y = {img[m][0]:.1f}, {img[m][1]:.1f})",
+            )
     idx = np.flatnonzero(ok)
     if idx.size:
         hits = tracer.trace(img[idx, 0], img[idx, 1], shading=False)
         t_pt = pts[idx, 2] / cam.z_p
-        for r, m in enumerate(idx):
+        for r, m in enumerate(idx.tolist()):
             s = int(hits.surface[r])
             same = s == index and abs(hits.t[r] - t_pt[r]) <= SAME_HIT_TOLERANCE * t_pt[r]
             if not same:
@@ -273,7 +284,9 @@ def resolve_normal(
         If no such visible point exists; the message gives the reason.
     """
     if not 0 <= index < len(tracer.scene.surfaces):
-        raise ProbeError(f"surface index {index} is out of range (the scene has {len(tracer.scene.surfaces)})")
+        raise ProbeError(
+            f"surface index {index} is out of range (the scene has {len(tracer.scene.surfaces)})"
+        )
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)
     q = tracer.scene.surfaces[index].quadric

@@ -105,7 +105,9 @@ class PreparedSurface:
     bounds: tuple[int, int, int, int]
 
 
-def _exact_local_expansion(q: Quadric, u1: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+def _exact_local_expansion(
+    q: Quadric, u1: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], float]:
     """Return (A u1 + g, f(u1)) of the local equation, computed exactly and rounded once."""
     A = [[Fraction(float(v)) for v in row] for row in q.A]
     u = [Fraction(float(v)) for v in u1]
@@ -125,7 +127,9 @@ def screen_bounds(q: Quadric, camera: Camera) -> tuple[int, int, int, int]:
     """
     full = (0, camera.width, 0, camera.height)
     boxes: list[NDArray[np.float64]] = []
-    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64)
+    corners = np.array(
+        [[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64
+    )
     if q.is_bounded():
         local = q.extent_lo + corners * (q.extent_hi - q.extent_lo)
         boxes.append(q.to_eye(local))
@@ -305,7 +309,9 @@ def ray_origin(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
     )
 
 
-def quadratic_coefficients(o: Vec3, d: Vec3, k: KernelConstants) -> tuple[FloatArray, FloatArray, FloatArray]:
+def quadratic_coefficients(
+    o: Vec3, d: Vec3, k: KernelConstants
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Return (a, b, c) of f(x1 + o + s d) = a s^2 + 2 b s + c in the local frame (Eq. 6)."""
     Ad = _matvec(k.A, d)
     Ao = _matvec(k.A, o)
@@ -334,7 +340,9 @@ def solve_quadratic(
         Ap = _matvec(k.A, p)
         gp = (Ap[0] + k.h1[0], Ap[1] + k.h1[1], Ap[2] + k.h1[2])
         b_s = np.where(shift, _dot(d, gp), b)
-        c_s = np.where(shift, k.f1 + _dot(p, (gp[0] + k.h1[0], gp[1] + k.h1[1], gp[2] + k.h1[2])), c)
+        c_s = np.where(
+            shift, k.f1 + _dot(p, (gp[0] + k.h1[0], gp[1] + k.h1[1], gp[2] + k.h1[2])), c
+        )
         disc = b_s * b_s - a * c_s
         real = disc >= 0
         root = np.sqrt(np.where(real, disc, 0))
@@ -501,9 +509,17 @@ class GBuffer:
     def arrays(self) -> dict[str, NDArray[np.generic]]:
         """Return the G-buffer as the named full-screen arrays of the .npz contract."""
         names = (
-            "hit", "surface", "t", "point", "normal", "slant_deg", "tilt_deg",
-            "slant_axis_deg", "tilt_axis_deg", "luminance",
-        )  # fmt: skip
+            "hit",
+            "surface",
+            "t",
+            "point",
+            "normal",
+            "slant_deg",
+            "tilt_deg",
+            "slant_axis_deg",
+            "tilt_axis_deg",
+            "luminance",
+        )
         out = {n: self.full(n) for n in names}
         out["render_ms"] = np.array(self.render_ms)
         return out
@@ -521,7 +537,7 @@ class RayHits:
     luminance: NDArray[np.float64]
 
 
-def _take(v: Vec3, idx: NDArray[np.intp] | slice) -> Vec3:
+def _take(v: Vec3, idx: NDArray[np.intp] | NDArray[np.bool_] | slice) -> Vec3:
     return (v[0][idx], v[1][idx], v[2][idx])
 
 
@@ -598,14 +614,15 @@ class SceneTracer:
         lum = np.empty(n, dtype=np.float64)
         lum.fill(self.scene.background_luminance)
         for idx, sel, hits in per_surface:
-            won_local = best[sel] == idx
-            if not won_local.any():
+            won = best[sel] == idx
+            if not won.any():
                 continue
-            if won_local.all():
-                won_local = slice(None)  # type: ignore[assignment]
-                rows = sel
+            won_local: NDArray[np.bool_] | slice
+            if won.all():
+                won_local, rows = slice(None), sel
             else:
-                rows = np.flatnonzero(won_local) if isinstance(sel, slice) else sel[won_local]
+                won_local = won
+                rows = np.flatnonzero(won) if isinstance(sel, slice) else sel[won]
             if isinstance(hits, SurfaceHits):
                 k = self.constants[idx]
                 o = _take(hits.o, won_local)
@@ -634,7 +651,7 @@ class SceneTracer:
                 view = -np.stack(_take(direction, rows), axis=-1)
                 lum[rows] = shade(
                     np.stack(nv, axis=-1),
-                    view,
+                    view.astype(np.float64),
                     np.stack(lp, axis=-1),
                     self.scene.light,
                     surf.material,
@@ -664,7 +681,9 @@ def _union(rects: list[tuple[int, int, int, int]]) -> tuple[int, int, int, int]:
     )
 
 
-def _empty(shape: tuple[int, ...], fill: float, dtype: type[np.generic] = np.float64) -> NDArray[np.generic]:
+def _empty(
+    shape: tuple[int, ...], fill: float, dtype: type[np.generic] = np.float64
+) -> NDArray[np.generic]:
     # np.empty + fill is several times faster than np.full for NaN on large arrays
     out = np.empty(shape, dtype=dtype)
     out.fill(fill)

@@ -29,7 +29,8 @@ def texture_albedo(texture: Texture, albedo: float, local: FloatArray) -> FloatA
     cell = local / texture.size_px
     if texture.kind == "checker":
         parity = np.sum(np.floor(cell), axis=-1) % 2.0
-        return albedo * (1.0 - texture.contrast * parity)
+        checker: FloatArray = albedo * (1.0 - texture.contrast * parity)
+        return checker
     if texture.kind == "dots":
         nearest = cell - np.round(cell)
         inside = np.sum(nearest * nearest, axis=-1) * texture.size_px**2 <= texture.dot_radius_px**2
@@ -60,5 +61,7 @@ def shade(
         half = v + ld
         half /= np.linalg.norm(half, axis=-1, keepdims=True)
         n_dot_h = np.maximum(np.sum(normal * half, axis=-1), 0.0)
-        lum = lum + material.specular * light.intensity * n_dot_h**material.shininess * (n_dot_l > 0)
+        lum = lum + material.specular * light.intensity * n_dot_h**material.shininess * (
+            n_dot_l > 0
+        )
     return np.clip(lum, 0.0, 1.0).astype(dtype)

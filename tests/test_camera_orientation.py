@@ -96,13 +96,17 @@ def test_slant_tilt_round_trips(slant, tilt, x, y, z) -> None:
     s, t = slant_tilt_axis(n)
     assert abs(float(s) - slant) <= 1e-9
     if slant > 1e-6:
-        assert abs((float(t) - tilt + 180) % 360 - 180) <= 1e-9 / math.sin(math.radians(slant)) + 1e-9
+        assert (
+            abs((float(t) - tilt + 180) % 360 - 180) <= 1e-9 / math.sin(math.radians(slant)) + 1e-9
+        )
     p = np.array([x, y, z])
     nv = normal_from_slant_tilt_view(slant, tilt, p)
     sv, tv = slant_tilt_view(nv, p)
     assert abs(float(sv) - slant) <= 1e-9
     if slant > 1e-6:
-        assert abs((float(tv) - tilt + 180) % 360 - 180) <= 1e-9 / math.sin(math.radians(slant)) + 1e-9
+        assert (
+            abs((float(tv) - tilt + 180) % 360 - 180) <= 1e-9 / math.sin(math.radians(slant)) + 1e-9
+        )
     assert float(nv @ (-p)) > 0  # a view slant below 90 faces the eye
 
 

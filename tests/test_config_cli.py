@@ -44,17 +44,22 @@ def test_bundled_experiments_exist() -> None:
 
 def test_schema_file_is_current() -> None:
     stored = (SCHEMA_DIR / "experiment.schema.json").read_text()
-    assert stored == render(experiment_schema()), "data_schema is stale: run `python -m app.schemas`"
+    assert stored == render(experiment_schema()), (
+        "data_schema is stale: run `python -m app.schemas`"
+    )
 
 
 def test_general_surface_reports_its_class(tmp_path: Path) -> None:
-    scene = textwrap.indent(textwrap.dedent("""\
+    scene = textwrap.indent(
+        textwrap.dedent("""\
         - id: quadric
           surfaces:
             - type: general
               coefficients: {a11: 1.5625e-4, a22: 2.7778e-4, a33: 4.0e-4, a12: 0, a13: 0, a23: 0,
                              a14: 0, a24: 0, a34: -1.2, a44: 3599.0}
-        """), "  ")
+        """),
+        "  ",
+    )
     p = _edit(tmp_path, "  - id: saddle\n", scene + "  - id: saddle\n")
     code, out, err = run("validate", str(p))
     assert code == 0, err
@@ -104,7 +109,7 @@ BROKEN = [
 @pytest.mark.parametrize(("old", "new", "message"), BROKEN, ids=[m for _, _, m in BROKEN])
 def test_broken_experiment_files(tmp_path: Path, old: str, new: str, message: str) -> None:
     path = _edit(tmp_path, old, new)
-    code, out, err = run("validate", str(path))
+    code, _out, err = run("validate", str(path))
     assert code == 2
     assert message in err, err
     assert "Traceback" not in err
@@ -148,7 +153,9 @@ def test_missing_file_and_bad_arguments(tmp_path: Path) -> None:
 
 def test_render_writes_the_gbuffer_contract(tmp_path: Path) -> None:
     npz, png = tmp_path / "out" / "egg.npz", tmp_path / "out" / "egg.png"
-    code, out, err = run("render", str(DEMO), "--scene", "egg", "--gbuffer", str(npz), "--png", str(png))
+    code, _out, err = run(
+        "render", str(DEMO), "--scene", "egg", "--gbuffer", str(npz), "--png", str(png)
+    )
     assert code == 0, err
     g = np.load(npz)
     H, W = 1080, 1920
@@ -175,7 +182,9 @@ def test_render_writes_the_gbuffer_contract(tmp_path: Path) -> None:
 
 
 def test_render_repeat_prints_json() -> None:
-    code, out, err = run("render", str(DEMO), "--scene", "egg", "--repeat", "2", "--precision", "fp32")
+    code, out, err = run(
+        "render", str(DEMO), "--scene", "egg", "--repeat", "2", "--precision", "fp32"
+    )
     assert code == 0, err
     row = json.loads(out.strip().splitlines()[-1])
     assert row["repeat"] == 2 and row["precision"] == "fp32" and row["median_ms"] > 0
@@ -183,7 +192,7 @@ def test_render_repeat_prints_json() -> None:
 
 def test_probes_csv(tmp_path: Path) -> None:
     path = tmp_path / "probes.csv"
-    code, out, err = run("probes", str(DEMO), "--out", str(path))
+    code, _out, err = run("probes", str(DEMO), "--out", str(path))
     assert code == 0, err
     with path.open() as f:
         rows = list(csv.DictReader(f))

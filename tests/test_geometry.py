@@ -54,12 +54,20 @@ def test_eq4_rotation_about_z_is_rotate_deg_minus_theta(theta: float) -> None:
 
 def test_rotations_follow_design_matrices() -> None:
     c, s = math.cos(math.radians(20)), math.sin(math.radians(20))
-    np.testing.assert_allclose(axis_rotation("x", 20), [[1, 0, 0], [0, c, -s], [0, s, c]], rtol=0, atol=1e-16)
-    np.testing.assert_allclose(axis_rotation("y", 20), [[c, 0, s], [0, 1, 0], [-s, 0, c]], rtol=0, atol=1e-16)
-    np.testing.assert_allclose(axis_rotation("z", 20), [[c, -s, 0], [s, c, 0], [0, 0, 1]], rtol=0, atol=1e-16)
+    np.testing.assert_allclose(
+        axis_rotation("x", 20), [[1, 0, 0], [0, c, -s], [0, s, c]], rtol=0, atol=1e-16
+    )
+    np.testing.assert_allclose(
+        axis_rotation("y", 20), [[c, 0, s], [0, 1, 0], [-s, 0, c]], rtol=0, atol=1e-16
+    )
+    np.testing.assert_allclose(
+        axis_rotation("z", 20), [[c, -s, 0], [s, c, 0], [0, 0, 1]], rtol=0, atol=1e-16
+    )
     # applied in the listed order: first about z, then about x
     R = pose_rotation([("z", 30), ("x", 10)])
-    np.testing.assert_allclose(R, axis_rotation("x", 10) @ axis_rotation("z", 30), rtol=0, atol=1e-16)
+    np.testing.assert_allclose(
+        R, axis_rotation("x", 10) @ axis_rotation("z", 30), rtol=0, atol=1e-16
+    )
     # [[z, 30]] turns the surface counter-clockwise as seen: the u axis goes up and to the right
     u = pose_rotation([("z", 30)])[:, 0]
     assert u[0] > 0 and u[1] > 0
@@ -67,7 +75,9 @@ def test_rotations_follow_design_matrices() -> None:
 
 
 def test_translation_moves_the_centre_and_q_matches_the_local_form() -> None:
-    q = make_surface("ellipsoid", semi_axes=[80, 60, 50], rotate_deg=[("y", 40)], translate=[10, 20, 2400])
+    q = make_surface(
+        "ellipsoid", semi_axes=[80, 60, 50], rotate_deg=[("y", 40)], translate=[10, 20, 2400]
+    )
     rng = np.random.default_rng(0)
     x = rng.normal(size=(20, 3)) * 100 + [10, 20, 2400]
     X = np.column_stack([x, np.ones(20)])
@@ -113,14 +123,18 @@ def _ratio(g, q) -> float:
     ],
 )
 def test_general_quadrics_without_a_surface_are_errors(coeffs, message) -> None:
-    full = dict.fromkeys(("a11", "a22", "a33", "a12", "a13", "a23", "a14", "a24", "a34", "a44"), 0.0)
+    full = dict.fromkeys(
+        ("a11", "a22", "a33", "a12", "a13", "a23", "a14", "a24", "a34", "a44"), 0.0
+    )
     full.update(coeffs)
     with pytest.raises(GeometryError, match=message):
         classify_general(full)
 
 
 def test_general_planar_kinds() -> None:
-    full = dict.fromkeys(("a11", "a22", "a33", "a12", "a13", "a23", "a14", "a24", "a34", "a44"), 0.0)
+    full = dict.fromkeys(
+        ("a11", "a22", "a33", "a12", "a13", "a23", "a14", "a24", "a34", "a44"), 0.0
+    )
     assert classify_general({**full, "a34": 1.0, "a44": -2000.0}).kind == "plane"
     assert classify_general({**full, "a11": 1.0, "a22": -1.0}).kind == "intersecting_planes"
     assert classify_general({**full, "a11": 1.0, "a44": -100.0}).kind == "parallel_planes"
@@ -128,8 +142,12 @@ def test_general_planar_kinds() -> None:
 
 def test_general_paraboloid_vertex_and_clip() -> None:
     # z = 2400 + (x^2 + y^2) / 100 as a general quadric: x^2 + y^2 - 100 z + 240000 = 0
-    full = dict.fromkeys(("a11", "a22", "a33", "a12", "a13", "a23", "a14", "a24", "a34", "a44"), 0.0)
-    q = make_general({**full, "a11": 1.0, "a22": 1.0, "a34": -50.0, "a44": 240000.0}, {"z": (2400.0, 2600.0)})
+    full = dict.fromkeys(
+        ("a11", "a22", "a33", "a12", "a13", "a23", "a14", "a24", "a34", "a44"), 0.0
+    )
+    q = make_general(
+        {**full, "a11": 1.0, "a22": 1.0, "a34": -50.0, "a44": 240000.0}, {"z": (2400.0, 2600.0)}
+    )
     assert q.kind == "elliptic_paraboloid"
     np.testing.assert_allclose(q.center, [0, 0, 2400], atol=1e-9)
     assert q.clip is not None and q.clip.frame == "eye"
@@ -144,7 +162,11 @@ def test_general_paraboloid_vertex_and_clip() -> None:
         ("elliptic_paraboloid", {"semi_axes": [80, 60]}, "depth_scale_px"),
         ("ellipsoid", {"semi_axes": [80, 60, 50], "translate": [0, 0, float("inf")]}, "finite"),
         ("ellipsoid", {"semi_axes": [80, 60, 50], "clip": {"w": (10, 5)}}, "lo < hi"),
-        ("ellipsoid", {"semi_axes": [80, 60, 50], "clip": {"w": (60, 70)}}, "no point of the surface"),
+        (
+            "ellipsoid",
+            {"semi_axes": [80, 60, 50], "clip": {"w": (60, 70)}},
+            "no point of the surface",
+        ),
         ("cube", {"semi_axes": [1]}, "unknown surface type"),
     ],
 )
@@ -154,7 +176,9 @@ def test_impossible_named_surfaces_are_errors(kind, kwargs, message) -> None:
 
 
 def test_extent_boxes_of_clipped_unbounded_types() -> None:
-    h = make_surface("hyperboloid_one_sheet", semi_axes=[60, 60, 80], translate=[0, 0, 0], clip={"w": (-80, 80)})
+    h = make_surface(
+        "hyperboloid_one_sheet", semi_axes=[60, 60, 80], translate=[0, 0, 0], clip={"w": (-80, 80)}
+    )
     # at |w| = c the radius is a sqrt(2)
     np.testing.assert_allclose(h.extent_hi, [60 * math.sqrt(2), 60 * math.sqrt(2), 80], rtol=1e-12)
     p = make_surface("elliptic_paraboloid", semi_axes=[80, 60], depth_scale=100.0, translate=[0, 0, 0],

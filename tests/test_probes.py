@@ -39,7 +39,9 @@ def test_orientation_probe_round_trip(case: Case) -> None:
         got = visible_normal(q.gradient(p.point), p.point)
         assert angle_deg(got, n) <= PROBE_NORMAL_TOL_DEG
         # the probe point lies on the surface: |f| relative to |grad f| |x| at rounding level
-        assert abs(float(q.value(p.point))) <= 1e-9 * float(np.linalg.norm(q.gradient(p.point))) * np.linalg.norm(p.point)
+        assert abs(float(q.value(p.point))) <= 1e-9 * float(
+            np.linalg.norm(q.gradient(p.point))
+        ) * np.linalg.norm(p.point)
         # the same point as the pixel's (unique for closed surfaces, nearest the hint on lines)
         assert math.dist(p.image_xy, pixel) <= 1e-6
 
@@ -58,13 +60,20 @@ def test_eq9_equals_eq10_for_ellipsoids() -> None:
 
 def test_eq9_holds_on_the_translated_rotated_matrix() -> None:
     """D1 = R^2 D2 with the full (rotated, translated) Q gives the R of the centred form."""
-    q = make_surface("ellipsoid", semi_axes=[80, 60, 50], rotate_deg=[("z", 30), ("x", 10)], translate=[20, -10, 600])
+    q = make_surface(
+        "ellipsoid",
+        semi_axes=[80, 60, 50],
+        rotate_deg=[("z", 30), ("x", 10)],
+        translate=[20, -10, 600],
+    )
     n = normal_from_slant_tilt_axis(35.0, 120.0)
     Qc = np.zeros((4, 4))
     Qc[:3, :3] = q.rotation @ q.A @ q.rotation.T
     Qc[3, 3] = -1.0
     # the full Q's R^2 is (b^T A^-1 b - c) / n^T A^-1 n; with x0 = centre it equals the centred one
-    assert tangent_scale_squared(q.homogeneous, n) == pytest.approx(tangent_scale_squared(Qc, n), rel=1e-9)
+    assert tangent_scale_squared(q.homogeneous, n) == pytest.approx(
+        tangent_scale_squared(Qc, n), rel=1e-9
+    )
 
 
 def test_probe_on_the_visible_front_of_an_ellipsoid() -> None:
@@ -113,7 +122,9 @@ def test_clipped_probe_says_clipped() -> None:
 
 
 def test_no_such_orientation() -> None:
-    q = make_surface("elliptic_cylinder", semi_axes=[80, 50], translate=[0, 0, 2400], clip={"w": (-200, 200)})
+    q = make_surface(
+        "elliptic_cylinder", semi_axes=[80, 50], translate=[0, 0, 2400], clip={"w": (-200, 200)}
+    )
     # axis along z: normals must be perpendicular to z, slant 0 (along z) is impossible
     with pytest.raises(ProbeError, match="perpendicular to its axis"):
         resolve_normal(_tracer(q), 0, normal_from_slant_tilt_axis(0.0, 0.0), near_px=(960, 540))

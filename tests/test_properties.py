@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 
 from stimuli.camera import Camera
 from stimuli.geometry import GeometryError, make_surface
-from stimuli.reference import SceneTracer, render_gbuffer
+from stimuli.reference import render_gbuffer
 from stimuli.scene import Scene, SceneSurface
 from tests import truth
 from tests.truth import truth_surface_from_spec
@@ -52,8 +52,15 @@ def surfaces(draw):
     n_axes, has_depth = SPECS[kind]
     semi = [draw(st.floats(20.0, 300.0)) for _ in range(n_axes)]
     depth = draw(st.floats(50.0, 300.0)) if has_depth else None
-    rot = [(draw(st.sampled_from("xyz")), draw(st.floats(-180.0, 180.0))) for _ in range(draw(st.integers(0, 3)))]
-    translate = [draw(st.floats(-200.0, 200.0)), draw(st.floats(-150.0, 150.0)), draw(st.floats(1500.0, 6000.0))]
+    rot = [
+        (draw(st.sampled_from("xyz")), draw(st.floats(-180.0, 180.0)))
+        for _ in range(draw(st.integers(0, 3)))
+    ]
+    translate = [
+        draw(st.floats(-200.0, 200.0)),
+        draw(st.floats(-150.0, 150.0)),
+        draw(st.floats(1500.0, 6000.0)),
+    ]
     half = draw(st.floats(60.0, 300.0))
     clip = None
     if kind not in ("sphere", "ellipsoid"):
@@ -120,7 +127,12 @@ def test_float32_mode_stays_within_its_bound(surface) -> None:
     g32 = render_gbuffer(scene, CAM, precision="fp32")
     h64, h32 = g64.full("hit"), g32.full("hit")
     pad = np.pad(h64, 1, mode="edge")
-    edge = (pad[:-2, 1:-1] != h64) | (pad[2:, 1:-1] != h64) | (pad[1:-1, :-2] != h64) | (pad[1:-1, 2:] != h64)
+    edge = (
+        (pad[:-2, 1:-1] != h64)
+        | (pad[2:, 1:-1] != h64)
+        | (pad[1:-1, :-2] != h64)
+        | (pad[1:-1, 2:] != h64)
+    )
     assert not np.any((h64 != h32) & ~edge)
     both = h64 & h32
     n64, n32 = g64.full("normal")[both], g32.full("normal")[both]
@@ -137,4 +149,6 @@ def test_float32_mode_stays_within_its_bound(surface) -> None:
 
 def test_every_surface_type_is_drawn() -> None:
     """The strategy covers every named type (so the properties above are checked on each)."""
-    assert set(SPECS) == set(__import__("stimuli.geometry", fromlist=["SURFACE_TYPES"]).SURFACE_TYPES)
+    assert set(SPECS) == set(
+        __import__("stimuli.geometry", fromlist=["SURFACE_TYPES"]).SURFACE_TYPES
+    )

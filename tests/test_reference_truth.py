@@ -24,7 +24,9 @@ T_REL_TOL = 1e-9
 ANGLE_TOL_DEG = 1e-6
 
 
-def sample_pixels(case: Case, rng: np.random.Generator, n_inside: int = 40, n_edge: int = 30, n_miss: int = 10):
+def sample_pixels(
+    case: Case, rng: np.random.Generator, n_inside: int = 40, n_edge: int = 30, n_miss: int = 10
+):
     """Return image points: random hits, silhouette/clip-edge hits, and misses in the window."""
     g = render_gbuffer(Scene(case.name, (SceneSurface(case.quadric()),)), case.camera)
     i_lo, _, j_lo, _ = g.window
@@ -97,7 +99,9 @@ def test_asymptote_ray_has_exact_zero_a() -> None:
     d = FAR.ray_directions(np.array(1585), np.array(539))
     dl = d @ q.rotation
     assert float(dl @ q.A @ dl) == 0.0
-    hits = SceneTracer(Scene("a", (SceneSurface(q),)), FAR).trace(np.array([1585.5]), np.array([539.5]))
+    hits = SceneTracer(Scene("a", (SceneSurface(q),)), FAR).trace(
+        np.array([1585.5]), np.array([539.5])
+    )
     th = truth.hit(case.truth(), FAR, 1585.5, 539.5)
     assert th is not None and hits.surface[0] == 0
     assert float(abs((mp.mpf(hits.t[0]) - th.t) / th.t)) <= T_REL_TOL

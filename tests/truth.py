@@ -41,7 +41,9 @@ def _rot(axis: str, deg: float) -> mp.matrix:
     return mp.matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def truth_surface_from_spec(kind: str, semi_axes, depth_scale=None, rotate_deg=(), translate=(0, 0, 0), clip=None) -> TruthSurface:
+def truth_surface_from_spec(
+    kind: str, semi_axes, depth_scale=None, rotate_deg=(), translate=(0, 0, 0), clip=None
+) -> TruthSurface:
     """Return the truth's form of a named surface: lam and g as exact rationals of the inputs."""
     mpf = mp.mpf
     ax = [mpf(float(v)) for v in semi_axes]
@@ -71,7 +73,9 @@ def truth_surface_from_spec(kind: str, semi_axes, depth_scale=None, rotate_deg=(
             lam = (inv[0], inv[1] if kind == "elliptic_paraboloid" else -inv[1], 0)
     else:
         raise ValueError(kind)
-    return TruthSurface(lam=lam, g=g, k=k, rotate_deg=tuple(rotate_deg), translate=tuple(translate), clip_local=clip)
+    return TruthSurface(
+        lam=lam, g=g, k=k, rotate_deg=tuple(rotate_deg), translate=tuple(translate), clip_local=clip
+    )
 
 
 @dataclass(frozen=True)
@@ -101,7 +105,13 @@ def hit(surface: TruthSurface, camera: Camera, px: float, py: float) -> TruthHit
     d = mp.matrix([mpf(float(px)) - mpf(cx), mpf(cy) - mpf(float(py)), mpf(camera.z_p)])
     if surface.general is not None:
         c = {k: mpf(float(v)) for k, v in surface.general.items()}
-        A = mp.matrix([[c["a11"], c["a12"], c["a13"]], [c["a12"], c["a22"], c["a23"]], [c["a13"], c["a23"], c["a33"]]])
+        A = mp.matrix(
+            [
+                [c["a11"], c["a12"], c["a13"]],
+                [c["a12"], c["a22"], c["a23"]],
+                [c["a13"], c["a23"], c["a33"]],
+            ]
+        )
         bv = mp.matrix([c["a14"], c["a24"], c["a34"]])
         a = (d.T * A * d)[0]
         b = (d.T * bv)[0]
@@ -156,7 +166,9 @@ def _hit(t, x, grad, d) -> TruthHit:
     return TruthHit(t=t, point=(x[0], x[1], x[2]), normal=tuple(float(v) for v in n))
 
 
-def near_edge(surface: TruthSurface, camera: Camera, px: float, py: float, radius: float = 1e-3) -> bool:
+def near_edge(
+    surface: TruthSurface, camera: Camera, px: float, py: float, radius: float = 1e-3
+) -> bool:
     """Return whether the truth's hit/miss changes within `radius` px of the image point."""
     base = hit(surface, camera, px, py) is not None
     for dx, dy in ((radius, 0), (-radius, 0), (0, radius), (0, -radius)):
