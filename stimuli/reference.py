@@ -16,7 +16,7 @@ The robust method (DESIGN section 4):
    of the pixel centre nearest x1's image and t0 = x1_z / z_p, the origin relative to x1 is
    t0 (d - d0) + (t0 d0 - x1), where d - d0 is an exact pixel offset and the second term a
    float64 constant. The ray is then p(s) = o + s d, t = t0 + s.
-3. Where b^2 - ac would cancel (ac > b^2 / 4) the origin is shifted to the closest point of the
+3. Where b^2 - ac would cancel (by 4 bits or more) the origin is shifted to the closest point of the
    parabola, s_c = -b/a, before taking the discriminant; otherwise (including a = 0, rays along
    an asymptote) the coefficients are used as they are.
 4. Stable roots: q = -(b' + sign(b') sqrt(disc)), u1 = q/a, u2 = c'/q; the near root of the
@@ -55,6 +55,11 @@ DTYPES: dict[str, type[np.floating]] = {"fp64": np.float64, "fp32": np.float32}
 #: The eye counts as far from a bounded surface (so the ray origin is moved next to the surface)
 #: when its distance from the centre of the surface's extent box exceeds this many half-diagonals.
 FAR_FACTOR = 2.0
+
+#: The closest-point shift is taken where a c > SHIFT_ABOVE b^2, i.e. where b^2 - ac would lose
+#: 4 bits or more to cancellation (disc < b^2 / 16). Elsewhere the unshifted discriminant is
+#: within 16 ulps, relative, and the shift would only cost time.
+SHIFT_ABOVE = 15.0 / 16.0
 
 #: Rows per block of the G-buffer: blocks of about 64k pixels keep every temporary array of the
 #: kernel in the second-level cache.
@@ -139,6 +144,9 @@ def screen_bounds(q: Quadric, camera: Camera) -> tuple[int, int, int, int]:
             boxes.append(lo + corners * (hi - lo))
     rect = [0.0, float(camera.width), 0.0, float(camera.height)]
     found = False
+    exact = _ellipsoid_image_bounds(q, camera)
+    if exact is not None:
+        rect, found = exact, True
     for pts in boxes:
         if np.any(pts[:, 2] <= 0):
             continue
@@ -160,6 +168,45 @@ def screen_bounds(q: Quadric, camera: Camera) -> tuple[int, int, int, int]:
     if i_lo >= i_hi or j_lo >= j_hi:
         return (0, 0, 0, 0)
     return (i_lo, i_hi, j_lo, j_hi)
+
+
+def _ellipsoid_image_bounds(q: Quadric, camera: Camera) -> list[float] | None:
+    """Return the exact image rectangle [x_lo, x_hi, y_lo, y_hi] of an ellipsoid seen from outside.
+
+    A plane through the eye with normal n touches the ellipsoid (x - x0)^T A (x - x0) + k = 0
+    where n^T M n = 0 with M = x0 x0^T + k A^-1. The planes of image columns x = X have normals
+    (z_p, 0, -(X - cx)) and those of rows y = Y have (0, z_p, -(cy - Y)): each gives a quadratic
+    whose two roots are the ellipsoid's left and right (top and bottom) image bounds.
+    """
+    if q.kind not in ("sphere", "ellipsoid") or q.clip is not None or np.any(q.g != 0.0):
+        return None
+    if float(q.value(np.zeros(3))) <= 0.0:
+        return None  # the eye is on or inside the surface
+    if np.any(
+        q.to_eye(
+            q.extent_lo
+            + np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
+            * (q.extent_hi - q.extent_lo)
+        )[:, 2]
+        <= 0
+    ):
+        return None  # part of it is behind the eye: its image is unbounded
+    A_inv = q.rotation @ np.linalg.inv(q.A) @ q.rotation.T
+    M = np.outer(q.center, q.center) + q.k * A_inv
+    zp = camera.z_p
+    cx, cy = camera.axis_px
+    out = []
+    for axis in (0, 1):
+        m11, m13, m33 = M[axis, axis], M[axis, 2], M[2, 2]
+        disc = m13 * m13 - m11 * m33
+        if m33 <= 0.0 or disc < 0.0:
+            return None
+        roots = sorted(zp * (m13 + sgn * math.sqrt(disc)) / m33 for sgn in (-1.0, 1.0))
+        if axis == 0:
+            out += [cx + roots[0], cx + roots[1]]
+        else:
+            out += [cy - roots[1], cy - roots[0]]
+    return out
 
 
 def prepare_surface(q: Quadric, camera: Camera) -> PreparedSurface:
@@ -215,7 +262,11 @@ def prepare_surface(q: Quadric, camera: Camera) -> PreparedSurface:
 
 
 def _matvec(M: NDArray[np.floating], v: Vec3) -> Vec3:
-    """Return M v for a 3x3 matrix of scalars; exact zero entries contribute no operation."""
+    """Return M v for a 3x3 matrix of scalars.
+
+    Entries that are exactly 0 or 1 cost no operation: skipping them changes no rounding, and it
+    removes most of the work for unrotated surfaces (the GLSL kernel specialises the same way).
+    """
     out = []
     for i in range(3):
         acc: FloatArray | None = None
@@ -223,7 +274,7 @@ def _matvec(M: NDArray[np.floating], v: Vec3) -> Vec3:
             m = M[i, j]
             if m == 0:
                 continue
-            term = m * v[j]
+            term = v[j] if m == 1 else m * v[j]
             acc = term if acc is None else acc + term
         out.append(acc if acc is not None else np.zeros_like(v[0]))
     return (out[0], out[1], out[2])
@@ -297,8 +348,8 @@ def ray_direction(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
 def ray_origin(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
     """Return the local ray origin relative to x1: t0 (d - d0) + e, d - d0 an exact offset."""
     if k.t0 == 0:
-        z = np.zeros_like(px)
-        return (z + k.e[0], z + k.e[1], z + k.e[2])
+        # the origin is x1 itself (the eye): constants, broadcast by the arithmetic below
+        return (k.e[0], k.e[1], k.e[2])
     # d - d0 = (px - p0x, p0y - py, 0): exact for pixel centres
     ox = k.t0 * (px - k.p0x)
     oy = k.t0 * (k.p0y - py)
@@ -321,7 +372,7 @@ def quadratic_coefficients(
     b = _dot(d, go)
     # f(x1 + o) = f1 + o . (A o + 2 h1)
     c = k.f1 + _dot(o, (go[0] + k.h1[0], go[1] + k.h1[1], go[2] + k.h1[2]))
-    return a, b, c
+    return a, b, np.broadcast_to(c, np.shape(a))
 
 
 def solve_quadratic(
@@ -330,41 +381,48 @@ def solve_quadratic(
     """Return both roots s (ascending; NaN where there is none) of a s^2 + 2 b s + c = 0.
 
     Steps 3-4 of the module docstring: closest-point shift where b^2 - ac would cancel, stable
-    roots, and the near root recovered from the product of the roots.
+    roots, and the near root recovered from the product of the roots. The shift and the
+    recovery run only on the rays that need them (a band near silhouettes).
     """
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        # closest-point shift where the discriminant would cancel
-        shift = a * c > 0.25 * (b * b)
-        s_c = np.where(shift, -b / np.where(shift, a, 1), 0).astype(a.dtype)
-        p = (o[0] + s_c * d[0], o[1] + s_c * d[1], o[2] + s_c * d[2])
-        Ap = _matvec(k.A, p)
-        gp = (Ap[0] + k.h1[0], Ap[1] + k.h1[1], Ap[2] + k.h1[2])
-        b_s = np.where(shift, _dot(d, gp), b)
-        c_s = np.where(
-            shift, k.f1 + _dot(p, (gp[0] + k.h1[0], gp[1] + k.h1[1], gp[2] + k.h1[2])), c
-        )
+        # closest-point shift where the discriminant would cancel by 4 bits or more
+        shift = np.flatnonzero(a * c > SHIFT_ABOVE * (b * b))
+        b_s, c_s = b, c
+        if shift.size:
+            b_s = np.array(b, copy=True)
+            c_s = np.array(c, copy=True)
+            a_k = a[shift]
+            s_c = -b[shift] / a_k
+            o_k, d_k = _take(o, shift), _take(d, shift)
+            p = (o_k[0] + s_c * d_k[0], o_k[1] + s_c * d_k[1], o_k[2] + s_c * d_k[2])
+            Ap = _matvec(k.A, p)
+            gp = (Ap[0] + k.h1[0], Ap[1] + k.h1[1], Ap[2] + k.h1[2])
+            b_s[shift] = _dot(d_k, gp)
+            c_s[shift] = k.f1 + _dot(p, (gp[0] + k.h1[0], gp[1] + k.h1[1], gp[2] + k.h1[2]))
         disc = b_s * b_s - a * c_s
-        real = disc >= 0
-        root = np.sqrt(np.where(real, disc, 0))
-        # stable roots of the (shifted) quadratic
+        root = np.sqrt(np.maximum(disc, 0))
+        # stable roots: never divide by a for the finite root
         q = -(b_s + np.copysign(root, b_s))
-        u_far = np.where(a != 0, q / np.where(a != 0, a, 1), np.nan)
-        u_near = np.where(q != 0, c_s / np.where(q != 0, q, 1), np.where(a != 0, 0, np.nan))
-        s1 = s_c + u_far
-        s2 = s_c + u_near
-        # after a shift the root of larger magnitude has no cancellation; the other one comes
-        # from the product of the roots, s1 s2 = c / a, with the unshifted c
-        one_is_far = np.abs(s1) >= np.abs(s2)
-        s_far = np.where(one_is_far, s1, s2)
-        denom = a * s_far
-        vieta = shift & (denom != 0)
-        near = c / np.where(vieta, denom, 1)
-        s1 = np.where(vieta & ~one_is_far, near, s1)
-        s2 = np.where(vieta & one_is_far, near, s2)
-        swap = np.isnan(s1) | (s2 < s1)
-        lo = np.where(real, np.where(swap, s2, s1), np.nan)
-        hi = np.where(real, np.where(swap, s1, s2), np.nan)
-    return lo.astype(a.dtype), hi.astype(a.dtype)
+        s1 = q / a  # +-inf where a = 0: a ray along an asymptote has no far root
+        s2 = c_s / q
+        zero_q = np.flatnonzero(q == 0)  # b' = disc = 0: a double root at the vertex
+        if zero_q.size:
+            s2[zero_q] = np.where(a[zero_q] != 0, 0, np.nan)
+        if shift.size:
+            # back to the unshifted parameter: the root of larger magnitude has no cancellation,
+            # the other comes from the product of the roots, s1 s2 = c / a
+            t1, t2 = s_c + s1[shift], s_c + s2[shift]
+            one_is_far = np.abs(t1) >= np.abs(t2)
+            far = np.where(one_is_far, t1, t2)
+            denom = a_k * far
+            near = np.where(denom != 0, c[shift] / denom, np.where(one_is_far, t2, t1))
+            s1[shift], s2[shift] = far, near
+        lo = np.fmin(s1, s2)
+        hi = np.fmax(s1, s2)
+        none = ~(disc >= 0)
+        lo[none] = np.nan
+        hi[none | np.isinf(hi)] = np.nan
+    return lo, hi
 
 
 def clip_coordinates(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> Vec3:
@@ -398,12 +456,11 @@ def surface_normal(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> Vec3:
     # facing test in the local frame, where d is given (rotations keep the dot product)
     sign_local = _dot(g_local, d) > 0
     g = _matvec(k.R, g_local)
-    norm2 = _dot(g, g)
-    # the gradient vanishes only at a cone's apex, where no normal exists: NaN there
+    # the gradient vanishes only at a cone's apex: 1/0 = inf there, and 0 * inf gives NaN
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv = np.where(norm2 > 0, 1 / np.sqrt(norm2), np.nan)
-    sign = np.where(sign_local, -inv, inv)
-    return (g[0] * sign, g[1] * sign, g[2] * sign)
+        inv = 1 / np.sqrt(_dot(g, g))
+        sign = np.where(sign_local, -inv, inv)
+        return (g[0] * sign, g[1] * sign, g[2] * sign)
 
 
 @dataclass(frozen=True)
@@ -538,7 +595,8 @@ class RayHits:
 
 
 def _take(v: Vec3, idx: NDArray[np.intp] | NDArray[np.bool_] | slice) -> Vec3:
-    return (v[0][idx], v[1][idx], v[2][idx])
+    """Return the components of v at idx; constant components (an origin at x1) stay constants."""
+    return tuple(c[idx] if np.ndim(c) else c for c in v)  # type: ignore[return-value]
 
 
 class SceneTracer:

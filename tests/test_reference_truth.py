@@ -122,3 +122,37 @@ def test_textbook_float64_fails_the_stiff_cases(name: str) -> None:
             continue
         worst = max(worst, truth.angle_deg([hits.normal[i][m] for i in range(3)], th.normal))
     assert worst > 10 * NORMAL_TOL_DEG
+
+
+@pytest.mark.parametrize(
+    "case", [c for c in ALL_CASES if c.kind in ("sphere", "ellipsoid")], ids=lambda c: c.name
+)
+def test_screen_bounds_contain_every_hit_and_are_tight_for_ellipsoids(case: Case) -> None:
+    """Culling never loses a pixel; for an ellipsoid seen from outside the bounds are exact.
+
+    Exact up to the one-pixel margin: each side lies within 2 px of the outermost hit pixel,
+    for surfaces at least a pixel thick (a 0.4 px needle's tip falls between pixel centres).
+    """
+    from stimuli.reference import screen_bounds
+
+    q = case.quadric()
+    bounds = screen_bounds(q, case.camera)
+    scene = Scene(case.name, (SceneSurface(q),))
+    # trace a margin of 40 px around the bounds (or the whole screen) with culling disabled
+    i_lo, i_hi, j_lo, j_hi = bounds
+    pad = 40
+    ii, jj = np.meshgrid(
+        np.arange(max(0, i_lo - pad), min(case.camera.width, i_hi + pad)),
+        np.arange(max(0, j_lo - pad), min(case.camera.height, j_hi + pad)),
+    )
+    tracer = SceneTracer(scene, case.camera)
+    object.__setattr__(tracer.prepared[0], "bounds", (0, case.camera.width, 0, case.camera.height))
+    hits = tracer.trace(ii.ravel() + 0.5, jj.ravel() + 0.5, shading=False)
+    hit = hits.surface >= 0
+    hx, hy = ii.ravel()[hit], jj.ravel()[hit]
+    assert hx.min() >= i_lo and hx.max() < i_hi and hy.min() >= j_lo and hy.max() < j_hi
+    eye_outside = float(q.value(np.zeros(3))) > 0
+    thick = min(case.spec["semi_axes"]) >= 1.0  # type: ignore[type-var]
+    if eye_outside and thick and bounds != (0, case.camera.width, 0, case.camera.height):
+        assert hx.min() - i_lo <= 2 and i_hi - 1 - hx.max() <= 2
+        assert hy.min() - j_lo <= 2 and j_hi - 1 - hy.max() <= 2

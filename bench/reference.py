@@ -1,0 +1,104 @@
+"""Times the float64 reference G-buffer at 1920 x 1080 (issue 2's benchmark).
+
+Scenes: a sphere that covers the whole screen (no culling possible), and a 200 px ellipsoid
+(semi-axes 100, 90, 80 px) where bounds culling applies. Reports the median and minimum of N
+renders after one warm-up, the traced window, and the extra cost of expanding the window into
+the full-screen arrays of the .npz contract. Timings on shared machines are noisy: compare
+medians measured side by side in one run.
+
+    python bench/reference.py [--repeat 10] [--precision fp64] [--out bench-output/reference.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from stimuli.camera import Camera
+from stimuli.geometry import make_surface
+from stimuli.reference import render_gbuffer
+from stimuli.scene import Scene, SceneSurface
+
+CAMERA = Camera.from_display((1920, 1080), (52.7, 29.6), 57.0)
+SCENES = {
+    "full-screen sphere": make_surface("sphere", semi_axes=[5000.0], translate=[0.0, 0.0, 6000.0]),
+    "200 px ellipsoid": make_surface(
+        "ellipsoid",
+        semi_axes=[100.0, 90.0, 80.0],
+        rotate_deg=[("z", 30.0)],
+        translate=[0.0, 0.0, 2400.0],
+    ),
+}
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=10)
+    ap.add_argument("--precision", choices=["fp64", "fp32"], default="fp64")
+    ap.add_argument("--workers", type=int, default=None, help="threads (default: one per CPU)")
+    ap.add_argument("--out", type=Path, default=Path("bench-output/reference.md"))
+    args = ap.parse_args()
+    rows = []
+    for name, q in SCENES.items():
+        scene = Scene(name, (SceneSurface(q),))
+        render_gbuffer(scene, CAMERA, precision=args.precision, workers=args.workers)  # warm-up
+        times, expand = [], []
+        g = None
+        for k in range(args.repeat):
+            g = render_gbuffer(scene, CAMERA, precision=args.precision, workers=args.workers)
+            times.append(g.render_ms)
+            t0 = time.perf_counter()
+            g.arrays()
+            expand.append((time.perf_counter() - t0) * 1e3)
+            print(f"\r{name}: {k + 1}/{args.repeat}", end="", file=sys.stderr, flush=True)
+        print(file=sys.stderr)
+        assert g is not None
+        i_lo, i_hi, j_lo, j_hi = g.window
+        rows.append(
+            (
+                name,
+                statistics.median(times),
+                min(times),
+                (i_hi - i_lo) * (j_hi - j_lo),
+                int(g.hit.sum()),
+                statistics.median(expand),
+            )
+        )
+    header = (
+        f"Reference G-buffer, 1920 x 1080, {args.precision}, median of {args.repeat} "
+        f"on {cpu_model()} ({os.cpu_count()} CPUs), numpy {np.__version__}, Python {platform.python_version()}"
+    )
+    lines = [
+        header,
+        "",
+        "| scene | median ms | min ms | traced pixels | hit pixels | + full-screen arrays ms |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, med, mn, traced, hit, exp in rows:
+        lines.append(f"| {name} | {med:.1f} | {mn:.1f} | {traced} | {hit} | {exp:.1f} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
