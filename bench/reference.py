@@ -83,7 +83,8 @@ def main() -> int:
         )
     header = (
         f"Reference G-buffer, 1920 x 1080, {args.precision}, median of {args.repeat} "
-        f"on {cpu_model()} ({os.cpu_count()} CPUs), numpy {np.__version__}, Python {platform.python_version()}"
+        f"on {cpu_model()} ({os.cpu_count()} CPUs), numpy {np.__version__}, "
+        f"Python {platform.python_version()}"
     )
     lines = [
         header,

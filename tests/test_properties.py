@@ -71,6 +71,30 @@ def surfaces(draw):
     return kind, spec
 
 
+CLIP_EDGE_PX = 1e-3  # DESIGN: hit/miss may differ within 1e-3 px of a silhouette or clip edge
+
+
+def _near_clip_plane(q) -> np.ndarray:
+    """Pixels whose ray meets the surface (either root) within CLIP_EDGE_PX of a clip plane."""
+    out = np.zeros((CAM.height, CAM.width), dtype=bool)
+    if q.clip is None:
+        return out
+    # both roots of each pixel's ray: re-solve in float64 with the truth's plain quadratic
+    d = CAM.ray_directions(*np.meshgrid(np.arange(CAM.width), np.arange(CAM.height)))
+    dl = d @ q.rotation
+    ol = -q.center @ q.rotation
+    a = np.einsum("...i,ij,...j->...", dl, q.A, dl)
+    b = np.einsum("...i,ij,j->...", dl, q.A, ol) + dl @ q.g
+    c = float(ol @ q.A @ ol + 2 * ol @ q.g + q.k)
+    with np.errstate(all="ignore"):
+        r = np.sqrt(b * b - a * c)
+        for t in ((-b - r) / a, (-b + r) / a, -c / (2 * b)):
+            u = ol + t[..., None] * dl
+            dist = np.min(np.minimum(np.abs(u - q.clip.lo), np.abs(u - q.clip.hi)), axis=-1)
+            out |= np.isfinite(dist) & (dist <= CLIP_EDGE_PX)
+    return out
+
+
 def _build(kind, spec):
     try:
         return make_surface(kind, **spec)
@@ -133,6 +157,7 @@ def test_float32_mode_stays_within_its_bound(surface) -> None:
         | (pad[1:-1, :-2] != h64)
         | (pad[1:-1, 2:] != h64)
     )
+    edge |= _near_clip_plane(q)
     assert not np.any((h64 != h32) & ~edge)
     both = h64 & h32
     n64, n32 = g64.full("normal")[both], g32.full("normal")[both]
