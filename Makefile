@@ -37,7 +37,8 @@ pytest: $(STAMP)
 test: lint typecheck pytest
 
 bench: $(STAMP)
-	$(BIN)/python bench/reference.py
+	PYTHONPATH=. $(BIN)/python bench/reference.py
+	PYTHONPATH=. $(BIN)/python bench/accuracy.py
 
 clean:
 	rm -rf $(VENV) demo-output bench-output .pytest_cache .mypy_cache .ruff_cache

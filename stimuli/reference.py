@@ -342,7 +342,7 @@ def ray_direction(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
     """Return the eye-frame ray d through image points (px, py) (Eq. 5)."""
     dx = px - k.cx
     dy = k.cy - py
-    return (dx, dy, np.full_like(dx, k.z_p))
+    return (dx, dy, k.z_p)  # d_z is the same for every ray: a constant
 
 
 def ray_origin(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
@@ -627,11 +627,19 @@ class SceneTracer:
         tb = intersect_textbook(px, py, self.prepared[idx].quadric, self.camera, self.precision)
         return tb[0], tb
 
-    def trace(self, px: FloatArray, py: FloatArray, *, shading: bool = True) -> RayHits:
+    def trace(
+        self,
+        px: FloatArray,
+        py: FloatArray,
+        *,
+        shading: bool = True,
+        rect: tuple[float, float, float, float] | None = None,
+    ) -> RayHits:
         """Return the nearest hits of rays through image points (px, py), and their luminance.
 
         Geometry is computed for every surface whose screen bounds contain the ray; normals,
-        local coordinates and shading only for the surface that is nearest.
+        local coordinates and shading only for the surface that is nearest. `rect` (x_lo, x_hi,
+        y_lo, y_hi), when given, bounds the points and spares the per-ray bounds test.
         """
         dt = self.dtype
         px = np.asarray(px, dtype=dt)
@@ -646,14 +654,27 @@ class SceneTracer:
         ] = []
         for idx, prep in enumerate(self.prepared):
             i_lo, i_hi, j_lo, j_hi = prep.bounds
-            inside = (px >= i_lo) & (px < i_hi) & (py >= j_lo) & (py < j_hi)
             sel: NDArray[np.intp] | slice
-            if inside.all():
+            if (
+                rect is not None
+                and rect[0] >= i_lo
+                and rect[1] < i_hi
+                and rect[2] >= j_lo
+                and rect[3] < j_hi
+            ):
                 sel = slice(None)
+            elif rect is not None and (
+                rect[1] < i_lo or rect[0] >= i_hi or rect[3] < j_lo or rect[2] >= j_hi
+            ):
+                continue
             else:
-                sel = np.flatnonzero(inside)
-                if sel.size == 0:
-                    continue
+                inside = (px >= i_lo) & (px < i_hi) & (py >= j_lo) & (py < j_hi)
+                if inside.all():
+                    sel = slice(None)
+                else:
+                    sel = np.flatnonzero(inside)
+                    if sel.size == 0:
+                        continue
             t, hits = self._hits(idx, px[sel], py[sel])
             with np.errstate(invalid="ignore"):
                 nearer = t < best_t[sel]
@@ -666,9 +687,9 @@ class SceneTracer:
             per_surface.append((idx, sel, hits))
 
         cx, cy = self.camera.axis_px
-        direction = (px - dt(cx), dt(cy) - py, np.full(n, dt(self.camera.z_p)))
-        normal = tuple(np.full(n, np.nan, dtype=dt) for _ in range(3))
-        local = tuple(np.full(n, np.nan, dtype=dt) for _ in range(3))
+        direction = (px - dt(cx), dt(cy) - py, np.broadcast_to(dt(self.camera.z_p), (n,)))
+        normal = tuple(_empty((n,), np.nan, dt) for _ in range(3))
+        local = tuple(_empty((n,), np.nan, dt) for _ in range(3))
         lum = np.empty(n, dtype=np.float64)
         lum.fill(self.scene.background_luminance)
         for idx, sel, hits in per_surface:
@@ -784,7 +805,8 @@ def render_gbuffer(
         bh = j1 - j0
         ii = np.tile(np.arange(i_lo, i_hi, dtype=np.float64), bh)
         jj = np.repeat(np.arange(j0, j1, dtype=np.float64), w)
-        hits = tracer.trace(ii + 0.5, jj + 0.5)
+        rect = (i_lo + 0.5, i_hi - 0.5, j0 + 0.5, j1 - 0.5)
+        hits = tracer.trace(ii + 0.5, jj + 0.5, rect=rect)
         r = slice(j0 - j_lo, j1 - j_lo)
         hit[r] = (hits.surface >= 0).reshape(bh, w)
         surface[r] = hits.surface.reshape(bh, w)
@@ -803,7 +825,8 @@ def render_gbuffer(
             acc = np.zeros(ii.shape[0])
             for oy in offsets:
                 for ox in offsets:
-                    acc += tracer.trace(ii + ox, jj + oy).luminance
+                    sub_rect = (i_lo + ox, i_hi - 1 + ox, j0 + oy, j1 - 1 + oy)
+                    acc += tracer.trace(ii + ox, jj + oy, rect=sub_rect).luminance
             lum[r] = (acc / n_aa**2).reshape(bh, w)
 
     starts = list(range(j_lo, j_hi, rows_per_block))

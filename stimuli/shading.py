@@ -25,7 +25,7 @@ def light_direction(light: Light) -> FloatArray:
 def texture_albedo(texture: Texture, albedo: float, local: FloatArray) -> FloatArray:
     """Return the albedo at local-frame points (..., 3) under a solid texture."""
     if texture.kind == "none":
-        return np.full(local.shape[:-1], albedo, dtype=local.dtype)
+        return np.asarray(albedo, dtype=local.dtype)  # broadcasts: the same everywhere
     cell = local / texture.size_px
     if texture.kind == "checker":
         parity = np.sum(np.floor(cell), axis=-1) % 2.0
@@ -53,7 +53,9 @@ def shade(
     """
     dtype = normal.dtype
     ld = light_direction(light).astype(dtype)
-    n_dot_l = np.maximum(normal @ ld, 0.0)
+    n_dot_l = np.maximum(
+        normal[..., 0] * ld[0] + normal[..., 1] * ld[1] + normal[..., 2] * ld[2], 0.0
+    )
     albedo = texture_albedo(texture, material.albedo, local)
     lum = albedo * (light.ambient + light.intensity * n_dot_l)
     if material.specular > 0.0:

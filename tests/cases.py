@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from stimuli.camera import Camera
 from stimuli.geometry import Quadric, make_general, make_surface
+from stimuli.reference import render_gbuffer
+from stimuli.scene import Scene, SceneSurface
 from tests.truth import TruthSurface, truth_surface_from_spec
 
 #: The lab display of the demo: 1920 x 1080 on 52.7 x 29.6 cm at 57 cm (z_p = 2076.66 px).
@@ -93,3 +97,29 @@ STIFF_CASES = [
 ]  # fmt: skip
 
 ALL_CASES = TYPE_CASES + STIFF_CASES
+
+
+def sample_pixels(
+    case: Case, rng: np.random.Generator, n_inside: int = 40, n_edge: int = 30, n_miss: int = 10
+):
+    """Return image points: random hits, silhouette/clip-edge hits, and misses in the window."""
+    g = render_gbuffer(Scene(case.name, (SceneSurface(case.quadric()),)), case.camera)
+    i_lo, _, j_lo, _ = g.window
+    hit = g.hit
+    pts = []
+    ys, xs = np.nonzero(hit)
+    assert len(xs) > 0, f"{case.name}: no pixel hits the surface"
+    for idx in rng.choice(len(xs), size=min(n_inside, len(xs)), replace=False):
+        pts.append((xs[idx], ys[idx]))
+    pad = np.pad(hit, 1)
+    edge = hit & ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
+    ys, xs = np.nonzero(edge)
+    if len(xs):
+        for idx in rng.choice(len(xs), size=min(n_edge, len(xs)), replace=False):
+            pts.append((xs[idx], ys[idx]))
+    ys, xs = np.nonzero(~hit)
+    if len(xs):
+        for idx in rng.choice(len(xs), size=min(n_miss, len(xs)), replace=False):
+            pts.append((xs[idx], ys[idx]))
+    arr = np.array(pts, dtype=np.float64)
+    return arr[:, 0] + i_lo + 0.5, arr[:, 1] + j_lo + 0.5

@@ -14,40 +14,14 @@ import numpy as np
 import pytest
 
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.reference import SceneTracer, render_gbuffer
+from stimuli.reference import SceneTracer
 from stimuli.scene import Scene, SceneSurface
 from tests import truth
-from tests.cases import ALL_CASES, FAR, Case
+from tests.cases import ALL_CASES, FAR, Case, sample_pixels
 
 NORMAL_TOL_DEG = 1e-6
 T_REL_TOL = 1e-9
 ANGLE_TOL_DEG = 1e-6
-
-
-def sample_pixels(
-    case: Case, rng: np.random.Generator, n_inside: int = 40, n_edge: int = 30, n_miss: int = 10
-):
-    """Return image points: random hits, silhouette/clip-edge hits, and misses in the window."""
-    g = render_gbuffer(Scene(case.name, (SceneSurface(case.quadric()),)), case.camera)
-    i_lo, _, j_lo, _ = g.window
-    hit = g.hit
-    pts = []
-    ys, xs = np.nonzero(hit)
-    assert len(xs) > 0, f"{case.name}: no pixel hits the surface"
-    for idx in rng.choice(len(xs), size=min(n_inside, len(xs)), replace=False):
-        pts.append((xs[idx], ys[idx]))
-    pad = np.pad(hit, 1)
-    edge = hit & ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
-    ys, xs = np.nonzero(edge)
-    if len(xs):
-        for idx in rng.choice(len(xs), size=min(n_edge, len(xs)), replace=False):
-            pts.append((xs[idx], ys[idx]))
-    ys, xs = np.nonzero(~hit)
-    if len(xs):
-        for idx in rng.choice(len(xs), size=min(n_miss, len(xs)), replace=False):
-            pts.append((xs[idx], ys[idx]))
-    arr = np.array(pts, dtype=np.float64)
-    return arr[:, 0] + i_lo + 0.5, arr[:, 1] + j_lo + 0.5
 
 
 @pytest.mark.parametrize("case", ALL_CASES, ids=lambda c: c.name)
