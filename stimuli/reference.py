@@ -34,7 +34,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -342,7 +342,7 @@ def ray_direction(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
     """Return the eye-frame ray d through image points (px, py) (Eq. 5)."""
     dx = px - k.cx
     dy = k.cy - py
-    return (dx, dy, k.z_p)  # d_z is the same for every ray: a constant
+    return (dx, dy, np.asarray(k.z_p))  # d_z is the same for every ray: a 0-d constant
 
 
 def ray_origin(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
@@ -762,7 +762,7 @@ def _union(rects: list[tuple[int, int, int, int]]) -> tuple[int, int, int, int]:
 
 def _empty(
     shape: tuple[int, ...], fill: float, dtype: type[np.generic] = np.float64
-) -> NDArray[np.generic]:
+) -> NDArray[Any]:
     # np.empty + fill is several times faster than np.full for NaN on large arrays
     out = np.empty(shape, dtype=dtype)
     out.fill(fill)

@@ -66,4 +66,5 @@ def shade(
         lum = lum + material.specular * light.intensity * n_dot_h**material.shininess * (
             n_dot_l > 0
         )
-    return np.clip(lum, 0.0, 1.0).astype(dtype)
+    out: FloatArray = np.clip(lum, 0.0, 1.0).astype(dtype)
+    return out
