@@ -8,7 +8,9 @@ STAMP := $(VENV)/.installed
 .PHONY: demo test lint typecheck pytest bench clean system-deps
 
 $(STAMP): pyproject.toml
-	@bash tools/system-deps.sh
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
+		{ echo "quadprobe needs Python 3.11 or newer; run make with PYTHON=python3.11 (or newer)"; exit 1; }
+	@PYTHON=$(PYTHON) bash tools/system-deps.sh
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'

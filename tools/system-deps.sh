@@ -4,6 +4,7 @@
 # command to run and carries on (the NumPy engine and its tests need none of them).
 set -u
 packages=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6)
+python=${PYTHON:-python3}
 if ! command -v dpkg-query >/dev/null 2>&1; then
     echo "system-deps: not a Debian/Ubuntu system; install EGL, Mesa's DRI drivers and OSMesa yourself." >&2
     exit 0
@@ -14,6 +15,10 @@ for p in "${packages[@]}"; do
         missing+=("$p")
     fi
 done
+# Debian's python3 creates virtual environments only with python3-venv installed
+if ! "$python" -c "import ensurepip, venv" >/dev/null 2>&1; then
+    missing+=("python3-venv")
+fi
 [ ${#missing[@]} -eq 0 ] && exit 0
 cmd="apt-get update && apt-get install -y --no-install-recommends ${missing[*]}"
 if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
