@@ -27,7 +27,7 @@ from pydantic import (
 )
 
 from stimuli.camera import Camera, CameraError
-from stimuli.geometry import GeometryError, Quadric, make_general, make_surface
+from stimuli.geometry import SURFACE_TYPES, GeometryError, Quadric, make_general, make_surface
 from stimuli.orientation import normal_from_slant_tilt_axis
 from stimuli.probes import ProbeError, ProbePoint, resolve_normal, resolve_pixel
 from stimuli.reference import SceneTracer
@@ -350,25 +350,9 @@ class _Lines:
         return tuple(clean), line
 
 
-_TAGS = {
-    "pixel",
-    "normal",
-    "sphere",
-    "ellipsoid",
-    "hyperboloid_one_sheet",
-    "hyperboloid_two_sheets",
-    "elliptic_cone",
-    "elliptic_cylinder",
-    "hyperbolic_cylinder",
-    "elliptic_paraboloid",
-    "hyperbolic_paraboloid",
-    "parabolic_cylinder",
-    "general",
-    "sRGB",
-    "BT.1886",
-    "gamma",
-    "lut",
-}
+# names pydantic puts in error locations for discriminated unions: surface types, calibration
+# kinds and probe kinds
+_TAGS = {*SURFACE_TYPES, "general", "sRGB", "BT.1886", "gamma", "lut", "pixel", "normal"}
 
 
 def _check_duplicate_keys(
