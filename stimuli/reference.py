@@ -123,25 +123,30 @@ def _exact_local_expansion(
     return np.array([float(v) for v in h]), float(f)
 
 
+_UNIT_CUBE = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
+
+
+def _extent_corners(q: Quadric) -> NDArray[np.float64]:
+    """Return the eight corners of the surface's extent box, in the eye frame."""
+    return q.to_eye(q.extent_lo + _UNIT_CUBE * (q.extent_hi - q.extent_lo))
+
+
 def screen_bounds(q: Quadric, camera: Camera) -> tuple[int, int, int, int]:
     """Return the half-open pixel rectangle (i_lo, i_hi, j_lo, j_hi) the surface can cover.
 
-    The projection of the corners of the surface's extent box (and, for an eye-frame clip, of
-    the clip box) bound its image, as long as every corner lies in front of the eye; otherwise,
-    or for an unbounded surface, the whole screen.
+    An ellipsoid seen from outside has exact bounds (`_ellipsoid_image_bounds`). Otherwise the
+    projected corners of the surface's extent box (and, for an eye-frame clip, of the clip box)
+    bound its image, as long as every corner lies in front of the eye; failing that, or for an
+    unbounded surface, the whole screen.
     """
     full = (0, camera.width, 0, camera.height)
     boxes: list[NDArray[np.float64]] = []
-    corners = np.array(
-        [[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64
-    )
     if q.is_bounded():
-        local = q.extent_lo + corners * (q.extent_hi - q.extent_lo)
-        boxes.append(q.to_eye(local))
+        boxes.append(_extent_corners(q))
     if q.clip is not None and q.clip.frame == "eye":
         lo, hi = q.clip.lo, q.clip.hi
         if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
-            boxes.append(lo + corners * (hi - lo))
+            boxes.append(lo + _UNIT_CUBE * (hi - lo))
     rect = [0.0, float(camera.width), 0.0, float(camera.height)]
     found = False
     exact = _ellipsoid_image_bounds(q, camera)
@@ -182,14 +187,7 @@ def _ellipsoid_image_bounds(q: Quadric, camera: Camera) -> list[float] | None:
         return None
     if float(q.value(np.zeros(3))) <= 0.0:
         return None  # the eye is on or inside the surface
-    if np.any(
-        q.to_eye(
-            q.extent_lo
-            + np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
-            * (q.extent_hi - q.extent_lo)
-        )[:, 2]
-        <= 0
-    ):
+    if np.any(_extent_corners(q)[:, 2] <= 0):
         return None  # part of it is behind the eye: its image is unbounded
     A_inv = q.rotation @ np.linalg.inv(q.A) @ q.rotation.T
     M = np.outer(q.center, q.center) + q.k * A_inv
