@@ -95,6 +95,7 @@ BROKEN = [
      "scenes[0].surfaces: List should have at least 1 item"),
     ("  size_cm: [52.7, 29.6]", "  size_cm: [52.7, 39.6]", "display.size_cm: pixels are not square"),
     ("schema_version: 1", "schema_version: 2", "schema_version: Input should be 1"),
+    ("scenes:\n  - id: egg", "scenes: []\nunused:\n  - id: egg", "scenes: List should have at least 1 item"),
     ("  - id: saddle", "  - id: egg", "scenes[1].id: duplicate scene id 'egg'"),
     ("  - {id: upper_left,", "  - {id: centre,", "probes[1].id: duplicate probe id 'centre'"),
     ("        clip: {u: [-260, 260], v: [-260, 260]}", "        clip: {u: [260, -260], v: [-260, 260]}",

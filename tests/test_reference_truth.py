@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.reference import SceneTracer
+from stimuli.reference import SceneTracer, render_gbuffer
 from stimuli.scene import Scene, SceneSurface
 from tests import truth
 from tests.cases import ALL_CASES, FAR, Case, sample_pixels
@@ -130,3 +130,31 @@ def test_screen_bounds_contain_every_hit_and_are_tight_for_ellipsoids(case: Case
     if eye_outside and thick and bounds != (0, case.camera.width, 0, case.camera.height):
         assert hx.min() - i_lo <= 2 and i_hi - 1 - hx.max() <= 2
         assert hy.min() - j_lo <= 2 and j_hi - 1 - hy.max() <= 2
+
+
+def test_gbuffer_keeps_the_nearest_of_several_surfaces() -> None:
+    """Two overlapping spheres and a clipped hyperboloid: each pixel shows the nearest hit."""
+    from tests.cases import LAB, _c
+
+    cases = [
+        _c("a", "sphere", semi_axes=[150], translate=[-60, 0, 2400]),
+        _c("b", "sphere", semi_axes=[120], translate=[80, 30, 2200]),
+        _c("c", "hyperboloid_one_sheet", semi_axes=[60, 60, 80], rotate_deg=[("x", 90)],
+           translate=[0, -40, 2000], clip={"w": (-100, 100)}),
+    ]  # fmt: skip
+    scene = Scene("three", tuple(SceneSurface(c.quadric()) for c in cases))
+    g = render_gbuffer(scene, LAB)
+    surf, t = g.full("surface"), g.full("t")
+    rng = np.random.default_rng(5)
+    ys, xs = np.nonzero(g.full("hit"))
+    assert set(np.unique(surf[ys, xs])) == {0, 1, 2}
+    for m in rng.choice(len(xs), size=60, replace=False):
+        px, py = xs[m] + 0.5, ys[m] + 0.5
+        hits = [truth.hit(c.truth(), LAB, px, py) for c in cases]
+        ts = [float(h.t) if h is not None else np.inf for h in hits]
+        nearest = int(np.argmin(ts))
+        if (
+            sorted(ts)[1] - ts[nearest] > 1e-9 * ts[nearest]
+        ):  # not a tie along an intersection curve
+            assert surf[ys[m], xs[m]] == nearest
+            assert abs(t[ys[m], xs[m]] - ts[nearest]) <= T_REL_TOL * ts[nearest]
