@@ -1,1 +1,1 @@
-"""The GLSL renderer: OpenGL contexts, shader specialisation, and the per-pixel kernel on the GPU."""
+"""The GLSL renderer: OpenGL contexts, shader specialisation, the per-pixel kernel."""
