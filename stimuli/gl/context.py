@@ -118,7 +118,9 @@ class _OSMesaLoader:
 
 def _egl_context() -> GLContext:
     try:
-        ctx = moderngl.create_context(standalone=True, backend="egl", require=REQUIRED_GL)
+        # glcontext's backend keyword; moderngl's stubs type **settings as dicts
+        settings: dict[str, Any] = {"backend": "egl"}
+        ctx = moderngl.create_context(standalone=True, require=REQUIRED_GL, **settings)
     except Exception as exc:  # glcontext raises plain Exceptions with the EGL error text
         raise ContextError(f"EGL: {exc}") from None
     return GLContext(ctx, "egl")
