@@ -18,6 +18,10 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
+#: Entries of the display LUT texture (sampled at L^(1/4)).
+LUT_SIZE = 4096
+
+
 class CalibrationError(ValueError):
     """A calibration table cannot be used: unreadable, not monotonic, or too small."""
 
@@ -28,8 +32,8 @@ class DisplayEncoding:
 
     eotf: Literal["sRGB", "BT.1886", "gamma", "lut"]
     gamma: float = 2.2
-    lut_code: FloatArray | None = None
-    lut_relative: FloatArray | None = None
+    table_codes: FloatArray | None = None
+    table_relative: FloatArray | None = None
 
     def encode(self, luminance: FloatArray) -> FloatArray:
         """Return normalised code values in [0, 1] that show the given relative luminance."""
@@ -44,22 +48,62 @@ class DisplayEncoding:
             return np.asarray(colour.models.eotf_inverse_BT1886(lum), dtype=np.float64)
         if self.eotf == "gamma":
             return np.asarray(lum ** (1.0 / self.gamma), dtype=np.float64)
-        assert self.lut_code is not None and self.lut_relative is not None
-        return np.interp(lum, self.lut_relative, self.lut_code) / 255.0
+        assert self.table_codes is not None and self.table_relative is not None
+        return np.asarray(np.interp(lum, self.table_relative, self.table_codes) / 255.0)
 
     def to_8bit(self, luminance: FloatArray) -> NDArray[np.uint8]:
         """Return 8-bit code values (rounded to nearest) for relative luminance."""
         return np.round(self.encode(luminance) * 255.0).astype(np.uint8)
 
+    def key(self) -> tuple[object, ...]:
+        """Return a hashable identity of this encoding (for caching its LUT texture)."""
+        table: tuple[bytes, ...] = ()
+        if self.table_codes is not None and self.table_relative is not None:
+            table = (self.table_codes.tobytes(), self.table_relative.tobytes())
+        return (self.eotf, self.gamma, *table)
 
-def load_lut(path: Path) -> DisplayEncoding:
+    def lut(self, size: int = LUT_SIZE) -> NDArray[np.float32]:
+        """Return the 1D LUT of normalised code values at relative luminance u^4, u in [0, 1].
+
+        Sampling at L^(1/4) keeps the table smooth where the inverse EOTF is steep (near
+        black), so linear interpolation between entries stays within 0.05 code values.
+        """
+        u = np.linspace(0.0, 1.0, size)
+        return self.encode(u**4).astype(np.float32)
+
+    def shader_code(self, luminance: FloatArray, *, dither: bool = False) -> FloatArray:
+        """Return the 8-bit code values the GLSL kernel writes, computed the same way in float32.
+
+        Without dithering: the LUT interpolated at L^(1/4), rounded to nearest. (The shader's
+        ordered dither depends on the pixel, so only the undithered value is mirrored here.)
+        """
+        if dither:
+            raise ValueError(
+                "the dithered code depends on the pixel position; mirror only undithered"
+            )
+        table = self.lut()
+        n = table.size
+        u = np.sqrt(np.sqrt(np.clip(np.asarray(luminance, dtype=np.float32), 0.0, 1.0)))
+        pos = u * np.float32(n - 1)
+        i0 = np.floor(pos).astype(np.int64)
+        i1 = np.minimum(i0 + 1, n - 1)
+        w = pos - i0.astype(np.float32)
+        code = (table[i0] * (1 - w) + table[i1] * w) * np.float32(255.0)
+        return np.asarray(np.clip(np.floor(code + np.float32(0.5)), 0, 255), dtype=np.float64)
+
+
+def load_lut(path: Path, max_luminance_cd_m2: float | None = None) -> DisplayEncoding:
     """Return the encoding of a measured table: CSV rows of code value, luminance in cd/m^2.
+
+    Relative luminance L stands for L * `max_luminance_cd_m2` (default: the table's brightest
+    entry); values below the display's black level get the lowest code.
 
     Raises
     ------
     CalibrationError
-        If the file cannot be read, has fewer than two rows, or luminance does not rise strictly
-        with code value (it could not be inverted).
+        If the file cannot be read, has fewer than two rows, luminance does not rise strictly
+        with code value (it could not be inverted), or the table does not reach the requested
+        maximum luminance.
     """
     try:
         table = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
@@ -78,5 +122,10 @@ def load_lut(path: Path) -> DisplayEncoding:
             f"{path}: luminance must rise with code value, but {cd[bad + 1]} cd/m^2 at code "
             f"{code[bad + 1]:g} does not exceed {cd[bad]} at {code[bad]:g}"
         )
-    rel = (cd - cd[0]) / (cd[-1] - cd[0])
-    return DisplayEncoding("lut", lut_code=code, lut_relative=rel)
+    peak = float(cd[-1]) if max_luminance_cd_m2 is None else float(max_luminance_cd_m2)
+    if peak > cd[-1] * (1 + 1e-9):
+        raise CalibrationError(
+            f"{path}: the table reaches {cd[-1]:g} cd/m^2 at most, below the display's "
+            f"max_luminance_cd_m2 of {peak:g}"
+        )
+    return DisplayEncoding("lut", table_codes=code, table_relative=cd / peak)

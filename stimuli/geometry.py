@@ -117,6 +117,36 @@ class Quadric:
         """Return the diagonal of the local A (its eigenvalues for the named types)."""
         return np.diag(self.A).copy()
 
+    def canonical_form(self) -> tuple[FloatArray, FloatArray, float]:
+        """Return the idealised canonical (lam, g, k): eigenvalues below `RANK_TOLERANCE` of the
+        largest set to zero, g kept only along those null axes (exact for the named types)."""
+        lam = np.diag(self.A).copy()
+        scale = float(np.max(np.abs(lam)))
+        lam[np.abs(lam) <= RANK_TOLERANCE * scale] = 0.0
+        g = np.where(lam == 0.0, self.g, 0.0)
+        return lam, g, self.k
+
+    def min_curvature_radius(self) -> float:
+        """Return a lower bound of the surface's radii of curvature (px); 0 for a cone's apex.
+
+        Central types and cylinders: min over axis pairs of s_i^2 / s_j for the semi-axes s
+        (c^2 / a for an ellipsoid, attained at the tip of its longest axis). Paraboloids:
+        |g_w / lam_i|, the radius at the vertex. Planes: infinity.
+        """
+        lam, g, k = self.canonical_form()
+        nz = lam != 0.0
+        if not nz.any():
+            return math.inf
+        if np.any(g != 0.0):
+            gw = float(np.max(np.abs(g)))
+            return float(np.min(gw / np.abs(lam[nz])))
+        if k == 0.0:
+            return 0.0
+        semi = 1.0 / np.sqrt(np.abs(lam[nz] / k))
+        if semi.size == 1:
+            return math.inf
+        return float(np.min(semi) ** 2 / np.max(semi))
+
     @property
     def homogeneous(self) -> FloatArray:
         """Return the symmetric 4x4 Q of Eq. 1 in the eye frame: f(x) = [x 1] Q [x 1]^T."""

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stimuli.camera import Camera
-from stimuli.geometry import RANK_TOLERANCE, Quadric
+from stimuli.geometry import Quadric
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from stimuli.reference import SceneTracer
 
@@ -103,15 +103,6 @@ def tangent_scale_squared(Q: FloatArray, n: FloatArray) -> float:
     return math.inf if d2 == 0.0 else d1 / d2
 
 
-def _canonical(q: Quadric) -> tuple[FloatArray, FloatArray, float]:
-    """Return the idealised canonical (lam, g, k) of a quadric in its local frame."""
-    lam = np.diag(q.A).copy()
-    scale = float(np.max(np.abs(lam)))
-    lam[np.abs(lam) <= RANK_TOLERANCE * scale] = 0.0
-    g = np.where(lam == 0.0, q.g, 0.0)
-    return lam, g, q.k
-
-
 @dataclass(frozen=True)
 class Candidates:
     """Points with the requested normal: isolated points, or lines p + s v (eye frame)."""
@@ -127,7 +118,7 @@ def candidates_with_normal(q: Quadric, n: FloatArray) -> Candidates:
         return Candidates(
             [], [], f"a {q.kind.replace('_', ' ')} has one orientation per plane; use a pixel probe"
         )
-    lam, g, k = _canonical(q)
+    lam, g, k = q.canonical_form()
     nl = q.rotation.T @ n  # n in the local frame
     null = lam == 0.0
     with np.errstate(divide="ignore", invalid="ignore"):

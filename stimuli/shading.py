@@ -53,16 +53,15 @@ def shade(
     """
     dtype = normal.dtype
     ld = light_direction(light).astype(dtype)
-    n_dot_l = np.maximum(
-        normal[..., 0] * ld[0] + normal[..., 1] * ld[1] + normal[..., 2] * ld[2], 0.0
-    )
+    # fmax: where no normal exists (a cone's apex, NaN) only the ambient term remains
+    n_dot_l = np.fmax(normal[..., 0] * ld[0] + normal[..., 1] * ld[1] + normal[..., 2] * ld[2], 0.0)
     albedo = texture_albedo(texture, material.albedo, local)
     lum = albedo * (light.ambient + light.intensity * n_dot_l)
     if material.specular > 0.0:
         v = view / np.linalg.norm(view, axis=-1, keepdims=True)
         half = v + ld
         half /= np.linalg.norm(half, axis=-1, keepdims=True)
-        n_dot_h = np.maximum(np.sum(normal * half, axis=-1), 0.0)
+        n_dot_h = np.fmax(np.sum(normal * half, axis=-1), 0.0)
         lum = lum + material.specular * light.intensity * n_dot_h**material.shininess * (
             n_dot_l > 0
         )

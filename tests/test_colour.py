@@ -37,10 +37,12 @@ def test_measured_table_is_inverted(tmp_path: Path) -> None:
         "# code, cd/m^2\n" + "\n".join(f"{c:g},{v!r}" for c, v in zip(codes, cd, strict=True))
     )
     enc = load_lut(path)
-    # relative luminance (L - L_min) / (L_max - L_min) at the measured codes maps back to them
-    rel = (cd - cd[0]) / (cd[-1] - cd[0])
+    # relative luminance L = cd / max at the measured codes maps back to them
+    rel = cd / cd[-1]
     np.testing.assert_allclose(enc.encode(rel) * 255.0, codes, atol=1e-9)
     assert enc.encode(np.array([0.0]))[0] == 0.0 and enc.encode(np.array([1.0]))[0] == 1.0
+    # below the black level (0.5 cd/m^2 of 100) the lowest code is the best the display can do
+    assert enc.encode(np.array([0.001]))[0] == 0.0
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,58 @@
+"""Which precision a scene needs: the predicted float32 normal error, and `auto`'s choice.
+
+Model: float32 places a hit with a position error of about eps32 times the length scale of
+the computation, where the length scale is the surface's size L (the half-diagonal of its
+extent box) plus its distance D from the eye (float32 rounds the ray direction itself, which
+moves a hit by eps32 D). A position error e turns the normal by e / rho at a radius of
+curvature rho. So the normal error is about eps32 (L + D) / rho_min, times a factor for the
+amplification towards grazing rays.
+
+`GRAZING_FACTOR` = 8 is twice the largest ratio of measured to modelled error over the
+ordinary scenes of tests/cases.py on llvmpipe (3.8, for a sphere of radius 100 px at 2400 px,
+with pixels up to view slant 89.6 degrees); the stiff cases measured below their model.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+
+from stimuli.camera import Camera
+from stimuli.reference import prepare_surface
+from stimuli.scene import Scene
+
+FP32_UNIT_ROUNDOFF = 2.0**-24
+GRAZING_FACTOR = 8.0
+#: `auto` picks float32 where its predicted normal error is below this (issue target, degrees).
+AUTO_FP32_BELOW_DEG = 0.01
+
+
+def fp32_normal_error_bound_deg(scene: Scene, camera: Camera) -> float:
+    """Return the predicted worst float32 normal error of a scene, in degrees (inf: unbounded)."""
+    worst = 0.0
+    for s in scene.surfaces:
+        q = s.quadric
+        rho = q.min_curvature_radius()
+        if math.isinf(rho):
+            continue  # planes: the normal does not depend on the position
+        if rho == 0.0 or not q.is_bounded():
+            return math.inf  # a cone's apex, or no length scale at all
+        half = 0.5 * (q.extent_hi - q.extent_lo)
+        size = float(np.linalg.norm(half))
+        prep = prepare_surface(q, camera)
+        mid_eye = q.to_eye(0.5 * (q.extent_lo + q.extent_hi))
+        distance = float(np.linalg.norm(mid_eye)) if prep.mode == "centre" else 0.0
+        length = size + distance if prep.mode == "centre" else float(np.linalg.norm(mid_eye)) + size
+        worst = max(worst, GRAZING_FACTOR * FP32_UNIT_ROUNDOFF * length / rho)
+    return math.degrees(worst)
+
+
+def choose_precision(scene: Scene, camera: Camera) -> tuple[Literal["fp32", "fp64"], float]:
+    """Return float32 where its predicted normal error is below 0.01 degrees, else float64.
+
+    Also returns the predicted float32 bound (degrees) that decided it.
+    """
+    bound = fp32_normal_error_bound_deg(scene, camera)
+    return ("fp32" if bound < AUTO_FP32_BELOW_DEG else "fp64"), bound

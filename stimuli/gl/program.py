@@ -1,0 +1,122 @@
+"""Shader specialisation: each scene's program holds only the code that scene uses.
+
+A program is the kernel (`stimuli/shaders/quadric.frag`) behind a header of `#define`s
+generated from a `Features` set; programs are compiled once per context and feature set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from functools import cache
+from importlib import resources
+
+import moderngl
+import numpy as np
+
+from stimuli.scene import Scene
+
+GLSL_VERSION = "#version 450 core"
+
+#: Every define the kernel understands; any other name is an error.
+DEFINES = (
+    "NSURF",
+    "FP64",
+    "ROTATED",
+    "CLIP",
+    "TEX_CHECKER",
+    "TEX_DOTS",
+    "SPECULAR",
+    "AA",
+    "OUTPUT_GBUFFER",
+    "DITHER",
+)
+
+
+@dataclass(frozen=True)
+class Features:
+    """What a scene's program needs; each field becomes one `#define`."""
+
+    NSURF: int
+    FP64: bool = False
+    ROTATED: bool = False
+    CLIP: bool = False
+    TEX_CHECKER: bool = False
+    TEX_DOTS: bool = False
+    SPECULAR: bool = False
+    AA: int = 1
+    OUTPUT_GBUFFER: bool = False
+    DITHER: bool = False
+
+
+def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = False) -> Features:
+    """Return the features a scene uses: surface count, rotation terms, clipping, textures..."""
+    rotated = any(
+        not np.array_equal(s.quadric.rotation, np.eye(3))
+        or np.any(s.quadric.A - np.diag(np.diag(s.quadric.A)))
+        for s in scene.surfaces
+    )
+    kinds = {s.texture.kind for s in scene.surfaces}
+    return Features(
+        NSURF=len(scene.surfaces),
+        FP64=fp64,
+        ROTATED=bool(rotated),
+        CLIP=any(s.quadric.clip is not None for s in scene.surfaces),
+        TEX_CHECKER="checker" in kinds,
+        TEX_DOTS="dots" in kinds,
+        SPECULAR=any(s.material.specular > 0 for s in scene.surfaces),
+        AA=scene.antialias,
+        OUTPUT_GBUFFER=gbuffer,
+        DITHER=dither and not gbuffer,
+    )
+
+
+@cache
+def shader_source(name: str) -> str:
+    """Return a file of stimuli/shaders/, read once."""
+    return resources.files("stimuli.shaders").joinpath(name).read_text(encoding="utf-8")
+
+
+def specialise(source: str, defines: dict[str, int | bool]) -> str:
+    """Return the shader source behind a `#version` line and the given `#define`s.
+
+    Raises
+    ------
+    ValueError
+        For a define the kernel does not know (a typo would otherwise compile silently).
+    """
+    unknown = sorted(set(defines) - set(DEFINES))
+    if unknown:
+        raise ValueError(
+            f"unknown shader define(s) {', '.join(unknown)}; known: {', '.join(DEFINES)}"
+        )
+    lines = [GLSL_VERSION]
+    if defines.get("FP64"):
+        lines.append("#extension GL_ARB_gpu_shader_fp64 : require")
+    lines += [f"#define {k} {int(v)}" for k, v in defines.items()]
+    lines.append("#line 1")
+    return "\n".join(lines) + "\n" + source
+
+
+def fragment_source(features: Features) -> str:
+    """Return the specialised fragment shader of a feature set."""
+    return specialise(shader_source("quadric.frag"), asdict(features))
+
+
+class ProgramCache:
+    """Compiled programs of one context, by feature set."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self._programs: dict[Features, moderngl.Program] = {}
+
+    def get(self, features: Features) -> moderngl.Program:
+        """Return the program of a feature set, compiling it the first time."""
+        prog = self._programs.get(features)
+        if prog is None:
+            vert = GLSL_VERSION + "\n" + shader_source("fullscreen.vert")
+            prog = self.ctx.program(vertex_shader=vert, fragment_shader=fragment_source(features))
+            self._programs[features] = prog
+        return prog
+
+    def __len__(self) -> int:
+        return len(self._programs)

@@ -1,0 +1,248 @@
+"""The GLSL renderer: a scene's specialised program drawn over the rectangle it can cover.
+
+Uniforms come from `stimuli.reference.prepare_surface`, the same float64 preparation the NumPy
+kernel uses, so the two kernels differ only in the per-pixel arithmetic. Two outputs:
+
+* the G-buffer: exact bits of t, the surface index and the normal in unsigned-integer targets
+  (float64 through `unpackDouble2x32`), decoded into the `GBuffer` of the NumPy reference;
+* the display image: luminance encoded through the display's LUT, 8 bits per pixel.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import moderngl
+import numpy as np
+from numpy.typing import NDArray
+
+from stimuli.camera import Camera
+from stimuli.colour import DisplayEncoding
+from stimuli.gl.program import Features, ProgramCache, scene_features
+from stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from stimuli.reference import GBuffer, PreparedSurface, prepare_surface
+from stimuli.scene import Scene
+from stimuli.shading import light_direction
+
+GLPrecision = Literal["fp32", "fp64"]
+
+#: Stand-ins for an unclipped axis: beyond any coordinate a scene can produce in each precision.
+_NO_CLIP = {"fp32": 3.0e38, "fp64": 1.0e300}
+_TEXTURE_KIND = {"none": 0, "checker": 1, "dots": 2}
+
+
+def _colmajor(M: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return a 3x3 matrix's entries in GLSL's column-major order."""
+    return np.asarray(M, dtype=np.float64).T.ravel()
+
+
+def _union_bounds(prepared: list[PreparedSurface]) -> tuple[int, int, int, int]:
+    live = [p.bounds for p in prepared if p.bounds[0] < p.bounds[1] and p.bounds[2] < p.bounds[3]]
+    if not live:
+        return (0, 0, 0, 0)
+    return (
+        min(b[0] for b in live),
+        max(b[1] for b in live),
+        min(b[2] for b in live),
+        max(b[3] for b in live),
+    )
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A rendered display image and what it took."""
+
+    codes: NDArray[np.uint8]  # H x W code values, row 0 = top
+    render_ms: float
+    features: Features
+
+
+class GLRenderer:
+    """Renders scenes with the GLSL kernel on one moderngl context."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self.programs = ProgramCache(ctx)
+        self._vao: dict[int, moderngl.VertexArray] = {}
+        self._lut: dict[tuple[object, ...], moderngl.Texture] = {}
+
+    # -- uniforms --------------------------------------------------------------------------
+
+    def _set(self, prog: moderngl.Program, name: str, values: object, dtype: str) -> None:
+        if name not in prog:  # compiled out in this specialisation
+            return
+        uniform = prog[name]
+        assert isinstance(uniform, moderngl.Uniform), name
+        uniform.write(np.asarray(values, dtype=dtype).tobytes())
+
+    def _upload(
+        self, prog: moderngl.Program, scene: Scene, camera: Camera, prepared: list[PreparedSurface],
+        precision: GLPrecision,
+    ) -> None:  # fmt: skip
+        real = "f8" if precision == "fp64" else "f4"
+        cx, cy = camera.axis_px
+        self._set(prog, "u_screen", [camera.width, camera.height], "f4")
+        self._set(prog, "u_camera", [cx, cy, camera.z_p], real)
+        self._set(prog, "u_bounds", [p.bounds for p in prepared], "f4")
+        self._set(prog, "u_to_local", [_colmajor(p.rotation.T) for p in prepared], real)
+        self._set(prog, "u_to_eye", [_colmajor(p.rotation) for p in prepared], real)
+        self._set(prog, "u_A", [_colmajor(p.A) for p in prepared], real)
+        self._set(prog, "u_h1", [p.h1 for p in prepared], real)
+        self._set(prog, "u_f1", [p.f1 for p in prepared], real)
+        self._set(prog, "u_t0", [p.t0 for p in prepared], real)
+        self._set(prog, "u_p0", [p.pixel0 for p in prepared], real)
+        self._set(prog, "u_e", [p.e_local for p in prepared], real)
+        self._set(prog, "u_u1", [p.u1 for p in prepared], real)
+        big = _NO_CLIP[precision]
+        lo = [
+            np.full(3, -big) if p.quadric.clip is None else np.maximum(p.quadric.clip.lo, -big)
+            for p in prepared
+        ]
+        hi = [
+            np.full(3, big) if p.quadric.clip is None else np.minimum(p.quadric.clip.hi, big)
+            for p in prepared
+        ]
+        self._set(prog, "u_clip_matrix", [_colmajor(p.clip_matrix) for p in prepared], real)
+        self._set(prog, "u_clip_offset", [p.clip_offset for p in prepared], real)
+        self._set(prog, "u_clip_lo", lo, real)
+        self._set(prog, "u_clip_hi", hi, real)
+        light = scene.light
+        self._set(prog, "u_light", light_direction(light), real)
+        self._set(prog, "u_ambient", [light.ambient], real)
+        self._set(prog, "u_intensity", [light.intensity], real)
+        self._set(prog, "u_background", [scene.background_luminance], "f4")
+        surfs = scene.surfaces
+        self._set(prog, "u_albedo", [s.material.albedo for s in surfs], real)
+        self._set(prog, "u_specular", [s.material.specular for s in surfs], real)
+        self._set(prog, "u_shininess", [s.material.shininess for s in surfs], "f4")
+        self._set(prog, "u_tex_kind", [_TEXTURE_KIND[s.texture.kind] for s in surfs], "i4")
+        self._set(prog, "u_tex_size", [s.texture.size_px for s in surfs], real)
+        self._set(prog, "u_tex_contrast", [s.texture.contrast for s in surfs], real)
+        self._set(prog, "u_dot_radius", [s.texture.dot_radius_px for s in surfs], real)
+
+    def _draw(self, prog: moderngl.Program, fbo: moderngl.Framebuffer, camera: Camera,
+              window: tuple[int, int, int, int]) -> float:  # fmt: skip
+        vao = self._vao.get(id(prog))
+        if vao is None:
+            vao = self.ctx.vertex_array(prog, [])
+            self._vao[id(prog)] = vao
+        i_lo, i_hi, j_lo, j_hi = window
+        fbo.use()
+        # GL's scissor box counts rows from the bottom
+        fbo.scissor = (i_lo, camera.height - j_hi, i_hi - i_lo, j_hi - j_lo)
+        start = time.perf_counter()
+        if i_lo < i_hi and j_lo < j_hi:
+            vao.render(moderngl.TRIANGLES, vertices=3)
+        self.ctx.finish()
+        return (time.perf_counter() - start) * 1000.0
+
+    # -- outputs ---------------------------------------------------------------------------
+
+    def gbuffer(self, scene: Scene, camera: Camera, *, precision: GLPrecision = "fp64") -> GBuffer:
+        """Return the G-buffer of a scene from the GLSL kernel, in the NumPy reference's terms."""
+        start = time.perf_counter()
+        prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
+        features = scene_features(scene, fp64=precision == "fp64", gbuffer=True)
+        prog = self.programs.get(features)
+        self._upload(prog, scene, camera, prepared, precision)
+        size = (camera.width, camera.height)
+        targets = [self.ctx.texture(size, 4, dtype="u4") for _ in range(3)]
+        fbo = self.ctx.framebuffer(color_attachments=targets)
+        fbo.use()
+        fbo.clear(0, 0, 0, 0)  # every target; surface word 0 = miss
+        window = _union_bounds(prepared)
+        self._draw(prog, fbo, camera, window)
+        i_lo, i_hi, j_lo, j_hi = window
+        h, w = j_hi - j_lo, i_hi - i_lo
+        words = []
+        for tex in targets:
+            # read the window only; GL rows run bottom-up
+            raw = fbo.read(viewport=(i_lo, camera.height - j_hi, w, h), components=4,
+                           attachment=targets.index(tex), dtype="u4")  # fmt: skip
+            words.append(np.frombuffer(raw, dtype=np.uint32).reshape(h, w, 4)[::-1])
+        fbo.release()
+        for tex in targets:
+            tex.release()
+        out0, out1, out2 = words
+        surface = out0[..., 2].astype(np.int64) - 1
+        hit = surface >= 0
+        if precision == "fp64":
+            t = _doubles(out0[..., 0], out0[..., 1])
+            normal = np.stack(
+                [_doubles(out1[..., 0], out1[..., 1]), _doubles(out1[..., 2], out1[..., 3]),
+                 _doubles(out2[..., 0], out2[..., 1])], axis=-1)  # fmt: skip
+        else:
+            t = out0[..., 0].view(np.float32).astype(np.float64)
+            normal = out1[..., :3].copy().view(np.float32).astype(np.float64)
+        lum = out0[..., 3].copy().view(np.float32).astype(np.float64)
+        # outside the hits: the reference's conventions (NaN geometry; no normal at an apex)
+        t = np.where(hit, t, np.nan)
+        no_normal = ~hit[..., None] | np.all(normal == 0.0, axis=-1, keepdims=True)
+        normal = np.where(no_normal, np.nan, normal)
+        jj, ii = np.mgrid[j_lo:j_hi, i_lo:i_hi]
+        d = camera.ray_directions(ii, jj)
+        point = t[..., None] * d
+        sv, tv = slant_tilt_view(normal, d)
+        sa, ta = slant_tilt_axis(normal)
+        return GBuffer(
+            width=camera.width, height=camera.height, window=window, hit=hit, surface=surface,
+            t=t, point=point, normal=normal, slant_deg=sv, tilt_deg=tv, slant_axis_deg=sa,
+            tilt_axis_deg=ta, luminance=lum, background_luminance=scene.background_luminance,
+            render_ms=(time.perf_counter() - start) * 1000.0,
+        )  # fmt: skip
+
+    def lut_texture(self, encoding: DisplayEncoding) -> moderngl.Texture:
+        """Return (building once) the LUT texture of a display encoding."""
+        key = encoding.key()
+        tex = self._lut.get(key)
+        if tex is None:
+            table = encoding.lut().astype(np.float32)
+            tex = self.ctx.texture((table.size, 1), 1, table.tobytes(), dtype="f4")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._lut[key] = tex
+        return tex
+
+    def image(
+        self,
+        scene: Scene,
+        camera: Camera,
+        encoding: DisplayEncoding,
+        *,
+        precision: GLPrecision = "fp32",
+        dither: bool = False,
+        fbo: moderngl.Framebuffer | None = None,
+    ) -> Frame:
+        """Return the display image of a scene: 8-bit code values through the display's LUT.
+
+        The background outside the scene's rectangle gets the same code as inside it.
+        """
+        prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
+        features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
+        prog = self.programs.get(features)
+        self._upload(prog, scene, camera, prepared, precision)
+        lut = self.lut_texture(encoding)
+        lut.use(location=0)
+        self._set(prog, "u_lut", [0], "i4")
+        self._set(prog, "u_lut_size", [lut.width], "i4")
+        own = fbo is None
+        if fbo is None:
+            fbo = self.ctx.simple_framebuffer((camera.width, camera.height), components=4)
+        fbo.use()
+        fbo.scissor = (0, 0, camera.width, camera.height)
+        bg = float(encoding.shader_code(np.array([scene.background_luminance]))[0]) / 255.0
+        fbo.clear(bg, bg, bg, 1.0)
+        window = _union_bounds(prepared)
+        ms = self._draw(prog, fbo, camera, window)
+        raw = fbo.read(components=1)
+        codes = np.frombuffer(raw, dtype=np.uint8).reshape(camera.height, -1)[::-1, : camera.width]
+        if own:
+            fbo.release()
+        return Frame(codes=np.ascontiguousarray(codes), render_ms=ms, features=features)
+
+
+def _doubles(lo: NDArray[np.uint32], hi: NDArray[np.uint32]) -> NDArray[np.float64]:
+    """Return the float64 values whose low and high 32-bit words are given."""
+    bits = (hi.astype(np.uint64) << np.uint64(32)) | lo.astype(np.uint64)
+    return bits.view(np.float64)

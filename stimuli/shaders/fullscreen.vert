@@ -1,0 +1,5 @@
+// One triangle covering the viewport; the scissor rectangle limits it to what a scene can cover.
+void main() {
+    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
+    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
