@@ -142,6 +142,10 @@ class GLRenderer:
 
     def gbuffer(self, scene: Scene, camera: Camera, *, precision: GLPrecision = "fp64") -> GBuffer:
         """Return the G-buffer of a scene from the GLSL kernel, in the NumPy reference's terms."""
+        with self.ctx:  # make this context current: others may have been used since
+            return self._gbuffer(scene, camera, precision)
+
+    def _gbuffer(self, scene: Scene, camera: Camera, precision: GLPrecision) -> GBuffer:
         start = time.perf_counter()
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=True)
@@ -218,6 +222,18 @@ class GLRenderer:
 
         The background outside the scene's rectangle gets the same code as inside it.
         """
+        with self.ctx:  # make this context current: others may have been used since
+            return self._image(scene, camera, encoding, precision, dither, fbo)
+
+    def _image(
+        self,
+        scene: Scene,
+        camera: Camera,
+        encoding: DisplayEncoding,
+        precision: GLPrecision,
+        dither: bool,
+        fbo: moderngl.Framebuffer | None,
+    ) -> Frame:
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
         prog = self.programs.get(features)

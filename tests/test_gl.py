@@ -1,0 +1,237 @@
+"""The GLSL kernel against the float64 NumPy reference, contexts, specialisation, the display LUT.
+
+Tolerances (issue 3): float64 normals within 1e-6 degrees and t within 1e-9 relative of the
+reference; float32 max normal error <= 0.01 degrees on ordinary scenes, and on the stiff set
+p99 <= 0.02 and max <= 0.1 degrees wherever the float32 error model
+(`stimuli.gl.precision`) predicts float32 can hold 0.1 degrees (where it cannot, `auto` must
+choose float64); `auto` within 0.01 degrees everywhere; hit/miss may differ only at pixels on
+an edge of the coverage.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stimuli.colour import LUT_SIZE, DisplayEncoding
+from stimuli.gl.context import ContextError, headless_context
+from stimuli.gl.precision import choose_precision, fp32_normal_error_bound_deg
+from stimuli.gl.program import Features, ProgramCache, fragment_source, scene_features, specialise
+from stimuli.gl.renderer import GLRenderer
+from stimuli.reference import GBuffer, render_gbuffer
+from stimuli.scene import Material, Scene, SceneSurface, Texture
+from tests.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
+
+pytestmark = pytest.mark.gl
+
+
+@pytest.fixture(scope="module")
+def gl():
+    context = headless_context()
+    yield GLRenderer(context.ctx)
+    context.release()
+
+
+def normal_errors_deg(ref: GBuffer, got: GBuffer) -> np.ndarray:
+    both = ref.hit & got.hit & np.isfinite(ref.normal[..., 0]) & np.isfinite(got.normal[..., 0])
+    a, b = ref.normal[both], got.normal[both]
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
+
+
+def assert_hit_miss_only_at_edges(ref: GBuffer, got: GBuffer) -> None:
+    h = ref.full("hit")
+    pad = np.pad(h, 1, mode="edge")
+    edge = (
+        (pad[:-2, 1:-1] != h) | (pad[2:, 1:-1] != h) | (pad[1:-1, :-2] != h) | (pad[1:-1, 2:] != h)
+    )
+    wrong = (h != got.full("hit")) & ~edge
+    assert not wrong.any(), f"{int(wrong.sum())} hit/miss differences away from an edge"
+
+
+def _scene(case: Case) -> Scene:
+    return Scene(case.name, (SceneSurface(case.quadric()),))
+
+
+@pytest.mark.parametrize("case", ALL_CASES, ids=lambda c: c.name)
+def test_glsl_fp64_matches_the_reference(gl, case: Case) -> None:
+    scene = _scene(case)
+    ref = render_gbuffer(scene, case.camera)
+    got = gl.gbuffer(scene, case.camera, precision="fp64")
+    assert got.window == ref.window
+    assert_hit_miss_only_at_edges(ref, got)
+    assert normal_errors_deg(ref, got).max() <= 1e-6
+    both = ref.hit & got.hit
+    assert np.max(np.abs(got.t[both] - ref.t[both]) / ref.t[both]) <= 1e-9
+    # luminance: float32 at the end of the shader, so within float32 rounding of 0..1
+    assert np.max(np.abs(got.full("luminance") - ref.full("luminance"))) <= 1e-6
+
+
+@pytest.mark.parametrize("case", TYPE_CASES, ids=lambda c: c.name)
+def test_glsl_fp32_on_ordinary_scenes(gl, case: Case) -> None:
+    scene = _scene(case)
+    ref = render_gbuffer(scene, case.camera)
+    got = gl.gbuffer(scene, case.camera, precision="fp32")
+    assert_hit_miss_only_at_edges(ref, got)
+    assert normal_errors_deg(ref, got).max() <= 0.01
+
+
+@pytest.mark.parametrize("case", STIFF_CASES, ids=lambda c: c.name)
+def test_glsl_fp32_on_the_stiff_set(gl, case: Case) -> None:
+    scene = _scene(case)
+    ref = render_gbuffer(scene, case.camera)
+    got = gl.gbuffer(scene, case.camera, precision="fp32")
+    assert_hit_miss_only_at_edges(ref, got)
+    err = normal_errors_deg(ref, got)
+    assert np.percentile(err, 99) <= 0.02
+    if fp32_normal_error_bound_deg(scene, case.camera) <= 0.1:
+        assert err.max() <= 0.1
+    else:
+        # float32 cannot promise 0.1 degrees here (e.g. the rim of a 1000:1 pancake, whose
+        # radius of curvature is 4e-4 px): auto must not pick it
+        assert choose_precision(scene, case.camera)[0] == "fp64"
+
+
+@pytest.mark.parametrize("case", ALL_CASES, ids=lambda c: c.name)
+def test_auto_precision_holds_001_degrees(gl, case: Case) -> None:
+    scene = _scene(case)
+    precision, bound = choose_precision(scene, case.camera)
+    ref = render_gbuffer(scene, case.camera)
+    got = gl.gbuffer(scene, case.camera, precision=precision)
+    err = normal_errors_deg(ref, got)
+    assert err.max() <= 0.01
+    if precision == "fp32":
+        assert err.max() <= bound  # the model's prediction holds where it chose float32
+
+
+def test_egl_and_osmesa_give_the_same_image() -> None:
+    scene = Scene(
+        "two", (SceneSurface(TYPE_CASES[1].quadric()), SceneSurface(TYPE_CASES[8].quadric()))
+    )
+    enc = DisplayEncoding("sRGB")
+    images = []
+    for backend in ("egl", "osmesa"):
+        context = headless_context(backend)  # type: ignore[arg-type]
+        assert context.backend == backend
+        images.append(GLRenderer(context.ctx).image(scene, LAB, enc).codes.astype(int))
+        context.release()
+    assert np.abs(images[0] - images[1]).max() <= 1
+
+
+def test_unknown_backend_message_names_the_package(monkeypatch) -> None:
+    import stimuli.gl.context as gc
+
+    def fail() -> None:
+        raise ContextError("EGL: eglInitialize failed")
+
+    monkeypatch.setattr(gc, "_egl_context", fail)
+    with pytest.raises(ContextError, match="libegl1"):
+        headless_context("egl")
+
+
+def test_display_image_equals_the_cpu_mirror_of_the_lut(gl) -> None:
+    """The shader's encoding (LUT at L^(1/4), interpolated, rounded) is reproduced on the CPU."""
+    case = TYPE_CASES[1]
+    scene = _scene(case)
+    for enc in (
+        DisplayEncoding("sRGB"),
+        DisplayEncoding("BT.1886"),
+        DisplayEncoding("gamma", gamma=2.2),
+    ):
+        frame = gl.image(scene, case.camera, enc, precision="fp64")
+        lum = gl.gbuffer(scene, case.camera, precision="fp64").full("luminance")
+        np.testing.assert_array_equal(frame.codes, enc.shader_code(lum))
+
+
+def test_dithering_preserves_the_mean(gl) -> None:
+    """Ordered dither replaces rounding: over a 4 x 4 tile it keeps the mean code value."""
+    case = TYPE_CASES[1]
+    scene = _scene(case)
+    enc = DisplayEncoding("sRGB")
+    plain = gl.image(scene, case.camera, enc).codes.astype(float)
+    dithered = gl.image(scene, case.camera, enc, dither=True).codes.astype(float)
+    lum = render_gbuffer(scene, case.camera).full("luminance")
+    exact = enc.encode(lum) * 255
+    hit = render_gbuffer(scene, case.camera).full("hit")
+    assert abs((dithered - exact)[hit].mean()) <= abs((plain - exact)[hit].mean()) + 0.02
+    assert np.abs(dithered - exact).max() <= 1.0  # never more than one code from the exact value
+
+
+def test_lut_round_trip_within_half_a_code_value() -> None:
+    """Encoding through the LUT then decoding with the EOTF: within half a code value."""
+    lum = np.linspace(0.0, 1.0, 200001)
+    for enc in (
+        DisplayEncoding("sRGB"),
+        DisplayEncoding("BT.1886"),
+        DisplayEncoding("gamma", gamma=2.2),
+    ):
+        exact = enc.encode(lum) * 255.0
+        table = enc.lut(LUT_SIZE).astype(np.float64)
+        pos = np.sqrt(np.sqrt(lum)) * (LUT_SIZE - 1)
+        i0 = np.minimum(np.floor(pos).astype(int), LUT_SIZE - 2)
+        w = pos - i0
+        interpolated = (table[i0] * (1 - w) + table[i0 + 1] * w) * 255.0
+        assert np.max(np.abs(interpolated - exact)) <= 0.05  # the table itself
+        assert np.max(np.abs(enc.shader_code(lum) - exact)) <= 0.5 + 0.05
+
+
+def test_specialisation_leaves_out_unused_code(gl) -> None:
+    plain = Scene("plain", (SceneSurface(TYPE_CASES[0].quadric()),))
+    fancy = Scene(
+        "fancy",
+        (
+            SceneSurface(
+                TYPE_CASES[1].quadric(), Material(specular=0.3), Texture("dots", 20.0, 0.5, 5.0)
+            ),
+        ),
+    )
+    f_plain = scene_features(plain, fp64=False, gbuffer=False)
+    f_fancy = scene_features(fancy, fp64=False, gbuffer=False)
+    assert (f_plain.TEX_DOTS, f_plain.SPECULAR, f_plain.ROTATED) == (False, False, False)
+    assert (f_fancy.TEX_DOTS, f_fancy.SPECULAR, f_fancy.ROTATED) == (True, True, True)
+    with gl.ctx:
+        p_plain = gl.programs.get(f_plain)
+        p_fancy = gl.programs.get(f_fancy)
+    # the texture and highlight code, and their uniforms, exist only in the program that uses them
+    for name in ("u_tex_kind", "u_tex_size", "u_specular", "u_shininess", "u_to_local"):
+        assert name not in p_plain
+        assert name in p_fancy
+    assert gl.programs.get(f_plain) is p_plain  # cached by feature set
+    assert "#define TEX_DOTS 0" in fragment_source(f_plain)
+    with pytest.raises(ValueError, match="unknown shader define"):
+        specialise("void main() {}", {"NSURF": 1, "TEXTURES": 1})
+
+
+def test_program_cache_counts_feature_sets(gl) -> None:
+    cache = ProgramCache(gl.ctx)
+    with gl.ctx:
+        cache.get(Features(NSURF=1))
+        cache.get(Features(NSURF=1))
+        cache.get(Features(NSURF=2))
+    assert len(cache) == 2
+
+
+def test_textured_and_specular_scene_matches_the_reference(gl) -> None:
+    """Checker and dot textures and the highlight give the reference's luminance."""
+    from stimuli.geometry import make_surface
+
+    q1 = make_surface("sphere", semi_axes=[200], translate=[-220, 0, 2400])
+    q2 = make_surface(
+        "ellipsoid", semi_axes=[160, 120, 100], rotate_deg=[("y", 30)], translate=[220, 0, 2400]
+    )
+    scene = Scene(
+        "tex",
+        (
+            SceneSurface(
+                q1, Material(albedo=0.7, specular=0.4, shininess=25), Texture("checker", 30.0, 0.4)
+            ),
+            SceneSurface(q2, Material(albedo=0.9), Texture("dots", 25.0, 0.6, 6.0)),
+        ),
+        antialias=2,
+    )
+    for precision in ("fp64", "fp32"):
+        ref = render_gbuffer(scene, LAB)
+        got = gl.gbuffer(scene, LAB, precision=precision)
+        diff = np.abs(got.full("luminance") - ref.full("luminance"))
+        # texture cell boundaries may fall on the other side for a sample in float32
+        tol = 1e-6 if precision == "fp64" else 1e-4
+        assert np.mean(diff > tol) <= (0 if precision == "fp64" else 0.002)
