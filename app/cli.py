@@ -6,61 +6,36 @@ Exit codes: 0 success; 2 bad input (one line per problem, no traceback); 1 inter
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import statistics
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TextIO
+from typing import Literal, TextIO
 
 import numpy as np
+from numpy.typing import NDArray
 
 from app import __version__
-from app.config import (
-    ConfigError,
-    Experiment,
-    GammaCalibration,
-    LutCalibration,
-    ResolvedProbe,
-    build_experiment,
-)
-from stimuli.colour import CalibrationError, DisplayEncoding, load_lut
+from app.config import ConfigError, Experiment, build_experiment
+from app.probe_table import write_probes_csv
 from stimuli.reference import GBuffer, render_gbuffer
+from stimuli.scene import Scene
 
-PROBE_COLUMNS = (
-    "probe_id",
-    "scene_id",
-    "pixel_x",
-    "pixel_y",
-    "point_x",
-    "point_y",
-    "point_z",
-    "normal_x",
-    "normal_y",
-    "normal_z",
-    "slant_deg",
-    "tilt_deg",
-    "slant_axis_deg",
-    "tilt_axis_deg",
-    "surface",
-)
+Kernel = Literal["fp32", "fp64"]
+
+
+def _kernel_precision(value: str) -> Kernel:
+    """Return a concrete kernel precision (``auto`` has been resolved before this)."""
+    if value == "fp32":
+        return "fp32"
+    if value == "fp64":
+        return "fp64"
+    raise UsageError(f"--precision {value!r} is not a kernel precision")
 
 
 class UsageError(Exception):
-    """A problem with the command's arguments or its output paths (exit 2)."""
-
-
-def _encoding(exp: Experiment) -> DisplayEncoding:
-    cal = exp.model.display.calibration
-    if isinstance(cal, LutCalibration):
-        try:
-            return load_lut(exp.source.parent / cal.lut_csv)
-        except CalibrationError as exc:
-            raise ConfigError([f"{exp.source}: display.calibration.lut_csv: {exc}"]) from None
-    if isinstance(cal, GammaCalibration):
-        return DisplayEncoding("gamma", gamma=cal.gamma)
-    return DisplayEncoding(cal.eotf)
+    """A problem with the command's arguments, its output paths or the machine (exit 2)."""
 
 
 def _open_for_writing(path: Path) -> Path:
@@ -80,7 +55,8 @@ def cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
         file=out,
     )
     print(
-        f"  display {exp.camera.width} x {exp.camera.height} px, z_p = {exp.camera.z_p:.2f} px",
+        f"  display {exp.camera.width} x {exp.camera.height} px, z_p = {exp.camera.z_p:.2f} px, "
+        f"calibration {exp.encoding.eotf}",
         file=out,
     )
     for scene in exp.scenes.values():
@@ -89,11 +65,9 @@ def cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
             q = s.quadric
             if "classified_as" in q.params:
                 axes = q.params.get("semi_axes_px")
-                extra = (
-                    f", semi-axes {', '.join(f'{v:.4g}' for v in axes)} px"
-                    if isinstance(axes, list)
-                    else ""
-                )
+                extra = ""
+                if isinstance(axes, list):
+                    extra = f", semi-axes {', '.join(f'{v:.4g}' for v in axes)} px"
                 kinds.append(f"general (classified as {q.kind}{extra})")
             else:
                 kinds.append(q.kind)
@@ -109,20 +83,73 @@ def cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
     return 0
 
 
+def _render_glsl(
+    args: argparse.Namespace, exp: Experiment, scene: Scene, precision: str
+) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str]:
+    from stimuli.gl.context import ContextError, headless_context
+    from stimuli.gl.precision import choose_precision
+    from stimuli.gl.renderer import GLRenderer
+
+    note = ""
+    if precision == "auto":
+        precision, bound = choose_precision(scene, exp.camera)
+        note = f"; auto chose {precision} (predicted float32 normal error {bound:.2g} deg)"
+    kernel = _kernel_precision(precision)
+    try:
+        context = headless_context(args.context)
+    except ContextError as exc:
+        raise UsageError(str(exc)) from None
+    times: list[float] = []
+    gbuf = None
+    codes = None
+    try:
+        renderer = GLRenderer(context.ctx)
+        dither = exp.model.display.dither
+        for _ in range(args.repeat):
+            if args.gbuffer or not args.png:
+                gbuf = renderer.gbuffer(scene, exp.camera, precision=kernel)
+                times.append(gbuf.render_ms)
+            else:
+                frame = renderer.image(
+                    scene, exp.camera, exp.encoding, precision=kernel, dither=dither
+                )
+                times.append(frame.render_ms)
+        if args.png:
+            frame = renderer.image(scene, exp.camera, exp.encoding, precision=kernel, dither=dither)
+            codes = frame.codes
+        note = f"{note}; {context.renderer} through {context.backend}"
+    finally:
+        context.release()
+    return times, gbuf, codes, note
+
+
 def cmd_render(args: argparse.Namespace, out: TextIO) -> int:
     exp, _ = build_experiment(Path(args.experiment), resolve=False)
     if args.scene not in exp.scenes:
         raise UsageError(f"--scene {args.scene!r}: no such scene (scenes: {', '.join(exp.scenes)})")
     if args.repeat < 1:
         raise UsageError("--repeat must be at least 1")
+    precision = args.precision or ("fp64" if args.backend == "numpy" else "auto")
+    if args.backend == "numpy" and precision == "auto":
+        raise UsageError("--precision auto chooses between the GLSL kernels; use --backend glsl")
+    if args.context and args.backend != "glsl":
+        raise UsageError("--context applies to --backend glsl")
     scene = exp.scenes[args.scene]
-    times = []
-    gbuf: GBuffer | None = None
-    for _ in range(args.repeat):
-        gbuf = render_gbuffer(scene, exp.camera, precision=args.precision)
-        times.append(gbuf.render_ms)
-    assert gbuf is not None
+    if args.backend == "numpy":
+        times: list[float] = []
+        gbuf: GBuffer | None = None
+        for _ in range(args.repeat):
+            gbuf = render_gbuffer(scene, exp.camera, precision=_kernel_precision(precision))
+            times.append(gbuf.render_ms)
+        assert gbuf is not None
+        codes = (
+            exp.encoding.to_8bit(gbuf.full("luminance").astype(np.float64)) if args.png else None
+        )
+        note = ""
+    else:
+        times, gbuf, codes, note = _render_glsl(args, exp, scene, precision)
     if args.gbuffer:
+        assert gbuf is not None
         path = _open_for_writing(Path(args.gbuffer))
         try:
             np.savez_compressed(path, **gbuf.arrays())  # type: ignore[arg-type]
@@ -131,57 +158,51 @@ def cmd_render(args: argparse.Namespace, out: TextIO) -> int:
     if args.png:
         from PIL import Image
 
+        assert codes is not None
         path = _open_for_writing(Path(args.png))
-        codes = _encoding(exp).to_8bit(gbuf.full("luminance").astype(np.float64))
         try:
             Image.fromarray(codes, mode="L").save(path)
         except OSError as exc:
             raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
+    hit = int(gbuf.hit.sum()) if gbuf is not None else None
     if args.repeat > 1:
-        print(
-            json.dumps(
-                {
-                    "scene": args.scene,
-                    "backend": args.backend,
-                    "precision": args.precision,
-                    "repeat": args.repeat,
-                    "median_ms": round(statistics.median(times), 3),
-                    "min_ms": round(min(times), 3),
-                    "pixels_hit": int(gbuf.hit.sum()),
-                }
-            ),
-            file=out,
-        )
+        row = {
+            "scene": args.scene, "backend": args.backend, "precision": precision,
+            "repeat": args.repeat, "median_ms": round(statistics.median(times), 3),
+            "min_ms": round(min(times), 3), "pixels_hit": hit,
+        }  # fmt: skip
+        print(json.dumps(row), file=out)
     else:
+        hits = f"; {hit} pixels hit" if hit is not None else ""
         print(
-            f"rendered scene {args.scene} ({args.backend}, {args.precision}) "
-            f"in {times[0]:.1f} ms; {int(gbuf.hit.sum())} pixels hit",
+            f"rendered scene {args.scene} ({args.backend}, {precision}) "
+            f"in {times[0]:.1f} ms{hits}{note}",
             file=out,
         )
     return 0
 
 
-def write_probes_csv(resolved: Sequence[ResolvedProbe], stream: TextIO) -> None:
-    """Write the probes table (DESIGN section 5) to a text stream."""
-    w = csv.writer(stream, lineterminator="\n")
-    w.writerow(PROBE_COLUMNS)
-    for r in resolved:
-        p = r.point
-        w.writerow(
-            [
-                r.spec.id,
-                r.spec.scene,
-                repr(p.image_xy[0]),
-                repr(p.image_xy[1]),
-                *(repr(float(v)) for v in p.point),
-                *(repr(float(v)) for v in p.normal),
-                repr(p.slant_deg),
-                repr(p.tilt_deg),
-                repr(p.slant_axis_deg),
-                repr(p.tilt_axis_deg),
-                p.surface,
-            ]
+def cmd_preview(args: argparse.Namespace, out: TextIO) -> int:
+    from app.preview import run_preview
+    from stimuli.gl.context import ContextError
+
+    exp, resolved = build_experiment(Path(args.experiment))
+    out_dir = Path(args.out)
+    try:
+        reports, renderer = run_preview(
+            exp, resolved, out_dir, backend=args.context, progress=sys.stderr
         )
+    except ContextError as exc:
+        raise UsageError(str(exc)) from None
+    except OSError as exc:
+        raise UsageError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
+    worst = max(r.normal_err_max_deg for r in reports)
+    print(
+        f"wrote {len(reports)} scene preview(s), contact_sheet.png, probes.csv, report.md and "
+        f"report.csv to {out_dir}; worst GLSL normal error {worst:.2g} deg; {renderer}",
+        file=out,
+    )
+    return 0
 
 
 def cmd_probes(args: argparse.Namespace, out: TextIO) -> int:
@@ -199,7 +220,7 @@ def cmd_probes(args: argparse.Namespace, out: TextIO) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``quadprobe`` command."""
     parser = argparse.ArgumentParser(
-        prog="quadprobe", description=__doc__.splitlines()[0] if __doc__ else None
+        prog="quadprobe", description="Experiments on the perception of curved surfaces."
     )
     parser.add_argument("--version", action="version", version=f"quadprobe {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -213,21 +234,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scene", required=True, metavar="ID")
     p.add_argument(
         "--backend",
-        choices=["numpy"],
+        choices=["numpy", "glsl"],
         default="numpy",
-        help="renderer (default: numpy, the float64 reference)",
+        help="numpy: the float64 reference (default); glsl: the shader observers see",
     )
-    p.add_argument("--precision", choices=["fp64", "fp32"], default="fp64")
-    p.add_argument("--gbuffer", metavar="F.npz", help="write the G-buffer arrays")
     p.add_argument(
-        "--png", metavar="F.png", help="write the image, encoded for the display's calibration"
+        "--precision",
+        choices=["fp64", "fp32", "auto"],
+        default=None,
+        help="default fp64 for numpy, auto for glsl (float32 where it holds 0.01 deg)",
     )
+    p.add_argument(
+        "--context",
+        choices=["egl", "osmesa"],
+        default=None,
+        help="headless OpenGL for --backend glsl (default: EGL, else OSMesa)",
+    )
+    p.add_argument("--gbuffer", metavar="F.npz", help="write the G-buffer arrays")
+    p.add_argument("--png", metavar="F.png", help="write the image, encoded for the display")
     p.add_argument(
         "--repeat",
         type=int,
         default=1,
         metavar="N",
-        help="render N times and print the median time as JSON",
+        help="render N times; print the median as JSON",
     )
     p.set_defaults(func=cmd_render)
 
@@ -235,6 +265,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("experiment", metavar="EXP.yaml")
     p.add_argument("--out", default="probes.csv", metavar="F.csv")
     p.set_defaults(func=cmd_probes)
+
+    p = sub.add_parser("preview", help="render every scene headless with its probes marked, and QA")
+    p.add_argument("experiment", metavar="EXP.yaml")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--context", choices=["egl", "osmesa"], default=None)
+    p.set_defaults(func=cmd_preview)
     return parser
 
 

@@ -27,6 +27,7 @@ from pydantic import (
 )
 
 from stimuli.camera import Camera, CameraError
+from stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 from stimuli.geometry import SURFACE_TYPES, GeometryError, Quadric, make_general, make_surface
 from stimuli.orientation import normal_from_slant_tilt_axis
 from stimuli.probes import ProbeError, ProbePoint, resolve_normal, resolve_pixel
@@ -86,6 +87,7 @@ class DisplayModel(_Strict):
     calibration: Calibration = SRGBCalibration(eotf="sRGB")
     max_luminance_cd_m2: PositiveFloat = 100.0
     background_luminance: Unit = 0.05
+    dither: bool = Field(default=False, description="ordered dithering before 8-bit quantisation")
 
 
 # --- scenes -------------------------------------------------------------------------------
@@ -466,6 +468,7 @@ class Experiment:
     source: Path
     model: ExperimentModel
     camera: Camera
+    encoding: DisplayEncoding
     scenes: dict[str, Scene]
     probes: tuple[ProbeSpec, ...]
 
@@ -520,10 +523,21 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
         )
     except CameraError as exc:
         add(("display", "size_cm"), str(exc))
-    if isinstance(d.calibration, LutCalibration):
-        lut = (path.parent / d.calibration.lut_csv).resolve()
+    encoding: DisplayEncoding | None = None
+    cal = d.calibration
+    if isinstance(cal, LutCalibration):
+        lut = (path.parent / cal.lut_csv).resolve()
         if not lut.is_file():
             add(("display", "calibration", "lut_csv"), f"calibration table {lut} does not exist")
+        else:
+            try:
+                encoding = load_lut(lut, d.max_luminance_cd_m2)
+            except CalibrationError as exc:
+                add(("display", "calibration", "lut_csv"), str(exc))
+    elif isinstance(cal, GammaCalibration):
+        encoding = DisplayEncoding("gamma", gamma=cal.gamma)
+    else:
+        encoding = DisplayEncoding(cal.eotf)
 
     scenes: dict[str, Scene] = {}
     for si, sm in enumerate(model.scenes):
@@ -584,9 +598,9 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
                     near_px=pm.near_px,
                 )
             )
-    if problems or camera is None:
+    if problems or camera is None or encoding is None:
         raise ConfigError(problems)
-    exp = Experiment(model.name, model.seed, path, model, camera, scenes, tuple(specs))
+    exp = Experiment(model.name, model.seed, path, model, camera, encoding, scenes, tuple(specs))
     resolved: list[ResolvedProbe] = []
     if resolve:
         index = {p.id: i for i, p in enumerate(model.probes)}

@@ -14,8 +14,9 @@ import pytest
 import yaml
 from PIL import Image
 
-from app.cli import PROBE_COLUMNS, main
+from app.cli import main
 from app.config import build_experiment
+from app.probe_table import PROBE_COLUMNS
 from app.schemas import SCHEMA_DIR, experiment_schema, render
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -47,12 +47,13 @@ class GLContext:
     ctx: moderngl.Context
     backend: str
     _keepalive: Any = None
+    renderer: str = ""
 
-    @property
-    def renderer(self) -> str:
-        """Return the GL renderer and version strings, e.g. 'llvmpipe (LLVM 15.0.6, 256 bits)'."""
+    def __post_init__(self) -> None:
+        # read while the new context is current: e.g. 'llvmpipe (LLVM 15.0.6, 256 bits);
+        # OpenGL 4.5 (Core Profile) Mesa 22.3.6'
         info = self.ctx.info
-        return f"{info['GL_RENDERER']}; OpenGL {info['GL_VERSION']}"
+        self.renderer = f"{info['GL_RENDERER']}; OpenGL {info['GL_VERSION']}"
 
     def release(self) -> None:
         """Release the context and whatever keeps it alive."""

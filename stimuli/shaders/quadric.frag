@@ -345,10 +345,14 @@ float encode_for_display(float lum) {
 
 void main() {
     vec2 pix = vec2(gl_FragCoord.x, u_screen.y - gl_FragCoord.y);
-    REAL t;
-    VEC3 n;
-    REAL lum;
-    int best = trace(pix, t, n, lum);
+    REAL t = ZERO;
+    VEC3 n = VEC3(ZERO);
+    REAL lum = ZERO;
+    int best = -1;
+#if OUTPUT_GBUFFER || AA == 1
+    // the pixel centre: the geometry of the G-buffer, and the luminance without supersampling
+    best = trace(pix, t, n, lum);
+#endif
 #if AA > 1
     // luminance from n x n rays per pixel; geometry from the pixel centre
     REAL acc = ZERO;

@@ -1,0 +1,190 @@
+"""Headless previews: each scene through the GLSL kernel, its probes marked, and its QA figures.
+
+For every scene: a PNG of the display image (encoded for the display's calibration) with the
+probes circled and labelled, and the shader-versus-reference error (the same scene through the
+float64 NumPy kernel). Also a contact sheet of all scenes, probes.csv, and report.md/report.csv.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from app.config import Experiment, ResolvedProbe
+from app.probe_table import write_probes_csv
+from app.progress import Progress
+from stimuli.gl.context import Backend, headless_context
+from stimuli.gl.precision import choose_precision
+from stimuli.gl.renderer import GLRenderer
+from stimuli.reference import GBuffer, render_gbuffer
+
+REPORT_COLUMNS = (
+    "scene_id", "precision", "fp32_bound_deg", "glsl_ms", "reference_ms", "normal_err_max_deg",
+    "normal_err_p99_deg", "t_rel_err_max", "hit_mismatch", "pixels_hit",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SceneReport:
+    """The QA figures of one scene."""
+
+    scene_id: str
+    precision: str
+    fp32_bound_deg: float
+    glsl_ms: float
+    reference_ms: float
+    normal_err_max_deg: float
+    normal_err_p99_deg: float
+    t_rel_err_max: float
+    hit_mismatch: int
+    pixels_hit: int
+
+
+def compare(ref: GBuffer, got: GBuffer) -> tuple[float, float, float, int]:
+    """Return (max, p99 normal error in degrees, max relative t error, hit/miss mismatches)."""
+    h_ref, h_got = ref.full("hit").astype(bool), got.full("hit").astype(bool)
+    mismatch = int(np.count_nonzero(h_ref != h_got))
+    n_ref, n_got = ref.full("normal"), got.full("normal")
+    both = h_ref & h_got & np.isfinite(n_ref[..., 0]) & np.isfinite(n_got[..., 0])
+    if not both.any():
+        return 0.0, 0.0, 0.0, mismatch
+    a, b = n_ref[both], n_got[both]
+    err = np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
+    t_ref, t_got = ref.full("t")[both], got.full("t")[both]
+    t_err = float(np.max(np.abs(t_got - t_ref) / t_ref))
+    return float(err.max()), float(np.percentile(err, 99)), t_err, mismatch
+
+
+def mark_probes(codes: np.ndarray, probes: list[ResolvedProbe], radius: float) -> Image.Image:
+    """Return the image in colour with each probe circled and labelled."""
+    img = Image.fromarray(codes, mode="L").convert("RGB")
+    draw = ImageDraw.Draw(img)
+    font = ImageFont.load_default(size=18)
+    r = max(6.0, 3.0 * radius)
+    for p in probes:
+        x, y = p.point.image_xy
+        draw.ellipse((x - r, y - r, x + r, y + r), outline=(230, 40, 40), width=2)
+        draw.text((x + r + 3, y - r - 3), p.spec.id, fill=(255, 220, 60), font=font,
+                  stroke_width=2, stroke_fill=(0, 0, 0))  # fmt: skip
+    return img
+
+
+def contact_sheet(images: dict[str, Image.Image], width: int = 480) -> Image.Image:
+    """Return the scenes side by side as thumbnails, labelled, in a grid of up to 3 columns."""
+    thumbs = []
+    font = ImageFont.load_default(size=18)
+    for name, img in images.items():
+        t = img.resize((width, round(img.height * width / img.width)), Image.Resampling.LANCZOS)
+        ImageDraw.Draw(t).text((8, 6), name, fill=(255, 255, 255), font=font, stroke_width=2,
+                               stroke_fill=(0, 0, 0))  # fmt: skip
+        thumbs.append(t)
+    cols = min(3, len(thumbs))
+    rows = math.ceil(len(thumbs) / cols)
+    h = max(t.height for t in thumbs)
+    sheet = Image.new(
+        "RGB", (cols * width + (cols + 1) * 8, rows * h + (rows + 1) * 8), (30, 30, 30)
+    )
+    for k, t in enumerate(thumbs):
+        sheet.paste(t, (8 + (k % cols) * (width + 8), 8 + (k // cols) * (h + 8)))
+    return sheet
+
+
+def run_preview(
+    exp: Experiment,
+    resolved: list[ResolvedProbe],
+    out_dir: Path,
+    *,
+    backend: Backend | None,
+    progress: TextIO,
+) -> tuple[list[SceneReport], str]:
+    """Write the previews of every scene into out_dir; return the reports and the renderer."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    context = headless_context(backend)
+    try:
+        renderer = GLRenderer(context.ctx)
+        bar = Progress(len(exp.scenes), progress, label="preview")
+        reports: list[SceneReport] = []
+        images: dict[str, Image.Image] = {}
+        dither = exp.model.display.dither
+        radius = exp.model.trial.probe.radius_px
+        for scene_id, scene in exp.scenes.items():
+            precision, bound = choose_precision(scene, exp.camera)
+            # the first draw of a program includes its compilation (llvmpipe compiles lazily);
+            # the second is the frame time an observer would see
+            for _ in range(2):
+                frame = renderer.image(
+                    scene, exp.camera, exp.encoding, precision=precision, dither=dither
+                )
+            got = renderer.gbuffer(scene, exp.camera, precision=precision)
+            ref = render_gbuffer(scene, exp.camera)
+            err_max, err_p99, t_err, mismatch = compare(ref, got)
+            probes = [r for r in resolved if r.spec.scene == scene_id]
+            img = mark_probes(frame.codes, probes, radius)
+            img.save(out_dir / f"{scene_id}.png")
+            images[scene_id] = img
+            reports.append(
+                SceneReport(
+                    scene_id,
+                    precision,
+                    bound,
+                    frame.render_ms,
+                    ref.render_ms,
+                    err_max,
+                    err_p99,
+                    t_err,
+                    mismatch,
+                    int(ref.hit.sum()),
+                )
+            )
+            bar.step(f"{scene_id} ({precision}, {frame.render_ms:.1f} ms)")
+        contact_sheet(images).save(out_dir / "contact_sheet.png")
+        with (out_dir / "probes.csv").open("w", encoding="utf-8", newline="") as f:
+            write_probes_csv(resolved, f)
+        write_reports(reports, out_dir, exp, context.renderer, context.backend)
+        return reports, context.renderer
+    finally:
+        context.release()
+
+
+def write_reports(
+    reports: list[SceneReport], out_dir: Path, exp: Experiment, renderer: str, backend: str
+) -> None:
+    """Write report.csv and report.md."""
+    with (out_dir / "report.csv").open("w", encoding="utf-8", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(REPORT_COLUMNS)
+        for r in reports:
+            w.writerow([r.scene_id, r.precision, f"{r.fp32_bound_deg:.3g}", f"{r.glsl_ms:.2f}",
+                        f"{r.reference_ms:.1f}", f"{r.normal_err_max_deg:.3g}",
+                        f"{r.normal_err_p99_deg:.3g}", f"{r.t_rel_err_max:.3g}", r.hit_mismatch,
+                        r.pixels_hit])  # fmt: skip
+    lines = [
+        f"# Preview of {exp.name}",
+        "",
+        f"Renderer: {renderer} (through {backend}). "
+        f"Display {exp.camera.width} x {exp.camera.height} px, z_p = {exp.camera.z_p:.2f} px, "
+        f"calibration {exp.encoding.eotf}.",
+        "",
+        "Errors are the GLSL kernel against the float64 NumPy reference, over the pixels both hit. "
+        "`auto` precision uses float32 where its predicted normal error is below 0.01 degrees.",
+        "",
+        "| scene | precision | predicted fp32 error (deg) | GLSL ms | reference ms "
+        "| normal error max (deg) | p99 (deg) | t rel. error max | hit/miss mismatches "
+        "| pixels hit |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in reports:
+        lines.append(
+            f"| {r.scene_id} | {r.precision} | {r.fp32_bound_deg:.3g} | {r.glsl_ms:.2f} "
+            f"| {r.reference_ms:.1f} | {r.normal_err_max_deg:.3g} | {r.normal_err_p99_deg:.3g} "
+            f"| {r.t_rel_err_max:.3g} "
+            f"| {r.hit_mismatch} | {r.pixels_hit} |"
+        )
+    lines += ["", "![scenes](contact_sheet.png)", ""]
+    (out_dir / "report.md").write_text("\n".join(lines), encoding="utf-8")
