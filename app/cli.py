@@ -46,7 +46,7 @@ def _open_for_writing(path: Path) -> Path:
     return path
 
 
-def cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
+def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     exp, resolved = build_experiment(Path(args.experiment))
     m = exp.model
     print(
@@ -85,7 +85,7 @@ def cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
 
 def _render_glsl(
     args: argparse.Namespace, exp: Experiment, scene: Scene, precision: str
-) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str]:
+) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str, Kernel]:
     from stimuli.gl.context import ContextError, headless_context
     from stimuli.gl.precision import choose_precision
     from stimuli.gl.renderer import GLRenderer
@@ -120,10 +120,10 @@ def _render_glsl(
         note = f"{note}; {context.renderer} through {context.backend}"
     finally:
         context.release()
-    return times, gbuf, codes, note
+    return times, gbuf, codes, note, kernel
 
 
-def cmd_render(args: argparse.Namespace, out: TextIO) -> int:
+def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     exp, _ = build_experiment(Path(args.experiment), resolve=False)
     if args.scene not in exp.scenes:
         raise UsageError(f"--scene {args.scene!r}: no such scene (scenes: {', '.join(exp.scenes)})")
@@ -147,7 +147,7 @@ def cmd_render(args: argparse.Namespace, out: TextIO) -> int:
         )
         note = ""
     else:
-        times, gbuf, codes, note = _render_glsl(args, exp, scene, precision)
+        times, gbuf, codes, note, precision = _render_glsl(args, exp, scene, precision)
     if args.gbuffer:
         assert gbuf is not None
         path = _open_for_writing(Path(args.gbuffer))
@@ -182,16 +182,14 @@ def cmd_render(args: argparse.Namespace, out: TextIO) -> int:
     return 0
 
 
-def cmd_preview(args: argparse.Namespace, out: TextIO) -> int:
+def cmd_preview(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from app.preview import run_preview
     from stimuli.gl.context import ContextError
 
     exp, resolved = build_experiment(Path(args.experiment))
     out_dir = Path(args.out)
     try:
-        reports, renderer = run_preview(
-            exp, resolved, out_dir, backend=args.context, progress=sys.stderr
-        )
+        reports, renderer = run_preview(exp, resolved, out_dir, backend=args.context, progress=err)
     except ContextError as exc:
         raise UsageError(str(exc)) from None
     except OSError as exc:
@@ -205,7 +203,7 @@ def cmd_preview(args: argparse.Namespace, out: TextIO) -> int:
     return 0
 
 
-def cmd_probes(args: argparse.Namespace, out: TextIO) -> int:
+def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     _, resolved = build_experiment(Path(args.experiment))
     path = _open_for_writing(Path(args.out))
     try:
@@ -286,7 +284,7 @@ def main(
     except SystemExit as exc:  # argparse has printed its message
         return int(exc.code) if isinstance(exc.code, int) else 2
     try:
-        return int(args.func(args, stdout))
+        return int(args.func(args, stdout, stderr))
     except ConfigError as exc:
         for line in exc.problems:
             print(line, file=stderr)

@@ -12,3 +12,12 @@ def _raise_on_float_errors():
     old = np.seterr(all="raise", under="ignore")
     yield
     np.seterr(**old)
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--regen-golden",
+        action="store_true",
+        default=False,
+        help="rewrite tests/golden/*.png from the current renderer instead of comparing",
+    )
