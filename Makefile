@@ -24,7 +24,9 @@ demo: $(STAMP)
 	$(BIN)/quadprobe render experiments/demo.yaml --scene egg --gbuffer demo-output/egg.npz --png demo-output/egg.png
 	$(BIN)/quadprobe render experiments/demo.yaml --scene saddle --gbuffer demo-output/saddle.npz --png demo-output/saddle.png
 	$(BIN)/quadprobe probes experiments/demo.yaml --out demo-output/probes.csv
-	@echo "demo: wrote demo-output/egg.npz, demo-output/saddle.npz, their PNGs and demo-output/probes.csv"
+	$(BIN)/quadprobe preview experiments/demo.yaml --out demo-output/preview
+	@echo "demo: wrote demo-output/egg.npz, demo-output/saddle.npz, their PNGs, demo-output/probes.csv"
+	@echo "      and the GLSL preview with its QA report in demo-output/preview/ (report.md)"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -41,6 +43,7 @@ test: lint typecheck pytest
 bench: $(STAMP)
 	PYTHONPATH=. $(BIN)/python bench/reference.py
 	PYTHONPATH=. $(BIN)/python bench/accuracy.py
+	PYTHONPATH=. $(BIN)/python bench/glsl.py
 
 clean:
 	rm -rf $(VENV) demo-output bench-output .pytest_cache .mypy_cache .ruff_cache

@@ -235,3 +235,14 @@ def test_textured_and_specular_scene_matches_the_reference(gl) -> None:
         # texture cell boundaries may fall on the other side for a sample in float32
         tol = 1e-6 if precision == "fp64" else 1e-4
         assert np.mean(diff > tol) <= (0 if precision == "fp64" else 0.002)
+
+
+def test_all_features_program_draws_the_same_image(gl) -> None:
+    """The specialised program only leaves out code: compiled in, it changes no pixel."""
+    case = TYPE_CASES[3]  # a rotated, clipped surface without texture or highlight
+    scene = _scene(case)
+    enc = DisplayEncoding("sRGB")
+    lean = gl.image(scene, case.camera, enc)
+    full = gl.image(scene, case.camera, enc, all_features=True)
+    assert lean.features != full.features
+    np.testing.assert_array_equal(lean.codes, full.codes)

@@ -11,7 +11,7 @@ kernel uses, so the two kernels differ only in the per-pixel arithmetic. Two out
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import moderngl
@@ -217,13 +217,16 @@ class GLRenderer:
         precision: GLPrecision = "fp32",
         dither: bool = False,
         fbo: moderngl.Framebuffer | None = None,
+        all_features: bool = False,
     ) -> Frame:
         """Return the display image of a scene: 8-bit code values through the display's LUT.
 
         The background outside the scene's rectangle gets the same code as inside it.
+        `all_features` compiles every optional feature in (for measuring what leaving them out
+        saves); with neutral uniforms it draws the same image.
         """
         with self.ctx:  # make this context current: others may have been used since
-            return self._image(scene, camera, encoding, precision, dither, fbo)
+            return self._image(scene, camera, encoding, precision, dither, fbo, all_features)
 
     def _image(
         self,
@@ -233,9 +236,14 @@ class GLRenderer:
         precision: GLPrecision,
         dither: bool,
         fbo: moderngl.Framebuffer | None,
+        all_features: bool = False,
     ) -> Frame:
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
+        if all_features:
+            features = replace(
+                features, ROTATED=True, CLIP=True, TEX_CHECKER=True, TEX_DOTS=True, SPECULAR=True
+            )
         prog = self.programs.get(features)
         self._upload(prog, scene, camera, prepared, precision)
         lut = self.lut_texture(encoding)

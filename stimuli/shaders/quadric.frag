@@ -295,12 +295,15 @@ int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum) {
     VEC3 d_best = VEC3(ZERO);
     t_best = ZERO;
     for (int k = 0; k < NSURF; ++k) {
-        if (!in_bounds(pix, k)) {
-            continue;
-        }
         REAL t, s;
         VEC3 o, d;
-        if (intersect_surface(pix, k, t, s, o, d) && (best < 0 || t < t_best)) {
+#if NSURF > 1
+        // with one surface the scissor rectangle is its bounds: no test needed
+        bool candidate = in_bounds(pix, k);
+#else
+        bool candidate = true;
+#endif
+        if (candidate && intersect_surface(pix, k, t, s, o, d) && (best < 0 || t < t_best)) {
             best = k;
             t_best = t;
             s_best = s;
