@@ -213,3 +213,35 @@ def test_unwritable_output_is_a_clear_error(tmp_path: Path) -> None:
     blocker.write_text("x")
     code, _, err = run("probes", str(DEMO), "--out", str(blocker / "probes.csv"))
     assert code == 2 and "cannot" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ("0,0.5\n128,60\n200,55\n255,100\n", "must rise with code value"),
+        (
+            "0,0.5\n128,30\n255,80\n",
+            "reaches 80 cd/m^2 at most, below the display's max_luminance_cd_m2 of 100",
+        ),
+    ],
+)
+def test_bad_calibration_tables(tmp_path: Path, table: str, message: str) -> None:
+    (tmp_path / "display.csv").write_text(table)
+    path = _edit(
+        tmp_path, "  calibration: {eotf: sRGB}", "  calibration: {eotf: lut, lut_csv: display.csv}"
+    )
+    code, _, err = run("validate", str(path))
+    assert code == 2
+    assert "display.calibration.lut_csv" in err and message in err
+
+
+def test_measured_calibration_table_is_used(tmp_path: Path) -> None:
+    codes = np.arange(0, 256, 5)
+    rows = "\n".join(f"{int(c)},{float(0.3 + 99.7 * (c / 255) ** 2.3)!r}" for c in codes)
+    (tmp_path / "display.csv").write_text("# code, cd/m^2\n" + rows + "\n")
+    path = _edit(
+        tmp_path, "  calibration: {eotf: sRGB}", "  calibration: {eotf: lut, lut_csv: display.csv}"
+    )
+    code, out, err = run("validate", str(path))
+    assert code == 0, err
+    assert "calibration lut" in out
