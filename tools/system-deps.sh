@@ -3,7 +3,7 @@
 # Installs them with apt-get when run as root on Debian/Ubuntu; otherwise prints the exact
 # command to run and carries on (the NumPy engine and its tests need none of them).
 set -u
-packages=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6)
+packages=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6 xvfb xdotool)
 python=${PYTHON:-python3}
 if ! command -v dpkg-query >/dev/null 2>&1; then
     echo "system-deps: not a Debian/Ubuntu system; install EGL, Mesa's DRI drivers and OSMesa yourself." >&2

@@ -166,3 +166,26 @@ def window_context() -> GLContext:
     except Exception as exc:
         raise ContextError(f"window: {exc}") from None
     return GLContext(ctx, "window")
+
+
+def pyglet_config() -> Any:
+    """Return the pyglet GL configuration quadprobe's windows ask for: 4.5 core, double-buffered."""
+    import pyglet
+
+    return pyglet.gl.Config(
+        major_version=REQUIRED_GL // 100,
+        minor_version=(REQUIRED_GL // 10) % 10,
+        forward_compatible=True,
+        double_buffer=True,
+        depth_size=0,
+    )
+
+
+def open_context(kind: Literal["window", "egl", "osmesa"] | None = None) -> GLContext:
+    """Return an OpenGL context: the current pyglet window's, EGL, OSMesa, or (None) headless.
+
+    Headless without a kind tries EGL, then OSMesa; `GLContext.backend` says which it got.
+    """
+    if kind == "window":
+        return window_context()
+    return headless_context(kind)

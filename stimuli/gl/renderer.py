@@ -136,7 +136,11 @@ class GLRenderer:
         if i_lo < i_hi and j_lo < j_hi:
             vao.render(moderngl.TRIANGLES, vertices=3)
         self.ctx.finish()
-        return (time.perf_counter() - start) * 1000.0
+        elapsed = (time.perf_counter() - start) * 1000.0
+        # the scissor test also limits clears and blits: leave the whole frame enabled
+        fbo.scissor = (0, 0, fbo.width, fbo.height)
+        fbo.use()
+        return elapsed
 
     # -- outputs ---------------------------------------------------------------------------
 
