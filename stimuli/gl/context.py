@@ -172,7 +172,8 @@ def pyglet_config() -> Any:
     """Return the pyglet GL configuration quadprobe's windows ask for: 4.5 core, double-buffered."""
     import pyglet
 
-    return pyglet.gl.Config(
+    # pyglet's annotations declare the base Config abstract; pyglet.gl.Config is the platform's
+    return pyglet.gl.Config(  # type: ignore[abstract]
         major_version=REQUIRED_GL // 100,
         minor_version=(REQUIRED_GL // 10) % 10,
         forward_compatible=True,
