@@ -746,7 +746,8 @@ class SceneTracer:
         )
 
 
-def _union(rects: list[tuple[int, int, int, int]]) -> tuple[int, int, int, int]:
+def union_bounds(rects: list[tuple[int, int, int, int]]) -> tuple[int, int, int, int]:
+    """Return the smallest rectangle holding every non-empty one of `rects` (pixel bounds)."""
     live = [r for r in rects if r[0] < r[1] and r[2] < r[3]]
     if not live:
         return (0, 0, 0, 0)
@@ -784,7 +785,7 @@ def render_gbuffer(
     """
     start = time.perf_counter()
     tracer = SceneTracer(scene, camera, precision=precision, method=method)
-    window = _union([p.bounds for p in tracer.prepared])
+    window = union_bounds([p.bounds for p in tracer.prepared])
     i_lo, i_hi, j_lo, j_hi = window
     h, w = j_hi - j_lo, i_hi - i_lo
     hit = np.zeros((h, w), dtype=bool)

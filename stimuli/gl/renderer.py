@@ -22,7 +22,7 @@ from stimuli.camera import Camera
 from stimuli.colour import DisplayEncoding
 from stimuli.gl.program import Features, ProgramCache, scene_features
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.reference import GBuffer, PreparedSurface, prepare_surface
+from stimuli.reference import GBuffer, PreparedSurface, prepare_surface, union_bounds
 from stimuli.scene import Scene
 from stimuli.shading import light_direction
 
@@ -36,18 +36,6 @@ _TEXTURE_KIND = {"none": 0, "checker": 1, "dots": 2}
 def _colmajor(M: NDArray[np.float64]) -> NDArray[np.float64]:
     """Return a 3x3 matrix's entries in GLSL's column-major order."""
     return np.asarray(M, dtype=np.float64).T.ravel()
-
-
-def _union_bounds(prepared: list[PreparedSurface]) -> tuple[int, int, int, int]:
-    live = [p.bounds for p in prepared if p.bounds[0] < p.bounds[1] and p.bounds[2] < p.bounds[3]]
-    if not live:
-        return (0, 0, 0, 0)
-    return (
-        min(b[0] for b in live),
-        max(b[1] for b in live),
-        min(b[2] for b in live),
-        max(b[3] for b in live),
-    )
 
 
 @dataclass(frozen=True)
@@ -160,7 +148,7 @@ class GLRenderer:
         fbo = self.ctx.framebuffer(color_attachments=targets)
         fbo.use()
         fbo.clear(0, 0, 0, 0)  # every target; surface word 0 = miss
-        window = _union_bounds(prepared)
+        window = union_bounds([p.bounds for p in prepared])
         self._draw(prog, fbo, camera, window)
         i_lo, i_hi, j_lo, j_hi = window
         h, w = j_hi - j_lo, i_hi - i_lo
@@ -261,7 +249,7 @@ class GLRenderer:
         fbo.scissor = (0, 0, camera.width, camera.height)
         bg = float(encoding.shader_code(np.array([scene.background_luminance]))[0]) / 255.0
         fbo.clear(bg, bg, bg, 1.0)
-        window = _union_bounds(prepared)
+        window = union_bounds([p.bounds for p in prepared])
         ms = self._draw(prog, fbo, camera, window)
         raw = fbo.read(components=1)
         codes = np.frombuffer(raw, dtype=np.uint8).reshape(camera.height, -1)[::-1, : camera.width]
