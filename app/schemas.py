@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from app.config import ExperimentModel
+from app.recording import TrialRecord
 
 SCHEMA_DIR = Path(__file__).resolve().parent.parent / "data_schema"
 
@@ -19,9 +20,21 @@ def experiment_schema() -> dict[str, Any]:
     return schema
 
 
+def trial_schema() -> dict[str, Any]:
+    """Return the JSON Schema of one session-CSV row (typed), generated from `TrialRecord`."""
+    schema = TrialRecord.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["description"] = (
+        "One row of a quadprobe session CSV, columns in the order of 'properties'. "
+        + (schema.get("description") or "")
+    ).strip()
+    return schema
+
+
 def render(schema: dict[str, Any]) -> str:
     """Return the schema as the exact text stored in data_schema/."""
-    return json.dumps(schema, indent=2, sort_keys=True) + "\n"
+    # keys keep the models' order: a trial row's properties are its columns, in order
+    return json.dumps(schema, indent=2) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,7 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args[0]) if args else SCHEMA_DIR
     out.mkdir(parents=True, exist_ok=True)
     (out / "experiment.schema.json").write_text(render(experiment_schema()), encoding="utf-8")
-    print(f"wrote {out / 'experiment.schema.json'}")
+    (out / "trial.schema.json").write_text(render(trial_schema()), encoding="utf-8")
+    print(f"wrote {out / 'experiment.schema.json'} and {out / 'trial.schema.json'}")
     return 0
 
 
