@@ -1,0 +1,91 @@
+"""The simulated observer: a perceived normal from the true one, with slant gain and noise.
+
+The perceived normal keeps the true tilt (view convention), scales the true slant by
+`slant_gain` (limited like the gauge), and is then perturbed by von Mises-Fisher noise whose
+concentration is kappa = 1 / spread^2 (spread in radians): for small spreads the angle between
+the noisy and the noise-free normal is then Rayleigh-distributed with scale `spread`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.gauge import MAX_SLANT_DEG, GaugeSetting
+from stimuli.orientation import normal_from_slant_tilt_view, slant_tilt_view
+
+
+def sample_vmf(
+    mean: NDArray[np.float64], kappa: float, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """Return a unit vector from the von Mises-Fisher distribution on the sphere (3D).
+
+    Exact inverse of the distribution of w = cos(angle): with u uniform, 1 - w =
+    -log(u + (1 - u) exp(-2 kappa)) / kappa, computed without cancellation near w = 1.
+    """
+    mu = np.asarray(mean, dtype=np.float64)
+    mu = mu / np.linalg.norm(mu)
+    if math.isinf(kappa):
+        return mu.copy()
+    u = rng.uniform(0.0, 1.0)
+    one_minus_w = -math.log(u + (1.0 - u) * math.exp(-2.0 * kappa)) / kappa
+    one_minus_w = min(max(one_minus_w, 0.0), 2.0)
+    w = 1.0 - one_minus_w
+    sin_angle = math.sqrt(one_minus_w * (2.0 - one_minus_w))
+    helper = np.array([1.0, 0.0, 0.0]) if abs(mu[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    a = np.cross(mu, helper)
+    a /= np.linalg.norm(a)
+    b = np.cross(mu, a)
+    phi = rng.uniform(0.0, 2.0 * math.pi)
+    return w * mu + sin_angle * (math.cos(phi) * a + math.sin(phi) * b)
+
+
+def kappa_for_spread(spread_deg: float) -> float:
+    """Return the vMF concentration of an angular spread (degrees); infinite for no noise."""
+    if spread_deg < 0:
+        raise ValueError("the noise spread must be >= 0 degrees")
+    return math.inf if spread_deg == 0 else 1.0 / math.radians(spread_deg) ** 2
+
+
+def expected_mean_angle_deg(spread_deg: float) -> float:
+    """Return E[angle] (degrees) under vMF noise of a spread, by numerical integration.
+
+    The angle theta has density kappa sin(theta) exp(kappa (cos theta - 1)) / (1 - exp(-2 kappa)).
+    """
+    kappa = kappa_for_spread(spread_deg)
+    if math.isinf(kappa):
+        return 0.0
+    theta = np.linspace(0.0, math.pi, 200001)
+    dens = (
+        kappa
+        * np.sin(theta)
+        * np.exp(kappa * (np.cos(theta) - 1.0))
+        / (1.0 - math.exp(-2.0 * kappa))
+    )
+    return math.degrees(float(np.trapezoid(theta * dens, theta)))
+
+
+class SimulatedObserver:
+    """Perceives normals with a slant gain and vMF noise, reproducibly from a seed."""
+
+    def __init__(self, *, noise_deg: float = 0.0, slant_gain: float = 1.0, seed: int = 0) -> None:
+        if slant_gain <= 0 or not math.isfinite(slant_gain):
+            raise ValueError("the slant gain must be a positive number")
+        self.kappa = kappa_for_spread(noise_deg)
+        self.slant_gain = slant_gain
+        self.rng = np.random.default_rng(seed)
+
+    def perceive(self, normal: NDArray[np.float64], point: NDArray[np.float64]) -> GaugeSetting:
+        """Return the gauge setting this observer would make for a true normal at a point."""
+        s, t = slant_tilt_view(normal, point)
+        tilt = 0.0 if math.isnan(float(t)) else float(t)
+        slant = min(float(s) * self.slant_gain, MAX_SLANT_DEG)
+        seen = normal_from_slant_tilt_view(slant, tilt, point)
+        noisy = sample_vmf(seen, self.kappa, self.rng)
+        if (
+            float(noisy @ point) > 0
+        ):  # noise tipped it away from the eye: the gauge cannot show that
+            noisy = seen
+        return GaugeSetting.from_normal(noisy, point)
