@@ -167,10 +167,14 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     hit = int(gbuf.hit.sum()) if gbuf is not None else None
     if args.repeat > 1:
         row = {
-            "scene": args.scene, "backend": args.backend, "precision": precision,
-            "repeat": args.repeat, "median_ms": round(statistics.median(times), 3),
-            "min_ms": round(min(times), 3), "pixels_hit": hit,
-        }  # fmt: skip
+            "scene": args.scene,
+            "backend": args.backend,
+            "precision": precision,
+            "repeat": args.repeat,
+            "median_ms": round(statistics.median(times), 3),
+            "min_ms": round(min(times), 3),
+            "pixels_hit": hit,
+        }
         print(json.dumps(row), file=out)
     else:
         hits = f"; {hit} pixels hit" if hit is not None else ""
@@ -198,6 +202,120 @@ def cmd_preview(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     print(
         f"wrote {len(reports)} scene preview(s), contact_sheet.png, probes.csv, report.md and "
         f"report.csv to {out_dir}; worst GLSL normal error {worst:.2g} deg; {renderer}",
+        file=out,
+    )
+    return 0
+
+
+def _versions() -> dict[str, str]:
+    import platform
+    from importlib import metadata
+
+    out = {"python": platform.python_version(), "quadprobe": __version__}
+    for name in ("numpy", "moderngl", "pyglet", "pydantic", "colour-science"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    import hashlib
+    from datetime import UTC, datetime
+
+    from app.observer import ObserverDriver, SimulatedObserver
+    from app.recording import RecordingError, TrialWriter, session_csv_path, write_sidecar
+    from app.schedule import ProbeRef, build_schedule, session_seed
+    from app.session import Session
+    from app.window import HeadlessWindow
+
+    source = Path(args.experiment)
+    exp, resolved = build_experiment(source)
+    if not resolved:
+        raise UsageError(f"{source}: the experiment has no probes, so a session has no trials")
+    if args.session < 1:
+        raise UsageError("--session must be 1 or more")
+    sha = hashlib.sha256(source.read_bytes()).hexdigest()
+    seed = session_seed(exp.seed, args.participant, args.session)
+    d = exp.model.design
+    trials = build_schedule(
+        [ProbeRef(r.spec.id, r.spec.scene) for r in resolved],
+        repetitions=d.repetitions,
+        order=d.order,
+        practice_trials=d.practice_trials,
+        break_every=d.break_every,
+        seed=seed,
+    )
+    out_dir = Path(args.out_dir) if args.out_dir else Path(exp.model.output.dir)
+    try:
+        path = session_csv_path(out_dir, exp.name, args.participant, args.session)
+        writer = TrialWriter(path, resume=args.resume)
+    except RecordingError as exc:
+        raise UsageError(str(exc)) from None
+    observer = SimulatedObserver(
+        noise_deg=args.noise_deg,
+        slant_gain=args.slant_gain,
+        seed=args.seed if args.seed is not None else seed,
+    )
+    truths = {r.spec.id: (r.point.normal, r.point.point) for r in resolved}
+    window = HeadlessWindow(exp.model.display.refresh_hz, source=ObserverDriver(observer, truths))
+    sidecar = path.with_suffix(".json")
+    info = {
+        "experiment": exp.name,
+        "config_file": str(source),
+        "config_sha256": sha,
+        "config": source.read_text(encoding="utf-8"),
+        "participant": args.participant,
+        "session": args.session,
+        "session_seed": seed,
+        "versions": _versions(),
+        "display": exp.model.display.model_dump(mode="json"),
+        "window": "headless (virtual clock)",
+        "refresh_hz_measured": exp.model.display.refresh_hz,
+        "observer": {
+            "kind": "simulated",
+            "noise_deg": args.noise_deg,
+            "slant_gain": args.slant_gain,
+        },
+        "trials_scheduled": len(trials),
+        "started_utc": datetime.now(UTC).isoformat(),
+        "status": "running",
+    }
+    try:
+        write_sidecar(sidecar, info)
+        result = Session(
+            exp,
+            resolved,
+            trials,
+            window,
+            writer,
+            participant=args.participant,
+            session=args.session,
+            config_sha256=sha,
+            seed=seed,
+        ).run()
+    except RecordingError as exc:
+        raise UsageError(str(exc)) from None
+    finally:
+        writer.close()
+    on_disk = len(writer.completed)
+    info.update(
+        status=result.status,
+        trials_on_disk=on_disk,
+        frames=result.frames,
+        frames_dropped=result.frames_dropped,
+        finished_utc=datetime.now(UTC).isoformat(),
+    )
+    try:
+        write_sidecar(sidecar, info)
+    except RecordingError as exc:
+        raise UsageError(str(exc)) from None
+    errors = [r.angular_error_deg for r in writer.completed if not r.practice]
+    mean = sum(errors) / len(errors) if errors else float("nan")
+    print(
+        f"simulated {result.recorded} trial(s) ({on_disk} of {len(trials)} on disk) to {path}; "
+        f"mean angular error {mean:.3g} deg over {len(errors)} main trials; sidecar {sidecar}",
         file=out,
     )
     return 0
@@ -263,6 +381,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("experiment", metavar="EXP.yaml")
     p.add_argument("--out", default="probes.csv", metavar="F.csv")
     p.set_defaults(func=cmd_probes)
+
+    p = sub.add_parser("simulate", help="run a whole session headless with a simulated observer")
+    p.add_argument("experiment", metavar="EXP.yaml")
+    p.add_argument("--participant", required=True, metavar="ID")
+    p.add_argument("--session", type=int, default=1, metavar="N")
+    p.add_argument("--out-dir", default=None, metavar="DIR", help="instead of output.dir")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted session")
+    p.add_argument(
+        "--noise-deg",
+        type=float,
+        default=0.0,
+        metavar="X",
+        help="angular spread of the von Mises-Fisher noise (default 0)",
+    )
+    p.add_argument(
+        "--slant-gain",
+        type=float,
+        default=1.0,
+        metavar="G",
+        help="perceived slant = G x true slant (default 1)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help="the observer's noise seed (default: the session's)",
+    )
+    p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("preview", help="render every scene headless with its probes marked, and QA")
     p.add_argument("experiment", metavar="EXP.yaml")

@@ -257,15 +257,31 @@ class DesignModel(_Strict):
 
 
 class ProbeMarkModel(_Strict):
+    """The blinking probe that marks the point to judge."""
+
     blink_hz: PositiveFloat = 2.0
     radius_px: PositiveFloat = 3.0
+    luminance: Unit = Field(default=1.0, description="relative luminance of the probe dot")
+    duration_s: Annotated[float, Field(ge=0.0)] = Field(
+        default=1.0, description="how long the probe blinks before the gauge appears"
+    )
 
 
 class GaugeModel(_Strict):
+    """The gauge figure the observer sets: a circle with a stick along its normal."""
+
     radius_px: PositiveFloat = 30.0
+    initial: Literal["random", "fixed"] = Field(
+        default="random", description="random: slant 10-70 deg, any tilt (recorded); fixed: below"
+    )
+    initial_slant_deg: Annotated[float, Field(ge=0.0, lt=90.0)] = 30.0
+    initial_tilt_deg: float = 90.0
 
 
 class TrialModel(_Strict):
+    """What happens in each trial: a blank, the stimulus with the blinking probe, the gauge."""
+
+    blank_s: Annotated[float, Field(ge=0.0)] = Field(default=0.5, description="blank screen first")
     probe: ProbeMarkModel = ProbeMarkModel()
     gauge: GaugeModel = GaugeModel()
 

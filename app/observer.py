@@ -13,7 +13,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from app.gauge import MAX_SLANT_DEG, GaugeSetting
+from app.gauge import DRAG_PX_PER_UNIT, MAX_SLANT_DEG, GaugeSetting
+from app.session import Drag, Event, FrameSpec, Key
 from stimuli.orientation import normal_from_slant_tilt_view, slant_tilt_view
 
 
@@ -89,3 +90,36 @@ class SimulatedObserver:
         ):  # noise tipped it away from the eye: the gauge cannot show that
             noisy = seen
         return GaugeSetting.from_normal(noisy, point)
+
+
+class ObserverDriver:
+    """Turns a simulated observer into input events for a session window.
+
+    Text screens get Space. When the gauge appears, the observer perceives the probe's true
+    normal, drags the gauge straight to that setting, and confirms it on the next frame.
+    """
+
+    def __init__(
+        self,
+        observer: SimulatedObserver,
+        truths: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
+    ) -> None:
+        self.observer = observer
+        self.truths = truths  # probe id -> (true visible normal, 3D point)
+        self._target: GaugeSetting | None = None
+
+    def __call__(self, frame: FrameSpec) -> list[Event]:
+        """Return the input this observer gives in answer to a frame."""
+        if frame.phase == "text":
+            return [Key("space")]
+        if frame.phase != "gauge" or frame.gauge_setting is None or frame.probe_id is None:
+            self._target = None
+            return []
+        if self._target is None:
+            normal, point = self.truths[frame.probe_id]
+            self._target = self.observer.perceive(normal, point)
+            qx, qy = frame.gauge_setting.disc
+            tx, ty = self._target.disc
+            return [Drag((tx - qx) * DRAG_PX_PER_UNIT, -(ty - qy) * DRAG_PX_PER_UNIT)]
+        self._target = None
+        return [Key("space")]

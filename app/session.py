@@ -1,0 +1,317 @@
+"""The session: one state machine from instructions to the end screen, frame by frame.
+
+Window, clock and recorder are passed in, so the same loop runs on the lab display and headless
+under a simulated observer. Per trial: a blank screen for `trial.blank_s`; the stimulus (rendered
+off-screen before its onset by the window) with the probe blinking at `probe.blink_hz`, its on
+and off phases counted in frames, for `probe.duration_s`; then the gauge figure at the probe,
+which the observer adjusts (mouse drag and arrow keys, see `app.gauge`) and confirms with Space
+or Enter; the trial is recorded (fsynced) before the next begins. Escape pauses; Escape again, or
+Q, quits with every completed trial on disk.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Literal, Protocol
+
+import numpy as np
+
+from app.config import Experiment, ResolvedProbe
+from app.gauge import GaugeSetting, gauge_outline
+from app.recording import TrialRecord, TrialWriter
+from app.schedule import Trial
+from stimuli.orientation import slant_tilt_axis, slant_tilt_view
+
+#: A frame later than this many refresh intervals after the previous one counts as dropped.
+DROPPED_FRAME_FACTOR = 1.5
+
+INSTRUCTIONS = (
+    "Each trial shows a surface with a blinking dot. Then a gauge appears at the dot: set it so\n"
+    "its disc lies flat on the surface and its stick points straight out of it.\n"
+    "Drag the mouse or use the arrow keys (Shift: fine steps); Space or Enter confirms.\n"
+    "Escape pauses. Press Space to begin."
+)
+BREAK_TEXT = "Take a break. Press Space to continue."
+PAUSE_TEXT = "Paused. Space continues; Escape or Q ends the session (completed trials are saved)."
+END_TEXT = "Thank you: the session is complete. Press Space to close."
+
+
+@dataclass(frozen=True)
+class Key:
+    """A key press: 'space', 'enter', 'escape', 'q', 'left', 'right', 'up', 'down'."""
+
+    name: str
+    shift: bool = False
+    time: float | None = None  # when it happened, on the session clock (None: now)
+
+
+@dataclass(frozen=True)
+class Drag:
+    """A mouse drag of (dx, dy) image pixels (y down) since the previous event."""
+
+    dx: float
+    dy: float
+
+
+Event = Key | Drag
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """What one frame shows; the window draws it."""
+
+    scene_id: str | None = None
+    probe_xy: tuple[float, float] | None = None
+    probe_radius_px: float = 0.0
+    gauge_circle: np.ndarray | None = None
+    gauge_stick: np.ndarray | None = None
+    text: str | None = None
+    # for observers and logs: what the screen is asking for
+    phase: Literal["text", "blank", "stimulus", "gauge"] = "blank"
+    probe_id: str | None = None
+    gauge_setting: GaugeSetting | None = None
+
+
+class SessionWindow(Protocol):
+    """The display: prepares stimuli, draws frames, delivers input (lab window or headless)."""
+
+    refresh_hz: float
+
+    def prepare(self, scene_id: str) -> None:
+        """Render a scene's stimulus off-screen, ready to be shown without delay."""
+
+    def draw(self, frame: FrameSpec) -> float:
+        """Show one frame and return the time it appeared (session clock, seconds)."""
+
+    def events(self) -> list[Event]:
+        """Return the input since the last call."""
+
+
+@dataclass
+class SessionResult:
+    """How a session ended, and what it recorded."""
+
+    status: Literal["finished", "quit"]
+    recorded: int
+    frames: int = 0
+    frames_dropped: int = 0
+    frame_intervals_ms: list[float] = field(default_factory=list)
+
+
+class ObserverQuitError(Exception):
+    """The observer ended the session."""
+
+
+class Session:
+    """Runs the trials of one participant's session on a window, recording each one."""
+
+    def __init__(
+        self,
+        exp: Experiment,
+        probes: Sequence[ResolvedProbe],
+        trials: Sequence[Trial],
+        window: SessionWindow,
+        writer: TrialWriter,
+        *,
+        participant: str,
+        session: int,
+        config_sha256: str,
+        seed: int,
+    ) -> None:
+        self.exp = exp
+        self.probes = {p.spec.id: p for p in probes}
+        self.trials = trials
+        self.window = window
+        self.writer = writer
+        self.participant = participant
+        self.session = session
+        self.sha = config_sha256
+        self.seed = seed
+        self.frames = 0
+        self.dropped = 0
+        self.intervals: list[float] = []
+        self._last_flip: float | None = None
+
+    # -- frames and input ------------------------------------------------------------------
+
+    def _flip(self, frame: FrameSpec) -> float:
+        t = self.window.draw(frame)
+        if self._last_flip is not None:
+            interval = t - self._last_flip
+            self.intervals.append(interval * 1000.0)
+            if interval > DROPPED_FRAME_FACTOR / self.window.refresh_hz:
+                self.dropped += 1
+        self._last_flip = t
+        self.frames += 1
+        return t
+
+    def _wait_for_space(self, text: str, *, pausable: bool = False) -> None:
+        while True:
+            self._flip(FrameSpec(text=text, phase="text"))
+            for ev in self.window.events():
+                if isinstance(ev, Key) and ev.name in ("space", "enter"):
+                    return
+                if isinstance(ev, Key) and ev.name in ("escape", "q") and pausable:
+                    raise ObserverQuitError
+
+    def _pause(self) -> None:
+        self._wait_for_space(PAUSE_TEXT, pausable=True)
+
+    # -- one trial -------------------------------------------------------------------------
+
+    def _frames(self, seconds: float) -> int:
+        return max(0, round(seconds * self.window.refresh_hz))
+
+    def _initial_setting(self, trial: Trial) -> GaugeSetting:
+        g = self.exp.model.trial.gauge
+        if g.initial == "fixed":
+            return GaugeSetting(g.initial_slant_deg, g.initial_tilt_deg)
+        rng = np.random.default_rng([self.seed, trial.index])
+        return GaugeSetting(float(rng.uniform(10.0, 70.0)), float(rng.uniform(0.0, 360.0)))
+
+    def run_trial(self, trial: Trial) -> TrialRecord:
+        """Run one trial and return its record (not yet written)."""
+        cfg = self.exp.model.trial
+        probe = self.probes[trial.probe_id]
+        point = probe.point.point
+        xy = probe.point.image_xy
+        self.window.prepare(trial.scene_id)  # before onset: the frames below only draw it
+        dropped_before = self.dropped
+        for _ in range(self._frames(cfg.blank_s)):
+            self._flip(FrameSpec(phase="blank"))
+        # stimulus with the blinking probe: on and off phases counted in frames
+        half = max(1, round(self.window.refresh_hz / (2.0 * cfg.probe.blink_hz)))
+        onset = None
+        for k in range(max(1, self._frames(cfg.probe.duration_s))):
+            on = (k // half) % 2 == 0
+            t = self._flip(
+                FrameSpec(
+                    scene_id=trial.scene_id,
+                    probe_xy=xy if on else None,
+                    probe_radius_px=cfg.probe.radius_px,
+                    phase="stimulus",
+                    probe_id=trial.probe_id,
+                )
+            )
+            onset = t if onset is None else onset
+        assert onset is not None
+        initial = self._initial_setting(trial)
+        setting = initial
+        gauge_shown = None
+        response_time = None
+        while response_time is None:
+            circle, stick = gauge_outline(setting, point, self.exp.camera, cfg.gauge.radius_px)
+            t = self._flip(
+                FrameSpec(
+                    scene_id=trial.scene_id,
+                    gauge_circle=circle,
+                    gauge_stick=stick,
+                    phase="gauge",
+                    probe_id=trial.probe_id,
+                    gauge_setting=setting,
+                )
+            )
+            gauge_shown = t if gauge_shown is None else gauge_shown
+            for ev in self.window.events():
+                if isinstance(ev, Drag):
+                    setting = setting.drag(ev.dx, ev.dy)
+                elif ev.name in ("left", "right", "up", "down"):
+                    setting = setting.key(ev.name, fine=ev.shift)
+                elif ev.name in ("space", "enter"):
+                    response_time = ev.time if ev.time is not None else t
+                    break
+                elif ev.name == "escape":
+                    self._pause()
+        assert gauge_shown is not None
+        return self._record(
+            trial,
+            probe,
+            initial,
+            setting,
+            onset,
+            gauge_shown,
+            response_time,
+            self.dropped - dropped_before,
+        )
+
+    def _record(
+        self,
+        trial: Trial,
+        probe: ResolvedProbe,
+        initial: GaugeSetting,
+        setting: GaugeSetting,
+        onset: float,
+        gauge_shown: float,
+        response: float,
+        dropped: int,
+    ) -> TrialRecord:
+        p = probe.point
+        n_true = np.asarray(p.normal)
+        n_resp = setting.normal(p.point)
+        sv, tv = slant_tilt_view(n_resp, p.point)
+        sa, ta = slant_tilt_axis(n_resp)
+        cross = float(np.linalg.norm(np.cross(n_true, n_resp)))
+        error = math.degrees(math.atan2(cross, float(n_true @ n_resp)))
+
+        def opt(v: float) -> float | None:
+            return None if math.isnan(v) else float(v)
+
+        return TrialRecord(
+            participant=self.participant,
+            session=self.session,
+            experiment=self.exp.name,
+            config_sha256=self.sha,
+            trial_index=trial.index,
+            block=trial.block,
+            practice=trial.practice,
+            scene_id=trial.scene_id,
+            probe_id=trial.probe_id,
+            probe_x_px=p.image_xy[0],
+            probe_y_px=p.image_xy[1],
+            true_normal_x=float(n_true[0]),
+            true_normal_y=float(n_true[1]),
+            true_normal_z=float(n_true[2]),
+            true_slant_deg=p.slant_deg,
+            true_tilt_deg=opt(p.tilt_deg),
+            true_slant_axis_deg=p.slant_axis_deg,
+            true_tilt_axis_deg=opt(p.tilt_axis_deg),
+            response_normal_x=float(n_resp[0]),
+            response_normal_y=float(n_resp[1]),
+            response_normal_z=float(n_resp[2]),
+            response_slant_deg=float(sv),
+            response_tilt_deg=opt(float(tv)),
+            response_slant_axis_deg=float(sa),
+            response_tilt_axis_deg=opt(float(ta)),
+            angular_error_deg=error,
+            gauge_initial_slant_deg=initial.slant_deg,
+            gauge_initial_tilt_deg=initial.tilt_deg if initial.slant_deg > 0 else None,
+            rt_s=max(0.0, response - gauge_shown),
+            stimulus_onset_s=onset,
+            response_s=response,
+            frames_dropped=dropped,
+            timestamp_utc=datetime.now(UTC).isoformat(timespec="milliseconds"),
+        )
+
+    # -- the whole session -----------------------------------------------------------------
+
+    def run(self) -> SessionResult:
+        """Run every trial not yet on disk; return how the session ended."""
+        done = {r.trial_index for r in self.writer.completed}
+        recorded = 0
+        try:
+            self._wait_for_space(INSTRUCTIONS)
+            for trial in self.trials:
+                if trial.index in done:
+                    continue
+                if trial.break_before and recorded > 0:
+                    self._wait_for_space(BREAK_TEXT)
+                self.writer.append(self.run_trial(trial))
+                recorded += 1
+            self._wait_for_space(END_TEXT)
+            status: Literal["finished", "quit"] = "finished"
+        except ObserverQuitError:
+            status = "quit"
+        return SessionResult(status, recorded, self.frames, self.dropped, self.intervals)

@@ -1,0 +1,152 @@
+"""Whole sessions headless with the simulated observer: the CSV, the sidecar, crash and resume."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.config import build_experiment
+from app.observer import expected_mean_angle_deg
+from app.recording import read_session
+from app.schedule import ProbeRef, build_schedule, session_seed
+from app.schemas import SCHEMA_DIR
+
+ROOT = Path(__file__).resolve().parent.parent
+DEMO = ROOT / "experiments" / "demo.yaml"
+
+
+def run(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    code = main(list(argv), out=out, err=err)
+    return code, out.getvalue(), err.getvalue()
+
+
+def experiment(tmp_path: Path, repetitions: int, name: str = "exp.yaml") -> Path:
+    text = DEMO.read_text().replace(
+        "design: {repetitions: 2, order: random, practice_trials: 2, break_every: 40}",
+        f"design: {{repetitions: {repetitions}, order: random, practice_trials: 2, break_every: 40}}",
+    )
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def expected_order(path: Path, participant: str, session: int) -> list[tuple[int, str]]:
+    exp, resolved = build_experiment(path)
+    d = exp.model.design
+    trials = build_schedule([ProbeRef(r.spec.id, r.spec.scene) for r in resolved], repetitions=d.repetitions,
+                            order=d.order, practice_trials=d.practice_trials, break_every=d.break_every,
+                            seed=session_seed(exp.seed, participant, session))  # fmt: skip
+    return [(t.index, t.probe_id) for t in trials]
+
+
+def test_noise_free_session_records_the_truth(tmp_path: Path) -> None:
+    code, _out, err = run("simulate", str(DEMO), "--participant", "P01", "--out-dir", str(tmp_path))
+    assert code == 0, err
+    csv_path = tmp_path / "demo_P01_ses-1.csv"
+    rows = read_session(csv_path)
+    assert [(r.trial_index, r.probe_id) for r in rows] == expected_order(DEMO, "P01", 1)
+    assert max(r.angular_error_deg for r in rows) < 1e-6
+    schema = json.loads((SCHEMA_DIR / "trial.schema.json").read_text())
+    for r in rows:
+        jsonschema.validate(r.model_dump(mode="json"), schema)
+    assert all(r.rt_s > 0 and r.response_s > r.stimulus_onset_s for r in rows)
+    side = json.loads((tmp_path / "demo_P01_ses-1.json").read_text())
+    assert side["status"] == "finished" and side["trials_on_disk"] == len(rows)
+    assert len(side["config_sha256"]) == 64 and side["config"] == DEMO.read_text()
+
+
+def test_noisy_observer_error_matches_the_spread(tmp_path: Path) -> None:
+    path = experiment(tmp_path, 40)
+    code, _, err = run(
+        "simulate",
+        str(path),
+        "--participant",
+        "P02",
+        "--out-dir",
+        str(tmp_path),
+        "--noise-deg",
+        "5",
+    )
+    assert code == 0, err
+    errs = np.array(
+        [
+            r.angular_error_deg
+            for r in read_session(tmp_path / "demo_P02_ses-1.csv")
+            if not r.practice
+        ]
+    )
+    assert errs.size == 240
+    assert abs(errs.mean() - expected_mean_angle_deg(5.0)) <= 4 * errs.std() / math.sqrt(errs.size)
+
+
+def test_slant_gain_shows_in_the_responses(tmp_path: Path) -> None:
+    code, _, err = run(
+        "simulate",
+        str(DEMO),
+        "--participant",
+        "P03",
+        "--out-dir",
+        str(tmp_path),
+        "--slant-gain",
+        "0.7",
+    )
+    assert code == 0, err
+    for r in read_session(tmp_path / "demo_P03_ses-1.csv"):
+        assert r.response_slant_deg == pytest.approx(0.7 * r.true_slant_deg, abs=1e-6)
+
+
+def test_existing_session_is_refused_and_other_participants_differ(tmp_path: Path) -> None:
+    assert run("simulate", str(DEMO), "--participant", "P04", "--out-dir", str(tmp_path))[0] == 0
+    code, _, err = run("simulate", str(DEMO), "--participant", "P04", "--out-dir", str(tmp_path))
+    assert code == 2 and "already exists" in err and "--resume" in err
+    assert expected_order(DEMO, "P04", 1) != expected_order(DEMO, "P05", 1)
+
+
+def test_kill_minus_9_then_resume_records_every_trial_once(tmp_path: Path) -> None:
+    path = experiment(tmp_path, 300)  # 1802 trials: long enough to kill in the middle
+    csv_path = tmp_path / "demo_P09_ses-1.csv"
+    cmd = [
+        sys.executable,
+        "-m",
+        "app",
+        "simulate",
+        str(path),
+        "--participant",
+        "P09",
+        "--out-dir",
+        str(tmp_path),
+    ]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if csv_path.exists() and csv_path.read_bytes().count(b"\n") > 200:
+            break
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    first = read_session(csv_path) if csv_path.read_bytes().endswith(b"\n") else None
+    n_before = csv_path.read_bytes().count(b"\n") - 1
+    assert 200 <= n_before < 1802, "the kill came too late to test a resume"
+    code, _out, err = run(
+        "simulate", str(path), "--participant", "P09", "--out-dir", str(tmp_path), "--resume"
+    )
+    assert code == 0, err
+    rows = read_session(csv_path)
+    assert [(r.trial_index, r.probe_id) for r in rows] == expected_order(path, "P09", 1)
+    assert len({r.trial_index for r in rows}) == len(rows) == 1802
+    if first is not None:
+        assert rows[: len(first)] == first  # nothing already on disk changed
