@@ -207,118 +207,118 @@ def cmd_preview(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
-def _versions() -> dict[str, str]:
-    import platform
-    from importlib import metadata
+def _summary(result: object, writer: object, plan: object) -> str:
+    from app.recording import TrialWriter
+    from app.runner import SessionPlan
+    from app.session import SessionResult
 
-    out = {"python": platform.python_version(), "quadprobe": __version__}
-    for name in ("numpy", "moderngl", "pyglet", "pydantic", "colour-science"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
-
-
-def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    import hashlib
-    from datetime import UTC, datetime
-
-    from app.observer import ObserverDriver, SimulatedObserver
-    from app.recording import RecordingError, TrialWriter, session_csv_path, write_sidecar
-    from app.schedule import ProbeRef, build_schedule, session_seed
-    from app.session import Session
-    from app.window import HeadlessWindow
-
-    source = Path(args.experiment)
-    exp, resolved = build_experiment(source)
-    if not resolved:
-        raise UsageError(f"{source}: the experiment has no probes, so a session has no trials")
-    if args.session < 1:
-        raise UsageError("--session must be 1 or more")
-    sha = hashlib.sha256(source.read_bytes()).hexdigest()
-    seed = session_seed(exp.seed, args.participant, args.session)
-    d = exp.model.design
-    trials = build_schedule(
-        [ProbeRef(r.spec.id, r.spec.scene) for r in resolved],
-        repetitions=d.repetitions,
-        order=d.order,
-        practice_trials=d.practice_trials,
-        break_every=d.break_every,
-        seed=seed,
+    assert isinstance(result, SessionResult) and isinstance(writer, TrialWriter)
+    assert isinstance(plan, SessionPlan)
+    errors = [r.angular_error_deg for r in writer.completed if not r.practice]
+    mean = sum(errors) / len(errors) if errors else float("nan")
+    ended = "finished" if result.status == "finished" else "ended by the observer"
+    return (
+        f"session {ended}: {result.recorded} trial(s) recorded ({len(writer.completed)} of "
+        f"{len(plan.trials)} on disk) in {plan.csv_path}; mean angular error {mean:.3g} deg over "
+        f"{len(errors)} main trials; sidecar {plan.sidecar_path}"
     )
-    out_dir = Path(args.out_dir) if args.out_dir else Path(exp.model.output.dir)
+
+
+def _session(
+    args: argparse.Namespace, out: TextIO, make_window: object, extra: dict[str, object]
+) -> int:
+    from app.recording import RecordingError, TrialWriter
+    from app.runner import SessionSetupError, plan_session, run_planned
+
     try:
-        path = session_csv_path(out_dir, exp.name, args.participant, args.session)
-        writer = TrialWriter(path, resume=args.resume)
-    except RecordingError as exc:
+        plan = plan_session(
+            Path(args.experiment), participant=args.participant, session=args.session,
+            out_dir=args.out_dir,
+        )  # fmt: skip
+        writer = TrialWriter(plan.csv_path, resume=args.resume)
+    except (SessionSetupError, RecordingError) as exc:
         raise UsageError(str(exc)) from None
-    observer = SimulatedObserver(
-        noise_deg=args.noise_deg,
-        slant_gain=args.slant_gain,
-        seed=args.seed if args.seed is not None else seed,
-    )
-    truths = {r.spec.id: (r.point.normal, r.point.point) for r in resolved}
-    window = HeadlessWindow(exp.model.display.refresh_hz, source=ObserverDriver(observer, truths))
-    sidecar = path.with_suffix(".json")
-    info = {
-        "experiment": exp.name,
-        "config_file": str(source),
-        "config_sha256": sha,
-        "config": source.read_text(encoding="utf-8"),
-        "participant": args.participant,
-        "session": args.session,
-        "session_seed": seed,
-        "versions": _versions(),
-        "display": exp.model.display.model_dump(mode="json"),
-        "window": "headless (virtual clock)",
-        "refresh_hz_measured": exp.model.display.refresh_hz,
-        "observer": {
-            "kind": "simulated",
-            "noise_deg": args.noise_deg,
-            "slant_gain": args.slant_gain,
-        },
-        "trials_scheduled": len(trials),
-        "started_utc": datetime.now(UTC).isoformat(),
-        "status": "running",
-    }
     try:
-        write_sidecar(sidecar, info)
-        result = Session(
-            exp,
-            resolved,
-            trials,
-            window,
-            writer,
-            participant=args.participant,
-            session=args.session,
-            config_sha256=sha,
-            seed=seed,
-        ).run()
+        window = make_window(plan)  # type: ignore[operator]
+        try:
+            result, _ = run_planned(plan, window, writer, extra)
+        finally:
+            close = getattr(window, "close", None)
+            if close is not None:
+                close()
     except RecordingError as exc:
         raise UsageError(str(exc)) from None
     finally:
         writer.close()
-    on_disk = len(writer.completed)
-    info.update(
-        status=result.status,
-        trials_on_disk=on_disk,
-        frames=result.frames,
-        frames_dropped=result.frames_dropped,
-        finished_utc=datetime.now(UTC).isoformat(),
-    )
-    try:
-        write_sidecar(sidecar, info)
-    except RecordingError as exc:
-        raise UsageError(str(exc)) from None
-    errors = [r.angular_error_deg for r in writer.completed if not r.practice]
-    mean = sum(errors) / len(errors) if errors else float("nan")
-    print(
-        f"simulated {result.recorded} trial(s) ({on_disk} of {len(trials)} on disk) to {path}; "
-        f"mean angular error {mean:.3g} deg over {len(errors)} main trials; sidecar {sidecar}",
-        file=out,
-    )
+    print(_summary(result, writer, plan), file=out)
     return 0
+
+
+def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from app.observer import ObserverDriver, SimulatedObserver
+    from app.window import HeadlessWindow
+
+    def make_window(plan: object) -> HeadlessWindow:
+        from app.runner import SessionPlan
+
+        assert isinstance(plan, SessionPlan)
+        observer = SimulatedObserver(
+            noise_deg=args.noise_deg, slant_gain=args.slant_gain,
+            seed=args.seed if args.seed is not None else plan.seed,
+        )  # fmt: skip
+        truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+        return HeadlessWindow(
+            plan.exp.model.display.refresh_hz, source=ObserverDriver(observer, truths)
+        )
+
+    try:
+        observer_info = {
+            "kind": "simulated",
+            "noise_deg": args.noise_deg,
+            "slant_gain": args.slant_gain,
+        }
+        return _session(
+            args,
+            out,
+            make_window,
+            {"window": "headless (virtual clock)", "observer": observer_info},
+        )
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from app.window import PygletWindow
+
+    def make_window(plan: object) -> PygletWindow:
+        from app.runner import SessionPlan
+
+        assert isinstance(plan, SessionPlan)
+        exp = plan.exp
+        try:
+            window = PygletWindow(
+                scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
+                background_luminance=exp.model.display.background_luminance,
+                probe_luminance=exp.model.trial.probe.luminance, windowed=args.windowed,
+                screen=args.screen,
+            )  # fmt: skip
+        except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
+            raise UsageError(f"cannot open the session window: {exc}") from None
+        measured, configured = window.refresh_hz, exp.model.display.refresh_hz
+        if abs(measured / configured - 1) > 0.05:
+            print(
+                f"warning: the display refreshes at {measured:.1f} Hz, not the configured "
+                f"{configured:g} Hz (recorded in the sidecar)",
+                file=err,
+            )
+        return window
+
+    return _session(
+        args,
+        out,
+        make_window,
+        {"window": "windowed" if args.windowed else f"full screen {args.screen}"},
+    )
 
 
 def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -381,6 +381,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("experiment", metavar="EXP.yaml")
     p.add_argument("--out", default="probes.csv", metavar="F.csv")
     p.set_defaults(func=cmd_probes)
+
+    p = sub.add_parser("run", help="run a session on the lab display")
+    p.add_argument("experiment", metavar="EXP.yaml")
+    p.add_argument("--participant", required=True, metavar="ID")
+    p.add_argument("--session", type=int, default=1, metavar="N")
+    p.add_argument("--out-dir", default=None, metavar="DIR", help="instead of output.dir")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted session")
+    p.add_argument("--windowed", action="store_true", help="a window at the display's resolution")
+    p.add_argument("--screen", type=int, default=0, metavar="K", help="full screen on screen K")
+    p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("simulate", help="run a whole session headless with a simulated observer")
     p.add_argument("experiment", metavar="EXP.yaml")

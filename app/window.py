@@ -8,6 +8,7 @@ a callable that sees each frame, such as the simulated observer's driver, or a q
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 
 from app.session import Event, FrameSpec
@@ -80,3 +81,148 @@ class HeadlessWindow:
         if self.source is not None:
             out += self.source(self._frame)
         return out
+
+
+class PygletWindow:
+    """The lab display: a pyglet window (full screen on a chosen screen, or windowed), vsync.
+
+    Each scene's stimulus is rendered off-screen once, before its first onset; a frame then
+    blits that image and draws the probe or the gauge over it (`app.overlay`), or a text page.
+    At start the refresh interval is measured over `measure_frames` flips.
+    """
+
+    def __init__(
+        self,
+        *,
+        scenes: dict[str, Scene],
+        camera: Camera,
+        encoding: DisplayEncoding,
+        background_luminance: float,
+        probe_luminance: float,
+        windowed: bool = False,
+        screen: int = 0,
+        measure_frames: int = 60,
+    ) -> None:
+        import time
+
+        import pyglet
+
+        from app.overlay import Overlay
+        from stimuli.gl.context import open_context, pyglet_config
+
+        self._pyglet = pyglet
+        self._time = time.perf_counter
+        display = pyglet.display.get_display()
+        screens = display.get_screens()
+        if not 0 <= screen < len(screens):
+            raise RuntimeError(f"--screen {screen}: this display has {len(screens)} screen(s)")
+        size = (camera.width, camera.height)
+        if windowed:
+            self.window = pyglet.window.Window(
+                *size, config=pyglet_config(), vsync=True, caption="quadprobe"
+            )
+        else:
+            self.window = pyglet.window.Window(
+                fullscreen=True,
+                screen=screens[screen],
+                config=pyglet_config(),
+                vsync=True,
+                caption="quadprobe",
+            )
+            if (self.window.width, self.window.height) != size:
+                w, h = self.window.width, self.window.height
+                self.window.close()
+                raise RuntimeError(
+                    f"screen {screen} is {w} x {h} px but the experiment's display is "
+                    f"{size[0]} x {size[1]}: set display.resolution_px, or use --windowed"
+                )
+        self.window.set_mouse_visible(False)
+        self.context = open_context("window")
+        self.ctx = self.context.ctx
+        self.renderer = GLRenderer(self.ctx)
+        self.overlay = Overlay(self.ctx, encoding, size)
+        self.scenes, self.camera, self.encoding = scenes, camera, encoding
+        self.background = background_luminance
+        self.probe_luminance = probe_luminance
+        self.prepared: dict[str, object] = {}
+        self.render_ms: dict[str, float] = {}
+        self._queue: list[Event] = []
+        self._install_handlers()
+        # measure the refresh interval
+        stamps = []
+        for _ in range(max(2, measure_frames)):
+            self._clear()
+            self.window.flip()
+            stamps.append(self._time())
+        intervals = sorted(b - a for a, b in itertools.pairwise(stamps))
+        self.refresh_hz = 1.0 / intervals[len(intervals) // 2]
+
+    def _install_handlers(self) -> None:
+        from app.session import Drag, Key
+
+        key = self._pyglet.window.key
+        names = {
+            key.SPACE: "space", key.RETURN: "enter", key.ENTER: "enter", key.ESCAPE: "escape",
+            key.Q: "q", key.LEFT: "left", key.RIGHT: "right", key.UP: "up", key.DOWN: "down",
+        }  # fmt: skip
+        win = self.window
+        clock = self._time
+        queue = self._queue
+
+        def on_key_press(symbol: int, modifiers: int) -> bool:
+            if symbol in names:
+                queue.append(Key(names[symbol], bool(modifiers & key.MOD_SHIFT), clock()))
+            return True  # pyglet's default would close the window on Escape
+
+        def on_mouse_drag(x: int, y: int, dx: int, dy: int, buttons: int, modifiers: int) -> None:
+            queue.append(Drag(float(dx), float(-dy)))  # pyglet's y runs up, the image's down
+
+        def on_close() -> bool:
+            queue.append(Key("escape", False, clock()))
+            queue.append(Key("q", False, clock()))
+            return True
+
+        win.push_handlers(on_key_press=on_key_press, on_mouse_drag=on_mouse_drag, on_close=on_close)
+
+    def _clear(self) -> None:
+        self.ctx.screen.use()
+        c = self.overlay.code(self.background)
+        self.ctx.screen.clear(c, c, c, 1.0)
+
+    def prepare(self, scene_id: str) -> None:
+        """Render a scene's stimulus off-screen once."""
+        if scene_id in self.prepared:
+            return
+        fbo = self.ctx.simple_framebuffer((self.camera.width, self.camera.height), components=4)
+        frame = self.renderer.image(self.scenes[scene_id], self.camera, self.encoding, fbo=fbo)
+        self.prepared[scene_id] = fbo
+        self.render_ms[scene_id] = frame.render_ms
+
+    def draw(self, frame: FrameSpec) -> float:
+        """Draw one frame, swap at the next refresh, and return the time after the swap."""
+        self.window.switch_to()
+        if frame.text is not None:
+            self.ctx.screen.use()
+            self.overlay.text(frame.text, self.background)
+        elif frame.scene_id is not None:
+            self.ctx.copy_framebuffer(self.ctx.screen, self.prepared[frame.scene_id])  # type: ignore[arg-type]
+            self.ctx.screen.use()
+            if frame.probe_xy is not None:
+                self.overlay.probe(frame.probe_xy, frame.probe_radius_px, self.probe_luminance)
+            if frame.gauge_circle is not None and frame.gauge_stick is not None:
+                self.overlay.gauge(frame.gauge_circle, frame.gauge_stick)
+        else:
+            self._clear()
+        self.window.flip()
+        return self._time()
+
+    def events(self) -> list[Event]:
+        """Return the input since the last call."""
+        self.window.dispatch_events()
+        out = list(self._queue)
+        self._queue.clear()
+        return out
+
+    def close(self) -> None:
+        """Close the window."""
+        self.window.close()

@@ -92,3 +92,86 @@ def test_window_context_draws_what_headless_draws(xserver, tmp_path: Path) -> No
     assert got["frame"].shape == reference.shape == got["shown"].shape
     assert np.abs(got["frame"].astype(int) - reference.astype(int)).max() <= 1
     assert np.abs(got["shown"].astype(int) - reference.astype(int)).max() <= 1
+
+
+def _three_trial_experiment(tmp_path: Path) -> Path:
+    text = (ROOT / "experiments" / "demo.yaml").read_text()
+    probes_start = text.index("probes:")
+    design_start = text.index("design:")
+    text = (
+        text[:probes_start]
+        + "probes:\n"
+        + "  - {id: centre, scene: egg, pixel: [960, 540]}\n"
+        + "  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}\n"
+        + "  - {id: saddle_centre, scene: saddle, pixel: [960, 540]}\n"
+        + "design: {repetitions: 1, order: sequential, practice_trials: 0, break_every: 0}\n"
+        + "trial:\n  blank_s: 0.1\n  probe: {blink_hz: 2.0, radius_px: 4, duration_s: 0.6}\n"
+        + "  gauge: {radius_px: 40, initial: fixed, initial_slant_deg: 20, initial_tilt_deg: 0}\n"
+        + "output: {dir: data}\n"
+    )
+    del design_start
+    path = tmp_path / "three.yaml"
+    path.write_text(text)
+    return path
+
+
+def _xdotool(display: str, *args: str) -> str:
+    out = subprocess.run(["xdotool", *args], env={**os.environ, "DISPLAY": display}, capture_output=True,
+                         text=True, timeout=20)  # fmt: skip
+    return out.stdout
+
+
+def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> None:
+    assert shutil.which("xdotool"), "xdotool is not installed: apt-get install xdotool"
+    exp = _three_trial_experiment(tmp_path)
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "run", str(exp), "--participant", "X01", "--windowed",
+         "--out-dir", str(tmp_path / "data")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    data = tmp_path / "data"
+    csv_path = data / "demo_X01_ses-1.csv"
+
+    def rows_on_disk() -> int:
+        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else -1
+
+    def wait_for(condition, seconds: float = 30.0) -> None:
+        deadline = time.time() + seconds
+        while time.time() < deadline and not condition():
+            time.sleep(0.05)
+
+    try:
+        # the sidecar is written once the window is open and the session starts
+        wait_for(lambda: (data / "demo_X01_ses-1.json").exists(), 60.0)
+        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
+        _xdotool(xserver, "windowfocus", "--sync", win)  # no window manager: focus it directly
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # instructions
+        for k in range(3):
+            time.sleep(1.5)  # blank and blinking probe
+            _xdotool(xserver, "mousemove", "--window", win, "900", "500")
+            _xdotool(xserver, "mousedown", "1")
+            _xdotool(xserver, "mousemove", "--window", win, "960", "470")
+            _xdotool(xserver, "mouseup", "1")
+            _xdotool(xserver, "key", "Right")
+            time.sleep(0.3)
+            _xdotool(xserver, "key", "space")
+            wait_for(lambda k=k: rows_on_disk() >= k + 1)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # end screen
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-2000:]
+    from app.recording import read_session
+
+    rows = read_session(tmp_path / "data" / "demo_X01_ses-1.csv")
+    assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
+    for r in rows:
+        # the drag and the arrow key moved the gauge away from its fixed start (20, 0)
+        assert (r.response_slant_deg, r.response_tilt_deg) != pytest.approx((20.0, 0.0), abs=0.5)
+        assert r.rt_s > 0
+    assert "session finished" in stdout

@@ -1,0 +1,158 @@
+"""What a session frame draws over the stimulus: the probe dot, the gauge figure, text screens.
+
+Shapes are drawn in image pixels with anti-aliased edges (coverage from the distance to the
+shape, one pixel wide) in one small program; their grey levels are the display's code values
+for their luminance, from the same LUT as the stimulus. Text screens are rendered once with
+Pillow into a texture.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import moderngl
+import numpy as np
+from numpy.typing import NDArray
+from PIL import Image, ImageDraw, ImageFont
+
+from stimuli.colour import DisplayEncoding
+
+_VERT = """
+#version 450 core
+in vec2 in_pos;       // image pixels, y down
+in vec4 in_shape;     // segment: x0, y0, x1, y1 (a disc has x0 = x1, y0 = y1)
+in vec2 in_style;     // half width (px), code value (0..1)
+out vec2 v_pos;
+flat out vec4 v_shape;
+flat out vec2 v_style;
+uniform vec2 u_size;
+void main() {
+    v_pos = in_pos;
+    v_shape = in_shape;
+    v_style = in_style;
+    gl_Position = vec4(in_pos.x / u_size.x * 2.0 - 1.0, 1.0 - in_pos.y / u_size.y * 2.0, 0.0, 1.0);
+}
+"""
+
+_FRAG = """
+#version 450 core
+in vec2 v_pos;
+flat in vec4 v_shape;
+flat in vec2 v_style;
+out vec4 out_color;
+void main() {
+    // distance from this pixel's centre to the segment, and coverage over a 1 px wide edge
+    vec2 a = v_shape.xy, b = v_shape.zw, p = v_pos;
+    vec2 ab = b - a;
+    float h = dot(ab, ab) > 0.0 ? clamp(dot(p - a, ab) / dot(ab, ab), 0.0, 1.0) : 0.0;
+    float dist = length(p - (a + h * ab));
+    float coverage = clamp(v_style.x + 0.5 - dist, 0.0, 1.0);
+    if (coverage <= 0.0) discard;
+    out_color = vec4(vec3(v_style.y), coverage);
+}
+"""
+
+_TEX_VERT = """
+#version 450 core
+in vec2 in_pos;
+out vec2 v_uv;
+void main() { v_uv = in_pos; gl_Position = vec4(in_pos * 2.0 - 1.0, 0.0, 1.0); }
+"""
+
+_TEX_FRAG = """
+#version 450 core
+in vec2 v_uv;
+uniform sampler2D u_image;
+out vec4 out_color;
+void main() { out_color = vec4(vec3(texture(u_image, vec2(v_uv.x, 1.0 - v_uv.y)).r), 1.0); }
+"""
+
+
+class Overlay:
+    """Draws probe dots, gauge figures and text screens on a moderngl framebuffer."""
+
+    def __init__(
+        self, ctx: moderngl.Context, encoding: DisplayEncoding, size: tuple[int, int]
+    ) -> None:
+        self.ctx = ctx
+        self.encoding = encoding
+        self.size = size
+        self.prog = ctx.program(vertex_shader=_VERT, fragment_shader=_FRAG)
+        self.prog["u_size"].value = (float(size[0]), float(size[1]))  # type: ignore[union-attr]
+        self.tex_prog = ctx.program(vertex_shader=_TEX_VERT, fragment_shader=_TEX_FRAG)
+        quad = np.array([0, 0, 1, 0, 0, 1, 1, 1], dtype="f4")
+        self.quad_vbo = ctx.buffer(quad.tobytes())
+        self.quad_vao = ctx.vertex_array(self.tex_prog, [(self.quad_vbo, "2f", "in_pos")])
+        self._texts: dict[str, moderngl.Texture] = {}
+
+    def code(self, luminance: float) -> float:
+        """Return the normalised code value of a relative luminance, through the display LUT."""
+        return float(self.encoding.shader_code(np.array([luminance]))[0]) / 255.0
+
+    def _shapes(self, shapes: list[tuple[float, float, float, float, float, float]]) -> None:
+        """Draw segments/discs: (x0, y0, x1, y1, half width px, code value)."""
+        if not shapes:
+            return
+        verts = []
+        for x0, y0, x1, y1, hw, code in shapes:
+            pad = hw + 1.0
+            lo_x, hi_x = min(x0, x1) - pad, max(x0, x1) + pad
+            lo_y, hi_y = min(y0, y1) - pad, max(y0, y1) + pad
+            for qx, qy in (
+                (lo_x, lo_y),
+                (hi_x, lo_y),
+                (lo_x, hi_y),
+                (hi_x, lo_y),
+                (hi_x, hi_y),
+                (lo_x, hi_y),
+            ):
+                verts.append((qx, qy, x0, y0, x1, y1, hw, code))
+        data = np.asarray(verts, dtype="f4")
+        vbo = self.ctx.buffer(data.tobytes())
+        vao = self.ctx.vertex_array(
+            self.prog, [(vbo, "2f 4f 2f", "in_pos", "in_shape", "in_style")]
+        )
+        self.ctx.enable(moderngl.BLEND)
+        self.ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        vao.render(moderngl.TRIANGLES)
+        self.ctx.disable(moderngl.BLEND)
+        vao.release()
+        vbo.release()
+
+    def probe(self, xy: tuple[float, float], radius_px: float, luminance: float) -> None:
+        """Draw the probe dot."""
+        self._shapes([(xy[0], xy[1], xy[0], xy[1], radius_px, self.code(luminance))])
+
+    def gauge(self, circle: NDArray[np.float64], stick: NDArray[np.float64], luminance: float = 1.0,
+              width_px: float = 1.5) -> None:  # fmt: skip
+        """Draw the gauge: its projected circle as segments, and the stick."""
+        c = self.code(luminance)
+        hw = width_px / 2
+        pts = np.vstack([circle, circle[:1]])
+        shapes = [
+            (float(a[0]), float(a[1]), float(b[0]), float(b[1]), hw, c)
+            for a, b in itertools.pairwise(pts)
+        ]
+        shapes.append(
+            (float(stick[0][0]), float(stick[0][1]), float(stick[1][0]), float(stick[1][1]), hw, c)
+        )
+        self._shapes(shapes)
+
+    def text(self, text: str, background: float, foreground: float = 0.9) -> None:
+        """Draw a whole-screen text page (rendered once per text)."""
+        tex = self._texts.get(text)
+        if tex is None:
+            w, h = self.size
+            bg, fg = round(self.code(background) * 255), round(self.code(foreground) * 255)
+            img = Image.new("L", (w, h), bg)
+            draw = ImageDraw.Draw(img)
+            font = ImageFont.load_default(size=max(16, h // 40))
+            box = draw.multiline_textbbox((0, 0), text, font=font, spacing=10)
+            draw.multiline_text(
+                ((w - box[2]) / 2, (h - box[3]) / 2), text, fill=fg, font=font, spacing=10
+            )
+            tex = self.ctx.texture((w, h), 1, img.tobytes())
+            self._texts[text] = tex
+        tex.use(location=0)
+        self.tex_prog["u_image"].value = 0  # type: ignore[union-attr]
+        self.quad_vao.render(moderngl.TRIANGLE_STRIP)
