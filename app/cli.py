@@ -254,6 +254,23 @@ def _session(
     return 0
 
 
+def _headless_qa(args: argparse.Namespace) -> object:
+    """Return the stimulus QA of the experiment through a headless context, or why not."""
+    from app.preview import stimulus_qa
+    from stimuli.gl.context import ContextError, headless_context
+    from stimuli.gl.renderer import GLRenderer
+
+    try:
+        exp, _ = build_experiment(Path(args.experiment), resolve=False)
+        context = headless_context()
+    except (ContextError, ConfigError) as exc:
+        return f"not measured: {exc}"
+    try:
+        return {"renderer": context.renderer, "scenes": stimulus_qa(exp, GLRenderer(context.ctx))}
+    finally:
+        context.release()
+
+
 def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from app.observer import ObserverDriver, SimulatedObserver
     from app.window import HeadlessWindow
@@ -271,18 +288,15 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             plan.exp.model.display.refresh_hz, source=ObserverDriver(observer, truths)
         )
 
+    observer_info = {
+        "kind": "simulated",
+        "noise_deg": args.noise_deg,
+        "slant_gain": args.slant_gain,
+    }
+    extra = {"window": "headless (virtual clock)", "observer": observer_info,
+             "stimulus_qa": _headless_qa(args)}  # fmt: skip
     try:
-        observer_info = {
-            "kind": "simulated",
-            "noise_deg": args.noise_deg,
-            "slant_gain": args.slant_gain,
-        }
-        return _session(
-            args,
-            out,
-            make_window,
-            {"window": "headless (virtual clock)", "observer": observer_info},
-        )
+        return _session(args, out, make_window, extra)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
@@ -311,14 +325,16 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 f"{configured:g} Hz (recorded in the sidecar)",
                 file=err,
             )
+        from app.preview import stimulus_qa
+
+        qa = stimulus_qa(exp, window.renderer)
+        extra["stimulus_qa"] = {"renderer": window.context.renderer, "scenes": qa}
         return window
 
-    return _session(
-        args,
-        out,
-        make_window,
-        {"window": "windowed" if args.windowed else f"full screen {args.screen}"},
-    )
+    extra: dict[str, object] = {
+        "window": "windowed" if args.windowed else f"full screen {args.screen}"
+    }
+    return _session(args, out, make_window, extra)
 
 
 def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:

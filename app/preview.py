@@ -188,3 +188,20 @@ def write_reports(
         )
     lines += ["", "![scenes](contact_sheet.png)", ""]
     (out_dir / "report.md").write_text("\n".join(lines), encoding="utf-8")
+
+
+def stimulus_qa(exp: Experiment, renderer: GLRenderer) -> dict[str, dict[str, float | str | int]]:
+    """Return, per scene, the GLSL render time and its error against the float64 reference."""
+    out: dict[str, dict[str, float | str | int]] = {}
+    for scene_id, scene in exp.scenes.items():
+        precision, bound = choose_precision(scene, exp.camera)
+        renderer.image(scene, exp.camera, exp.encoding, precision=precision)  # compile and warm up
+        ms = renderer.image(scene, exp.camera, exp.encoding, precision=precision).render_ms
+        got = renderer.gbuffer(scene, exp.camera, precision=precision)
+        err_max, err_p99, t_err, mismatch = compare(render_gbuffer(scene, exp.camera), got)
+        out[scene_id] = {
+            "precision": precision, "fp32_bound_deg": bound, "render_ms": ms,
+            "normal_err_max_deg": err_max, "normal_err_p99_deg": err_p99,
+            "t_rel_err_max": t_err, "hit_mismatch": mismatch,
+        }  # fmt: skip
+    return out
