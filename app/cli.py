@@ -325,14 +325,12 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 f"{configured:g} Hz (recorded in the sidecar)",
                 file=err,
             )
-        from app.preview import stimulus_qa
-
-        qa = stimulus_qa(exp, window.renderer)
-        extra["stimulus_qa"] = {"renderer": window.context.renderer, "scenes": qa}
         return window
 
+    # the QA runs on its own headless context (the same driver), keeping the window's clean
     extra: dict[str, object] = {
-        "window": "windowed" if args.windowed else f"full screen {args.screen}"
+        "window": "windowed" if args.windowed else f"full screen {args.screen}",
+        "stimulus_qa": _headless_qa(args),
     }
     return _session(args, out, make_window, extra)
 
