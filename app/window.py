@@ -148,12 +148,16 @@ class PygletWindow:
         self.render_ms: dict[str, float] = {}
         self._queue: list[Event] = []
         self._install_handlers()
-        # measure the refresh interval
+        # measure the refresh interval with frames like a trial's: a full-screen blit, then a swap
+        # (with vsync the swap sets the pace; without it, as under Xvfb, the frame's own work does)
+        scratch = self.ctx.simple_framebuffer(size, components=4)
         stamps = []
         for _ in range(max(2, measure_frames)):
-            self._clear()
+            self.ctx.copy_framebuffer(self.ctx.screen, scratch)
+            self.ctx.screen.use()
             self.window.flip()
             stamps.append(self._time())
+        scratch.release()
         intervals = sorted(b - a for a, b in itertools.pairwise(stamps))
         self.refresh_hz = 1.0 / intervals[len(intervals) // 2]
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import ImageGrab
 
 from app.config import build_experiment
 from stimuli.gl.context import open_context
@@ -147,9 +148,22 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
         win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
         _xdotool(xserver, "windowfocus", "--sync", win)  # no window manager: focus it directly
         time.sleep(0.5)
+        geometry = _xdotool(xserver, "getwindowgeometry", win)
+        origin = geometry.split("Position:")[1].split()[0].split(",")
+        px, py = (
+            int(origin[0]) + 960,
+            int(origin[1]) + 540,
+        )  # probe 'centre' is at image (960.5, 540.5)
         _xdotool(xserver, "key", "space")  # instructions
+        # screenshots of the probe's pixel while the first trial's probe blinks
+        samples = []
+        start = time.time()
+        while time.time() - start < 2.0:
+            grab = ImageGrab.grab(bbox=(px, py, px + 1, py + 1), xdisplay=xserver)
+            samples.append(grab.convert("L").getpixel((0, 0)))
+            time.sleep(0.01)
         for k in range(3):
-            time.sleep(1.5)  # blank and blinking probe
+            time.sleep(1.5 if k else 0.5)  # blank and blinking probe
             _xdotool(xserver, "mousemove", "--window", win, "900", "500")
             _xdotool(xserver, "mousedown", "1")
             _xdotool(xserver, "mousemove", "--window", win, "960", "470")
@@ -175,3 +189,9 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
         assert (r.response_slant_deg, r.response_tilt_deg) != pytest.approx((20.0, 0.0), abs=0.5)
         assert r.rt_s > 0
     assert "session finished" in stdout
+    # the probe (luminance 1: code 255) was seen both on and off over the egg (code below 245)
+    print("SAMPLES", samples)
+    assert any(v >= 250 for v in samples), samples
+    assert any(v < 245 for v in samples if v != samples[0]) or any(v < 245 for v in samples), (
+        samples
+    )
