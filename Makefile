@@ -47,6 +47,7 @@ bench: $(STAMP)
 	PYTHONPATH=. $(BIN)/python bench/reference.py
 	PYTHONPATH=. $(BIN)/python bench/accuracy.py
 	PYTHONPATH=. $(BIN)/python bench/glsl.py
+	PYTHONPATH=. $(BIN)/python bench/session.py
 
 clean:
 	rm -rf $(VENV) demo-output bench-output .pytest_cache .mypy_cache .ruff_cache

@@ -16,6 +16,7 @@ import math
 import os
 import re
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +71,19 @@ class TrialRecord(BaseModel):
 
 
 COLUMNS: tuple[str, ...] = tuple(TrialRecord.model_fields)
+
+
+@dataclass(frozen=True, slots=True)
+class CompletedTrial:
+    """What a writer remembers of a trial on disk (the row itself stays on disk only)."""
+
+    trial_index: int
+    practice: bool
+    angular_error_deg: float
+
+    @classmethod
+    def of(cls, record: TrialRecord) -> CompletedTrial:
+        return cls(record.trial_index, record.practice, record.angular_error_deg)
 
 
 def session_csv_path(out_dir: Path, experiment: str, participant: str, session: int) -> Path:
@@ -143,7 +157,7 @@ class TrialWriter:
     ) -> None:
         self.path = path
         self._fsync = fsync
-        self.completed: list[TrialRecord] = []
+        self.completed: list[CompletedTrial] = []
         if path.exists() and not resume:
             raise RecordingError(
                 f"{path} already exists: this participant and session have data. "
@@ -155,7 +169,7 @@ class TrialWriter:
             path.parent.mkdir(parents=True, exist_ok=True)
             if resume:
                 self.repaired_bytes = self._repair()
-                self.completed = read_session(path)
+                self.completed = [CompletedTrial.of(r) for r in read_session(path)]
                 self._file = path.open("a", encoding="utf-8", newline="")
             else:
                 self.repaired_bytes = 0
@@ -194,7 +208,7 @@ class TrialWriter:
                 f"The session stops here; the {done} trial(s) before it are on disk "
                 "(continue later with --resume)."
             ) from None
-        self.completed.append(record)
+        self.completed.append(CompletedTrial.of(record))
 
     def close(self) -> None:
         """Close the file (every row is already durable)."""

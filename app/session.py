@@ -12,6 +12,7 @@ Q, quits with every completed trial on disk.
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -98,7 +99,7 @@ class SessionResult:
     recorded: int
     frames: int = 0
     frames_dropped: int = 0
-    frame_intervals_ms: list[float] = field(default_factory=list)
+    frame_intervals_ms: array[float] = field(default_factory=lambda: array("f"))
 
 
 class ObserverQuitError(Exception):
@@ -132,7 +133,7 @@ class Session:
         self.seed = seed
         self.frames = 0
         self.dropped = 0
-        self.intervals: list[float] = []
+        self.intervals = array("f")  # frame intervals in ms: 4 bytes each, a session holds many
         self._last_flip: float | None = None
 
     # -- frames and input ------------------------------------------------------------------
