@@ -284,8 +284,25 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             seed=args.seed if args.seed is not None else plan.seed,
         )  # fmt: skip
         truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+        composer = None
+        if not args.no_draw:
+            from app.window import FrameComposer
+            from stimuli.gl.context import ContextError, headless_context
+
+            try:
+                context = headless_context()
+            except ContextError as exc:
+                raise UsageError(f"{exc}; use --no-draw to simulate without drawing") from None
+            exp = plan.exp
+            composer = FrameComposer(
+                context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
+                background_luminance=exp.model.display.background_luminance,
+                probe_luminance=exp.model.trial.probe.luminance,
+            )  # fmt: skip
         return HeadlessWindow(
-            plan.exp.model.display.refresh_hz, source=ObserverDriver(observer, truths)
+            plan.exp.model.display.refresh_hz,
+            source=ObserverDriver(observer, truths),
+            composer=composer,
         )
 
     observer_info = {
@@ -293,7 +310,10 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         "noise_deg": args.noise_deg,
         "slant_gain": args.slant_gain,
     }
-    extra = {"window": "headless (virtual clock)", "observer": observer_info,
+    window_kind = "headless, virtual clock, " + (
+        "not drawing" if args.no_draw else "drawn off screen"
+    )
+    extra = {"window": window_kind, "observer": observer_info,
              "stimulus_qa": _headless_qa(args)}  # fmt: skip
     try:
         return _session(args, out, make_window, extra)
@@ -432,6 +452,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="S",
         help="the observer's noise seed (default: the session's)",
+    )
+    p.add_argument(
+        "--no-draw",
+        action="store_true",
+        help="keep the session clock only: do not draw the frames off screen",
     )
     p.set_defaults(func=cmd_simulate)
 

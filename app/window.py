@@ -18,6 +18,68 @@ from stimuli.gl.renderer import GLRenderer
 from stimuli.scene import Scene
 
 
+class FrameComposer:
+    """Prepares stimuli off-screen and composes session frames on a target framebuffer.
+
+    A frame is the cached stimulus (one blit) with the probe dot or the gauge drawn over it, a
+    text page, or the background; every grey level goes through the display's LUT.
+    """
+
+    def __init__(
+        self,
+        ctx: object,
+        *,
+        scenes: dict[str, Scene],
+        camera: Camera,
+        encoding: DisplayEncoding,
+        background_luminance: float,
+        probe_luminance: float,
+    ) -> None:
+        import moderngl
+
+        from app.overlay import Overlay
+
+        assert isinstance(ctx, moderngl.Context)
+        self.ctx = ctx
+        self.renderer = GLRenderer(ctx)
+        self.size = (camera.width, camera.height)
+        self.overlay = Overlay(ctx, encoding, self.size)
+        self.scenes, self.camera, self.encoding = scenes, camera, encoding
+        self.background = background_luminance
+        self.probe_luminance = probe_luminance
+        self.stimuli: dict[str, moderngl.Framebuffer] = {}
+        self.render_ms: dict[str, float] = {}
+
+    def prepare(self, scene_id: str) -> None:
+        """Render a scene's stimulus off-screen once."""
+        if scene_id in self.stimuli:
+            return
+        fbo = self.ctx.simple_framebuffer(self.size, components=4)
+        frame = self.renderer.image(self.scenes[scene_id], self.camera, self.encoding, fbo=fbo)
+        self.stimuli[scene_id] = fbo
+        self.render_ms[scene_id] = frame.render_ms
+
+    def compose(self, frame: FrameSpec, target: object) -> None:
+        """Draw one frame on the target framebuffer."""
+        import moderngl
+
+        assert isinstance(target, moderngl.Framebuffer)
+        if frame.text is not None:
+            target.use()
+            self.overlay.text(frame.text, self.background)
+        elif frame.scene_id is not None:
+            self.ctx.copy_framebuffer(target, self.stimuli[frame.scene_id])
+            target.use()
+            if frame.probe_xy is not None:
+                self.overlay.probe(frame.probe_xy, frame.probe_radius_px, self.probe_luminance)
+            if frame.gauge_circle is not None and frame.gauge_stick is not None:
+                self.overlay.gauge(frame.gauge_circle, frame.gauge_stick)
+        else:
+            target.use()
+            c = self.overlay.code(self.background)
+            target.clear(c, c, c, 1.0)
+
+
 class VirtualClock:
     """A session clock that moves only when told to."""
 
@@ -32,48 +94,55 @@ class VirtualClock:
 
 
 class HeadlessWindow:
-    """A window without a display: frames advance a virtual clock; input comes from a source."""
+    """A window without a display: frames advance a virtual clock; input comes from a source.
+
+    Given a `FrameComposer` (on a headless EGL or OSMesa context) it draws every frame off
+    screen, exactly as the lab window would; without one it only keeps the clock.
+    """
 
     def __init__(
         self,
         refresh_hz: float,
         *,
         source: Callable[[FrameSpec], list[Event]] | None = None,
-        renderer: GLRenderer | None = None,
-        scenes: dict[str, Scene] | None = None,
-        camera: Camera | None = None,
-        encoding: DisplayEncoding | None = None,
+        composer: FrameComposer | None = None,
     ) -> None:
         self.refresh_hz = refresh_hz
         self.clock = VirtualClock()
         self.source = source
         self.queue: list[Event] = []
-        self.renderer = renderer
-        self.scenes = scenes or {}
-        self.camera = camera
-        self.encoding = encoding
-        self.prepared: dict[str, float] = {}  # scene id -> render ms
+        self.composer = composer
+        self._target = None
+        if composer is not None:
+            with composer.ctx:
+                self._target = composer.ctx.simple_framebuffer(composer.size, components=4)
         self._frame = FrameSpec()
         self.frames: list[FrameSpec] = []
         self.keep_frames = False
 
     def prepare(self, scene_id: str) -> None:
-        """Render a scene's stimulus once (with the GLSL renderer, if one was given)."""
-        if scene_id in self.prepared:
-            return
-        ms = 0.0
-        if self.renderer is not None and self.camera is not None and self.encoding is not None:
-            ms = self.renderer.image(self.scenes[scene_id], self.camera, self.encoding).render_ms
-        self.prepared[scene_id] = ms
+        """Render a scene's stimulus once (when drawing)."""
+        if self.composer is not None:
+            with self.composer.ctx:
+                self.composer.prepare(scene_id)
 
     def draw(self, frame: FrameSpec) -> float:
-        """Record the frame and return its time; the clock then moves on by one refresh."""
+        """Draw (when given a composer) and return the frame's time; the clock moves on."""
         self._frame = frame
         if self.keep_frames:
             self.frames.append(frame)
+        if self.composer is not None:
+            with self.composer.ctx:
+                self.composer.compose(frame, self._target)
         t = self.clock.now()
         self.clock.advance(1.0 / self.refresh_hz)
         return t
+
+    def read(self) -> bytes:
+        """Return the last drawn frame's red channel (rows bottom-up), when drawing."""
+        assert self._target is not None and self.composer is not None
+        with self.composer.ctx:
+            return bytes(self._target.read(components=1))
 
     def events(self) -> list[Event]:
         """Return queued events, then whatever the source makes of the last frame."""
@@ -107,7 +176,6 @@ class PygletWindow:
 
         import pyglet
 
-        from app.overlay import Overlay
         from stimuli.gl.context import open_context, pyglet_config
 
         self._pyglet = pyglet
@@ -139,13 +207,10 @@ class PygletWindow:
         self.window.set_mouse_visible(False)
         self.context = open_context("window")
         self.ctx = self.context.ctx
-        self.renderer = GLRenderer(self.ctx)
-        self.overlay = Overlay(self.ctx, encoding, size)
-        self.scenes, self.camera, self.encoding = scenes, camera, encoding
-        self.background = background_luminance
-        self.probe_luminance = probe_luminance
-        self.prepared: dict[str, object] = {}
-        self.render_ms: dict[str, float] = {}
+        self.composer = FrameComposer(
+            self.ctx, scenes=scenes, camera=camera, encoding=encoding,
+            background_luminance=background_luminance, probe_luminance=probe_luminance,
+        )  # fmt: skip
         self._queue: list[Event] = []
         self._install_handlers()
         # measure the refresh interval with frames like a trial's: a full-screen blit, then a swap
@@ -188,35 +253,14 @@ class PygletWindow:
 
         win.push_handlers(on_key_press=on_key_press, on_mouse_drag=on_mouse_drag, on_close=on_close)
 
-    def _clear(self) -> None:
-        self.ctx.screen.use()
-        c = self.overlay.code(self.background)
-        self.ctx.screen.clear(c, c, c, 1.0)
-
     def prepare(self, scene_id: str) -> None:
         """Render a scene's stimulus off-screen once."""
-        if scene_id in self.prepared:
-            return
-        fbo = self.ctx.simple_framebuffer((self.camera.width, self.camera.height), components=4)
-        frame = self.renderer.image(self.scenes[scene_id], self.camera, self.encoding, fbo=fbo)
-        self.prepared[scene_id] = fbo
-        self.render_ms[scene_id] = frame.render_ms
+        self.composer.prepare(scene_id)
 
     def draw(self, frame: FrameSpec) -> float:
         """Draw one frame, swap at the next refresh, and return the time after the swap."""
         self.window.switch_to()
-        if frame.text is not None:
-            self.ctx.screen.use()
-            self.overlay.text(frame.text, self.background)
-        elif frame.scene_id is not None:
-            self.ctx.copy_framebuffer(self.ctx.screen, self.prepared[frame.scene_id])  # type: ignore[arg-type]
-            self.ctx.screen.use()
-            if frame.probe_xy is not None:
-                self.overlay.probe(frame.probe_xy, frame.probe_radius_px, self.probe_luminance)
-            if frame.gauge_circle is not None and frame.gauge_stick is not None:
-                self.overlay.gauge(frame.gauge_circle, frame.gauge_stick)
-        else:
-            self._clear()
+        self.composer.compose(frame, self.ctx.screen)
         self.window.flip()
         return self._time()
 

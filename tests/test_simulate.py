@@ -142,7 +142,14 @@ def test_kill_minus_9_then_resume_records_every_trial_once(tmp_path: Path) -> No
     n_before = csv_path.read_bytes().count(b"\n") - 1
     assert 200 <= n_before < 1802, "the kill came too late to test a resume"
     code, _out, err = run(
-        "simulate", str(path), "--participant", "P09", "--out-dir", str(tmp_path), "--resume"
+        "simulate",
+        str(path),
+        "--participant",
+        "P09",
+        "--out-dir",
+        str(tmp_path),
+        "--resume",
+        "--no-draw",
     )
     assert code == 0, err
     rows = read_session(csv_path)
@@ -150,3 +157,39 @@ def test_kill_minus_9_then_resume_records_every_trial_once(tmp_path: Path) -> No
     assert len({r.trial_index for r in rows}) == len(rows) == 1802
     if first is not None:
         assert rows[: len(first)] == first  # nothing already on disk changed
+
+
+@pytest.mark.gl
+def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
+    """Frames drawn off screen: the probe dot when it is on, the gauge figure, the stimulus."""
+    from app.session import FrameSpec
+    from app.window import FrameComposer, HeadlessWindow
+    from stimuli.gl.context import headless_context
+
+    exp, resolved = build_experiment(DEMO)
+    context = headless_context()
+    composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
+                             background_luminance=0.05, probe_luminance=1.0)  # fmt: skip
+    window = HeadlessWindow(60.0, composer=composer)
+    w, h = exp.camera.width, exp.camera.height
+
+    def pixel(x: int, y: int) -> int:
+        rows = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
+        return int(rows[y, x])
+
+    window.prepare("egg")
+    window.draw(FrameSpec(scene_id="egg", phase="stimulus"))
+    off = pixel(960, 540)
+    window.draw(
+        FrameSpec(scene_id="egg", probe_xy=(960.5, 540.5), probe_radius_px=4, phase="stimulus")
+    )
+    assert pixel(960, 540) == 255 and off < 250  # the probe, at luminance 1, over the egg
+    from app.gauge import GaugeSetting, gauge_outline
+
+    probe = next(r for r in resolved if r.spec.id == "centre")
+    circle, stick = gauge_outline(GaugeSetting(0.0, 0.0), probe.point.point, exp.camera, 30.0)
+    window.draw(FrameSpec(scene_id="egg", gauge_circle=circle, gauge_stick=stick, phase="gauge"))
+    rows = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
+    ring = rows[540 - 32 : 540 + 33, 960 - 32 : 960 + 33]
+    assert (ring == 255).sum() > 100  # the gauge's circle, 30 px around the probe
+    context.release()
