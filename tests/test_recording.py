@@ -19,6 +19,7 @@ from app.recording import (
     write_sidecar,
 )
 from app.schemas import SCHEMA_DIR, render, trial_schema
+from tests.session_schema import assert_valid_session
 
 SHA = "ab" * 32
 
@@ -96,6 +97,7 @@ def test_resume_repairs_a_torn_last_line(tmp_path: Path) -> None:
     w.append(record(2))
     w.close()
     assert [r.trial_index for r in read_session(path)] == [0, 1, 2]
+    assert_valid_session(path)
 
 
 def test_a_failed_write_stops_with_a_clear_message_and_keeps_earlier_rows(tmp_path: Path) -> None:

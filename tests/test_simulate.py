@@ -22,6 +22,7 @@ from app.observer import expected_mean_angle_deg
 from app.recording import read_session
 from app.schedule import ProbeRef, build_schedule, session_seed
 from app.schemas import SCHEMA_DIR
+from tests.session_schema import assert_valid_session
 
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = ROOT / "experiments" / "demo.yaml"
@@ -155,6 +156,7 @@ def test_kill_minus_9_then_resume_records_every_trial_once(tmp_path: Path) -> No
     rows = read_session(csv_path)
     assert [(r.trial_index, r.probe_id) for r in rows] == expected_order(path, "P09", 1)
     assert len({r.trial_index for r in rows}) == len(rows) == 1802
+    assert_valid_session(csv_path)
     if first is not None:
         assert rows[: len(first)] == first  # nothing already on disk changed
 

@@ -20,6 +20,7 @@ from PIL import ImageGrab
 from app.config import build_experiment
 from stimuli.gl.context import open_context
 from stimuli.gl.renderer import GLRenderer
+from tests.session_schema import assert_valid_session
 
 pytestmark = pytest.mark.gl
 ROOT = Path(__file__).resolve().parent.parent
@@ -183,6 +184,7 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
     from app.recording import read_session
 
     rows = read_session(tmp_path / "data" / "demo_X01_ses-1.csv")
+    assert_valid_session(tmp_path / "data" / "demo_X01_ses-1.csv")
     assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
     for r in rows:
         # the drag and the arrow key moved the gauge away from its fixed start (20, 0)
