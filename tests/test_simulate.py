@@ -195,3 +195,42 @@ def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
     ring = rows[540 - 32 : 540 + 33, 960 - 32 : 960 + 33]
     assert (ring == 255).sum() > 100  # the gauge's circle, 30 px around the probe
     context.release()
+
+
+def test_breaks_pause_and_quit_keep_every_completed_trial(tmp_path: Path) -> None:
+    """Escape pauses and Q ends the session: the completed trials are on disk, the rest are not."""
+    from app.observer import ObserverDriver, SimulatedObserver
+    from app.recording import TrialWriter
+    from app.runner import plan_session
+    from app.session import BREAK_TEXT, PAUSE_TEXT, Key, Session
+    from app.window import HeadlessWindow
+
+    text = DEMO.read_text().replace(
+        "practice_trials: 2, break_every: 40", "practice_trials: 0, break_every: 2"
+    )
+    path = tmp_path / "breaks.yaml"
+    path.write_text(text)
+    plan = plan_session(path, participant="Q01", session=1, out_dir=str(tmp_path))
+    truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+    driver = ObserverDriver(SimulatedObserver(), truths)
+    gauges = {"n": 0}
+
+    def source(frame):
+        if frame.phase == "gauge" and frame.gauge_setting is not None and driver._target is None:
+            gauges["n"] += 1
+            if gauges["n"] == 3:  # at the third trial's gauge: pause, then quit
+                return [Key("escape")]
+        if frame.text == PAUSE_TEXT:
+            return [Key("q")]
+        return driver(frame)
+
+    window = HeadlessWindow(60.0, source=source)
+    window.keep_frames = True
+    with TrialWriter(plan.csv_path) as writer:
+        result = Session(plan.exp, plan.probes, plan.trials, window, writer, participant="Q01", session=1,
+                         config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+    assert result.status == "quit" and result.recorded == 2
+    rows = read_session(plan.csv_path)
+    assert [r.trial_index for r in rows] == [0, 1]
+    assert any(f.text == BREAK_TEXT for f in window.frames)  # a break after the first two trials
+    assert any(f.text == PAUSE_TEXT for f in window.frames)
