@@ -367,6 +367,15 @@ def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
+def _session_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the arguments every session command takes."""
+    p.add_argument("experiment", metavar="EXP.yaml")
+    p.add_argument("--participant", required=True, metavar="ID")
+    p.add_argument("--session", type=int, default=1, metavar="N")
+    p.add_argument("--out-dir", default=None, metavar="DIR", help="instead of output.dir")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted session")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``quadprobe`` command."""
     parser = argparse.ArgumentParser(
@@ -417,21 +426,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_probes)
 
     p = sub.add_parser("run", help="run a session on the lab display")
-    p.add_argument("experiment", metavar="EXP.yaml")
-    p.add_argument("--participant", required=True, metavar="ID")
-    p.add_argument("--session", type=int, default=1, metavar="N")
-    p.add_argument("--out-dir", default=None, metavar="DIR", help="instead of output.dir")
-    p.add_argument("--resume", action="store_true", help="continue an interrupted session")
+    _session_arguments(p)
     p.add_argument("--windowed", action="store_true", help="a window at the display's resolution")
     p.add_argument("--screen", type=int, default=0, metavar="K", help="full screen on screen K")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("simulate", help="run a whole session headless with a simulated observer")
-    p.add_argument("experiment", metavar="EXP.yaml")
-    p.add_argument("--participant", required=True, metavar="ID")
-    p.add_argument("--session", type=int, default=1, metavar="N")
-    p.add_argument("--out-dir", default=None, metavar="DIR", help="instead of output.dir")
-    p.add_argument("--resume", action="store_true", help="continue an interrupted session")
+    _session_arguments(p)
     p.add_argument(
         "--noise-deg",
         type=float,
