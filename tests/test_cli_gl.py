@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import io
 import json
 from pathlib import Path
 
@@ -11,18 +10,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.cli import main
 from app.preview import REPORT_COLUMNS
+from tests.cli_run import run
 
 pytestmark = pytest.mark.gl
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = ROOT / "experiments" / "demo.yaml"
-
-
-def run(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    code = main(list(argv), out=out, err=err)
-    return code, out.getvalue(), err.getvalue()
 
 
 def test_render_glsl_gbuffer_matches_numpy(tmp_path: Path) -> None:

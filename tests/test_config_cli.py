@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import io
 import json
 import textwrap
 from pathlib import Path
@@ -14,20 +13,14 @@ import pytest
 import yaml
 from PIL import Image
 
-from app.cli import main
 from app.config import build_experiment
 from app.probe_table import PROBE_COLUMNS
 from app.schemas import SCHEMA_DIR, experiment_schema, render
+from tests.cli_run import run
 
 ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = sorted((ROOT / "experiments").glob("*.yaml"))
 DEMO = ROOT / "experiments" / "demo.yaml"
-
-
-def run(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    code = main(list(argv), out=out, err=err)
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.mark.parametrize("path", EXPERIMENTS, ids=lambda p: p.name)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
@@ -16,22 +15,16 @@ import jsonschema
 import numpy as np
 import pytest
 
-from app.cli import main
 from app.config import build_experiment
 from app.observer import expected_mean_angle_deg
 from app.recording import read_session
 from app.schedule import ProbeRef, build_schedule, session_seed
 from app.schemas import SCHEMA_DIR
+from tests.cli_run import run
 from tests.session_schema import assert_valid_session
 
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = ROOT / "experiments" / "demo.yaml"
-
-
-def run(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    code = main(list(argv), out=out, err=err)
-    return code, out.getvalue(), err.getvalue()
 
 
 def experiment(tmp_path: Path, repetitions: int, name: str = "exp.yaml") -> Path:
