@@ -149,17 +149,23 @@ class Session:
         self.frames += 1
         return t
 
-    def _wait_for_space(self, text: str, *, pausable: bool = False) -> None:
+    def _wait_for_space(self, text: str, *, paused: bool = False) -> None:
+        """Show a text page until Space or Enter; Escape pauses (quits when paused); Q quits."""
         while True:
             self._flip(FrameSpec(text=text, phase="text"))
             for ev in self.window.events():
-                if isinstance(ev, Key) and ev.name in ("space", "enter"):
+                if not isinstance(ev, Key):
+                    continue
+                if ev.name in ("space", "enter"):
                     return
-                if isinstance(ev, Key) and ev.name in ("escape", "q") and pausable:
+                if ev.name == "q" or (ev.name == "escape" and paused):
                     raise ObserverQuitError
+                if ev.name == "escape":
+                    self._pause()
+                    break  # back on this page after the pause
 
     def _pause(self) -> None:
-        self._wait_for_space(PAUSE_TEXT, pausable=True)
+        self._wait_for_space(PAUSE_TEXT, paused=True)
 
     # -- one trial -------------------------------------------------------------------------
 

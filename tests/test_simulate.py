@@ -227,3 +227,27 @@ def test_breaks_pause_and_quit_keep_every_completed_trial(tmp_path: Path) -> Non
     assert [r.trial_index for r in rows] == [0, 1]
     assert any(f.text == BREAK_TEXT for f in window.frames)  # a break after the first two trials
     assert any(f.text == PAUSE_TEXT for f in window.frames)
+
+
+def test_escape_and_q_work_on_every_text_screen(tmp_path: Path) -> None:
+    """At the instructions Escape pauses and Q quits (closing the window sends both)."""
+    from app.recording import TrialWriter
+    from app.runner import plan_session
+    from app.session import INSTRUCTIONS, PAUSE_TEXT, Key, Session
+    from app.window import HeadlessWindow
+
+    plan = plan_session(DEMO, participant="Q02", session=1, out_dir=str(tmp_path))
+
+    def source(frame):
+        if frame.text == INSTRUCTIONS:
+            return [Key("escape")]
+        if frame.text == PAUSE_TEXT:
+            return [Key("q")]
+        return []
+
+    window = HeadlessWindow(60.0, source=source)
+    with TrialWriter(plan.csv_path) as writer:
+        result = Session(plan.exp, plan.probes, plan.trials, window, writer, participant="Q02", session=1,
+                         config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+    assert result.status == "quit" and result.recorded == 0
+    assert read_session(plan.csv_path) == []
