@@ -67,11 +67,6 @@ class Clip:
     lo: FloatArray
     hi: FloatArray
 
-    @property
-    def axis_names(self) -> tuple[str, str, str]:
-        """Return the names of the clipped coordinates."""
-        return ("u", "v", "w") if self.frame == "local" else ("x", "y", "z")
-
     def inside(self, coords: FloatArray) -> NDArray[np.bool_]:
         """Return whether clip-frame coordinates (..., 3) lie inside every slab."""
         inside: NDArray[np.bool_] = np.all((coords >= self.lo) & (coords <= self.hi), axis=-1)

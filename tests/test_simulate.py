@@ -122,6 +122,7 @@ def test_kill_minus_9_then_resume_records_every_trial_once(tmp_path: Path) -> No
         "P09",
         "--out-dir",
         str(tmp_path),
+        "--no-draw",
     ]
     proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
