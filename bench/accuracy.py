@@ -17,10 +17,10 @@ from pathlib import Path
 import mpmath as mp
 import numpy as np
 
+from stimuli import truth
+from stimuli.cases import ALL_CASES, Case, sample_pixels
 from stimuli.reference import SceneTracer
 from stimuli.scene import Scene, SceneSurface
-from tests import truth
-from tests.cases import ALL_CASES, Case, sample_pixels
 
 METHODS = (
     ("robust", "fp64"),

@@ -490,13 +490,21 @@ def intersect_surface(px: FloatArray, py: FloatArray, k: KernelConstants) -> Sur
 # --------------------------------------------------------------------------------------------
 
 
+def textbook_matrix(q: Quadric) -> NDArray[np.float64]:
+    """Return the eye-frame homogeneous Q scaled by the power of two nearest max |A|."""
+    Q = q.homogeneous
+    scaled: NDArray[np.float64] = Q / 2.0 ** round(
+        math.log2(float(np.max(np.abs(Q[:3, :3]))) or 1.0)
+    )
+    return scaled
+
+
 def intersect_textbook(
     px: FloatArray, py: FloatArray, q: Quadric, camera: Camera, precision: Precision
 ) -> tuple[FloatArray, Vec3]:
     """Return (t, eye-frame gradient) by Eq. 6 on the homogeneous Q in the given precision."""
     dt = DTYPES[precision]
-    Q = q.homogeneous
-    Q = (Q / 2.0 ** round(math.log2(float(np.max(np.abs(Q[:3, :3]))) or 1.0))).astype(dt)
+    Q = textbook_matrix(q).astype(dt)
     cx, cy = camera.axis_px
     d = (px - dt(cx), dt(cy) - py, np.full_like(px, dt(camera.z_p)))
     Ad = _matvec(Q[:3, :3], d)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from stimuli.cases import TYPE_CASES
 from stimuli.geometry import (
     SURFACE_TYPES,
     GeometryError,
@@ -16,7 +17,6 @@ from stimuli.geometry import (
     make_surface,
     pose_rotation,
 )
-from tests.cases import TYPE_CASES
 
 
 def coefficients_of(Q: np.ndarray) -> dict[str, float]:

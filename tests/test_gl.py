@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from stimuli.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
 from stimuli.colour import LUT_SIZE, DisplayEncoding
 from stimuli.gl.context import ContextError, headless_context
 from stimuli.gl.precision import choose_precision, fp32_normal_error_bound_deg
@@ -20,7 +21,6 @@ from stimuli.gl.program import Features, ProgramCache, fragment_source, scene_fe
 from stimuli.gl.renderer import GLRenderer
 from stimuli.reference import GBuffer, render_gbuffer
 from stimuli.scene import Material, Scene, SceneSurface, Texture
-from tests.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
 
 pytestmark = pytest.mark.gl
 

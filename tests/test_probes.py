@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from stimuli.cases import ALL_CASES, LAB, Case
 from stimuli.geometry import make_surface
 from stimuli.orientation import normal_from_slant_tilt_axis, visible_normal
 from stimuli.probes import ProbeError, resolve_normal, resolve_pixel, tangent_scale_squared
 from stimuli.reference import SceneTracer, render_gbuffer
 from stimuli.scene import Scene, SceneSurface
-from tests.cases import ALL_CASES, LAB, Case
-from tests.truth import angle_deg
+from stimuli.truth import angle_deg
 
 #: Issue 2: every orientation probe's point has the requested visible normal within 1e-8 deg.
 PROBE_NORMAL_TOL_DEG = 1e-8

@@ -21,12 +21,12 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from stimuli import truth
 from stimuli.camera import Camera
 from stimuli.geometry import GeometryError, make_surface
 from stimuli.reference import render_gbuffer
 from stimuli.scene import Scene, SceneSurface
-from tests import truth
-from tests.truth import truth_surface_from_spec
+from stimuli.truth import truth_surface_from_spec
 
 CAM = Camera(240, 180, 2000.0)
 FP32_NORMAL_BOUND_DEG = 0.01

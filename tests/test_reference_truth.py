@@ -13,11 +13,11 @@ import mpmath as mp
 import numpy as np
 import pytest
 
+from stimuli import truth
+from stimuli.cases import ALL_CASES, FAR, Case, sample_pixels
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from stimuli.reference import SceneTracer, render_gbuffer
 from stimuli.scene import Scene, SceneSurface
-from tests import truth
-from tests.cases import ALL_CASES, FAR, Case, sample_pixels
 
 NORMAL_TOL_DEG = 1e-6
 T_REL_TOL = 1e-9
@@ -134,7 +134,7 @@ def test_screen_bounds_contain_every_hit_and_are_tight_for_ellipsoids(case: Case
 
 def test_gbuffer_keeps_the_nearest_of_several_surfaces() -> None:
     """Two overlapping spheres and a clipped hyperboloid: each pixel shows the nearest hit."""
-    from tests.cases import LAB, _c
+    from stimuli.cases import LAB, _c
 
     cases = [
         _c("a", "sphere", semi_axes=[150], translate=[-60, 0, 2400]),

@@ -29,6 +29,7 @@ DEFINES = (
     "AA",
     "OUTPUT_GBUFFER",
     "DITHER",
+    "TEXTBOOK",
 )
 
 
@@ -46,6 +47,7 @@ class Features:
     AA: int = 1
     OUTPUT_GBUFFER: bool = False
     DITHER: bool = False
+    TEXTBOOK: bool = False
 
 
 def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = False) -> Features:

@@ -22,11 +22,18 @@ from stimuli.camera import Camera
 from stimuli.colour import DisplayEncoding
 from stimuli.gl.program import Features, ProgramCache, scene_features
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.reference import GBuffer, PreparedSurface, prepare_surface, union_bounds
+from stimuli.reference import (
+    GBuffer,
+    PreparedSurface,
+    prepare_surface,
+    textbook_matrix,
+    union_bounds,
+)
 from stimuli.scene import Scene
 from stimuli.shading import light_direction
 
 GLPrecision = Literal["fp32", "fp64"]
+GLMethod = Literal["robust", "textbook"]
 
 #: Stand-ins for an unclipped axis: beyond any coordinate a scene can produce in each precision.
 _NO_CLIP = {"fp32": 3.0e38, "fp64": 1.0e300}
@@ -92,6 +99,8 @@ class GLRenderer:
             np.full(3, big) if p.quadric.clip is None else np.minimum(p.quadric.clip.hi, big)
             for p in prepared
         ]
+        if "u_tb_A" in prog:
+            self._upload_textbook(prog, prepared, real)
         self._set(prog, "u_clip_matrix", [_colmajor(p.clip_matrix) for p in prepared], real)
         self._set(prog, "u_clip_offset", [p.clip_offset for p in prepared], real)
         self._set(prog, "u_clip_lo", lo, real)
@@ -109,6 +118,24 @@ class GLRenderer:
         self._set(prog, "u_tex_size", [s.texture.size_px for s in surfs], real)
         self._set(prog, "u_tex_contrast", [s.texture.contrast for s in surfs], real)
         self._set(prog, "u_dot_radius", [s.texture.dot_radius_px for s in surfs], real)
+
+    def _upload_textbook(
+        self, prog: moderngl.Program, prepared: list[PreparedSurface], real: str
+    ) -> None:
+        """Upload the textbook method's eye-frame Q, as `intersect_textbook` scales it."""
+        Qs = [textbook_matrix(p.quadric) for p in prepared]
+        self._set(prog, "u_tb_A", [_colmajor(Q[:3, :3]) for Q in Qs], real)
+        self._set(prog, "u_tb_b", [Q[:3, 3] for Q in Qs], real)
+        self._set(prog, "u_tb_c", [Q[3, 3] for Q in Qs], real)
+        local = [p.quadric.rotation.T for p in prepared]
+        self._set(prog, "u_tb_local", [_colmajor(M) for M in local], real)
+        offsets = [-(M @ p.quadric.center) for M, p in zip(local, prepared, strict=True)]
+        self._set(prog, "u_tb_local_offset", offsets, real)
+        eye = [p.quadric.clip is not None and p.quadric.clip.frame == "eye" for p in prepared]
+        clip = [np.eye(3) if e else M for e, M in zip(eye, local, strict=True)]
+        clip_off = [np.zeros(3) if e else o for e, o in zip(eye, offsets, strict=True)]
+        self._set(prog, "u_tb_clip", [_colmajor(M) for M in clip], real)
+        self._set(prog, "u_tb_clip_offset", clip_off, real)
 
     def _draw(self, prog: moderngl.Program, fbo: moderngl.Framebuffer, camera: Camera,
               window: tuple[int, int, int, int]) -> float:  # fmt: skip
@@ -132,15 +159,28 @@ class GLRenderer:
 
     # -- outputs ---------------------------------------------------------------------------
 
-    def gbuffer(self, scene: Scene, camera: Camera, *, precision: GLPrecision = "fp64") -> GBuffer:
-        """Return the G-buffer of a scene from the GLSL kernel, in the NumPy reference's terms."""
-        with self.ctx:  # make this context current: others may have been used since
-            return self._gbuffer(scene, camera, precision)
+    def gbuffer(
+        self,
+        scene: Scene,
+        camera: Camera,
+        *,
+        precision: GLPrecision = "fp64",
+        method: GLMethod = "robust",
+    ) -> GBuffer:
+        """Return the G-buffer of a scene from the GLSL kernel, in the NumPy reference's terms.
 
-    def _gbuffer(self, scene: Scene, camera: Camera, precision: GLPrecision) -> GBuffer:
+        `method="textbook"` solves with the textbook formula instead (for error studies).
+        """
+        with self.ctx:  # make this context current: others may have been used since
+            return self._gbuffer(scene, camera, precision, method)
+
+    def _gbuffer(
+        self, scene: Scene, camera: Camera, precision: GLPrecision, method: GLMethod
+    ) -> GBuffer:
         start = time.perf_counter()
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=True)
+        features = replace(features, TEXTBOOK=method == "textbook")
         prog = self.programs.get(features)
         self._upload(prog, scene, camera, prepared, precision)
         size = (camera.width, camera.height)
@@ -210,15 +250,21 @@ class GLRenderer:
         dither: bool = False,
         fbo: moderngl.Framebuffer | None = None,
         all_features: bool = False,
+        method: GLMethod = "robust",
+        cull: bool = True,
     ) -> Frame:
         """Return the display image of a scene: 8-bit code values through the display's LUT.
 
         The background outside the scene's rectangle gets the same code as inside it.
         `all_features` compiles every optional feature in (for measuring what leaving them out
-        saves); with neutral uniforms it draws the same image.
+        saves); with neutral uniforms it draws the same image. `method="textbook"` uses the
+        textbook solve (error studies); `cull=False` draws every pixel of the screen instead of
+        the surfaces' bounds rectangle (for measuring what bounds culling saves).
         """
         with self.ctx:  # make this context current: others may have been used since
-            return self._image(scene, camera, encoding, precision, dither, fbo, all_features)
+            return self._image(
+                scene, camera, encoding, precision, dither, fbo, all_features, method, cull
+            )
 
     def _image(
         self,
@@ -228,7 +274,9 @@ class GLRenderer:
         precision: GLPrecision,
         dither: bool,
         fbo: moderngl.Framebuffer | None,
-        all_features: bool = False,
+        all_features: bool,
+        method: GLMethod,
+        cull: bool,
     ) -> Frame:
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
@@ -236,6 +284,7 @@ class GLRenderer:
             features = replace(
                 features, ROTATED=True, CLIP=True, TEX_CHECKER=True, TEX_DOTS=True, SPECULAR=True
             )
+        features = replace(features, TEXTBOOK=method == "textbook")
         prog = self.programs.get(features)
         self._upload(prog, scene, camera, prepared, precision)
         lut = self.lut_texture(encoding)
@@ -250,6 +299,8 @@ class GLRenderer:
         bg = float(encoding.shader_code(np.array([scene.background_luminance]))[0]) / 255.0
         fbo.clear(bg, bg, bg, 1.0)
         window = union_bounds([p.bounds for p in prepared])
+        if not cull:
+            window = (0, camera.width, 0, camera.height)
         ms = self._draw(prog, fbo, camera, window)
         raw = fbo.read(components=1)
         codes = np.frombuffer(raw, dtype=np.uint8).reshape(camera.height, -1)[::-1, : camera.width]

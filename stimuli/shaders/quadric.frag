@@ -13,6 +13,9 @@
 //   AA              n: n x n rays per pixel for the luminance
 //   OUTPUT_GBUFFER  1: exact bits of t, the surface and the normal; 0: the display image
 //   DITHER          1: ordered dithering before 8-bit quantisation (display output)
+//   TEXTBOOK        1: the textbook solve instead (error studies only): the eye-frame Q,
+//                   t = (-b -+ sqrt(b^2 - ac)) / a, no re-expansion, shift or stable roots;
+//                   mirrors intersect_textbook of stimuli/reference.py
 
 #if FP64
 #define REAL double
@@ -46,6 +49,15 @@ uniform REAL u_t0[NSURF];
 uniform VEC2 u_p0[NSURF];
 uniform VEC3 u_e[NSURF];
 uniform VEC3 u_u1[NSURF];
+#if TEXTBOOK
+uniform MAT3 u_tb_A[NSURF];           // the eye-frame Q, scaled by a power of two
+uniform VEC3 u_tb_b[NSURF];
+uniform REAL u_tb_c[NSURF];
+uniform MAT3 u_tb_local[NSURF];       // eye frame -> local (u, v, w) about the centre
+uniform VEC3 u_tb_local_offset[NSURF];
+uniform MAT3 u_tb_clip[NSURF];        // eye frame -> clip coordinates
+uniform VEC3 u_tb_clip_offset[NSURF];
+#endif
 #if CLIP
 uniform MAT3 u_clip_matrix[NSURF];
 uniform VEC3 u_clip_offset[NSURF];
@@ -199,6 +211,60 @@ bool inside_clip(VEC3 o, VEC3 d, REAL s, int k) {
 #endif
 }
 
+#if TEXTBOOK
+bool tb_inside_clip(VEC3 x, int k) {
+#if CLIP
+    VEC3 cc = u_tb_clip[k] * x + u_tb_clip_offset[k];
+    return all(greaterThanEqual(cc, u_clip_lo[k])) && all(lessThanEqual(cc, u_clip_hi[k]));
+#else
+    return true;
+#endif
+}
+
+// Textbook: the first unclipped root in front of the eye of d^T A d t^2 + 2 b.d t + c = 0.
+bool intersect_surface(vec2 pix, int k, out REAL t, out REAL s, out VEC3 o, out VEC3 d) {
+    d = ray_direction(pix);
+    o = VEC3(ZERO);
+    REAL a = dot(d, u_tb_A[k] * d);
+    REAL b = dot(d, u_tb_b[k]);
+    REAL c = u_tb_c[k];
+    REAL disc = b * b - a * c;
+    t = ZERO;
+    s = ZERO;
+    if (!(disc >= ZERO) || a == ZERO) {  // the formula divides by a
+        return false;
+    }
+    REAL root = sqrt(disc);
+    REAL t1 = (-b - root) / a;
+    REAL t2 = (-b + root) / a;
+    REAL lo = min(t1, t2);
+    REAL hi = max(t1, t2);
+    if (lo > ZERO && tb_inside_clip(lo * d, k)) {
+        s = lo;
+    } else if (hi > ZERO && tb_inside_clip(hi * d, k)) {
+        s = hi;
+    } else {
+        return false;
+    }
+    t = s;
+    return true;
+}
+
+VEC3 surface_normal(VEC3 o, VEC3 d, REAL s, int k) {
+    VEC3 x = s * d;
+    VEC3 g = u_tb_A[k] * x + u_tb_b[k];
+    REAL norm2 = dot(g, g);
+    if (!(norm2 > ZERO)) {
+        return VEC3(ZERO);
+    }
+    REAL inv = ONE / sqrt(norm2);
+    return g * (dot(g, d) > ZERO ? -inv : inv);
+}
+
+VEC3 local_coordinates(VEC3 o, VEC3 d, REAL s, int k) {
+    return u_tb_local[k] * (s * d) + u_tb_local_offset[k];
+}
+#else
 // The first unclipped hit in front of the eye; a clipped near root yields the far one.
 bool intersect_surface(vec2 pix, int k, out REAL t, out REAL s, out VEC3 o, out VEC3 d) {
     d = to_local(ray_direction(pix), k);
@@ -235,6 +301,12 @@ VEC3 surface_normal(VEC3 o, VEC3 d, REAL s, int k) {
     REAL inv = ONE / sqrt(norm2);
     return g * (sign_local ? -inv : inv);
 }
+
+// Local (u, v, w) coordinates about the centre of the point o + s d, for textures.
+VEC3 local_coordinates(VEC3 o, VEC3 d, REAL s, int k) {
+    return o + s * d + u_u1[k];
+}
+#endif  // TEXTBOOK
 
 // ---------------------------------------------------------------------------------------------
 // Shading (mirrors stimuli/shading.py)
@@ -315,7 +387,7 @@ int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum) {
     n_best = VEC3(ZERO);
     if (best >= 0) {
         n_best = surface_normal(o_best, d_best, s_best, best);
-        VEC3 local = o_best + s_best * d_best + u_u1[best];
+        VEC3 local = local_coordinates(o_best, d_best, s_best, best);
         lum = shade(n_best, -ray_direction(pix), local, best);
     }
     return best;

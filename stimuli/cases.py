@@ -1,16 +1,18 @@
-"""Surfaces used across the tests: one per type, and the stiff cases of DESIGN section 4."""
+"""Named surfaces for the tests and the benchmark: one per type, and the stiff cases of DESIGN 4."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from stimuli.camera import Camera
 from stimuli.geometry import Quadric, make_general, make_surface
 from stimuli.reference import render_gbuffer
 from stimuli.scene import Scene, SceneSurface
-from tests.truth import TruthSurface, truth_surface_from_spec
+from stimuli.truth import TruthSurface, truth_surface_from_spec
 
 #: The lab display of the demo: 1920 x 1080 on 52.7 x 29.6 cm at 57 cm (z_p = 2076.66 px).
 LAB = Camera.from_display((1920, 1080), (52.7, 29.6), 57.0)
@@ -33,17 +35,17 @@ class Case:
     name: str
     camera: Camera
     kind: str
-    spec: dict[str, object] = field(default_factory=dict)
+    spec: dict[str, Any] = field(default_factory=dict)
     stiff: bool = False
 
     def quadric(self) -> Quadric:
         if self.kind == "general":
-            return make_general(self.spec["coefficients"], self.spec.get("clip"))  # type: ignore[arg-type]
-        return make_surface(self.kind, **self.spec)  # type: ignore[arg-type]
+            return make_general(self.spec["coefficients"], self.spec.get("clip"))
+        return make_surface(self.kind, **self.spec)
 
     def truth(self) -> TruthSurface:
         if self.kind == "general":
-            return TruthSurface(general=self.spec["coefficients"], clip_eye=self.spec.get("clip"))  # type: ignore[arg-type]
+            return TruthSurface(general=self.spec["coefficients"], clip_eye=self.spec.get("clip"))
         s = self.spec
         return truth_surface_from_spec(
             self.kind,
@@ -55,7 +57,7 @@ class Case:
         )
 
 
-def _c(name, kind, camera=LAB, stiff=False, **spec):
+def _c(name: str, kind: str, camera: Camera = LAB, stiff: bool = False, **spec: Any) -> Case:
     return Case(name, camera, kind, spec, stiff)
 
 
@@ -101,7 +103,7 @@ ALL_CASES = TYPE_CASES + STIFF_CASES
 
 def sample_pixels(
     case: Case, rng: np.random.Generator, n_inside: int = 40, n_edge: int = 30, n_miss: int = 10
-):
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Return image points: random hits, silhouette/clip-edge hits, and misses in the window."""
     g = render_gbuffer(Scene(case.name, (SceneSurface(case.quadric()),)), case.camera)
     i_lo, _, j_lo, _ = g.window

@@ -8,6 +8,7 @@ surface's local frame (named types, rotation from the exact angles) or in the ey
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import mpmath as mp
 import numpy as np
@@ -42,7 +43,12 @@ def _rot(axis: str, deg: float) -> mp.matrix:
 
 
 def truth_surface_from_spec(
-    kind: str, semi_axes, depth_scale=None, rotate_deg=(), translate=(0, 0, 0), clip=None
+    kind: str,
+    semi_axes: Any,
+    depth_scale: float | None = None,
+    rotate_deg: Any = (),
+    translate: Any = (0, 0, 0),
+    clip: dict[str, tuple[float, float]] | None = None,
 ) -> TruthSurface:
     """Return the truth's form of a named surface: lam and g as exact rationals of the inputs."""
     mpf = mp.mpf
@@ -64,6 +70,7 @@ def truth_surface_from_spec(
     elif kind == "hyperbolic_cylinder":
         lam, k = (inv[0], -inv[1], 0), -1
     elif kind in ("elliptic_paraboloid", "hyperbolic_paraboloid", "parabolic_cylinder"):
+        assert depth_scale is not None, f"{kind} needs a depth_scale"
         c = mpf(float(depth_scale))
         g = (0, 0, -1 / (2 * c))
         k = 0
@@ -85,7 +92,7 @@ class TruthHit:
     normal: tuple[float, float, float]  # visible side, unit
 
 
-def _roots(a, b, c):
+def _roots(a: Any, b: Any, c: Any) -> list[Any]:
     """Real roots of a t^2 + 2 b t + c = 0 at 60 digits, ascending."""
     if a == 0:
         if b == 0:
@@ -131,6 +138,7 @@ def hit(surface: TruthSurface, camera: Camera, px: float, py: float) -> TruthHit
     T = mp.matrix([mpf(float(v)) for v in surface.translate])
     dl = R.T * d
     ol = R.T * (-T)  # the eye in local coordinates
+    assert surface.lam is not None
     lam = [mpf(v) for v in surface.lam]
     g = [mpf(v) for v in surface.g]
     k = mpf(surface.k)
@@ -148,7 +156,7 @@ def hit(surface: TruthSurface, camera: Camera, px: float, py: float) -> TruthHit
     return None
 
 
-def _inside(clip, p, names) -> bool:
+def _inside(clip: dict[str, tuple[float, float]], p: Any, names: tuple[str, ...]) -> bool:
     for key, (lo, hi) in clip.items():
         v = p[names.index(key)]
         if v < mp.mpf(float(lo)) or v > mp.mpf(float(hi)):
@@ -156,14 +164,14 @@ def _inside(clip, p, names) -> bool:
     return True
 
 
-def _hit(t, x, grad, d) -> TruthHit:
+def _hit(t: Any, x: Any, grad: Any, d: Any) -> TruthHit:
     norm = mp.sqrt(sum(grad[i] ** 2 for i in range(3)))
     if norm == 0:
         return TruthHit(t=t, point=(x[0], x[1], x[2]), normal=(np.nan, np.nan, np.nan))
     n = [grad[i] / norm for i in range(3)]
     if sum(n[i] * d[i] for i in range(3)) > 0:
         n = [-v for v in n]
-    return TruthHit(t=t, point=(x[0], x[1], x[2]), normal=tuple(float(v) for v in n))
+    return TruthHit(t=t, point=(x[0], x[1], x[2]), normal=(float(n[0]), float(n[1]), float(n[2])))
 
 
 def near_edge(
@@ -177,7 +185,7 @@ def near_edge(
     return False
 
 
-def angle_deg(n1, n2) -> float:
+def angle_deg(n1: Any, n2: Any) -> float:
     """Return the angle between two unit vectors in degrees, accurate for tiny angles."""
     a = np.asarray(n1, dtype=np.float64)
     b = np.asarray(n2, dtype=np.float64)
