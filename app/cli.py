@@ -355,6 +355,32 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return _session(args, out, make_window, extra)
 
 
+def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from app.bench import Options, run_bench
+    from stimuli.gl.context import ContextError
+
+    if args.repeat < 1 or args.numpy_repeat < 1:
+        raise UsageError("--repeat and --numpy-repeat must be at least 1")
+    readme = Path(args.update_readme) if args.update_readme else None
+    if readme is not None and not readme.is_file():
+        raise UsageError(f"--update-readme {readme}: no such file")
+    opts = Options(
+        out=Path(args.out), quick=args.quick, repeat=args.repeat,
+        numpy_repeat=args.numpy_repeat, context=args.context, update_readme=readme,
+    )  # fmt: skip
+    try:
+        result = run_bench(opts, err)
+    except ContextError as exc:
+        raise UsageError(str(exc)) from None
+    except ValueError as exc:  # README without the bench markers
+        raise UsageError(str(exc)) from None
+    except OSError as exc:
+        raise UsageError(f"{opts.out}: cannot write: {exc.strerror or exc}") from None
+    print(result["summary"], file=out)
+    print(f"\nwrote {', '.join(result['files'])} in {opts.out}/", file=out)
+    return 0
+
+
 def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     _, resolved = build_experiment(Path(args.experiment))
     path = _open_for_writing(Path(args.out))
@@ -466,6 +492,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--context", choices=["egl", "osmesa"], default=None)
     p.set_defaults(func=cmd_preview)
+
+    p = sub.add_parser("bench", help="error against run time of every method; stiff-case table")
+    p.add_argument("--out", default="bench-output", metavar="DIR", help="default bench-output/")
+    p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about 2 min)")
+    p.add_argument("--repeat", type=int, default=20, metavar="N", help="GLSL and mesh draws")
+    p.add_argument("--numpy-repeat", type=int, default=5, metavar="N", help="NumPy renders")
+    p.add_argument("--context", choices=["egl", "osmesa"], default=None)
+    p.add_argument(
+        "--update-readme",
+        metavar="README.md",
+        default=None,
+        help="replace the README's generated 'Accuracy and speed' tables with this run's",
+    )
+    p.set_defaults(func=cmd_bench)
     return parser
 
 

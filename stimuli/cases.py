@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from stimuli.camera import Camera
 from stimuli.geometry import Quadric, make_general, make_surface
-from stimuli.reference import render_gbuffer
+from stimuli.reference import GBuffer, render_gbuffer
 from stimuli.scene import Scene, SceneSurface
 from stimuli.truth import TruthSurface, truth_surface_from_spec
 
@@ -106,11 +106,18 @@ def sample_pixels(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Return image points: random hits, silhouette/clip-edge hits, and misses in the window."""
     g = render_gbuffer(Scene(case.name, (SceneSurface(case.quadric()),)), case.camera)
+    return sample_gbuffer_pixels(g, rng, n_inside, n_edge, n_miss)
+
+
+def sample_gbuffer_pixels(
+    g: GBuffer, rng: np.random.Generator, n_inside: int = 40, n_edge: int = 30, n_miss: int = 10
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Return pixel centres of a G-buffer: random hits, silhouette/clip-edge hits, misses."""
     i_lo, _, j_lo, _ = g.window
     hit = g.hit
     pts = []
     ys, xs = np.nonzero(hit)
-    assert len(xs) > 0, f"{case.name}: no pixel hits the surface"
+    assert len(xs) > 0, "no pixel hits the surface"
     for idx in rng.choice(len(xs), size=min(n_inside, len(xs)), replace=False):
         pts.append((xs[idx], ys[idx]))
     pad = np.pad(hit, 1)

@@ -246,7 +246,10 @@ class MeshDrawing:
         if surf.texture.kind != "none" or surf.material.specular > 0:
             raise MeshError("mesh drawings are Lambert-shaded only (no texture, no highlight)")
         self.ctx, self.mesh, self.scene, self.camera = ctx, mesh, scene, camera
-        self.closed = mesh.style in ("uv", "ico")
+        # a closed surface seen from outside is drawn as a solid (back faces culled); from
+        # inside (f(eye) < 0) or for an open patch, both sides are drawn
+        eye_inside = float(surf.quadric.homogeneous[3, 3]) < 0.0
+        self.closed = mesh.style in ("uv", "ico") and not eye_inside
         z = mesh.positions[:, 2].astype(np.float64)
         far = float(z.max()) * 1.01 + 1.0
         near = max(float(z.min()) * 0.99, 1e-3 * far, 0.5)
@@ -285,7 +288,6 @@ class MeshDrawing:
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         ctx.front_face = "cw"
-        # closed meshes: back faces culled, as a toolkit draws a solid; open ones two-sided
         flags = moderngl.DEPTH_TEST | (moderngl.CULL_FACE if self.closed else 0)
         ctx.enable(flags)
         start = time.perf_counter()

@@ -1,0 +1,164 @@
+"""`quadprobe bench --quick`: its outputs, and what its numbers must show (issue 5).
+
+The quick run takes about a minute and a half on two CPUs with llvmpipe; it runs once per module.
+Timings are not asserted (shared machines are noisy); errors are, because they are exact
+properties of the methods.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from app.bench import (
+    BENCH_COLUMNS,
+    README_BEGIN,
+    README_END,
+    STIFF_COLUMNS,
+    Options,
+    run_bench,
+    scaling_exponents,
+    update_readme,
+)
+from stimuli.cases import STIFF_CASES
+from tests.cli_run import run
+
+pytestmark = [pytest.mark.gl, pytest.mark.slow]
+
+#: Float64 methods: every error below this, on every scene and stiff case (issue 5).
+FP64_MAX_DEG = 1e-6
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("bench")
+    readme = out / "README.md"
+    readme.write_text(f"# x\n\nbefore\n{README_BEGIN}\nold table\n{README_END}\nafter\n")
+    run_bench(Options(out=out, quick=True, update_readme=readme))
+    return out
+
+
+def test_outputs_have_the_documented_files_and_columns(report: Path) -> None:
+    for name in ("bench.csv", "stiff.csv", "scaling.csv", "leaveout.csv", "summary.md",
+                 "readme.md", "machine.json", "error_vs_time.png", "luminance_vs_time.png",
+                 "scaling.png"):  # fmt: skip
+        assert (report / name).stat().st_size > 0, name
+    bench = pd.read_csv(report / "bench.csv")
+    assert list(bench.columns) == BENCH_COLUMNS
+    required = ["method", "scene", "width", "height", "ms_median", "normal_err_max_deg",
+                "normal_err_p99_deg", "t_rel_err_max", "hit_mismatch"]  # fmt: skip
+    assert set(required) <= set(bench.columns)
+    stiff = pd.read_csv(report / "stiff.csv")
+    assert list(stiff.columns) == STIFF_COLUMNS
+    # one row per stiff case and method: nothing left out, failures included
+    assert set(stiff["case"]) == {c.name for c in STIFF_CASES}
+    assert stiff.groupby("case").size().nunique() == 1
+    assert (stiff["status"].str.len() > 0).all()
+    assert (bench["ms_median"] > 0).all()
+    # every ray method ran on every scene of the error-against-time study
+    main = bench[bench["scene"] != "scaling egg"]
+    assert main.groupby("scene")["method"].apply(set).map(lambda m: "glsl-fp32-textbook" in m).all()
+
+
+def test_machine_facts_are_reported(report: Path) -> None:
+    facts = json.loads((report / "machine.json").read_text())
+    for key in ("cpu", "cpus", "platform", "python", "gl_renderer", "gl_version", "libraries"):
+        assert facts[key], key
+    assert facts["libraries"]["numpy"] != "not installed"
+    summary = (report / "summary.md").read_text()
+    assert facts["gl_renderer"] in summary and facts["cpu"] in summary
+
+
+def test_robust_float32_beats_textbook_where_textbook_fails(report: Path) -> None:
+    stiff = pd.read_csv(report / "stiff.csv").set_index(["case", "method"])
+    failed_somewhere = 0
+    for robust, textbook in (("numpy-fp32", "numpy-fp32-textbook"),
+                             ("glsl-fp32", "glsl-fp32-textbook")):  # fmt: skip
+        for case in {c.name for c in STIFF_CASES}:
+            tb, rb = stiff.loc[(case, textbook)], stiff.loc[(case, robust)]
+            if not tb["status"].startswith("FAIL"):
+                continue
+            failed_somewhere += 1
+            assert rb["status"] == "ok", (case, robust, rb["status"])
+            assert rb["wrong_hit_miss"] <= tb["wrong_hit_miss"]
+            assert rb["normal_err_max_deg"] < tb["normal_err_max_deg"], case
+    # the stiff set exists to break the textbook formula: it must break somewhere
+    assert failed_somewhere >= 4
+
+
+def test_float64_errors_are_below_1e_6_degrees(report: Path) -> None:
+    bench = pd.read_csv(report / "bench.csv")
+    fp64 = bench[bench["method"].isin(["numpy-fp64", "glsl-fp64"])]
+    assert len(fp64) > 0
+    for col in ("normal_err_max_deg", "mpmath_normal_err_max_deg"):
+        vals = fp64[col].dropna()
+        assert (vals < FP64_MAX_DEG).all(), fp64[["method", "scene", col]]
+    assert (fp64["mpmath_wrong"].fillna(0) <= 0).all()
+    stiff = pd.read_csv(report / "stiff.csv")
+    s64 = stiff[stiff["method"].isin(["numpy-fp64", "glsl-fp64"])]
+    assert (s64["normal_err_max_deg"] < FP64_MAX_DEG).all()
+    assert (s64["status"] == "ok").all()
+
+
+def test_mesh_normal_error_falls_as_its_resolution_rises(report: Path) -> None:
+    bench = pd.read_csv(report / "bench.csv")
+    checked = 0
+    for scene in ("ellipsoid 200 px", "saddle, shaded"):
+        sub = bench[(bench["scene"] == scene) & (bench["family"] == "mesh")]
+        for style in ("uv", "ico", "grid"):
+            rows = sub[sub["method"].str.startswith(f"mesh-{style}-")].sort_values("triangles")
+            if len(rows) < 2:
+                continue
+            p99 = rows["normal_err_p99_deg"].to_numpy()
+            assert (p99[1:] < p99[:-1]).all(), (scene, style, p99)
+            # and the silhouette: fewer pixels where the mesh and the surface disagree
+            mism = rows["hit_mismatch"].to_numpy()
+            assert (mism[1:] < mism[:-1]).all(), (scene, style, mism)
+            checked += 1
+    assert checked >= 3
+
+
+def test_supersampling_lowers_the_luminance_error(report: Path) -> None:
+    bench = pd.read_csv(report / "bench.csv").set_index(["scene", "method"])
+    for scene in ("ellipsoid 200 px", "saddle, checker + highlight"):
+        one = bench.loc[(scene, "glsl-fp32"), "lum_err_mean"]
+        two = bench.loc[(scene, "glsl-fp32-aa2"), "lum_err_mean"]
+        four = bench.loc[(scene, "glsl-fp32-aa4"), "lum_err_mean"]
+        assert four < two < one, (scene, one, two, four)
+
+
+def test_leave_out_draws_the_same_images(report: Path) -> None:
+    leave = pd.read_csv(report / "leaveout.csv")
+    assert leave["same_image_all_features"].all() and leave["same_image_unculled"].all()
+    assert (leave["all_features_ratio"] > 0).all() and (leave["unculled_ratio"] > 0).all()
+
+
+def test_the_readme_section_is_replaced_between_its_markers(report: Path) -> None:
+    text = (report / "README.md").read_text()
+    assert "old table" not in text
+    assert text.startswith("# x\n\nbefore\n") and text.endswith(f"{README_END}\nafter\n")
+    assert (report / "readme.md").read_text().strip() in text
+
+
+def test_update_readme_without_markers_is_an_error(tmp_path: Path) -> None:
+    readme = tmp_path / "README.md"
+    readme.write_text("no markers here\n")
+    with pytest.raises(ValueError, match="markers"):
+        update_readme(readme, "table")
+    assert readme.read_text() == "no markers here\n"
+
+
+def test_scaling_exponent_is_the_log_log_slope() -> None:
+    rows = [{"method": "m", "pixels": p, "ms_median": 3.0 * p**0.75} for p in (1e4, 1e5, 1e6)]
+    assert math.isclose(scaling_exponents(rows)["m"], 0.75, rel_tol=1e-12)
+
+
+def test_bench_cli_rejects_bad_arguments(tmp_path: Path) -> None:
+    code, _, err = run("bench", "--repeat", "0", "--out", str(tmp_path))
+    assert code == 2 and "--repeat" in err
+    code, _, err = run("bench", "--update-readme", str(tmp_path / "missing.md"))
+    assert code == 2 and "no such file" in err
