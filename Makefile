@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck pytest bench clean system-deps
+.PHONY: demo test lint typecheck pytest bench bench-report clean system-deps
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
@@ -44,10 +44,13 @@ pytest: $(STAMP)
 test: lint typecheck pytest
 
 bench: $(STAMP)
+	$(BIN)/quadprobe bench --out bench-output
 	PYTHONPATH=. $(BIN)/python bench/reference.py
-	PYTHONPATH=. $(BIN)/python bench/accuracy.py
-	PYTHONPATH=. $(BIN)/python bench/glsl.py
 	PYTHONPATH=. $(BIN)/python bench/session.py
+
+# the README's "Accuracy and speed" tables and plots, regenerated on this machine
+bench-report: $(STAMP)
+	$(BIN)/quadprobe bench --out docs/bench/llvmpipe --update-readme README.md
 
 clean:
 	rm -rf $(VENV) demo-output bench-output .pytest_cache .mypy_cache .ruff_cache

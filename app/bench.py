@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 from app.progress import Progress
 from stimuli import truth
 from stimuli.camera import Camera
-from stimuli.cases import LAB, STIFF_CASES, Case, sample_gbuffer_pixels
+from stimuli.cases import LAB, STIFF_CASES, TYPE_CASES, Case, sample_gbuffer_pixels
 from stimuli.colour import DisplayEncoding
 from stimuli.geometry import make_surface
 from stimuli.gl.context import GLContext, headless_context
@@ -495,10 +495,10 @@ def error_vs_time(
     return rows
 
 
-def stiff_table(bench: Bench, progress: Progress) -> list[dict[str, Any]]:
-    """Return the stiff.csv rows: every stiff case under every ray method and a uv mesh."""
+def case_table(bench: Bench, cases: Sequence[Case], progress: Progress) -> list[dict[str, Any]]:
+    """Return one row per case and method (every ray method and a uv mesh), against mpmath."""
     rows: list[dict[str, Any]] = []
-    for case in STIFF_CASES:
+    for case in cases:
         scene = Scene(case.name, (SceneSurface(case.quadric()),))
         ref_g = render_gbuffer(scene, case.camera)
         samples = TruthSamples(case.truth(), case.camera, ref_g)
@@ -542,7 +542,7 @@ def stiff_table(bench: Bench, progress: Progress) -> list[dict[str, Any]]:
                     "status": status,
                 }
             )
-            progress.step(f"stiff {case.name}: {method.name}")
+            progress.step(f"case {case.name}: {method.name}")
     return rows
 
 
@@ -728,15 +728,13 @@ def plot_error_vs_time(rows: list[dict[str, Any]], path: Path, value: str, label
                 if "textbook" in r["method"]
                 else ("aa" if "-aa" in r["method"] else "robust")
             )
-            face = colours[r["family"]] if "fp64" not in r["method"] else "none"
-            ax.scatter(
-                r["ms_median"],
-                y,
-                marker=markers[kind],
-                s=36,
-                edgecolors=colours[r["family"]],
-                facecolors=face if kind != "textbook" else colours[r["family"]],
-            )
+            colour = colours[r["family"]]
+            if kind == "textbook":  # an unfilled marker: one colour
+                ax.scatter(r["ms_median"], y, marker="x", s=36, c=colour)
+            else:
+                face = colour if "fp64" not in r["method"] else "none"
+                ax.scatter(r["ms_median"], y, marker=markers[kind], s=36, edgecolors=colour,
+                           facecolors=face)  # fmt: skip
             ax.annotate(
                 r["method"].replace("numpy-", "np-").replace("glsl-", "gl-"),
                 (r["ms_median"], y),
@@ -873,113 +871,93 @@ def stiff_matrix(rows: list[dict[str, Any]]) -> list[str]:
     return _table(["case", *methods], body, align="l")
 
 
-def write_report(
-    out: Path,
-    facts: dict[str, Any],
-    rows: list[dict[str, Any]],
-    stiff: list[dict[str, Any]],
-    scale: list[dict[str, Any]],
-    exps: dict[str, float],
-    leave: list[dict[str, Any]],
-    options: str,
-) -> tuple[str, str]:
-    """Write summary.md and readme.md; return both texts."""
-    machine = machine_line(facts)
-    scenes = list(dict.fromkeys(r["scene"] for r in rows if r["scene"] != "scaling egg"))
-    lines = [
-        "# quadprobe bench", "", f"Machine: {machine}.", "", f"Options: {options}.", "",
-        "Errors: normal max/p99 and t against the float64 NumPy reference over every pixel where "
-        "both hit (for the reference itself: against mpmath at the sampled pixels); hit/miss diff "
-        "= pixels where the method and the reference disagree; mpmath columns at "
-        f"{rows[0]['mpmath_pixels'] if rows else 0} sampled pixels per scene (wrong = "
-        f"disagreements farther than {EDGE_PX:g} px from an edge); lum err = mean absolute "
-        "relative-luminance error over the traced window against a supersampled float64 image.", "",
-        "![error against time](error_vs_time.png)", "",
-        "![luminance error against time](luminance_vs_time.png)", "",
-    ]  # fmt: skip
-    for scene in scenes:
-        first = next(r for r in rows if r["scene"] == scene)
-        lines += [f"## {scene} ({first['scene_kind']}, {first['width']}x{first['height']})", ""]
-        lines += scene_table(rows, scene)
-    lines += [
-        "## Stiff cases (DESIGN section 4), against mpmath",
-        "",
-        f"Cell: worst normal error in degrees; FAIL = any wrong hit/miss or a normal error "
-        f"above {FAIL_NORMAL_DEG} deg; n/a = no such tessellation.",
-        "",
-    ]
-    lines += stiff_matrix(stiff)
-    lines += [
-        "## Scaling",
-        "",
-        "![scaling](scaling.png)",
-        "",
-        "Fitted exponent of time against pixel count: "
-        + ", ".join(f"{k} {v:.2f}" for k, v in exps.items())
-        + ".",
-        "",
-    ]
-    sizes = list(dict.fromkeys((r["width"], r["height"]) for r in scale))
+def scaling_table(scale: list[dict[str, Any]], exps: dict[str, float]) -> list[str]:
     body = []
-    for w, h in sizes:
+    for w, h in dict.fromkeys((r["width"], r["height"]) for r in scale):
         cells = [f"{w}x{h}"]
         for m in exps:
             r = next((x for x in scale if x["method"] == m and x["width"] == w), None)
             cells.append(_g(r["ms_median"]) if r else "-")
         body.append(cells)
-    lines += _table(["resolution", *exps], body)
-    lines += ["## Leave-out (GLSL float32, display image)", ""]
+    exps_row = ["fitted exponent", *(f"{v:.2f}" for v in exps.values())]
+    return _table(["resolution (ms)", *exps], [*body, exps_row])
+
+
+def leave_out_table(leave: list[dict[str, Any]]) -> list[str]:
     body = [
-        [
-            r["scene"],
-            _g(r["specialised_ms"]),
-            _g(r["all_features_ms"]),
-            f"{r['all_features_ratio']:.2f}",
-            _g(r["unculled_ms"]),
-            f"{r['unculled_ratio']:.2f}",
-            "yes" if r["same_image_all_features"] and r["same_image_unculled"] else "NO",
-        ]
+        [r["scene"], _g(r["specialised_ms"]), _g(r["all_features_ms"]),
+         f"{r['all_features_ratio']:.2f}", _g(r["unculled_ms"]), f"{r['unculled_ratio']:.2f}",
+         "yes" if r["same_image_all_features"] and r["same_image_unculled"] else "NO"]
         for r in leave
-    ]
-    lines += _table(
-        [
-            "scene",
-            "specialised ms",
-            "all-features ms",
-            "all / specialised",
-            "unculled ms",
-            "unculled / culled",
-            "same image",
-        ],
-        body,
-    )
+    ]  # fmt: skip
+    head = ["scene", "specialised ms", "all-features ms", "all / specialised", "unculled ms",
+            "unculled / culled", "same image"]  # fmt: skip
+    return _table(head, body)
+
+
+def write_report(
+    out: Path,
+    facts: dict[str, Any],
+    rows: list[dict[str, Any]],
+    stiff: list[dict[str, Any]],
+    types: list[dict[str, Any]],
+    scale: list[dict[str, Any]],
+    exps: dict[str, float],
+    leave: list[dict[str, Any]],
+    options: str,
+    image_prefix: str = "",
+) -> tuple[str, str]:
+    """Write summary.md (everything) and readme.md (the README's section); return both.
+
+    `image_prefix` is the path from the README to `out`, for the README's image links.
+    """
+    machine = machine_line(facts)
+    scenes = list(dict.fromkeys(r["scene"] for r in rows if r["scene"] != "scaling egg"))
+    n_px = rows[0]["mpmath_pixels"] if rows else 0
+    legend = [
+        "Columns: median render ms; normal max/p99 and t against the float64 NumPy reference over "
+        "every pixel where both hit (for the reference itself: against mpmath at the sampled "
+        "pixels); hit/miss diff = pixels where the method and the reference disagree; mpmath "
+        f"columns at {n_px} sampled pixels (wrong = disagreements farther than {EDGE_PX:g} px "
+        "from an edge); lum err = mean absolute relative-luminance error over the traced window "
+        "against a supersampled float64 image.", "",
+    ]  # fmt: skip
+    case_legend = [
+        f"Cell: worst normal error in degrees against mpmath at {n_px} sampled pixels; **FAIL** = "
+        f"any wrong hit/miss or a normal error above {FAIL_NORMAL_DEG} deg; n/a = no such "
+        "tessellation.", "",
+    ]  # fmt: skip
+
+    def heading(scene: str) -> str:
+        first = next(r for r in rows if r["scene"] == scene)
+        return f"{scene} ({first['scene_kind']}, {first['width']}x{first['height']})"
+
+    lines = ["# quadprobe bench", "", f"Machine: {machine}.", "", f"Options: {options}.", ""]
+    lines += ["![error against time](error_vs_time.png)", "",
+              "![luminance error against time](luminance_vs_time.png)", "", *legend]  # fmt: skip
+    for scene in scenes:
+        lines += [f"## {heading(scene)}", "", *scene_table(rows, scene)]
+    lines += ["## Stiff cases (DESIGN section 4)", "", *case_legend, *stiff_matrix(stiff)]
+    lines += ["## One case per surface type", "", *case_legend, *stiff_matrix(types)]
+    lines += ["## Scaling", "", "![scaling](scaling.png)", "", *scaling_table(scale, exps)]
+    lines += ["## Leave-out (GLSL float32, display image)", "", *leave_out_table(leave)]
     summary = "\n".join(lines)
     (out / "summary.md").write_text(summary + "\n")
-    # the README's section: the headline scenes only
-    readme = [
-        f"Measured by `quadprobe bench` on: {machine}.",
-        "",
-        "![error against time](docs/bench/llvmpipe/error_vs_time.png)",
-        "",
-    ]
-    for scene in scenes[:1] + [s for s in scenes if "pancake" in s]:
-        first = next(r for r in rows if r["scene"] == scene)
-        readme += [f"**{scene}** ({first['width']}x{first['height']}):", ""]
-        readme += scene_table(rows, scene)
-    readme += ["**Stiff cases** against mpmath (worst normal error, degrees):", ""]
-    readme += stiff_matrix(stiff)
-    readme += [
-        "Scaling exponents (time against pixel count): "
-        + ", ".join(f"{k} {v:.2f}" for k, v in exps.items())
-        + ". Leave-out: "
-        + "; ".join(
-            f"{r['scene']} all-features x{r['all_features_ratio']:.2f}, unculled "
-            f"x{r['unculled_ratio']:.2f}"
-            for r in leave
-        )
-        + "."
-    ]
-    readme_text = "\n".join(readme)
+
+    headline = [s for s in scenes if s.startswith("egg")][:1] or scenes[:1]
+    headline += [s for s in scenes if "pancake" in s or "checker" in s]
+    readme = [f"Measured by `quadprobe bench` ({options}) on {machine}.", "",
+              f"![error against time]({image_prefix}error_vs_time.png)", "", *legend]  # fmt: skip
+    for scene in headline:
+        readme += [f"**{heading(scene)}**", "", *scene_table(rows, scene)]
+    readme += ["**Stiff cases** (DESIGN section 4):", "", *case_legend, *stiff_matrix(stiff)]
+    readme += ["**One case per surface type:**", "", *stiff_matrix(types)]
+    readme += [f"**Scaling** ([plot]({image_prefix}scaling.png)): the egg at the same angular "
+               "size on each screen.", "", *scaling_table(scale, exps)]  # fmt: skip
+    readme += ["**Leave-out**: the specialised program against one with every optional feature "
+               "compiled in, and bounds culling against drawing the whole screen (GLSL float32).",
+               "", *leave_out_table(leave)]  # fmt: skip
+    readme_text = "\n".join(readme).rstrip()
     (out / "readme.md").write_text(readme_text + "\n")
     return summary, readme_text
 
@@ -1033,13 +1011,15 @@ def run_bench(opts: Options, stream: TextIO = sys.stderr) -> dict[str, Any]:
     bench = Bench(context, opts.repeat, opts.numpy_repeat)
     n_methods = len(RAY_METHODS) + len(SUPERSAMPLED)
     total = sum(n_methods + len(mesh_methods(s.meshes, opts.quick)) for s in scenes)
-    total += len(STIFF_CASES) * (len(RAY_METHODS) + 1) + len(opts.sizes) * len(SCALING_METHODS)
+    total += (len(STIFF_CASES) + len(TYPE_CASES)) * (len(RAY_METHODS) + 1)
+    total += len(opts.sizes) * len(SCALING_METHODS)
     total += len(scenes)
     progress = Progress(total, stream, label="bench")
     try:
         facts = machine_facts(context)
         rows = error_vs_time(bench, scenes, opts.quick, lum_aa, progress)
-        stiff = stiff_table(bench, progress)
+        stiff = case_table(bench, STIFF_CASES, progress)
+        types = case_table(bench, TYPE_CASES, progress)
         scale_bench, scale = scaling(bench, opts.sizes, progress)
         leave = leave_out(bench, scenes, progress)
     finally:
@@ -1050,6 +1030,7 @@ def run_bench(opts: Options, stream: TextIO = sys.stderr) -> dict[str, Any]:
     out = opts.out
     _write_csv(out / "bench.csv", rows, BENCH_COLUMNS)
     _write_csv(out / "stiff.csv", stiff, STIFF_COLUMNS)
+    _write_csv(out / "types.csv", types, STIFF_COLUMNS)
     _write_csv(out / "scaling.csv", scale)
     _write_csv(out / "leaveout.csv", leave)
     facts["scaling_exponents"] = exps
@@ -1064,7 +1045,12 @@ def run_bench(opts: Options, stream: TextIO = sys.stderr) -> dict[str, Any]:
         f"NumPy medians of {opts.numpy_repeat}; luminance truth {lum_aa}x{lum_aa} rays "
         "per pixel"
     )
-    summary, readme = write_report(out, facts, rows, stiff, scale, exps, leave, options)
+    prefix = ""
+    if opts.update_readme is not None:
+        prefix = os.path.relpath(out.resolve(), opts.update_readme.resolve().parent) + "/"
+    summary, readme = write_report(
+        out, facts, rows, stiff, types, scale, exps, leave, options, prefix
+    )
     if opts.update_readme is not None:
         update_readme(opts.update_readme, readme)
     return {"summary": summary, "files": sorted(p.name for p in out.iterdir())}

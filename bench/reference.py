@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.bench import cpu_model
 from stimuli.camera import Camera
 from stimuli.geometry import make_surface
 from stimuli.reference import render_gbuffer
@@ -36,16 +37,6 @@ SCENES = {
         translate=[0.0, 0.0, 2400.0],
     ),
 }
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main() -> int:

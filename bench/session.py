@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.bench import cpu_model
 from app.config import build_experiment
 from app.gauge import GaugeSetting, gauge_outline
 from app.observer import ObserverDriver, SimulatedObserver
@@ -30,7 +31,6 @@ from app.recording import TrialWriter
 from app.schedule import ProbeRef, build_schedule
 from app.session import Session
 from app.window import HeadlessWindow
-from bench.reference import cpu_model
 from stimuli.gl.context import headless_context
 from stimuli.gl.renderer import GLRenderer
 

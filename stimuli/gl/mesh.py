@@ -253,6 +253,8 @@ class MeshDrawing:
         z = mesh.positions[:, 2].astype(np.float64)
         far = float(z.max()) * 1.01 + 1.0
         near = max(float(z.min()) * 0.99, 1e-3 * far, 0.5)
+        self._image_fbo: moderngl.Framebuffer | None = None
+        self._image_targets: list[moderngl.Renderbuffer] = []
         self._programs: dict[bool, moderngl.Program] = {}
         self._vaos: dict[bool, moderngl.VertexArray] = {}
         data = np.hstack([mesh.positions, mesh.normals]).astype(np.float32)
@@ -302,13 +304,16 @@ class MeshDrawing:
         """Return the time of one draw of the luminance image (8-bit target), finish included."""
         cam = self.camera
         with self.ctx:
-            fbo = self.ctx.framebuffer(
-                color_attachments=[self.ctx.renderbuffer((cam.width, cam.height), 4)],
-                depth_attachment=self.ctx.depth_renderbuffer((cam.width, cam.height)),
-            )
-            ms = self._render(fbo, gbuffer=False)
-            fbo.release()
-        return ms
+            if self._image_fbo is None:  # made once: the targets of every timed draw
+                size = (cam.width, cam.height)
+                self._image_targets = [
+                    self.ctx.renderbuffer(size, 4), self.ctx.depth_renderbuffer(size)
+                ]  # fmt: skip
+                self._image_fbo = self.ctx.framebuffer(
+                    color_attachments=[self._image_targets[0]],
+                    depth_attachment=self._image_targets[1],
+                )
+            return self._render(self._image_fbo, gbuffer=False)
 
     def gbuffer(self) -> GBuffer:
         """Return the pixel-centre geometry of the mesh in the reference's terms."""
@@ -345,7 +350,12 @@ class MeshDrawing:
         )  # fmt: skip
 
     def release(self) -> None:
+        """Free the mesh's buffers, programs and targets on its context."""
         with self.ctx:
+            if self._image_fbo is not None:
+                self._image_fbo.release()
+                for target in self._image_targets:
+                    target.release()
             for vao in self._vaos.values():
                 vao.release()
             for prog in self._programs.values():
