@@ -6,6 +6,7 @@ Exit codes: 0 success; 2 bad input (one line per problem, no traceback); 1 inter
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import statistics
 import sys
@@ -46,12 +47,21 @@ def _open_for_writing(path: Path) -> Path:
     return path
 
 
+def _grid_note(exp: Experiment) -> str:
+    """Return ' (N from grids a, b)' when some probes were expanded from grids."""
+    grids = list(dict.fromkeys(p.grid for p in exp.probes if p.grid is not None))
+    if not grids:
+        return ""
+    n = sum(p.grid is not None for p in exp.probes)
+    return f" ({n} from grid(s) {', '.join(grids)})"
+
+
 def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     exp, resolved = build_experiment(Path(args.experiment))
     m = exp.model
     print(
         f"{args.experiment}: valid: experiment {m.name!r}, "
-        f"{len(m.scenes)} scene(s), {len(m.probes)} probe(s)",
+        f"{len(m.scenes)} scene(s), {len(exp.probes)} probe(s){_grid_note(exp)}",
         file=out,
     )
     print(
@@ -355,6 +365,71 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return _session(args, out, make_window, extra)
 
 
+def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from app.analysis import AnalysisError, analyze
+
+    out_dir = Path(args.out)
+    experiment = Path(args.experiment) if args.experiment else None
+    try:
+        result = analyze([Path(p) for p in args.csv], out_dir, experiment)
+    except AnalysisError as exc:
+        raise UsageError(str(exc)) from None
+    except OSError as exc:
+        raise UsageError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
+    for note in result["notes"]:
+        print(f"note: {note}", file=err)
+    recon = result["reconstruction"]
+    for _, r in recon.iterrows():
+        print(
+            f"{r['participant']}, {r['scene_id']}: {r['n_probes']} probes, depth slope "
+            f"{r['slope']:.3f} (R2 {r['r2']:.3f}), affine R2 {r['affine_r2']:.3f}",
+            file=out,
+        )
+    print(f"wrote {len(result['files'])} files in {out_dir}/: report.md, summary.csv, "
+          "reconstruction.csv and the plots", file=out)  # fmt: skip
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """validate, preview, simulate and analyze the bundled grid experiment."""
+    root = Path(__file__).resolve().parents[1]
+    exp_path = Path(args.experiment) if args.experiment else root / "experiments" / "grid.yaml"
+    if not exp_path.is_file():
+        raise UsageError(
+            f"the demo experiment {exp_path} is not there (quadprobe demo runs from a source "
+            "checkout); pass --experiment EXP.yaml"
+        )
+    base = Path(args.out)
+    exp, _ = build_experiment(exp_path)
+    participant = "SIM01"
+    data = base / "data"
+    steps = [
+        ["validate", str(exp_path)],
+        ["preview", str(exp_path), "--out", str(base / "preview")],
+        ["simulate", str(exp_path), "--participant", participant, "--out-dir", str(data),
+         "--noise-deg", str(args.noise_deg), "--slant-gain", str(args.slant_gain)],
+        ["analyze", str(data / f"{exp.name}_{participant}_ses-1.csv"), "--out",
+         str(base / "analysis")],
+    ]  # fmt: skip
+    # a fresh simulated session each time: the demo owns its output folder
+    for suffix in (".csv", ".json"):
+        (data / f"{exp.name}_{participant}_ses-1{suffix}").unlink(missing_ok=True)
+    quiet = io.StringIO()
+    for step in steps:
+        print(f"quadprobe {' '.join(step)}", file=err)
+        code = main(step, out=quiet if step[0] == "validate" else out, err=err)
+        if code != 0:
+            return code
+    print(f"\ndemo: report {base / 'analysis' / 'report.md'}", file=out)
+    print(f"      plots   {base / 'analysis'}/*.png (slant, tilt error, needle maps, "
+          "reconstructions)", file=out)  # fmt: skip
+    print(f"      preview {base / 'preview' / 'report.md'}", file=out)
+    print(
+        f"      data    {data / f'{exp.name}_{participant}_ses-1.csv'} (+ .json sidecar)", file=out
+    )
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from app.bench import Options, run_bench
     from stimuli.gl.context import ContextError
@@ -492,6 +567,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--context", choices=["egl", "osmesa"], default=None)
     p.set_defaults(func=cmd_preview)
+
+    p = sub.add_parser("analyze", help="errors, summaries, plots and reconstructions of sessions")
+    p.add_argument("csv", nargs="+", metavar="CSV", help="session CSVs (sidecars beside them)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument(
+        "--experiment",
+        metavar="EXP.yaml",
+        default=None,
+        help="the experiment of the sessions (default: from each CSV's .json sidecar)",
+    )
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("demo", help="validate, preview, simulate and analyze the grid demo")
+    p.add_argument("--out", default="demo-output", metavar="DIR", help="default demo-output/")
+    p.add_argument("--experiment", default=None, metavar="EXP.yaml",
+                   help="instead of experiments/grid.yaml")  # fmt: skip
+    p.add_argument("--noise-deg", type=float, default=8.0, metavar="X",
+                   help="the simulated observer's spread (default 8)")  # fmt: skip
+    p.add_argument("--slant-gain", type=float, default=0.8, metavar="G",
+                   help="the simulated observer's slant gain (default 0.8)")  # fmt: skip
+    p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("bench", help="error against run time of every method; stiff-case table")
     p.add_argument("--out", default="bench-output", metavar="DIR", help="default bench-output/")

@@ -30,8 +30,8 @@ from stimuli.camera import Camera, CameraError
 from stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 from stimuli.geometry import SURFACE_TYPES, GeometryError, Quadric, make_general, make_surface
 from stimuli.orientation import normal_from_slant_tilt_axis
-from stimuli.probes import ProbeError, ProbePoint, resolve_normal, resolve_pixel
-from stimuli.reference import SceneTracer
+from stimuli.probes import ProbeError, ProbePoint, grid_pixels, resolve_normal, resolve_pixel
+from stimuli.reference import SceneTracer, render_gbuffer
 from stimuli.scene import Light, Material, Scene, SceneSurface, Texture
 
 Unit = Annotated[float, Field(ge=0.0, le=1.0)]
@@ -229,22 +229,46 @@ class NormalProbeModel(_Strict):
     )
 
 
+class GridSpec(_Strict):
+    """A lattice of pixel probes over the visible surface."""
+
+    spacing_px: Annotated[float, Field(gt=0.0, description="distance between lattice points")]
+    margin_px: Annotated[float, Field(ge=0.0)] = Field(
+        default=0.0, description="least distance from a silhouette, clip or occluding edge"
+    )
+    pattern: Literal["square", "hex"] = "hex"
+
+
+class GridProbeModel(_Strict):
+    id: Annotated[str, Field(min_length=1)]
+    scene: str
+    grid: GridSpec
+    surface: NonNegativeInt | None = Field(
+        default=None, description="only points on this surface (default: any surface)"
+    )
+
+
 def _probe_kind(value: Any) -> str | None:
     if isinstance(value, dict):
-        if "pixel" in value:
-            return "pixel"
-        if "normal" in value:
-            return "normal"
+        for kind in ("pixel", "normal", "grid"):
+            if kind in value:
+                return kind
         return None
+    if isinstance(value, GridProbeModel):
+        return "grid"
     return "pixel" if isinstance(value, PixelProbeModel) else "normal"
 
 
 Probe = Annotated[
-    Annotated[PixelProbeModel, Tag("pixel")] | Annotated[NormalProbeModel, Tag("normal")],
+    Annotated[PixelProbeModel, Tag("pixel")]
+    | Annotated[NormalProbeModel, Tag("normal")]
+    | Annotated[GridProbeModel, Tag("grid")],
     Discriminator(
         _probe_kind,
         custom_error_type="probe_kind",
-        custom_error_message="a probe needs either pixel: [i, j] or normal: {slant_deg, tilt_deg}",
+        custom_error_message=(
+            "a probe needs pixel: [i, j], normal: {slant_deg, tilt_deg}, or grid: {spacing_px}"
+        ),
     ),
 ]
 
@@ -465,6 +489,7 @@ class ProbeSpec:
     tilt_axis_deg: float | None = None
     surface: int = 0
     near_px: tuple[float, float] | None = None
+    grid: str | None = None  # the id of the grid probe this point was expanded from
 
 
 @dataclass(frozen=True)
@@ -595,6 +620,18 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
                 )
                 continue
             specs.append(ProbeSpec(pm.id, pm.scene, pixel=(pm.pixel[0], pm.pixel[1])))
+        elif isinstance(pm, GridProbeModel):
+            grid_specs, grid_problems = _expand_grid(pm, scenes[pm.scene], camera)
+            for msg in grid_problems:
+                add(("probes", pi), msg)
+            for spec in grid_specs:
+                if spec.id in seen:
+                    add(
+                        ("probes", pi, "id"),
+                        f"grid point id {spec.id!r} is also another probe's id",
+                    )
+                seen.add(spec.id)
+            specs.extend(grid_specs)
         else:
             n_surf = len(next(s for s in model.scenes if s.id == pm.scene).surfaces)
             if pm.surface >= n_surf:
@@ -626,10 +663,33 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
             try:
                 resolved.append(ResolvedProbe(spec, resolve_probe(tracer, spec)))
             except ProbeError as exc:
-                add(("probes", index[spec.id]), f"probe {spec.id!r}: {exc}")
+                add(("probes", index[spec.grid or spec.id]), f"probe {spec.id!r}: {exc}")
         if problems:
             raise ConfigError(problems)
     return exp, resolved
+
+
+def _expand_grid(
+    pm: GridProbeModel, scene: Scene, camera: Camera | None
+) -> tuple[list[ProbeSpec], list[str]]:
+    """Return the pixel probes of a grid probe (`<id>_<k>`, row-major), or the problems."""
+    if camera is None:  # the display is already reported as wrong
+        return [], []
+    n_surf = len(scene.surfaces)
+    if pm.surface is not None and pm.surface >= n_surf:
+        return [], [
+            f"scene {pm.scene!r} has {n_surf} surface(s); index {pm.surface} is out of range"
+        ]
+    g = render_gbuffer(scene, camera)
+    try:
+        pixels = grid_pixels(
+            g, camera, spacing_px=pm.grid.spacing_px, margin_px=pm.grid.margin_px,
+            pattern=pm.grid.pattern, surface=pm.surface,
+        )  # fmt: skip
+    except ProbeError as exc:
+        return [], [f"probe {pm.id!r}: {exc}"]
+    specs = [ProbeSpec(f"{pm.id}_{k}", pm.scene, pixel=p, grid=pm.id) for k, p in enumerate(pixels)]
+    return specs, []
 
 
 def resolve_probe(tracer: SceneTracer, spec: ProbeSpec) -> ProbePoint:

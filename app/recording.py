@@ -46,6 +46,9 @@ class TrialRecord(BaseModel):
     probe_id: str
     probe_x_px: float = Field(description="image x of the probe; the screen's left edge is 0")
     probe_y_px: float = Field(description="image y of the probe; the screen's top edge is 0")
+    true_point_x_px: float = Field(description="the probed surface point, eye frame (px)")
+    true_point_y_px: float
+    true_point_z_px: float = Field(description="depth along the line of sight (px)")
     true_normal_x: float
     true_normal_y: float
     true_normal_z: float

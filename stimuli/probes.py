@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,7 +23,7 @@ from numpy.typing import NDArray
 from stimuli.camera import Camera
 from stimuli.geometry import Quadric
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.reference import SceneTracer
+from stimuli.reference import GBuffer, SceneTracer
 
 FloatArray = NDArray[np.float64]
 
@@ -309,3 +310,82 @@ def resolve_normal(
     x = pts[best]
     img_x = cam.project(x)
     return _probe_point(index, (float(img_x[0]), float(img_x[1])), x, n)
+
+
+# --------------------------------------------------------------------------------------------
+# Probe grids
+# --------------------------------------------------------------------------------------------
+
+#: Within one surface, neighbouring pixels whose depths differ by more than this many pixel
+#: footprints (z / z_p) are split by a self-occluding edge; a plane would need a view slant of
+#: atan(25) = 87.7 degrees to reach it.
+DEPTH_JUMP_FOOTPRINTS = 25.0
+
+
+def grid_pixels(
+    g: GBuffer,
+    camera: Camera,
+    *,
+    spacing_px: float,
+    margin_px: float,
+    pattern: Literal["square", "hex"],
+    surface: int | None = None,
+) -> list[tuple[int, int]]:
+    """Return the pixels of a lattice that lie on the visible surface, away from its edges.
+
+    The lattice is anchored at the optical axis: square, or hex (rows spacing * sqrt(3)/2
+    apart, alternate rows shifted by half a spacing). A lattice point is kept when the pixel it
+    falls in shows `surface` (any surface if None) and lies at least `margin_px` from every edge:
+    the silhouette, a clip edge, another surface in front or behind, or a self-occluding edge
+    (a depth jump of more than `DEPTH_JUMP_FOOTPRINTS` pixel footprints). Distances are between
+    pixel centres, measured to the nearest pixel across the edge, less half a pixel. Points come
+    in row-major order (top to bottom, left to right).
+
+    Raises
+    ------
+    ProbeError
+        For a spacing that is not positive, a negative margin, or no point left.
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    if not spacing_px > 0:
+        raise ProbeError(f"grid spacing must be positive, not {spacing_px}")
+    if not margin_px >= 0:
+        raise ProbeError(f"grid margin must be 0 or more, not {margin_px}")
+    surf: NDArray[np.int64] = g.full("surface")  # type: ignore[assignment]
+    mask = surf >= 0 if surface is None else surf == surface
+    # self-occluding edges: depth jumps between neighbours on the same surface
+    z = np.where(mask, g.full("t"), 0.0) * camera.z_p
+    ok = mask.copy()
+    whole = slice(None)
+    for a, b in (((slice(None, -1), whole), (slice(1, None), whole)),
+                 ((whole, slice(None, -1)), (whole, slice(1, None)))):  # fmt: skip
+        za, zb = z[a], z[b]
+        limit = DEPTH_JUMP_FOOTPRINTS * np.fmin(za, zb) / camera.z_p
+        cut = mask[a] & mask[b] & (surf[a] == surf[b]) & (np.abs(za - zb) > limit)
+        ok[a] &= ~cut
+        ok[b] &= ~cut
+    # distance to the nearest pixel that is not usable; the screen border counts as an edge
+    dist = distance_transform_edt(np.pad(ok, 1))[1:-1, 1:-1] - 0.5
+    usable = ok & (dist >= margin_px)
+    cx, cy = camera.axis_px
+    h, w = mask.shape
+    dy = spacing_px * (math.sqrt(3.0) / 2.0 if pattern == "hex" else 1.0)
+    rows = np.arange(math.floor(-cy / dy), math.ceil((h - cy) / dy) + 1)
+    out: list[tuple[int, int]] = []
+    for r in rows:
+        y = cy + r * dy
+        shift = 0.5 * spacing_px if (pattern == "hex" and r % 2) else 0.0
+        ks = np.arange(
+            math.floor((-cx - shift) / spacing_px), math.ceil((w - cx - shift) / spacing_px) + 1
+        )
+        for x in cx + shift + ks * spacing_px:
+            i, j = math.floor(x), math.floor(y)
+            if 0 <= i < w and 0 <= j < h and usable[j, i]:
+                out.append((i, j))
+    if not out:
+        raise ProbeError(
+            f"no grid point (spacing {spacing_px:g} px, {pattern}) lies on the visible surface at "
+            f"least {margin_px:g} px from its edges"
+        )
+    return sorted(set(out), key=lambda p: (p[1], p[0]))

@@ -28,6 +28,7 @@ def record(i: int, **kw) -> TrialRecord:
     base = dict(
         participant="P01", session=1, experiment="demo", config_sha256=SHA, trial_index=i, block=1,
         practice=False, scene_id="egg", probe_id=f"p{i}", probe_x_px=960.5, probe_y_px=540.5,
+        true_point_x_px=0.0, true_point_y_px=0.0, true_point_z_px=2400.0,
         true_normal_x=0.0, true_normal_y=0.5, true_normal_z=-0.8660254037844386, true_slant_deg=30.0,
         true_tilt_deg=90.0, true_slant_axis_deg=30.0, true_tilt_axis_deg=90.0, response_normal_x=0.0,
         response_normal_y=0.0, response_normal_z=-1.0, response_slant_deg=0.0, response_tilt_deg=None,
