@@ -20,16 +20,7 @@ system-deps:
 	@bash tools/system-deps.sh
 
 demo: $(STAMP)
-	$(BIN)/quadprobe validate experiments/demo.yaml
-	$(BIN)/quadprobe render experiments/demo.yaml --scene egg --gbuffer demo-output/egg.npz --png demo-output/egg.png
-	$(BIN)/quadprobe render experiments/demo.yaml --scene saddle --gbuffer demo-output/saddle.npz --png demo-output/saddle.png
-	$(BIN)/quadprobe probes experiments/demo.yaml --out demo-output/probes.csv
-	$(BIN)/quadprobe preview experiments/demo.yaml --out demo-output/preview
-	rm -f demo-output/data/demo_SIM01_ses-1.csv demo-output/data/demo_SIM01_ses-1.json
-	$(BIN)/quadprobe simulate experiments/demo.yaml --participant SIM01 --noise-deg 8 --slant-gain 0.8 --out-dir demo-output/data
-	@echo "demo: wrote demo-output/egg.npz, demo-output/saddle.npz, their PNGs, demo-output/probes.csv"
-	@echo "      the GLSL preview with its QA report in demo-output/preview/ (report.md),"
-	@echo "      and a simulated session in demo-output/data/demo_SIM01_ses-1.csv (+ .json sidecar)"
+	$(BIN)/quadprobe demo --out demo-output
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -81,7 +81,17 @@ BROKEN = [
     ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}",
      "  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}, surface: 3}", "probes[2].surface: scene 'egg' has 1 surface"),
     ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}", "  - {id: A, scene: egg}",
-     "probes[2]: a probe needs either pixel"),
+     "probes[2]: a probe needs pixel: [i, j], normal"),
+    ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}", "  - {id: A, scene: egg, grid: {spacing_px: 0}}",
+     "probes[2].grid.spacing_px: Input should be greater than 0"),
+    ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}",
+     "  - {id: A, scene: egg, grid: {spacing_px: 40, pattern: triangle}}", "probes[2].grid.pattern: Input should be 'square' or 'hex'"),
+    ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}",
+     "  - {id: A, scene: egg, grid: {spacing_px: 40, margin_px: 1000}}", "probes[2]: probe 'A': no grid point"),
+    ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}",
+     "  - {id: A, scene: egg, grid: {spacing_px: 40}, surface: 2}", "probes[2]: scene 'egg' has 1 surface(s)"),
+    ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}\n  - {id: B,",
+     "  - {id: A, scene: egg, grid: {spacing_px: 100}}\n  - {id: A_0,", "probes[3].id: duplicate probe id 'A_0'"),
     ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}",
      "  - {id: A, scene: egg, normal: {slant_deg: 95, tilt_deg: 90}}", "probes[2].normal.slant_deg"),
     ("      - type: ellipsoid", "      - type: ellipse", "scenes[0].surfaces[0]: unknown type 'ellipse'"),
@@ -238,3 +248,21 @@ def test_measured_calibration_table_is_used(tmp_path: Path) -> None:
     code, out, err = run("validate", str(path))
     assert code == 0, err
     assert "calibration lut" in out
+
+
+def test_grid_probes_expand_into_numbered_pixel_probes() -> None:
+    grid = ROOT / "experiments" / "grid.yaml"
+    exp, resolved = build_experiment(grid)
+    by_grid: dict[str, list[str]] = {}
+    for spec in exp.probes:
+        assert spec.grid is not None and spec.pixel is not None
+        by_grid.setdefault(spec.grid, []).append(spec.id)
+    assert set(by_grid) == {"egg", "saddle"}
+    for name, ids in by_grid.items():
+        assert ids == [f"{name}_{k}" for k in range(len(ids))]
+        assert len(ids) >= 20
+    # every point resolved on its scene's surface
+    assert len(resolved) == len(exp.probes)
+    code, out, _ = run("validate", str(grid))
+    assert code == 0
+    assert f"{len(exp.probes)} probe(s) ({len(exp.probes)} from grid(s) egg, saddle)" in out
