@@ -483,8 +483,10 @@ def plot_tilt_polar(trials: pd.DataFrame, path: Path) -> None:
                edgecolor="white", alpha=0.8)  # fmt: skip
         ax.set_title(f"{scene}: tilt error, circular mean {circular_mean_deg(err):.1f}, "
                      f"SD {circular_sd_deg(err):.1f} deg", fontsize=9)  # fmt: skip
+        # zero error at the top; positive (the set tilt turned counter-clockwise on the screen,
+        # as tilt is counted) to the left
         ax.set_theta_zero_location("N")
-        ax.set_theta_direction(-1)
+        ax.set_theta_direction(1)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
