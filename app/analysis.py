@@ -306,9 +306,7 @@ def reconstruct(group: pd.DataFrame, camera: Camera, keep: Any = None) -> Recons
     """Return the reconstruction of one participant's main trials in a scene (None: < 4 probes)."""
     main = group[~group["practice"]]
     if "true_point_z_px" not in main.columns or main["true_point_z_px"].isna().any():
-        raise AnalysisError(
-            "reconstruction needs the true_point_z_px column (quadprobe >= 0.2 CSVs)"
-        )
+        raise AnalysisError("the trials have no true_point_z_px column (the true depth)")
     per = main.groupby("probe_id", sort=True)
     ids = list(per.groups)
     if len(ids) < 4:
@@ -639,7 +637,11 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
         written.append(path)
         keep = surface_mask_test(exp, str(scene_id))
         for participant, gp in g.groupby("participant", sort=True):
-            rec = reconstruct(gp, exp.camera, keep)
+            try:
+                rec = reconstruct(gp, exp.camera, keep)
+            except AnalysisError as exc:  # e.g. a CSV written before true points were recorded
+                notes.append(f"{participant}, {scene_id}: no reconstruction: {exc}")
+                continue
             if rec is None:
                 notes.append(f"{participant}, {scene_id}: fewer than 4 connected probes; "
                              "no reconstruction")  # fmt: skip

@@ -214,3 +214,17 @@ def test_without_a_sidecar_the_summaries_still_come_and_the_rest_is_noted(tmp_pa
     )
     assert code == 0, err
     assert (tmp_path / "b" / "reconstruction_LONE_egg.png").is_file()
+
+
+def test_files_without_true_points_are_summarised_and_the_reconstruction_noted(
+    tmp_path: Path,
+) -> None:
+    csv = _simulate(tmp_path, "OLD", 5.0, 1.0)
+    df = pd.read_csv(csv)
+    df.drop(columns=["true_point_x_px", "true_point_y_px", "true_point_z_px"]).to_csv(
+        csv, index=False
+    )
+    result = analyze([csv], tmp_path / "a")
+    assert any("no true_point_z_px column" in n for n in result["notes"])
+    assert len(result["reconstruction"]) == 0
+    assert (tmp_path / "a" / "needles_egg.png").is_file()  # the sidecar still gives the scene
