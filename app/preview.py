@@ -62,16 +62,32 @@ def compare(ref: GBuffer, got: GBuffer) -> tuple[float, float, float, int]:
 
 
 def mark_probes(codes: np.ndarray, probes: list[ResolvedProbe], radius: float) -> Image.Image:
-    """Return the image in colour with each probe circled and labelled."""
+    """Return the image in colour with each probe circled and labelled.
+
+    A grid's points are labelled by their number k only (probe id `<grid>_<k>`), smaller, with
+    the grid's id once beside its first point, so that dense grids stay legible.
+    """
     img = Image.fromarray(codes, mode="L").convert("RGB")
     draw = ImageDraw.Draw(img)
     font = ImageFont.load_default(size=18)
+    small = ImageFont.load_default(size=11)
     r = max(6.0, 3.0 * radius)
+    named: set[str] = set()
     for p in probes:
         x, y = p.point.image_xy
         draw.ellipse((x - r, y - r, x + r, y + r), outline=(230, 40, 40), width=2)
-        draw.text((x + r + 3, y - r - 3), p.spec.id, fill=(255, 220, 60), font=font,
-                  stroke_width=2, stroke_fill=(0, 0, 0))  # fmt: skip
+        grid = p.spec.grid
+        if grid is None:
+            draw.text((x + r + 3, y - r - 3), p.spec.id, fill=(255, 220, 60), font=font,
+                      stroke_width=2, stroke_fill=(0, 0, 0))  # fmt: skip
+            continue
+        k = p.spec.id.removeprefix(f"{grid}_")
+        draw.text((x + r + 1, y - r - 1), k, fill=(255, 220, 60), font=small, stroke_width=1,
+                  stroke_fill=(0, 0, 0))  # fmt: skip
+        if grid not in named:
+            named.add(grid)
+            draw.text((x - r, y - r - 26), f"{grid}_<k>", fill=(255, 220, 60),
+                      font=font, stroke_width=2, stroke_fill=(0, 0, 0))  # fmt: skip
     return img
 
 
