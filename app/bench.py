@@ -37,7 +37,6 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Literal, TextIO
 
-import mpmath as mp
 import numpy as np
 from numpy.typing import NDArray
 
@@ -300,7 +299,7 @@ class TruthSamples:
                 continue
             if th is None:
                 continue
-            trels.append(float(abs((mp.mpf(float(t[m])) - th.t) / th.t)))
+            trels.append(truth.relative_error(float(t[m]), th.t))
             n = normal[m]
             if not np.isnan(th.normal[0]) and np.all(np.isfinite(n)):
                 angs.append(float(angle_deg(np.asarray(n), np.asarray(th.normal))))

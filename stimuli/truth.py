@@ -10,12 +10,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import mpmath as mp
+import mpmath
 import numpy as np
 
 from stimuli.camera import Camera
 
-mp.mp.dps = 60
+#: A private 60-digit context: importing the truth leaves mpmath's global precision alone.
+mp = mpmath.MPContext()
+mp.dps = 60
 
 
 @dataclass(frozen=True)
@@ -32,7 +34,7 @@ class TruthSurface:
     clip_eye: dict[str, tuple[float, float]] | None = None
 
 
-def _rot(axis: str, deg: float) -> mp.matrix:
+def _rot(axis: str, deg: float) -> Any:
     a = mp.radians(mp.mpf(deg))
     c, s = mp.cos(a), mp.sin(a)
     if axis == "x":
@@ -87,8 +89,8 @@ def truth_surface_from_spec(
 
 @dataclass(frozen=True)
 class TruthHit:
-    t: mp.mpf
-    point: tuple[mp.mpf, mp.mpf, mp.mpf]
+    t: Any  # an mpf of the truth's context
+    point: tuple[Any, Any, Any]
     normal: tuple[float, float, float]  # visible side, unit
 
 
@@ -183,6 +185,11 @@ def near_edge(
         if (hit(surface, camera, px + dx, py + dy) is not None) != base:
             return True
     return False
+
+
+def relative_error(value: float, exact: Any) -> float:
+    """Return |value - exact| / |exact| for a float against a truth value, at 60 digits."""
+    return float(abs((mp.mpf(float(value)) - exact) / exact))
 
 
 def angle_deg(n1: Any, n2: Any) -> float:

@@ -9,7 +9,6 @@ breaks.
 
 from __future__ import annotations
 
-import mpmath as mp
 import numpy as np
 import pytest
 
@@ -50,7 +49,7 @@ def test_reference_matches_mpmath(case: Case) -> None:
             continue
         compared += 1
         worst_n = max(worst_n, truth.angle_deg(n, th.normal))
-        worst_t = max(worst_t, float(abs((mp.mpf(hits.t[m]) - th.t) / th.t)))
+        worst_t = max(worst_t, truth.relative_error(hits.t[m], th.t))
         d = np.array([hits.direction[i][m] for i in range(3)])
         sv, tv = slant_tilt_view(n, d)
         st, tt = slant_tilt_view(np.array(th.normal), d)
@@ -78,7 +77,7 @@ def test_asymptote_ray_has_exact_zero_a() -> None:
     )
     th = truth.hit(case.truth(), FAR, 1585.5, 539.5)
     assert th is not None and hits.surface[0] == 0
-    assert float(abs((mp.mpf(hits.t[0]) - th.t) / th.t)) <= T_REL_TOL
+    assert truth.relative_error(hits.t[0], th.t) <= T_REL_TOL
 
 
 @pytest.mark.parametrize("name", ["far_sphere_1e4", "pancake_1e3", "huge_translation"])
