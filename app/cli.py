@@ -591,7 +591,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="error against run time of every method; stiff-case table")
     p.add_argument("--out", default="bench-output", metavar="DIR", help="default bench-output/")
-    p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about 2 min)")
+    p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
     p.add_argument("--repeat", type=int, default=20, metavar="N", help="GLSL and mesh draws")
     p.add_argument("--numpy-repeat", type=int, default=5, metavar="N", help="NumPy renders")
     p.add_argument("--context", choices=["egl", "osmesa"], default=None)
