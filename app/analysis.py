@@ -40,7 +40,8 @@ from numpy.typing import NDArray
 from app.config import ConfigError, Experiment, build_experiment
 from app.gauge import normal_outline
 from stimuli.camera import Camera
-from stimuli.reference import render_gbuffer
+from stimuli.orientation import angle_between_deg
+from stimuli.reference import GBuffer, render_gbuffer
 
 FloatArray = NDArray[np.float64]
 
@@ -96,13 +97,6 @@ def wrap180(deg: Any) -> Any:
     w = np.mod(x + 180.0, 360.0) - 180.0
     w = np.where(w == -180.0, 180.0, w)
     return w if w.ndim else float(w)
-
-
-def angle_between_deg(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Return the angles between rows of unit vectors in degrees (atan2: exact for tiny ones)."""
-    cross = np.linalg.norm(np.cross(a, b), axis=-1)
-    out: FloatArray = np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
-    return out
 
 
 def trial_errors(df: pd.DataFrame) -> pd.DataFrame:
@@ -408,9 +402,8 @@ def experiment_of(csv_path: Path, sha: str) -> tuple[Experiment | None, str]:
     return None, f"{side}: neither {cfg} nor the stored configuration matches sha256 {sha[:12]}"
 
 
-def surface_mask_test(exp: Experiment, scene_id: str) -> Any:
-    """Return keep(image points) -> whether each shows a surface of the scene."""
-    g = render_gbuffer(exp.scenes[scene_id], exp.camera)
+def surface_mask_test(g: GBuffer) -> Any:
+    """Return keep(image points) -> whether each shows a surface in a scene's G-buffer."""
     hit = g.full("hit")
     h, w = hit.shape
 
@@ -490,16 +483,20 @@ def plot_tilt_polar(trials: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def stimulus_image(exp: Experiment, scene_id: str) -> NDArray[np.uint8]:
-    """Return the scene as the display shows it (8-bit codes), from the float64 reference."""
-    g = render_gbuffer(exp.scenes[scene_id], exp.camera)
+def stimulus_image(exp: Experiment, g: GBuffer) -> NDArray[np.uint8]:
+    """Return a scene's reference G-buffer as the display shows it (8-bit codes)."""
     lum = g.full("luminance").astype(np.float64)
     codes = np.asarray(exp.encoding.shader_code(lum.ravel()), dtype=np.uint8)
     return codes.reshape(lum.shape)
 
 
 def plot_needles(
-    trials: pd.DataFrame, exp: Experiment, scene_id: str, path: Path, radius_px: float = 18.0
+    trials: pd.DataFrame,
+    exp: Experiment,
+    scene_id: str,
+    g: GBuffer,
+    path: Path,
+    radius_px: float = 18.0,
 ) -> None:
     """Each probe's true gauge figure and mean setting, drawn over the stimulus, side by side."""
     plt = _pyplot()
@@ -509,7 +506,7 @@ def plot_needles(
     true_n = per[["true_normal_x", "true_normal_y", "true_normal_z"]].first().to_numpy()
     resp = np.array(per[["response_normal_x", "response_normal_y", "response_normal_z"]].mean())
     resp = resp / np.linalg.norm(resp, axis=1, keepdims=True)
-    picture = stimulus_image(exp, scene_id)
+    picture = stimulus_image(exp, g)
     cam = exp.camera
     pad = 4 * radius_px
     x0, x1 = max(0.0, img[:, 0].min() - pad), min(cam.width, img[:, 0].max() + pad)
@@ -633,9 +630,10 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
         if exp is None or str(scene_id) not in exp.scenes:
             continue
         path = out / f"needles_{_safe(str(scene_id))}.png"
-        plot_needles(trials[trials["config_sha256"] == sha], exp, str(scene_id), path)
+        g_ref = render_gbuffer(exp.scenes[str(scene_id)], exp.camera)
+        plot_needles(trials[trials["config_sha256"] == sha], exp, str(scene_id), g_ref, path)
         written.append(path)
-        keep = surface_mask_test(exp, str(scene_id))
+        keep = surface_mask_test(g_ref)
         for participant, gp in g.groupby("participant", sort=True):
             try:
                 rec = reconstruct(gp, exp.camera, keep)

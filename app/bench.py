@@ -50,6 +50,7 @@ from stimuli.gl.context import GLContext, headless_context
 from stimuli.gl.mesh import MeshDrawing, MeshError, MeshStyle, tessellate
 from stimuli.gl.precision import choose_precision
 from stimuli.gl.renderer import GLRenderer
+from stimuli.orientation import angle_between_deg
 from stimuli.reference import GBuffer, SceneTracer, render_gbuffer
 from stimuli.scene import Material, Scene, SceneSurface, Texture
 
@@ -222,13 +223,6 @@ def scaling_scene(width: int, height: int) -> tuple[Scene, Camera]:
 # --------------------------------------------------------------------------------------------
 
 
-def angle_deg(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Return the angles between rows of unit vectors in degrees (accurate for tiny angles)."""
-    cross = np.linalg.norm(np.cross(a, b), axis=-1)
-    out: NDArray[np.float64] = np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
-    return out
-
-
 @dataclass
 class FullArrays:
     """A G-buffer's hit, t, normal and luminance over the whole screen."""
@@ -265,7 +259,7 @@ def _summarise(ang: NDArray[np.float64], trel: NDArray[np.float64], mismatch: in
 def compare_full(got: FullArrays, ref: FullArrays) -> Errors:
     """Return the errors of a G-buffer against the reference's, over every pixel."""
     both = got.hit & ref.hit
-    ang = angle_deg(got.normal[both], ref.normal[both])
+    ang = angle_between_deg(got.normal[both], ref.normal[both])
     trel = np.abs(got.t[both] / ref.t[both] - 1.0)
     return _summarise(ang, trel, int(np.count_nonzero(got.hit != ref.hit)))
 
@@ -302,7 +296,7 @@ class TruthSamples:
             trels.append(truth.relative_error(float(t[m]), th.t))
             n = normal[m]
             if not np.isnan(th.normal[0]) and np.all(np.isfinite(n)):
-                angs.append(float(angle_deg(np.asarray(n), np.asarray(th.normal))))
+                angs.append(float(angle_between_deg(n, th.normal)))
         return _summarise(np.array(angs), np.array(trels), wrong)
 
     def errors_of(self, full: FullArrays) -> Errors:

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app import __version__
-from app.config import ConfigError, Experiment, build_experiment
+from app.config import ConfigError, Experiment, build_experiment, parse_experiment
 from app.probe_table import write_probes_csv
 from stimuli.reference import GBuffer, render_gbuffer
 from stimuli.scene import Scene
@@ -400,7 +400,7 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             "checkout); pass --experiment EXP.yaml"
         )
     base = Path(args.out)
-    exp, _ = build_experiment(exp_path)
+    name = parse_experiment(exp_path)[0].name  # the steps below validate and resolve it
     participant = "SIM01"
     data = base / "data"
     steps = [
@@ -408,12 +408,12 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         ["preview", str(exp_path), "--out", str(base / "preview")],
         ["simulate", str(exp_path), "--participant", participant, "--out-dir", str(data),
          "--noise-deg", str(args.noise_deg), "--slant-gain", str(args.slant_gain)],
-        ["analyze", str(data / f"{exp.name}_{participant}_ses-1.csv"), "--out",
+        ["analyze", str(data / f"{name}_{participant}_ses-1.csv"), "--out",
          str(base / "analysis")],
     ]  # fmt: skip
     # a fresh simulated session each time: the demo owns its output folder
     for suffix in (".csv", ".json"):
-        (data / f"{exp.name}_{participant}_ses-1{suffix}").unlink(missing_ok=True)
+        (data / f"{name}_{participant}_ses-1{suffix}").unlink(missing_ok=True)
     quiet = io.StringIO()
     for step in steps:
         print(f"quadprobe {' '.join(step)}", file=err)
@@ -424,9 +424,7 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     print(f"      plots   {base / 'analysis'}/*.png (slant, tilt error, needle maps, "
           "reconstructions)", file=out)  # fmt: skip
     print(f"      preview {base / 'preview' / 'report.md'}", file=out)
-    print(
-        f"      data    {data / f'{exp.name}_{participant}_ses-1.csv'} (+ .json sidecar)", file=out
-    )
+    print(f"      data    {data / f'{name}_{participant}_ses-1.csv'} (+ .json sidecar)", file=out)
     return 0
 
 

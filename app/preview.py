@@ -22,6 +22,7 @@ from app.progress import Progress
 from stimuli.gl.context import Backend, headless_context
 from stimuli.gl.precision import choose_precision
 from stimuli.gl.renderer import GLRenderer
+from stimuli.orientation import angle_between_deg
 from stimuli.reference import GBuffer, render_gbuffer
 
 REPORT_COLUMNS = (
@@ -55,7 +56,7 @@ def compare(ref: GBuffer, got: GBuffer) -> tuple[float, float, float, int]:
     if not both.any():
         return 0.0, 0.0, 0.0, mismatch
     a, b = n_ref[both], n_got[both]
-    err = np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
+    err = angle_between_deg(a, b)
     t_ref, t_got = ref.full("t")[both], got.full("t")[both]
     t_err = float(np.max(np.abs(t_got - t_ref) / t_ref))
     return float(err.max()), float(np.percentile(err, 99)), t_err, mismatch

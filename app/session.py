@@ -24,7 +24,7 @@ from app.config import Experiment, ResolvedProbe
 from app.gauge import GaugeSetting, gauge_outline
 from app.recording import TrialRecord, TrialWriter
 from app.schedule import Trial
-from stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
 
 #: A frame later than this many refresh intervals after the previous one counts as dropped.
 DROPPED_FRAME_FACTOR = 1.5
@@ -260,8 +260,7 @@ class Session:
         n_resp = setting.normal(p.point)
         sv, tv = slant_tilt_view(n_resp, p.point)
         sa, ta = slant_tilt_axis(n_resp)
-        cross = float(np.linalg.norm(np.cross(n_true, n_resp)))
-        error = math.degrees(math.atan2(cross, float(n_true @ n_resp)))
+        error = float(angle_between_deg(n_true, n_resp))
 
         def opt(v: float) -> float | None:
             return None if math.isnan(v) else float(v)

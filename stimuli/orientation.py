@@ -78,6 +78,19 @@ def slant_tilt_view(normal: ArrayLike, point: ArrayLike) -> tuple[FloatArray, Fl
     return slant, _tilt_deg(ty, tx, slant)
 
 
+def angle_between_deg(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Return the angles between unit vectors (..., 3) in degrees.
+
+    atan2(|a x b|, a . b) rather than acos(a . b): exact for tiny angles, where acos loses half
+    the digits.
+    """
+    a_ = np.asarray(a, dtype=np.float64)
+    b_ = np.asarray(b, dtype=np.float64)
+    cross = np.linalg.norm(np.cross(a_, b_), axis=-1)
+    out: FloatArray = np.degrees(np.arctan2(cross, np.sum(a_ * b_, axis=-1)))
+    return out
+
+
 def normal_from_slant_tilt_axis(slant_deg: ArrayLike, tilt_deg: ArrayLike) -> FloatArray:
     """Return the unit normal (..., 3) with the given axis-convention slant and tilt (degrees).
 

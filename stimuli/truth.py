@@ -14,6 +14,7 @@ import mpmath
 import numpy as np
 
 from stimuli.camera import Camera
+from stimuli.orientation import angle_between_deg
 
 #: A private 60-digit context: importing the truth leaves mpmath's global precision alone.
 mp = mpmath.MPContext()
@@ -194,6 +195,4 @@ def relative_error(value: float, exact: Any) -> float:
 
 def angle_deg(n1: Any, n2: Any) -> float:
     """Return the angle between two unit vectors in degrees, accurate for tiny angles."""
-    a = np.asarray(n1, dtype=np.float64)
-    b = np.asarray(n2, dtype=np.float64)
-    return float(np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b))))
+    return float(angle_between_deg(n1, n2))

@@ -41,7 +41,7 @@ def test_vertices_lie_on_the_surface_with_unit_gradient_normals(mesh, triangles:
     m = mesh()
     q = EGG if m.style != "grid" else SADDLE
     assert m.n_triangles == triangles
-    assert m.triangles.max() == len(m.positions) - 1  # every vertex used, none missing
+    assert np.array_equal(np.unique(m.triangles), np.arange(len(m.positions)))  # every vertex used
     pos = m.positions.astype(np.float64)
     # float32 positions ~2400 px: f changes by |grad f| * 2400 * 2^-24 per ulp
     grad = np.einsum("ij,nj->ni", q.homogeneous[:3, :3], pos) + q.homogeneous[:3, 3]
