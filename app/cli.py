@@ -10,9 +10,9 @@ import io
 import json
 import statistics
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Literal, TextIO
+from typing import TYPE_CHECKING, Literal, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,8 +20,13 @@ from numpy.typing import NDArray
 from app import __version__
 from app.config import ConfigError, Experiment, build_experiment, parse_experiment
 from app.probe_table import write_probes_csv
+from app.recording import session_csv_path
 from stimuli.reference import GBuffer, render_gbuffer
 from stimuli.scene import Scene
+
+if TYPE_CHECKING:
+    from app.runner import SessionPlan
+    from app.session import SessionWindow
 
 Kernel = Literal["fp32", "fp64"]
 
@@ -217,63 +222,43 @@ def cmd_preview(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
-def _summary(result: object, writer: object, plan: object) -> str:
-    from app.recording import TrialWriter
-    from app.runner import SessionPlan
-    from app.session import SessionResult
-
-    assert isinstance(result, SessionResult) and isinstance(writer, TrialWriter)
-    assert isinstance(plan, SessionPlan)
-    errors = [r.angular_error_deg for r in writer.completed if not r.practice]
-    mean = sum(errors) / len(errors) if errors else float("nan")
-    ended = "finished" if result.status == "finished" else "ended by the observer"
-    return (
-        f"session {ended}: {result.recorded} trial(s) recorded ({len(writer.completed)} of "
-        f"{len(plan.trials)} on disk) in {plan.csv_path}; mean angular error {mean:.3g} deg over "
-        f"{len(errors)} main trials; sidecar {plan.sidecar_path}"
-    )
-
-
 def _session(
-    args: argparse.Namespace, out: TextIO, make_window: object, extra: dict[str, object]
+    args: argparse.Namespace,
+    out: TextIO,
+    err: TextIO,
+    make_window: Callable[[SessionPlan], SessionWindow],
+    describe: Callable[[SessionPlan], dict[str, object]],
 ) -> int:
-    from app.recording import RecordingError, TrialWriter
-    from app.runner import SessionSetupError, plan_session, run_planned
+    """Plan, lock, start and run a session; print how it ended and what is safe."""
+    from app.recording import RecordingError
+    from app.runner import SessionSetupError, decide_start, plan_session, run_session
+    from app.session_lock import SessionLock
 
     try:
         plan = plan_session(
             Path(args.experiment), participant=args.participant, session=args.session,
             out_dir=args.out_dir,
         )  # fmt: skip
-        writer = TrialWriter(plan.csv_path, resume=args.resume)
+        with SessionLock(plan.csv_path):
+            state = decide_start(plan, resume=args.resume)
+            outcome = run_session(
+                plan, state, make_window, describe, notify=lambda line: print(line, file=err)
+            )
     except (SessionSetupError, RecordingError) as exc:
         raise UsageError(str(exc)) from None
-    try:
-        window = make_window(plan)  # type: ignore[operator]
-        try:
-            result, _ = run_planned(plan, window, writer, extra)
-        finally:
-            close = getattr(window, "close", None)
-            if close is not None:
-                close()
-    except RecordingError as exc:
-        raise UsageError(str(exc)) from None
-    finally:
-        writer.close()
-    print(_summary(result, writer, plan), file=out)
-    return 0
+    print(outcome.summary(), file=out if outcome.exit_code == 0 else err)
+    return outcome.exit_code
 
 
-def _headless_qa(args: argparse.Namespace) -> object:
+def _headless_qa(exp: Experiment) -> object:
     """Return the stimulus QA of the experiment through a headless context, or why not."""
     from app.preview import stimulus_qa
     from stimuli.gl.context import ContextError, headless_context
     from stimuli.gl.renderer import GLRenderer
 
     try:
-        exp, _ = build_experiment(Path(args.experiment), resolve=False)
         context = headless_context()
-    except (ContextError, ConfigError) as exc:
+    except ContextError as exc:
         return f"not measured: {exc}"
     try:
         return {"renderer": context.renderer, "scenes": stimulus_qa(exp, GLRenderer(context.ctx))}
@@ -285,14 +270,14 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from app.observer import ObserverDriver, SimulatedObserver
     from app.window import HeadlessWindow
 
-    def make_window(plan: object) -> HeadlessWindow:
-        from app.runner import SessionPlan
-
-        assert isinstance(plan, SessionPlan)
-        observer = SimulatedObserver(
-            noise_deg=args.noise_deg, slant_gain=args.slant_gain,
-            seed=args.seed if args.seed is not None else plan.seed,
-        )  # fmt: skip
+    def make_window(plan: SessionPlan) -> HeadlessWindow:
+        try:
+            observer = SimulatedObserver(
+                noise_deg=args.noise_deg, slant_gain=args.slant_gain,
+                seed=args.seed if args.seed is not None else plan.seed,
+            )  # fmt: skip
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
         truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
         composer = None
         if not args.no_draw:
@@ -315,29 +300,21 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             composer=composer,
         )
 
-    observer_info = {
-        "kind": "simulated",
-        "noise_deg": args.noise_deg,
-        "slant_gain": args.slant_gain,
-    }
-    window_kind = "headless, virtual clock, " + (
-        "not drawing" if args.no_draw else "drawn off screen"
-    )
-    extra = {"window": window_kind, "observer": observer_info,
-             "stimulus_qa": _headless_qa(args)}  # fmt: skip
-    try:
-        return _session(args, out, make_window, extra)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    def describe(plan: SessionPlan) -> dict[str, object]:
+        observer = {"kind": "simulated", "noise_deg": args.noise_deg,
+                    "slant_gain": args.slant_gain, "seed": args.seed}  # fmt: skip
+        window = "headless, virtual clock, " + (
+            "not drawing" if args.no_draw else "drawn off screen"
+        )
+        return {"window": window, "observer": observer, "stimulus_qa": _headless_qa(plan.exp)}
+
+    return _session(args, out, err, make_window, describe)
 
 
 def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from app.window import PygletWindow
 
-    def make_window(plan: object) -> PygletWindow:
-        from app.runner import SessionPlan
-
-        assert isinstance(plan, SessionPlan)
+    def make_window(plan: SessionPlan) -> PygletWindow:
         exp = plan.exp
         try:
             window = PygletWindow(
@@ -347,7 +324,9 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 screen=args.screen,
             )  # fmt: skip
         except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
-            raise UsageError(f"cannot open the session window: {exc}") from None
+            raise UsageError(
+                f"cannot open the session window: {exc}; nothing was written"
+            ) from None
         measured, configured = window.refresh_hz, exp.model.display.refresh_hz
         if abs(measured / configured - 1) > 0.05:
             print(
@@ -357,12 +336,15 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             )
         return window
 
-    # the QA runs on its own headless context (the same driver), keeping the window's clean
-    extra: dict[str, object] = {
-        "window": "windowed" if args.windowed else f"full screen {args.screen}",
-        "stimulus_qa": _headless_qa(args),
-    }
-    return _session(args, out, make_window, extra)
+    def describe(plan: SessionPlan) -> dict[str, object]:
+        # the QA runs on its own headless context (the same driver), before the window opens
+        return {
+            "window": "windowed" if args.windowed else f"full screen {args.screen}",
+            "observer": {"kind": "human"},
+            "stimulus_qa": _headless_qa(plan.exp),
+        }
+
+    return _session(args, out, err, make_window, describe)
 
 
 def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -403,17 +385,17 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     name = parse_experiment(exp_path)[0].name  # the steps below validate and resolve it
     participant = "SIM01"
     data = base / "data"
+    csv_path = session_csv_path(data, name, participant, 1)
     steps = [
         ["validate", str(exp_path)],
         ["preview", str(exp_path), "--out", str(base / "preview")],
         ["simulate", str(exp_path), "--participant", participant, "--out-dir", str(data),
          "--noise-deg", str(args.noise_deg), "--slant-gain", str(args.slant_gain)],
-        ["analyze", str(data / f"{name}_{participant}_ses-1.csv"), "--out",
-         str(base / "analysis")],
+        ["analyze", str(csv_path), "--out", str(base / "analysis")],
     ]  # fmt: skip
     # a fresh simulated session each time: the demo owns its output folder
-    for suffix in (".csv", ".json"):
-        (data / f"{name}_{participant}_ses-1{suffix}").unlink(missing_ok=True)
+    for path in (csv_path, csv_path.with_suffix(".json")):
+        path.unlink(missing_ok=True)
     quiet = io.StringIO()
     for step in steps:
         print(f"quadprobe {' '.join(step)}", file=err)
@@ -424,7 +406,7 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     print(f"      plots   {base / 'analysis'}/*.png (slant, tilt error, needle maps, "
           "reconstructions)", file=out)  # fmt: skip
     print(f"      preview {base / 'preview' / 'report.md'}", file=out)
-    print(f"      data    {data / f'{name}_{participant}_ses-1.csv'} (+ .json sidecar)", file=out)
+    print(f"      data    {csv_path} (+ .json sidecar)", file=out)
     return 0
 
 

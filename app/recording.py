@@ -1,49 +1,79 @@
 """Crash-safe session data: one CSV row per completed trial, and a JSON sidecar per session.
 
 Each row is written, flushed and fsynced before the next trial starts, so a crash, a power cut
-or a kill loses at most the trial in progress. An existing session file is never overwritten;
-resuming repairs a torn last line and reports which trials are already on disk. The columns are
-the fields of `TrialRecord`, in order; `data_schema/trial.schema.json` is generated from it.
-Angles are degrees; a tilt is empty (null) where the slant is 0 and no tilt exists.
+or a kill loses at most the trial in progress. An existing session file is never overwritten.
+On resume, `read_on_disk` sorts a file into its complete rows and a torn tail (the bytes after
+the last complete, valid row: a write cut by a crash); only that tail is removed, and it is
+saved beside the CSV first. A complete last row that lost only its newline is kept.
+
+The columns are the fields of `TrialRecord`, in order; `data_schema/trial.schema.json` is
+generated from it. Angles are degrees; a tilt is empty (null) where the slant is 0 and no tilt
+exists. Ids in the data follow `SAFE_ID`, so no cell can start a spreadsheet formula.
+
+File names follow BIDS's entities: ``sub-<participant>_ses-<session>_task-<experiment>.csv``.
+A participant id has no ``_`` and a session is a number, so every (experiment, participant,
+session) triple has its own name.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import io
 import json
 import math
 import os
 import re
-from collections.abc import Callable
+import signal
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-#: Participant ids become part of file names: letters, digits, '-' and '_' only.
-PARTICIPANT_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
+#: Participant ids name files: letters, digits and '-' (no '_', which separates the entities).
+PARTICIPANT_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9-]{0,63}$"
+#: Experiment, scene and probe ids: a letter or digit first (never '=', '+', '-', '@'), then
+#: letters, digits, '_', '.' or '-'; no cell that holds one can be read as a formula.
+SAFE_ID = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
+#: Signals that wait while a row is written (they would otherwise cut the count of safe rows).
+_DEFERRED_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+#: Ids in rows may be longer: a grid point's id is its grid's id plus `_<k>`.
+_ROW_ID = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$"
+#: `timestamp_utc` as written (milliseconds, UTC): a row cut inside it cannot pass as complete.
+TIMESTAMP_PATTERN = r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}\+00:00$"
+
+
+#: The storage refuses more bytes: no space, a quota, a file-size limit.
+_FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
 
 class RecordingError(RuntimeError):
     """Session data cannot be written or resumed; the message says what is safe on disk."""
 
 
+class DiskFullError(RecordingError):
+    """A row could not be written because the disk (or the quota) is full."""
+
+
 class TrialRecord(BaseModel):
     """One completed trial: a row of the session CSV (fields in column order)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     participant: str = Field(pattern=PARTICIPANT_PATTERN)
     session: int = Field(ge=1)
-    experiment: str
+    experiment: str = Field(pattern=SAFE_ID)
     config_sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
     trial_index: int = Field(ge=0, description="position in the session, from 0")
     block: int = Field(ge=0, description="0: practice; main blocks from 1")
     practice: bool
-    scene_id: str
-    probe_id: str
+    scene_id: str = Field(pattern=SAFE_ID)
+    probe_id: str = Field(pattern=_ROW_ID)
     probe_x_px: float = Field(description="image x of the probe; the screen's left edge is 0")
     probe_y_px: float = Field(description="image y of the probe; the screen's top edge is 0")
     true_point_x_px: float = Field(description="the probed surface point, eye frame (px)")
@@ -70,10 +100,18 @@ class TrialRecord(BaseModel):
     stimulus_onset_s: float = Field(description="session clock, at the first frame of the stimulus")
     response_s: float = Field(description="session clock, at the confirming key")
     frames_dropped: int = Field(ge=0, description="frames later than 1.5 refresh intervals")
-    timestamp_utc: str = Field(description="ISO 8601, when the row was written")
+    timestamp_utc: str = Field(
+        pattern=TIMESTAMP_PATTERN, description="ISO 8601 (UTC, milliseconds), when the row was made"
+    )
 
 
 COLUMNS: tuple[str, ...] = tuple(TrialRecord.model_fields)
+HEADER = (",".join(COLUMNS) + "\n").encode("ascii")
+
+
+def utc_timestamp() -> str:
+    """Return the current time as `timestamp_utc` writes it."""
+    return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,12 +128,15 @@ class CompletedTrial:
 
 
 def session_csv_path(out_dir: Path, experiment: str, participant: str, session: int) -> Path:
-    """Return `<out_dir>/<experiment>_<participant>_ses-<session>.csv`."""
+    """Return `<out_dir>/sub-<participant>_ses-<session>_task-<experiment>.csv`."""
     if not re.match(PARTICIPANT_PATTERN, participant):
         raise RecordingError(
-            f"participant id {participant!r} must be letters, digits, '-' or '_' (it names files)"
+            f"participant id {participant!r} must be 1-64 letters, digits or '-', starting with "
+            "a letter or digit (it names files; '_' separates the parts of the name)"
         )
-    return out_dir / f"{experiment}_{participant}_ses-{session}.csv"
+    if session < 1:
+        raise RecordingError("the session number must be 1 or more")
+    return out_dir / f"sub-{participant}_ses-{session}_task-{experiment}.csv"
 
 
 def _cell(value: object) -> str:
@@ -117,111 +158,272 @@ def format_row(record: TrialRecord) -> str:
     return buf.getvalue()
 
 
-def parse_rows(text: str, source: str) -> list[TrialRecord]:
-    """Return the records of a session CSV's text (header first)."""
-    rows = list(csv.reader(io.StringIO(text)))
-    if not rows or tuple(rows[0]) != COLUMNS:
-        raise RecordingError(f"{source}: not a quadprobe session file (its header differs)")
-    out = []
-    for n, row in enumerate(rows[1:], start=2):
-        data: dict[str, Any] = {
-            c: (None if v == "" else v) for c, v in zip(COLUMNS, row, strict=False)
-        }
+def parse_row(line: str) -> TrialRecord:
+    """Return the record of one CSV line (without its newline), or raise ValueError saying why."""
+    rows = list(csv.reader(io.StringIO(line)))
+    if len(rows) != 1:
+        raise ValueError("not one CSV row")
+    row = rows[0]
+    if len(row) != len(COLUMNS):
+        raise ValueError(f"{len(row)} cells, not {len(COLUMNS)}")
+    data: dict[str, Any] = {c: (None if v == "" else v) for c, v in zip(COLUMNS, row, strict=True)}
+    try:
+        return TrialRecord.model_validate(data)
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        where = ".".join(str(p) for p in e["loc"])
+        raise ValueError(f"{where}: {e['msg']}") from None
+
+
+@dataclass(frozen=True)
+class OnDisk:
+    """What a session CSV holds.
+
+    Attributes
+    ----------
+    records
+        The complete, valid rows with their line numbers (the header is line 1).
+    keep_bytes
+        Length of the part to keep: the header and every complete row.
+    tail
+        The bytes after `keep_bytes` that are not a complete, valid row (a torn write).
+    tail_line
+        The line on which `tail` starts.
+    newline_missing
+        The last row is complete and valid but lacks its newline (it is kept; one is added).
+    """
+
+    records: list[tuple[int, TrialRecord]]
+    keep_bytes: int
+    tail: bytes
+    tail_line: int
+    newline_missing: bool
+
+    @property
+    def has_trials(self) -> bool:
+        return bool(self.records)
+
+
+def read_on_disk(path: Path) -> OnDisk:
+    """Return what a session CSV holds, or raise RecordingError for a file that is not one.
+
+    An empty file, or a header cut short (a crash while creating the file), holds no trials.
+    A line before the last that is not a valid row is not a torn write but damage or an edit:
+    refused, with its line number, never removed.
+    """
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise RecordingError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if data == HEADER:
+        return OnDisk([], len(data), b"", 2, newline_missing=False)
+    if len(data) < len(HEADER) and HEADER.startswith(data):  # cut while being created
+        return OnDisk([], 0, data, 1, newline_missing=False)
+    if not data.startswith(HEADER):
+        raise RecordingError(
+            f"{path}: line 1 is not the header of a quadprobe session file; nothing was changed"
+        )
+    records: list[tuple[int, TrialRecord]] = []
+    pos = len(HEADER)
+    line_no = 2
+    while pos < len(data):
+        end = data.find(b"\n", pos)
+        last = end < 0
+        chunk = data[pos:] if last else data[pos:end]
         try:
-            out.append(TrialRecord.model_validate(data))
-        except ValidationError as exc:
+            record = parse_row(chunk.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            if last:  # a torn write: removed on resume, saved beside the file
+                return OnDisk(records, pos, data[pos:], line_no, newline_missing=False)
             raise RecordingError(
-                f"{source}: line {n} is not a valid trial: {exc.errors()[0]['msg']}"
+                f"{path}: line {line_no} is not a valid trial row ({exc}); nothing was changed. "
+                "Restore the file from a backup, or start a new --session"
             ) from None
-    return out
+        records.append((line_no, record))
+        if last:
+            return OnDisk(records, len(data), b"", line_no + 1, newline_missing=True)
+        pos = end + 1
+        line_no += 1
+    return OnDisk(records, len(data), b"", line_no, newline_missing=False)
 
 
 def read_session(path: Path) -> list[TrialRecord]:
-    """Return the trials recorded in a session CSV."""
-    return parse_rows(path.read_text(encoding="utf-8"), str(path))
+    """Return the trials recorded in a session CSV (a torn last line is left out)."""
+    return [r for _, r in read_on_disk(path).records]
+
+
+@dataclass(frozen=True)
+class Repair:
+    """What a resume changed in a session file before appending to it."""
+
+    removed_bytes: int
+    line: int
+    saved_to: Path | None
+    newline_added: bool
+
+    def describe(self, path: Path) -> str:
+        """Return one line for the console."""
+        if self.removed_bytes:
+            return (
+                f"removed {self.removed_bytes} byte(s) of an incomplete row at line {self.line} "
+                f"of {path} (a write cut short); they are saved in {self.saved_to}"
+            )
+        return f"added the missing newline after line {self.line - 1} of {path}"
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            "removed_bytes": self.removed_bytes,
+            "line": self.line,
+            "saved_to": self.saved_to.name if self.saved_to else None,
+            "newline_added": self.newline_added,
+        }
+
+
+def repair(path: Path, on_disk: OnDisk) -> Repair | None:
+    """Remove a torn tail (saved beside the file first) or add a missing newline."""
+    if not on_disk.tail and not on_disk.newline_missing:
+        return None
+    saved: Path | None = None
+    try:
+        if on_disk.tail:
+            stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%fZ")
+            saved = path.with_name(f"{path.name}.torn-line{on_disk.tail_line}-{stamp}")
+            with saved.open("xb") as f:
+                f.write(on_disk.tail)
+                f.flush()
+                os.fsync(f.fileno())
+            _fsync_dir(path.parent)
+        with path.open("r+b") as f:
+            if on_disk.tail:
+                f.truncate(on_disk.keep_bytes)
+            else:
+                f.seek(0, os.SEEK_END)
+                f.write(b"\n")
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        raise RecordingError(
+            f"cannot repair {path}: {exc.strerror or exc}; the file is as it was"
+        ) from None
+    return Repair(len(on_disk.tail), on_disk.tail_line, saved, on_disk.newline_missing)
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        n = os.write(fd, view)
+        view = view[n:]
 
 
 class TrialWriter:
-    """Appends trial rows to a session CSV, each flushed and fsynced before returning.
+    """Appends trial rows to a session CSV, each written and fsynced before `append` returns.
 
     Parameters
     ----------
     path
-        The session CSV. It must not exist, unless `resume` is true.
-    resume
-        Continue an existing file: a torn last line (a crash mid-write) is cut off, and
-        `completed` holds the trial indices already on disk.
+        The session CSV. Without `on_disk` it is created with its header; an existing file
+        holding no trials (an empty file or a bare header, left by a failed start) is replaced,
+        any other existing file is refused.
+    on_disk
+        Continue this file, as read by `read_on_disk` (repaired by `repair` before).
     fsync
         Called with the file descriptor after each row (injected by tests).
+    write
+        Writes bytes to the file descriptor (injected by tests).
+
+    A failed write truncates the file back to its last complete row, so the file on disk is
+    always a header and whole rows.
     """
 
     def __init__(
-        self, path: Path, *, resume: bool = False, fsync: Callable[[int], None] = os.fsync
+        self,
+        path: Path,
+        *,
+        on_disk: OnDisk | None = None,
+        fsync: Callable[[int], None] = os.fsync,
+        write: Callable[[int, bytes], None] = _write_all,
     ) -> None:
         self.path = path
         self._fsync = fsync
+        self._write_bytes = write
         self.completed: list[CompletedTrial] = []
-        if path.exists() and not resume:
-            raise RecordingError(
-                f"{path} already exists: this participant and session have data. "
-                "Use --resume to continue it, or another --session number; nothing was changed."
-            )
-        if resume and not path.exists():
-            raise RecordingError(f"{path} does not exist: there is no session to resume")
+        self._fd: int | None = None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            if resume:
-                self.repaired_bytes = self._repair()
-                self.completed = [CompletedTrial.of(r) for r in read_session(path)]
-                self._file = path.open("a", encoding="utf-8", newline="")
+            if on_disk is not None:
+                self.completed = [CompletedTrial.of(r) for _, r in on_disk.records]
+                self._fd = os.open(path, os.O_WRONLY | os.O_APPEND)
+                self._size = os.fstat(self._fd).st_size
+                return
+            if path.exists():
+                if read_on_disk(path).has_trials:
+                    raise RecordingError(
+                        f"{path} already exists: this participant and session have data. "
+                        "Use --resume to continue it, or another --session number; "
+                        "nothing was changed."
+                    )
+                self._fd = os.open(path, os.O_WRONLY | os.O_TRUNC)
             else:
-                self.repaired_bytes = 0
-                self._file = path.open("x", encoding="utf-8", newline="")
-                self._write(",".join(COLUMNS) + "\n")
-                _fsync_dir(path.parent)
+                self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            self._size = 0
+            self._write(HEADER)
+            _fsync_dir(path.parent)
         except OSError as exc:
-            raise RecordingError(f"cannot open {path}: {exc.strerror or exc}") from None
+            self.close()
+            raise RecordingError(f"cannot create {path}: {exc.strerror or exc}") from None
 
-    def _repair(self) -> int:
-        """Cut a torn last line; return how many bytes were removed."""
-        data = self.path.read_bytes()
-        if not data or data.endswith(b"\n"):
-            return 0
-        keep = data.rfind(b"\n") + 1
-        with self.path.open("r+b") as f:
-            f.truncate(keep)
-            f.flush()
-            os.fsync(f.fileno())
-        return len(data) - keep
-
-    def _write(self, text: str) -> None:
-        self._file.write(text)
-        self._file.flush()
-        self._fsync(self._file.fileno())
+    def _write(self, data: bytes) -> None:
+        assert self._fd is not None
+        try:
+            self._write_bytes(self._fd, data)
+            self._fsync(self._fd)
+        except OSError:
+            # leave whole rows only: cut the part of this row that reached the file
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, self._size)
+            raise
+        self._size += len(data)
 
     def append(self, record: TrialRecord) -> None:
         """Write one trial and make it durable, or raise RecordingError saying what is safe."""
-        line = format_row(record)
+        line = format_row(record).encode("utf-8")
         try:
-            self._write(line)
+            with _signals_deferred():
+                self._write(line)
+                self.completed.append(CompletedTrial.of(record))
         except OSError as exc:
             done = len(self.completed)
-            raise RecordingError(
-                f"cannot write trial {record.trial_index} to {self.path}: {exc.strerror or exc}. "
-                f"The session stops here; the {done} trial(s) before it are on disk "
-                "(continue later with --resume)."
+            full = exc.errno in _FULL
+            what = f"the disk is full ({exc.strerror})" if full else (exc.strerror or str(exc))
+            cls = DiskFullError if full else RecordingError
+            raise cls(
+                f"cannot write trial {record.trial_index} to {self.path}: {what}. "
+                f"The session stops here; the {done} trial(s) before it are safe in that file "
+                "(continue later with --resume)"
             ) from None
-        self.completed.append(CompletedTrial.of(record))
 
     def close(self) -> None:
-        """Close the file (every row is already durable)."""
-        self._file.close()
+        """Close the file (every row is already durable; closing cannot lose one)."""
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            with suppress(OSError):
+                os.close(fd)
 
     def __enter__(self) -> TrialWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+@contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM until a row is durable and counted, so the count is exact."""
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
 def _fsync_dir(path: Path) -> None:
@@ -240,7 +442,7 @@ def _fsync_dir(path: Path) -> None:
 
 def write_sidecar(path: Path, data: dict[str, Any]) -> None:
     """Write the session's JSON sidecar atomically (a temporary file renamed over the old one)."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp = path.with_name(path.name + ".tmp")
     try:
         with tmp.open("w", encoding="utf-8") as f:
             json.dump(data, f, indent=2, sort_keys=True, default=str)
@@ -250,4 +452,24 @@ def write_sidecar(path: Path, data: dict[str, Any]) -> None:
         os.replace(tmp, path)
         _fsync_dir(path.parent)
     except OSError as exc:
-        raise RecordingError(f"cannot write {path}: {exc.strerror or exc}") from None
+        tmp.unlink(missing_ok=True)
+        full = exc.errno in _FULL
+        raise (DiskFullError if full else RecordingError)(
+            f"cannot write {path}: {exc.strerror or exc}"
+        ) from None
+
+
+def read_sidecar(path: Path) -> dict[str, Any] | None:
+    """Return a session's sidecar, None when there is none; raise RecordingError if unreadable."""
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RecordingError(
+            f"{path}: the session's sidecar cannot be read ({exc}); nothing was changed. "
+            "Restore it from a backup, or move it aside to resume from the CSV alone"
+        ) from None
+    if not isinstance(data, dict):
+        raise RecordingError(f"{path}: the session's sidecar is not a JSON object")
+    return data

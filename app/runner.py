@@ -1,28 +1,60 @@
-"""Setting up and running one participant's session: the plan, the recorder, the sidecar.
+"""Setting up, running and ending one participant's session: plan, lock, start, sidecar, outcome.
 
 Shared by `quadprobe run` (the lab display) and `quadprobe simulate` (headless, simulated
-observer); only the window differs.
+observer); only the window differs. The order is what keeps data safe:
+
+1. plan: the experiment, its probes and schedule, the file names (nothing touched);
+2. lock the session (`app.session_lock`): a second process for it stops here;
+3. decide how it starts (`app.resume`): afresh, or resuming rows that belong to it;
+4. open the window (display, screen, GL context, observer): every check that can fail before
+   the first trial runs here, before the CSV exists;
+5. create or repair the CSV, write the sidecar, run the trials;
+6. record how the session ended, however it ended, and count what is safe on disk.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import platform
+import signal
+import sys
+import threading
+import traceback
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from app import __version__
 from app.config import Experiment, ResolvedProbe, build_experiment
-from app.recording import RecordingError, TrialWriter, session_csv_path, write_sidecar
+from app.identity import trial_fingerprint
+from app.recording import (
+    DiskFullError,
+    RecordingError,
+    Repair,
+    TrialWriter,
+    read_on_disk,
+    read_session,
+    repair,
+    session_csv_path,
+    write_sidecar,
+)
+from app.resume import StartState, prepare_start
 from app.schedule import ProbeRef, Trial, build_schedule, session_seed
-from app.session import Session, SessionResult, SessionWindow
+from app.session import Session, SessionWindow
 
 
 class SessionSetupError(RuntimeError):
     """The session cannot start; the message says why (nothing was written)."""
+
+
+class SessionInterruptedError(BaseException):
+    """A signal (SIGTERM, SIGHUP) asks the session to stop; handled like Ctrl-C."""
 
 
 @dataclass(frozen=True)
@@ -36,6 +68,8 @@ class SessionPlan:
     participant: str
     session: int
     config_sha256: str
+    config_text: str
+    fingerprint: dict[str, Any]
     seed: int
     csv_path: Path
 
@@ -59,13 +93,13 @@ def plan_session(
     source: Path, *, participant: str, session: int, out_dir: str | None
 ) -> SessionPlan:
     """Return a session's plan: the experiment, resolved probes, schedule and CSV path."""
+    if session < 1:
+        raise SessionSetupError("--session must be 1 or more")
     exp, resolved = build_experiment(source)
     if not resolved:
         raise SessionSetupError(
             f"{source}: the experiment has no probes, so a session has no trials"
         )
-    if session < 1:
-        raise SessionSetupError("--session must be 1 or more")
     seed = session_seed(exp.seed, participant, session)
     d = exp.model.design
     trials = build_schedule(
@@ -77,33 +111,245 @@ def plan_session(
         path = session_csv_path(directory, exp.name, participant, session)
     except RecordingError as exc:
         raise SessionSetupError(str(exc)) from None
-    sha = hashlib.sha256(source.read_bytes()).hexdigest()
-    return SessionPlan(source, exp, resolved, trials, participant, session, sha, seed, path)
+    raw = source.read_bytes()
+    # the text byte for byte (no newline translation), so it hashes to the recorded sha256
+    text = raw.decode("utf-8")
+    sha = hashlib.sha256(raw).hexdigest()
+    fingerprint = trial_fingerprint(exp.model, source)
+    return SessionPlan(
+        source, exp, resolved, trials, participant, session, sha, text, fingerprint, seed, path
+    )
 
 
-def run_planned(
-    plan: SessionPlan, window: SessionWindow, writer: TrialWriter, extra: dict[str, Any]
-) -> tuple[SessionResult, dict[str, Any]]:
-    """Run a planned session on a window, keeping the sidecar up to date; return its result."""
-    info: dict[str, Any] = {
-        "experiment": plan.exp.name, "config_file": str(plan.source),
-        "config_sha256": plan.config_sha256, "config": plan.source.read_text(encoding="utf-8"),
-        "participant": plan.participant, "session": plan.session, "session_seed": plan.seed,
-        "versions": versions(), "display": plan.exp.model.display.model_dump(mode="json"),
-        "refresh_hz_configured": plan.exp.model.display.refresh_hz,
-        "refresh_hz_measured": window.refresh_hz, "trials_scheduled": len(plan.trials),
+def decide_start(plan: SessionPlan, *, resume: bool) -> StartState:
+    """Return how the planned session starts (call with its lock held)."""
+    return prepare_start(
+        csv_path=plan.csv_path, sidecar_path=plan.sidecar_path, resume=resume,
+        experiment=plan.exp.name, participant=plan.participant, session=plan.session,
+        config_sha256=plan.config_sha256, config_text=plan.config_text,
+        fingerprint=plan.fingerprint, trials=plan.trials, probes=plan.probes,
+    )  # fmt: skip
+
+
+def open_writer(plan: SessionPlan, state: StartState) -> tuple[TrialWriter, Repair | None]:
+    """Create the session CSV, or repair and reopen the one being resumed."""
+    if state.kind == "start":
+        return TrialWriter(plan.csv_path), None
+    assert state.on_disk is not None
+    fixed = repair(plan.csv_path, state.on_disk)
+    on_disk = read_on_disk(plan.csv_path) if fixed is not None else state.on_disk
+    return TrialWriter(plan.csv_path, on_disk=on_disk), fixed
+
+
+@dataclass(frozen=True)
+class SessionOutcome:
+    """How a session ended, for the console and the exit status."""
+
+    status: str  # completed | quit | interrupted | failed | disk_full
+    message: str
+    recorded: int
+    on_disk: int
+    scheduled: int
+    mean_error_deg: float
+    main_trials: int
+    csv_path: Path
+    sidecar_path: Path
+    sidecar_note: str
+
+    @property
+    def exit_code(self) -> int:
+        """0 for an ending by the observer; 130 interrupted; 2 disk full; 1 failed."""
+        if self.status in ("completed", "quit"):
+            return 0
+        if self.status == "interrupted":
+            return 0 if self.message == "window closed" else 130
+        return 2 if self.status == "disk_full" else 1
+
+    def summary(self) -> str:
+        """Return the console lines: how it ended and how many trials are safe, where."""
+        ended = {
+            "completed": "session completed",
+            "quit": "session ended by the observer",
+            "interrupted": f"session interrupted ({self.message})",
+            "failed": f"session failed: {self.message}",
+            "disk_full": f"session stopped: {self.message}",
+        }[self.status]
+        safe = f"{self.on_disk} of {self.scheduled} trial(s) are safe in {self.csv_path}"
+        tail = ""
+        if self.status == "completed":
+            tail = (f"; mean angular error {self.mean_error_deg:.3g} deg over "
+                    f"{self.main_trials} main trials")  # fmt: skip
+        elif self.on_disk < self.scheduled:
+            tail = "; continue with --resume"
+        lines = [f"{ended}: {self.recorded} trial(s) recorded now; {safe}{tail}; "
+                 f"sidecar {self.sidecar_path}"]  # fmt: skip
+        if self.sidecar_note:
+            lines.append(self.sidecar_note)
+        return "\n".join(lines)
+
+
+def _host_entry(state: StartState, plan: SessionPlan, writer: TrialWriter) -> dict[str, Any]:
+    return {
+        "kind": state.kind,
+        "started_utc": datetime.now(UTC).isoformat(),
+        "quadprobe": __version__,
+        "versions": versions(),
+        "host": platform.node(),
+        "platform": platform.platform(),
+        "pid": os.getpid(),
+        "command": " ".join(sys.argv),
+        "config_file": str(plan.source),
+        "config_file_sha256": plan.config_sha256,
         "trials_on_disk_at_start": len(writer.completed),
-        "started_utc": datetime.now(UTC).isoformat(), "status": "running", **extra,
-    }  # fmt: skip
-    write_sidecar(plan.sidecar_path, info)
+        "notes": list(state.notes),
+        "status": "running",
+    }
+
+
+def start_sidecar(
+    plan: SessionPlan,
+    state: StartState,
+    writer: TrialWriter,
+    fixed: Repair | None,
+    window: SessionWindow,
+    extra: dict[str, Any],
+) -> dict[str, Any]:
+    """Return the sidecar at this start: the earlier starts kept, this one appended."""
+    old = state.sidecar or {}
+    starts = [dict(s) for s in old.get("starts", []) if isinstance(s, dict)]
+    previous_end = None
+    if starts:
+        last = starts[-1]
+        if last.get("status") == "running":  # it never recorded its end
+            last["status"] = "killed"
+            last["end"] = "the process ended without recording how (killed, crashed or power lost)"
+        previous_end = last.get("status")
+    entry = _host_entry(state, plan, writer)
+    entry.update(previous_end=previous_end, refresh_hz_measured=window.refresh_hz, **extra)
+    if fixed is not None:
+        entry["repair"] = fixed.as_json()
+    starts.append(entry)
+    resumed = state.kind == "resume"
+    return {
+        "experiment": plan.exp.name,
+        "participant": plan.participant,
+        "session": plan.session,
+        "session_seed": plan.seed,
+        "config_file": str(plan.source),
+        "config_sha256": state.session_sha256,
+        "config": state.config_text,
+        "trial_inputs": old.get("trial_inputs", plan.fingerprint) if resumed else plan.fingerprint,
+        "display": plan.exp.model.display.model_dump(mode="json"),
+        "refresh_hz_configured": plan.exp.model.display.refresh_hz,
+        "trials_scheduled": len(plan.trials),
+        "trials_on_disk": len(writer.completed),
+        "status": "running",
+        "starts": starts,
+    }
+
+
+@contextmanager
+def _signals_interrupt() -> Iterator[None]:
+    """Turn SIGTERM and SIGHUP into SessionInterruptedError while the session runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        raise SessionInterruptedError(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def run_session(
+    plan: SessionPlan,
+    state: StartState,
+    make_window: Callable[[SessionPlan], SessionWindow],
+    describe: Callable[[SessionPlan], dict[str, Any]],
+    *,
+    notify: Callable[[str], None],
+    writer_factory: Callable[[SessionPlan, StartState], tuple[TrialWriter, Repair | None]] = (
+        open_writer
+    ),
+) -> SessionOutcome:
+    """Run a session whose start is decided, recording how it ends; return the outcome.
+
+    `describe` returns what the sidecar records of this start (window, observer, stimulus QA);
+    it and `make_window` run before the CSV is touched, and whatever they raise leaves the
+    session's files as they were.
+    """
+    extra = describe(plan)
+    window = make_window(plan)
+    try:
+        writer, fixed = writer_factory(plan, state)
+        try:
+            for note in state.notes:
+                notify(f"note: {note}")
+            if fixed is not None:
+                notify(f"note: {fixed.describe(plan.csv_path)}")
+            info = start_sidecar(plan, state, writer, fixed, window, extra)
+            write_sidecar(plan.sidecar_path, info)
+            return _run_and_record(plan, window, writer, info)
+        finally:
+            writer.close()
+    finally:
+        close = getattr(window, "close", None)
+        if close is not None:
+            close()
+
+
+def _run_and_record(
+    plan: SessionPlan, window: SessionWindow, writer: TrialWriter, info: dict[str, Any]
+) -> SessionOutcome:
     session = Session(
         plan.exp, plan.probes, plan.trials, window, writer, participant=plan.participant,
-        session=plan.session, config_sha256=plan.config_sha256, seed=plan.seed,
+        session=plan.session, config_sha256=info["config_sha256"], seed=plan.seed,
     )  # fmt: skip
-    result = session.run()
-    info.update(
-        status=result.status, trials_on_disk=len(writer.completed), frames=result.frames,
-        frames_dropped=result.frames_dropped, finished_utc=datetime.now(UTC).isoformat(),
+    before = len(writer.completed)
+    status: str
+    message = ""
+    try:
+        with _signals_interrupt():
+            result = session.run()
+        status, message = result.status, result.reason
+    except KeyboardInterrupt:
+        status, message = "interrupted", "Ctrl-C"
+    except SessionInterruptedError as exc:
+        status, message = "interrupted", str(exc)
+    except DiskFullError as exc:
+        status, message = "disk_full", str(exc)
+    except RecordingError as exc:
+        status, message = "failed", str(exc)
+    except Exception as exc:  # an internal failure: recorded, then reported with its traceback
+        status, message = "failed", f"{type(exc).__name__}: {exc}"
+        traceback.print_exc()
+    # what is safe is what the file holds now, counted from the file itself
+    try:
+        on_disk = len(read_session(plan.csv_path))
+    except RecordingError:
+        on_disk = len(writer.completed)
+    entry = info["starts"][-1]
+    entry.update(
+        status=status, message=message, ended_utc=datetime.now(UTC).isoformat(),
+        trials_recorded=len(writer.completed) - before, trials_on_disk_at_end=on_disk,
+        frames=session.frames, frames_dropped=session.dropped,
     )  # fmt: skip
-    write_sidecar(plan.sidecar_path, info)
-    return result, info
+    info.update(status=status, trials_on_disk=on_disk)
+    note = ""
+    try:
+        write_sidecar(plan.sidecar_path, info)
+    except RecordingError as exc:
+        note = f"warning: the sidecar still says 'running': {exc}"
+    errors = [r.angular_error_deg for r in writer.completed if not r.practice]
+    return SessionOutcome(
+        status=status, message=message, recorded=len(writer.completed) - before, on_disk=on_disk,
+        scheduled=len(plan.trials),
+        mean_error_deg=sum(errors) / len(errors) if errors else float("nan"),
+        main_trials=len(errors), csv_path=plan.csv_path, sidecar_path=plan.sidecar_path,
+        sidecar_note=note,
+    )  # fmt: skip

@@ -42,7 +42,10 @@ END_TEXT = "Thank you: the session is complete. Press Space to close."
 
 @dataclass(frozen=True)
 class Key:
-    """A key press: 'space', 'enter', 'escape', 'q', 'left', 'right', 'up', 'down'."""
+    """A key press: 'space', 'enter', 'escape', 'q', 'left', 'right', 'up', 'down'.
+
+    'close' stands for the window being closed: it ends the session as interrupted.
+    """
 
     name: str
     shift: bool = False
@@ -95,15 +98,20 @@ class SessionWindow(Protocol):
 class SessionResult:
     """How a session ended, and what it recorded."""
 
-    status: Literal["finished", "quit"]
+    status: Literal["completed", "quit", "interrupted"]
     recorded: int
+    reason: str = ""
     frames: int = 0
     frames_dropped: int = 0
     frame_intervals_ms: array[float] = field(default_factory=lambda: array("f"))
 
 
 class ObserverQuitError(Exception):
-    """The observer ended the session."""
+    """The observer ended the session (Q), or the window was closed (`interrupted`)."""
+
+    def __init__(self, *, interrupted: bool = False) -> None:
+        super().__init__("window closed" if interrupted else "quit by the observer")
+        self.interrupted = interrupted
 
 
 class Session:
@@ -156,6 +164,8 @@ class Session:
             for ev in self.window.events():
                 if not isinstance(ev, Key):
                     continue
+                if ev.name == "close":
+                    raise ObserverQuitError(interrupted=True)
                 if ev.name in ("space", "enter"):
                     return
                 if ev.name == "q" or (ev.name == "escape" and paused):
@@ -232,6 +242,8 @@ class Session:
                     break
                 elif ev.name == "escape":
                     self._pause()
+                elif ev.name == "close":
+                    raise ObserverQuitError(interrupted=True)
         assert gauge_shown is not None
         return self._record(
             trial,
@@ -320,7 +332,9 @@ class Session:
                 self.writer.append(self.run_trial(trial))
                 recorded += 1
             self._wait_for_space(END_TEXT)
-            status: Literal["finished", "quit"] = "finished"
-        except ObserverQuitError:
-            status = "quit"
-        return SessionResult(status, recorded, self.frames, self.dropped, self.intervals)
+            status: Literal["completed", "quit", "interrupted"] = "completed"
+            reason = ""
+        except ObserverQuitError as exc:
+            status = "interrupted" if exc.interrupted else "quit"
+            reason = str(exc)
+        return SessionResult(status, recorded, reason, self.frames, self.dropped, self.intervals)

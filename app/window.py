@@ -247,8 +247,7 @@ class PygletWindow:
             queue.append(Drag(float(dx), float(-dy)))  # pyglet's y runs up, the image's down
 
         def on_close() -> bool:
-            queue.append(Key("escape", False, clock()))
-            queue.append(Key("q", False, clock()))
+            queue.append(Key("close", False, clock()))
             return True
 
         win.push_handlers(on_key_press=on_key_press, on_mouse_drag=on_mouse_drag, on_close=on_close)

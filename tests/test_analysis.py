@@ -146,7 +146,7 @@ def _simulate(tmp_path: Path, participant: str, noise: float, gain: float, seed:
                        str(noise), "--slant-gain", str(gain), "--seed", str(seed), "--no-draw",
                        "--out-dir", str(tmp_path))  # fmt: skip
     assert code == 0, err
-    return tmp_path / f"grid_{participant}_ses-1.csv"
+    return tmp_path / f"sub-{participant}_ses-1_task-grid.csv"
 
 
 @pytest.fixture(scope="module")

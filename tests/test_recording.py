@@ -8,13 +8,16 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+from pydantic import ValidationError
 
 from app.recording import (
     COLUMNS,
     RecordingError,
     TrialRecord,
     TrialWriter,
+    read_on_disk,
     read_session,
+    repair,
     session_csv_path,
     write_sidecar,
 )
@@ -34,7 +37,7 @@ def record(i: int, **kw) -> TrialRecord:
         response_normal_y=0.0, response_normal_z=-1.0, response_slant_deg=0.0, response_tilt_deg=None,
         response_slant_axis_deg=0.0, response_tilt_axis_deg=None, angular_error_deg=30.0,
         gauge_initial_slant_deg=20.0, gauge_initial_tilt_deg=45.0, rt_s=1.25, stimulus_onset_s=10.0 + i,
-        response_s=11.5 + i, frames_dropped=0, timestamp_utc="2026-12-13T15:00:00+00:00",
+        response_s=11.5 + i, frames_dropped=0, timestamp_utc="2026-12-13T15:00:00.000+00:00",
     )  # fmt: skip
     base.update(kw)
     return TrialRecord(**base)
@@ -80,8 +83,6 @@ def test_an_existing_session_is_never_overwritten(tmp_path: Path) -> None:
     with pytest.raises(RecordingError, match=r"already exists.*--resume"):
         TrialWriter(path)
     assert path.read_bytes() == before
-    with pytest.raises(RecordingError, match="no session to resume"):
-        TrialWriter(tmp_path / "other.csv", resume=True)
 
 
 def test_resume_repairs_a_torn_last_line(tmp_path: Path) -> None:
@@ -90,10 +91,15 @@ def test_resume_repairs_a_torn_last_line(tmp_path: Path) -> None:
     w.append(record(0))
     w.append(record(1))
     w.close()
+    torn = "P01,1,demo," + SHA + ",2,1,fal"
     with path.open("a") as f:  # a crash in the middle of writing trial 2
-        f.write("P01,1,demo," + SHA + ",2,1,fal")
-    w = TrialWriter(path, resume=True)
-    assert w.repaired_bytes > 0
+        f.write(torn)
+    on_disk = read_on_disk(path)
+    assert on_disk.tail == torn.encode() and on_disk.tail_line == 4
+    fixed = repair(path, on_disk)
+    assert fixed is not None and fixed.removed_bytes == len(torn) and fixed.line == 4
+    assert fixed.saved_to is not None and fixed.saved_to.read_bytes() == torn.encode()
+    w = TrialWriter(path, on_disk=read_on_disk(path))
     assert [r.trial_index for r in w.completed] == [0, 1]
     w.append(record(2))
     w.close()
@@ -114,7 +120,7 @@ def test_a_failed_write_stops_with_a_clear_message_and_keeps_earlier_rows(tmp_pa
     w.append(record(0))
     w.append(record(1))
     with pytest.raises(
-        RecordingError, match=r"No space left on device.*2 trial\(s\) before it are on disk"
+        RecordingError, match=r"No space left on device.*2 trial\(s\) before it are safe"
     ):
         w.append(record(2))
     w.close()
@@ -124,20 +130,20 @@ def test_a_failed_write_stops_with_a_clear_message_and_keeps_earlier_rows(tmp_pa
 def test_unwritable_folder(tmp_path: Path) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.raises(RecordingError, match="cannot open"):
+    with pytest.raises(RecordingError, match="cannot create"):
         TrialWriter(blocker / "s.csv")
 
 
 def test_participant_ids_are_file_safe(tmp_path: Path) -> None:
-    assert session_csv_path(tmp_path, "demo", "P01", 2).name == "demo_P01_ses-2.csv"
-    for bad in ("../x", "a b", "", "é"):
+    assert session_csv_path(tmp_path, "demo", "P01", 2).name == "sub-P01_ses-2_task-demo.csv"
+    for bad in ("../x", "a b", "", "é", "a_b", "-P01"):
         with pytest.raises(RecordingError, match="participant id"):
             session_csv_path(tmp_path, "demo", bad, 1)
 
 
-def test_non_finite_values_are_refused(tmp_path: Path) -> None:
-    with TrialWriter(tmp_path / "s.csv") as w, pytest.raises(RecordingError, match="non-finite"):
-        w.append(record(0, rt_s=float("inf")))
+def test_non_finite_values_are_refused() -> None:
+    with pytest.raises(ValidationError, match="finite"):
+        record(0, rt_s=float("inf"))
 
 
 def test_sidecar_is_replaced_atomically(tmp_path: Path) -> None:

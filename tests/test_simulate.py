@@ -49,7 +49,7 @@ def expected_order(path: Path, participant: str, session: int) -> list[tuple[int
 def test_noise_free_session_records_the_truth(tmp_path: Path) -> None:
     code, _out, err = run("simulate", str(DEMO), "--participant", "P01", "--out-dir", str(tmp_path))
     assert code == 0, err
-    csv_path = tmp_path / "demo_P01_ses-1.csv"
+    csv_path = tmp_path / "sub-P01_ses-1_task-demo.csv"
     rows = read_session(csv_path)
     assert [(r.trial_index, r.probe_id) for r in rows] == expected_order(DEMO, "P01", 1)
     assert max(r.angular_error_deg for r in rows) < 1e-6
@@ -57,9 +57,9 @@ def test_noise_free_session_records_the_truth(tmp_path: Path) -> None:
     for r in rows:
         jsonschema.validate(r.model_dump(mode="json"), schema)
     assert all(r.rt_s > 0 and r.response_s > r.stimulus_onset_s for r in rows)
-    side = json.loads((tmp_path / "demo_P01_ses-1.json").read_text())
-    assert side["status"] == "finished" and side["trials_on_disk"] == len(rows)
-    assert len(side["config_sha256"]) == 64 and side["config"] == DEMO.read_text()
+    side = json.loads((tmp_path / "sub-P01_ses-1_task-demo.json").read_text())
+    assert side["status"] == "completed" and side["trials_on_disk"] == len(rows)
+    assert len(side["config_sha256"]) == 64 and side["config"] == DEMO.read_bytes().decode()
 
 
 def test_noisy_observer_error_matches_the_spread(tmp_path: Path) -> None:
@@ -78,7 +78,7 @@ def test_noisy_observer_error_matches_the_spread(tmp_path: Path) -> None:
     errs = np.array(
         [
             r.angular_error_deg
-            for r in read_session(tmp_path / "demo_P02_ses-1.csv")
+            for r in read_session(tmp_path / "sub-P02_ses-1_task-demo.csv")
             if not r.practice
         ]
     )
@@ -98,7 +98,7 @@ def test_slant_gain_shows_in_the_responses(tmp_path: Path) -> None:
         "0.7",
     )
     assert code == 0, err
-    for r in read_session(tmp_path / "demo_P03_ses-1.csv"):
+    for r in read_session(tmp_path / "sub-P03_ses-1_task-demo.csv"):
         assert r.response_slant_deg == pytest.approx(0.7 * r.true_slant_deg, abs=1e-6)
 
 
@@ -111,7 +111,7 @@ def test_existing_session_is_refused_and_other_participants_differ(tmp_path: Pat
 
 def test_kill_minus_9_then_resume_records_every_trial_once(tmp_path: Path) -> None:
     path = experiment(tmp_path, 300)  # 1802 trials: long enough to kill in the middle
-    csv_path = tmp_path / "demo_P09_ses-1.csv"
+    csv_path = tmp_path / "sub-P09_ses-1_task-demo.csv"
     cmd = [
         sys.executable,
         "-m",

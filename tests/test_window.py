@@ -133,7 +133,7 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     data = tmp_path / "data"
-    csv_path = data / "demo_X01_ses-1.csv"
+    csv_path = data / "sub-X01_ses-1_task-demo.csv"
 
     def rows_on_disk() -> int:
         return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else -1
@@ -145,7 +145,7 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
 
     try:
         # the sidecar is written once the window is open and the session starts
-        wait_for(lambda: (data / "demo_X01_ses-1.json").exists(), 60.0)
+        wait_for(lambda: (data / "sub-X01_ses-1_task-demo.json").exists(), 60.0)
         win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
         _xdotool(xserver, "windowfocus", "--sync", win)  # no window manager: focus it directly
         time.sleep(0.5)
@@ -183,14 +183,14 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
     assert proc.returncode == 0, stderr[-2000:]
     from app.recording import read_session
 
-    rows = read_session(tmp_path / "data" / "demo_X01_ses-1.csv")
-    assert_valid_session(tmp_path / "data" / "demo_X01_ses-1.csv")
+    rows = read_session(tmp_path / "data" / "sub-X01_ses-1_task-demo.csv")
+    assert_valid_session(tmp_path / "data" / "sub-X01_ses-1_task-demo.csv")
     assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
     for r in rows:
         # the drag and the arrow key moved the gauge away from its fixed start (20, 0)
         assert (r.response_slant_deg, r.response_tilt_deg) != pytest.approx((20.0, 0.0), abs=0.5)
         assert r.rt_s > 0
-    assert "session finished" in stdout
+    assert "session completed" in stdout
     # the probe (luminance 1: code 255) was seen both on and off over the egg (code below 245)
     print("SAMPLES", samples)
     assert any(v >= 250 for v in samples), samples

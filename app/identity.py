@@ -1,0 +1,81 @@
+"""What the trials of a session depend on, and how two versions of an experiment differ in it.
+
+A resumed session must run the trials it started with. The fingerprint of an experiment is its
+validated model, defaults filled in, as flat key paths (``seed``, ``design.repetitions``,
+``scene egg: surfaces[0].semi_axes_px``, ``probe A: normal.slant_deg``) plus the contents of
+any file it reads (a calibration table). It leaves out what cannot change a trial or its truth
+columns: comments, formatting, key order, quoting, and ``output.dir``. So a file whose comments
+or layout changed may resume; any other change is refused and listed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+#: Keys of the experiment that do not change what a trial shows or records.
+_NOT_TRIAL_INPUTS = ("output",)
+_MISSING = object()
+
+
+def _flatten(value: Any, path: str, out: dict[str, Any]) -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(v, f"{path}.{k}" if path else str(k), out)
+    elif isinstance(value, list) and any(isinstance(v, dict) for v in value):
+        for i, v in enumerate(value):
+            _flatten(v, f"{path}[{i}]", out)
+    else:
+        out[path] = value
+
+
+def trial_fingerprint(model: Any, source: Path) -> dict[str, Any]:
+    """Return the experiment's trial inputs as {key path: JSON value}.
+
+    Scenes and probes are keyed by id (their order in the file does not matter, except the
+    probes' order, which the schedule follows: it is one entry of its own).
+    """
+    data = json.loads(model.model_dump_json())
+    for key in _NOT_TRIAL_INPUTS:
+        data.pop(key, None)
+    out: dict[str, Any] = {}
+    scenes = data.pop("scenes")
+    probes = data.pop("probes")
+    _flatten(data, "", out)
+    for scene in scenes:
+        sid = scene.pop("id")
+        flat: dict[str, Any] = {}
+        _flatten(scene, "", flat)
+        out.update({f"scene {sid}: {k}": v for k, v in flat.items()})
+    for probe in probes:
+        pid = probe.pop("id")
+        flat = {}
+        _flatten(probe, "", flat)
+        out.update({f"probe {pid}: {k}": v for k, v in flat.items()})
+    out["probe order"] = [p["id"] for p in json.loads(model.model_dump_json())["probes"]]
+    cal = data.get("display", {}).get("calibration", {})
+    if cal.get("eotf") == "lut":
+        table = (source.parent / str(cal["lut_csv"])).resolve()
+        try:
+            digest = hashlib.sha256(table.read_bytes()).hexdigest()
+        except OSError:
+            digest = "unreadable"
+        out["display.calibration table sha256"] = digest
+    return out
+
+
+def _short(value: Any) -> str:
+    text = "(absent)" if value is _MISSING else json.dumps(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def fingerprint_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """Return one line per key path whose value differs (`seed 1 -> 2`), in a stable order."""
+    lines = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key, _MISSING), new.get(key, _MISSING)
+        if a != b:
+            lines.append(f"{key}: {_short(a)} -> {_short(b)}")
+    return lines
