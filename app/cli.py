@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import math
 import statistics
 import sys
 from collections.abc import Callable, Sequence
@@ -448,6 +449,17 @@ def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
+def _finite(text: str) -> float:
+    """An argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
 def _session_arguments(p: argparse.ArgumentParser) -> None:
     """Add the arguments every session command takes."""
     p.add_argument("experiment", metavar="EXP.yaml")
@@ -516,14 +528,14 @@ def build_parser() -> argparse.ArgumentParser:
     _session_arguments(p)
     p.add_argument(
         "--noise-deg",
-        type=float,
+        type=_finite,
         default=0.0,
         metavar="X",
         help="angular spread of the von Mises-Fisher noise (default 0)",
     )
     p.add_argument(
         "--slant-gain",
-        type=float,
+        type=_finite,
         default=1.0,
         metavar="G",
         help="perceived slant = G x true slant (default 1)",
@@ -563,9 +575,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="demo-output", metavar="DIR", help="default demo-output/")
     p.add_argument("--experiment", default=None, metavar="EXP.yaml",
                    help="instead of experiments/grid.yaml")  # fmt: skip
-    p.add_argument("--noise-deg", type=float, default=8.0, metavar="X",
+    p.add_argument("--noise-deg", type=_finite, default=8.0, metavar="X",
                    help="the simulated observer's spread (default 8)")  # fmt: skip
-    p.add_argument("--slant-gain", type=float, default=0.8, metavar="G",
+    p.add_argument("--slant-gain", type=_finite, default=0.8, metavar="G",
                    help="the simulated observer's slant gain (default 0.8)")  # fmt: skip
     p.set_defaults(func=cmd_demo)
 
