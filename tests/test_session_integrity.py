@@ -527,7 +527,7 @@ def test_a_file_size_limit_ends_a_real_process_with_one_line(tmp_path: Path) -> 
 
 
 def test_writer_refuses_to_replace_a_file_with_trials(tmp_path: Path) -> None:
-    exp, csv_path = interrupted_session(tmp_path)
+    _exp, csv_path = interrupted_session(tmp_path)
     before = csv_path.read_bytes()
     with pytest.raises(RecordingError, match="already exists"):
         TrialWriter(csv_path)
