@@ -482,6 +482,9 @@ def classify_general(coefficients: dict[str, float]) -> Quadric:
     Q = homogeneous_from_coefficients(coefficients)
     if not np.any(Q):
         raise GeometryError("general quadric is the zero matrix")
+    # Q and c Q are one surface: scale by a power of two (exact) so the largest entry is in
+    # [0.5, 1), and every tolerance below means the same for coefficients of any magnitude
+    Q = np.ldexp(Q, -math.frexp(float(np.max(np.abs(Q))))[1])
     A, b = Q[:3, :3], Q[:3, 3]
     lam, V = np.linalg.eigh(A)
     scale = float(np.max(np.abs(lam)))

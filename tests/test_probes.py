@@ -139,3 +139,23 @@ def test_pixel_probe_and_miss() -> None:
         resolve_pixel(_tracer(q), 10, 10)
     with pytest.raises(ProbeError, match="outside"):
         resolve_pixel(_tracer(q), 5000, 10)
+
+
+@pytest.mark.parametrize("factor", [1e-100, 1e-30, 1e30, 1e300])
+def test_general_quadric_coefficients_are_scale_free(factor: float) -> None:
+    """A sphere's coefficients times any factor describe the same sphere: the same class, the
+    same points for the same probes (to rounding of the decimal inputs, 1e-15 relative, times
+    the conditioning of the probe solve: 1e-9 relative is a wide margin)."""
+    from stimuli.geometry import make_general
+
+    base = {"a11": 1.0, "a22": 1.0, "a33": 1.0, "a12": 0.0, "a13": 0.0, "a23": 0.0,
+            "a14": 10.0, "a24": -20.0, "a34": -2400.0, "a44": 10.0**2 + 20.0**2 + 2400.0**2 - 150.0**2}  # fmt: skip
+    ref = make_general(base)
+    scaled = make_general({k: v * factor for k, v in base.items()})
+    assert scaled.kind == ref.kind == "sphere"
+    for n in ([0.0, 0.0, -1.0], normal_from_slant_tilt_axis(40.0, 200.0)):
+        a = resolve_normal(_tracer(ref), 0, np.asarray(n))
+        b = resolve_normal(_tracer(scaled), 0, np.asarray(n))
+        assert np.allclose(a.point, b.point, rtol=1e-9, atol=1e-9 * 2400)
+    pa, pb = resolve_pixel(_tracer(ref), 960, 540), resolve_pixel(_tracer(scaled), 960, 540)
+    assert np.allclose(pa.point, pb.point, rtol=1e-9) and np.allclose(pa.normal, pb.normal, atol=1e-12)
