@@ -8,6 +8,7 @@ the line where known, and the key path (``scenes[1].surfaces[0].semi_axes_px``);
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -19,22 +20,64 @@ from pydantic import (
     ConfigDict,
     Discriminator,
     Field,
-    NonNegativeInt,
-    PositiveFloat,
-    PositiveInt,
+    Strict,
     Tag,
     ValidationError,
+    field_validator,
 )
 
+from app.recording import SAFE_ID
+from app.yaml_input import YamlInputError, load_document
 from stimuli.camera import Camera, CameraError
 from stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 from stimuli.geometry import SURFACE_TYPES, GeometryError, Quadric, make_general, make_surface
 from stimuli.orientation import normal_from_slant_tilt_axis
 from stimuli.probes import ProbeError, ProbePoint, grid_pixels, resolve_normal, resolve_pixel
-from stimuli.reference import SceneTracer, render_gbuffer
+from stimuli.reference import SceneTracer, render_gbuffer, screen_bounds, union_bounds
 from stimuli.scene import Light, Material, Scene, SceneSurface, Texture
 
-Unit = Annotated[float, Field(ge=0.0, le=1.0)]
+# --- numbers: finite, never a boolean, within bounds no real study reaches -------------------
+#
+# Every number is strict (`true` is not 1) and finite (no .nan or .inf). The bounds are far
+# beyond any study and keep every computation finite: a length of 1e9 px is 300 km on a lab
+# display, and 1e-3 px is a thousandth of a pixel.
+
+#: Lengths of surfaces (radius, semi-axes, depth scale), px.
+LENGTH_PX = (1e-3, 1e9)
+#: Positions (translations, clip slabs, probe hints), px either side of the eye.
+POSITION_PX = 1e9
+#: Angles (rotations, tilts), degrees either way: ten turns.
+ANGLE_DEG = 3600.0
+#: The display: pixels per side, and pixels in all (a little over 8K UHD, 7680 x 4320).
+MAX_SIDE_PX = 16384
+MAX_DISPLAY_PX = 40_000_000
+#: Counts: scenes, surfaces per scene (the shader holds each surface's uniforms), probes
+#: (after grids expand), trials per session, and the stimulus time a session needs at least.
+MAX_SCENES = 256
+MAX_SURFACES = 16
+MAX_PROBES = 10_000
+MAX_TRIALS = 100_000
+MAX_SESSION_S = 24 * 3600.0
+#: Durations of a trial's phases, seconds.
+MAX_PHASE_S = 60.0
+
+
+#: A strict finite float (an int is accepted; a bool, a string, .nan or .inf are not).
+Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+#: A strict integer (not a bool, not 2.0).
+Count = Annotated[int, Strict()]
+
+
+Unit = Annotated[Finite, Field(ge=0.0, le=1.0)]
+Real = Finite
+Length = Annotated[Finite, Field(ge=LENGTH_PX[0], le=LENGTH_PX[1])]
+Position = Annotated[Finite, Field(ge=-POSITION_PX, le=POSITION_PX)]
+Angle = Annotated[Finite, Field(ge=-ANGLE_DEG, le=ANGLE_DEG)]
+Seconds = Annotated[Finite, Field(ge=0.0, le=MAX_PHASE_S)]
+MarkSize = Annotated[Finite, Field(gt=0.0, le=1e4)]
+Flag = Annotated[bool, Strict()]
+#: Ids reach file names and CSV cells: a letter or digit first, so none reads as a formula.
+Id = Annotated[str, Field(pattern=SAFE_ID)]
 
 
 class _Strict(BaseModel):
@@ -60,7 +103,7 @@ class GammaCalibration(_Strict):
     """The display's luminance is code value ** gamma (normalised)."""
 
     eotf: Literal["gamma"]
-    gamma: PositiveFloat = 2.2
+    gamma: Annotated[Finite, Field(ge=0.1, le=10.0)] = 2.2
 
 
 class LutCalibration(_Strict):
@@ -79,15 +122,21 @@ Calibration = Annotated[
 class DisplayModel(_Strict):
     """The lab display and where the observer's eye is."""
 
-    resolution_px: tuple[PositiveInt, PositiveInt]
-    size_cm: tuple[PositiveFloat, PositiveFloat]
-    viewing_distance_cm: PositiveFloat
-    refresh_hz: PositiveFloat = 60.0
-    eye_offset_px: tuple[float, float] = (0.0, 0.0)
+    resolution_px: tuple[
+        Annotated[Count, Field(ge=1, le=MAX_SIDE_PX)], Annotated[Count, Field(ge=1, le=MAX_SIDE_PX)]
+    ]
+    size_cm: tuple[
+        Annotated[Finite, Field(gt=0.0, le=1e4)], Annotated[Finite, Field(gt=0.0, le=1e4)]
+    ]
+    viewing_distance_cm: Annotated[Finite, Field(gt=0.0, le=1e5)]
+    refresh_hz: Annotated[Finite, Field(ge=1.0, le=1000.0)] = 60.0
+    eye_offset_px: tuple[
+        Annotated[Finite, Field(ge=-1e6, le=1e6)], Annotated[Finite, Field(ge=-1e6, le=1e6)]
+    ] = (0.0, 0.0)
     calibration: Calibration = SRGBCalibration(eotf="sRGB")
-    max_luminance_cd_m2: PositiveFloat = 100.0
+    max_luminance_cd_m2: Annotated[Finite, Field(gt=0.0, le=1e5)] = 100.0
     background_luminance: Unit = 0.05
-    dither: bool = Field(default=False, description="ordered dithering before 8-bit quantisation")
+    dither: Flag = Field(default=False, description="ordered dithering before 8-bit quantisation")
 
 
 # --- scenes -------------------------------------------------------------------------------
@@ -96,36 +145,40 @@ class DisplayModel(_Strict):
 class LightModel(_Strict):
     """Direction towards the light by slant/tilt (axis convention), ambient and intensity."""
 
-    slant_deg: Annotated[float, Field(ge=0.0, le=180.0)] = 30.0
-    tilt_deg: float = 135.0
+    slant_deg: Annotated[Finite, Field(ge=0.0, le=180.0)] = 30.0
+    tilt_deg: Angle = 135.0
     ambient: Unit = 0.1
-    intensity: Annotated[float, Field(ge=0.0)] = 0.9
+    intensity: Annotated[Finite, Field(ge=0.0, le=100.0)] = 0.9
 
 
 class MaterialModel(_Strict):
     """Lambertian albedo plus an optional Blinn-Phong highlight."""
 
     albedo: Unit = 0.8
-    specular: Annotated[float, Field(ge=0.0)] = 0.0
-    shininess: PositiveFloat = 20.0
+    specular: Annotated[Finite, Field(ge=0.0, le=100.0)] = 0.0
+    shininess: Annotated[Finite, Field(gt=0.0, le=1e4)] = 20.0
 
 
 class TextureModel(_Strict):
     """A solid texture in the surface's local frame (none, checker or dots)."""
 
     kind: Literal["none", "checker", "dots"] = "none"
-    size_px: PositiveFloat = 20.0
+    size_px: Annotated[Finite, Field(ge=0.1, le=1e6)] = 20.0
     contrast: Unit = 0.5
-    dot_radius_px: PositiveFloat | None = Field(default=None, description="default: size_px / 4")
+    dot_radius_px: Annotated[Finite, Field(ge=0.01, le=1e6)] | None = Field(
+        default=None, description="default: size_px / 4"
+    )
 
 
-Slab = tuple[float, float]
-Rotation = tuple[Literal["x", "y", "z"], float]
+Slab = tuple[Position, Position]
+Rotation = tuple[Literal["x", "y", "z"], Angle]
 
 
 class _NamedSurface(_Strict):
-    rotate_deg: list[Rotation] = Field(default_factory=list, description="applied in order")
-    translate_px: tuple[float, float, float]
+    rotate_deg: Annotated[list[Rotation], Field(max_length=64)] = Field(
+        default_factory=list, description="applied in order"
+    )
+    translate_px: tuple[Position, Position, Position]
     material: MaterialModel = MaterialModel()
     texture: TextureModel = TextureModel()
     clip: dict[Literal["u", "v", "w"], Slab] | None = Field(
@@ -135,44 +188,44 @@ class _NamedSurface(_Strict):
 
 class SphereModel(_NamedSurface):
     type: Literal["sphere"]
-    radius_px: PositiveFloat
+    radius_px: Length
 
 
 class ThreeAxisModel(_NamedSurface):
     type: Literal["ellipsoid", "hyperboloid_one_sheet", "hyperboloid_two_sheets", "elliptic_cone"]
-    semi_axes_px: tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+    semi_axes_px: tuple[Length, Length, Length]
 
 
 class CylinderModel(_NamedSurface):
     type: Literal["elliptic_cylinder", "hyperbolic_cylinder"]
-    semi_axes_px: tuple[PositiveFloat, PositiveFloat]
+    semi_axes_px: tuple[Length, Length]
 
 
 class ParaboloidModel(_NamedSurface):
     type: Literal["elliptic_paraboloid", "hyperbolic_paraboloid"]
-    semi_axes_px: tuple[PositiveFloat, PositiveFloat]
-    depth_scale_px: PositiveFloat
+    semi_axes_px: tuple[Length, Length]
+    depth_scale_px: Length
 
 
 class ParabolicCylinderModel(_NamedSurface):
     type: Literal["parabolic_cylinder"]
-    semi_axes_px: tuple[PositiveFloat]
-    depth_scale_px: PositiveFloat
+    semi_axes_px: tuple[Length]
+    depth_scale_px: Length
 
 
 class Coefficients(_Strict):
-    """The ten coefficients of Eq. 1 in the eye frame (px units)."""
+    """The ten coefficients of Eq. 1 in the eye frame (px units; any common scale)."""
 
-    a11: float
-    a22: float
-    a33: float
-    a12: float
-    a13: float
-    a23: float
-    a14: float
-    a24: float
-    a34: float
-    a44: float
+    a11: Real
+    a22: Real
+    a33: Real
+    a12: Real
+    a13: Real
+    a23: Real
+    a14: Real
+    a24: Real
+    a34: Real
+    a44: Real
 
 
 class GeneralModel(_Strict):
@@ -197,10 +250,10 @@ Surface = Annotated[
 
 
 class SceneModel(_Strict):
-    id: Annotated[str, Field(min_length=1)]
+    id: Id
     light: LightModel = LightModel()
-    antialias: Annotated[int, Field(ge=1, le=8)] = 1
-    surfaces: Annotated[list[Surface], Field(min_length=1)]
+    antialias: Annotated[Count, Field(ge=1, le=8)] = 1
+    surfaces: Annotated[list[Surface], Field(min_length=1, max_length=MAX_SURFACES)]
 
 
 # --- probes, design, trial, output --------------------------------------------------------
@@ -209,22 +262,24 @@ class SceneModel(_Strict):
 class NormalSpec(_Strict):
     """A visible-side normal by slant and tilt in the axis convention (degrees)."""
 
-    slant_deg: Annotated[float, Field(ge=0.0, lt=90.0)]
-    tilt_deg: float
+    slant_deg: Annotated[Finite, Field(ge=0.0, lt=90.0)]
+    tilt_deg: Angle
 
 
 class PixelProbeModel(_Strict):
-    id: Annotated[str, Field(min_length=1)]
-    scene: str
-    pixel: tuple[NonNegativeInt, NonNegativeInt]
+    id: Id
+    scene: Id
+    pixel: tuple[
+        Annotated[Count, Field(ge=0, le=MAX_SIDE_PX)], Annotated[Count, Field(ge=0, le=MAX_SIDE_PX)]
+    ]
 
 
 class NormalProbeModel(_Strict):
-    id: Annotated[str, Field(min_length=1)]
-    scene: str
+    id: Id
+    scene: Id
     normal: NormalSpec
-    surface: NonNegativeInt = 0
-    near_px: tuple[float, float] | None = Field(
+    surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] = 0
+    near_px: tuple[Position, Position] | None = Field(
         default=None, description="required on cylinders and cones: pick the point nearest this"
     )
 
@@ -232,18 +287,20 @@ class NormalProbeModel(_Strict):
 class GridSpec(_Strict):
     """A lattice of pixel probes over the visible surface."""
 
-    spacing_px: Annotated[float, Field(gt=0.0, description="distance between lattice points")]
-    margin_px: Annotated[float, Field(ge=0.0)] = Field(
+    spacing_px: Annotated[
+        Finite, Field(ge=1.0, le=1e5, description="distance between lattice points")
+    ]
+    margin_px: Annotated[Finite, Field(ge=0.0, le=1e5)] = Field(
         default=0.0, description="least distance from a silhouette, clip or occluding edge"
     )
     pattern: Literal["square", "hex"] = "hex"
 
 
 class GridProbeModel(_Strict):
-    id: Annotated[str, Field(min_length=1)]
-    scene: str
+    id: Id
+    scene: Id
     grid: GridSpec
-    surface: NonNegativeInt | None = Field(
+    surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] | None = Field(
         default=None, description="only points on this surface (default: any surface)"
     )
 
@@ -274,19 +331,21 @@ Probe = Annotated[
 
 
 class DesignModel(_Strict):
-    repetitions: PositiveInt = 1
+    repetitions: Annotated[Count, Field(ge=1, le=10_000)] = 1
     order: Literal["random", "sequential", "blocked_by_scene"] = "random"
-    practice_trials: NonNegativeInt = 0
-    break_every: NonNegativeInt = Field(default=0, description="0: no breaks")
+    practice_trials: Annotated[Count, Field(ge=0, le=10_000)] = 0
+    break_every: Annotated[Count, Field(ge=0, le=MAX_TRIALS)] = Field(
+        default=0, description="0: no breaks"
+    )
 
 
 class ProbeMarkModel(_Strict):
     """The blinking probe that marks the point to judge."""
 
-    blink_hz: PositiveFloat = 2.0
-    radius_px: PositiveFloat = 3.0
+    blink_hz: Annotated[Finite, Field(gt=0.0, le=500.0)] = 2.0
+    radius_px: MarkSize = 3.0
     luminance: Unit = Field(default=1.0, description="relative luminance of the probe dot")
-    duration_s: Annotated[float, Field(ge=0.0)] = Field(
+    duration_s: Seconds = Field(
         default=1.0, description="how long the probe blinks before the gauge appears"
     )
 
@@ -294,38 +353,45 @@ class ProbeMarkModel(_Strict):
 class GaugeModel(_Strict):
     """The gauge figure the observer sets: a circle with a stick along its normal."""
 
-    radius_px: PositiveFloat = 30.0
+    radius_px: MarkSize = 30.0
     initial: Literal["random", "fixed"] = Field(
         default="random", description="random: slant 10-70 deg, any tilt (recorded); fixed: below"
     )
-    initial_slant_deg: Annotated[float, Field(ge=0.0, lt=90.0)] = 30.0
-    initial_tilt_deg: float = 90.0
+    initial_slant_deg: Annotated[Finite, Field(ge=0.0, lt=90.0)] = 30.0
+    initial_tilt_deg: Angle = 90.0
 
 
 class TrialModel(_Strict):
     """What happens in each trial: a blank, the stimulus with the blinking probe, the gauge."""
 
-    blank_s: Annotated[float, Field(ge=0.0)] = Field(default=0.5, description="blank screen first")
+    blank_s: Seconds = Field(default=0.5, description="blank screen first")
     probe: ProbeMarkModel = ProbeMarkModel()
     gauge: GaugeModel = GaugeModel()
 
 
 class OutputModel(_Strict):
-    dir: str = "data"
+    dir: Annotated[str, Field(min_length=1, max_length=4096, pattern=r"^[^\x00]*$")] = "data"
 
 
 class ExperimentModel(_Strict):
     """A quadprobe experiment: display, scenes, probes and design (schema_version 1)."""
 
     schema_version: Literal[1]
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")]
-    seed: int = 0
+    name: Id
+    seed: Annotated[Count, Field(ge=-(2**63), le=2**63 - 1)] = 0
     display: DisplayModel
-    scenes: Annotated[list[SceneModel], Field(min_length=1)]
-    probes: list[Probe] = Field(default_factory=list)
+    scenes: Annotated[list[SceneModel], Field(min_length=1, max_length=MAX_SCENES)]
+    probes: Annotated[list[Probe], Field(max_length=MAX_PROBES)] = Field(default_factory=list)
     design: DesignModel = DesignModel()
     trial: TrialModel = TrialModel()
     output: OutputModel = OutputModel()
+
+    @field_validator("schema_version", mode="before")
+    @classmethod
+    def _version_is_a_number(cls, value: Any) -> Any:
+        if isinstance(value, bool):
+            raise ValueError("schema_version is the number 1, not a boolean")
+        return value
 
 
 # --- errors with file, key path and line ----------------------------------------------------
@@ -368,7 +434,11 @@ class _Lines:
             nxt = loc[pos + 1] if pos + 1 < len(loc) else None
             if isinstance(node, yaml.MappingNode) and isinstance(part, str):
                 keys = {getattr(k, "value", None): v for k, v in node.value}
-                if part not in keys and nxt is not None and (nxt in keys or part in _TAGS):
+                tag = nxt is not None and (
+                    (part not in keys and (nxt in keys or part in _TAGS))
+                    or (part in _TAGS and nxt in keys)  # a tag that is also a key ('pixel')
+                )
+                if tag:
                     continue  # a discriminated-union tag
                 clean.append(part)
                 child = keys.get(part)
@@ -397,51 +467,16 @@ class _Lines:
 _TAGS = {*SURFACE_TYPES, "general", "sRGB", "BT.1886", "gamma", "lut", "pixel", "normal"}
 
 
-def _check_duplicate_keys(
-    node: yaml.Node | None, path: Loc, problems: list[str], fname: str
-) -> None:
-    if isinstance(node, yaml.MappingNode):
-        seen: set[str] = set()
-        for k, v in node.value:
-            key = str(getattr(k, "value", k))
-            if key in seen:
-                problems.append(
-                    f"{fname}:{k.start_mark.line + 1}: {_format_path((*path, key))}: duplicate key"
-                )
-            seen.add(key)
-            _check_duplicate_keys(v, (*path, key), problems, fname)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, v in enumerate(node.value):
-            _check_duplicate_keys(v, (*path, i), problems, fname)
-
-
 def read_yaml(path: Path) -> tuple[Any, _Lines]:
     """Return the parsed YAML and its line map, or raise ConfigError for unreadable input."""
-    fname = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError([f"{fname}: no such file"]) from None
-    except IsADirectoryError:
-        raise ConfigError([f"{fname}: is a directory, not an experiment file"]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError([f"{fname}: cannot read: {exc}"]) from None
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{fname}:{mark.line + 1}" if mark is not None else fname
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError([f"{where}: not valid YAML: {problem}"]) from None
-    problems: list[str] = []
-    _check_duplicate_keys(node, (), problems, fname)
-    if problems:
-        raise ConfigError(problems)
+        data, node = load_document(path)
+    except YamlInputError as exc:
+        raise ConfigError(exc.problems) from None
     if not isinstance(data, dict):
         raise ConfigError(
             [
-                f"{fname}: an experiment file must be a YAML mapping (key: value), "
+                f"{path}: an experiment file must be a YAML mapping (key: value), "
                 f"not {type(data).__name__}"
             ]
         )
@@ -557,6 +592,11 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
         problems.append(f"{where}: {_format_path(clean)}: {msg}")
 
     d = model.display
+    area = d.resolution_px[0] * d.resolution_px[1]
+    if area > MAX_DISPLAY_PX:
+        add(("display", "resolution_px"),
+            f"{d.resolution_px[0]} x {d.resolution_px[1]} = {area} pixels; at most "
+            f"{MAX_DISPLAY_PX} (a float64 G-buffer holds about 105 bytes a pixel)")  # fmt: skip
     camera: Camera | None = None
     try:
         camera = Camera.from_display(
@@ -651,6 +691,8 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
                     near_px=pm.near_px,
                 )
             )
+    if not problems:
+        _check_session_size(model, len(specs), add)
     if problems or camera is None or encoding is None:
         raise ConfigError(problems)
     exp = Experiment(model.name, model.seed, path, model, camera, encoding, scenes, tuple(specs))
@@ -669,6 +711,37 @@ def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, l
     return exp, resolved
 
 
+def _check_session_size(model: ExperimentModel, n_probes: int, add: Any) -> None:
+    """Refuse probe and trial counts, and session lengths, that no real study reaches."""
+    if n_probes > MAX_PROBES:
+        add(("probes",), f"{n_probes} probes (grids expanded); at most {MAX_PROBES}")
+        return
+    d, t = model.design, model.trial
+    trials = d.practice_trials + d.repetitions * n_probes
+    if trials > MAX_TRIALS:
+        add(("design", "repetitions"),
+            f"{d.repetitions} repetitions of {n_probes} probes and {d.practice_trials} practice "
+            f"trials make {trials} trials; a session has at most {MAX_TRIALS}")  # fmt: skip
+        return
+    least = trials * (t.blank_s + t.probe.duration_s)
+    if least > MAX_SESSION_S:
+        add(("design",),
+            f"{trials} trials of at least {t.blank_s + t.probe.duration_s:g} s each need "
+            f"{least / 3600:.1f} h before any response; a session lasts at most "
+            f"{MAX_SESSION_S / 3600:g} h")  # fmt: skip
+
+
+def _grid_points_at_most(pm: GridProbeModel, scene: Scene, camera: Camera) -> int:
+    """Return an upper bound of a grid's points: its lattice over the area the scene covers."""
+    i_lo, i_hi, j_lo, j_hi = union_bounds(
+        [screen_bounds(s.quadric, camera) for s in scene.surfaces]
+    )
+    step_y = pm.grid.spacing_px * (math.sqrt(3.0) / 2.0 if pm.grid.pattern == "hex" else 1.0)
+    columns = math.floor(max(0, i_hi - i_lo) / pm.grid.spacing_px) + 2
+    rows = math.floor(max(0, j_hi - j_lo) / step_y) + 2
+    return columns * rows
+
+
 def _expand_grid(
     pm: GridProbeModel, scene: Scene, camera: Camera | None
 ) -> tuple[list[ProbeSpec], list[str]]:
@@ -679,6 +752,12 @@ def _expand_grid(
     if pm.surface is not None and pm.surface >= n_surf:
         return [], [
             f"scene {pm.scene!r} has {n_surf} surface(s); index {pm.surface} is out of range"
+        ]
+    most = _grid_points_at_most(pm, scene, camera)
+    if most > MAX_PROBES:
+        return [], [
+            f"probe {pm.id!r}: the grid has up to {most} points over the area its scene covers; "
+            f"an experiment has at most {MAX_PROBES} probes: use a larger grid.spacing_px"
         ]
     g = render_gbuffer(scene, camera)
     try:

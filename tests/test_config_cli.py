@@ -71,7 +71,7 @@ def _edit(tmp_path: Path, old: str, new: str) -> Path:
 BROKEN = [
     # (replace this, with this, message must contain)
     ("semi_axes_px: [240, 180, 150]", "semi_axes_px: [240, -180, 150]",
-     "bad.yaml:21: scenes[0].surfaces[0].semi_axes_px[1]: Input should be greater than 0"),
+     "bad.yaml:21: scenes[0].surfaces[0].semi_axes_px[1]: Input should be greater than or equal to 0.001"),
     ("semi_axes_px: [240, 180, 150]", "semi_axes_px: [240, big, 150]", "scenes[0].surfaces[0].semi_axes_px[1]"),
     ("        texture: {kind: none}", "        texture: {kind: none}\n        colour: red", "scenes[0].surfaces[0].colour: unknown key"),
     ("  - {id: centre, scene: egg, pixel: [960, 540]}", "  - {id: centre, scene: eggs, pixel: [960, 540]}",
@@ -83,7 +83,7 @@ BROKEN = [
     ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}", "  - {id: A, scene: egg}",
      "probes[2]: a probe needs pixel: [i, j], normal"),
     ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}", "  - {id: A, scene: egg, grid: {spacing_px: 0}}",
-     "probes[2].grid.spacing_px: Input should be greater than 0"),
+     "probes[2].grid.spacing_px: Input should be greater than or equal to 1"),
     ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}",
      "  - {id: A, scene: egg, grid: {spacing_px: 40, pattern: triangle}}", "probes[2].grid.pattern: Input should be 'square' or 'hex'"),
     ("  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}",
