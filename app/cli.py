@@ -6,6 +6,7 @@ Exit codes: 0 success; 2 bad input (one line per problem, no traceback); 1 inter
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import json
 import math
@@ -45,7 +46,19 @@ class UsageError(Exception):
     """A problem with the command's arguments, its output paths or the machine (exit 2)."""
 
 
+def _output_file(value: str, suffix: str, flag: str) -> Path:
+    """Return an output file's path after checking its name (before any work is done)."""
+    path = Path(value)
+    if path.is_dir():
+        raise UsageError(f"{flag} {value}: is a folder; give a file name ending in {suffix}")
+    if path.suffix.lower() != suffix:
+        raise UsageError(f"{flag} {value}: the file name must end in {suffix}")
+    return path
+
+
 def _open_for_writing(path: Path) -> Path:
+    if path.is_dir():
+        raise UsageError(f"{path}: is a folder; give a file name")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -143,8 +156,8 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     exp, _ = build_experiment(Path(args.experiment), resolve=False)
     if args.scene not in exp.scenes:
         raise UsageError(f"--scene {args.scene!r}: no such scene (scenes: {', '.join(exp.scenes)})")
-    if args.repeat < 1:
-        raise UsageError("--repeat must be at least 1")
+    gbuffer_path = _output_file(args.gbuffer, ".npz", "--gbuffer") if args.gbuffer else None
+    png_path = _output_file(args.png, ".png", "--png") if args.png else None
     precision = args.precision or ("fp64" if args.backend == "numpy" else "auto")
     if args.backend == "numpy" and precision == "auto":
         raise UsageError("--precision auto chooses between the GLSL kernels; use --backend glsl")
@@ -166,7 +179,8 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         times, gbuf, codes, note, precision = _render_glsl(args, exp, scene, precision)
     if args.gbuffer:
         assert gbuf is not None
-        path = _open_for_writing(Path(args.gbuffer))
+        assert gbuffer_path is not None
+        path = _open_for_writing(gbuffer_path)
         try:
             np.savez_compressed(path, **gbuf.arrays())  # type: ignore[arg-type]
         except OSError as exc:
@@ -175,7 +189,8 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         from PIL import Image
 
         assert codes is not None
-        path = _open_for_writing(Path(args.png))
+        assert png_path is not None
+        path = _open_for_writing(png_path)
         try:
             Image.fromarray(codes, mode="L").save(path)
         except OSError as exc:
@@ -415,8 +430,6 @@ def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from app.bench import Options, run_bench
     from stimuli.gl.context import ContextError
 
-    if args.repeat < 1 or args.numpy_repeat < 1:
-        raise UsageError("--repeat and --numpy-repeat must be at least 1")
     readme = Path(args.update_readme) if args.update_readme else None
     if readme is not None and not readme.is_file():
         raise UsageError(f"--update-readme {readme}: no such file")
@@ -460,11 +473,26 @@ def _finite(text: str) -> float:
     return value
 
 
+def _bounded(lo: int, hi: int) -> Callable[[str], int]:
+    """An argparse type: an integer from lo to hi."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{value} is not from {lo} to {hi}")
+        return value
+
+    return parse
+
+
 def _session_arguments(p: argparse.ArgumentParser) -> None:
     """Add the arguments every session command takes."""
     p.add_argument("experiment", metavar="EXP.yaml")
     p.add_argument("--participant", required=True, metavar="ID")
-    p.add_argument("--session", type=int, default=1, metavar="N")
+    p.add_argument("--session", type=_bounded(1, 999_999), default=1, metavar="N")
     p.add_argument("--out-dir", default=None, metavar="DIR", help="instead of output.dir")
     p.add_argument("--resume", action="store_true", help="continue an interrupted session")
 
@@ -506,7 +534,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--png", metavar="F.png", help="write the image, encoded for the display")
     p.add_argument(
         "--repeat",
-        type=int,
+        type=_bounded(1, 10_000),
         default=1,
         metavar="N",
         help="render N times; print the median as JSON",
@@ -521,7 +549,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a session on the lab display")
     _session_arguments(p)
     p.add_argument("--windowed", action="store_true", help="a window at the display's resolution")
-    p.add_argument("--screen", type=int, default=0, metavar="K", help="full screen on screen K")
+    p.add_argument(
+        "--screen", type=_bounded(0, 63), default=0, metavar="K", help="full screen on screen K"
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("simulate", help="run a whole session headless with a simulated observer")
@@ -542,7 +572,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=_bounded(0, 2**63 - 1),
         default=None,
         metavar="S",
         help="the observer's noise seed (default: the session's)",
@@ -584,8 +614,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="error against run time of every method; stiff-case table")
     p.add_argument("--out", default="bench-output", metavar="DIR", help="default bench-output/")
     p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
-    p.add_argument("--repeat", type=int, default=20, metavar="N", help="GLSL and mesh draws")
-    p.add_argument("--numpy-repeat", type=int, default=5, metavar="N", help="NumPy renders")
+    p.add_argument("--repeat", type=_bounded(1, 10_000), default=20, metavar="N",
+                   help="GLSL and mesh draws")  # fmt: skip
+    p.add_argument("--numpy-repeat", type=_bounded(1, 1_000), default=5, metavar="N",
+                   help="NumPy renders")  # fmt: skip
     p.add_argument("--context", choices=["egl", "osmesa"], default=None)
     p.add_argument(
         "--update-readme",
@@ -605,7 +637,8 @@ def main(
     stderr = err if err is not None else sys.stderr
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse has printed its message
         return int(exc.code) if isinstance(exc.code, int) else 2
     try:

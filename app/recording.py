@@ -43,7 +43,7 @@ SAFE_ID = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
 #: Signals that wait while a row is written (they would otherwise cut the count of safe rows).
 _DEFERRED_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
 #: Ids in rows may be longer: a grid point's id is its grid's id plus `_<k>`.
-_ROW_ID = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$"
+ROW_ID = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$"
 #: `timestamp_utc` as written (milliseconds, UTC): a row cut inside it cannot pass as complete.
 TIMESTAMP_PATTERN = r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}\+00:00$"
 
@@ -73,7 +73,7 @@ class TrialRecord(BaseModel):
     block: int = Field(ge=0, description="0: practice; main blocks from 1")
     practice: bool
     scene_id: str = Field(pattern=SAFE_ID)
-    probe_id: str = Field(pattern=_ROW_ID)
+    probe_id: str = Field(pattern=ROW_ID)
     probe_x_px: float = Field(description="image x of the probe; the screen's left edge is 0")
     probe_y_px: float = Field(description="image y of the probe; the screen's top edge is 0")
     true_point_x_px: float = Field(description="the probed surface point, eye frame (px)")

@@ -158,4 +158,6 @@ def test_general_quadric_coefficients_are_scale_free(factor: float) -> None:
         b = resolve_normal(_tracer(scaled), 0, np.asarray(n))
         assert np.allclose(a.point, b.point, rtol=1e-9, atol=1e-9 * 2400)
     pa, pb = resolve_pixel(_tracer(ref), 960, 540), resolve_pixel(_tracer(scaled), 960, 540)
-    assert np.allclose(pa.point, pb.point, rtol=1e-9) and np.allclose(pa.normal, pb.normal, atol=1e-12)
+    assert np.allclose(pa.point, pb.point, rtol=1e-9) and np.allclose(
+        pa.normal, pb.normal, atol=1e-12
+    )
