@@ -38,6 +38,7 @@ bench: $(STAMP)
 	$(BIN)/quadprobe bench --out bench-output
 	PYTHONPATH=. $(BIN)/python bench/reference.py
 	PYTHONPATH=. $(BIN)/python bench/session.py
+	PYTHONPATH=. $(BIN)/python bench/validation.py
 
 # the README's "Accuracy and speed" tables and plots, regenerated on this machine
 bench-report: $(STAMP)

@@ -27,6 +27,8 @@ MAX_FILE_BYTES = 2 * 1024 * 1024
 MAX_NODES = 500_000
 #: Nesting depth (an experiment nests about 7 deep).
 MAX_DEPTH = 32
+#: Duplicate keys listed before the rest are counted.
+MAX_LISTED = 20
 
 _Base: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
@@ -64,15 +66,53 @@ def _format(loc: Loc) -> str:
     return out or "(top level)"
 
 
-def _children(node: yaml.Node, loc: Loc) -> list[tuple[yaml.Node, Loc]]:
+def _kids(node: yaml.Node) -> list[yaml.Node]:
     if isinstance(node, yaml.MappingNode):
-        out: list[tuple[yaml.Node, Loc]] = []
-        for k, v in node.value:
-            out.append((k, loc))
-            out.append((v, (*loc, str(getattr(k, "value", "?")))))
-        return out
+        return [x for pair in node.value for x in pair]
     if isinstance(node, yaml.SequenceNode):
-        return [(v, (*loc, i)) for i, v in enumerate(node.value)]
+        return list(node.value)
+    return []
+
+
+def _path_of(node: yaml.Node, parent: dict[int, yaml.Node | None]) -> Loc:
+    """Return the key path of a node from the parents recorded on the walk (for messages)."""
+    loc: list[str | int] = []
+    while (up := parent.get(id(node))) is not None:
+        if isinstance(up, yaml.MappingNode):
+            loc.extend(str(getattr(k, "value", "?")) for k, v in up.value if v is node)
+        elif isinstance(up, yaml.SequenceNode):
+            loc.extend(i for i, v in enumerate(up.value) if v is node)
+        node = up
+    return tuple(reversed(loc))
+
+
+def prescan(text: str, fname: str) -> list[str]:
+    """Return the problems a stream of parser events shows at once: depth and node count.
+
+    Cheaper than composing the document, and it stops at the first level too deep, so a
+    megabyte of nesting costs microseconds.
+    """
+    loader = _Loader(text)
+    depth = count = 0
+    try:
+        while loader.check_event():
+            ev = loader.get_event()
+            if isinstance(ev, yaml.CollectionStartEvent):
+                depth += 1
+                count += 1
+                if depth > MAX_DEPTH:
+                    line = ev.start_mark.line + 1
+                    return [f"{fname}:{line}: nested more than {MAX_DEPTH} levels deep; an "
+                            "experiment nests about 7"]  # fmt: skip
+            elif isinstance(ev, yaml.CollectionEndEvent):
+                depth -= 1
+            elif isinstance(ev, yaml.ScalarEvent | yaml.AliasEvent):
+                count += 1
+            if count > MAX_NODES:
+                return [f"{fname}:{ev.start_mark.line + 1}: more than {MAX_NODES} nodes; an "
+                        "experiment needs far fewer"]  # fmt: skip
+    finally:
+        loader.dispose()
     return []
 
 
@@ -82,49 +122,63 @@ def inspect_nodes(root: yaml.Node, fname: str) -> list[str]:
     Each node is entered once (depth-first, without recursion); its expanded size and depth
     follow from its children's when it is left, so shared (aliased) nodes cost nothing extra.
     """
-    grey, black = 1, 2
-    colour: dict[int, int] = {id(root): grey}
-    size: dict[int, int] = {}
-    depth: dict[int, int] = {}
-    problems: list[str] = []
-    stack: list[tuple[yaml.Node, list[tuple[yaml.Node, Loc]]]] = [(root, _children(root, ()))]
-    _duplicates(root, (), problems, fname)
+    collections = (yaml.MappingNode, yaml.SequenceNode)
+    parent: dict[int, yaml.Node | None] = {id(root): None}
+    measured: dict[int, tuple[int, int]] = {}  # node -> (expanded size, depth)
+    entered = {id(root)}
+    duplicates: list[tuple[yaml.Node, yaml.Node]] = []  # (mapping, repeated key)
+
+    def enter(node: yaml.Node) -> None:
+        if isinstance(node, yaml.MappingNode):
+            seen: set[object] = set()
+            for k, _ in node.value:
+                key = getattr(k, "value", k)
+                if isinstance(key, str) and key in seen:
+                    duplicates.append((node, k))
+                seen.add(key if isinstance(key, str) else id(k))
+
+    enter(root)
+    stack: list[tuple[yaml.Node, list[yaml.Node], int]] = [(root, _kids(root), 0)]
     while stack:
-        node, pending = stack[-1]
-        if pending:
-            child, loc = pending.pop()
-            state = colour.get(id(child))
-            if state == grey:
-                return [f"{fname}:{_line(child)}: {_format(loc)}: an alias refers to a node "
-                        "that contains it (a cycle)"]  # fmt: skip
-            if state is None:
-                colour[id(child)] = grey
-                _duplicates(child, loc, problems, fname)
-                stack.append((child, _children(child, loc)))
+        node, kids, pos = stack[-1]
+        if pos < len(kids):
+            stack[-1] = (node, kids, pos + 1)
+            child = kids[pos]
+            cid = id(child)
+            if cid in measured:
+                continue
+            if cid in entered:
+                loc = _format(_path_of(node, parent))
+                return [f"{fname}:{_line(child)}: {loc}: an alias refers to a node that "
+                        "contains it (a cycle)"]  # fmt: skip
+            parent[cid] = node
+            if not isinstance(child, collections):
+                measured[cid] = (1, 1)
+                continue
+            entered.add(cid)
+            enter(child)
+            stack.append((child, _kids(child), 0))
             continue
         stack.pop()
-        kids = [id(c) for c, _ in _children(node, ())]
-        size[id(node)] = 1 + sum(size[k] for k in kids)
-        depth[id(node)] = 1 + max((depth[k] for k in kids), default=0)
-        colour[id(node)] = black
-        if size[id(node)] > MAX_NODES:
+        size, depth = 1, 1
+        for k in kids:
+            ks, kd = measured[id(k)]
+            size += ks
+            depth = max(depth, kd + 1)
+        measured[id(node)] = (size, depth)
+        if size > MAX_NODES:
             return [f"{fname}:{_line(node)}: with its aliases expanded the document has "
                     f"more than {MAX_NODES} nodes; an experiment needs far fewer"]  # fmt: skip
-        if depth[id(node)] > MAX_DEPTH:
+        if depth > MAX_DEPTH:
             return [f"{fname}:{_line(node)}: nested more than {MAX_DEPTH} levels deep; an "
                     "experiment nests about 7"]  # fmt: skip
+    problems = [
+        f"{fname}:{_line(k)}: {_format((*_path_of(m, parent), str(k.value)))}: duplicate key"
+        for m, k in duplicates[:MAX_LISTED]
+    ]
+    if len(duplicates) > MAX_LISTED:
+        problems.append(f"{fname}: and {len(duplicates) - MAX_LISTED} more duplicate keys")
     return problems
-
-
-def _duplicates(node: yaml.Node, loc: Loc, problems: list[str], fname: str) -> None:
-    if not isinstance(node, yaml.MappingNode):
-        return
-    seen: set[str] = set()
-    for k, _ in node.value:
-        key = str(getattr(k, "value", k))
-        if key in seen:
-            problems.append(f"{fname}:{_line(k)}: {_format((*loc, key))}: duplicate key")
-        seen.add(key)
 
 
 def load_document(path: Path) -> tuple[Any, yaml.Node | None]:
@@ -149,6 +203,9 @@ def load_document(path: Path) -> tuple[Any, yaml.Node | None]:
         raise YamlInputError([f"{fname}: larger than {MAX_FILE_BYTES} bytes"])
     loader = _Loader(text)
     try:
+        problems = prescan(text, fname)
+        if problems:
+            raise YamlInputError(problems)
         node = loader.get_single_node()
         if node is None:
             return None, None
