@@ -86,6 +86,11 @@ def _path_of(node: yaml.Node, parent: dict[int, yaml.Node | None]) -> Loc:
     return tuple(reversed(loc))
 
 
+def _event_line(ev: yaml.Event) -> int:
+    mark = ev.start_mark
+    return int(mark.line) + 1 if mark is not None else 1
+
+
 def prescan(text: str, fname: str) -> list[str]:
     """Return the problems a stream of parser events shows at once: depth and node count.
 
@@ -101,15 +106,14 @@ def prescan(text: str, fname: str) -> list[str]:
                 depth += 1
                 count += 1
                 if depth > MAX_DEPTH:
-                    line = ev.start_mark.line + 1
-                    return [f"{fname}:{line}: nested more than {MAX_DEPTH} levels deep; an "
+                    return [f"{fname}:{_event_line(ev)}: nested more than {MAX_DEPTH} levels deep; an "
                             "experiment nests about 7"]  # fmt: skip
             elif isinstance(ev, yaml.CollectionEndEvent):
                 depth -= 1
             elif isinstance(ev, yaml.ScalarEvent | yaml.AliasEvent):
                 count += 1
             if count > MAX_NODES:
-                return [f"{fname}:{ev.start_mark.line + 1}: more than {MAX_NODES} nodes; an "
+                return [f"{fname}:{_event_line(ev)}: more than {MAX_NODES} nodes; an "
                         "experiment needs far fewer"]  # fmt: skip
     finally:
         loader.dispose()

@@ -76,8 +76,9 @@ def hostile(kind: str, size: int = 1_000_000) -> str:
 def measure(path: Path, repeat: int = 3) -> dict[str, float]:
     runs = []
     for _ in range(repeat):
-        out = subprocess.run([sys.executable, "-c", CHILD, str(path)], cwd=ROOT, capture_output=True,
-                             text=True, check=True, env={"PYTHONPATH": str(ROOT)})  # fmt: skip
+        out = subprocess.run([sys.executable, "-c", CHILD, str(path)], cwd=ROOT,
+                             capture_output=True, text=True, check=True,
+                             env={"PYTHONPATH": str(ROOT)})  # fmt: skip
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
     return {"code": runs[0]["code"], "ms": statistics.median(r["ms"] for r in runs),
             "rss_mb": max(r["rss_mb"] for r in runs)}  # fmt: skip
@@ -100,7 +101,8 @@ def main() -> int:
             rows.append(f"| {name} | {len(text.encode()) / 1e6:.2f} MB | exit {r['code']} | "
                         f"{r['ms']:.0f} ms | {r['rss_mb']:.0f} MB |")  # fmt: skip
     text = "\n".join([
-        f"Validation at the limits; CPU {cpu_model()}; median of 3 fresh processes, time after imports.",
+        f"Validation at the limits; CPU {cpu_model()}; median of 3 fresh processes, "
+        "time after imports.",
         "", "| file | size | result | validate | peak memory |", "|---|---|---|---|---|", *rows, "",
     ])  # fmt: skip
     out = Path(args.out)
