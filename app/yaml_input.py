@@ -106,8 +106,8 @@ def prescan(text: str, fname: str) -> list[str]:
                 depth += 1
                 count += 1
                 if depth > MAX_DEPTH:
-                    return [f"{fname}:{_event_line(ev)}: nested more than {MAX_DEPTH} levels deep; an "
-                            "experiment nests about 7"]  # fmt: skip
+                    return [f"{fname}:{_event_line(ev)}: nested more than {MAX_DEPTH} levels "
+                            "deep; an experiment nests about 7"]  # fmt: skip
             elif isinstance(ev, yaml.CollectionEndEvent):
                 depth -= 1
             elif isinstance(ev, yaml.ScalarEvent | yaml.AliasEvent):
