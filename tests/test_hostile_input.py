@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -384,3 +385,38 @@ def test_mutated_argument_lists_end_with_0_or_2(tmp_path: Path, data: st.DataObj
     event(f"{argv[0] if argv else '(none)'} exit {code}")
     assert code in (0, 2), (argv, err)
     assert "Traceback" not in err
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("precision", ["fp32", "fp64"])
+def test_a_scene_with_the_most_surfaces_renders(tmp_path: Path, precision: str) -> None:
+    """The surface bound is one the shader holds: MAX_SURFACES spheres compile and draw."""
+    from app.config import MAX_SURFACES, build_experiment
+    from stimuli.gl.context import headless_context
+    from stimuli.gl.renderer import GLRenderer
+    from stimuli.reference import render_gbuffer
+
+    doc = copy.deepcopy(BASE)
+    doc["scenes"][0]["surfaces"] = [
+        {
+            "type": "sphere",
+            "radius_px": 60,
+            "translate_px": [-700 + 200 * (k % 8), 250 - 500 * (k // 8), 2400],
+        }
+        for k in range(MAX_SURFACES)
+    ]
+    doc["probes"] = []
+    path = tmp_path / "most.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    exp, _ = build_experiment(path, resolve=False)
+    scene = exp.scenes["egg"]
+    assert len(scene.surfaces) == MAX_SURFACES
+    context = headless_context()
+    try:
+        g = GLRenderer(context.ctx).gbuffer(scene, exp.camera, precision=precision)
+    finally:
+        context.release()
+    ref = render_gbuffer(scene, exp.camera)
+    # only silhouette pixels (grazing rays) may be classified differently in float32
+    assert (g.full("surface") == ref.full("surface")).mean() > 0.9999
+    assert set(np.unique(ref.full("surface"))) == {-1, *range(MAX_SURFACES)}
