@@ -411,7 +411,10 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     ]  # fmt: skip
     # a fresh simulated session each time: the demo owns its output folder
     for path in (csv_path, csv_path.with_suffix(".json")):
-        path.unlink(missing_ok=True)
+        try:
+            path.unlink(missing_ok=True)
+        except OSError as exc:
+            raise UsageError(f"--out {base}: cannot use it: {exc.strerror or exc}") from None
     quiet = io.StringIO()
     for step in steps:
         print(f"quadprobe {' '.join(step)}", file=err)

@@ -420,3 +420,21 @@ def test_a_scene_with_the_most_surfaces_renders(tmp_path: Path, precision: str) 
     # only silhouette pixels (grazing rays) may be classified differently in float32
     assert (g.full("surface") == ref.full("surface")).mean() > 0.9999
     assert set(np.unique(ref.full("surface"))) == {-1, *range(MAX_SURFACES)}
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [(["demo", "--out", "{file}"], "cannot use it: Not a directory"),
+     (["simulate", str(DEMO), "--participant", "P01", "--no-draw", "--out-dir", "{file}/x"],
+      "cannot create the output folder"),
+     (["probes", str(DEMO), "--out", "/dev/full"], "No space left on device"),
+     (["analyze", "{tmp}", "--out", "{tmp}/a"], "is a folder, not a trial CSV")],
+)  # fmt: skip
+def test_outputs_that_cannot_be_written_are_one_line(
+    tmp_path: Path, argv: list[str], message: str
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code, _, err = run(*[a.format(file=blocker, tmp=tmp_path) for a in argv])
+    assert code == 2 and message in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1
