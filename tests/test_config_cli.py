@@ -16,7 +16,7 @@ from PIL import Image
 from app.config import build_experiment
 from app.probe_table import PROBE_COLUMNS
 from app.schemas import SCHEMA_DIR, experiment_schema, render
-from tests.cli_run import run
+from tests.cli_run import edited_demo, run
 
 ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = sorted((ROOT / "experiments").glob("*.yaml"))
@@ -54,18 +54,10 @@ def test_general_surface_reports_its_class(tmp_path: Path) -> None:
         """),
         "  ",
     )
-    p = _edit(tmp_path, "  - id: saddle\n", scene + "  - id: saddle\n")
+    p = edited_demo(tmp_path, "  - id: saddle\n", scene + "  - id: saddle\n")
     code, out, err = run("validate", str(p))
     assert code == 0, err
     assert "scene quadric: general (classified as ellipsoid, semi-axes" in out
-
-
-def _edit(tmp_path: Path, old: str, new: str) -> Path:
-    text = DEMO.read_text()
-    assert old in text, old
-    p = tmp_path / "bad.yaml"
-    p.write_text(text.replace(old, new, 1))
-    return p
 
 
 BROKEN = [
@@ -113,7 +105,7 @@ BROKEN = [
 
 @pytest.mark.parametrize(("old", "new", "message"), BROKEN, ids=[m for _, _, m in BROKEN])
 def test_broken_experiment_files(tmp_path: Path, old: str, new: str, message: str) -> None:
-    path = _edit(tmp_path, old, new)
+    path = edited_demo(tmp_path, old, new)
     code, _out, err = run("validate", str(path))
     assert code == 2
     assert message in err, err
@@ -123,7 +115,7 @@ def test_broken_experiment_files(tmp_path: Path, old: str, new: str, message: st
 
 
 def test_orientation_probe_that_faces_away_is_named(tmp_path: Path) -> None:
-    path = _edit(tmp_path, "  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}",
+    path = edited_demo(tmp_path, "  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}",
                  "  - {id: A, scene: saddle, normal: {slant_deg: 85, tilt_deg: 0}}")  # fmt: skip
     code, _, err = run("validate", str(path))
     assert code == 2
@@ -230,7 +222,7 @@ def test_unwritable_output_is_a_clear_error(tmp_path: Path) -> None:
 )
 def test_bad_calibration_tables(tmp_path: Path, table: str, message: str) -> None:
     (tmp_path / "display.csv").write_text(table)
-    path = _edit(
+    path = edited_demo(
         tmp_path, "  calibration: {eotf: sRGB}", "  calibration: {eotf: lut, lut_csv: display.csv}"
     )
     code, _, err = run("validate", str(path))
@@ -242,7 +234,7 @@ def test_measured_calibration_table_is_used(tmp_path: Path) -> None:
     codes = np.arange(0, 256, 5)
     rows = "\n".join(f"{int(c)},{float(0.3 + 99.7 * (c / 255) ** 2.3)!r}" for c in codes)
     (tmp_path / "display.csv").write_text("# code, cd/m^2\n" + rows + "\n")
-    path = _edit(
+    path = edited_demo(
         tmp_path, "  calibration: {eotf: sRGB}", "  calibration: {eotf: lut, lut_csv: display.csv}"
     )
     code, out, err = run("validate", str(path))

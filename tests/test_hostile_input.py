@@ -22,21 +22,13 @@ from hypothesis import strategies as st
 
 from app.config import MAX_PROBES, MAX_SESSION_S, MAX_TRIALS
 from app.yaml_input import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
-from tests.cli_run import run
+from tests.cli_run import edited_demo, run
 
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = ROOT / "experiments" / "demo.yaml"
 #: A hang detector, not a speed target: a refusal that took this long walked the expanded
 #: document (minutes) instead of refusing it (milliseconds; the README's benchmark line).
 HANG_S = 20.0
-
-
-def _edit(tmp_path: Path, old: str, new: str) -> Path:
-    text = DEMO.read_text()
-    assert old in text, old
-    p = tmp_path / "bad.yaml"
-    p.write_text(text.replace(old, new, 1))
-    return p
 
 
 def _refused(path: Path, message: str) -> str:
@@ -101,11 +93,11 @@ FORMULAS = [
 )
 def test_non_finite_booleans_and_out_of_bounds_are_refused_with_the_key(tmp_path: Path, old: str, new: str,
                                                                          message: str) -> None:  # fmt: skip
-    _refused(_edit(tmp_path, old, new), message)
+    _refused(edited_demo(tmp_path, old, new), message)
 
 
 def test_too_many_trials_are_refused_before_the_schedule(tmp_path: Path) -> None:
-    path = _edit(tmp_path, PROBE_A, "  - {id: A, scene: egg, grid: {spacing_px: 20}}")
+    path = edited_demo(tmp_path, PROBE_A, "  - {id: A, scene: egg, grid: {spacing_px: 20}}")
     path.write_text(
         path.read_text().replace("design: {repetitions: 2,", "design: {repetitions: 400,")
     )
@@ -114,14 +106,14 @@ def test_too_many_trials_are_refused_before_the_schedule(tmp_path: Path) -> None
 
 
 def test_a_session_longer_than_a_day_is_refused_before_any_work(tmp_path: Path) -> None:
-    path = _edit(tmp_path, "design: {repetitions: 2,", "design: {repetitions: 2000,")
+    path = edited_demo(tmp_path, "design: {repetitions: 2,", "design: {repetitions: 2000,")
     path.write_text(path.read_text().replace("  probe: {blink_hz: 2.0, radius_px: 3}",
                                              "  blank_s: 30\n  probe: {blink_hz: 2.0, radius_px: 3}"))  # fmt: skip
     _refused(path, f"a session lasts at most {MAX_SESSION_S / 3600:g} h")
 
 
 def test_yaml_12_floats_are_numbers(tmp_path: Path) -> None:
-    path = _edit(tmp_path, "  gauge: {radius_px: 30}", "  gauge: {radius_px: 3e1}")
+    path = edited_demo(tmp_path, "  gauge: {radius_px: 30}", "  gauge: {radius_px: 3e1}")
     code, _out, err = run("validate", str(path))
     assert code == 0, err
     from app.config import build_experiment
@@ -134,13 +126,13 @@ def test_yaml_12_floats_are_numbers(tmp_path: Path) -> None:
 def test_ids_that_a_spreadsheet_would_run_are_refused(tmp_path: Path, key: str, bad: str) -> None:
     quoted = yaml.safe_dump(bad, default_style='"').strip()
     if key == "probe":
-        path = _edit(tmp_path, "{id: centre, scene: egg", f"{{id: {quoted}, scene: egg")
+        path = edited_demo(tmp_path, "{id: centre, scene: egg", f"{{id: {quoted}, scene: egg")
         where = "probes[0].id"
     elif key == "scene":
-        path = _edit(tmp_path, "  - id: egg", f"  - id: {quoted}")
+        path = edited_demo(tmp_path, "  - id: egg", f"  - id: {quoted}")
         where = "scenes[0].id"
     else:
-        path = _edit(tmp_path, "name: demo", f"name: {quoted}")
+        path = edited_demo(tmp_path, "name: demo", f"name: {quoted}")
         where = "name"
     _refused(path, f"{where}: String should match pattern")
 
