@@ -247,15 +247,22 @@ def _session(
 ) -> int:
     """Plan, lock, start and run a session; print how it ended and what is safe."""
     from app.recording import RecordingError
-    from app.runner import SessionSetupError, decide_start, plan_session, run_session
+    from app.runner import (
+        SessionSetupError,
+        decide_start,
+        plan_session,
+        run_session,
+        session_path,
+    )
     from app.session_lock import SessionLock
 
+    where = {"participant": args.participant, "session": args.session, "out_dir": args.out_dir}
     try:
-        plan = plan_session(
-            Path(args.experiment), participant=args.participant, session=args.session,
-            out_dir=args.out_dir,
-        )  # fmt: skip
-        with SessionLock(plan.csv_path):
+        # lock first (from the file's name alone), so a second process stops before any work
+        with SessionLock(session_path(Path(args.experiment), **where)) as lock:
+            plan = plan_session(Path(args.experiment), **where)
+            if plan.csv_path != lock.csv_path:
+                raise SessionSetupError(f"{args.experiment} changed while it was being read")
             state = decide_start(plan, resume=args.resume)
             outcome = run_session(
                 plan, state, make_window, describe, notify=lambda line: print(line, file=err)

@@ -31,7 +31,7 @@ from types import FrameType
 from typing import Any
 
 from app import __version__
-from app.config import Experiment, ResolvedProbe, build_experiment
+from app.config import Experiment, ResolvedProbe, build_experiment, parse_experiment
 from app.identity import trial_fingerprint
 from app.recording import (
     DiskFullError,
@@ -87,6 +87,19 @@ def versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+def session_path(source: Path, *, participant: str, session: int, out_dir: str | None) -> Path:
+    """Return the CSV of a session from the experiment's name alone (no probe is resolved yet).
+
+    Cheap, so the session can be locked before the work of planning it.
+    """
+    model, _ = parse_experiment(source)
+    directory = Path(out_dir) if out_dir else Path(model.output.dir)
+    try:
+        return session_csv_path(directory, model.name, participant, session)
+    except RecordingError as exc:
+        raise SessionSetupError(str(exc)) from None
 
 
 def plan_session(
