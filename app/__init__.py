@@ -1,3 +1,3 @@
-"""quadprobe's runner: configuration, command line, and (later) sessions and analysis."""
+"""quadprobe's runner: configuration, sessions, recording, analysis, previews, benchmark, CLI."""
 
 __version__ = "0.1.0"

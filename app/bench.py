@@ -6,7 +6,7 @@ One command, one directory of results (default ``bench-output/``):
   against the float64 reference over every pixel (max and p99 normal error, max relative t
   error, hit/miss mismatches), the error against mpmath at sampled pixels, and the mean
   luminance error against a supersampled float64 image;
-* ``stiff.csv``: every stiff case of DESIGN section 4 under every method, against mpmath;
+* ``stiff.csv``: every stiff case of docs/design.md section 4 under every method, against mpmath;
 * ``scaling.csv``, ``leaveout.csv``: render time against resolution; what specialisation and
   bounds culling save;
 * ``summary.md``, ``readme.md`` (the README's section), ``machine.json``, and the plots
@@ -154,7 +154,7 @@ def _case(name: str) -> Case:
 
 
 def bench_scenes() -> list[BenchScene]:
-    """Return the scenes of the study: ordinary, textured and stiff (DESIGN 4)."""
+    """Return the scenes of the study: ordinary, textured and stiff (docs/design.md section 4)."""
     small = {"semi_axes": [100, 90, 80], "rotate_deg": [("z", 30)], "translate": [0, 0, 2400]}
     egg = {
         "semi_axes": [240, 180, 150],
@@ -930,7 +930,7 @@ def write_report(
               "![luminance error against time](luminance_vs_time.png)", "", *legend]  # fmt: skip
     for scene in scenes:
         lines += [f"## {heading(scene)}", "", *scene_table(rows, scene)]
-    lines += ["## Stiff cases (DESIGN section 4)", "", *case_legend, *stiff_matrix(stiff)]
+    lines += ["## Stiff cases (docs/design.md section 4)", "", *case_legend, *stiff_matrix(stiff)]
     lines += ["## One case per surface type", "", *case_legend, *stiff_matrix(types)]
     lines += ["## Scaling", "", "![scaling](scaling.png)", "", *scaling_table(scale, exps)]
     lines += ["## Leave-out (GLSL float32, display image)", "", *leave_out_table(leave)]
@@ -943,7 +943,12 @@ def write_report(
               f"![error against time]({image_prefix}error_vs_time.png)", "", *legend]  # fmt: skip
     for scene in headline:
         readme += [f"**{heading(scene)}**", "", *scene_table(rows, scene)]
-    readme += ["**Stiff cases** (DESIGN section 4):", "", *case_legend, *stiff_matrix(stiff)]
+    readme += [
+        "**Stiff cases** (docs/design.md section 4):",
+        "",
+        *case_legend,
+        *stiff_matrix(stiff),
+    ]
     readme += ["**One case per surface type:**", "", *stiff_matrix(types)]
     readme += [f"**Scaling** ([plot]({image_prefix}scaling.png)): the egg at the same angular "
                "size on each screen.", "", *scaling_table(scale, exps)]  # fmt: skip

@@ -1,4 +1,4 @@
-"""The ``quadprobe`` command line: wiring only (DESIGN section 5).
+"""The ``quadprobe`` command line: wiring only (docs/design.md section 5).
 
 Exit codes: 0 success; 2 bad input (one line per problem, no traceback); 1 internal failure.
 """

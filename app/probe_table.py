@@ -1,4 +1,4 @@
-"""The probes table (DESIGN section 5): one row per resolved probe, full float64 precision."""
+"""The probes table (docs/design.md section 5): one row per resolved probe, in full precision."""
 
 from __future__ import annotations
 

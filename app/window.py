@@ -1,9 +1,13 @@
-"""Session windows. `HeadlessWindow`: the same protocol as the lab display, off screen.
+"""Session windows: the lab display (`PygletWindow`) and its headless twin (`HeadlessWindow`).
 
-It keeps a virtual clock that advances one refresh interval per frame (so a simulated session
-runs much faster than real time while the session still counts frames), prepares each scene's
-stimulus with the GLSL renderer when one is given, and takes its input from an event source:
-a callable that sees each frame, such as the simulated observer's driver, or a queue.
+Both follow `app.session.SessionWindow` and compose frames the same way (`FrameComposer`: the
+stimulus rendered off screen before onset, blitted, with the probe, the gauge or a text page
+drawn over it through the display's LUT). The lab window is a pyglet window with vsync whose
+refresh is measured at start; its keys and mouse drags become session events. The headless
+window keeps a virtual clock that advances one refresh interval per frame (so a simulated
+session runs faster than real time while still counting frames), draws off screen when given a
+composer, and takes its input from an event source: a callable that sees each frame, such as
+the simulated observer's driver, or a queue.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Named surfaces for the tests and the benchmark: one per type, and the stiff cases of DESIGN 4."""
+"""Named surfaces for the tests and the benchmark: one per type, and the stiff cases of docs/design.md section 4."""
 
 from __future__ import annotations
 

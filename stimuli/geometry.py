@@ -7,7 +7,7 @@ whose columns are the local axes (u, v, w), and the local equation
 
 with A diagonal for the named types. The homogeneous 4x4 Q of Eq. 1 (in the eye frame) follows
 from it; it is never what the kernel evaluates, because a translated Q loses the geometry to
-rounding (DESIGN section 4). A `general` quadric, given by the coefficients of Eq. 1, is
+rounding (docs/design.md section 4). A `general` quadric, given by the coefficients of Eq. 1, is
 classified and reduced to the same form.
 """
 
@@ -229,7 +229,7 @@ def _cos_sin_deg(angle: float) -> tuple[float, float]:
 
 
 def axis_rotation(axis: str, angle_deg: float) -> FloatArray:
-    """Return the 3x3 rotation about an eye-frame axis (DESIGN section 3's Rx, Ry, Rz)."""
+    """Return the 3x3 rotation about an eye-frame axis (docs/design.md section 3's Rx, Ry, Rz)."""
     c, s = _cos_sin_deg(angle_deg)
     if axis == "x":
         return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
@@ -330,7 +330,7 @@ def canonical_coefficients(
 ) -> tuple[FloatArray, FloatArray, float]:
     """Return (lam, g, k): the diagonal of A, the linear half-coefficients and the constant.
 
-    The canonical equations are those of DESIGN section 3, in pixel units, with the constant
+    The canonical equations are those of docs/design.md section 3, in pixel units, with the constant
     -1 of the paper (a44 = -1) for the central types and 0 for cones and paraboloids.
     """
     g = np.zeros(3)
@@ -394,8 +394,8 @@ def make_surface(
     """Return a named quadric: canonical shape, rotated about its centre, then translated.
 
     A canonical point u goes to x = R_n ... R_1 u + T, so Q = M^-T Q_local M^-1 with
-    M = [[R, T], [0, 1]] (DESIGN section 3); the paper's Eq. 3-4 rotation by theta about z is
-    ``rotate_deg=[("z", -theta)]``.
+    M = [[R, T], [0, 1]] (docs/design.md section 3); the paper's Eq. 3-4 rotation by theta
+    about z is ``rotate_deg=[("z", -theta)]``.
     """
     lam, g, k = canonical_coefficients(kind, semi_axes, depth_scale)
     T = np.array(translate, dtype=np.float64)

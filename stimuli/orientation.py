@@ -1,4 +1,6 @@
-"""Surface orientation: visible-side normals and slant/tilt in both conventions (DESIGN 3).
+"""Surface orientation: visible-side normals, slant and tilt in both conventions.
+
+Conventions: docs/design.md section 3.
 
 *view* convention (names without suffix): slant is the angle between the normal n and the
 direction e = -x/|x| towards the eye, in [0, 90]; tilt is the screen direction in which the
@@ -19,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
-#: Below this slant the tilt is undefined and reported as NaN (DESIGN section 3).
+#: Below this slant the tilt is undefined and reported as NaN (docs/design.md section 3).
 TILT_UNDEFINED_BELOW_DEG = 1e-9
 
 

@@ -6,7 +6,7 @@ columns come from. The per-pixel functions (`ray_direction`, `ray_origin`,
 mirrored by the shader with the same names, step comments and order of operations. A float32
 mode runs the same algorithm in float32 for error studies.
 
-The robust method (DESIGN section 4):
+The robust method (docs/design.md section 4):
 
 1. On the CPU, in float64, each quadric is re-expressed in its local frame about a point x1 near
    it (the centre of its extent box, or the eye when the eye is close to or inside it):
@@ -255,7 +255,7 @@ def prepare_surface(q: Quadric, camera: Camera) -> PreparedSurface:
 
 
 # --------------------------------------------------------------------------------------------
-# Per-pixel kernel (mirrored by stimuli/shaders/*.glsl)
+# Per-pixel kernel (mirrored by stimuli/shaders/quadric.frag)
 # --------------------------------------------------------------------------------------------
 
 
@@ -535,7 +535,7 @@ def intersect_textbook(
 
 @dataclass(frozen=True)
 class GBuffer:
-    """Per-pixel geometry and luminance (DESIGN section 5), held over the traced window.
+    """Per-pixel geometry and luminance (docs/design.md section 5), held over the traced window.
 
     Only the rectangle ``window = (i_lo, i_hi, j_lo, j_hi)`` that the scene's surfaces can cover
     is traced and stored; every pixel outside it is a miss with the background luminance.

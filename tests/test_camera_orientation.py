@@ -1,4 +1,4 @@
-"""The viewing geometry (DESIGN section 3) and slant/tilt in both conventions."""
+"""The viewing geometry (docs/design.md section 3) and slant/tilt in both conventions."""
 
 from __future__ import annotations
 

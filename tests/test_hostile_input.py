@@ -314,7 +314,7 @@ def _small_enough_to_simulate(path: Path) -> bool:
     return trials > 0 and frames < 20_000
 
 
-FUZZ = settings(deadline=HANG_S * 1000, derandomize=True,
+FUZZ = settings(deadline=HANG_S * 1000,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])  # fmt: skip
 
 

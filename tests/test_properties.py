@@ -71,7 +71,9 @@ def surfaces(draw):
     return kind, spec
 
 
-CLIP_EDGE_PX = 1e-3  # DESIGN: hit/miss may differ within 1e-3 px of a silhouette or clip edge
+CLIP_EDGE_PX = (
+    1e-3  # docs/design.md: hit/miss may differ within 1e-3 px of a silhouette or clip edge
+)
 
 
 def _near_clip_plane(q) -> np.ndarray:

@@ -9,6 +9,8 @@ breaks.
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 
@@ -25,7 +27,7 @@ ANGLE_TOL_DEG = 1e-6
 
 @pytest.mark.parametrize("case", ALL_CASES, ids=lambda c: c.name)
 def test_reference_matches_mpmath(case: Case) -> None:
-    rng = np.random.default_rng(abs(hash(case.name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(case.name.encode()))  # hash() is salted per process
     px, py = sample_pixels(case, rng)
     tracer = SceneTracer(Scene(case.name, (SceneSurface(case.quadric()),)), case.camera)
     hits = tracer.trace(px, py, shading=False)
