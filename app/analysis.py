@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from app.config import ConfigError, Experiment, build_experiment
 from app.gauge import normal_outline
+from app.markdown import markdown_table
 from app.recording import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
 from stimuli.camera import Camera
 from stimuli.orientation import angle_between_deg
@@ -656,10 +657,8 @@ def _fmt(x: Any) -> str:
 
 
 def _md_table(df: pd.DataFrame, cols: list[str]) -> list[str]:
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for _, r in df.iterrows():
-        lines.append("| " + " | ".join(_fmt(r[c]) for c in cols) + " |")
-    return [*lines, ""]
+    rows = [[_fmt(r[c]) for c in cols] for _, r in df.iterrows()]
+    return markdown_table(cols, rows, left_columns=len(cols))
 
 
 def _safe(name: str) -> str:

@@ -33,25 +33,27 @@ import statistics
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from importlib import metadata
 from pathlib import Path
 from typing import Any, Literal, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
 
+from app import library_versions
+from app.markdown import markdown_table
 from app.progress import Progress
 from stimuli import truth
 from stimuli.camera import Camera
 from stimuli.cases import LAB, STIFF_CASES, TYPE_CASES, Case, sample_gbuffer_pixels
 from stimuli.colour import DisplayEncoding
+from stimuli.comparison import GBufferErrors, array_errors, summarise_errors
 from stimuli.geometry import make_surface
 from stimuli.gl.context import GLContext, headless_context
 from stimuli.gl.mesh import MeshDrawing, MeshError, MeshStyle, tessellate
 from stimuli.gl.precision import choose_precision
 from stimuli.gl.renderer import GLRenderer
 from stimuli.orientation import angle_between_deg
-from stimuli.reference import GBuffer, SceneTracer, render_gbuffer
+from stimuli.reference import GBuffer, Precision, SceneTracer, render_gbuffer
 from stimuli.scene import Material, Scene, SceneSurface, Texture
 
 #: Columns of bench.csv, in order.
@@ -237,31 +239,9 @@ class FullArrays:
         return cls(g.full("hit"), g.full("t"), g.full("normal"), g.full("luminance"))  # type: ignore[arg-type]
 
 
-@dataclass(frozen=True)
-class Errors:
-    normal_max: float
-    normal_p99: float
-    t_rel_max: float
-    mismatch: int
-
-
-def _summarise(ang: NDArray[np.float64], trel: NDArray[np.float64], mismatch: int) -> Errors:
-    ang = ang[np.isfinite(ang)]
-    trel = trel[np.isfinite(trel)]
-    return Errors(
-        normal_max=float(ang.max()) if ang.size else 0.0,
-        normal_p99=float(np.percentile(ang, 99)) if ang.size else 0.0,
-        t_rel_max=float(trel.max()) if trel.size else 0.0,
-        mismatch=mismatch,
-    )
-
-
-def compare_full(got: FullArrays, ref: FullArrays) -> Errors:
+def compare_full(got: FullArrays, ref: FullArrays) -> GBufferErrors:
     """Return the errors of a G-buffer against the reference's, over every pixel."""
-    both = got.hit & ref.hit
-    ang = angle_between_deg(got.normal[both], ref.normal[both])
-    trel = np.abs(got.t[both] / ref.t[both] - 1.0)
-    return _summarise(ang, trel, int(np.count_nonzero(got.hit != ref.hit)))
+    return array_errors(got.hit, got.t, got.normal, ref.hit, ref.t, ref.normal)
 
 
 class TruthSamples:
@@ -284,7 +264,7 @@ class TruthSamples:
 
     def errors(
         self, hit: NDArray[np.bool_], t: NDArray[np.float64], normal: NDArray[np.float64]
-    ) -> Errors:
+    ) -> GBufferErrors:
         """Return the errors of per-sample (hit, t, normal) against mpmath; wrong = mismatch."""
         angs, trels, wrong = [], [], 0
         for m, th in enumerate(self.hits):
@@ -297,9 +277,9 @@ class TruthSamples:
             n = normal[m]
             if not np.isnan(th.normal[0]) and np.all(np.isfinite(n)):
                 angs.append(float(angle_between_deg(n, th.normal)))
-        return _summarise(np.array(angs), np.array(trels), wrong)
+        return summarise_errors(np.array(angs), np.array(trels), wrong)
 
-    def errors_of(self, full: FullArrays) -> Errors:
+    def errors_of(self, full: FullArrays) -> GBufferErrors:
         """Return the errors of a whole-screen G-buffer at the sampled pixel centres."""
         i = (self.px - 0.5).astype(int)
         j = (self.py - 0.5).astype(int)
@@ -336,7 +316,7 @@ class Bench:
                 self._fbos[key] = self.context.ctx.simple_framebuffer(key, components=4)
         return self._fbos[key]
 
-    def precision(self, method: Method, scene: Scene, camera: Camera) -> Literal["fp32", "fp64"]:
+    def precision(self, method: Method, scene: Scene, camera: Camera) -> Precision:
         if method.precision == "auto":
             return choose_precision(scene, camera)[0]
         return method.precision
@@ -348,7 +328,7 @@ class Bench:
         scene = replace(scene, antialias=method.aa)
         nan = math.nan
         if method.family == "numpy":
-            prec: Literal["fp32", "fp64"] = "fp64" if method.precision == "fp64" else "fp32"
+            prec: Precision = "fp64" if method.precision == "fp64" else "fp32"
 
             def numpy_once() -> GBuffer:
                 return render_gbuffer(scene, camera, precision=prec, method=method.solve)
@@ -405,8 +385,8 @@ def _row(
     repeat: int,
     ms: tuple[float, float],
     truth_name: str,
-    full: Errors | None,
-    sampled: Errors | None,
+    full: GBufferErrors | None,
+    sampled: GBufferErrors | None,
     n_samples: int,
     lum_err: float,
 ) -> dict[str, Any]:
@@ -423,14 +403,14 @@ def _row(
         "ms_median": ms[0],
         "ms_min": ms[1],
         "truth": truth_name,
-        "normal_err_max_deg": full.normal_max if full else nan,
-        "normal_err_p99_deg": full.normal_p99 if full else nan,
+        "normal_err_max_deg": full.normal_max_deg if full else nan,
+        "normal_err_p99_deg": full.normal_p99_deg if full else nan,
         "t_rel_err_max": full.t_rel_max if full else nan,
-        "hit_mismatch": full.mismatch if full else -1,
+        "hit_mismatch": full.hit_mismatch if full else -1,
         "mpmath_pixels": n_samples,
-        "mpmath_normal_err_max_deg": sampled.normal_max if sampled else nan,
+        "mpmath_normal_err_max_deg": sampled.normal_max_deg if sampled else nan,
         "mpmath_t_rel_err_max": sampled.t_rel_max if sampled else nan,
-        "mpmath_wrong": sampled.mismatch if sampled else -1,
+        "mpmath_wrong": sampled.hit_mismatch if sampled else -1,
         "lum_err_mean": lum_err,
     }
 
@@ -498,7 +478,7 @@ def case_table(bench: Bench, cases: Sequence[Case], progress: Progress) -> list[
         methods = [*RAY_METHODS, Method("mesh-uv-64", "mesh", mesh=("uv", 64))]
         for method in methods:
             status = ""
-            err: Errors | None = None
+            err: GBufferErrors | None = None
             if method.family == "numpy":
                 tracer = SceneTracer(
                     scene,
@@ -517,10 +497,10 @@ def case_table(bench: Bench, cases: Sequence[Case], progress: Progress) -> list[
                     status = f"not applicable: {exc}"
             if err is not None:
                 failures = []
-                if err.mismatch:
-                    failures.append(f"{err.mismatch} wrong hit/miss")
-                if err.normal_max > FAIL_NORMAL_DEG:
-                    failures.append(f"normal error {err.normal_max:.2g} deg")
+                if err.hit_mismatch:
+                    failures.append(f"{err.hit_mismatch} wrong hit/miss")
+                if err.normal_max_deg > FAIL_NORMAL_DEG:
+                    failures.append(f"normal error {err.normal_max_deg:.2g} deg")
                 status = "FAIL: " + ", ".join(failures) if failures else "ok"
             nan = math.nan
             rows.append(
@@ -528,10 +508,10 @@ def case_table(bench: Bench, cases: Sequence[Case], progress: Progress) -> list[
                     "case": case.name,
                     "method": method.name,
                     "pixels": len(samples.px),
-                    "normal_err_max_deg": err.normal_max if err else nan,
+                    "normal_err_max_deg": err.normal_max_deg if err else nan,
                     "t_rel_err_max": err.t_rel_max if err else nan,
-                    "wrong_hit_miss": err.mismatch if err else -1,
-                    "hit_miss_correct": (err.mismatch == 0) if err else None,
+                    "wrong_hit_miss": err.hit_mismatch if err else -1,
+                    "hit_miss_correct": (err.hit_mismatch == 0) if err else None,
                     "status": status,
                 }
             )
@@ -661,12 +641,9 @@ def cpu_model() -> str:
 
 def machine_facts(context: GLContext | None) -> dict[str, Any]:
     """Return where the figures come from: CPU, cores, GL renderer and version, libraries."""
-    libs = {}
-    for name in ("quadprobe", "numpy", "moderngl", "mpmath", "pandas", "matplotlib", "pyglet"):
-        try:
-            libs[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            libs[name] = "not installed"
+    libs = library_versions(
+        ("quadprobe", "numpy", "moderngl", "mpmath", "pandas", "matplotlib", "pyglet")
+    )
     facts: dict[str, Any] = {
         "cpu": cpu_model(),
         "cpus": os.cpu_count(),
@@ -812,16 +789,6 @@ def _g(x: float, digits: int = 2) -> str:
     return f"{x:.{digits}g}" if abs(x) < 1e-3 or abs(x) >= 1e4 else f"{x:.{digits + 1}g}"
 
 
-def _table(head: list[str], body: list[list[str]], align: str = "r") -> list[str]:
-    lines = [
-        "| " + " | ".join(head) + " |",
-        "|---|" + f"{'---:' if align == 'r' else '---'}|" * (len(head) - 1),
-    ]
-    lines += ["| " + " | ".join(r) + " |" for r in body]
-    lines.append("")  # a blank line ends a Markdown table
-    return lines
-
-
 def scene_table(rows: list[dict[str, Any]], scene: str) -> list[str]:
     body = []
     for r in rows:
@@ -844,7 +811,7 @@ def scene_table(rows: list[dict[str, Any]], scene: str) -> list[str]:
         "mpmath wrong",
         "lum err mean",
     ]
-    return _table(head, body)
+    return markdown_table(head, body)
 
 
 def stiff_matrix(rows: list[dict[str, Any]]) -> list[str]:
@@ -861,7 +828,7 @@ def stiff_matrix(rows: list[dict[str, Any]]) -> list[str]:
             else:
                 cells.append(f"**FAIL** {_g(r['normal_err_max_deg'])}, {r['wrong_hit_miss']} wrong")
         body.append(cells)
-    return _table(["case", *methods], body, align="l")
+    return markdown_table(["case", *methods], body, left_columns=1 + len(methods))
 
 
 def scaling_table(scale: list[dict[str, Any]], exps: dict[str, float]) -> list[str]:
@@ -873,7 +840,7 @@ def scaling_table(scale: list[dict[str, Any]], exps: dict[str, float]) -> list[s
             cells.append(_g(r["ms_median"]) if r else "-")
         body.append(cells)
     exps_row = ["fitted exponent", *(f"{v:.2f}" for v in exps.values())]
-    return _table(["resolution (ms)", *exps], [*body, exps_row])
+    return markdown_table(["resolution (ms)", *exps], [*body, exps_row])
 
 
 def leave_out_table(leave: list[dict[str, Any]]) -> list[str]:
@@ -885,7 +852,7 @@ def leave_out_table(leave: list[dict[str, Any]]) -> list[str]:
     ]  # fmt: skip
     head = ["scene", "specialised ms", "all-features ms", "all / specialised", "unculled ms",
             "unculled / culled", "same image"]  # fmt: skip
-    return _table(head, body)
+    return markdown_table(head, body)
 
 
 def write_report(

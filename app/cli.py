@@ -14,7 +14,7 @@ import statistics
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal, TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,17 +23,15 @@ from app import __version__
 from app.config import ConfigError, Experiment, build_experiment, parse_experiment
 from app.probe_table import write_probes_csv
 from app.recording import session_csv_path
-from stimuli.reference import GBuffer, render_gbuffer
+from stimuli.reference import GBuffer, Precision, render_gbuffer
 from stimuli.scene import Scene
 
 if TYPE_CHECKING:
     from app.runner import SessionPlan
     from app.session import SessionWindow
 
-Kernel = Literal["fp32", "fp64"]
 
-
-def _kernel_precision(value: str) -> Kernel:
+def _kernel_precision(value: str) -> Precision:
     """Return a concrete kernel precision (``auto`` has been resolved before this)."""
     if value == "fp32":
         return "fp32"
@@ -114,7 +112,7 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 def _render_glsl(
     args: argparse.Namespace, exp: Experiment, scene: Scene, precision: str
-) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str, Kernel]:
+) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str, Precision]:
     from stimuli.gl.context import ContextError, headless_context
     from stimuli.gl.precision import choose_precision
     from stimuli.gl.renderer import GLRenderer

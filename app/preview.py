@@ -17,13 +17,14 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from app.config import Experiment, ResolvedProbe
+from app.markdown import markdown_table
 from app.probe_table import write_probes_csv
 from app.progress import Progress
+from stimuli.comparison import gbuffer_errors
 from stimuli.gl.context import Backend, headless_context
 from stimuli.gl.precision import choose_precision
 from stimuli.gl.renderer import GLRenderer
-from stimuli.orientation import angle_between_deg
-from stimuli.reference import GBuffer, render_gbuffer
+from stimuli.reference import render_gbuffer
 
 REPORT_COLUMNS = (
     "scene_id", "precision", "fp32_bound_deg", "glsl_ms", "reference_ms", "normal_err_max_deg",
@@ -45,21 +46,6 @@ class SceneReport:
     t_rel_err_max: float
     hit_mismatch: int
     pixels_hit: int
-
-
-def compare(ref: GBuffer, got: GBuffer) -> tuple[float, float, float, int]:
-    """Return (max, p99 normal error in degrees, max relative t error, hit/miss mismatches)."""
-    h_ref, h_got = ref.full("hit").astype(bool), got.full("hit").astype(bool)
-    mismatch = int(np.count_nonzero(h_ref != h_got))
-    n_ref, n_got = ref.full("normal"), got.full("normal")
-    both = h_ref & h_got & np.isfinite(n_ref[..., 0]) & np.isfinite(n_got[..., 0])
-    if not both.any():
-        return 0.0, 0.0, 0.0, mismatch
-    a, b = n_ref[both], n_got[both]
-    err = angle_between_deg(a, b)
-    t_ref, t_got = ref.full("t")[both], got.full("t")[both]
-    t_err = float(np.max(np.abs(t_got - t_ref) / t_ref))
-    return float(err.max()), float(np.percentile(err, 99)), t_err, mismatch
 
 
 def mark_probes(codes: np.ndarray, probes: list[ResolvedProbe], radius: float) -> Image.Image:
@@ -140,7 +126,7 @@ def run_preview(
                 )
             got = renderer.gbuffer(scene, exp.camera, precision=precision)
             ref = render_gbuffer(scene, exp.camera)
-            err_max, err_p99, t_err, mismatch = compare(ref, got)
+            e = gbuffer_errors(got, ref)
             probes = [r for r in resolved if r.spec.scene == scene_id]
             img = mark_probes(frame.codes, probes, radius)
             img.save(out_dir / f"{scene_id}.png")
@@ -152,10 +138,10 @@ def run_preview(
                     bound,
                     frame.render_ms,
                     ref.render_ms,
-                    err_max,
-                    err_p99,
-                    t_err,
-                    mismatch,
+                    e.normal_max_deg,
+                    e.normal_p99_deg,
+                    e.t_rel_max,
+                    e.hit_mismatch,
                     int(ref.hit.sum()),
                 )
             )
@@ -173,14 +159,13 @@ def write_reports(
     reports: list[SceneReport], out_dir: Path, exp: Experiment, renderer: str, backend: str
 ) -> None:
     """Write report.csv and report.md."""
+    rows = [[r.scene_id, r.precision, f"{r.fp32_bound_deg:.3g}", f"{r.glsl_ms:.2f}",
+             f"{r.reference_ms:.1f}", f"{r.normal_err_max_deg:.3g}", f"{r.normal_err_p99_deg:.3g}",
+             f"{r.t_rel_err_max:.3g}", r.hit_mismatch, r.pixels_hit] for r in reports]  # fmt: skip
     with (out_dir / "report.csv").open("w", encoding="utf-8", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(REPORT_COLUMNS)
-        for r in reports:
-            w.writerow([r.scene_id, r.precision, f"{r.fp32_bound_deg:.3g}", f"{r.glsl_ms:.2f}",
-                        f"{r.reference_ms:.1f}", f"{r.normal_err_max_deg:.3g}",
-                        f"{r.normal_err_p99_deg:.3g}", f"{r.t_rel_err_max:.3g}", r.hit_mismatch,
-                        r.pixels_hit])  # fmt: skip
+        w.writerows(rows)
     lines = [
         f"# Preview of {exp.name}",
         "",
@@ -191,19 +176,11 @@ def write_reports(
         "Errors are the GLSL kernel against the float64 NumPy reference, over the pixels both hit. "
         "`auto` precision uses float32 where its predicted normal error is below 0.01 degrees.",
         "",
-        "| scene | precision | predicted fp32 error (deg) | GLSL ms | reference ms "
-        "| normal error max (deg) | p99 (deg) | t rel. error max | hit/miss mismatches "
-        "| pixels hit |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for r in reports:
-        lines.append(
-            f"| {r.scene_id} | {r.precision} | {r.fp32_bound_deg:.3g} | {r.glsl_ms:.2f} "
-            f"| {r.reference_ms:.1f} | {r.normal_err_max_deg:.3g} | {r.normal_err_p99_deg:.3g} "
-            f"| {r.t_rel_err_max:.3g} "
-            f"| {r.hit_mismatch} | {r.pixels_hit} |"
-        )
-    lines += ["", "![scenes](contact_sheet.png)", ""]
+    head = ["scene", "precision", "predicted fp32 error (deg)", "GLSL ms", "reference ms",
+            "normal error max (deg)", "p99 (deg)", "t rel. error max", "hit/miss mismatches",
+            "pixels hit"]  # fmt: skip
+    lines += [*markdown_table(head, rows, left_columns=2), "![scenes](contact_sheet.png)", ""]
     (out_dir / "report.md").write_text("\n".join(lines), encoding="utf-8")
 
 
@@ -215,10 +192,10 @@ def stimulus_qa(exp: Experiment, renderer: GLRenderer) -> dict[str, dict[str, fl
         renderer.image(scene, exp.camera, exp.encoding, precision=precision)  # compile and warm up
         ms = renderer.image(scene, exp.camera, exp.encoding, precision=precision).render_ms
         got = renderer.gbuffer(scene, exp.camera, precision=precision)
-        err_max, err_p99, t_err, mismatch = compare(render_gbuffer(scene, exp.camera), got)
+        e = gbuffer_errors(got, render_gbuffer(scene, exp.camera))
         out[scene_id] = {
             "precision": precision, "fp32_bound_deg": bound, "render_ms": ms,
-            "normal_err_max_deg": err_max, "normal_err_p99_deg": err_p99,
-            "t_rel_err_max": t_err, "hit_mismatch": mismatch,
+            "normal_err_max_deg": e.normal_max_deg, "normal_err_p99_deg": e.normal_p99_deg,
+            "t_rel_err_max": e.t_rel_max, "hit_mismatch": e.hit_mismatch,
         }  # fmt: skip
     return out

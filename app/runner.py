@@ -25,12 +25,11 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from importlib import metadata
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from app import __version__
+from app import __version__, library_versions
 from app.config import Experiment, ResolvedProbe, build_experiment, parse_experiment
 from app.identity import trial_fingerprint
 from app.recording import (
@@ -80,13 +79,8 @@ class SessionPlan:
 
 def versions() -> dict[str, str]:
     """Return the versions of Python, quadprobe and the libraries that shape the stimuli."""
-    out = {"python": platform.python_version(), "quadprobe": __version__}
-    for name in ("numpy", "moderngl", "pyglet", "pydantic", "colour-science"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+    libraries = library_versions(("numpy", "moderngl", "pyglet", "pydantic", "colour-science"))
+    return {"python": platform.python_version(), "quadprobe": __version__, **libraries}
 
 
 def session_path(source: Path, *, participant: str, session: int, out_dir: str | None) -> Path:

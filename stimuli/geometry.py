@@ -450,13 +450,26 @@ def homogeneous_from_coefficients(coefficients: dict[str, float]) -> FloatArray:
     )
 
 
+def exact_expansion(
+    A: FloatArray, b: FloatArray, c: float, x: FloatArray
+) -> tuple[FloatArray, float]:
+    """Return (A x + b, f(x)) of f(x) = x^T A x + 2 b . x + c, computed exactly and rounded once.
+
+    The float64 inputs are taken as exact rationals, so the results carry one rounding each
+    however much the terms cancel (the value at a point near a surface, its gradient near a
+    centre).
+    """
+    Af = [[Fraction(float(v)) for v in row] for row in A]
+    bf = [Fraction(float(v)) for v in b]
+    xf = [Fraction(float(v)) for v in x]
+    h = [sum((Af[i][j] * xf[j] for j in range(3)), Fraction(0)) + bf[i] for i in range(3)]
+    value = sum((xf[i] * (h[i] + bf[i]) for i in range(3)), Fraction(0)) + Fraction(float(c))
+    return np.array([float(v) for v in h]), float(value)
+
+
 def _exact_expansion(Q: FloatArray, x: FloatArray) -> tuple[FloatArray, float]:
-    """Return (A x + b, f(x)) for float64 Q and x, computed exactly and rounded once."""
-    Qf = [[Fraction(float(v)) for v in row] for row in Q]
-    xf = [Fraction(float(v)) for v in x] + [Fraction(1)]
-    h = [sum((Qf[i][j] * xf[j] for j in range(4)), Fraction(0)) for i in range(4)]
-    value = sum((xf[i] * h[i] for i in range(4)), Fraction(0))
-    return np.array([float(h[i]) for i in range(3)]), float(value)
+    """Return (A x + b, f(x)) for the 4x4 form Q (see `exact_expansion`)."""
+    return exact_expansion(Q[:3, :3], Q[:3, 3], float(Q[3, 3]), x)
 
 
 def _right_handed(V: FloatArray) -> FloatArray:

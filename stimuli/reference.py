@@ -33,20 +33,20 @@ import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from fractions import Fraction
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from stimuli.camera import Camera
-from stimuli.geometry import Quadric
+from stimuli.geometry import Quadric, exact_expansion
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from stimuli.scene import Scene
 from stimuli.shading import shade
 
 FloatArray = NDArray[np.floating]
-Precision = Literal["fp64", "fp32"]
+#: The arithmetic of a kernel: float32 or float64 (both kernels, every module).
+Precision = Literal["fp32", "fp64"]
 Method = Literal["robust", "textbook"]
 Vec3 = tuple[FloatArray, FloatArray, FloatArray]
 
@@ -108,19 +108,6 @@ class PreparedSurface:
     clip_matrix: NDArray[np.float64]
     clip_offset: NDArray[np.float64]
     bounds: tuple[int, int, int, int]
-
-
-def _exact_local_expansion(
-    q: Quadric, u1: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], float]:
-    """Return (A u1 + g, f(u1)) of the local equation, computed exactly and rounded once."""
-    A = [[Fraction(float(v)) for v in row] for row in q.A]
-    u = [Fraction(float(v)) for v in u1]
-    g = [Fraction(float(v)) for v in q.g]
-    Au = [sum((A[i][j] * u[j] for j in range(3)), Fraction(0)) for i in range(3)]
-    h = [Au[i] + g[i] for i in range(3)]
-    f = sum((u[i] * (Au[i] + 2 * g[i]) for i in range(3)), Fraction(0)) + Fraction(q.k)
-    return np.array([float(v) for v in h]), float(f)
 
 
 _UNIT_CUBE = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
@@ -218,7 +205,7 @@ def prepare_surface(q: Quadric, camera: Camera) -> PreparedSurface:
         centre = q.to_eye(mid)
         if centre[2] > 0 and float(np.linalg.norm(centre)) > FAR_FACTOR * half_diag:
             mode, u1, x1 = "centre", mid, centre
-    h1, f1 = _exact_local_expansion(q, u1)
+    h1, f1 = exact_expansion(q.A, q.g, q.k, u1)
     # power-of-two scale: exact, so the float64 results do not depend on it
     amax = float(np.max(np.abs(q.A)))
     ref = amax if amax > 0 else float(np.max(np.abs(h1)))

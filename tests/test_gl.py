@@ -15,6 +15,7 @@ import pytest
 
 from stimuli.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
 from stimuli.colour import LUT_SIZE, DisplayEncoding
+from stimuli.comparison import normal_errors_deg
 from stimuli.gl.context import ContextError, headless_context
 from stimuli.gl.precision import choose_precision, fp32_normal_error_bound_deg
 from stimuli.gl.program import Features, ProgramCache, fragment_source, scene_features, specialise
@@ -30,12 +31,6 @@ def gl():
     context = headless_context()
     yield GLRenderer(context.ctx)
     context.release()
-
-
-def normal_errors_deg(ref: GBuffer, got: GBuffer) -> np.ndarray:
-    both = ref.hit & got.hit & np.isfinite(ref.normal[..., 0]) & np.isfinite(got.normal[..., 0])
-    a, b = ref.normal[both], got.normal[both]
-    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
 
 
 def assert_hit_miss_only_at_edges(ref: GBuffer, got: GBuffer) -> None:
@@ -59,7 +54,7 @@ def test_glsl_fp64_matches_the_reference(gl, case: Case) -> None:
     got = gl.gbuffer(scene, case.camera, precision="fp64")
     assert got.window == ref.window
     assert_hit_miss_only_at_edges(ref, got)
-    assert normal_errors_deg(ref, got).max() <= 1e-6
+    assert normal_errors_deg(got, ref).max() <= 1e-6
     both = ref.hit & got.hit
     assert np.max(np.abs(got.t[both] - ref.t[both]) / ref.t[both]) <= 1e-9
     # luminance: float32 at the end of the shader, so within float32 rounding of 0..1
@@ -72,7 +67,7 @@ def test_glsl_fp32_on_ordinary_scenes(gl, case: Case) -> None:
     ref = render_gbuffer(scene, case.camera)
     got = gl.gbuffer(scene, case.camera, precision="fp32")
     assert_hit_miss_only_at_edges(ref, got)
-    assert normal_errors_deg(ref, got).max() <= 0.01
+    assert normal_errors_deg(got, ref).max() <= 0.01
 
 
 @pytest.mark.parametrize("case", STIFF_CASES, ids=lambda c: c.name)
@@ -81,7 +76,7 @@ def test_glsl_fp32_on_the_stiff_set(gl, case: Case) -> None:
     ref = render_gbuffer(scene, case.camera)
     got = gl.gbuffer(scene, case.camera, precision="fp32")
     assert_hit_miss_only_at_edges(ref, got)
-    err = normal_errors_deg(ref, got)
+    err = normal_errors_deg(got, ref)
     assert np.percentile(err, 99) <= 0.02
     if fp32_normal_error_bound_deg(scene, case.camera) <= 0.1:
         assert err.max() <= 0.1
@@ -111,7 +106,7 @@ def test_auto_precision_holds_001_degrees(gl, name, scene, camera) -> None:
     precision, bound = choose_precision(scene, camera)
     ref = render_gbuffer(scene, camera)
     got = gl.gbuffer(scene, camera, precision=precision)
-    err = normal_errors_deg(ref, got)
+    err = normal_errors_deg(got, ref)
     assert err.max() <= 0.01
     if precision == "fp32":
         # the model's prediction holds away from grazing rays, where it is meant to

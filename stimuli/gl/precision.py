@@ -19,12 +19,11 @@ well inside `auto`'s 0.01 degrees.
 from __future__ import annotations
 
 import math
-from typing import Literal
 
 import numpy as np
 
 from stimuli.camera import Camera
-from stimuli.reference import prepare_surface
+from stimuli.reference import Precision, prepare_surface
 from stimuli.scene import Scene
 
 FP32_UNIT_ROUNDOFF = 2.0**-24
@@ -53,7 +52,7 @@ def fp32_normal_error_bound_deg(scene: Scene, camera: Camera) -> float:
     return math.degrees(worst)
 
 
-def choose_precision(scene: Scene, camera: Camera) -> tuple[Literal["fp32", "fp64"], float]:
+def choose_precision(scene: Scene, camera: Camera) -> tuple[Precision, float]:
     """Return float32 where its predicted normal error is below 0.01 degrees, else float64.
 
     Also returns the predicted float32 bound (degrees) that decided it.

@@ -24,6 +24,7 @@ from stimuli.gl.program import Features, ProgramCache, scene_features
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from stimuli.reference import (
     GBuffer,
+    Precision,
     PreparedSurface,
     prepare_surface,
     textbook_matrix,
@@ -32,7 +33,6 @@ from stimuli.reference import (
 from stimuli.scene import Scene
 from stimuli.shading import light_direction
 
-GLPrecision = Literal["fp32", "fp64"]
 GLMethod = Literal["robust", "textbook"]
 
 #: Stand-ins for an unclipped axis: beyond any coordinate a scene can produce in each precision.
@@ -74,7 +74,7 @@ class GLRenderer:
 
     def _upload(
         self, prog: moderngl.Program, scene: Scene, camera: Camera, prepared: list[PreparedSurface],
-        precision: GLPrecision,
+        precision: Precision,
     ) -> None:  # fmt: skip
         real = "f8" if precision == "fp64" else "f4"
         cx, cy = camera.axis_px
@@ -164,7 +164,7 @@ class GLRenderer:
         scene: Scene,
         camera: Camera,
         *,
-        precision: GLPrecision = "fp64",
+        precision: Precision = "fp64",
         method: GLMethod = "robust",
     ) -> GBuffer:
         """Return the G-buffer of a scene from the GLSL kernel, in the NumPy reference's terms.
@@ -175,7 +175,7 @@ class GLRenderer:
             return self._gbuffer(scene, camera, precision, method)
 
     def _gbuffer(
-        self, scene: Scene, camera: Camera, precision: GLPrecision, method: GLMethod
+        self, scene: Scene, camera: Camera, precision: Precision, method: GLMethod
     ) -> GBuffer:
         start = time.perf_counter()
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
@@ -246,7 +246,7 @@ class GLRenderer:
         camera: Camera,
         encoding: DisplayEncoding,
         *,
-        precision: GLPrecision = "fp32",
+        precision: Precision = "fp32",
         dither: bool = False,
         fbo: moderngl.Framebuffer | None = None,
         all_features: bool = False,
@@ -271,7 +271,7 @@ class GLRenderer:
         scene: Scene,
         camera: Camera,
         encoding: DisplayEncoding,
-        precision: GLPrecision,
+        precision: Precision,
         dither: bool,
         fbo: moderngl.Framebuffer | None,
         all_features: bool,

@@ -1,0 +1,18 @@
+"""Markdown tables for the reports (preview, analysis, benchmark)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+
+def markdown_table(
+    head: Sequence[str], rows: Sequence[Sequence[object]], *, left_columns: int = 1
+) -> list[str]:
+    """Return a Markdown table's lines, then a blank line (which ends a table).
+
+    The first `left_columns` columns are aligned left (names), the rest right (numbers).
+    """
+    rule = ["---" if i < left_columns else "---:" for i in range(len(head))]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(rule) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return [*lines, ""]
