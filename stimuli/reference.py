@@ -2,9 +2,10 @@
 
 This is the float64 truth that the GLSL kernel is checked against and that the CSV truth
 columns come from. The per-pixel functions (`ray_direction`, `ray_origin`,
-`quadratic_coefficients`, `solve_quadratic`, `clip_coordinates`, `surface_normal`) are
-mirrored by the shader with the same names, step comments and order of operations. A float32
-mode runs the same algorithm in float32 for error studies.
+`quadratic_coefficients`, `solve_quadratic`, `clip_coordinates`, `inside_clip`,
+`intersect_surface`, `surface_normal`) are mirrored by the shader with the same names, in the
+same order (tests/test_mirror.py), with the same step comments and order of operations. A
+float32 mode runs the same algorithm in float32 for error studies.
 
 The robust method (docs/design.md section 4):
 
@@ -417,7 +418,7 @@ def clip_coordinates(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> Vec
     return (m[0] + k.clip_offset[0], m[1] + k.clip_offset[1], m[2] + k.clip_offset[2])
 
 
-def _inside_clip(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> NDArray[np.bool_]:
+def inside_clip(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> NDArray[np.bool_]:
     if k.clip_lo is None or k.clip_hi is None:
         return np.ones(s.shape, dtype=bool)
     cc = clip_coordinates(o, d, s, k)
@@ -428,6 +429,20 @@ def _inside_clip(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> NDArray
         if np.isfinite(k.clip_hi[i]):
             ok &= cc[i] <= k.clip_hi[i]
     return ok
+
+
+def intersect_surface(px: FloatArray, py: FloatArray, k: KernelConstants) -> SurfaceHits:
+    """Return the first unclipped hit in front of the eye; a clipped near root yields the far."""
+    d = ray_direction(px, py, k)
+    d_local = _local(k.R, d)
+    o = ray_origin(px, py, k)
+    a, b, c = quadratic_coefficients(o, d_local, k)
+    s_lo, s_hi = solve_quadratic(a, b, c, o, d_local, k)
+    with np.errstate(invalid="ignore"):
+        ok_lo = (s_lo > -k.t0) & inside_clip(o, d_local, s_lo, k)
+        ok_hi = (s_hi > -k.t0) & inside_clip(o, d_local, s_hi, k)
+    s = np.where(ok_lo, s_lo, np.where(ok_hi, s_hi, np.nan)).astype(k.dtype)
+    return SurfaceHits(t=(k.t0 + s).astype(k.dtype), s=s, o=o, d=d_local)
 
 
 def surface_normal(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> Vec3:
@@ -456,20 +471,6 @@ class SurfaceHits:
     s: FloatArray
     o: Vec3
     d: Vec3
-
-
-def intersect_surface(px: FloatArray, py: FloatArray, k: KernelConstants) -> SurfaceHits:
-    """Return the first unclipped hit in front of the eye; a clipped near root yields the far."""
-    d = ray_direction(px, py, k)
-    d_local = _local(k.R, d)
-    o = ray_origin(px, py, k)
-    a, b, c = quadratic_coefficients(o, d_local, k)
-    s_lo, s_hi = solve_quadratic(a, b, c, o, d_local, k)
-    with np.errstate(invalid="ignore"):
-        ok_lo = (s_lo > -k.t0) & _inside_clip(o, d_local, s_lo, k)
-        ok_hi = (s_hi > -k.t0) & _inside_clip(o, d_local, s_hi, k)
-    s = np.where(ok_lo, s_lo, np.where(ok_hi, s_hi, np.nan)).astype(k.dtype)
-    return SurfaceHits(t=(k.t0 + s).astype(k.dtype), s=s, o=o, d=d_local)
 
 
 # --------------------------------------------------------------------------------------------
