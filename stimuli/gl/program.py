@@ -13,6 +13,7 @@ from importlib import resources
 import moderngl
 import numpy as np
 
+from stimuli.gl.uniforms import with_declarations
 from stimuli.scene import Scene
 
 GLSL_VERSION = "#version 450 core"
@@ -101,7 +102,7 @@ def specialise(source: str, defines: dict[str, int | bool]) -> str:
 
 def fragment_source(features: Features) -> str:
     """Return the specialised fragment shader of a feature set."""
-    return specialise(shader_source("quadric.frag"), asdict(features))
+    return specialise(with_declarations(shader_source("quadric.frag")), asdict(features))
 
 
 class ProgramCache:

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from stimuli.camera import Camera
 from stimuli.colour import DisplayEncoding
 from stimuli.gl.program import Features, ProgramCache, scene_features
+from stimuli.gl.uniforms import BY_NAME as UNIFORMS_BY_NAME
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from stimuli.reference import (
     GBuffer,
@@ -66,6 +67,8 @@ class GLRenderer:
     # -- uniforms --------------------------------------------------------------------------
 
     def _set(self, prog: moderngl.Program, name: str, values: object, dtype: str) -> None:
+        if name not in UNIFORMS_BY_NAME:
+            raise KeyError(f"{name!r} is not a uniform of the kernel (stimuli/gl/uniforms.py)")
         if name not in prog:  # compiled out in this specialisation
             return
         uniform = prog[name]
@@ -99,7 +102,7 @@ class GLRenderer:
             np.full(3, big) if p.quadric.clip is None else np.minimum(p.quadric.clip.hi, big)
             for p in prepared
         ]
-        if "u_tb_A" in prog:
+        if "u_tb_A" in prog:  # the textbook variant
             self._upload_textbook(prog, prepared, real)
         self._set(prog, "u_clip_matrix", [_colmajor(p.clip_matrix) for p in prepared], real)
         self._set(prog, "u_clip_offset", [p.clip_offset for p in prepared], real)

@@ -37,57 +37,13 @@ const REAL TWO = 2.0;
 const REAL SHIFT_ABOVE = 0.9375;
 #endif
 
-uniform vec2 u_screen;         // W, H
-uniform VEC3 u_camera;         // optical axis image point cx, cy, and z_p
-uniform vec4 u_bounds[NSURF];  // pixel rectangle i_lo, i_hi, j_lo, j_hi each surface can cover
-uniform MAT3 u_to_local[NSURF];
-uniform MAT3 u_to_eye[NSURF];
-uniform MAT3 u_A[NSURF];
-uniform VEC3 u_h1[NSURF];
-uniform REAL u_f1[NSURF];
-uniform REAL u_t0[NSURF];
-uniform VEC2 u_p0[NSURF];
-uniform VEC3 u_e[NSURF];
-uniform VEC3 u_u1[NSURF];
-#if TEXTBOOK
-uniform MAT3 u_tb_A[NSURF];           // the eye-frame Q, scaled by a power of two
-uniform VEC3 u_tb_b[NSURF];
-uniform REAL u_tb_c[NSURF];
-uniform MAT3 u_tb_local[NSURF];       // eye frame -> local (u, v, w) about the centre
-uniform VEC3 u_tb_local_offset[NSURF];
-uniform MAT3 u_tb_clip[NSURF];        // eye frame -> clip coordinates
-uniform VEC3 u_tb_clip_offset[NSURF];
-#endif
-#if CLIP
-uniform MAT3 u_clip_matrix[NSURF];
-uniform VEC3 u_clip_offset[NSURF];
-uniform VEC3 u_clip_lo[NSURF];  // -1e300 (fp64) or -3e38 (fp32) where an axis is not clipped
-uniform VEC3 u_clip_hi[NSURF];
-#endif
-
-uniform VEC3 u_light;          // unit vector towards the light
-uniform REAL u_ambient;
-uniform REAL u_intensity;
-uniform float u_background;
-uniform REAL u_albedo[NSURF];
-#if SPECULAR
-uniform REAL u_specular[NSURF];
-uniform float u_shininess[NSURF];
-#endif
-#if TEX_CHECKER || TEX_DOTS
-uniform int u_tex_kind[NSURF];  // 0 none, 1 checker, 2 dots
-uniform REAL u_tex_size[NSURF];
-uniform REAL u_tex_contrast[NSURF];
-uniform REAL u_dot_radius[NSURF];
-#endif
+// @uniforms (declared in stimuli/gl/uniforms.py)
 
 #if OUTPUT_GBUFFER
 layout(location = 0) out uvec4 out0;  // t (1 or 2 words), surface + 1, luminance bits
 layout(location = 1) out uvec4 out1;  // normal x, y (fp64: 2 words each) or x, y, z (fp32)
 layout(location = 2) out uvec4 out2;  // normal z (fp64)
 #else
-uniform sampler2D u_lut;   // code value (0..1) at relative luminance L, sampled at L^(1/4)
-uniform int u_lut_size;
 layout(location = 0) out vec4 out_color;
 #endif
 
