@@ -16,56 +16,7 @@ from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFont
 
 from stimuli.colour import DisplayEncoding
-
-_VERT = """
-#version 450 core
-in vec2 in_pos;       // image pixels, y down
-in vec4 in_shape;     // segment: x0, y0, x1, y1 (a disc has x0 = x1, y0 = y1)
-in vec2 in_style;     // half width (px), code value (0..1)
-out vec2 v_pos;
-flat out vec4 v_shape;
-flat out vec2 v_style;
-uniform vec2 u_size;
-void main() {
-    v_pos = in_pos;
-    v_shape = in_shape;
-    v_style = in_style;
-    gl_Position = vec4(in_pos.x / u_size.x * 2.0 - 1.0, 1.0 - in_pos.y / u_size.y * 2.0, 0.0, 1.0);
-}
-"""
-
-_FRAG = """
-#version 450 core
-in vec2 v_pos;
-flat in vec4 v_shape;
-flat in vec2 v_style;
-out vec4 out_color;
-void main() {
-    // distance from this pixel's centre to the segment, and coverage over a 1 px wide edge
-    vec2 a = v_shape.xy, b = v_shape.zw, p = v_pos;
-    vec2 ab = b - a;
-    float h = dot(ab, ab) > 0.0 ? clamp(dot(p - a, ab) / dot(ab, ab), 0.0, 1.0) : 0.0;
-    float dist = length(p - (a + h * ab));
-    float coverage = clamp(v_style.x + 0.5 - dist, 0.0, 1.0);
-    if (coverage <= 0.0) discard;
-    out_color = vec4(vec3(v_style.y), coverage);
-}
-"""
-
-_TEX_VERT = """
-#version 450 core
-in vec2 in_pos;
-out vec2 v_uv;
-void main() { v_uv = in_pos; gl_Position = vec4(in_pos * 2.0 - 1.0, 0.0, 1.0); }
-"""
-
-_TEX_FRAG = """
-#version 450 core
-in vec2 v_uv;
-uniform sampler2D u_image;
-out vec4 out_color;
-void main() { out_color = vec4(vec3(texture(u_image, vec2(v_uv.x, 1.0 - v_uv.y)).r), 1.0); }
-"""
+from stimuli.gl.program import versioned
 
 
 class Overlay:
@@ -77,9 +28,15 @@ class Overlay:
         self.ctx = ctx
         self.encoding = encoding
         self.size = size
-        self.prog = ctx.program(vertex_shader=_VERT, fragment_shader=_FRAG)
+        self.prog = ctx.program(
+            vertex_shader=versioned("overlay_marks.vert"),
+            fragment_shader=versioned("overlay_marks.frag"),
+        )
         self.prog["u_size"].value = (float(size[0]), float(size[1]))  # type: ignore[union-attr]
-        self.tex_prog = ctx.program(vertex_shader=_TEX_VERT, fragment_shader=_TEX_FRAG)
+        self.tex_prog = ctx.program(
+            vertex_shader=versioned("overlay_image.vert"),
+            fragment_shader=versioned("overlay_image.frag"),
+        )
         quad = np.array([0, 0, 1, 0, 0, 1, 1, 1], dtype="f4")
         self.quad_vbo = ctx.buffer(quad.tobytes())
         self.quad_vao = ctx.vertex_array(self.tex_prog, [(self.quad_vbo, "2f", "in_pos")])

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from stimuli.camera import Camera
 from stimuli.geometry import Quadric
+from stimuli.gl.program import shader_source, specialise
 from stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from stimuli.reference import GBuffer
 from stimuli.scene import Scene
@@ -186,56 +187,6 @@ def tessellate(q: Quadric, style: MeshStyle, n: int) -> Mesh:
     raise MeshError(f"unknown tessellation {style!r}; known: uv, ico, grid")
 
 
-_VERTEX = """
-in vec3 in_pos;
-in vec3 in_normal;
-uniform vec3 u_camera;  // cx, cy, z_p
-uniform vec2 u_screen;  // W, H
-uniform vec2 u_depth;   // near and far eye-frame z of the mesh
-out vec3 v_pos;
-out vec3 v_normal;
-void main() {
-    v_pos = in_pos;
-    v_normal = in_normal;
-    float z = in_pos.z;
-    // image point px = cx + x z_p / z, py = cy - y z_p / z, as clip coordinates with w = z
-    float xc = (2.0 * u_camera.x / u_screen.x - 1.0) * z + 2.0 * u_camera.z * in_pos.x / u_screen.x;
-    float yc = (1.0 - 2.0 * u_camera.y / u_screen.y) * z + 2.0 * u_camera.z * in_pos.y / u_screen.y;
-    float n = u_depth.x, f = u_depth.y;
-    gl_Position = vec4(xc, yc, ((f + n) * z - 2.0 * f * n) / (f - n), z);
-}
-"""
-
-_FRAGMENT = """
-in vec3 v_pos;
-in vec3 v_normal;
-uniform vec3 u_light;
-uniform float u_ambient;
-uniform float u_intensity;
-uniform float u_albedo;
-uniform float u_zp;
-#if OUTPUT_GBUFFER
-layout(location = 0) out vec4 out0;  // t, hit flag, luminance
-layout(location = 1) out vec4 out1;  // normal
-#else
-layout(location = 0) out vec4 out_color;
-#endif
-void main() {
-    // the visible side: triangles are wound along the gradient, and in this left-handed eye
-    // frame those whose gradient side faces the eye are clockwise on screen, which the
-    // drawing declares front-facing
-    vec3 n = normalize(gl_FrontFacing ? v_normal : -v_normal);
-    float lum = clamp(u_albedo * (u_ambient + u_intensity * max(dot(n, u_light), 0.0)), 0.0, 1.0);
-#if OUTPUT_GBUFFER
-    out0 = vec4(v_pos.z / u_zp, 1.0, lum, 0.0);
-    out1 = vec4(n, 0.0);
-#else
-    out_color = vec4(lum, lum, lum, 1.0);
-#endif
-}
-"""
-
-
 class MeshDrawing:
     """A mesh uploaded once to a context, drawn as a G-buffer or a luminance image."""
 
@@ -262,8 +213,11 @@ class MeshDrawing:
             self._vbo = ctx.buffer(data.tobytes())
             self._ibo = ctx.buffer(mesh.triangles.astype(np.uint32).tobytes())
             for gbuffer in (True, False):
-                head = f"#version 450 core\n#define OUTPUT_GBUFFER {int(gbuffer)}\n"
-                prog = ctx.program(vertex_shader=head + _VERTEX, fragment_shader=head + _FRAGMENT)
+                defines = {"OUTPUT_GBUFFER": gbuffer}
+                prog = ctx.program(
+                    vertex_shader=specialise(shader_source("mesh.vert"), defines),
+                    fragment_shader=specialise(shader_source("mesh.frag"), defines),
+                )
                 light = scene.light
                 values = {
                     "u_camera": (*camera.axis_px, camera.z_p),

@@ -6,6 +6,7 @@ generated from a `Features` set; programs are compiled once per context and feat
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from functools import cache
 from importlib import resources
@@ -79,7 +80,12 @@ def shader_source(name: str) -> str:
     return resources.files("stimuli.shaders").joinpath(name).read_text(encoding="utf-8")
 
 
-def specialise(source: str, defines: dict[str, int | bool]) -> str:
+def versioned(name: str) -> str:
+    """Return a shader file of stimuli/shaders/ behind the `#version` line."""
+    return GLSL_VERSION + "\n" + shader_source(name)
+
+
+def specialise(source: str, defines: Mapping[str, int | bool]) -> str:
     """Return the shader source behind a `#version` line and the given `#define`s.
 
     Raises
@@ -116,8 +122,10 @@ class ProgramCache:
         """Return the program of a feature set, compiling it the first time."""
         prog = self._programs.get(features)
         if prog is None:
-            vert = GLSL_VERSION + "\n" + shader_source("fullscreen.vert")
-            prog = self.ctx.program(vertex_shader=vert, fragment_shader=fragment_source(features))
+            prog = self.ctx.program(
+                vertex_shader=versioned("fullscreen.vert"),
+                fragment_shader=fragment_source(features),
+            )
             self._programs[features] = prog
         return prog
 
