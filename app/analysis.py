@@ -27,7 +27,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +36,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from app.config import ConfigError, Experiment, build_experiment
+from app.config import ConfigError, Experiment, build_experiment, build_experiment_text
 from app.gauge import normal_outline
 from app.markdown import markdown_table
 from app.recording import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
@@ -460,14 +459,8 @@ def experiment_of(csv_path: Path, sha: str) -> tuple[Experiment | None, str]:
         text = info.get("config")
         if isinstance(text, str) and hashlib.sha256(text.encode("utf-8")).hexdigest() == sha:
             folder = cfg.parent if cfg.parent.is_dir() else side.parent
-            with tempfile.NamedTemporaryFile(
-                "w", suffix=".yaml", dir=folder, delete=False, encoding="utf-8"
-            ) as f:
-                f.write(text)
-            try:
-                return build_experiment(Path(f.name), resolve=False)[0], ""
-            finally:
-                Path(f.name).unlink()
+            exp, _ = build_experiment_text(text, source=side, base_dir=folder, resolve=False)
+            return exp, ""
     except ConfigError as exc:
         return None, f"{side}: its configuration no longer builds: {'; '.join(exc.problems)}"
     except OSError as exc:

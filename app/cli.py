@@ -75,10 +75,9 @@ def _grid_note(exp: Experiment) -> str:
 
 def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     exp, resolved = build_experiment(Path(args.experiment))
-    m = exp.model
     print(
-        f"{args.experiment}: valid: experiment {m.name!r}, "
-        f"{len(m.scenes)} scene(s), {len(exp.probes)} probe(s){_grid_note(exp)}",
+        f"{args.experiment}: valid: experiment {exp.name!r}, "
+        f"{len(exp.scenes)} scene(s), {len(exp.probes)} probe(s){_grid_note(exp)}",
         file=out,
     )
     print(
@@ -131,7 +130,7 @@ def _render_glsl(
     codes = None
     try:
         renderer = GLRenderer(context.ctx)
-        dither = exp.model.display.dither
+        dither = exp.display.dither
         for _ in range(args.repeat):
             if args.gbuffer or not args.png:
                 gbuf = renderer.gbuffer(scene, exp.camera, precision=kernel)
@@ -312,11 +311,11 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             exp = plan.exp
             composer = FrameComposer(
                 context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
-                background_luminance=exp.model.display.background_luminance,
-                probe_luminance=exp.model.trial.probe.luminance,
+                background_luminance=exp.display.background_luminance,
+                probe_luminance=exp.trial.probe.luminance,
             )  # fmt: skip
         return HeadlessWindow(
-            plan.exp.model.display.refresh_hz,
+            plan.exp.display.refresh_hz,
             source=ObserverDriver(observer, truths),
             composer=composer,
         )
@@ -340,15 +339,15 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         try:
             window = PygletWindow(
                 scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
-                background_luminance=exp.model.display.background_luminance,
-                probe_luminance=exp.model.trial.probe.luminance, windowed=args.windowed,
+                background_luminance=exp.display.background_luminance,
+                probe_luminance=exp.trial.probe.luminance, windowed=args.windowed,
                 screen=args.screen,
             )  # fmt: skip
         except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
             raise UsageError(
                 f"cannot open the session window: {exc}; nothing was written"
             ) from None
-        measured, configured = window.refresh_hz, exp.model.display.refresh_hz
+        measured, configured = window.refresh_hz, exp.display.refresh_hz
         if abs(measured / configured - 1) > 0.05:
             print(
                 f"warning: the display refreshes at {measured:.1f} Hz, not the configured "

@@ -31,11 +31,12 @@ def _flatten(value: Any, path: str, out: dict[str, Any]) -> None:
         out[path] = value
 
 
-def trial_fingerprint(model: Any, source: Path) -> dict[str, Any]:
+def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
     """Return the experiment's trial inputs as {key path: JSON value}.
 
     Scenes and probes are keyed by id (their order in the file does not matter, except the
-    probes' order, which the schedule follows: it is one entry of its own).
+    probes' order, which the schedule follows: it is one entry of its own). A calibration
+    table's path is taken from `base_dir`, the experiment file's folder.
     """
     data = json.loads(model.model_dump_json())
     for key in _NOT_TRIAL_INPUTS:
@@ -57,7 +58,7 @@ def trial_fingerprint(model: Any, source: Path) -> dict[str, Any]:
     out["probe order"] = [p["id"] for p in json.loads(model.model_dump_json())["probes"]]
     cal = data.get("display", {}).get("calibration", {})
     if cal.get("eotf") == "lut":
-        table = (source.parent / str(cal["lut_csv"])).resolve()
+        table = (base_dir / str(cal["lut_csv"])).resolve()
         try:
             digest = hashlib.sha256(table.read_bytes()).hexdigest()
         except OSError:

@@ -114,8 +114,8 @@ def run_preview(
         bar = Progress(len(exp.scenes), progress, label="preview")
         reports: list[SceneReport] = []
         images: dict[str, Image.Image] = {}
-        dither = exp.model.display.dither
-        radius = exp.model.trial.probe.radius_px
+        dither = exp.display.dither
+        radius = exp.trial.probe.radius_px
         for scene_id, scene in exp.scenes.items():
             precision, bound = choose_precision(scene, exp.camera)
             # the first draw of a program includes its compilation (llvmpipe compiles lazily);

@@ -31,7 +31,6 @@ from typing import Any
 
 from app import __version__, library_versions
 from app.config import Experiment, ResolvedProbe, build_experiment, parse_experiment
-from app.identity import trial_fingerprint
 from app.recording import (
     DiskFullError,
     RecordingError,
@@ -68,9 +67,13 @@ class SessionPlan:
     session: int
     config_sha256: str
     config_text: str
-    fingerprint: dict[str, Any]
     seed: int
     csv_path: Path
+
+    @property
+    def fingerprint(self) -> dict[str, Any]:
+        """What the session's trials depend on (`app.identity`)."""
+        return self.exp.fingerprint
 
     @property
     def sidecar_path(self) -> Path:
@@ -108,12 +111,12 @@ def plan_session(
             f"{source}: the experiment has no probes, so a session has no trials"
         )
     seed = session_seed(exp.seed, participant, session)
-    d = exp.model.design
+    d = exp.design
     trials = build_schedule(
         [ProbeRef(r.spec.id, r.spec.scene) for r in resolved], repetitions=d.repetitions,
         order=d.order, practice_trials=d.practice_trials, break_every=d.break_every, seed=seed,
     )  # fmt: skip
-    directory = Path(out_dir) if out_dir else Path(exp.model.output.dir)
+    directory = Path(out_dir) if out_dir else Path(exp.output_dir)
     try:
         path = session_csv_path(directory, exp.name, participant, session)
     except RecordingError as exc:
@@ -122,10 +125,7 @@ def plan_session(
     # the text byte for byte (no newline translation), so it hashes to the recorded sha256
     text = raw.decode("utf-8")
     sha = hashlib.sha256(raw).hexdigest()
-    fingerprint = trial_fingerprint(exp.model, source)
-    return SessionPlan(
-        source, exp, resolved, trials, participant, session, sha, text, fingerprint, seed, path
-    )
+    return SessionPlan(source, exp, resolved, trials, participant, session, sha, text, seed, path)
 
 
 def decide_start(plan: SessionPlan, *, resume: bool) -> StartState:
@@ -246,8 +246,8 @@ def start_sidecar(
         "config_sha256": state.session_sha256,
         "config": state.config_text,
         "trial_inputs": old.get("trial_inputs", plan.fingerprint) if resumed else plan.fingerprint,
-        "display": plan.exp.model.display.model_dump(mode="json"),
-        "refresh_hz_configured": plan.exp.model.display.refresh_hz,
+        "display": plan.exp.display.record,
+        "refresh_hz_configured": plan.exp.display.refresh_hz,
         "trials_scheduled": len(plan.trials),
         "trials_on_disk": len(writer.completed),
         "status": "running",

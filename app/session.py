@@ -183,7 +183,7 @@ class Session:
         return max(0, round(seconds * self.window.refresh_hz))
 
     def _initial_setting(self, trial: Trial) -> GaugeSetting:
-        g = self.exp.model.trial.gauge
+        g = self.exp.trial.gauge
         if g.initial == "fixed":
             return GaugeSetting(g.initial_slant_deg, g.initial_tilt_deg)
         rng = np.random.default_rng([self.seed, trial.index])
@@ -191,7 +191,7 @@ class Session:
 
     def run_trial(self, trial: Trial) -> TrialRecord:
         """Run one trial and return its record (not yet written)."""
-        cfg = self.exp.model.trial
+        cfg = self.exp.trial
         probe = self.probes[trial.probe_id]
         point = probe.point.point
         xy = probe.point.image_xy

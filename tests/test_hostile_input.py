@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from app.config import MAX_PROBES, MAX_SESSION_S, MAX_TRIALS
-from app.yaml_input import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
+from app.config.yaml_input import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
 from tests.cli_run import edited_demo, run
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -118,7 +118,7 @@ def test_yaml_12_floats_are_numbers(tmp_path: Path) -> None:
     assert code == 0, err
     from app.config import build_experiment
 
-    assert build_experiment(path, resolve=False)[0].model.trial.gauge.radius_px == 30.0
+    assert build_experiment(path, resolve=False)[0].trial.gauge.radius_px == 30.0
 
 
 @pytest.mark.parametrize("bad", FORMULAS)
@@ -308,9 +308,9 @@ def _small_enough_to_simulate(path: Path) -> bool:
     from app.config import build_experiment
 
     exp, resolved = build_experiment(path)
-    d, t = exp.model.design, exp.model.trial
+    d, t = exp.design, exp.trial
     trials = d.practice_trials + d.repetitions * len(resolved)
-    frames = trials * (t.blank_s + t.probe.duration_s + 0.1) * exp.model.display.refresh_hz
+    frames = trials * (t.blank_s + t.probe.duration_s + 0.1) * exp.display.refresh_hz
     return trials > 0 and frames < 20_000
 
 

@@ -39,7 +39,7 @@ def experiment(tmp_path: Path, repetitions: int, name: str = "exp.yaml") -> Path
 
 def expected_order(path: Path, participant: str, session: int) -> list[tuple[int, str]]:
     exp, resolved = build_experiment(path)
-    d = exp.model.design
+    d = exp.design
     trials = build_schedule([ProbeRef(r.spec.id, r.spec.scene) for r in resolved], repetitions=d.repetitions,
                             order=d.order, practice_trials=d.practice_trials, break_every=d.break_every,
                             seed=session_seed(exp.seed, participant, session))  # fmt: skip

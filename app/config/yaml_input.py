@@ -185,13 +185,13 @@ def inspect_nodes(root: yaml.Node, fname: str) -> list[str]:
     return problems
 
 
-def load_document(path: Path) -> tuple[Any, yaml.Node | None]:
-    """Return the Python value of a YAML file and its root node, or raise YamlInputError."""
+def read_text(path: Path) -> str:
+    """Return an experiment file's text, or raise YamlInputError (missing, a folder, too big)."""
     fname = str(path)
     try:
-        size = path.stat().st_size
         if path.is_dir():
             raise YamlInputError([f"{fname}: is a directory, not an experiment file"])
+        size = path.stat().st_size
         if size > MAX_FILE_BYTES:
             raise YamlInputError([
                 f"{fname}: {size} bytes; an experiment file is at most {MAX_FILE_BYTES} bytes"
@@ -204,6 +204,16 @@ def load_document(path: Path) -> tuple[Any, yaml.Node | None]:
     except (OSError, UnicodeDecodeError) as exc:
         raise YamlInputError([f"{fname}: cannot read: {exc}"]) from None
     if len(raw) > MAX_FILE_BYTES:
+        raise YamlInputError([f"{fname}: larger than {MAX_FILE_BYTES} bytes"])
+    return text
+
+
+def load_text(text: str, fname: str) -> tuple[Any, yaml.Node | None]:
+    """Return the Python value of a YAML text and its root node, or raise YamlInputError.
+
+    `fname` names the text in messages (a file name, or what the text came from).
+    """
+    if len(text.encode("utf-8")) > MAX_FILE_BYTES:
         raise YamlInputError([f"{fname}: larger than {MAX_FILE_BYTES} bytes"])
     loader = _Loader(text)
     try:

@@ -1,0 +1,67 @@
+"""The experiment file: YAML -> validated pydantic models (the boundary) -> plain domain objects.
+
+Validation happens once, here; the engine in `stimuli/` and the runner after `build_experiment`
+see only the domain objects (`app.config.domain`). Modules: `yaml_input` (reading YAML safely),
+`models` (the schema and its bounds), `locations` (file, line and key path of a problem),
+`build` (the checks beyond the schema, grids, probes), `domain` (the plain objects).
+"""
+
+from app.config.build import (
+    build_experiment,
+    build_experiment_text,
+    parse_experiment,
+    resolve_probe,
+)
+from app.config.domain import (
+    DesignSpec,
+    DisplaySettings,
+    Experiment,
+    GaugeSpec,
+    ProbeMarkSpec,
+    ProbeSpec,
+    ResolvedProbe,
+    TrialSpec,
+)
+from app.config.locations import ConfigError
+from app.config.models import (
+    ANGLE_DEG,
+    LENGTH_PX,
+    MAX_DISPLAY_PX,
+    MAX_PHASE_S,
+    MAX_PROBES,
+    MAX_SCENES,
+    MAX_SESSION_S,
+    MAX_SIDE_PX,
+    MAX_SURFACES,
+    MAX_TRIALS,
+    POSITION_PX,
+    ExperimentModel,
+)
+
+__all__ = [
+    "ANGLE_DEG",
+    "LENGTH_PX",
+    "MAX_DISPLAY_PX",
+    "MAX_PHASE_S",
+    "MAX_PROBES",
+    "MAX_SCENES",
+    "MAX_SESSION_S",
+    "MAX_SIDE_PX",
+    "MAX_SURFACES",
+    "MAX_TRIALS",
+    "POSITION_PX",
+    "ConfigError",
+    "DesignSpec",
+    "DisplaySettings",
+    "Experiment",
+    "ExperimentModel",
+    "GaugeSpec",
+    "ProbeMarkSpec",
+    "ProbeSpec",
+    "ResolvedProbe",
+    "TrialSpec",
+    "build_experiment",
+    "build_experiment_text",
+    "parse_experiment",
+    "resolve_probe",
+]

@@ -1,0 +1,337 @@
+"""From an experiment file to its domain objects: validation, the checks beyond the schema,
+grids expanded, probes resolved. Every problem names the file, the line and the key path.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from app.config.domain import (
+    DesignSpec,
+    DisplaySettings,
+    Experiment,
+    GaugeSpec,
+    ProbeMarkSpec,
+    ProbeSpec,
+    ResolvedProbe,
+    TrialSpec,
+)
+from app.config.locations import ConfigError, Loc, _describe, _format_path, _Lines, read_yaml
+from app.config.models import (
+    MAX_DISPLAY_PX,
+    MAX_PROBES,
+    MAX_SESSION_S,
+    MAX_TRIALS,
+    ExperimentModel,
+    GammaCalibration,
+    GeneralModel,
+    GridProbeModel,
+    LutCalibration,
+    PixelProbeModel,
+    SphereModel,
+    TextureModel,
+)
+from app.config.yaml_input import YamlInputError, read_text
+from app.identity import trial_fingerprint
+from stimuli.camera import Camera, CameraError
+from stimuli.colour import CalibrationError, DisplayEncoding, load_lut
+from stimuli.geometry import GeometryError, Quadric, make_general, make_surface
+from stimuli.orientation import normal_from_slant_tilt_axis
+from stimuli.probes import ProbeError, ProbePoint, grid_pixels, resolve_normal, resolve_pixel
+from stimuli.reference import SceneTracer, render_gbuffer, screen_bounds, union_bounds
+from stimuli.scene import Light, Material, Scene, SceneSurface, Texture
+
+
+def read_experiment_text(path: Path) -> str:
+    """Return an experiment file's text, or raise ConfigError (missing, a folder, too big)."""
+    try:
+        return read_text(path)
+    except YamlInputError as exc:
+        raise ConfigError(exc.problems) from None
+
+
+def parse_experiment_text(text: str, fname: str) -> tuple[ExperimentModel, _Lines]:
+    """Return the validated model of an experiment's text, or raise ConfigError."""
+    data, lines = read_yaml(text, fname)
+    try:
+        return ExperimentModel.model_validate(data), lines
+    except ValidationError as exc:
+        problems = []
+        for err in exc.errors():
+            clean, line = lines.resolve(tuple(err["loc"]))
+            where = f"{fname}:{line}" if line is not None else fname
+            problems.append(f"{where}: {_format_path(clean)}: {_describe(dict(err))}")
+        raise ConfigError(problems) from None
+
+
+def parse_experiment(path: Path) -> tuple[ExperimentModel, _Lines]:
+    """Return the validated model of an experiment file, or raise ConfigError."""
+    return parse_experiment_text(read_experiment_text(path), str(path))
+
+
+def _quadric(model: Any) -> Quadric:
+    if isinstance(model, GeneralModel):
+        clip: dict[str, tuple[float, float]] = {
+            str(k): (float(v[0]), float(v[1])) for k, v in (model.clip or {}).items()
+        }
+        return make_general(model.coefficients.model_dump(), clip or None)
+    semi = [model.radius_px] if isinstance(model, SphereModel) else list(model.semi_axes_px)
+    clip = {str(k): (float(v[0]), float(v[1])) for k, v in (model.clip or {}).items()}
+    return make_surface(
+        model.type,
+        semi_axes=semi,
+        depth_scale=getattr(model, "depth_scale_px", None),
+        rotate_deg=[(a, float(d)) for a, d in model.rotate_deg],
+        translate=model.translate_px,
+        clip=clip or None,
+    )
+
+
+def _texture(m: TextureModel) -> Texture:
+    radius = m.dot_radius_px if m.dot_radius_px is not None else m.size_px / 4
+    return Texture(kind=m.kind, size_px=m.size_px, contrast=m.contrast, dot_radius_px=radius)
+
+
+def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, list[ResolvedProbe]]:
+    """Return the experiment of a file and its resolved probes, or raise ConfigError.
+
+    Checks beyond the schema: unique scene and probe ids, probes naming existing scenes and
+    surfaces, square pixels, surfaces that exist (real points, clip slabs keeping some of it),
+    a calibration table that exists, probe, trial and session-length limits, and (with
+    `resolve`) every probe having a visible point.
+    """
+    text = read_experiment_text(path)
+    return build_experiment_text(text, source=path, base_dir=path.parent, resolve=resolve)
+
+
+def build_experiment_text(
+    text: str, *, source: Path, base_dir: Path, resolve: bool = True
+) -> tuple[Experiment, list[ResolvedProbe]]:
+    """Return the experiment of a YAML text, as `build_experiment` does for a file.
+
+    `source` names the text in messages and in the experiment; relative paths in it (a
+    calibration table) are taken from `base_dir`.
+    """
+    fname = str(source)
+    model, lines = parse_experiment_text(text, fname)
+    problems: list[str] = []
+
+    def add(loc: Loc, msg: str) -> None:
+        clean, line = lines.resolve(loc)
+        where = f"{fname}:{line}" if line is not None else fname
+        problems.append(f"{where}: {_format_path(clean)}: {msg}")
+
+    d = model.display
+    area = d.resolution_px[0] * d.resolution_px[1]
+    if area > MAX_DISPLAY_PX:
+        add(("display", "resolution_px"),
+            f"{d.resolution_px[0]} x {d.resolution_px[1]} = {area} pixels; at most "
+            f"{MAX_DISPLAY_PX} (a float64 G-buffer holds about 105 bytes a pixel)")  # fmt: skip
+    camera: Camera | None = None
+    try:
+        camera = Camera.from_display(
+            d.resolution_px, d.size_cm, d.viewing_distance_cm, d.eye_offset_px
+        )
+    except CameraError as exc:
+        add(("display", "size_cm"), str(exc))
+    encoding: DisplayEncoding | None = None
+    cal = d.calibration
+    if isinstance(cal, LutCalibration):
+        lut = (base_dir / cal.lut_csv).resolve()
+        if not lut.is_file():
+            add(("display", "calibration", "lut_csv"), f"calibration table {lut} does not exist")
+        else:
+            try:
+                encoding = load_lut(lut, d.max_luminance_cd_m2)
+            except CalibrationError as exc:
+                add(("display", "calibration", "lut_csv"), str(exc))
+    elif isinstance(cal, GammaCalibration):
+        encoding = DisplayEncoding("gamma", gamma=cal.gamma)
+    else:
+        encoding = DisplayEncoding(cal.eotf)
+
+    scenes: dict[str, Scene] = {}
+    for si, sm in enumerate(model.scenes):
+        if sm.id in scenes:
+            add(("scenes", si, "id"), f"duplicate scene id {sm.id!r}")
+            continue
+        surfaces = []
+        for qi, surf in enumerate(sm.surfaces):
+            try:
+                q = _quadric(surf)
+            except GeometryError as exc:
+                add(("scenes", si, "surfaces", qi), str(exc))
+                continue
+            mat = Material(
+                albedo=surf.material.albedo,
+                specular=surf.material.specular,
+                shininess=surf.material.shininess,
+            )
+            surfaces.append(SceneSurface(q, mat, _texture(surf.texture)))
+        light = Light(sm.light.slant_deg, sm.light.tilt_deg, sm.light.ambient, sm.light.intensity)
+        scenes[sm.id] = Scene(sm.id, tuple(surfaces), light, sm.antialias, d.background_luminance)
+
+    specs: list[ProbeSpec] = []
+    seen: set[str] = set()
+    for pi, pm in enumerate(model.probes):
+        if pm.id in seen:
+            add(("probes", pi, "id"), f"duplicate probe id {pm.id!r}")
+        seen.add(pm.id)
+        if pm.scene not in scenes:
+            known = ", ".join(repr(s) for s in scenes) or "none"
+            add(("probes", pi, "scene"), f"no scene {pm.scene!r} (scenes: {known})")
+            continue
+        if isinstance(pm, PixelProbeModel):
+            w, h = d.resolution_px
+            if not (pm.pixel[0] < w and pm.pixel[1] < h):
+                add(
+                    ("probes", pi, "pixel"),
+                    f"pixel {list(pm.pixel)} is outside the {w} x {h} screen",
+                )
+                continue
+            specs.append(ProbeSpec(pm.id, pm.scene, pixel=(pm.pixel[0], pm.pixel[1])))
+        elif isinstance(pm, GridProbeModel):
+            grid_specs, grid_problems = _expand_grid(pm, scenes[pm.scene], camera)
+            for msg in grid_problems:
+                add(("probes", pi), msg)
+            for spec in grid_specs:
+                if spec.id in seen:
+                    add(
+                        ("probes", pi, "id"),
+                        f"grid point id {spec.id!r} is also another probe's id",
+                    )
+                seen.add(spec.id)
+            specs.extend(grid_specs)
+        else:
+            n_surf = len(next(s for s in model.scenes if s.id == pm.scene).surfaces)
+            if pm.surface >= n_surf:
+                add(
+                    ("probes", pi, "surface"),
+                    f"scene {pm.scene!r} has {n_surf} surface(s); "
+                    f"index {pm.surface} is out of range",
+                )
+                continue
+            specs.append(
+                ProbeSpec(
+                    pm.id,
+                    pm.scene,
+                    slant_axis_deg=pm.normal.slant_deg,
+                    tilt_axis_deg=pm.normal.tilt_deg,
+                    surface=pm.surface,
+                    near_px=pm.near_px,
+                )
+            )
+    if not problems:
+        _check_session_size(model, len(specs), add)
+    if problems or camera is None or encoding is None:
+        raise ConfigError(problems)
+    exp = _experiment(model, source, base_dir, camera, encoding, scenes, tuple(specs))
+    resolved: list[ResolvedProbe] = []
+    if resolve:
+        index = {p.id: i for i, p in enumerate(model.probes)}
+        tracers: dict[str, SceneTracer] = {}
+        for spec in specs:
+            tracer = tracers.setdefault(spec.scene, exp.tracer(spec.scene))
+            try:
+                resolved.append(ResolvedProbe(spec, resolve_probe(tracer, spec)))
+            except ProbeError as exc:
+                add(("probes", index[spec.grid or spec.id]), f"probe {spec.id!r}: {exc}")
+        if problems:
+            raise ConfigError(problems)
+    return exp, resolved
+
+
+def _experiment(
+    model: ExperimentModel, source: Path, base_dir: Path, camera: Camera,
+    encoding: DisplayEncoding, scenes: dict[str, Scene], specs: tuple[ProbeSpec, ...],
+) -> Experiment:  # fmt: skip
+    """Return the plain experiment of a validated model: nothing after this reads the model."""
+    d, t = model.display, model.trial
+    display = DisplaySettings(d.refresh_hz, d.background_luminance, d.dither,
+                              record=d.model_dump(mode="json"))  # fmt: skip
+    design = DesignSpec(model.design.repetitions, model.design.order,
+                        model.design.practice_trials, model.design.break_every)  # fmt: skip
+    probe = ProbeMarkSpec(t.probe.blink_hz, t.probe.radius_px, t.probe.luminance,
+                          t.probe.duration_s)  # fmt: skip
+    gauge = GaugeSpec(t.gauge.radius_px, t.gauge.initial, t.gauge.initial_slant_deg,
+                      t.gauge.initial_tilt_deg)  # fmt: skip
+    return Experiment(
+        name=model.name, seed=model.seed, source=source, camera=camera, encoding=encoding,
+        display=display, scenes=scenes, probes=specs, design=design,
+        trial=TrialSpec(t.blank_s, probe, gauge), output_dir=model.output.dir,
+        fingerprint=trial_fingerprint(model, base_dir),
+    )  # fmt: skip
+
+
+def _check_session_size(model: ExperimentModel, n_probes: int, add: Any) -> None:
+    """Refuse probe and trial counts, and session lengths, that no real study reaches."""
+    if n_probes > MAX_PROBES:
+        add(("probes",), f"{n_probes} probes (grids expanded); at most {MAX_PROBES}")
+        return
+    d, t = model.design, model.trial
+    trials = d.practice_trials + d.repetitions * n_probes
+    if trials > MAX_TRIALS:
+        add(("design", "repetitions"),
+            f"{d.repetitions} repetitions of {n_probes} probes and {d.practice_trials} practice "
+            f"trials make {trials} trials; a session has at most {MAX_TRIALS}")  # fmt: skip
+        return
+    least = trials * (t.blank_s + t.probe.duration_s)
+    if least > MAX_SESSION_S:
+        add(("design",),
+            f"{trials} trials of at least {t.blank_s + t.probe.duration_s:g} s each need "
+            f"{least / 3600:.1f} h before any response; a session lasts at most "
+            f"{MAX_SESSION_S / 3600:g} h")  # fmt: skip
+
+
+def _grid_points_at_most(pm: GridProbeModel, scene: Scene, camera: Camera) -> int:
+    """Return an upper bound of a grid's points: its lattice over the area the scene covers."""
+    i_lo, i_hi, j_lo, j_hi = union_bounds(
+        [screen_bounds(s.quadric, camera) for s in scene.surfaces]
+    )
+    step_y = pm.grid.spacing_px * (math.sqrt(3.0) / 2.0 if pm.grid.pattern == "hex" else 1.0)
+    columns = math.floor(max(0, i_hi - i_lo) / pm.grid.spacing_px) + 2
+    rows = math.floor(max(0, j_hi - j_lo) / step_y) + 2
+    return columns * rows
+
+
+def _expand_grid(
+    pm: GridProbeModel, scene: Scene, camera: Camera | None
+) -> tuple[list[ProbeSpec], list[str]]:
+    """Return the pixel probes of a grid probe (`<id>_<k>`, row-major), or the problems."""
+    if camera is None:  # the display is already reported as wrong
+        return [], []
+    n_surf = len(scene.surfaces)
+    if pm.surface is not None and pm.surface >= n_surf:
+        return [], [
+            f"scene {pm.scene!r} has {n_surf} surface(s); index {pm.surface} is out of range"
+        ]
+    most = _grid_points_at_most(pm, scene, camera)
+    if most > MAX_PROBES:
+        return [], [
+            f"probe {pm.id!r}: the grid has up to {most} points over the area its scene covers; "
+            f"an experiment has at most {MAX_PROBES} probes: use a larger grid.spacing_px"
+        ]
+    g = render_gbuffer(scene, camera)
+    try:
+        pixels = grid_pixels(
+            g, camera, spacing_px=pm.grid.spacing_px, margin_px=pm.grid.margin_px,
+            pattern=pm.grid.pattern, surface=pm.surface,
+        )  # fmt: skip
+    except ProbeError as exc:
+        return [], [f"probe {pm.id!r}: {exc}"]
+    specs = [ProbeSpec(f"{pm.id}_{k}", pm.scene, pixel=p, grid=pm.id) for k, p in enumerate(pixels)]
+    return specs, []
+
+
+def resolve_probe(tracer: SceneTracer, spec: ProbeSpec) -> ProbePoint:
+    """Return the point of one probe in its scene (raises ProbeError)."""
+    if spec.pixel is not None:
+        return resolve_pixel(tracer, *spec.pixel)
+    assert spec.slant_axis_deg is not None and spec.tilt_axis_deg is not None
+    n = normal_from_slant_tilt_axis(spec.slant_axis_deg, spec.tilt_axis_deg)
+    return resolve_normal(tracer, spec.surface, np.asarray(n), spec.near_px)

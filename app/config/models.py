@@ -1,0 +1,379 @@
+"""The experiment file's schema (schema_version 1): frozen pydantic models with strict bounds.
+
+These models are the boundary: YAML is validated into them once, and `app.config.build` turns
+them into plain domain objects that the rest of quadprobe uses. ``data_schema/
+experiment.schema.json`` is generated from `ExperimentModel` (``python -m app.schemas``).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Strict,
+    Tag,
+    field_validator,
+)
+
+from app.recording import SAFE_ID
+
+# --- numbers: finite, never a boolean, within bounds no real study reaches -------------------
+#
+# Every number is strict (`true` is not 1) and finite (no .nan or .inf). The bounds are far
+# beyond any study and keep every computation finite: a length of 1e9 px is 300 km on a lab
+# display, and 1e-3 px is a thousandth of a pixel.
+
+#: Lengths of surfaces (radius, semi-axes, depth scale), px.
+LENGTH_PX = (1e-3, 1e9)
+#: Positions (translations, clip slabs, probe hints), px either side of the eye.
+POSITION_PX = 1e9
+#: Angles (rotations, tilts), degrees either way: ten turns.
+ANGLE_DEG = 3600.0
+#: The display: pixels per side, and pixels in all (a little over 8K UHD, 7680 x 4320).
+MAX_SIDE_PX = 16384
+MAX_DISPLAY_PX = 40_000_000
+#: Counts: scenes, surfaces per scene (the shader holds each surface's uniforms), probes
+#: (after grids expand), trials per session, and the stimulus time a session needs at least.
+MAX_SCENES = 256
+MAX_SURFACES = 16
+MAX_PROBES = 10_000
+MAX_TRIALS = 100_000
+MAX_SESSION_S = 24 * 3600.0
+#: Durations of a trial's phases, seconds.
+MAX_PHASE_S = 60.0
+
+
+#: A strict finite float (an int is accepted; a bool, a string, .nan or .inf are not).
+Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+#: A strict integer (not a bool, not 2.0).
+Count = Annotated[int, Strict()]
+
+
+Unit = Annotated[Finite, Field(ge=0.0, le=1.0)]
+Real = Finite
+Length = Annotated[Finite, Field(ge=LENGTH_PX[0], le=LENGTH_PX[1])]
+Position = Annotated[Finite, Field(ge=-POSITION_PX, le=POSITION_PX)]
+Angle = Annotated[Finite, Field(ge=-ANGLE_DEG, le=ANGLE_DEG)]
+Seconds = Annotated[Finite, Field(ge=0.0, le=MAX_PHASE_S)]
+MarkSize = Annotated[Finite, Field(gt=0.0, le=1e4)]
+Flag = Annotated[bool, Strict()]
+#: Ids reach file names and CSV cells: a letter or digit first, so none reads as a formula.
+Id = Annotated[str, Field(pattern=SAFE_ID)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# --- display ------------------------------------------------------------------------------
+
+
+class SRGBCalibration(_Strict):
+    """The display follows the sRGB transfer function (IEC 61966-2-1)."""
+
+    eotf: Literal["sRGB"]
+
+
+class BT1886Calibration(_Strict):
+    """The display follows ITU-R BT.1886 (a 2.4 power law for a zero black level)."""
+
+    eotf: Literal["BT.1886"]
+
+
+class GammaCalibration(_Strict):
+    """The display's luminance is code value ** gamma (normalised)."""
+
+    eotf: Literal["gamma"]
+    gamma: Annotated[Finite, Field(ge=0.1, le=10.0)] = 2.2
+
+
+class LutCalibration(_Strict):
+    """A measured table: CSV of code value (0-255) and luminance in cd/m^2, monotonic."""
+
+    eotf: Literal["lut"]
+    lut_csv: str = Field(description="path to the CSV, relative to the experiment file")
+
+
+Calibration = Annotated[
+    SRGBCalibration | BT1886Calibration | GammaCalibration | LutCalibration,
+    Field(discriminator="eotf"),
+]
+
+
+class DisplayModel(_Strict):
+    """The lab display and where the observer's eye is."""
+
+    resolution_px: tuple[
+        Annotated[Count, Field(ge=1, le=MAX_SIDE_PX)], Annotated[Count, Field(ge=1, le=MAX_SIDE_PX)]
+    ]
+    size_cm: tuple[
+        Annotated[Finite, Field(gt=0.0, le=1e4)], Annotated[Finite, Field(gt=0.0, le=1e4)]
+    ]
+    viewing_distance_cm: Annotated[Finite, Field(gt=0.0, le=1e5)]
+    refresh_hz: Annotated[Finite, Field(ge=1.0, le=1000.0)] = 60.0
+    eye_offset_px: tuple[
+        Annotated[Finite, Field(ge=-1e6, le=1e6)], Annotated[Finite, Field(ge=-1e6, le=1e6)]
+    ] = (0.0, 0.0)
+    calibration: Calibration = SRGBCalibration(eotf="sRGB")
+    max_luminance_cd_m2: Annotated[Finite, Field(gt=0.0, le=1e5)] = 100.0
+    background_luminance: Unit = 0.05
+    dither: Flag = Field(default=False, description="ordered dithering before 8-bit quantisation")
+
+
+# --- scenes -------------------------------------------------------------------------------
+
+
+class LightModel(_Strict):
+    """Direction towards the light by slant/tilt (axis convention), ambient and intensity."""
+
+    slant_deg: Annotated[Finite, Field(ge=0.0, le=180.0)] = 30.0
+    tilt_deg: Angle = 135.0
+    ambient: Unit = 0.1
+    intensity: Annotated[Finite, Field(ge=0.0, le=100.0)] = 0.9
+
+
+class MaterialModel(_Strict):
+    """Lambertian albedo plus an optional Blinn-Phong highlight."""
+
+    albedo: Unit = 0.8
+    specular: Annotated[Finite, Field(ge=0.0, le=100.0)] = 0.0
+    shininess: Annotated[Finite, Field(gt=0.0, le=1e4)] = 20.0
+
+
+class TextureModel(_Strict):
+    """A solid texture in the surface's local frame (none, checker or dots)."""
+
+    kind: Literal["none", "checker", "dots"] = "none"
+    size_px: Annotated[Finite, Field(ge=0.1, le=1e6)] = 20.0
+    contrast: Unit = 0.5
+    dot_radius_px: Annotated[Finite, Field(ge=0.01, le=1e6)] | None = Field(
+        default=None, description="default: size_px / 4"
+    )
+
+
+Slab = tuple[Position, Position]
+Rotation = tuple[Literal["x", "y", "z"], Angle]
+
+
+class _NamedSurface(_Strict):
+    rotate_deg: Annotated[list[Rotation], Field(max_length=64)] = Field(
+        default_factory=list, description="applied in order"
+    )
+    translate_px: tuple[Position, Position, Position]
+    material: MaterialModel = MaterialModel()
+    texture: TextureModel = TextureModel()
+    clip: dict[Literal["u", "v", "w"], Slab] | None = Field(
+        default=None, description="local-frame slabs [lo, hi]"
+    )
+
+
+class SphereModel(_NamedSurface):
+    type: Literal["sphere"]
+    radius_px: Length
+
+
+class ThreeAxisModel(_NamedSurface):
+    type: Literal["ellipsoid", "hyperboloid_one_sheet", "hyperboloid_two_sheets", "elliptic_cone"]
+    semi_axes_px: tuple[Length, Length, Length]
+
+
+class CylinderModel(_NamedSurface):
+    type: Literal["elliptic_cylinder", "hyperbolic_cylinder"]
+    semi_axes_px: tuple[Length, Length]
+
+
+class ParaboloidModel(_NamedSurface):
+    type: Literal["elliptic_paraboloid", "hyperbolic_paraboloid"]
+    semi_axes_px: tuple[Length, Length]
+    depth_scale_px: Length
+
+
+class ParabolicCylinderModel(_NamedSurface):
+    type: Literal["parabolic_cylinder"]
+    semi_axes_px: tuple[Length]
+    depth_scale_px: Length
+
+
+class Coefficients(_Strict):
+    """The ten coefficients of Eq. 1 in the eye frame (px units; any common scale)."""
+
+    a11: Real
+    a22: Real
+    a33: Real
+    a12: Real
+    a13: Real
+    a23: Real
+    a14: Real
+    a24: Real
+    a34: Real
+    a44: Real
+
+
+class GeneralModel(_Strict):
+    type: Literal["general"]
+    coefficients: Coefficients
+    material: MaterialModel = MaterialModel()
+    texture: TextureModel = TextureModel()
+    clip: dict[Literal["x", "y", "z"], Slab] | None = Field(
+        default=None, description="eye-frame slabs [lo, hi]"
+    )
+
+
+Surface = Annotated[
+    SphereModel
+    | ThreeAxisModel
+    | CylinderModel
+    | ParaboloidModel
+    | ParabolicCylinderModel
+    | GeneralModel,
+    Field(discriminator="type"),
+]
+
+
+class SceneModel(_Strict):
+    id: Id
+    light: LightModel = LightModel()
+    antialias: Annotated[Count, Field(ge=1, le=8)] = 1
+    surfaces: Annotated[list[Surface], Field(min_length=1, max_length=MAX_SURFACES)]
+
+
+# --- probes, design, trial, output --------------------------------------------------------
+
+
+class NormalSpec(_Strict):
+    """A visible-side normal by slant and tilt in the axis convention (degrees)."""
+
+    slant_deg: Annotated[Finite, Field(ge=0.0, lt=90.0)]
+    tilt_deg: Angle
+
+
+class PixelProbeModel(_Strict):
+    id: Id
+    scene: Id
+    pixel: tuple[
+        Annotated[Count, Field(ge=0, le=MAX_SIDE_PX)], Annotated[Count, Field(ge=0, le=MAX_SIDE_PX)]
+    ]
+
+
+class NormalProbeModel(_Strict):
+    id: Id
+    scene: Id
+    normal: NormalSpec
+    surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] = 0
+    near_px: tuple[Position, Position] | None = Field(
+        default=None, description="required on cylinders and cones: pick the point nearest this"
+    )
+
+
+class GridSpec(_Strict):
+    """A lattice of pixel probes over the visible surface."""
+
+    spacing_px: Annotated[
+        Finite, Field(ge=1.0, le=1e5, description="distance between lattice points")
+    ]
+    margin_px: Annotated[Finite, Field(ge=0.0, le=1e5)] = Field(
+        default=0.0, description="least distance from a silhouette, clip or occluding edge"
+    )
+    pattern: Literal["square", "hex"] = "hex"
+
+
+class GridProbeModel(_Strict):
+    id: Id
+    scene: Id
+    grid: GridSpec
+    surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] | None = Field(
+        default=None, description="only points on this surface (default: any surface)"
+    )
+
+
+def _probe_kind(value: Any) -> str | None:
+    if isinstance(value, dict):
+        for kind in ("pixel", "normal", "grid"):
+            if kind in value:
+                return kind
+        return None
+    if isinstance(value, GridProbeModel):
+        return "grid"
+    return "pixel" if isinstance(value, PixelProbeModel) else "normal"
+
+
+Probe = Annotated[
+    Annotated[PixelProbeModel, Tag("pixel")]
+    | Annotated[NormalProbeModel, Tag("normal")]
+    | Annotated[GridProbeModel, Tag("grid")],
+    Discriminator(
+        _probe_kind,
+        custom_error_type="probe_kind",
+        custom_error_message=(
+            "a probe needs pixel: [i, j], normal: {slant_deg, tilt_deg}, or grid: {spacing_px}"
+        ),
+    ),
+]
+
+
+class DesignModel(_Strict):
+    repetitions: Annotated[Count, Field(ge=1, le=10_000)] = 1
+    order: Literal["random", "sequential", "blocked_by_scene"] = "random"
+    practice_trials: Annotated[Count, Field(ge=0, le=10_000)] = 0
+    break_every: Annotated[Count, Field(ge=0, le=MAX_TRIALS)] = Field(
+        default=0, description="0: no breaks"
+    )
+
+
+class ProbeMarkModel(_Strict):
+    """The blinking probe that marks the point to judge."""
+
+    blink_hz: Annotated[Finite, Field(gt=0.0, le=500.0)] = 2.0
+    radius_px: MarkSize = 3.0
+    luminance: Unit = Field(default=1.0, description="relative luminance of the probe dot")
+    duration_s: Seconds = Field(
+        default=1.0, description="how long the probe blinks before the gauge appears"
+    )
+
+
+class GaugeModel(_Strict):
+    """The gauge figure the observer sets: a circle with a stick along its normal."""
+
+    radius_px: MarkSize = 30.0
+    initial: Literal["random", "fixed"] = Field(
+        default="random", description="random: slant 10-70 deg, any tilt (recorded); fixed: below"
+    )
+    initial_slant_deg: Annotated[Finite, Field(ge=0.0, lt=90.0)] = 30.0
+    initial_tilt_deg: Angle = 90.0
+
+
+class TrialModel(_Strict):
+    """What happens in each trial: a blank, the stimulus with the blinking probe, the gauge."""
+
+    blank_s: Seconds = Field(default=0.5, description="blank screen first")
+    probe: ProbeMarkModel = ProbeMarkModel()
+    gauge: GaugeModel = GaugeModel()
+
+
+class OutputModel(_Strict):
+    dir: Annotated[str, Field(min_length=1, max_length=4096, pattern=r"^[^\x00]*$")] = "data"
+
+
+class ExperimentModel(_Strict):
+    """A quadprobe experiment: display, scenes, probes and design (schema_version 1)."""
+
+    schema_version: Literal[1]
+    name: Id
+    seed: Annotated[Count, Field(ge=-(2**63), le=2**63 - 1)] = 0
+    display: DisplayModel
+    scenes: Annotated[list[SceneModel], Field(min_length=1, max_length=MAX_SCENES)]
+    probes: Annotated[list[Probe], Field(max_length=MAX_PROBES)] = Field(default_factory=list)
+    design: DesignModel = DesignModel()
+    trial: TrialModel = TrialModel()
+    output: OutputModel = OutputModel()
+
+    @field_validator("schema_version", mode="before")
+    @classmethod
+    def _version_is_a_number(cls, value: Any) -> Any:
+        if isinstance(value, bool):
+            raise ValueError("schema_version is the number 1, not a boolean")
+        return value
