@@ -658,8 +658,18 @@ def _safe(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
 
 
-def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) -> dict[str, Any]:
-    """Analyse trial CSVs into `out`; return the files written and the notes printed."""
+@dataclass(frozen=True)
+class AnalysisResult:
+    """What `analyze` wrote and found."""
+
+    files: list[Path]
+    notes: list[str]
+    summary: pd.DataFrame
+    reconstruction: pd.DataFrame
+
+
+def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) -> AnalysisResult:
+    """Analyse trial CSVs into `out`; return the files written, the notes and the tables."""
     notes: list[str] = []
     trials = trial_errors(load_trials(paths, notes))
     out.mkdir(parents=True, exist_ok=True)
@@ -718,7 +728,7 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
     report = _report(trials, summary, recon, written, notes, out)
     (out / "report.md").write_text(report + "\n", encoding="utf-8")
     written.append(out / "report.md")
-    return {"files": written, "notes": notes, "summary": summary, "reconstruction": recon}
+    return AnalysisResult(files=written, notes=notes, summary=summary, reconstruction=recon)
 
 
 def _report(

@@ -959,7 +959,15 @@ class Options:
     sizes: tuple[tuple[int, int], ...] = field(default=SCALING_SIZES)
 
 
-def run_bench(opts: Options, stream: TextIO = sys.stderr) -> dict[str, Any]:
+@dataclass(frozen=True)
+class BenchResult:
+    """What `run_bench` wrote: the summary it prints and the files in its folder."""
+
+    summary: str
+    files: list[str]
+
+
+def run_bench(opts: Options, stream: TextIO = sys.stderr) -> BenchResult:
     """Run every study, write the outputs into opts.out, and return what was written."""
     if opts.quick:
         opts = replace(
@@ -1018,4 +1026,4 @@ def run_bench(opts: Options, stream: TextIO = sys.stderr) -> dict[str, Any]:
     )
     if opts.update_readme is not None:
         update_readme(opts.update_readme, readme)
-    return {"summary": summary, "files": sorted(p.name for p in out.iterdir())}
+    return BenchResult(summary=summary, files=sorted(p.name for p in out.iterdir()))

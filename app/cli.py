@@ -270,7 +270,7 @@ def _session(
     return outcome.exit_code
 
 
-def _headless_qa(exp: Experiment) -> object:
+def _headless_qa(exp: Experiment) -> dict[str, object] | str:
     """Return the stimulus QA of the experiment through a headless context, or why not."""
     from app.preview import stimulus_qa
     from stimuli.gl.context import ContextError, headless_context
@@ -378,16 +378,16 @@ def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise UsageError(str(exc)) from None
     except OSError as exc:
         raise UsageError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
-    for note in result["notes"]:
+    for note in result.notes:
         print(f"note: {note}", file=err)
-    recon = result["reconstruction"]
+    recon = result.reconstruction
     for _, r in recon.iterrows():
         print(
             f"{r['participant']}, {r['scene_id']}: {r['n_probes']} probes, depth slope "
             f"{r['slope']:.3f} (R2 {r['r2']:.3f}), affine R2 {r['affine_r2']:.3f}",
             file=out,
         )
-    print(f"wrote {len(result['files'])} files in {out_dir}/: report.md, summary.csv, "
+    print(f"wrote {len(result.files)} files in {out_dir}/: report.md, summary.csv, "
           "reconstruction.csv and the plots", file=out)  # fmt: skip
     return 0
 
@@ -452,8 +452,8 @@ def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise UsageError(str(exc)) from None
     except OSError as exc:
         raise UsageError(f"{opts.out}: cannot write: {exc.strerror or exc}") from None
-    print(result["summary"], file=out)
-    print(f"\nwrote {', '.join(result['files'])} in {opts.out}/", file=out)
+    print(result.summary, file=out)
+    print(f"\nwrote {', '.join(result.files)} in {opts.out}/", file=out)
     return 0
 
 

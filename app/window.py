@@ -14,12 +14,16 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from app.session import Event, FrameSpec
 from stimuli.camera import Camera
 from stimuli.colour import DisplayEncoding
 from stimuli.gl.renderer import GLRenderer
 from stimuli.scene import Scene
+
+if TYPE_CHECKING:
+    import moderngl
 
 
 class FrameComposer:
@@ -31,7 +35,7 @@ class FrameComposer:
 
     def __init__(
         self,
-        ctx: object,
+        ctx: moderngl.Context,
         *,
         scenes: dict[str, Scene],
         camera: Camera,
@@ -39,11 +43,8 @@ class FrameComposer:
         background_luminance: float,
         probe_luminance: float,
     ) -> None:
-        import moderngl
-
         from app.overlay import Overlay
 
-        assert isinstance(ctx, moderngl.Context)
         self.ctx = ctx
         self.renderer = GLRenderer(ctx)
         self.size = (camera.width, camera.height)
@@ -63,11 +64,8 @@ class FrameComposer:
         self.stimuli[scene_id] = fbo
         self.render_ms[scene_id] = frame.render_ms
 
-    def compose(self, frame: FrameSpec, target: object) -> None:
+    def compose(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
         """Draw one frame on the target framebuffer."""
-        import moderngl
-
-        assert isinstance(target, moderngl.Framebuffer)
         if frame.text is not None:
             target.use()
             self.overlay.text(frame.text, self.background)
@@ -116,7 +114,7 @@ class HeadlessWindow:
         self.source = source
         self.queue: list[Event] = []
         self.composer = composer
-        self._target = None
+        self._target: moderngl.Framebuffer | None = None
         if composer is not None:
             with composer.ctx:
                 self._target = composer.ctx.simple_framebuffer(composer.size, components=4)
@@ -135,7 +133,7 @@ class HeadlessWindow:
         self._frame = frame
         if self.keep_frames:
             self.frames.append(frame)
-        if self.composer is not None:
+        if self.composer is not None and self._target is not None:
             with self.composer.ctx:
                 self.composer.compose(frame, self._target)
         t = self.clock.now()

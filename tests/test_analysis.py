@@ -156,7 +156,7 @@ def sessions(tmp_path_factory) -> tuple[Path, pd.DataFrame]:
     csvs += [_simulate(data, f"NOISE{int(n)}", n, 1.0, seed=7) for n in (4.0, 16.0)]
     out = data / "analysis"
     result = analyze(csvs, out)
-    return out, result["reconstruction"].set_index(["participant", "scene_id"])
+    return out, result.reconstruction.set_index(["participant", "scene_id"])
 
 
 def test_exact_settings_reconstruct_the_true_depth(sessions) -> None:
@@ -225,6 +225,6 @@ def test_files_without_true_points_are_summarised_and_the_reconstruction_noted(
         csv, index=False
     )
     result = analyze([csv], tmp_path / "a")
-    assert any("no true_point_z_px column" in n for n in result["notes"])
-    assert len(result["reconstruction"]) == 0
+    assert any("no true_point_z_px column" in n for n in result.notes)
+    assert len(result.reconstruction) == 0
     assert (tmp_path / "a" / "needles_egg.png").is_file()  # the sidecar still gives the scene
