@@ -1,5 +1,6 @@
 # The two commands of the README: `make demo` and `make test`. Each creates .venv, installs the
 # project into it, and installs missing system GL libraries (as root) or prints the command.
+SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -27,7 +28,10 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 
 typecheck: $(STAMP)
-	$(BIN)/mypy
+	@rm -rf .typecheck && mkdir .typecheck
+	@cp -rs "$(CURDIR)/app" .typecheck/quadprobe && cp -rs "$(CURDIR)/stimuli" .typecheck/quadprobe/stimuli
+	cd .typecheck && set -o pipefail && ../$(BIN)/mypy --config-file ../pyproject.toml -p quadprobe \
+		| sed -e 's|^quadprobe/stimuli/|stimuli/|' -e 's|^quadprobe/|app/|'
 
 pytest: $(STAMP)
 	$(BIN)/python -m pytest

@@ -36,13 +36,13 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from app.config import ConfigError, Experiment, build_experiment, build_experiment_text
-from app.gauge import normal_outline
-from app.markdown import markdown_table
-from app.recording import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
-from stimuli.camera import Camera
-from stimuli.orientation import angle_between_deg
-from stimuli.reference import GBuffer, render_gbuffer
+from quadprobe.config import ConfigError, Experiment, build_experiment, build_experiment_text
+from quadprobe.gauge import normal_outline
+from quadprobe.markdown import markdown_table
+from quadprobe.recording import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.orientation import angle_between_deg
+from quadprobe.stimuli.reference import GBuffer, render_gbuffer
 
 FloatArray = NDArray[np.float64]
 

@@ -39,22 +39,22 @@ from typing import Any, Literal, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from app import library_versions
-from app.markdown import markdown_table
-from app.progress import Progress
-from stimuli import truth
-from stimuli.camera import Camera
-from stimuli.cases import LAB, STIFF_CASES, TYPE_CASES, Case, sample_gbuffer_pixels
-from stimuli.colour import DisplayEncoding
-from stimuli.comparison import GBufferErrors, array_errors, summarise_errors
-from stimuli.geometry import make_surface
-from stimuli.gl.context import GLContext, headless_context
-from stimuli.gl.mesh import MeshDrawing, MeshError, MeshStyle, tessellate
-from stimuli.gl.precision import choose_precision
-from stimuli.gl.renderer import GLRenderer
-from stimuli.orientation import angle_between_deg
-from stimuli.reference import GBuffer, Precision, SceneTracer, render_gbuffer
-from stimuli.scene import Material, Scene, SceneSurface, Texture
+from quadprobe import library_versions
+from quadprobe.markdown import markdown_table
+from quadprobe.progress import Progress
+from quadprobe.stimuli import truth
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.cases import LAB, STIFF_CASES, TYPE_CASES, Case, sample_gbuffer_pixels
+from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.comparison import GBufferErrors, array_errors, summarise_errors
+from quadprobe.stimuli.geometry import make_surface
+from quadprobe.stimuli.gl.context import GLContext, headless_context
+from quadprobe.stimuli.gl.mesh import MeshDrawing, MeshError, MeshStyle, tessellate
+from quadprobe.stimuli.gl.precision import choose_precision
+from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.orientation import angle_between_deg
+from quadprobe.stimuli.reference import GBuffer, Precision, SceneTracer, render_gbuffer
+from quadprobe.stimuli.scene import Material, Scene, SceneSurface, Texture
 
 #: Columns of bench.csv, in order.
 BENCH_COLUMNS = [

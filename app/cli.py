@@ -19,16 +19,17 @@ from typing import TYPE_CHECKING, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from app import __version__
-from app.config import ConfigError, Experiment, build_experiment, parse_experiment
-from app.probe_table import write_probes_csv
-from app.recording import session_csv_path
-from stimuli.reference import GBuffer, Precision, render_gbuffer
-from stimuli.scene import Scene
+from quadprobe import __version__
+from quadprobe.config import ConfigError, Experiment, build_experiment, parse_experiment
+from quadprobe.examples import example_path
+from quadprobe.probe_table import write_probes_csv
+from quadprobe.recording import session_csv_path
+from quadprobe.stimuli.reference import GBuffer, Precision, render_gbuffer
+from quadprobe.stimuli.scene import Scene
 
 if TYPE_CHECKING:
-    from app.runner import SessionPlan
-    from app.session import SessionWindow
+    from quadprobe.runner import SessionPlan
+    from quadprobe.session import SessionWindow
 
 
 def _kernel_precision(value: str) -> Precision:
@@ -112,9 +113,9 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 def _render_glsl(
     args: argparse.Namespace, exp: Experiment, scene: Scene, precision: str
 ) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str, Precision]:
-    from stimuli.gl.context import ContextError, headless_context
-    from stimuli.gl.precision import choose_precision
-    from stimuli.gl.renderer import GLRenderer
+    from quadprobe.stimuli.gl.context import ContextError, headless_context
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.gl.renderer import GLRenderer
 
     note = ""
     if precision == "auto":
@@ -215,8 +216,8 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def cmd_preview(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from app.preview import run_preview
-    from stimuli.gl.context import ContextError
+    from quadprobe.preview import run_preview
+    from quadprobe.stimuli.gl.context import ContextError
 
     exp, resolved = build_experiment(Path(args.experiment))
     out_dir = Path(args.out)
@@ -243,15 +244,15 @@ def _session(
     describe: Callable[[SessionPlan], dict[str, object]],
 ) -> int:
     """Plan, lock, start and run a session; print how it ended and what is safe."""
-    from app.recording import RecordingError
-    from app.runner import (
+    from quadprobe.recording import RecordingError
+    from quadprobe.runner import (
         SessionSetupError,
         decide_start,
         plan_session,
         run_session,
         session_path,
     )
-    from app.session_lock import SessionLock
+    from quadprobe.session_lock import SessionLock
 
     where = {"participant": args.participant, "session": args.session, "out_dir": args.out_dir}
     try:
@@ -272,9 +273,9 @@ def _session(
 
 def _headless_qa(exp: Experiment) -> dict[str, object] | str:
     """Return the stimulus QA of the experiment through a headless context, or why not."""
-    from app.preview import stimulus_qa
-    from stimuli.gl.context import ContextError, headless_context
-    from stimuli.gl.renderer import GLRenderer
+    from quadprobe.preview import stimulus_qa
+    from quadprobe.stimuli.gl.context import ContextError, headless_context
+    from quadprobe.stimuli.gl.renderer import GLRenderer
 
     try:
         context = headless_context()
@@ -287,8 +288,8 @@ def _headless_qa(exp: Experiment) -> dict[str, object] | str:
 
 
 def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from app.observer import ObserverDriver, SimulatedObserver
-    from app.window import HeadlessWindow
+    from quadprobe.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.window import HeadlessWindow
 
     def make_window(plan: SessionPlan) -> HeadlessWindow:
         try:
@@ -301,8 +302,8 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
         composer = None
         if not args.no_draw:
-            from app.window import FrameComposer
-            from stimuli.gl.context import ContextError, headless_context
+            from quadprobe.stimuli.gl.context import ContextError, headless_context
+            from quadprobe.window import FrameComposer
 
             try:
                 context = headless_context()
@@ -332,7 +333,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from app.window import PygletWindow
+    from quadprobe.window import PygletWindow
 
     def make_window(plan: SessionPlan) -> PygletWindow:
         exp = plan.exp
@@ -368,7 +369,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from app.analysis import AnalysisError, analyze
+    from quadprobe.analysis import AnalysisError, analyze
 
     out_dir = Path(args.out)
     experiment = Path(args.experiment) if args.experiment else None
@@ -394,13 +395,9 @@ def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """validate, preview, simulate and analyze the bundled grid experiment."""
-    root = Path(__file__).resolve().parents[1]
-    exp_path = Path(args.experiment) if args.experiment else root / "experiments" / "grid.yaml"
+    exp_path = Path(args.experiment) if args.experiment else example_path("grid.yaml")
     if not exp_path.is_file():
-        raise UsageError(
-            f"the demo experiment {exp_path} is not there (quadprobe demo runs from a source "
-            "checkout); pass --experiment EXP.yaml"
-        )
+        raise UsageError(f"--experiment {exp_path}: no such file")
     base = Path(args.out)
     name = parse_experiment(exp_path)[0].name  # the steps below validate and resolve it
     participant = "SIM01"
@@ -433,9 +430,26 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
+def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """List the bundled example experiments, or copy them into a folder to edit."""
+    from quadprobe.examples import ExamplesError, copy_examples, example_files
+
+    if args.copy is None:
+        for path in example_files():
+            print(path, file=out)
+        print("copy them to edit with: quadprobe examples --copy DIR", file=err)
+        return 0
+    try:
+        copied = copy_examples(Path(args.copy))
+    except ExamplesError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"copied {', '.join(p.name for p in copied)} into {args.copy}", file=out)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from app.bench import Options, run_bench
-    from stimuli.gl.context import ContextError
+    from quadprobe.bench import Options, run_bench
+    from quadprobe.stimuli.gl.context import ContextError
 
     readme = Path(args.update_readme) if args.update_readme else None
     if readme is not None and not readme.is_file():
@@ -617,6 +631,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--slant-gain", type=_finite, default=0.8, metavar="G",
                    help="the simulated observer's slant gain (default 0.8)")  # fmt: skip
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("examples", help="list the bundled example experiments, or copy them")
+    p.add_argument("--copy", metavar="DIR", default=None, help="copy them into DIR to edit")
+    p.set_defaults(func=cmd_examples)
 
     p = sub.add_parser("bench", help="error against run time of every method; stiff-case table")
     p.add_argument("--out", default="bench-output", metavar="DIR", help="default bench-output/")

@@ -20,8 +20,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from stimuli.camera import Camera
-from stimuli.orientation import normal_from_slant_tilt_view, slant_tilt_view
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.orientation import normal_from_slant_tilt_view, slant_tilt_view
 
 DRAG_PX_PER_UNIT = 200.0
 MAX_SLANT_DEG = 89.0

@@ -13,9 +13,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from app.gauge import DRAG_PX_PER_UNIT, MAX_SLANT_DEG, GaugeSetting
-from app.session import Drag, Event, FrameSpec, Key
-from stimuli.orientation import normal_from_slant_tilt_view, slant_tilt_view
+from quadprobe.gauge import DRAG_PX_PER_UNIT, MAX_SLANT_DEG, GaugeSetting
+from quadprobe.session import Drag, Event, FrameSpec, Key
+from quadprobe.stimuli.orientation import normal_from_slant_tilt_view, slant_tilt_view
 
 
 def sample_vmf(

@@ -15,8 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFont
 
-from stimuli.colour import DisplayEncoding
-from stimuli.gl.program import versioned
+from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.gl.program import versioned
 
 
 class Overlay:

@@ -16,15 +16,15 @@ from typing import TextIO
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from app.config import Experiment, ResolvedProbe
-from app.markdown import markdown_table
-from app.probe_table import write_probes_csv
-from app.progress import Progress
-from stimuli.comparison import gbuffer_errors
-from stimuli.gl.context import Backend, headless_context
-from stimuli.gl.precision import choose_precision
-from stimuli.gl.renderer import GLRenderer
-from stimuli.reference import render_gbuffer
+from quadprobe.config import Experiment, ResolvedProbe
+from quadprobe.markdown import markdown_table
+from quadprobe.probe_table import write_probes_csv
+from quadprobe.progress import Progress
+from quadprobe.stimuli.comparison import gbuffer_errors
+from quadprobe.stimuli.gl.context import Backend, headless_context
+from quadprobe.stimuli.gl.precision import choose_precision
+from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.reference import render_gbuffer
 
 REPORT_COLUMNS = (
     "scene_id", "precision", "fp32_bound_deg", "glsl_ms", "reference_ms", "normal_err_max_deg",

@@ -6,7 +6,7 @@ import csv
 from collections.abc import Sequence
 from typing import TextIO
 
-from app.config import ResolvedProbe
+from quadprobe.config import ResolvedProbe
 
 PROBE_COLUMNS = (
     "probe_id", "scene_id", "pixel_x", "pixel_y", "point_x", "point_y", "point_z",

@@ -5,7 +5,7 @@ only if every row on disk belongs to this session: its experiment, participant, 
 configuration hash; a trial index inside the schedule, recorded once, with the schedule's
 block, practice flag, scene and probe; and the truth columns that the engine computes now for
 that probe. The experiment itself must not have changed in anything its trials depend on (see
-`app.identity`). Every refusal says what differs, where (line numbers), and what to do.
+`quadprobe.identity`). Every refusal says what differs, where (line numbers), and what to do.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from app.config import ResolvedProbe
-from app.identity import fingerprint_changes
-from app.recording import OnDisk, RecordingError, TrialRecord, read_on_disk, read_sidecar
-from app.schedule import Trial
+from quadprobe.config import ResolvedProbe
+from quadprobe.identity import fingerprint_changes
+from quadprobe.recording import OnDisk, RecordingError, TrialRecord, read_on_disk, read_sidecar
+from quadprobe.schedule import Trial
 
 #: Problems listed before "and N more".
 MAX_LISTED = 12

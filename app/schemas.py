@@ -1,16 +1,18 @@
-"""Writes data_schema/*.schema.json from the models: ``python -m app.schemas [DIR]``."""
+"""Writes data_schema/*.schema.json from the models: ``python -m quadprobe.schemas [DIR]``."""
 
 from __future__ import annotations
 
 import json
 import sys
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from app.config import ExperimentModel
-from app.recording import TrialRecord
+from quadprobe.config import ExperimentModel
+from quadprobe.recording import TrialRecord
 
-SCHEMA_DIR = Path(__file__).resolve().parent.parent / "data_schema"
+#: The schemas as installed (package data `quadprobe.data_schema`: data_schema/ of the source).
+SCHEMA_DIR = Path(str(resources.files("quadprobe.data_schema")))
 
 
 def experiment_schema() -> dict[str, Any]:

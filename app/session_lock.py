@@ -24,7 +24,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
 
-from app.recording import RecordingError
+from quadprobe.recording import RecordingError
 
 
 class SessionBusyError(RecordingError):

@@ -1,6 +1,6 @@
 """Session windows: the lab display (`PygletWindow`) and its headless twin (`HeadlessWindow`).
 
-Both follow `app.session.SessionWindow` and compose frames the same way (`FrameComposer`: the
+Both follow `quadprobe.session.SessionWindow` and compose frames the same way (`FrameComposer`: the
 stimulus rendered off screen before onset, blitted, with the probe, the gauge or a text page
 drawn over it through the display's LUT). The lab window is a pyglet window with vsync whose
 refresh is measured at start; its keys and mouse drags become session events. The headless
@@ -16,11 +16,11 @@ import itertools
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from app.session import Event, FrameSpec
-from stimuli.camera import Camera
-from stimuli.colour import DisplayEncoding
-from stimuli.gl.renderer import GLRenderer
-from stimuli.scene import Scene
+from quadprobe.session import Event, FrameSpec
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.scene import Scene
 
 if TYPE_CHECKING:
     import moderngl
@@ -43,7 +43,7 @@ class FrameComposer:
         background_luminance: float,
         probe_luminance: float,
     ) -> None:
-        from app.overlay import Overlay
+        from quadprobe.overlay import Overlay
 
         self.ctx = ctx
         self.renderer = GLRenderer(ctx)
@@ -158,7 +158,7 @@ class PygletWindow:
     """The lab display: a pyglet window (full screen on a chosen screen, or windowed), vsync.
 
     Each scene's stimulus is rendered off-screen once, before its first onset; a frame then
-    blits that image and draws the probe or the gauge over it (`app.overlay`), or a text page.
+    blits that image and draws the probe or the gauge over it (`quadprobe.overlay`), or a text page.
     At start the refresh interval is measured over `measure_frames` flips.
     """
 
@@ -178,7 +178,7 @@ class PygletWindow:
 
         import pyglet
 
-        from stimuli.gl.context import open_context, pyglet_config
+        from quadprobe.stimuli.gl.context import open_context, pyglet_config
 
         self._pyglet = pyglet
         self._time = time.perf_counter
@@ -229,7 +229,7 @@ class PygletWindow:
         self.refresh_hz = 1.0 / intervals[len(intervals) // 2]
 
     def _install_handlers(self) -> None:
-        from app.session import Drag, Key
+        from quadprobe.session import Drag, Key
 
         key = self._pyglet.window.key
         names = {

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from app.bench import cpu_model
-from stimuli.camera import Camera
-from stimuli.geometry import make_surface
-from stimuli.reference import render_gbuffer
-from stimuli.scene import Scene, SceneSurface
+from quadprobe.bench import cpu_model
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.geometry import make_surface
+from quadprobe.stimuli.reference import render_gbuffer
+from quadprobe.stimuli.scene import Scene, SceneSurface
 
 CAMERA = Camera.from_display((1920, 1080), (52.7, 29.6), 57.0)
 SCENES = {

@@ -22,17 +22,17 @@ from pathlib import Path
 
 import numpy as np
 
-from app.bench import cpu_model
-from app.config import build_experiment
-from app.gauge import GaugeSetting, gauge_outline
-from app.observer import ObserverDriver, SimulatedObserver
-from app.overlay import Overlay
-from app.recording import TrialWriter
-from app.schedule import ProbeRef, build_schedule
-from app.session import Session
-from app.window import HeadlessWindow
-from stimuli.gl.context import headless_context
-from stimuli.gl.renderer import GLRenderer
+from quadprobe.bench import cpu_model
+from quadprobe.config import build_experiment
+from quadprobe.gauge import GaugeSetting, gauge_outline
+from quadprobe.observer import ObserverDriver, SimulatedObserver
+from quadprobe.overlay import Overlay
+from quadprobe.recording import TrialWriter
+from quadprobe.schedule import ProbeRef, build_schedule
+from quadprobe.session import Session
+from quadprobe.stimuli.gl.context import headless_context
+from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.window import HeadlessWindow
 
 ROOT = Path(__file__).resolve().parent.parent
 

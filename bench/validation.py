@@ -17,14 +17,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-from app.bench import cpu_model
-from app.config import MAX_PROBES, MAX_SCENES, MAX_SURFACES, MAX_TRIALS
+from quadprobe.bench import cpu_model
+from quadprobe.config import MAX_PROBES, MAX_SCENES, MAX_SURFACES, MAX_TRIALS
 
 ROOT = Path(__file__).resolve().parent.parent
 
 CHILD = """
 import json, resource, sys, time
-from app.cli import main
+from quadprobe.cli import main
 import io
 t0 = time.perf_counter()
 code = main(["validate", sys.argv[1]], out=io.StringIO(), err=io.StringIO())

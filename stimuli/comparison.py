@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from stimuli.orientation import angle_between_deg
-from stimuli.reference import GBuffer
+from quadprobe.stimuli.orientation import angle_between_deg
+from quadprobe.stimuli.reference import GBuffer
 
 FloatArray = NDArray[np.float64]
 

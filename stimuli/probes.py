@@ -20,10 +20,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from stimuli.camera import Camera
-from stimuli.geometry import Quadric
-from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.reference import GBuffer, SceneTracer
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.geometry import Quadric
+from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from quadprobe.stimuli.reference import GBuffer, SceneTracer
 
 FloatArray = NDArray[np.float64]
 

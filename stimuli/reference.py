@@ -39,11 +39,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from stimuli.camera import Camera
-from stimuli.geometry import Quadric, exact_expansion
-from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.scene import Scene
-from stimuli.shading import shade
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.geometry import Quadric, exact_expansion
+from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from quadprobe.stimuli.scene import Scene
+from quadprobe.stimuli.shading import shade
 
 FloatArray = NDArray[np.floating]
 #: The arithmetic of a kernel: float32 or float64 (both kernels, every module).

@@ -1,6 +1,6 @@
 """A scene as plain data: surfaces with their materials and textures, and the light.
 
-The engine never sees the YAML models; `app.config` converts them to these types.
+The engine never sees the YAML models; `quadprobe.config` converts them to these types.
 """
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from stimuli.geometry import Quadric
+from quadprobe.stimuli.geometry import Quadric
 
 TextureKind = Literal["none", "checker", "dots"]
 

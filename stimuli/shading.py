@@ -3,7 +3,8 @@
 Shading follows Todd & Mingolla (1983): relative luminance from the unit normal and a distant
 light; texture follows Todd & Mingolla (1984): a pattern fixed in the surface's own frame, so it
 deforms with the surface's projection. Everything here is linear relative luminance in [0, 1];
-encoding for the display is `stimuli.colour`'s job. The GLSL kernel mirrors these functions.
+encoding for the display is `quadprobe.stimuli.colour`'s job. The GLSL kernel mirrors these
+functions.
 """
 
 from __future__ import annotations
@@ -11,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from stimuli.orientation import normal_from_slant_tilt_axis
-from stimuli.scene import Light, Material, Texture
+from quadprobe.stimuli.orientation import normal_from_slant_tilt_axis
+from quadprobe.stimuli.scene import Light, Material, Texture
 
 FloatArray = NDArray[np.float64]
 

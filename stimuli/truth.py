@@ -13,8 +13,8 @@ from typing import Any
 import mpmath
 import numpy as np
 
-from stimuli.camera import Camera
-from stimuli.orientation import angle_between_deg
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.orientation import angle_between_deg
 
 #: A private 60-digit context: importing the truth leaves mpmath's global precision alone.
 mp = mpmath.MPContext()

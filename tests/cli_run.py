@@ -5,7 +5,7 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-from app.cli import main
+from quadprobe.cli import main
 
 DEMO = Path(__file__).resolve().parent.parent / "experiments" / "demo.yaml"
 

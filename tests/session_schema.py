@@ -8,8 +8,8 @@ from pathlib import Path
 
 import jsonschema
 
-from app.recording import COLUMNS, read_session
-from app.schemas import SCHEMA_DIR
+from quadprobe.recording import COLUMNS, read_session
+from quadprobe.schemas import SCHEMA_DIR
 
 
 def assert_valid_session(path: Path) -> None:

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from app.analysis import (
+from quadprobe.analysis import (
     RECON_COLUMNS,
     REQUIRED,
     AnalysisError,

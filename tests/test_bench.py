@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from app.bench import (
+from quadprobe.bench import (
     BENCH_COLUMNS,
     README_BEGIN,
     README_END,
@@ -24,7 +24,7 @@ from app.bench import (
     scaling_exponents,
     update_readme,
 )
-from stimuli.cases import STIFF_CASES
+from quadprobe.stimuli.cases import STIFF_CASES
 from tests.cli_run import run
 
 pytestmark = [pytest.mark.gl, pytest.mark.slow]

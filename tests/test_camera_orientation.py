@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stimuli.camera import Camera, CameraError
-from stimuli.orientation import (
+from quadprobe.stimuli.camera import Camera, CameraError
+from quadprobe.stimuli.orientation import (
     normal_from_slant_tilt_axis,
     normal_from_slant_tilt_view,
     slant_tilt_axis,

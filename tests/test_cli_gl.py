@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.preview import REPORT_COLUMNS
+from quadprobe.preview import REPORT_COLUMNS
 from tests.cli_run import run
 
 pytestmark = pytest.mark.gl

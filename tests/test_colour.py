@@ -8,7 +8,7 @@ import colour
 import numpy as np
 import pytest
 
-from stimuli.colour import CalibrationError, DisplayEncoding, load_lut
+from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 
 LUM = np.linspace(0.0, 1.0, 101)
 

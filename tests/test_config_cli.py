@@ -13,9 +13,9 @@ import pytest
 import yaml
 from PIL import Image
 
-from app.config import build_experiment
-from app.probe_table import PROBE_COLUMNS
-from app.schemas import SCHEMA_DIR, experiment_schema, render
+from quadprobe.config import build_experiment
+from quadprobe.probe_table import PROBE_COLUMNS
+from quadprobe.schemas import SCHEMA_DIR, experiment_schema, render
 from tests.cli_run import edited_demo, run
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -39,7 +39,7 @@ def test_bundled_experiments_exist() -> None:
 def test_schema_file_is_current() -> None:
     stored = (SCHEMA_DIR / "experiment.schema.json").read_text()
     assert stored == render(experiment_schema()), (
-        "data_schema is stale: run `python -m app.schemas`"
+        "data_schema is stale: run `python -m quadprobe.schemas`"
     )
 
 

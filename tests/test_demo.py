@@ -38,4 +38,4 @@ def test_demo_writes_the_files_it_names(tmp_path: Path) -> None:
 
 def test_demo_without_its_experiment_is_a_clear_error(tmp_path: Path) -> None:
     code, _, err = run("demo", "--experiment", str(tmp_path / "none.yaml"), "--out", str(tmp_path))
-    assert code == 2 and "pass --experiment" in err
+    assert code == 2 and "--experiment" in err and "no such file" in err

@@ -7,11 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from app.gauge import MAX_SLANT_DEG, GaugeSetting, gauge_outline
-from app.observer import SimulatedObserver, expected_mean_angle_deg, kappa_for_spread, sample_vmf
-from stimuli.camera import Camera
-from stimuli.orientation import normal_from_slant_tilt_view
-from stimuli.truth import angle_deg
+from quadprobe.gauge import MAX_SLANT_DEG, GaugeSetting, gauge_outline
+from quadprobe.observer import (
+    SimulatedObserver,
+    expected_mean_angle_deg,
+    kappa_for_spread,
+    sample_vmf,
+)
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.orientation import normal_from_slant_tilt_view
+from quadprobe.stimuli.truth import angle_deg
 
 CAM = Camera(1920, 1080, 2000.0)
 P_AXIS = np.array([0.0, 0.0, 2400.0])

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from stimuli.cases import TYPE_CASES
-from stimuli.geometry import (
+from quadprobe.stimuli.cases import TYPE_CASES
+from quadprobe.stimuli.geometry import (
     SURFACE_TYPES,
     GeometryError,
     axis_rotation,

@@ -3,7 +3,7 @@
 Tolerances (issue 3): float64 normals within 1e-6 degrees and t within 1e-9 relative of the
 reference; float32 max normal error <= 0.01 degrees on ordinary scenes, and on the stiff set
 p99 <= 0.02 and max <= 0.1 degrees wherever the float32 error model
-(`stimuli.gl.precision`) predicts float32 can hold 0.1 degrees (where it cannot, `auto` must
+(`quadprobe.stimuli.gl.precision`) predicts float32 can hold 0.1 degrees (where it cannot, `auto` must
 choose float64); `auto` within 0.01 degrees everywhere; hit/miss may differ only at pixels on
 an edge of the coverage.
 """
@@ -13,15 +13,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stimuli.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
-from stimuli.colour import LUT_SIZE, DisplayEncoding
-from stimuli.comparison import normal_errors_deg
-from stimuli.gl.context import ContextError, headless_context
-from stimuli.gl.precision import choose_precision, fp32_normal_error_bound_deg
-from stimuli.gl.program import Features, ProgramCache, fragment_source, scene_features, specialise
-from stimuli.gl.renderer import GLRenderer
-from stimuli.reference import GBuffer, render_gbuffer
-from stimuli.scene import Material, Scene, SceneSurface, Texture
+from quadprobe.stimuli.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
+from quadprobe.stimuli.colour import LUT_SIZE, DisplayEncoding
+from quadprobe.stimuli.comparison import normal_errors_deg
+from quadprobe.stimuli.gl.context import ContextError, headless_context
+from quadprobe.stimuli.gl.precision import choose_precision, fp32_normal_error_bound_deg
+from quadprobe.stimuli.gl.program import (
+    Features,
+    ProgramCache,
+    fragment_source,
+    scene_features,
+    specialise,
+)
+from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.reference import GBuffer, render_gbuffer
+from quadprobe.stimuli.scene import Material, Scene, SceneSurface, Texture
 
 pytestmark = pytest.mark.gl
 
@@ -89,7 +95,7 @@ def test_glsl_fp32_on_the_stiff_set(gl, case: Case) -> None:
 def _auto_cases():
     from pathlib import Path
 
-    from app.config import build_experiment
+    from quadprobe.config import build_experiment
 
     cases = [(c.name, _scene(c), c.camera) for c in ALL_CASES]
     root = Path(__file__).resolve().parent.parent / "experiments"
@@ -130,7 +136,7 @@ def test_egl_and_osmesa_give_the_same_image() -> None:
 
 
 def test_unknown_backend_message_names_the_package(monkeypatch) -> None:
-    import stimuli.gl.context as gc
+    import quadprobe.stimuli.gl.context as gc
 
     def fail() -> None:
         raise ContextError("EGL: eglInitialize failed")
@@ -224,7 +230,7 @@ def test_program_cache_counts_feature_sets(gl) -> None:
 
 def test_textured_and_specular_scene_matches_the_reference(gl) -> None:
     """Checker and dot textures and the highlight give the reference's luminance."""
-    from stimuli.geometry import make_surface
+    from quadprobe.stimuli.geometry import make_surface
 
     q1 = make_surface("sphere", semi_axes=[200], translate=[-220, 0, 2400])
     q2 = make_surface(

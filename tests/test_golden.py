@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.config import build_experiment
-from stimuli.gl.context import headless_context
-from stimuli.gl.renderer import GLRenderer
+from quadprobe.config import build_experiment
+from quadprobe.stimuli.gl.context import headless_context
+from quadprobe.stimuli.gl.renderer import GLRenderer
 
 pytestmark = pytest.mark.gl
 

@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from stimuli.camera import Camera
-from stimuli.geometry import make_surface
-from stimuli.probes import ProbeError, grid_pixels
-from stimuli.reference import render_gbuffer
-from stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.geometry import make_surface
+from quadprobe.stimuli.probes import ProbeError, grid_pixels
+from quadprobe.stimuli.reference import render_gbuffer
+from quadprobe.stimuli.scene import Scene, SceneSurface
 
 CAM = Camera(640, 480, 1000.0)
 

@@ -20,8 +20,8 @@ import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from app.config import MAX_PROBES, MAX_SESSION_S, MAX_TRIALS
-from app.config.yaml_input import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
+from quadprobe.config import MAX_PROBES, MAX_SESSION_S, MAX_TRIALS
+from quadprobe.config.yaml_input import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
 from tests.cli_run import edited_demo, run
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -116,7 +116,7 @@ def test_yaml_12_floats_are_numbers(tmp_path: Path) -> None:
     path = edited_demo(tmp_path, "  gauge: {radius_px: 30}", "  gauge: {radius_px: 3e1}")
     code, _out, err = run("validate", str(path))
     assert code == 0, err
-    from app.config import build_experiment
+    from quadprobe.config import build_experiment
 
     assert build_experiment(path, resolve=False)[0].trial.gauge.radius_px == 30.0
 
@@ -305,7 +305,7 @@ def _get(doc: Any, path: tuple) -> Any:
 
 def _small_enough_to_simulate(path: Path) -> bool:
     """Whether a valid file's session is short enough to simulate here (frames, not trials)."""
-    from app.config import build_experiment
+    from quadprobe.config import build_experiment
 
     exp, resolved = build_experiment(path)
     d, t = exp.design, exp.trial
@@ -383,10 +383,10 @@ def test_mutated_argument_lists_end_with_0_or_2(tmp_path: Path, data: st.DataObj
 @pytest.mark.parametrize("precision", ["fp32", "fp64"])
 def test_a_scene_with_the_most_surfaces_renders(tmp_path: Path, precision: str) -> None:
     """The surface bound is one the shader holds: MAX_SURFACES spheres compile and draw."""
-    from app.config import MAX_SURFACES, build_experiment
-    from stimuli.gl.context import headless_context
-    from stimuli.gl.renderer import GLRenderer
-    from stimuli.reference import render_gbuffer
+    from quadprobe.config import MAX_SURFACES, build_experiment
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+    from quadprobe.stimuli.reference import render_gbuffer
 
     doc = copy.deepcopy(BASE)
     doc["scenes"][0]["surfaces"] = [

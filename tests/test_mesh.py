@@ -5,13 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stimuli.cases import LAB, TYPE_CASES
-from stimuli.geometry import make_surface
-from stimuli.gl.context import headless_context
-from stimuli.gl.mesh import MeshDrawing, MeshError, grid_mesh, ico_mesh, tessellate, uv_mesh
-from stimuli.gl.renderer import GLRenderer
-from stimuli.reference import render_gbuffer
-from stimuli.scene import Material, Scene, SceneSurface, Texture
+from quadprobe.stimuli.cases import LAB, TYPE_CASES
+from quadprobe.stimuli.geometry import make_surface
+from quadprobe.stimuli.gl.context import headless_context
+from quadprobe.stimuli.gl.mesh import (
+    MeshDrawing,
+    MeshError,
+    grid_mesh,
+    ico_mesh,
+    tessellate,
+    uv_mesh,
+)
+from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.reference import render_gbuffer
+from quadprobe.stimuli.scene import Material, Scene, SceneSurface, Texture
 
 EGG = make_surface(
     "ellipsoid",
@@ -135,7 +142,7 @@ def test_glsl_textbook_float64_mirrors_the_numpy_textbook(case) -> None:
 
 @pytest.mark.gl
 def test_unculled_draw_gives_the_same_image() -> None:
-    from stimuli.colour import DisplayEncoding
+    from quadprobe.stimuli.colour import DisplayEncoding
 
     context = headless_context()
     gl = GLRenderer(context.ctx)

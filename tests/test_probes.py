@@ -7,13 +7,18 @@ import math
 import numpy as np
 import pytest
 
-from stimuli.cases import ALL_CASES, LAB, Case
-from stimuli.geometry import make_surface
-from stimuli.orientation import normal_from_slant_tilt_axis, visible_normal
-from stimuli.probes import ProbeError, resolve_normal, resolve_pixel, tangent_scale_squared
-from stimuli.reference import SceneTracer, render_gbuffer
-from stimuli.scene import Scene, SceneSurface
-from stimuli.truth import angle_deg
+from quadprobe.stimuli.cases import ALL_CASES, LAB, Case
+from quadprobe.stimuli.geometry import make_surface
+from quadprobe.stimuli.orientation import normal_from_slant_tilt_axis, visible_normal
+from quadprobe.stimuli.probes import (
+    ProbeError,
+    resolve_normal,
+    resolve_pixel,
+    tangent_scale_squared,
+)
+from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
+from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.truth import angle_deg
 
 #: Issue 2: every orientation probe's point has the requested visible normal within 1e-8 deg.
 PROBE_NORMAL_TOL_DEG = 1e-8
@@ -146,7 +151,7 @@ def test_general_quadric_coefficients_are_scale_free(factor: float) -> None:
     """A sphere's coefficients times any factor describe the same sphere: the same class, the
     same points for the same probes (to rounding of the decimal inputs, 1e-15 relative, times
     the conditioning of the probe solve: 1e-9 relative is a wide margin)."""
-    from stimuli.geometry import make_general
+    from quadprobe.stimuli.geometry import make_general
 
     base = {"a11": 1.0, "a22": 1.0, "a33": 1.0, "a12": 0.0, "a13": 0.0, "a23": 0.0,
             "a14": 10.0, "a24": -20.0, "a34": -2400.0, "a44": 10.0**2 + 20.0**2 + 2400.0**2 - 150.0**2}  # fmt: skip

@@ -21,12 +21,12 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from stimuli import truth
-from stimuli.camera import Camera
-from stimuli.geometry import GeometryError, make_surface
-from stimuli.reference import render_gbuffer
-from stimuli.scene import Scene, SceneSurface
-from stimuli.truth import truth_surface_from_spec
+from quadprobe.stimuli import truth
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.geometry import GeometryError, make_surface
+from quadprobe.stimuli.reference import render_gbuffer
+from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.truth import truth_surface_from_spec
 
 CAM = Camera(240, 180, 2000.0)
 FP32_NORMAL_BOUND_DEG = 0.01
@@ -177,5 +177,5 @@ def test_float32_mode_stays_within_its_bound(surface) -> None:
 def test_every_surface_type_is_drawn() -> None:
     """The strategy covers every named type (so the properties above are checked on each)."""
     assert set(SPECS) == set(
-        __import__("stimuli.geometry", fromlist=["SURFACE_TYPES"]).SURFACE_TYPES
+        __import__("quadprobe.stimuli.geometry", fromlist=["SURFACE_TYPES"]).SURFACE_TYPES
     )

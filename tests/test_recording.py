@@ -10,7 +10,7 @@ import jsonschema
 import pytest
 from pydantic import ValidationError
 
-from app.recording import (
+from quadprobe.recording import (
     COLUMNS,
     RecordingError,
     TrialRecord,
@@ -21,7 +21,7 @@ from app.recording import (
     session_csv_path,
     write_sidecar,
 )
-from app.schemas import SCHEMA_DIR, render, trial_schema
+from quadprobe.schemas import SCHEMA_DIR, render, trial_schema
 from tests.session_schema import assert_valid_session
 
 SHA = "ab" * 32

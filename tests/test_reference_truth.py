@@ -14,11 +14,11 @@ import zlib
 import numpy as np
 import pytest
 
-from stimuli import truth
-from stimuli.cases import ALL_CASES, FAR, Case, sample_pixels
-from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.reference import SceneTracer, render_gbuffer
-from stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli import truth
+from quadprobe.stimuli.cases import ALL_CASES, FAR, Case, sample_pixels
+from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
+from quadprobe.stimuli.scene import Scene, SceneSurface
 
 NORMAL_TOL_DEG = 1e-6
 T_REL_TOL = 1e-9
@@ -108,7 +108,7 @@ def test_screen_bounds_contain_every_hit_and_are_tight_for_ellipsoids(case: Case
     Exact up to the one-pixel margin: each side lies within 2 px of the outermost hit pixel,
     for surfaces at least a pixel thick (a 0.4 px needle's tip falls between pixel centres).
     """
-    from stimuli.reference import screen_bounds
+    from quadprobe.stimuli.reference import screen_bounds
 
     q = case.quadric()
     bounds = screen_bounds(q, case.camera)
@@ -135,7 +135,7 @@ def test_screen_bounds_contain_every_hit_and_are_tight_for_ellipsoids(case: Case
 
 def test_gbuffer_keeps_the_nearest_of_several_surfaces() -> None:
     """Two overlapping spheres and a clipped hyperboloid: each pixel shows the nearest hit."""
-    from stimuli.cases import LAB, _c
+    from quadprobe.stimuli.cases import LAB, _c
 
     cases = [
         _c("a", "sphere", semi_axes=[150], translate=[-60, 0, 2400]),

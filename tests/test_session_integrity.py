@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.recording import (
+from quadprobe.recording import (
     COLUMNS,
     PARTICIPANT_PATTERN,
     SAFE_ID,
@@ -28,7 +28,7 @@ from app.recording import (
     read_session,
     session_csv_path,
 )
-from app.session_lock import SessionBusyError, SessionLock, lock_path_of
+from quadprobe.session_lock import SessionBusyError, SessionLock, lock_path_of
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session
 
@@ -264,7 +264,7 @@ def test_a_second_lock_is_refused_with_the_holder_and_a_dead_holder_never_blocks
 
 
 def _spawn_simulate(exp: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
-    cmd = [sys.executable, "-m", "app", "simulate", str(exp), "--participant", "P01", "--out-dir", str(out),
+    cmd = [sys.executable, "-m", "quadprobe", "simulate", str(exp), "--participant", "P01", "--out-dir", str(out),
            "--no-draw", *extra]  # fmt: skip
     return subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
@@ -361,7 +361,7 @@ def test_bad_observer_parameters_write_nothing(tmp_path: Path, args: tuple[str, 
 def test_a_window_that_cannot_open_writes_nothing(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     out = tmp_path / "data"
-    proc = subprocess.run([sys.executable, "-m", "app", "run", str(DEMO), "--participant", "P01",
+    proc = subprocess.run([sys.executable, "-m", "quadprobe", "run", str(DEMO), "--participant", "P01",
                            "--out-dir", str(out), "--windowed"], cwd=ROOT,
                           env={**env, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True, timeout=300)  # fmt: skip
     assert proc.returncode == 2, proc.stderr
@@ -408,7 +408,7 @@ def test_a_signal_ends_the_session_as_interrupted_with_an_exact_count(tmp_path: 
 
 
 def _plan_and_state(tmp_path: Path):
-    from app.runner import decide_start, plan_session
+    from quadprobe.runner import decide_start, plan_session
 
     plan = plan_session(DEMO, participant="P01", session=1, out_dir=str(tmp_path / "data"))
     return plan, decide_start(plan, resume=False)
@@ -419,10 +419,10 @@ def _describe(plan) -> dict[str, object]:
 
 
 def test_a_closed_window_is_recorded_as_interrupted(tmp_path: Path) -> None:
-    from app.observer import ObserverDriver, SimulatedObserver
-    from app.runner import run_session
-    from app.session import Key
-    from app.window import HeadlessWindow
+    from quadprobe.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.runner import run_session
+    from quadprobe.session import Key
+    from quadprobe.window import HeadlessWindow
 
     plan, state = _plan_and_state(tmp_path)
     truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
@@ -447,9 +447,9 @@ def test_a_closed_window_is_recorded_as_interrupted(tmp_path: Path) -> None:
 
 
 def test_an_internal_failure_is_recorded_with_its_message(tmp_path: Path) -> None:
-    from app.observer import ObserverDriver, SimulatedObserver
-    from app.runner import run_session
-    from app.window import HeadlessWindow
+    from quadprobe.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.runner import run_session
+    from quadprobe.window import HeadlessWindow
 
     plan, state = _plan_and_state(tmp_path)
     truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
@@ -468,9 +468,9 @@ def test_an_internal_failure_is_recorded_with_its_message(tmp_path: Path) -> Non
 
 
 def test_a_full_disk_stops_with_one_line_and_whole_rows(tmp_path: Path) -> None:
-    from app.observer import ObserverDriver, SimulatedObserver
-    from app.runner import open_writer, run_session
-    from app.window import HeadlessWindow
+    from quadprobe.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.runner import open_writer, run_session
+    from quadprobe.window import HeadlessWindow
 
     plan, state = _plan_and_state(tmp_path)
     truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
@@ -510,7 +510,7 @@ def test_a_file_size_limit_ends_a_real_process_with_one_line(tmp_path: Path) -> 
     def limit_file_size() -> None:
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-    proc = subprocess.run([sys.executable, "-m", "app", "simulate", str(exp), "--participant", "P01",
+    proc = subprocess.run([sys.executable, "-m", "quadprobe", "simulate", str(exp), "--participant", "P01",
                            "--out-dir", str(out), "--no-draw"], cwd=ROOT,
                           env={**os.environ, "PYTHONPATH": str(ROOT), "PYTHONDONTWRITEBYTECODE": "1"},
                           preexec_fn=limit_file_size, capture_output=True, text=True, timeout=300)  # fmt: skip

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from stimuli.gl.program import Features, fragment_source
-from stimuli.gl.uniforms import MARKER, UNIFORMS, declarations
+from quadprobe.stimuli.gl.program import Features, fragment_source
+from quadprobe.stimuli.gl.uniforms import MARKER, UNIFORMS, declarations
 
 ROOT = Path(__file__).resolve().parent.parent
 SHADER = (ROOT / "stimuli" / "shaders" / "quadric.frag").read_text()
@@ -47,9 +47,9 @@ def test_declarations_follow_the_table_under_their_conditions() -> None:
 
 @pytest.mark.gl
 def test_setting_a_name_outside_the_table_is_an_error() -> None:
-    from stimuli.gl.context import headless_context
-    from stimuli.gl.program import ProgramCache
-    from stimuli.gl.renderer import GLRenderer
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.program import ProgramCache
+    from quadprobe.stimuli.gl.renderer import GLRenderer
 
     context = headless_context()
     try:

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from PIL import ImageGrab
 
-from app.config import build_experiment
-from stimuli.gl.context import open_context
-from stimuli.gl.renderer import GLRenderer
+from quadprobe.config import build_experiment
+from quadprobe.stimuli.gl.context import open_context
+from quadprobe.stimuli.gl.renderer import GLRenderer
 from tests.session_schema import assert_valid_session
 
 pytestmark = pytest.mark.gl
@@ -50,7 +50,7 @@ def draw_in_window(out: str) -> None:
     """Child process: render the demo egg with a window's context, blit it, read the window."""
     import pyglet
 
-    from stimuli.gl.context import pyglet_config
+    from quadprobe.stimuli.gl.context import pyglet_config
 
     exp, _ = build_experiment(ROOT / "experiments" / "demo.yaml", resolve=False)
     w, h = exp.camera.width, exp.camera.height
@@ -128,7 +128,7 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
     exp = _three_trial_experiment(tmp_path)
     env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "app", "run", str(exp), "--participant", "X01", "--windowed",
+        [sys.executable, "-m", "quadprobe", "run", str(exp), "--participant", "X01", "--windowed",
          "--out-dir", str(tmp_path / "data")],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -181,7 +181,7 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
             proc.kill()
             proc.communicate()
     assert proc.returncode == 0, stderr[-2000:]
-    from app.recording import read_session
+    from quadprobe.recording import read_session
 
     rows = read_session(tmp_path / "data" / "sub-X01_ses-1_task-demo.csv")
     assert_valid_session(tmp_path / "data" / "sub-X01_ses-1_task-demo.csv")

@@ -1,18 +1,18 @@
 """The experiment file: YAML -> validated pydantic models (the boundary) -> plain domain objects.
 
 Validation happens once, here; the engine in `stimuli/` and the runner after `build_experiment`
-see only the domain objects (`app.config.domain`). Modules: `yaml_input` (reading YAML safely),
-`models` (the schema and its bounds), `locations` (file, line and key path of a problem),
-`build` (the checks beyond the schema, grids, probes), `domain` (the plain objects).
+see only the domain objects (`quadprobe.config.domain`). Modules: `yaml_input` (reading
+YAML safely), `models` (the schema and its bounds), `locations` (file, line and key path of a
+problem), `build` (the checks beyond the schema, grids, probes), `domain` (the plain objects).
 """
 
-from app.config.build import (
+from quadprobe.config.build import (
     build_experiment,
     build_experiment_text,
     parse_experiment,
     resolve_probe,
 )
-from app.config.domain import (
+from quadprobe.config.domain import (
     DesignSpec,
     DisplaySettings,
     Experiment,
@@ -22,8 +22,8 @@ from app.config.domain import (
     ResolvedProbe,
     TrialSpec,
 )
-from app.config.locations import ConfigError
-from app.config.models import (
+from quadprobe.config.locations import ConfigError
+from quadprobe.config.models import (
     ANGLE_DEG,
     LENGTH_PX,
     MAX_DISPLAY_PX,

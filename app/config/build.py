@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from app.config.domain import (
+from quadprobe.config.domain import (
     DesignSpec,
     DisplaySettings,
     Experiment,
@@ -21,8 +21,8 @@ from app.config.domain import (
     ResolvedProbe,
     TrialSpec,
 )
-from app.config.locations import ConfigError, Loc, _describe, _format_path, _Lines, read_yaml
-from app.config.models import (
+from quadprobe.config.locations import ConfigError, Loc, _describe, _format_path, _Lines, read_yaml
+from quadprobe.config.models import (
     MAX_DISPLAY_PX,
     MAX_PROBES,
     MAX_SESSION_S,
@@ -36,15 +36,21 @@ from app.config.models import (
     SphereModel,
     TextureModel,
 )
-from app.config.yaml_input import YamlInputError, read_text
-from app.identity import trial_fingerprint
-from stimuli.camera import Camera, CameraError
-from stimuli.colour import CalibrationError, DisplayEncoding, load_lut
-from stimuli.geometry import GeometryError, Quadric, make_general, make_surface
-from stimuli.orientation import normal_from_slant_tilt_axis
-from stimuli.probes import ProbeError, ProbePoint, grid_pixels, resolve_normal, resolve_pixel
-from stimuli.reference import SceneTracer, render_gbuffer, screen_bounds, union_bounds
-from stimuli.scene import Light, Material, Scene, SceneSurface, Texture
+from quadprobe.config.yaml_input import YamlInputError, read_text
+from quadprobe.identity import trial_fingerprint
+from quadprobe.stimuli.camera import Camera, CameraError
+from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
+from quadprobe.stimuli.geometry import GeometryError, Quadric, make_general, make_surface
+from quadprobe.stimuli.orientation import normal_from_slant_tilt_axis
+from quadprobe.stimuli.probes import (
+    ProbeError,
+    ProbePoint,
+    grid_pixels,
+    resolve_normal,
+    resolve_pixel,
+)
+from quadprobe.stimuli.reference import SceneTracer, render_gbuffer, screen_bounds, union_bounds
+from quadprobe.stimuli.scene import Light, Material, Scene, SceneSurface, Texture
 
 
 def read_experiment_text(path: Path) -> str:

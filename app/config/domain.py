@@ -6,11 +6,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from stimuli.camera import Camera
-from stimuli.colour import DisplayEncoding
-from stimuli.probes import ProbePoint
-from stimuli.reference import SceneTracer
-from stimuli.scene import Scene
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.probes import ProbePoint
+from quadprobe.stimuli.reference import SceneTracer
+from quadprobe.stimuli.scene import Scene
 
 Order = Literal["random", "sequential", "blocked_by_scene"]
 
@@ -50,7 +50,7 @@ class DisplaySettings:
 
 @dataclass(frozen=True)
 class DesignSpec:
-    """How trials are scheduled (`app.schedule`)."""
+    """How trials are scheduled (`quadprobe.schedule`)."""
 
     repetitions: int
     order: Order
@@ -92,7 +92,7 @@ class Experiment:
     """A validated experiment as plain objects.
 
     `fingerprint` is what the experiment's trials depend on, as flat key paths
-    (`app.identity`): a resumed session must find it unchanged.
+    (`quadprobe.identity`): a resumed session must find it unchanged.
     """
 
     name: str

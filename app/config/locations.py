@@ -10,8 +10,8 @@ from typing import Any
 
 import yaml
 
-from app.config.yaml_input import YamlInputError, load_text
-from stimuli.geometry import SURFACE_TYPES
+from quadprobe.config.yaml_input import YamlInputError, load_text
+from quadprobe.stimuli.geometry import SURFACE_TYPES
 
 # --- errors with file, key path and line ----------------------------------------------------
 

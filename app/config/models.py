@@ -1,8 +1,8 @@
 """The experiment file's schema (schema_version 1): frozen pydantic models with strict bounds.
 
-These models are the boundary: YAML is validated into them once, and `app.config.build` turns
+These models are the boundary: YAML is validated into them once, and `quadprobe.config.build` turns
 them into plain domain objects that the rest of quadprobe uses. ``data_schema/
-experiment.schema.json`` is generated from `ExperimentModel` (``python -m app.schemas``).
+experiment.schema.json`` is generated from `ExperimentModel` (``python -m quadprobe.schemas``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pydantic import (
     field_validator,
 )
 
-from app.recording import SAFE_ID
+from quadprobe.recording import SAFE_ID
 
 # --- numbers: finite, never a boolean, within bounds no real study reaches -------------------
 #

@@ -25,13 +25,13 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from stimuli.camera import Camera
-from stimuli.geometry import Quadric
-from stimuli.gl.program import shader_source, specialise
-from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.reference import GBuffer
-from stimuli.scene import Scene
-from stimuli.shading import light_direction
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.geometry import Quadric
+from quadprobe.stimuli.gl.program import shader_source, specialise
+from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from quadprobe.stimuli.reference import GBuffer
+from quadprobe.stimuli.scene import Scene
+from quadprobe.stimuli.shading import light_direction
 
 MeshStyle = Literal["uv", "ico", "grid"]
 

@@ -22,9 +22,9 @@ import math
 
 import numpy as np
 
-from stimuli.camera import Camera
-from stimuli.reference import Precision, prepare_surface
-from stimuli.scene import Scene
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.reference import Precision, prepare_surface
+from quadprobe.stimuli.scene import Scene
 
 FP32_UNIT_ROUNDOFF = 2.0**-24
 GRAZING_FACTOR = 8.0

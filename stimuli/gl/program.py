@@ -14,8 +14,8 @@ from importlib import resources
 import moderngl
 import numpy as np
 
-from stimuli.gl.uniforms import with_declarations
-from stimuli.scene import Scene
+from quadprobe.stimuli.gl.uniforms import with_declarations
+from quadprobe.stimuli.scene import Scene
 
 GLSL_VERSION = "#version 450 core"
 
@@ -77,7 +77,7 @@ def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = Fa
 @cache
 def shader_source(name: str) -> str:
     """Return a file of stimuli/shaders/, read once."""
-    return resources.files("stimuli.shaders").joinpath(name).read_text(encoding="utf-8")
+    return resources.files("quadprobe.stimuli.shaders").joinpath(name).read_text(encoding="utf-8")
 
 
 def versioned(name: str) -> str:

@@ -1,7 +1,7 @@
 """The GLSL renderer: a scene's specialised program drawn over the rectangle it can cover.
 
-Uniforms come from `stimuli.reference.prepare_surface`, the same float64 preparation the NumPy
-kernel uses, so the two kernels differ only in the per-pixel arithmetic. Two outputs:
+Uniforms come from `quadprobe.stimuli.reference.prepare_surface`, the same float64 preparation
+the NumPy kernel uses, so the two kernels differ only in the per-pixel arithmetic. Two outputs:
 
 * the G-buffer: exact bits of t, the surface index and the normal in unsigned-integer targets
   (float64 through `unpackDouble2x32`), decoded into the `GBuffer` of the NumPy reference;
@@ -18,12 +18,12 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from stimuli.camera import Camera
-from stimuli.colour import DisplayEncoding
-from stimuli.gl.program import Features, ProgramCache, scene_features
-from stimuli.gl.uniforms import BY_NAME as UNIFORMS_BY_NAME
-from stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from stimuli.reference import (
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.gl.program import Features, ProgramCache, scene_features
+from quadprobe.stimuli.gl.uniforms import BY_NAME as UNIFORMS_BY_NAME
+from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
+from quadprobe.stimuli.reference import (
     GBuffer,
     Precision,
     PreparedSurface,
@@ -31,8 +31,8 @@ from stimuli.reference import (
     textbook_matrix,
     union_bounds,
 )
-from stimuli.scene import Scene
-from stimuli.shading import light_direction
+from quadprobe.stimuli.scene import Scene
+from quadprobe.stimuli.shading import light_direction
 
 GLMethod = Literal["robust", "textbook"]
 

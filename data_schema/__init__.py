@@ -1,0 +1,1 @@
+"""The JSON Schemas of the experiment file and the trial row, installed as package data."""

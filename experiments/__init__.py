@@ -1,0 +1,1 @@
+"""The bundled example experiments: package data `quadprobe.experiments` (`quadprobe examples`)."""
