@@ -39,10 +39,7 @@ pytest: $(STAMP)
 test: lint typecheck pytest
 
 bench: $(STAMP)
-	$(BIN)/quadprobe bench --out bench-output
-	PYTHONPATH=. $(BIN)/python bench/reference.py
-	PYTHONPATH=. $(BIN)/python bench/session.py
-	PYTHONPATH=. $(BIN)/python bench/validation.py
+	$(BIN)/quadprobe bench --out bench-output --study all
 
 # the README's "Accuracy and speed" tables and plots, regenerated on this machine
 bench-report: $(STAMP)

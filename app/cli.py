@@ -448,27 +448,54 @@ def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from quadprobe.bench import Options, run_bench
     from quadprobe.stimuli.gl.context import ContextError
 
     readme = Path(args.update_readme) if args.update_readme else None
     if readme is not None and not readme.is_file():
         raise UsageError(f"--update-readme {readme}: no such file")
-    opts = Options(
-        out=Path(args.out), quick=args.quick, repeat=args.repeat,
-        numpy_repeat=args.numpy_repeat, context=args.context, update_readme=readme,
-    )  # fmt: skip
+    if readme is not None and args.study != "accuracy":
+        raise UsageError("--update-readme applies to --study accuracy")
+    studies = (
+        ["accuracy", "reference", "session", "validation"] if args.study == "all" else [args.study]
+    )
+    out_dir = Path(args.out)
     try:
-        result = run_bench(opts, err)
+        for study in studies:
+            print(f"quadprobe bench: {study}", file=err)
+            print(_run_study(study, args, out_dir, readme, err), file=out)
     except ContextError as exc:
         raise UsageError(str(exc)) from None
     except ValueError as exc:  # README without the bench markers
         raise UsageError(str(exc)) from None
     except OSError as exc:
-        raise UsageError(f"{opts.out}: cannot write: {exc.strerror or exc}") from None
-    print(result.summary, file=out)
-    print(f"\nwrote {', '.join(result.files)} in {opts.out}/", file=out)
+        raise UsageError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
     return 0
+
+
+def _run_study(
+    study: str, args: argparse.Namespace, out_dir: Path, readme: Path | None, err: TextIO
+) -> str:
+    """Run one benchmark study into out_dir; return what it prints."""
+    if study == "accuracy":
+        from quadprobe.bench import Options, run_bench
+
+        opts = Options(
+            out=out_dir, quick=args.quick, repeat=args.repeat,
+            numpy_repeat=args.numpy_repeat, context=args.context, update_readme=readme,
+        )  # fmt: skip
+        result = run_bench(opts, err)
+        return f"{result.summary}\n\nwrote {', '.join(result.files)} in {out_dir}/"
+    if study == "reference":
+        from quadprobe.benchmarks import reference
+
+        return reference.run(out_dir, repeat=3 if args.quick else 10)
+    if study == "session":
+        from quadprobe.benchmarks import session
+
+        return session.run(out_dir, n_trials=400 if args.quick else 2000)
+    from quadprobe.benchmarks import validation
+
+    return validation.run(out_dir, quick=args.quick)
 
 
 def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -638,6 +665,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="error against run time of every method; stiff-case table")
     p.add_argument("--out", default="bench-output", metavar="DIR", help="default bench-output/")
+    p.add_argument(
+        "--study",
+        choices=["accuracy", "reference", "session", "validation", "all"],
+        default="accuracy",
+        help="accuracy: every method's error and time (default); reference: the NumPy "
+        "renderer's cost; session: frame, preparation and memory costs; validation: "
+        "validation at the input limits; all: each in turn",
+    )
     p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
     p.add_argument("--repeat", type=_bounded(1, 10_000), default=20, metavar="N",
                    help="GLSL and mesh draws")  # fmt: skip

@@ -162,3 +162,22 @@ def test_bench_cli_rejects_bad_arguments(tmp_path: Path) -> None:
     assert code == 2 and "--repeat" in err
     code, _, err = run("bench", "--update-readme", str(tmp_path / "missing.md"))
     assert code == 2 and "no such file" in err
+
+
+@pytest.mark.gl
+def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
+    """reference, session and validation (quick variants) as `quadprobe bench --study`."""
+    for study in ("reference", "session", "validation"):
+        code, out, err = run("bench", "--study", study, "--quick", "--out", str(tmp_path))
+        assert code == 0, err
+        assert (tmp_path / f"{study}.md").read_text() == out.rstrip("\n") + "\n"
+    reference = (tmp_path / "reference.md").read_text()
+    assert "| full-screen sphere |" in reference and "| 200 px ellipsoid |" in reference
+    session = (tmp_path / "session.md").read_text()
+    assert "-trial simulated session:" in session and "growth" in session
+    validation = (tmp_path / "validation.md").read_text().splitlines()
+    hostile = [ln for ln in validation if ln.startswith("| 1 MB hostile")]
+    assert len(hostile) == 4 and all("| exit 2 |" in ln for ln in hostile)
+    readme = Path(__file__).resolve().parent.parent / "README.md"
+    code, _, err = run("bench", "--study", "session", "--update-readme", str(readme))
+    assert code == 2 and "--update-readme applies to --study accuracy" in err

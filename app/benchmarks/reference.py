@@ -1,4 +1,4 @@
-"""Times the float64 reference G-buffer at 1920 x 1080 (issue 2's benchmark).
+"""Times the float64 reference G-buffer at 1920 x 1080.
 
 Scenes: a sphere that covers the whole screen (no culling possible), and a 200 px ellipsoid
 (semi-axes 100, 90, 80 px) where bounds culling applies. Reports the median and minimum of N
@@ -6,12 +6,11 @@ renders after one warm-up, the traced window, and the extra cost of expanding th
 the full-screen arrays of the .npz contract. Timings on shared machines are noisy: compare
 medians measured side by side in one run.
 
-    python bench/reference.py [--repeat 10] [--precision fp64] [--out bench-output/reference.md]
+    quadprobe bench --study reference [--out DIR]
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import statistics
@@ -24,7 +23,7 @@ import numpy as np
 from quadprobe.bench import cpu_model
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import make_surface
-from quadprobe.stimuli.reference import render_gbuffer
+from quadprobe.stimuli.reference import Precision, render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
 
 CAMERA = Camera.from_display((1920, 1080), (52.7, 29.6), 57.0)
@@ -39,26 +38,23 @@ SCENES = {
 }
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=10)
-    ap.add_argument("--precision", choices=["fp64", "fp32"], default="fp64")
-    ap.add_argument("--workers", type=int, default=None, help="threads (default: one per CPU)")
-    ap.add_argument("--out", type=Path, default=Path("bench-output/reference.md"))
-    args = ap.parse_args()
+def run(
+    out: Path, *, repeat: int = 10, precision: Precision = "fp64", workers: int | None = None
+) -> str:
+    """Time the reference G-buffer of each scene; write out/reference.md and return its text."""
     rows = []
     for name, q in SCENES.items():
         scene = Scene(name, (SceneSurface(q),))
-        render_gbuffer(scene, CAMERA, precision=args.precision, workers=args.workers)  # warm-up
+        render_gbuffer(scene, CAMERA, precision=precision, workers=workers)  # warm-up
         times, expand = [], []
         g = None
-        for k in range(args.repeat):
-            g = render_gbuffer(scene, CAMERA, precision=args.precision, workers=args.workers)
+        for k in range(repeat):
+            g = render_gbuffer(scene, CAMERA, precision=precision, workers=workers)
             times.append(g.render_ms)
             t0 = time.perf_counter()
             g.arrays()
             expand.append((time.perf_counter() - t0) * 1e3)
-            print(f"\r{name}: {k + 1}/{args.repeat}", end="", file=sys.stderr, flush=True)
+            print(f"\r{name}: {k + 1}/{repeat}", end="", file=sys.stderr, flush=True)
         print(file=sys.stderr)
         assert g is not None
         i_lo, i_hi, j_lo, j_hi = g.window
@@ -73,7 +69,7 @@ def main() -> int:
             )
         )
     header = (
-        f"Reference G-buffer, 1920 x 1080, {args.precision}, median of {args.repeat} "
+        f"Reference G-buffer, 1920 x 1080, {precision}, median of {repeat} "
         f"on {cpu_model()} ({os.cpu_count()} CPUs), numpy {np.__version__}, "
         f"Python {platform.python_version()}"
     )
@@ -86,11 +82,6 @@ def main() -> int:
     for name, med, mn, traced, hit, exp in rows:
         lines.append(f"| {name} | {med:.1f} | {mn:.1f} | {traced} | {hit} | {exp:.1f} |")
     text = "\n".join(lines) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "reference.md").write_text(text)
+    return text

@@ -1,15 +1,14 @@
-"""Validation cost at the limits (issue 10's benchmark): the largest experiment the bounds
+"""Validation cost at the limits: the largest experiment the bounds
 allow, and hostile files of about 1 MB, each validated in a fresh process.
 
 Each case reports the time `quadprobe validate` spends after its imports (median of three runs)
 and the process's peak resident memory, with its exit status.
 
-    PYTHONPATH=. python bench/validation.py [--out bench-output/validation.md]
+    quadprobe bench --study validation [--out DIR]
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import subprocess
@@ -19,8 +18,6 @@ from pathlib import Path
 
 from quadprobe.bench import cpu_model
 from quadprobe.config import MAX_PROBES, MAX_SCENES, MAX_SURFACES, MAX_TRIALS
-
-ROOT = Path(__file__).resolve().parent.parent
 
 CHILD = """
 import json, resource, sys, time
@@ -76,19 +73,19 @@ def hostile(kind: str, size: int = 1_000_000) -> str:
 def measure(path: Path, repeat: int = 3) -> dict[str, float]:
     runs = []
     for _ in range(repeat):
-        out = subprocess.run([sys.executable, "-c", CHILD, str(path)], cwd=ROOT,
-                             capture_output=True, text=True, check=True,
-                             env={"PYTHONPATH": str(ROOT)})  # fmt: skip
-        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        done = subprocess.run([sys.executable, "-c", CHILD, str(path)], capture_output=True,
+                              text=True, check=True)  # fmt: skip
+        runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
     return {"code": runs[0]["code"], "ms": statistics.median(r["ms"] for r in runs),
             "rss_mb": max(r["rss_mb"] for r in runs)}  # fmt: skip
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="bench-output/validation.md")
-    args = parser.parse_args()
-    cases = {"largest experiment the bounds allow": largest_experiment()}
+def run(out: Path, *, quick: bool = False) -> str:
+    """Time validation at the limits; write out/validation.md and return its text.
+
+    `quick` leaves out the largest experiment (about 40 s a run) and times one run each.
+    """
+    cases = {} if quick else {"largest experiment the bounds allow": largest_experiment()}
     cases.update({f"1 MB hostile: {k}": hostile(k) for k in
                   ("aliases", "nesting", "duplicate keys", "wide list")})  # fmt: skip
     rows = []
@@ -97,20 +94,15 @@ def main() -> int:
             path = Path(tmp) / "case.yaml"
             path.write_text(text)
             print(f"{name} ({len(text.encode()) / 1e6:.2f} MB) ...", file=sys.stderr, flush=True)
-            r = measure(path)
+            r = measure(path, repeat=1 if quick else 3)
             rows.append(f"| {name} | {len(text.encode()) / 1e6:.2f} MB | exit {r['code']} | "
                         f"{r['ms']:.0f} ms | {r['rss_mb']:.0f} MB |")  # fmt: skip
     text = "\n".join([
-        f"Validation at the limits; CPU {cpu_model()}; median of 3 fresh processes, "
+        f"Validation at the limits; CPU {cpu_model()}; median of {1 if quick else 3} fresh "
+        "process(es), "
         "time after imports.",
         "", "| file | size | result | validate | peak memory |", "|---|---|---|---|---|", *rows, "",
     ])  # fmt: skip
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
-    print(text)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "validation.md").write_text(text)
+    return text

@@ -1,4 +1,4 @@
-"""Session costs on this machine's OpenGL (issue 4's benchmark), in one run.
+"""Session costs on this machine's OpenGL, in one run.
 
 1. Per-frame cost during a trial at 1920 x 1080: blit the prepared stimulus and draw the gauge
    over it (the work of every gauge frame), median over 300 frames, on a headless context.
@@ -7,15 +7,13 @@
 3. Memory over a 2,000-trial simulated session (headless window, simulated observer): resident
    set growth between trial 200 and the end, and Python's traced allocation growth.
 
-    PYTHONPATH=. python bench/session.py [--trials 2000] [--out bench-output/session.md]
+    quadprobe bench --study session [--out DIR]
 """
 
 from __future__ import annotations
 
-import argparse
 import resource
 import statistics
-import sys
 import time
 import tracemalloc
 from pathlib import Path
@@ -24,6 +22,7 @@ import numpy as np
 
 from quadprobe.bench import cpu_model
 from quadprobe.config import build_experiment
+from quadprobe.examples import example_path
 from quadprobe.gauge import GaugeSetting, gauge_outline
 from quadprobe.observer import ObserverDriver, SimulatedObserver
 from quadprobe.overlay import Overlay
@@ -34,8 +33,6 @@ from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.window import HeadlessWindow
 
-ROOT = Path(__file__).resolve().parent.parent
-
 
 def rss_mb() -> float:
     """Return the current resident set size in MB (Linux /proc)."""
@@ -45,12 +42,9 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=2000)
-    ap.add_argument("--out", type=Path, default=Path("bench-output/session.md"))
-    args = ap.parse_args()
-    exp, resolved = build_experiment(ROOT / "experiments" / "demo.yaml")
+def run(out: Path, *, n_trials: int = 2000) -> str:
+    """Measure a session's costs; write out/session.md and return its text."""
+    exp, resolved = build_experiment(example_path("demo.yaml"))
     context = headless_context()
     ctx = context.ctx
     renderer = GLRenderer(ctx)
@@ -90,11 +84,10 @@ def main() -> int:
 
     # 3. memory over a long simulated session
     trials = build_schedule([ProbeRef(r.spec.id, r.spec.scene) for r in resolved],
-                            repetitions=max(1, args.trials // len(resolved)), order="random",
+                            repetitions=max(1, n_trials // len(resolved)), order="random",
                             practice_trials=0, break_every=0, seed=1)  # fmt: skip
-    out_dir = Path("bench-output")
-    out_dir.mkdir(exist_ok=True)
-    csv_path = out_dir / "bench_session.csv"
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / "bench_session.csv"
     csv_path.unlink(missing_ok=True)
     truths = {r.spec.id: (r.point.normal, r.point.point) for r in resolved}
     window = HeadlessWindow(
@@ -139,12 +132,6 @@ def main() -> int:
         f"traced Python allocations {(py_b - py_a) / 1e6:+.2f} MB."
     )
     text = "\n".join(lines) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    print(f"(the session's CSV is {csv_path})", file=sys.stderr)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "session.md").write_text(text)
+    return text
