@@ -37,9 +37,9 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from quadprobe.config import ConfigError, Experiment, build_experiment, build_experiment_text
-from quadprobe.gauge import normal_outline
+from quadprobe.ids import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
 from quadprobe.markdown import markdown_table
-from quadprobe.recording import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
+from quadprobe.session.gauge import normal_outline
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.orientation import angle_between_deg
 from quadprobe.stimuli.reference import GBuffer, render_gbuffer

@@ -23,13 +23,13 @@ from quadprobe import __version__
 from quadprobe.config import ConfigError, Experiment, build_experiment, parse_experiment
 from quadprobe.examples import example_path
 from quadprobe.probe_table import write_probes_csv
-from quadprobe.recording import session_csv_path
+from quadprobe.session.recording import session_csv_path
 from quadprobe.stimuli.reference import GBuffer, Precision, render_gbuffer
 from quadprobe.stimuli.scene import Scene
 
 if TYPE_CHECKING:
-    from quadprobe.runner import SessionPlan
-    from quadprobe.session import SessionWindow
+    from quadprobe.session.machine import SessionWindow
+    from quadprobe.session.runner import SessionPlan
 
 
 def _kernel_precision(value: str) -> Precision:
@@ -244,15 +244,15 @@ def _session(
     describe: Callable[[SessionPlan], dict[str, object]],
 ) -> int:
     """Plan, lock, start and run a session; print how it ended and what is safe."""
-    from quadprobe.recording import RecordingError
-    from quadprobe.runner import (
+    from quadprobe.session.lock import SessionLock
+    from quadprobe.session.recording import RecordingError
+    from quadprobe.session.runner import (
         SessionSetupError,
         decide_start,
         plan_session,
         run_session,
         session_path,
     )
-    from quadprobe.session_lock import SessionLock
 
     where = {"participant": args.participant, "session": args.session, "out_dir": args.out_dir}
     try:
@@ -288,8 +288,8 @@ def _headless_qa(exp: Experiment) -> dict[str, object] | str:
 
 
 def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from quadprobe.observer import ObserverDriver, SimulatedObserver
-    from quadprobe.window import HeadlessWindow
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.windows import HeadlessWindow
 
     def make_window(plan: SessionPlan) -> HeadlessWindow:
         try:
@@ -302,8 +302,8 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
         composer = None
         if not args.no_draw:
+            from quadprobe.session.windows import FrameComposer
             from quadprobe.stimuli.gl.context import ContextError, headless_context
-            from quadprobe.window import FrameComposer
 
             try:
                 context = headless_context()
@@ -333,7 +333,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from quadprobe.window import PygletWindow
+    from quadprobe.session.windows import PygletWindow
 
     def make_window(plan: SessionPlan) -> PygletWindow:
         exp = plan.exp

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from quadprobe.config import ExperimentModel
-from quadprobe.recording import TrialRecord
+from quadprobe.session.recording import TrialRecord
 
 #: The schemas as installed (package data `quadprobe.data_schema`: data_schema/ of the source).
 SCHEMA_DIR = Path(str(resources.files("quadprobe.data_schema")))

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import jsonschema
 
-from quadprobe.recording import COLUMNS, read_session
 from quadprobe.schemas import SCHEMA_DIR
+from quadprobe.session.recording import COLUMNS, read_session
 
 
 def assert_valid_session(path: Path) -> None:

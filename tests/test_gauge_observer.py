@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from quadprobe.gauge import MAX_SLANT_DEG, GaugeSetting, gauge_outline
-from quadprobe.observer import (
+from quadprobe.session.gauge import MAX_SLANT_DEG, GaugeSetting, gauge_outline
+from quadprobe.session.observer import (
     SimulatedObserver,
     expected_mean_angle_deg,
     kappa_for_spread,

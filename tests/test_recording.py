@@ -10,7 +10,8 @@ import jsonschema
 import pytest
 from pydantic import ValidationError
 
-from quadprobe.recording import (
+from quadprobe.schemas import SCHEMA_DIR, render, trial_schema
+from quadprobe.session.recording import (
     COLUMNS,
     RecordingError,
     TrialRecord,
@@ -21,7 +22,6 @@ from quadprobe.recording import (
     session_csv_path,
     write_sidecar,
 )
-from quadprobe.schemas import SCHEMA_DIR, render, trial_schema
 from tests.session_schema import assert_valid_session
 
 SHA = "ab" * 32

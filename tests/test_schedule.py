@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadprobe.schedule import ProbeRef, build_schedule, session_seed
+from quadprobe.session.schedule import ProbeRef, build_schedule, session_seed
 
 PROBES = [ProbeRef(f"p{k}", "egg" if k < 3 else "saddle") for k in range(5)]
 

@@ -18,17 +18,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadprobe.recording import (
+from quadprobe.ids import PARTICIPANT_PATTERN, SAFE_ID
+from quadprobe.session.lock import SessionBusyError, SessionLock, lock_path_of
+from quadprobe.session.recording import (
     COLUMNS,
-    PARTICIPANT_PATTERN,
-    SAFE_ID,
     RecordingError,
     TrialWriter,
     read_on_disk,
     read_session,
     session_csv_path,
 )
-from quadprobe.session_lock import SessionBusyError, SessionLock, lock_path_of
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session
 
@@ -408,7 +407,7 @@ def test_a_signal_ends_the_session_as_interrupted_with_an_exact_count(tmp_path: 
 
 
 def _plan_and_state(tmp_path: Path):
-    from quadprobe.runner import decide_start, plan_session
+    from quadprobe.session.runner import decide_start, plan_session
 
     plan = plan_session(DEMO, participant="P01", session=1, out_dir=str(tmp_path / "data"))
     return plan, decide_start(plan, resume=False)
@@ -419,10 +418,10 @@ def _describe(plan) -> dict[str, object]:
 
 
 def test_a_closed_window_is_recorded_as_interrupted(tmp_path: Path) -> None:
-    from quadprobe.observer import ObserverDriver, SimulatedObserver
-    from quadprobe.runner import run_session
-    from quadprobe.session import Key
-    from quadprobe.window import HeadlessWindow
+    from quadprobe.session.machine import Key
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.runner import run_session
+    from quadprobe.session.windows import HeadlessWindow
 
     plan, state = _plan_and_state(tmp_path)
     truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
@@ -447,9 +446,9 @@ def test_a_closed_window_is_recorded_as_interrupted(tmp_path: Path) -> None:
 
 
 def test_an_internal_failure_is_recorded_with_its_message(tmp_path: Path) -> None:
-    from quadprobe.observer import ObserverDriver, SimulatedObserver
-    from quadprobe.runner import run_session
-    from quadprobe.window import HeadlessWindow
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.runner import run_session
+    from quadprobe.session.windows import HeadlessWindow
 
     plan, state = _plan_and_state(tmp_path)
     truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
@@ -468,9 +467,9 @@ def test_an_internal_failure_is_recorded_with_its_message(tmp_path: Path) -> Non
 
 
 def test_a_full_disk_stops_with_one_line_and_whole_rows(tmp_path: Path) -> None:
-    from quadprobe.observer import ObserverDriver, SimulatedObserver
-    from quadprobe.runner import open_writer, run_session
-    from quadprobe.window import HeadlessWindow
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.runner import open_writer, run_session
+    from quadprobe.session.windows import HeadlessWindow
 
     plan, state = _plan_and_state(tmp_path)
     truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}

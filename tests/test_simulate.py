@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from quadprobe.config import build_experiment
-from quadprobe.observer import expected_mean_angle_deg
-from quadprobe.recording import read_session
-from quadprobe.schedule import ProbeRef, build_schedule, session_seed
 from quadprobe.schemas import SCHEMA_DIR
+from quadprobe.session.observer import expected_mean_angle_deg
+from quadprobe.session.recording import read_session
+from quadprobe.session.schedule import ProbeRef, build_schedule, session_seed
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session
 
@@ -158,9 +158,9 @@ def test_kill_minus_9_then_resume_records_every_trial_once(tmp_path: Path) -> No
 @pytest.mark.gl
 def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
     """Frames drawn off screen: the probe dot when it is on, the gauge figure, the stimulus."""
-    from quadprobe.session import FrameSpec
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer, HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
-    from quadprobe.window import FrameComposer, HeadlessWindow
 
     exp, resolved = build_experiment(DEMO)
     context = headless_context()
@@ -180,7 +180,7 @@ def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
         FrameSpec(scene_id="egg", probe_xy=(960.5, 540.5), probe_radius_px=4, phase="stimulus")
     )
     assert pixel(960, 540) == 255 and off < 250  # the probe, at luminance 1, over the egg
-    from quadprobe.gauge import GaugeSetting, gauge_outline
+    from quadprobe.session.gauge import GaugeSetting, gauge_outline
 
     probe = next(r for r in resolved if r.spec.id == "centre")
     circle, stick = gauge_outline(GaugeSetting(0.0, 0.0), probe.point.point, exp.camera, 30.0)
@@ -193,11 +193,11 @@ def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
 
 def test_breaks_pause_and_quit_keep_every_completed_trial(tmp_path: Path) -> None:
     """Escape pauses and Q ends the session: the completed trials are on disk, the rest are not."""
-    from quadprobe.observer import ObserverDriver, SimulatedObserver
-    from quadprobe.recording import TrialWriter
-    from quadprobe.runner import plan_session
-    from quadprobe.session import BREAK_TEXT, PAUSE_TEXT, Key, Session
-    from quadprobe.window import HeadlessWindow
+    from quadprobe.session.machine import BREAK_TEXT, PAUSE_TEXT, Key, Session
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.recording import TrialWriter
+    from quadprobe.session.runner import plan_session
+    from quadprobe.session.windows import HeadlessWindow
 
     text = DEMO.read_text().replace(
         "practice_trials: 2, break_every: 40", "practice_trials: 0, break_every: 2"
@@ -232,10 +232,10 @@ def test_breaks_pause_and_quit_keep_every_completed_trial(tmp_path: Path) -> Non
 
 def test_escape_and_q_work_on_every_text_screen(tmp_path: Path) -> None:
     """At the instructions Escape pauses and Q quits (closing the window sends both)."""
-    from quadprobe.recording import TrialWriter
-    from quadprobe.runner import plan_session
-    from quadprobe.session import INSTRUCTIONS, PAUSE_TEXT, Key, Session
-    from quadprobe.window import HeadlessWindow
+    from quadprobe.session.machine import INSTRUCTIONS, PAUSE_TEXT, Key, Session
+    from quadprobe.session.recording import TrialWriter
+    from quadprobe.session.runner import plan_session
+    from quadprobe.session.windows import HeadlessWindow
 
     plan = plan_session(DEMO, participant="Q02", session=1, out_dir=str(tmp_path))
 

@@ -181,7 +181,7 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
             proc.kill()
             proc.communicate()
     assert proc.returncode == 0, stderr[-2000:]
-    from quadprobe.recording import read_session
+    from quadprobe.session.recording import read_session
 
     rows = read_session(tmp_path / "data" / "sub-X01_ses-1_task-demo.csv")
     assert_valid_session(tmp_path / "data" / "sub-X01_ses-1_task-demo.csv")

@@ -23,15 +23,15 @@ import numpy as np
 from quadprobe.bench import cpu_model
 from quadprobe.config import build_experiment
 from quadprobe.examples import example_path
-from quadprobe.gauge import GaugeSetting, gauge_outline
-from quadprobe.observer import ObserverDriver, SimulatedObserver
-from quadprobe.overlay import Overlay
-from quadprobe.recording import TrialWriter
-from quadprobe.schedule import ProbeRef, build_schedule
-from quadprobe.session import Session
+from quadprobe.session.gauge import GaugeSetting, gauge_outline
+from quadprobe.session.machine import Session
+from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+from quadprobe.session.overlay import Overlay
+from quadprobe.session.recording import TrialWriter
+from quadprobe.session.schedule import ProbeRef, build_schedule
+from quadprobe.session.windows import HeadlessWindow
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.renderer import GLRenderer
-from quadprobe.window import HeadlessWindow
 
 
 def rss_mb() -> float:

@@ -37,7 +37,7 @@ from quadprobe.config.models import (
     TextureModel,
 )
 from quadprobe.config.yaml_input import YamlInputError, read_text
-from quadprobe.identity import trial_fingerprint
+from quadprobe.session.identity import trial_fingerprint
 from quadprobe.stimuli.camera import Camera, CameraError
 from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 from quadprobe.stimuli.geometry import GeometryError, Quadric, make_general, make_surface

@@ -50,7 +50,7 @@ class DisplaySettings:
 
 @dataclass(frozen=True)
 class DesignSpec:
-    """How trials are scheduled (`quadprobe.schedule`)."""
+    """How trials are scheduled (`quadprobe.session.schedule`)."""
 
     repetitions: int
     order: Order
@@ -92,7 +92,7 @@ class Experiment:
     """A validated experiment as plain objects.
 
     `fingerprint` is what the experiment's trials depend on, as flat key paths
-    (`quadprobe.identity`): a resumed session must find it unchanged.
+    (`quadprobe.session.identity`): a resumed session must find it unchanged.
     """
 
     name: str

@@ -19,7 +19,7 @@ from pydantic import (
     field_validator,
 )
 
-from quadprobe.recording import SAFE_ID
+from quadprobe.ids import SAFE_ID
 
 # --- numbers: finite, never a boolean, within bounds no real study reaches -------------------
 #

@@ -13,8 +13,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from quadprobe.gauge import DRAG_PX_PER_UNIT, MAX_SLANT_DEG, GaugeSetting
-from quadprobe.session import Drag, Event, FrameSpec, Key
+from quadprobe.session.gauge import DRAG_PX_PER_UNIT, MAX_SLANT_DEG, GaugeSetting
+from quadprobe.session.machine import Drag, Event, FrameSpec, Key
 from quadprobe.stimuli.orientation import normal_from_slant_tilt_view, slant_tilt_view
 
 

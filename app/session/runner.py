@@ -4,8 +4,8 @@ Shared by `quadprobe run` (the lab display) and `quadprobe simulate` (headless, 
 observer); only the window differs. The order is what keeps data safe:
 
 1. plan: the experiment, its probes and schedule, the file names (nothing touched);
-2. lock the session (`quadprobe.session_lock`): a second process for it stops here;
-3. decide how it starts (`quadprobe.resume`): afresh, or resuming rows that belong to it;
+2. lock the session (`quadprobe.session.lock`): a second process for it stops here;
+3. decide how it starts (`quadprobe.session.resume`): afresh, or resuming rows that belong to it;
 4. open the window (display, screen, GL context, observer): every check that can fail before
    the first trial runs here, before the CSV exists;
 5. create or repair the CSV, write the sidecar, run the trials;
@@ -31,7 +31,8 @@ from typing import Any
 
 from quadprobe import __version__, library_versions
 from quadprobe.config import Experiment, ResolvedProbe, build_experiment, parse_experiment
-from quadprobe.recording import (
+from quadprobe.session.machine import Session, SessionWindow
+from quadprobe.session.recording import (
     DiskFullError,
     RecordingError,
     Repair,
@@ -42,9 +43,8 @@ from quadprobe.recording import (
     session_csv_path,
     write_sidecar,
 )
-from quadprobe.resume import StartState, prepare_start
-from quadprobe.schedule import ProbeRef, Trial, build_schedule, session_seed
-from quadprobe.session import Session, SessionWindow
+from quadprobe.session.resume import StartState, prepare_start
+from quadprobe.session.schedule import ProbeRef, Trial, build_schedule, session_seed
 
 
 class SessionSetupError(RuntimeError):
@@ -72,7 +72,7 @@ class SessionPlan:
 
     @property
     def fingerprint(self) -> dict[str, Any]:
-        """What the session's trials depend on (`quadprobe.identity`)."""
+        """What the session's trials depend on (`quadprobe.session.identity`)."""
         return self.exp.fingerprint
 
     @property

@@ -4,7 +4,7 @@ Window, clock and recorder are passed in, so the same loop runs on the lab displ
 under a simulated observer. Per trial: a blank screen for `trial.blank_s`; the stimulus (rendered
 off-screen before its onset by the window) with the probe blinking at `probe.blink_hz`, its on
 and off phases counted in frames, for `probe.duration_s`; then the gauge figure at the probe,
-which the observer adjusts (mouse drag and arrow keys, see `quadprobe.gauge`) and confirms
+which the observer adjusts (mouse drag and arrow keys, see `quadprobe.session.gauge`) and confirms
 with Space or Enter; the trial is recorded (fsynced) before the next begins. Escape pauses;
 Escape again, or Q, quits with every completed trial on disk.
 """
@@ -21,9 +21,9 @@ from typing import Literal, Protocol
 import numpy as np
 
 from quadprobe.config import Experiment, ResolvedProbe
-from quadprobe.gauge import GaugeSetting, gauge_outline
-from quadprobe.recording import TrialRecord, TrialWriter
-from quadprobe.schedule import Trial
+from quadprobe.session.gauge import GaugeSetting, gauge_outline
+from quadprobe.session.recording import TrialRecord, TrialWriter
+from quadprobe.session.schedule import Trial
 from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
 
 #: A frame later than this many refresh intervals after the previous one counts as dropped.

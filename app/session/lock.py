@@ -24,7 +24,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
 
-from quadprobe.recording import RecordingError
+from quadprobe.session.recording import RecordingError
 
 
 class SessionBusyError(RecordingError):

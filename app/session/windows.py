@@ -16,7 +16,7 @@ import itertools
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from quadprobe.session import Event, FrameSpec
+from quadprobe.session.machine import Event, FrameSpec
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.gl.renderer import GLRenderer
@@ -43,7 +43,7 @@ class FrameComposer:
         background_luminance: float,
         probe_luminance: float,
     ) -> None:
-        from quadprobe.overlay import Overlay
+        from quadprobe.session.overlay import Overlay
 
         self.ctx = ctx
         self.renderer = GLRenderer(ctx)
@@ -158,8 +158,8 @@ class PygletWindow:
     """The lab display: a pyglet window (full screen on a chosen screen, or windowed), vsync.
 
     Each scene's stimulus is rendered off-screen once, before its first onset; a frame then
-    blits that image and draws the probe or the gauge over it (`quadprobe.overlay`), or a text page.
-    At start the refresh interval is measured over `measure_frames` flips.
+    blits that image and draws the probe or the gauge over it (`quadprobe.session.overlay`), or
+    a text page. At start the refresh interval is measured over `measure_frames` flips.
     """
 
     def __init__(
@@ -229,7 +229,7 @@ class PygletWindow:
         self.refresh_hz = 1.0 / intervals[len(intervals) // 2]
 
     def _install_handlers(self) -> None:
-        from quadprobe.session import Drag, Key
+        from quadprobe.session.machine import Drag, Key
 
         key = self._pyglet.window.key
         names = {

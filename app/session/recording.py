@@ -35,15 +35,10 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-#: Participant ids name files: letters, digits and '-' (no '_', which separates the entities).
-PARTICIPANT_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9-]{0,63}$"
-#: Experiment, scene and probe ids: a letter or digit first (never '=', '+', '-', '@'), then
-#: letters, digits, '_', '.' or '-'; no cell that holds one can be read as a formula.
-SAFE_ID = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
+from quadprobe.ids import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
+
 #: Signals that wait while a row is written (they would otherwise cut the count of safe rows).
 _DEFERRED_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
-#: Ids in rows may be longer: a grid point's id is its grid's id plus `_<k>`.
-ROW_ID = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$"
 #: `timestamp_utc` as written (milliseconds, UTC): a row cut inside it cannot pass as complete.
 TIMESTAMP_PATTERN = r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}\+00:00$"
 

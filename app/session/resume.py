@@ -5,7 +5,8 @@ only if every row on disk belongs to this session: its experiment, participant, 
 configuration hash; a trial index inside the schedule, recorded once, with the schedule's
 block, practice flag, scene and probe; and the truth columns that the engine computes now for
 that probe. The experiment itself must not have changed in anything its trials depend on (see
-`quadprobe.identity`). Every refusal says what differs, where (line numbers), and what to do.
+`quadprobe.session.identity`). Every refusal says what differs, where (line numbers), and
+what to do.
 """
 
 from __future__ import annotations
@@ -17,9 +18,15 @@ from pathlib import Path
 from typing import Any, Literal
 
 from quadprobe.config import ResolvedProbe
-from quadprobe.identity import fingerprint_changes
-from quadprobe.recording import OnDisk, RecordingError, TrialRecord, read_on_disk, read_sidecar
-from quadprobe.schedule import Trial
+from quadprobe.session.identity import fingerprint_changes
+from quadprobe.session.recording import (
+    OnDisk,
+    RecordingError,
+    TrialRecord,
+    read_on_disk,
+    read_sidecar,
+)
+from quadprobe.session.schedule import Trial
 
 #: Problems listed before "and N more".
 MAX_LISTED = 12
