@@ -248,10 +248,10 @@ def test_a_second_lock_is_refused_with_the_holder_and_a_dead_holder_never_blocks
         SessionLock(csv_path).acquire()
     assert not lock_path_of(csv_path).exists()  # released and removed
     # a lock file left by a killed process: present, but nobody holds it
-    proc = subprocess.Popen([sys.executable, "-c", "import sys, time; sys.path.insert(0, sys.argv[1]);"
-                             "from app.session_lock import SessionLock; from pathlib import Path;"
-                             "SessionLock(Path(sys.argv[2])).acquire(); print('held', flush=True); time.sleep(60)",
-                             str(ROOT), str(csv_path)], stdout=subprocess.PIPE, text=True)  # fmt: skip
+    proc = subprocess.Popen([sys.executable, "-c", "import sys, time; from pathlib import Path;"
+                             "from quadprobe.session.lock import SessionLock;"
+                             "SessionLock(Path(sys.argv[1])).acquire(); print('held', flush=True); time.sleep(60)",
+                             str(csv_path)], stdout=subprocess.PIPE, text=True)  # fmt: skip
     assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
     with pytest.raises(SessionBusyError, match=rf"process {proc.pid} "):
         SessionLock(csv_path).acquire()
