@@ -1,0 +1,123 @@
+"""Session CSVs read for analysis: required columns, cells checked, files counted once."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from quadprobe.ids import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
+
+FloatArray = NDArray[np.float64]
+
+
+#: Columns every trial CSV must have for the analysis.
+REQUIRED = (
+    "participant", "session", "scene_id", "probe_id", "practice", "probe_x_px", "probe_y_px",
+    "true_normal_x", "true_normal_y", "true_normal_z", "true_slant_deg", "true_tilt_deg",
+    "response_normal_x", "response_normal_y", "response_normal_z", "response_slant_deg",
+    "response_tilt_deg", "config_sha256",
+)  # fmt: skip
+
+
+class AnalysisError(ValueError):
+    """Input the analysis cannot use: a missing file, a CSV that is not a trial file."""
+
+
+#: Columns that must hold numbers in every row.
+_NUMERIC = tuple(c for c in REQUIRED if c not in ("participant", "scene_id", "probe_id",
+                                                   "practice", "config_sha256"))  # fmt: skip
+#: Id columns and the pattern each must follow (no cell may start a spreadsheet formula).
+_IDS = {"participant": PARTICIPANT_PATTERN, "scene_id": SAFE_ID, "probe_id": ROW_ID}
+
+
+def _check_cells(df: pd.DataFrame, path: Path) -> None:
+    """Raise AnalysisError naming the first cell that is not what its column holds."""
+    for col in _NUMERIC:
+        values = pd.to_numeric(df[col], errors="coerce")
+        bad = values.isna() & df[col].notna()
+        bad |= ~np.isfinite(values.fillna(0.0).to_numpy(np.float64))
+        if bad.any():
+            i = int(np.flatnonzero(bad.to_numpy())[0])
+            raise AnalysisError(
+                f"{path}:{i + 2}: {col}: {df[col].iloc[i]!r} is not a finite number"
+            )
+        df[col] = values
+    practice = df["practice"].astype(str).str.lower()
+    bad = ~practice.isin(["true", "false"])
+    if bad.any():
+        i = int(np.flatnonzero(bad.to_numpy())[0])
+        raise AnalysisError(
+            f"{path}:{i + 2}: practice: {df['practice'].iloc[i]!r} is not true or false"
+        )
+    df["practice"] = practice.eq("true")
+    for col, pattern in _IDS.items():
+        ok = df[col].astype(str).str.fullmatch(pattern[1:-1]) & df[col].notna()
+        if not ok.all():
+            i = int(np.flatnonzero(~ok.to_numpy())[0])
+            raise AnalysisError(
+                f"{path}:{i + 2}: {col}: {df[col].iloc[i]!r} is not an id quadprobe writes "
+                "(letters, digits, '_', '.', '-', starting with a letter or digit)"
+            )
+
+
+def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.DataFrame:
+    """Return the trials of one or more session CSVs, with a `source` column naming the file.
+
+    A file named twice is read once (noted in `notes`); two files holding the same session
+    (participant, session and configuration) are refused, as are files without trials,
+    cells that are not numbers where numbers belong, and ids that are not quadprobe's.
+    """
+    if not paths:
+        raise AnalysisError("no trial CSV given")
+    frames = []
+    seen: list[Path] = []
+    sessions: dict[tuple[str, str, str], Path] = {}
+    for path in paths:
+        if path.is_dir():
+            raise AnalysisError(f"{path}: is a folder, not a trial CSV")
+        if not path.is_file():
+            raise AnalysisError(f"{path}: no such file")
+        twice = next((p for p in seen if p.samefile(path)), None)
+        if twice is not None:
+            if notes is not None:
+                notes.append(f"{path} is {twice}, given twice: its trials are counted once")
+            continue
+        seen.append(path)
+        try:
+            df = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""])
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+            raise AnalysisError(f"{path}: not a CSV file: {exc}") from None
+        missing = [c for c in REQUIRED if c not in df.columns]
+        if missing:
+            raise AnalysisError(
+                f"{path}: not a quadprobe trial file: missing column(s) {', '.join(missing)}"
+            )
+        if df.empty:
+            raise AnalysisError(f"{path}: holds no trials (only its header)")
+        _check_cells(df, path)
+        for key, _ in df.groupby(["participant", "session", "config_sha256"]):
+            ident = (str(key[0]), str(key[1]), str(key[2]))
+            if ident in sessions:
+                raise AnalysisError(
+                    f"{path} and {sessions[ident]} both hold session {ident[1]} of participant "
+                    f"{ident[0]} (configuration {ident[2][:12]}): analyse one of them"
+                )
+            sessions[ident] = path
+        numeric = [c for c in df.columns if c not in _IDS and c not in (
+            "practice", "config_sha256", "experiment", "timestamp_utc")]  # fmt: skip
+        for col in numeric:
+            if col not in _NUMERIC:
+                df[col] = pd.to_numeric(df[col], errors="coerce")
+        df["source"] = str(path)
+        frames.append(df)
+    out = pd.concat(frames, ignore_index=True)
+    if not (~out["practice"]).any():
+        raise AnalysisError(
+            f"{', '.join(str(p) for p in seen)}: every trial is a practice trial; "
+            "nothing to analyse"
+        )
+    return out
