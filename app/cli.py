@@ -477,7 +477,7 @@ def _run_study(
 ) -> str:
     """Run one benchmark study into out_dir; return what it prints."""
     if study == "accuracy":
-        from quadprobe.bench import Options, run_bench
+        from quadprobe.benchmarks.accuracy import Options, run_bench
 
         opts = Options(
             out=out_dir, quick=args.quick, repeat=args.repeat,

@@ -14,17 +14,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from quadprobe.bench import (
-    BENCH_COLUMNS,
-    README_BEGIN,
-    README_END,
-    STIFF_COLUMNS,
-    Options,
-    run_bench,
-    scaling_exponents,
-    update_readme,
-)
-from quadprobe.stimuli.cases import STIFF_CASES
+from quadprobe.benchmarks.accuracy import Options, run_bench
+from quadprobe.benchmarks.cases import STIFF_CASES
+from quadprobe.benchmarks.catalogue import BENCH_COLUMNS, STIFF_COLUMNS
+from quadprobe.benchmarks.report import README_BEGIN, README_END, update_readme
+from quadprobe.benchmarks.studies import scaling_exponents
 from tests.cli_run import run
 
 pytestmark = [pytest.mark.gl, pytest.mark.slow]

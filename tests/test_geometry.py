@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from quadprobe.stimuli.cases import TYPE_CASES
+from quadprobe.benchmarks.cases import TYPE_CASES
 from quadprobe.stimuli.geometry import (
     SURFACE_TYPES,
     GeometryError,

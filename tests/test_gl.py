@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadprobe.stimuli.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
+from quadprobe.benchmarks.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
 from quadprobe.stimuli.colour import LUT_SIZE, DisplayEncoding
 from quadprobe.stimuli.comparison import normal_errors_deg
 from quadprobe.stimuli.gl.context import ContextError, headless_context

@@ -5,10 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadprobe.stimuli.cases import LAB, TYPE_CASES
-from quadprobe.stimuli.geometry import make_surface
-from quadprobe.stimuli.gl.context import headless_context
-from quadprobe.stimuli.gl.mesh import (
+from quadprobe.benchmarks.cases import LAB, TYPE_CASES
+from quadprobe.benchmarks.mesh import (
     MeshDrawing,
     MeshError,
     grid_mesh,
@@ -16,6 +14,8 @@ from quadprobe.stimuli.gl.mesh import (
     tessellate,
     uv_mesh,
 )
+from quadprobe.stimuli.geometry import make_surface
+from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.reference import render_gbuffer
 from quadprobe.stimuli.scene import Material, Scene, SceneSurface, Texture

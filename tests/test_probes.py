@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from quadprobe.stimuli.cases import ALL_CASES, LAB, Case
+from quadprobe.benchmarks.cases import ALL_CASES, LAB, Case
 from quadprobe.stimuli.geometry import make_surface
 from quadprobe.stimuli.orientation import normal_from_slant_tilt_axis, visible_normal
 from quadprobe.stimuli.probes import (

@@ -14,8 +14,8 @@ import zlib
 import numpy as np
 import pytest
 
+from quadprobe.benchmarks.cases import ALL_CASES, FAR, Case, sample_pixels
 from quadprobe.stimuli import truth
-from quadprobe.stimuli.cases import ALL_CASES, FAR, Case, sample_pixels
 from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
@@ -135,7 +135,7 @@ def test_screen_bounds_contain_every_hit_and_are_tight_for_ellipsoids(case: Case
 
 def test_gbuffer_keeps_the_nearest_of_several_surfaces() -> None:
     """Two overlapping spheres and a clipped hyperboloid: each pixel shows the nearest hit."""
-    from quadprobe.stimuli.cases import LAB, _c
+    from quadprobe.benchmarks.cases import LAB, _c
 
     cases = [
         _c("a", "sphere", semi_axes=[150], translate=[-60, 0, 2400]),

@@ -1,5 +1,9 @@
-"""Benchmark studies beside the accuracy study of `quadprobe.bench`, run by `quadprobe bench
---study NAME`: the reference renderer's cost (`reference`), a session's frame, preparation and
-memory costs (`session`), and validation at the input limits (`validation`). Each writes
-`<out>/<name>.md` and returns its text.
+"""The benchmark studies of `quadprobe bench --study NAME`.
+
+`accuracy` (the default): every method's error against its run time, the stiff-case table,
+scaling and leave-out ratios; its modules are `catalogue` (methods, scenes, columns), `errors`,
+`measure`, `studies`, `machine`, `plots`, `report`, with the tessellated-mesh baseline
+(`mesh`) and the named surfaces and stiff cases (`cases`). `reference`: the NumPy renderer's
+cost. `session`: a session's frame, preparation and memory costs. `validation`: validation at
+the input limits. Each writes its files under `--out`.
 """

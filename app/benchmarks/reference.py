@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadprobe.bench import cpu_model
+from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import make_surface
 from quadprobe.stimuli.reference import Precision, render_gbuffer

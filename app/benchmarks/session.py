@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadprobe.bench import cpu_model
+from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.config import build_experiment
 from quadprobe.examples import example_path
 from quadprobe.session.gauge import GaugeSetting, gauge_outline

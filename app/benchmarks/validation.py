@@ -16,7 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from quadprobe.bench import cpu_model
+from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.config import MAX_PROBES, MAX_SCENES, MAX_SURFACES, MAX_TRIALS
 
 CHILD = """
