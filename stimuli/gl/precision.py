@@ -7,11 +7,11 @@ moves a hit by eps32 D). A position error e turns the normal by e / rho at a rad
 curvature rho. So the normal error is about eps32 (L + D) / rho_min, times a factor for the
 amplification towards grazing rays.
 
-`GRAZING_FACTOR` = 8 is twice the largest ratio of measured to modelled error over the
-ordinary scenes of app/benchmarks/cases.py on llvmpipe (3.8, for a sphere of radius 100 px at
-2400 px); the stiff cases measured below their model. The prediction holds for pixels up to
-a view slant of 85 degrees (tested, with a margin of 2 to 12 on the test and demo scenes).
-Towards a silhouette the ray solve itself is ill-conditioned and the error of any precision grows without
+`GRAZING_FACTOR` = 8 is twice the largest ratio of measured to modelled error over the ordinary
+scenes of app/benchmarks/cases.py on llvmpipe (3.8, for a sphere of radius 100 px at 2400 px);
+the stiff cases measured below their model. The prediction holds for pixels up to a view slant
+of 85 degrees (tested, with a margin of 2 to 12 on the test and demo scenes). Towards a
+silhouette the ray solve itself is ill-conditioned and the error of any precision grows without
 bound; there the measured worst pixel of the test and demo scenes reaches 1.2e-3 degrees, still
 well inside `auto`'s 0.01 degrees.
 """
