@@ -5,7 +5,6 @@ cheap): `load_experiment`, `render`, `find_probes`, `example`, and `ConfigError`
 The engine is `quadprobe.stimuli`; the command line is `quadprobe.cli`.
 """
 
-from importlib import metadata
 from typing import Any
 
 __version__ = "0.1.0"
@@ -20,7 +19,7 @@ def __getattr__(name: str) -> Any:
 
         return getattr(api, name)
     if name == "ConfigError":
-        from quadprobe.config import ConfigError
+        from quadprobe.errors import ConfigError
 
         return ConfigError
     raise AttributeError(f"module 'quadprobe' has no attribute {name!r}")
@@ -28,6 +27,8 @@ def __getattr__(name: str) -> Any:
 
 def library_versions(names: tuple[str, ...]) -> dict[str, str]:
     """Return the installed version of each named distribution ("not installed" if absent)."""
+    from importlib import metadata
+
     out = {}
     for name in names:
         try:

@@ -16,20 +16,20 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
-import numpy as np
-from numpy.typing import NDArray
-
 from quadprobe import __version__
-from quadprobe.config import ConfigError, Experiment, build_experiment, parse_experiment
-from quadprobe.examples import example_path
-from quadprobe.probe_table import write_probes_csv
-from quadprobe.session.recording import session_csv_path
-from quadprobe.stimuli.reference import GBuffer, Precision, render_gbuffer
-from quadprobe.stimuli.scene import Scene
+from quadprobe.errors import ConfigError
 
+# Each command imports what it uses when it runs, so `quadprobe --help` and a bad argument
+# cost no more than the interpreter's start (tests/test_startup.py lists what --help loads).
 if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
+    from quadprobe.config import Experiment
     from quadprobe.session.machine import SessionWindow
     from quadprobe.session.runner import SessionPlan
+    from quadprobe.stimuli.reference import GBuffer, Precision
+    from quadprobe.stimuli.scene import Scene
 
 
 def _kernel_precision(value: str) -> Precision:
@@ -75,6 +75,8 @@ def _grid_note(exp: Experiment) -> str:
 
 
 def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from quadprobe.config import build_experiment
+
     exp, resolved = build_experiment(Path(args.experiment))
     print(
         f"{args.experiment}: valid: experiment {exp.name!r}, "
@@ -151,6 +153,11 @@ def _render_glsl(
 
 
 def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    import numpy as np
+
+    from quadprobe.config import build_experiment
+    from quadprobe.stimuli.reference import render_gbuffer
+
     exp, _ = build_experiment(Path(args.experiment), resolve=False)
     if args.scene not in exp.scenes:
         raise UsageError(f"--scene {args.scene!r}: no such scene (scenes: {', '.join(exp.scenes)})")
@@ -216,6 +223,7 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def cmd_preview(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from quadprobe.config import build_experiment
     from quadprobe.preview import run_preview
     from quadprobe.stimuli.gl.context import ContextError
 
@@ -395,6 +403,10 @@ def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """validate, preview, simulate and analyze the bundled grid experiment."""
+    from quadprobe.config import parse_experiment
+    from quadprobe.examples import example_path
+    from quadprobe.session.recording import session_csv_path
+
     exp_path = Path(args.experiment) if args.experiment else example_path("grid.yaml")
     if not exp_path.is_file():
         raise UsageError(f"--experiment {exp_path}: no such file")
@@ -447,6 +459,10 @@ def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
+#: The studies of `quadprobe bench`, in the order `--study all` runs them.
+STUDIES = ("accuracy", "reference", "session", "validation", "startup")
+
+
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.stimuli.gl.context import ContextError
 
@@ -455,9 +471,7 @@ def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise UsageError(f"--update-readme {readme}: no such file")
     if readme is not None and args.study != "accuracy":
         raise UsageError("--update-readme applies to --study accuracy")
-    studies = (
-        ["accuracy", "reference", "session", "validation"] if args.study == "all" else [args.study]
-    )
+    studies = list(STUDIES) if args.study == "all" else [args.study]
     out_dir = Path(args.out)
     try:
         for study in studies:
@@ -493,12 +507,19 @@ def _run_study(
         from quadprobe.benchmarks import session
 
         return session.run(out_dir, n_trials=400 if args.quick else 2000)
+    if study == "startup":
+        from quadprobe.benchmarks import startup
+
+        return startup.run(out_dir, repeat=3 if args.quick else 5)
     from quadprobe.benchmarks import validation
 
     return validation.run(out_dir, quick=args.quick)
 
 
 def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from quadprobe.config import build_experiment
+    from quadprobe.probe_table import write_probes_csv
+
     _, resolved = build_experiment(Path(args.experiment))
     path = _open_for_writing(Path(args.out))
     try:
@@ -667,11 +688,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="bench-output", metavar="DIR", help="default bench-output/")
     p.add_argument(
         "--study",
-        choices=["accuracy", "reference", "session", "validation", "all"],
+        choices=[*STUDIES, "all"],
         default="accuracy",
         help="accuracy: every method's error and time (default); reference: the NumPy "
         "renderer's cost; session: frame, preparation and memory costs; validation: "
-        "validation at the input limits; all: each in turn",
+        "validation at the input limits; startup: command start-up against importing NumPy; "
+        "all: each in turn",
     )
     p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
     p.add_argument("--repeat", type=_bounded(1, 10_000), default=20, metavar="N",

@@ -161,7 +161,7 @@ def test_bench_cli_rejects_bad_arguments(tmp_path: Path) -> None:
 @pytest.mark.gl
 def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     """reference, session and validation (quick variants) as `quadprobe bench --study`."""
-    for study in ("reference", "session", "validation"):
+    for study in ("reference", "session", "validation", "startup"):
         code, out, err = run("bench", "--study", study, "--quick", "--out", str(tmp_path))
         assert code == 0, err
         assert (tmp_path / f"{study}.md").read_text() == out.rstrip("\n") + "\n"
@@ -173,5 +173,7 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     hostile = [ln for ln in validation if ln.startswith("| 1 MB hostile")]
     assert len(hostile) == 4 and all("| exit 2 |" in ln for ln in hostile)
     readme = Path(__file__).resolve().parent.parent / "README.md"
+    startup = (tmp_path / "startup.md").read_text()
+    assert "| quadprobe --help |" in startup and "| quadprobe validate demo.yaml |" in startup
     code, _, err = run("bench", "--study", "session", "--update-readme", str(readme))
     assert code == 2 and "--update-readme applies to --study accuracy" in err

@@ -22,7 +22,6 @@ from quadprobe.config.domain import (
     ResolvedProbe,
     TrialSpec,
 )
-from quadprobe.config.locations import ConfigError
 from quadprobe.config.models import (
     ANGLE_DEG,
     LENGTH_PX,
@@ -37,6 +36,7 @@ from quadprobe.config.models import (
     POSITION_PX,
     ExperimentModel,
 )
+from quadprobe.errors import ConfigError
 
 __all__ = [
     "ANGLE_DEG",

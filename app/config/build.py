@@ -21,7 +21,7 @@ from quadprobe.config.domain import (
     ResolvedProbe,
     TrialSpec,
 )
-from quadprobe.config.locations import ConfigError, Loc, _describe, _format_path, _Lines, read_yaml
+from quadprobe.config.locations import Loc, _describe, _format_path, _Lines, read_yaml
 from quadprobe.config.models import (
     MAX_DISPLAY_PX,
     MAX_PROBES,
@@ -37,6 +37,7 @@ from quadprobe.config.models import (
     TextureModel,
 )
 from quadprobe.config.yaml_input import YamlInputError, read_text
+from quadprobe.errors import ConfigError
 from quadprobe.session.identity import trial_fingerprint
 from quadprobe.stimuli.camera import Camera, CameraError
 from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut

@@ -11,17 +11,10 @@ from typing import Any
 import yaml
 
 from quadprobe.config.yaml_input import YamlInputError, load_text
+from quadprobe.errors import ConfigError
 from quadprobe.stimuli.geometry import SURFACE_TYPES
 
 # --- errors with file, key path and line ----------------------------------------------------
-
-
-class ConfigError(Exception):
-    """The experiment file has problems; `problems` holds one line per problem."""
-
-    def __init__(self, problems: list[str]) -> None:
-        super().__init__("\n".join(problems))
-        self.problems = problems
 
 
 Loc = tuple[str | int, ...]
