@@ -6,13 +6,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from quadprobe.session.schedule import Order
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.probes import ProbePoint
 from quadprobe.stimuli.reference import SceneTracer
 from quadprobe.stimuli.scene import Scene
-
-Order = Literal["random", "sequential", "blocked_by_scene"]
 
 
 @dataclass(frozen=True)
