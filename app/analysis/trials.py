@@ -107,11 +107,10 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
                     f"{ident[0]} (configuration {ident[2][:12]}): analyse one of them"
                 )
             sessions[ident] = path
-        numeric = [c for c in df.columns if c not in _IDS and c not in (
-            "practice", "config_sha256", "experiment", "timestamp_utc")]  # fmt: skip
-        for col in numeric:
-            if col not in _NUMERIC:
-                df[col] = pd.to_numeric(df[col], errors="coerce")
+        # the checked columns are converted; ids, hashes and times stay text; the rest are numbers
+        done = {*_IDS, *_NUMERIC, "practice", "config_sha256", "experiment", "timestamp_utc"}
+        for col in (c for c in df.columns if c not in done):
+            df[col] = pd.to_numeric(df[col], errors="coerce")
         df["source"] = str(path)
         frames.append(df)
     out = pd.concat(frames, ignore_index=True)

@@ -10,6 +10,7 @@ from quadprobe.config.build import (
     build_experiment,
     build_experiment_text,
     parse_experiment,
+    read_experiment_text,
     resolve_probe,
 )
 from quadprobe.config.domain import (
@@ -63,5 +64,6 @@ __all__ = [
     "build_experiment",
     "build_experiment_text",
     "parse_experiment",
+    "read_experiment_text",
     "resolve_probe",
 ]

@@ -30,7 +30,13 @@ from types import FrameType
 from typing import Any
 
 from quadprobe import __version__, library_versions
-from quadprobe.config import Experiment, ResolvedProbe, build_experiment, parse_experiment
+from quadprobe.config import (
+    Experiment,
+    ResolvedProbe,
+    build_experiment_text,
+    parse_experiment,
+    read_experiment_text,
+)
 from quadprobe.session.machine import Session, SessionWindow
 from quadprobe.session.recording import (
     DiskFullError,
@@ -105,7 +111,10 @@ def plan_session(
     """Return a session's plan: the experiment, resolved probes, schedule and CSV path."""
     if session < 1:
         raise SessionSetupError("--session must be 1 or more")
-    exp, resolved = build_experiment(source)
+    # read once: the hash recorded is that of the very text validated (bytes, no newline
+    # translation, so a CRLF file hashes to its own sha256)
+    text = read_experiment_text(source)
+    exp, resolved = build_experiment_text(text, source=source, base_dir=source.parent)
     if not resolved:
         raise SessionSetupError(
             f"{source}: the experiment has no probes, so a session has no trials"
@@ -121,10 +130,7 @@ def plan_session(
         path = session_csv_path(directory, exp.name, participant, session)
     except RecordingError as exc:
         raise SessionSetupError(str(exc)) from None
-    raw = source.read_bytes()
-    # the text byte for byte (no newline translation), so it hashes to the recorded sha256
-    text = raw.decode("utf-8")
-    sha = hashlib.sha256(raw).hexdigest()
+    sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
     return SessionPlan(source, exp, resolved, trials, participant, session, sha, text, seed, path)
 
 
