@@ -12,6 +12,7 @@ import json
 import math
 import statistics
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
@@ -271,7 +272,12 @@ def _session(
                 raise SessionSetupError(f"{args.experiment} changed while it was being read")
             state = decide_start(plan, resume=args.resume)
             outcome = run_session(
-                plan, state, make_window, describe, notify=lambda line: print(line, file=err)
+                plan,
+                state,
+                make_window,
+                describe,
+                notify=lambda line: print(line, file=err),
+                started=getattr(args, "started", None),
             )
     except (SessionSetupError, RecordingError) as exc:
         raise UsageError(str(exc)) from None
@@ -321,7 +327,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             composer = FrameComposer(
                 context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
                 background_luminance=exp.display.background_luminance,
-                probe_luminance=exp.trial.probe.luminance,
+                probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
             )  # fmt: skip
         return HeadlessWindow(
             plan.exp.display.refresh_hz,
@@ -349,8 +355,8 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             window = PygletWindow(
                 scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
                 background_luminance=exp.display.background_luminance,
-                probe_luminance=exp.trial.probe.luminance, windowed=args.windowed,
-                screen=args.screen,
+                probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
+                windowed=args.windowed, screen=args.screen,
             )  # fmt: skip
         except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
             raise UsageError(
@@ -715,6 +721,7 @@ def main(
     argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None
 ) -> int:
     """Run the command line; returns the exit status."""
+    started = time.time()  # sessions record their time to the first stimulus from here
     stdout = out if out is not None else sys.stdout
     stderr = err if err is not None else sys.stderr
     parser = build_parser()
@@ -723,6 +730,7 @@ def main(
             args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse has printed its message
         return int(exc.code) if isinstance(exc.code, int) else 2
+    args.started = started
     try:
         return int(args.func(args, stdout, stderr))
     except ConfigError as exc:

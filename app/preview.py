@@ -8,6 +8,7 @@ float64 NumPy kernel). Also a contact sheet of all scenes, probes.csv, and repor
 from __future__ import annotations
 
 import csv
+import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,11 +21,11 @@ from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.markdown import markdown_table
 from quadprobe.probe_table import write_probes_csv
 from quadprobe.progress import Progress
+from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.comparison import gbuffer_errors
 from quadprobe.stimuli.gl.context import Backend, headless_context
 from quadprobe.stimuli.gl.precision import choose_precision
 from quadprobe.stimuli.gl.renderer import GLRenderer
-from quadprobe.stimuli.reference import render_gbuffer
 
 REPORT_COLUMNS = (
     "scene_id", "precision", "fp32_bound_deg", "glsl_ms", "reference_ms", "normal_err_max_deg",
@@ -125,7 +126,7 @@ def run_preview(
                     scene, exp.camera, exp.encoding, precision=precision, dither=dither
                 )
             got = renderer.gbuffer(scene, exp.camera, precision=precision)
-            ref = render_gbuffer(scene, exp.camera)
+            ref = RENDERS.reference(scene, exp.camera)
             e = gbuffer_errors(got, ref)
             probes = [r for r in resolved if r.spec.scene == scene_id]
             img = mark_probes(frame.codes, probes, radius)
@@ -187,15 +188,21 @@ def write_reports(
 def stimulus_qa(exp: Experiment, renderer: GLRenderer) -> dict[str, dict[str, float | str | int]]:
     """Return, per scene, the GLSL render time and its error against the float64 reference."""
     out: dict[str, dict[str, float | str | int]] = {}
+    dither = exp.display.dither
     for scene_id, scene in exp.scenes.items():
         precision, bound = choose_precision(scene, exp.camera)
-        renderer.image(scene, exp.camera, exp.encoding, precision=precision)  # compile and warm up
-        ms = renderer.image(scene, exp.camera, exp.encoding, precision=precision).render_ms
+        args = (scene, exp.camera, exp.encoding)
+        renderer.image(*args, precision=precision, dither=dither)  # compile and warm up
+        frame = renderer.image(*args, precision=precision, dither=dither)
+        # the session window shows this very image (the render cache hands it over)
+        key = RENDERS.image_key(scene, exp.camera, exp.encoding, precision, dither)
+        RENDERS.put_image(key, frame.codes)
         got = renderer.gbuffer(scene, exp.camera, precision=precision)
-        e = gbuffer_errors(got, render_gbuffer(scene, exp.camera))
+        e = gbuffer_errors(got, RENDERS.reference(scene, exp.camera))
         out[scene_id] = {
-            "precision": precision, "fp32_bound_deg": bound, "render_ms": ms,
+            "precision": precision, "fp32_bound_deg": bound, "render_ms": frame.render_ms,
             "normal_err_max_deg": e.normal_max_deg, "normal_err_p99_deg": e.normal_p99_deg,
-            "t_rel_err_max": e.t_rel_max, "hit_mismatch": e.hit_mismatch,
+            "t_rel_err_max": e.t_rel_max, "hit_mismatch": e.hit_mismatch, "dither": dither,
+            "image_sha256": hashlib.sha256(frame.codes.tobytes()).hexdigest(),
         }  # fmt: skip
     return out

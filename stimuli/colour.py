@@ -4,11 +4,21 @@ Shading is computed in linear relative luminance (0..1 of the display's maximum)
 shows code value V with luminance EOTF(V). Encoding inverts the EOTF: sRGB (IEC 61966-2-1),
 ITU-R BT.1886, a pure power law, or a measured table of code value to cd/m^2 inverted by
 monotonic interpolation.
+
+The GLSL kernel encodes through a 1D LUT (`DisplayEncoding.lut`). For sRGB and BT.1886 at the
+kernel's size that table ships as package data (`quadprobe.stimuli.luts`), computed by
+colour-science with `tools/generate_luts.py`; a test recomputes it with the installed
+colour-science and requires every entry to be bit-identical. So drawing a stimulus needs no
+import of colour-science (which loads its plotting package and matplotlib: about a second),
+while colour-science still computes every code value, both in the table and in `encode`.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Literal
 
@@ -20,6 +30,12 @@ FloatArray = NDArray[np.float64]
 
 #: Entries of the display LUT texture (sampled at L^(1/4)).
 LUT_SIZE = 4096
+
+#: The transfer functions whose LUT comes from colour-science and ships as package data.
+PACKAGED_EOTFS: tuple[Literal["sRGB", "BT.1886"], ...] = ("sRGB", "BT.1886")
+
+#: LUTs built in this process, by encoding key and size (a table is never rebuilt).
+_LUT_MEMO: dict[tuple[object, ...], NDArray[np.float32]] = {}
 
 
 class CalibrationError(ValueError):
@@ -67,7 +83,21 @@ class DisplayEncoding:
 
         Sampling at L^(1/4) keeps the table smooth where the inverse EOTF is steep (near
         black), so linear interpolation between entries stays within 0.05 code values.
+        Built once per encoding and size in a process; sRGB and BT.1886 at `LUT_SIZE` are read
+        from the package's tables (colour-science's values, see the module's docstring). The
+        returned array is read-only: it is shared.
         """
+        key = (*self.key(), size)
+        table = _LUT_MEMO.get(key)
+        if table is None:
+            packaged = packaged_lut(self.eotf) if size == LUT_SIZE else None
+            table = packaged if packaged is not None else self.compute_lut(size)
+            table.setflags(write=False)
+            _LUT_MEMO[key] = table
+        return table
+
+    def compute_lut(self, size: int = LUT_SIZE) -> NDArray[np.float32]:
+        """Return the LUT of `lut` computed now (through colour-science for sRGB and BT.1886)."""
         u = np.linspace(0.0, 1.0, size)
         return self.encode(u**4).astype(np.float32)
 
@@ -90,6 +120,60 @@ class DisplayEncoding:
         w = pos - i0.astype(np.float32)
         code = (table[i0] * (1 - w) + table[i1] * w) * np.float32(255.0)
         return np.asarray(np.clip(np.floor(code + np.float32(0.5)), 0, 255), dtype=np.float64)
+
+
+def packaged_lut(eotf: str, folder: Traversable | None = None) -> NDArray[np.float32] | None:
+    """Return the shipped LUT of a transfer function at `LUT_SIZE`, or None if none ships.
+
+    The manifest names each table's file, size and sha256; a file that does not match its
+    manifest entry is refused (an error, not a silent recomputation: the install is damaged).
+    `folder` is the package's `quadprobe.stimuli.luts` unless given.
+    """
+    if eotf not in PACKAGED_EOTFS:
+        return None
+    if folder is None:
+        folder = resources.files("quadprobe.stimuli.luts")
+    manifest = json.loads(folder.joinpath("manifest.json").read_text(encoding="utf-8"))
+    entry = manifest["tables"].get(eotf)
+    if entry is None or entry["size"] != LUT_SIZE:
+        return None
+    import hashlib
+
+    data = folder.joinpath(entry["file"]).read_bytes()
+    if hashlib.sha256(data).hexdigest() != entry["sha256"]:
+        raise RuntimeError(
+            f"quadprobe's packaged LUT {entry['file']} does not match its manifest: "
+            "reinstall quadprobe, or run tools/generate_luts.py in a source checkout"
+        )
+    table = np.frombuffer(data, dtype="<f4").astype(np.float32)
+    if table.size != LUT_SIZE:
+        raise RuntimeError(f"quadprobe's packaged LUT {entry['file']} has {table.size} entries")
+    return table
+
+
+def write_packaged_luts(folder: Path) -> dict[str, object]:
+    """Compute the shipped LUTs with colour-science and write them and their manifest."""
+    import hashlib
+
+    import colour
+
+    tables: dict[str, object] = {}
+    for eotf in PACKAGED_EOTFS:
+        table = DisplayEncoding(eotf).compute_lut(LUT_SIZE)
+        data = table.astype("<f4").tobytes()
+        name = f"{eotf}-{LUT_SIZE}.f32"
+        (folder / name).write_bytes(data)
+        tables[eotf] = {
+            "file": name,
+            "size": LUT_SIZE,
+            "sha256": hashlib.sha256(data).hexdigest(),
+            "sampling": "normalised code value at relative luminance u^4, u = linspace(0, 1)",
+            "dtype": "float32, little-endian",
+        }
+    manifest: dict[str, object] = {"colour_science": colour.__version__, "tables": tables}
+    text = json.dumps(manifest, indent=2) + "\n"
+    (folder / "manifest.json").write_text(text, encoding="utf-8")
+    return manifest
 
 
 def load_lut(path: Path, max_luminance_cd_m2: float | None = None) -> DisplayEncoding:

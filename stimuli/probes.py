@@ -322,6 +322,41 @@ def resolve_normal(
 DEPTH_JUMP_FOOTPRINTS = 25.0
 
 
+#: Pixel lookups per step of `far_from_edges` (bounds its memory: a bool array this long).
+_LOOKUPS_PER_STEP = 1 << 22
+
+
+def far_from_edges(
+    ok: NDArray[np.bool_], i: NDArray[np.int64], j: NDArray[np.int64], margin_px: float
+) -> NDArray[np.bool_]:
+    """Return, for each pixel (i[k], j[k]), whether it is usable and at least `margin_px` from
+    every unusable pixel, the screen's border counting as unusable.
+
+    Distances are between pixel centres less half a pixel: pixel p passes when every pixel q
+    with |p - q| - 0.5 < margin_px is usable (and on the screen). This is the Euclidean distance
+    transform's verdict (tests/test_grid_probes.py checks them against each other), computed
+    only at the given pixels: a lattice has a few hundred, the screen millions.
+    """
+    h, w = ok.shape
+    reach = max(0, math.ceil(margin_px + 0.5))
+    d = np.arange(-reach, reach + 1)
+    ox, oy = (a.ravel() for a in np.meshgrid(d, d))
+    near = np.sqrt((ox * ox + oy * oy).astype(np.float64)) - 0.5 < margin_px
+    ox, oy = ox[near], oy[near]
+    padded = np.zeros((h + 2 * reach + 2, w + 2 * reach + 2), dtype=bool)
+    pad = reach + 1
+    padded[pad : pad + h, pad : pad + w] = ok
+    flat = padded.ravel()
+    offsets = oy * padded.shape[1] + ox
+    centres = (np.asarray(j) + pad) * padded.shape[1] + (np.asarray(i) + pad)
+    out = np.empty(centres.shape, dtype=bool)
+    step = max(1, _LOOKUPS_PER_STEP // max(1, offsets.size))
+    for a in range(0, centres.size, step):
+        c = centres[a : a + step]
+        out[a : a + step] = flat[c] & flat[c[:, None] + offsets[None, :]].all(axis=1)
+    return out
+
+
 def grid_pixels(
     g: GBuffer,
     camera: Camera,
@@ -346,8 +381,6 @@ def grid_pixels(
     ProbeError
         For a spacing that is not positive, a negative margin, or no point left.
     """
-    from scipy.ndimage import distance_transform_edt
-
     if not spacing_px > 0:
         raise ProbeError(f"grid spacing must be positive, not {spacing_px}")
     if not margin_px >= 0:
@@ -365,14 +398,11 @@ def grid_pixels(
         cut = mask[a] & mask[b] & (surf[a] == surf[b]) & (np.abs(za - zb) > limit)
         ok[a] &= ~cut
         ok[b] &= ~cut
-    # distance to the nearest pixel that is not usable; the screen border counts as an edge
-    dist = distance_transform_edt(np.pad(ok, 1))[1:-1, 1:-1] - 0.5
-    usable = ok & (dist >= margin_px)
     cx, cy = camera.axis_px
     h, w = mask.shape
     dy = spacing_px * (math.sqrt(3.0) / 2.0 if pattern == "hex" else 1.0)
     rows = np.arange(math.floor(-cy / dy), math.ceil((h - cy) / dy) + 1)
-    out: list[tuple[int, int]] = []
+    lattice: list[tuple[int, int]] = []
     for r in rows:
         y = cy + r * dy
         shift = 0.5 * spacing_px if (pattern == "hex" and r % 2) else 0.0
@@ -381,8 +411,13 @@ def grid_pixels(
         )
         for x in cx + shift + ks * spacing_px:
             i, j = math.floor(x), math.floor(y)
-            if 0 <= i < w and 0 <= j < h and usable[j, i]:
-                out.append((i, j))
+            if 0 <= i < w and 0 <= j < h and ok[j, i]:
+                lattice.append((i, j))
+    out: list[tuple[int, int]] = []
+    if lattice:
+        ii, jj = (np.array(c, dtype=np.int64) for c in zip(*lattice, strict=True))
+        far = far_from_edges(ok, ii, jj, margin_px)
+        out = [p for p, keep in zip(lattice, far.tolist(), strict=True) if keep]
     if not out:
         raise ProbeError(
             f"no grid point (spacing {spacing_px:g} px, {pattern}) lies on the visible surface at "

@@ -2,13 +2,24 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import colour
 import numpy as np
 import pytest
 
-from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
+from quadprobe.stimuli.colour import (
+    LUT_SIZE,
+    PACKAGED_EOTFS,
+    CalibrationError,
+    DisplayEncoding,
+    load_lut,
+    packaged_lut,
+    write_packaged_luts,
+)
 
 LUM = np.linspace(0.0, 1.0, 101)
 
@@ -58,3 +69,75 @@ def test_bad_tables(tmp_path: Path, text: str, message: str) -> None:
     path.write_text(text)
     with pytest.raises(CalibrationError, match=message):
         load_lut(path)
+
+
+# -- the LUT the GLSL kernel samples ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("eotf", PACKAGED_EOTFS)
+def test_packaged_luts_are_colour_sciences_values_bit_for_bit(eotf: str) -> None:
+    """The shipped table is what the installed colour-science computes now, every bit.
+
+    If colour-science changes a transfer function this fails: run tools/generate_luts.py.
+    """
+    shipped = packaged_lut(eotf)
+    assert shipped is not None and shipped.shape == (LUT_SIZE,)
+    computed = DisplayEncoding(eotf).compute_lut(LUT_SIZE)  # type: ignore[arg-type]
+    assert computed.dtype == shipped.dtype == np.float32
+    np.testing.assert_array_equal(shipped.view(np.uint32), computed.view(np.uint32))
+    # and the table is the inverse EOTF at u^4 (so the test above compares the right thing)
+    u = np.linspace(0.0, 1.0, LUT_SIZE)
+    decode = colour.cctf_decoding if eotf == "sRGB" else None
+    back = (
+        decode(shipped.astype(np.float64), function="sRGB")
+        if decode is not None
+        else colour.models.eotf_BT1886(shipped.astype(np.float64))
+    )
+    np.testing.assert_allclose(back, u**4, atol=2e-7)  # float32 code values: 6e-8 relative
+
+
+def test_lut_is_built_once_and_shared_read_only() -> None:
+    enc = DisplayEncoding("gamma", gamma=2.4)
+    first = enc.lut()
+    assert enc.lut() is first and DisplayEncoding("gamma", gamma=2.4).lut() is first
+    assert not first.flags.writeable
+    np.testing.assert_array_equal(first, enc.compute_lut())
+    assert DisplayEncoding("gamma", gamma=2.2).lut() is not first
+    small = DisplayEncoding("sRGB").lut(64)  # not shipped at this size: computed
+    np.testing.assert_array_equal(small, DisplayEncoding("sRGB").compute_lut(64))
+
+
+def test_shader_codes_of_srgb_need_no_colour_science_import() -> None:
+    code = (
+        "import sys\n"
+        "import numpy as np\n"
+        "from quadprobe.stimuli.colour import DisplayEncoding\n"
+        "enc = DisplayEncoding('sRGB')\n"
+        "print(enc.shader_code(np.array([0.0, 0.2140, 1.0])).tolist(), 'colour' in sys.modules)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
+    # 0.2140 relative luminance is sRGB code 127.5 / 255 to four digits: 127 or 128
+    codes, imported = done.stdout.rsplit(" ", 1)
+    assert imported.strip() == "False"
+    assert codes in ("[0.0, 127.0, 255.0]", "[0.0, 128.0, 255.0]")
+    assert codes == str(DisplayEncoding("sRGB").shader_code(np.array([0.0, 0.2140, 1.0])).tolist())
+
+
+def test_a_damaged_packaged_table_is_refused(tmp_path: Path) -> None:
+    write_packaged_luts(tmp_path)
+    assert packaged_lut("sRGB", tmp_path) is not None
+    data = bytearray((tmp_path / f"sRGB-{LUT_SIZE}.f32").read_bytes())
+    data[100] ^= 1
+    (tmp_path / f"sRGB-{LUT_SIZE}.f32").write_bytes(bytes(data))
+    with pytest.raises(RuntimeError, match="does not match its manifest"):
+        packaged_lut("sRGB", tmp_path)
+    assert packaged_lut("gamma", tmp_path) is None  # computed with NumPy, never shipped
+
+
+def test_manifest_names_the_colour_science_version_that_computed_it() -> None:
+    folder = Path(__file__).resolve().parent.parent / "stimuli" / "luts"
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert set(manifest["tables"]) == set(PACKAGED_EOTFS)
+    assert isinstance(manifest["colour_science"], str) and manifest["colour_science"]

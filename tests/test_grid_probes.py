@@ -7,10 +7,12 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import make_surface
-from quadprobe.stimuli.probes import ProbeError, grid_pixels
+from quadprobe.stimuli.probes import ProbeError, far_from_edges, grid_pixels
 from quadprobe.stimuli.reference import render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
 
@@ -99,3 +101,38 @@ def test_empty_grid_is_an_error() -> None:
         grid_pixels(g, CAM, spacing_px=200, margin_px=30, pattern="square")
     with pytest.raises(ProbeError, match="spacing"):
         grid_pixels(g, CAM, spacing_px=0, margin_px=0, pattern="square")
+
+
+def _edt_oracle(ok: np.ndarray, margin: float) -> np.ndarray:
+    """Which pixels are usable, by scipy's exact Euclidean distance transform (the oracle)."""
+    from scipy.ndimage import distance_transform_edt
+
+    dist = distance_transform_edt(np.pad(ok, 1))[1:-1, 1:-1] - 0.5
+    return ok & (dist >= margin)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    shape=st.tuples(st.integers(1, 40), st.integers(1, 40)),
+    fill=st.floats(0.3, 1.0),
+    margin=st.sampled_from([0.0, 0.4, 0.5, 1.0, 1.5, 2.0, math.sqrt(2) - 0.5, 3.2, 7.0, 25.0]),
+)
+def test_margin_test_agrees_with_the_euclidean_distance_transform(
+    seed: int, shape: tuple[int, int], fill: float, margin: float
+) -> None:
+    """At every pixel, `far_from_edges` says what the distance transform says."""
+    rng = np.random.default_rng(seed)
+    ok = rng.random(shape) < fill
+    jj, ii = np.nonzero(np.ones(shape, dtype=bool))
+    got = far_from_edges(ok, ii, jj, margin)
+    np.testing.assert_array_equal(got, _edt_oracle(ok, margin)[jj, ii])
+
+
+def test_margin_test_on_a_rendered_surface_matches_the_transform() -> None:
+    g = render_gbuffer(_disc(300.0), CAM)
+    ok = g.full("hit").astype(bool)
+    jj, ii = np.nonzero(np.ones(ok.shape, dtype=bool))
+    for margin in (0.0, 5.0, 12.5, 40.0):
+        got = far_from_edges(ok, ii, jj, margin).reshape(ok.shape)
+        np.testing.assert_array_equal(got, _edt_oracle(ok, margin))

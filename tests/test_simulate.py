@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -9,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
 import jsonschema
@@ -60,6 +62,15 @@ def test_noise_free_session_records_the_truth(tmp_path: Path) -> None:
     side = json.loads((tmp_path / "sub-P01_ses-1_task-demo.json").read_text())
     assert side["status"] == "completed" and side["trials_on_disk"] == len(rows)
     assert len(side["config_sha256"]) == 64 and side["config"] == DEMO.read_bytes().decode()
+    entry = side["starts"][-1]
+    # every scene was checked against the reference, and the window showed the checked images
+    assert set(entry["stimulus_qa"]["scenes"]) == {"egg", "saddle"}
+    assert entry["stimuli_shown"] == {"egg": "checked image", "saddle": "checked image"}
+    up = entry["startup"]
+    assert 0 < up["s_to_first_frame"] <= up["s_to_first_stimulus"] < 600
+    first = datetime.fromisoformat(up["first_frame_utc"])
+    assert first <= datetime.fromisoformat(up["first_stimulus_utc"])
+    assert datetime.fromisoformat(entry["started_utc"]) <= first
 
 
 def test_noisy_observer_error_matches_the_spread(tmp_path: Path) -> None:
@@ -165,7 +176,8 @@ def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
     exp, resolved = build_experiment(DEMO)
     context = headless_context()
     composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
-                             background_luminance=0.05, probe_luminance=1.0)  # fmt: skip
+                             background_luminance=0.05, probe_luminance=1.0,
+                             dither=False)  # fmt: skip
     window = HeadlessWindow(60.0, composer=composer)
     w, h = exp.camera.width, exp.camera.height
 
@@ -188,6 +200,88 @@ def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
     rows = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
     ring = rows[540 - 32 : 540 + 33, 960 - 32 : 960 + 33]
     assert (ring == 255).sum() > 100  # the gauge's circle, 30 px around the probe
+    context.release()
+
+
+@pytest.mark.gl
+def test_a_repeated_frame_is_not_redrawn_and_looks_the_same() -> None:
+    """The off-screen target keeps its pixels: skipping a frame equal to the last changes
+    nothing that is read back, and a changed frame is always drawn."""
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.stimuli.gl.context import headless_context
+
+    exp, _ = build_experiment(DEMO)
+    context = headless_context()
+    composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
+                             background_luminance=0.05, probe_luminance=1.0,
+                             dither=False)  # fmt: skip
+    window = HeadlessWindow(60.0, composer=composer)
+    window.prepare("egg")
+    on = FrameSpec(scene_id="egg", probe_xy=(960.5, 540.5), probe_radius_px=4, phase="stimulus")
+    off = FrameSpec(scene_id="egg", phase="stimulus")
+    window.draw(on)
+    first_on = window.read()
+    window.draw(off)
+    first_off = window.read()
+    assert first_on != first_off
+    for frame in (off, off, on, on, on, off, FrameSpec(text="a page"), FrameSpec(), off):
+        window.draw(frame)
+    # the same frame drawn from scratch on a second window
+    fresh = HeadlessWindow(60.0, composer=composer)
+    fresh.draw(off)
+    assert window.read() == fresh.read() == first_off
+    assert window.composed == 7  # on, off, on, off, text, background, off: repeats skipped
+    assert window.clock.now() == pytest.approx(11 / 60.0)  # every frame still takes its refresh
+    context.release()
+
+
+@pytest.mark.gl
+def test_the_window_shows_the_image_the_stimulus_qa_checked(tmp_path: Path) -> None:
+    """The QA's image is the one drawn (uploaded, not rendered again), dithered as configured;
+    without a QA the window renders it with the same settings, to the same pixels."""
+    from quadprobe.preview import stimulus_qa
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.stimuli.cache import RENDERS
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+
+    path = tmp_path / "dithered.yaml"
+    path.write_text(
+        DEMO.read_text().replace(
+            "background_luminance: 0.05", "background_luminance: 0.05\n  dither: true"
+        )
+    )
+    exp, _ = build_experiment(path)
+    assert exp.display.dither
+    w, h = exp.camera.width, exp.camera.height
+    context = headless_context()
+
+    def shown() -> tuple[bytes, dict[str, str]]:
+        composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
+                                 encoding=exp.encoding, background_luminance=0.05,
+                                 probe_luminance=1.0, dither=True)  # fmt: skip
+        window = HeadlessWindow(60.0, composer=composer)
+        window.prepare("egg")
+        window.draw(FrameSpec(scene_id="egg", phase="stimulus"))
+        return window.read(), window.stimulus_sources
+
+    RENDERS.clear()
+    rendered, source = shown()
+    assert source == {"egg": "rendered"}
+    RENDERS.clear()
+    qa = stimulus_qa(exp, GLRenderer(context.ctx))
+    uploaded, source = shown()
+    assert source == {"egg": "checked image"}
+    assert uploaded == rendered  # uploading the QA's image draws the very same pixels
+    codes = np.frombuffer(uploaded, dtype=np.uint8).reshape(h, w)[::-1]
+    digest = hashlib.sha256(np.ascontiguousarray(codes).tobytes()).hexdigest()
+    assert digest == qa["egg"]["image_sha256"] and qa["egg"]["dither"] is True
+    # dithering is on: the undithered image differs in some pixels of the shaded egg
+    plain = GLRenderer(context.ctx).image(exp.scenes["egg"], exp.camera, exp.encoding,
+                                          precision=str(qa["egg"]["precision"]))  # fmt: skip
+    assert (plain.codes != codes).any()
     context.release()
 
 

@@ -24,7 +24,7 @@ from quadprobe.analysis.summaries import summarise, trial_errors
 from quadprobe.analysis.trials import AnalysisError, load_trials
 from quadprobe.config import Experiment, build_experiment
 from quadprobe.markdown import markdown_table
-from quadprobe.stimuli.reference import render_gbuffer
+from quadprobe.stimuli.cache import RENDERS
 
 FloatArray = NDArray[np.float64]
 
@@ -90,7 +90,7 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
         if exp is None or str(scene_id) not in exp.scenes:
             continue
         path = out / f"needles_{_safe(str(scene_id))}.png"
-        g_ref = render_gbuffer(exp.scenes[str(scene_id)], exp.camera)
+        g_ref = RENDERS.reference(exp.scenes[str(scene_id)], exp.camera)
         plot_needles(trials[trials["config_sha256"] == sha], exp, str(scene_id), g_ref, path)
         written.append(path)
         keep = surface_mask_test(g_ref)

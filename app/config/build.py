@@ -39,6 +39,7 @@ from quadprobe.config.models import (
 from quadprobe.config.yaml_input import YamlInputError, read_text
 from quadprobe.errors import ConfigError
 from quadprobe.session.identity import trial_fingerprint
+from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera, CameraError
 from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 from quadprobe.stimuli.geometry import GeometryError, Quadric, make_general, make_surface
@@ -50,7 +51,7 @@ from quadprobe.stimuli.probes import (
     resolve_normal,
     resolve_pixel,
 )
-from quadprobe.stimuli.reference import SceneTracer, render_gbuffer, screen_bounds, union_bounds
+from quadprobe.stimuli.reference import SceneTracer, screen_bounds, union_bounds
 from quadprobe.stimuli.scene import Light, Material, Scene, SceneSurface, Texture
 
 
@@ -323,7 +324,7 @@ def _expand_grid(
             f"probe {pm.id!r}: the grid has up to {most} points over the area its scene covers; "
             f"an experiment has at most {MAX_PROBES} probes: use a larger grid.spacing_px"
         ]
-    g = render_gbuffer(scene, camera)
+    g = RENDERS.reference(scene, camera)  # shared with the stimulus QA and the previews
     try:
         pixels = grid_pixels(
             g, camera, spacing_px=pm.grid.spacing_px, margin_px=pm.grid.margin_px,

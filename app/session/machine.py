@@ -12,6 +12,7 @@ Escape again, or Q, quits with every completed trial on disk.
 from __future__ import annotations
 
 import math
+import time
 from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -143,11 +144,20 @@ class Session:
         self.dropped = 0
         self.intervals = array("f")  # frame intervals in ms: 4 bytes each, a session holds many
         self._last_flip: float | None = None
+        # wall-clock times (time.time()) of this start's first frame and first stimulus frame
+        self.first_frame_wall: float | None = None
+        self.first_stimulus_wall: float | None = None
 
     # -- frames and input ------------------------------------------------------------------
 
     def _flip(self, frame: FrameSpec) -> float:
         t = self.window.draw(frame)
+        if self.first_stimulus_wall is None:
+            now = time.time()
+            if self.first_frame_wall is None:
+                self.first_frame_wall = now
+            if frame.scene_id is not None:
+                self.first_stimulus_wall = now
         if self._last_flip is not None:
             interval = t - self._last_flip
             self.intervals.append(interval * 1000.0)

@@ -289,8 +289,12 @@ def run_session(
     writer_factory: Callable[[SessionPlan, StartState], tuple[TrialWriter, Repair | None]] = (
         open_writer
     ),
+    started: float | None = None,
 ) -> SessionOutcome:
     """Run a session whose start is decided, recording how it ends; return the outcome.
+
+    `started` is the time.time() at which the command began: the sidecar then records how many
+    seconds it took to show the first frame and the first stimulus.
 
     `describe` returns what the sidecar records of this start (window, observer, stimulus QA);
     it and `make_window` run before the CSV is touched, and whatever they raise leaves the
@@ -307,7 +311,7 @@ def run_session(
                 notify(f"note: {fixed.describe(plan.csv_path)}")
             info = start_sidecar(plan, state, writer, fixed, window, extra)
             write_sidecar(plan.sidecar_path, info)
-            return _run_and_record(plan, window, writer, info)
+            return _run_and_record(plan, window, writer, info, started)
         finally:
             writer.close()
     finally:
@@ -316,8 +320,30 @@ def run_session(
             close()
 
 
+def _startup(session: Session, started: float | None) -> dict[str, Any]:
+    """Return when this start showed its first frame and first stimulus (and how long after
+    the command began, when `started`, its time.time(), is known)."""
+
+    def at(wall: float | None) -> str | None:
+        return None if wall is None else datetime.fromtimestamp(wall, UTC).isoformat()
+
+    out: dict[str, Any] = {
+        "first_frame_utc": at(session.first_frame_wall),
+        "first_stimulus_utc": at(session.first_stimulus_wall),
+    }
+    if started is not None:
+        for name, wall in (("first_frame", session.first_frame_wall),
+                           ("first_stimulus", session.first_stimulus_wall)):  # fmt: skip
+            out[f"s_to_{name}"] = None if wall is None else round(wall - started, 4)
+    return out
+
+
 def _run_and_record(
-    plan: SessionPlan, window: SessionWindow, writer: TrialWriter, info: dict[str, Any]
+    plan: SessionPlan,
+    window: SessionWindow,
+    writer: TrialWriter,
+    info: dict[str, Any],
+    started: float | None,
 ) -> SessionOutcome:
     session = Session(
         plan.exp, plan.probes, plan.trials, window, writer, participant=plan.participant,
@@ -351,7 +377,11 @@ def _run_and_record(
         status=status, message=message, ended_utc=datetime.now(UTC).isoformat(),
         trials_recorded=len(writer.completed) - before, trials_on_disk_at_end=on_disk,
         frames=session.frames, frames_dropped=session.dropped,
+        startup=_startup(session, started),
     )  # fmt: skip
+    sources = getattr(window, "stimulus_sources", None)  # the windows that draw record this
+    if sources:
+        entry["stimuli_shown"] = dict(sources)
     info.update(status=status, trials_on_disk=on_disk)
     note = ""
     try:

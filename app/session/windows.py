@@ -16,9 +16,13 @@ import itertools
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from quadprobe.session.machine import Event, FrameSpec
+from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.gl.precision import choose_precision
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.scene import Scene
 
@@ -42,27 +46,56 @@ class FrameComposer:
         encoding: DisplayEncoding,
         background_luminance: float,
         probe_luminance: float,
+        dither: bool,
     ) -> None:
         from quadprobe.session.overlay import Overlay
 
         self.ctx = ctx
         self.renderer = GLRenderer(ctx)
         self.size = (camera.width, camera.height)
-        self.overlay = Overlay(ctx, encoding, self.size)
+        with ctx:  # current while its programs are built, whichever context was used last
+            self.overlay = Overlay(ctx, encoding, self.size)
         self.scenes, self.camera, self.encoding = scenes, camera, encoding
         self.background = background_luminance
         self.probe_luminance = probe_luminance
+        self.dither = dither
         self.stimuli: dict[str, moderngl.Framebuffer] = {}
         self.render_ms: dict[str, float] = {}
+        #: per scene: "checked image" (the stimulus QA's image, uploaded) or "rendered" (here)
+        self.source: dict[str, str] = {}
 
     def prepare(self, scene_id: str) -> None:
-        """Render a scene's stimulus off-screen once."""
+        """Make a scene's stimulus ready off-screen, once.
+
+        The image is the one the stimulus QA rendered and checked when it is in the process's
+        render cache (the same scene, camera, encoding, precision and dithering): it is
+        uploaded, so what the observer sees is exactly the image that was checked. Otherwise it
+        is rendered here with the same settings (the precision `choose_precision` picks, the
+        display's dithering).
+        """
         if scene_id in self.stimuli:
             return
-        fbo = self.ctx.simple_framebuffer(self.size, components=4)
-        frame = self.renderer.image(self.scenes[scene_id], self.camera, self.encoding, fbo=fbo)
+        scene = self.scenes[scene_id]
+        precision, _ = choose_precision(scene, self.camera)
+        key = RENDERS.image_key(scene, self.camera, self.encoding, precision, self.dither)
+        codes = RENDERS.image(key)
+        if codes is not None and codes.shape == (self.size[1], self.size[0]):
+            rgba = np.empty((*codes.shape, 4), dtype=np.uint8)
+            rgba[..., :3] = codes[::-1, :, None]  # GL rows run bottom-up
+            rgba[..., 3] = 255
+            texture = self.ctx.texture(self.size, 4, rgba.tobytes())
+            fbo = self.ctx.framebuffer(color_attachments=[texture])
+            self.source[scene_id] = "checked image"
+        else:
+            fbo = self.ctx.simple_framebuffer(self.size, components=4)
+            frame = self.renderer.image(
+                scene, self.camera, self.encoding, precision=precision, dither=self.dither,
+                fbo=fbo,
+            )  # fmt: skip
+            RENDERS.put_image(key, frame.codes)
+            self.render_ms[scene_id] = frame.render_ms
+            self.source[scene_id] = "rendered"
         self.stimuli[scene_id] = fbo
-        self.render_ms[scene_id] = frame.render_ms
 
     def compose(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
         """Draw one frame on the target framebuffer."""
@@ -80,6 +113,17 @@ class FrameComposer:
             target.use()
             c = self.overlay.code(self.background)
             target.clear(c, c, c, 1.0)
+
+
+def _content(frame: FrameSpec) -> tuple[object, ...]:
+    """Return what a frame puts on the screen (two frames with equal content look the same)."""
+    circle = None if frame.gauge_circle is None else frame.gauge_circle.tobytes()
+    stick = None if frame.gauge_stick is None else frame.gauge_stick.tobytes()
+    if frame.text is not None:
+        return ("text", frame.text)
+    if frame.scene_id is None:
+        return ("background",)
+    return ("scene", frame.scene_id, frame.probe_xy, frame.probe_radius_px, circle, stick)
 
 
 class VirtualClock:
@@ -119,8 +163,10 @@ class HeadlessWindow:
             with composer.ctx:
                 self._target = composer.ctx.simple_framebuffer(composer.size, components=4)
         self._frame = FrameSpec()
+        self._drawn: tuple[object, ...] | None = None  # what the target holds now
         self.frames: list[FrameSpec] = []
         self.keep_frames = False
+        self.composed = 0  # frames actually drawn (a frame equal to the last is not redrawn)
 
     def prepare(self, scene_id: str) -> None:
         """Render a scene's stimulus once (when drawing)."""
@@ -129,16 +175,30 @@ class HeadlessWindow:
                 self.composer.prepare(scene_id)
 
     def draw(self, frame: FrameSpec) -> float:
-        """Draw (when given a composer) and return the frame's time; the clock moves on."""
+        """Draw (when given a composer) and return the frame's time; the clock moves on.
+
+        The off-screen target keeps its pixels between frames (unlike a window's back buffer
+        after a swap), so a frame that shows exactly what the last one showed is not drawn
+        again: the target already holds it.
+        """
         self._frame = frame
         if self.keep_frames:
             self.frames.append(frame)
         if self.composer is not None and self._target is not None:
-            with self.composer.ctx:
-                self.composer.compose(frame, self._target)
+            shown = _content(frame)
+            if shown != self._drawn:
+                with self.composer.ctx:
+                    self.composer.compose(frame, self._target)
+                self._drawn = shown
+                self.composed += 1
         t = self.clock.now()
         self.clock.advance(1.0 / self.refresh_hz)
         return t
+
+    @property
+    def stimulus_sources(self) -> dict[str, str]:
+        """Return, per scene shown, where its image came from (see `FrameComposer.prepare`)."""
+        return {} if self.composer is None else dict(self.composer.source)
 
     def read(self) -> bytes:
         """Return the last drawn frame's red channel (rows bottom-up), when drawing."""
@@ -170,6 +230,7 @@ class PygletWindow:
         encoding: DisplayEncoding,
         background_luminance: float,
         probe_luminance: float,
+        dither: bool,
         windowed: bool = False,
         screen: int = 0,
         measure_frames: int = 60,
@@ -212,6 +273,7 @@ class PygletWindow:
         self.composer = FrameComposer(
             self.ctx, scenes=scenes, camera=camera, encoding=encoding,
             background_luminance=background_luminance, probe_luminance=probe_luminance,
+            dither=dither,
         )  # fmt: skip
         self._queue: list[Event] = []
         self._install_handlers()
@@ -255,8 +317,13 @@ class PygletWindow:
         win.push_handlers(on_key_press=on_key_press, on_mouse_drag=on_mouse_drag, on_close=on_close)
 
     def prepare(self, scene_id: str) -> None:
-        """Render a scene's stimulus off-screen once."""
+        """Make a scene's stimulus ready off-screen, once (`FrameComposer.prepare`)."""
         self.composer.prepare(scene_id)
+
+    @property
+    def stimulus_sources(self) -> dict[str, str]:
+        """Return, per scene shown, where its image came from (see `FrameComposer.prepare`)."""
+        return dict(self.composer.source)
 
     def draw(self, frame: FrameSpec) -> float:
         """Draw one frame, swap at the next refresh, and return the time after the swap."""
