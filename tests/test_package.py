@@ -69,7 +69,9 @@ def test_the_wheel_installs_one_top_level_package(wheel: Path) -> None:
     }
     assert top == {"quadprobe"}
     for needed in ("quadprobe/stimuli/shaders/quadric.frag", "quadprobe/experiments/grid.yaml",
-                   "quadprobe/data_schema/trial.schema.json", "quadprobe/config/models.py"):  # fmt: skip
+                   "quadprobe/data_schema/trial.schema.json", "quadprobe/config/models.py",
+                   "quadprobe/stimuli/luts/manifest.json", "quadprobe/stimuli/luts/sRGB-4096.f32",
+                   "quadprobe/stimuli/luts/BT.1886-4096.f32"):  # fmt: skip
         assert needed in names, needed
 
 
