@@ -129,9 +129,8 @@ class RenderCache:
 
         def make() -> GBuffer:
             g = render_gbuffer(scene, camera, precision=precision)
-            for v in vars(g).values():
-                if isinstance(v, np.ndarray):
-                    _freeze(v)
+            for a in g.held_arrays():
+                _freeze(a)
             return g
 
         g = self._get("reference", content_key(scene, camera, precision), make)

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadprobe.stimuli.orientation import angle_between_deg
-from quadprobe.stimuli.reference import GBuffer
+from quadprobe.stimuli.reference import GBuffer, union_bounds
 
 FloatArray = NDArray[np.float64]
 
@@ -61,18 +61,35 @@ def array_errors(
     return summarise_errors(angles, t_rel, int(np.count_nonzero(hit != ref_hit)))
 
 
+def _shared_window(got: GBuffer, ref: GBuffer) -> tuple[int, int, int, int]:
+    """Return the rectangle holding both traced windows: outside it both G-buffers miss."""
+    if (got.width, got.height) != (ref.width, ref.height):
+        raise ValueError(
+            f"G-buffers of different screens: {got.width} x {got.height} and "
+            f"{ref.width} x {ref.height}"
+        )
+    rect = union_bounds([got.window, ref.window])
+    return rect if rect[0] < rect[1] else (0, 1, 0, 1)
+
+
 def gbuffer_errors(got: GBuffer, ref: GBuffer) -> GBufferErrors:
-    """Return the errors of a G-buffer against a reference G-buffer, over the whole screen."""
+    """Return the errors of a G-buffer against a reference G-buffer, over the whole screen.
+
+    Compared over the rectangle holding both traced windows: every pixel outside it is a miss
+    in both, so it adds no error and no hit/miss disagreement.
+    """
+    r = _shared_window(got, ref)
     return array_errors(
-        got.full("hit"), got.full("t"), got.full("normal"),  # type: ignore[arg-type]
-        ref.full("hit"), ref.full("t"), ref.full("normal"),  # type: ignore[arg-type]
+        got.over("hit", r), got.over("t", r), got.over("normal", r),  # type: ignore[arg-type]
+        ref.over("hit", r), ref.over("t", r), ref.over("normal", r),  # type: ignore[arg-type]
     )  # fmt: skip
 
 
 def normal_errors_deg(got: GBuffer, ref: GBuffer) -> FloatArray:
     """Return the angle between the normals at every pixel both hit (degrees, flat)."""
-    g_hit, r_hit = got.full("hit"), ref.full("hit")
-    g_n, r_n = got.full("normal"), ref.full("normal")
+    r = _shared_window(got, ref)
+    g_hit, r_hit = got.over("hit", r), ref.over("hit", r)
+    g_n, r_n = got.over("normal", r), ref.over("normal", r)
     both = compared_pixels(g_hit, g_n, r_hit, r_n)  # type: ignore[arg-type]
     out: FloatArray = angle_between_deg(g_n[both], r_n[both])
     return out

@@ -264,3 +264,41 @@ def test_all_features_program_draws_the_same_image(gl) -> None:
     full = gl.image(scene, case.camera, enc, all_features=True)
     assert lean.features != full.features
     np.testing.assert_array_equal(lean.codes, full.codes)
+
+
+def test_gbuffer_geometry_is_derived_on_first_use_and_matches_the_reference(gl) -> None:
+    """Points and angles of the GLSL G-buffer are computed when first read, from its t and
+    normals along the pixels' rays, as the reference computes them; reusing the targets
+    between renders of different scenes leaves nothing behind."""
+    from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
+
+    case = TYPE_CASES[0]
+    scene = _scene(case)
+    got = gl.gbuffer(scene, case.camera, precision="fp64")
+    assert "geometry" not in got.__dict__  # not computed by the render
+    assert got.draw_ms is not None and 0 < got.draw_ms <= got.render_ms
+    i_lo, i_hi, j_lo, j_hi = got.window
+    jj, ii = np.mgrid[j_lo:j_hi, i_lo:i_hi]
+    d = case.camera.ray_directions(ii, jj)
+    np.testing.assert_array_equal(got.point, got.t[..., None] * d)
+    sv, tv = slant_tilt_view(got.normal, d)
+    sa, ta = slant_tilt_axis(got.normal)
+    for name, want in (
+        ("slant_deg", sv),
+        ("tilt_deg", tv),
+        ("slant_axis_deg", sa),
+        ("tilt_axis_deg", ta),
+    ):
+        np.testing.assert_array_equal(getattr(got, name), want)
+    ref = render_gbuffer(scene, case.camera)
+    both = got.hit & ref.hit & np.isfinite(ref.slant_deg)
+    np.testing.assert_allclose(
+        got.slant_deg[both], ref.slant_deg[both], atol=1e-6
+    )  # fp64: 1e-6 deg
+    np.testing.assert_allclose(got.point[both], ref.point[both], rtol=1e-9)  # t within 1e-9
+    # the same renderer, another scene (the targets are reused), then the first again
+    other = TYPE_CASES[1]
+    gl.gbuffer(_scene(other), other.camera, precision="fp64")
+    again = gl.gbuffer(scene, case.camera, precision="fp64")
+    for name in ("hit", "surface", "t", "normal", "luminance"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(got, name))

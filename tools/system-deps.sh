@@ -3,7 +3,8 @@
 # Installs them with apt-get when run as root on Debian/Ubuntu; otherwise prints the exact
 # command to run and carries on (the NumPy engine and its tests need none of them).
 set -u
-packages=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6 xvfb xdotool)
+# povray: the independent renderer that `quadprobe bench --study startup` and a test compare with
+packages=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6 xvfb xdotool povray)
 python=${PYTHON:-python3}
 if ! command -v dpkg-query >/dev/null 2>&1; then
     echo "system-deps: not a Debian/Ubuntu system; install EGL, Mesa's DRI drivers and OSMesa yourself." >&2

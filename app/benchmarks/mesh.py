@@ -28,8 +28,7 @@ from numpy.typing import NDArray
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import Quadric
 from quadprobe.stimuli.gl.program import shader_source, specialise
-from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from quadprobe.stimuli.reference import GBuffer
+from quadprobe.stimuli.reference import GBuffer, ViewGeometry
 from quadprobe.stimuli.scene import Scene
 from quadprobe.stimuli.shading import light_direction
 
@@ -292,15 +291,13 @@ class MeshDrawing:
         normal = np.where(hit[..., None], out[1][..., :3], np.nan)
         normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
         jj, ii = np.mgrid[0 : cam.height, 0 : cam.width]
-        d = cam.ray_directions(ii, jj)
-        sv, tv = slant_tilt_view(normal, d)
-        sa, ta = slant_tilt_axis(normal)
+        geometry = ViewGeometry.of(t, normal, cam.ray_directions(ii, jj))
         bg = self.scene.background_luminance
         return GBuffer(
             width=cam.width, height=cam.height, window=(0, cam.width, 0, cam.height), hit=hit,
-            surface=np.where(hit, 0, -1), t=t, point=t[..., None] * d, normal=normal,
-            slant_deg=sv, tilt_deg=tv, slant_axis_deg=sa, tilt_axis_deg=ta,
+            surface=np.where(hit, 0, -1), t=t, normal=normal,
             luminance=np.where(hit, out[0][..., 2], bg), background_luminance=bg, render_ms=ms,
+            derive=geometry,
         )  # fmt: skip
 
     def release(self) -> None:

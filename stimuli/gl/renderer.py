@@ -22,11 +22,11 @@ from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.gl.program import Features, ProgramCache, scene_features
 from quadprobe.stimuli.gl.uniforms import BY_NAME as UNIFORMS_BY_NAME
-from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from quadprobe.stimuli.reference import (
     GBuffer,
     Precision,
     PreparedSurface,
+    ViewGeometry,
     prepare_surface,
     textbook_matrix,
     union_bounds,
@@ -63,6 +63,9 @@ class GLRenderer:
         self.programs = ProgramCache(ctx)
         self._vao: dict[int, moderngl.VertexArray] = {}
         self._lut: dict[tuple[object, ...], moderngl.Texture] = {}
+        self._targets: dict[
+            tuple[int, int], tuple[moderngl.Framebuffer, list[moderngl.Texture]]
+        ] = {}
 
     # -- uniforms --------------------------------------------------------------------------
 
@@ -186,13 +189,11 @@ class GLRenderer:
         features = replace(features, TEXTBOOK=method == "textbook")
         prog = self.programs.get(features)
         self._upload(prog, scene, camera, prepared, precision)
-        size = (camera.width, camera.height)
-        targets = [self.ctx.texture(size, 4, dtype="u4") for _ in range(3)]
-        fbo = self.ctx.framebuffer(color_attachments=targets)
+        fbo, targets = self._gbuffer_targets((camera.width, camera.height))
         fbo.use()
         fbo.clear(0, 0, 0, 0)  # every target; surface word 0 = miss
         window = union_bounds([p.bounds for p in prepared])
-        self._draw(prog, fbo, camera, window)
+        draw_ms = self._draw(prog, fbo, camera, window)
         i_lo, i_hi, j_lo, j_hi = window
         h, w = j_hi - j_lo, i_hi - i_lo
         words = []
@@ -201,9 +202,6 @@ class GLRenderer:
             raw = fbo.read(viewport=(i_lo, camera.height - j_hi, w, h), components=4,
                            attachment=targets.index(tex), dtype="u4")  # fmt: skip
             words.append(np.frombuffer(raw, dtype=np.uint32).reshape(h, w, 4)[::-1])
-        fbo.release()
-        for tex in targets:
-            tex.release()
         out0, out1, out2 = words
         surface = out0[..., 2].astype(np.int64) - 1
         hit = surface >= 0
@@ -220,17 +218,33 @@ class GLRenderer:
         t = np.where(hit, t, np.nan)
         no_normal = ~hit[..., None] | np.all(normal == 0.0, axis=-1, keepdims=True)
         normal = np.where(no_normal, np.nan, normal)
-        jj, ii = np.mgrid[j_lo:j_hi, i_lo:i_hi]
-        d = camera.ray_directions(ii, jj)
-        point = t[..., None] * d
-        sv, tv = slant_tilt_view(normal, d)
-        sa, ta = slant_tilt_axis(normal)
+
+        def derive() -> ViewGeometry:  # on first use: a comparison of t and normals skips it
+            jj, ii = np.mgrid[j_lo:j_hi, i_lo:i_hi]
+            return ViewGeometry.of(t, normal, camera.ray_directions(ii, jj))
+
         return GBuffer(
             width=camera.width, height=camera.height, window=window, hit=hit, surface=surface,
-            t=t, point=point, normal=normal, slant_deg=sv, tilt_deg=tv, slant_axis_deg=sa,
-            tilt_axis_deg=ta, luminance=lum, background_luminance=scene.background_luminance,
-            render_ms=(time.perf_counter() - start) * 1000.0,
+            t=t, normal=normal, luminance=lum, background_luminance=scene.background_luminance,
+            render_ms=(time.perf_counter() - start) * 1000.0, derive=derive, draw_ms=draw_ms,
         )  # fmt: skip
+
+    def _gbuffer_targets(
+        self, size: tuple[int, int]
+    ) -> tuple[moderngl.Framebuffer, list[moderngl.Texture]]:
+        """Return the G-buffer's three unsigned-integer targets of a screen size, made once
+        (allocating 3 x 33 MB at 1920 x 1080 costs more than reading a window back)."""
+        held = self._targets.get(size)
+        if held is None:
+            for fbo, targets in self._targets.values():  # one size at a time is kept
+                fbo.release()
+                for tex in targets:
+                    tex.release()
+            self._targets.clear()
+            targets = [self.ctx.texture(size, 4, dtype="u4") for _ in range(3)]
+            held = (self.ctx.framebuffer(color_attachments=targets), targets)
+            self._targets[size] = held
+        return held
 
     def lut_texture(self, encoding: DisplayEncoding) -> moderngl.Texture:
         """Return (building once) the LUT texture of a display encoding."""
