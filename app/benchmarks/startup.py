@@ -11,7 +11,7 @@ from `simulate` to the first trial, and the GLSL G-buffer's read-back against th
 2. Time to the first trial: `quadprobe simulate grid.yaml` in fresh processes, from starting the
    process to its first stimulus frame (the sidecar's `startup.first_stimulus_utc`).
 3. In one process: per scene of grid.yaml, the NumPy reference G-buffer against the GLSL
-   kernel's, split into the draw and the read-back and decoding of its targets.
+   kernel's, split into the draw and the rest (preparation, read-back and decoding).
 
     quadprobe bench --study startup [--quick] [--out DIR]
 """
@@ -74,8 +74,8 @@ def _povray(work: Path) -> tuple[list[str] | None, str]:
     scene_file.write_text(ellipsoid_scene(exp.scenes["egg"], exp.camera))
     argv = povray_command(scene_file, work / "povray.png", exp.camera, binary)
     version = subprocess.run([binary, "--version"], capture_output=True, text=True, timeout=60)
-    name = (version.stdout or version.stderr).strip().splitlines()
-    return argv, f"POV-Ray: {name[0] if name else binary}."
+    named = [ln for ln in (version.stdout + version.stderr).splitlines() if "POV-Ray 3" in ln]
+    return argv, f"{named[0].strip() if named else binary}, {binary}."
 
 
 def _compare_outlines(work: Path) -> str:
@@ -114,7 +114,7 @@ def _first_trial_s(work: Path, k: int) -> tuple[float, float]:
 
 
 READBACK_HEAD = ["scene", "pixels traced", "precision", "reference ms", "GLSL draw ms",
-                 "read-back + decode ms", "read-back / reference"]  # fmt: skip
+                 "the rest ms (prepare, read back, decode)", "the rest / reference"]  # fmt: skip
 
 
 def _readback_rows(repeat: int) -> list[list[str]]:
@@ -196,8 +196,9 @@ def run(out: Path, *, repeat: int = 5) -> str:
         "start).",
         "",
         "The GLSL G-buffer of grid.yaml's scenes (in one process, median of "
-        f"{repeat}): the draw, then reading its three targets back over the traced window and "
-        "decoding them, against the NumPy reference.",
+        f"{repeat}) against the NumPy reference: the draw (with the clear of the traced "
+        "window), and the rest: the surfaces' float64 preparation and upload, reading the "
+        "targets back over the traced window and decoding them.",
         "",
         *markdown_table(READBACK_HEAD, _readback_rows(repeat)),
     ]

@@ -189,35 +189,44 @@ class GLRenderer:
         features = replace(features, TEXTBOOK=method == "textbook")
         prog = self.programs.get(features)
         self._upload(prog, scene, camera, prepared, precision)
-        fbo, targets = self._gbuffer_targets((camera.width, camera.height))
+        fbo, _ = self._gbuffer_targets((camera.width, camera.height))
         fbo.use()
-        fbo.clear(0, 0, 0, 0)  # every target; surface word 0 = miss
         window = union_bounds([p.bounds for p in prepared])
-        draw_ms = self._draw(prog, fbo, camera, window)
         i_lo, i_hi, j_lo, j_hi = window
+        # clear every target (surface word 0 = miss) over the window only: nothing else is read
+        fbo.scissor = (i_lo, camera.height - j_hi, i_hi - i_lo, j_hi - j_lo)
+        fbo.clear(0, 0, 0, 0)
+        fbo.scissor = (0, 0, fbo.width, fbo.height)
+        draw_ms = self._draw(prog, fbo, camera, window)
         h, w = j_hi - j_lo, i_hi - i_lo
-        words = []
-        for tex in targets:
-            # read the window only; GL rows run bottom-up
-            raw = fbo.read(viewport=(i_lo, camera.height - j_hi, w, h), components=4,
-                           attachment=targets.index(tex), dtype="u4")  # fmt: skip
-            words.append(np.frombuffer(raw, dtype=np.uint32).reshape(h, w, 4)[::-1])
-        out0, out1, out2 = words
-        surface = out0[..., 2].astype(np.int64) - 1
+        # read the window only (GL rows run bottom-up); float32 needs no third target
+        words = [
+            np.frombuffer(
+                fbo.read(viewport=(i_lo, camera.height - j_hi, w, h), components=4,
+                         attachment=k, dtype="u4"),
+                dtype=np.uint32,
+            ).reshape(h, w, 4)[::-1]
+            for k in range(3 if precision == "fp64" else 2)
+        ]  # fmt: skip
+        out0, out1 = words[0], words[1]
+        surface = out0[..., 2].astype(np.int64)
+        surface -= 1
         hit = surface >= 0
         if precision == "fp64":
+            out2 = words[2]
             t = _doubles(out0[..., 0], out0[..., 1])
             normal = np.stack(
                 [_doubles(out1[..., 0], out1[..., 1]), _doubles(out1[..., 2], out1[..., 3]),
                  _doubles(out2[..., 0], out2[..., 1])], axis=-1)  # fmt: skip
-        else:
+        else:  # a view of 32-bit words as float32 needs no copy, whatever the strides
             t = out0[..., 0].view(np.float32).astype(np.float64)
-            normal = out1[..., :3].copy().view(np.float32).astype(np.float64)
-        lum = out0[..., 3].copy().view(np.float32).astype(np.float64)
+            normal = out1[..., :3].view(np.float32).astype(np.float64)
+        lum = out0[..., 3].view(np.float32).astype(np.float64)
         # outside the hits: the reference's conventions (NaN geometry; no normal at an apex)
-        t = np.where(hit, t, np.nan)
-        no_normal = ~hit[..., None] | np.all(normal == 0.0, axis=-1, keepdims=True)
-        normal = np.where(no_normal, np.nan, normal)
+        miss = ~hit
+        np.copyto(t, np.nan, where=miss)
+        miss |= (normal[..., 0] == 0.0) & (normal[..., 1] == 0.0) & (normal[..., 2] == 0.0)
+        np.copyto(normal, np.nan, where=miss[..., None])
 
         def derive() -> ViewGeometry:  # on first use: a comparison of t and normals skips it
             jj, ii = np.mgrid[j_lo:j_hi, i_lo:i_hi]
