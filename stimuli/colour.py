@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from importlib import resources
-from importlib.resources.abc import Traversable
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from importlib.resources.abc import Traversable
 
 FloatArray = NDArray[np.float64]
 
@@ -132,6 +133,8 @@ def packaged_lut(eotf: str, folder: Traversable | None = None) -> NDArray[np.flo
     if eotf not in PACKAGED_EOTFS:
         return None
     if folder is None:
+        from importlib import resources  # here: validation never reads a table
+
         folder = resources.files("quadprobe.stimuli.luts")
     manifest = json.loads(folder.joinpath("manifest.json").read_text(encoding="utf-8"))
     entry = manifest["tables"].get(eotf)

@@ -2,12 +2,14 @@
 from `simulate` to the first trial, and the GLSL G-buffer's read-back against the reference.
 
 1. Commands, each in a fresh process `repeat` times, interleaved (a change in the machine's load
-   hits every command alike): `python -c "import numpy"`, `quadprobe --help`, `quadprobe
-   validate` of the demo, a one-image `quadprobe render --backend glsl --png` of the demo's egg,
-   and POV-Ray rendering the same ellipsoid at the same resolution (when `povray` is installed;
-   `quadprobe.benchmarks.povray` writes its scene, and the outlines are compared pixel by
-   pixel). Medians; ratios to importing NumPy (target: at most 2 for --help and validate) and
-   of the render to POV-Ray's (target: at most 1).
+   hits every command alike), after one untimed run each (so Python's bytecode cache exists, as
+   for an installed package): `python -c "import numpy"`, NumPy and PyYAML imported and one
+   pydantic model built (the libraries validation needs: the floor under its time), `quadprobe
+   --help`, `quadprobe validate` of the demo, a one-image `quadprobe render --backend glsl
+   --png` of the demo's egg, and POV-Ray rendering the same ellipsoid at the same resolution
+   (when `povray` is installed; `quadprobe.benchmarks.povray` writes its scene, and the outlines
+   are compared pixel by pixel). Medians; ratios to importing NumPy (target: at most 2 for
+   --help and validate) and of the render to POV-Ray's (target: at most 1).
 2. Time to the first trial: `quadprobe simulate grid.yaml` in fresh processes, from starting the
    process to its first stimulus frame (the sidecar's `startup.first_stimulus_utc`).
 3. In one process: per scene of grid.yaml, the NumPy reference G-buffer against the GLSL
@@ -19,6 +21,7 @@ from `simulate` to the first trial, and the GLSL G-buffer's read-back against th
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -31,10 +34,14 @@ from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.examples import example_path
 from quadprobe.markdown import markdown_table
 
+#: The children's environment: Python may write its bytecode cache (as an installed package
+#: has it), whatever this process was told.
+_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
 
 def _wall_ms(argv: list[str]) -> float:
     t0 = time.perf_counter()
-    subprocess.run(argv, check=True, capture_output=True, timeout=600)
+    subprocess.run(argv, check=True, capture_output=True, timeout=600, env=_ENV)
     return (time.perf_counter() - t0) * 1000.0
 
 
@@ -42,10 +49,22 @@ def _quadprobe(*args: str) -> list[str]:
     return [sys.executable, "-m", "quadprobe", *args]
 
 
+#: The libraries `validate` cannot do without, pydantic with one model built (its internals load
+#: with the first model): the floor under validate's time.
+LIBRARIES = "python: import numpy, yaml and build one pydantic model"
+ONE_MODEL = (
+    "import numpy, yaml\nfrom pydantic import BaseModel, ConfigDict\n"
+    "class M(BaseModel):\n    model_config = ConfigDict(extra='forbid', frozen=True)\n"
+    "    x: float = 0.0\n"
+    "M.model_validate({'x': 1.0})\n"
+)
+
+
 def _commands(work: Path, povray_argv: list[str] | None) -> dict[str, list[str]]:
     demo = str(example_path("demo.yaml"))
     commands = {
         'python -c "import numpy"': [sys.executable, "-c", "import numpy"],
+        LIBRARIES: [sys.executable, "-c", ONE_MODEL],
         "quadprobe --help": _quadprobe("--help"),
         "quadprobe validate demo.yaml": _quadprobe("validate", demo),
         "quadprobe render demo.yaml --scene egg --backend glsl --png": _quadprobe(
@@ -106,7 +125,7 @@ def _first_trial_s(work: Path, k: int) -> tuple[float, float]:
     argv = _quadprobe("simulate", str(example_path("grid.yaml")), "--participant", f"BENCH{k}",
                       "--out-dir", str(out))  # fmt: skip
     t0 = time.time()
-    subprocess.run(argv, check=True, capture_output=True, timeout=600)
+    subprocess.run(argv, check=True, capture_output=True, timeout=600, env=_ENV)
     (sidecar,) = out.glob("*.json")
     startup = json.loads(sidecar.read_text())["starts"][-1]["startup"]
     first = datetime.fromisoformat(startup["first_stimulus_utc"]).timestamp()
@@ -158,6 +177,8 @@ def run(out: Path, *, repeat: int = 5) -> str:
         povray_argv, pov_line = _povray(work)
         commands = _commands(work, povray_argv)
         times: dict[str, list[float]] = {name: [] for name in commands}
+        for argv in commands.values():  # untimed: Python's bytecode cache is written
+            _wall_ms(argv)
         for _ in range(repeat):
             for name, argv in commands.items():
                 times[name].append(_wall_ms(argv))
@@ -170,10 +191,14 @@ def run(out: Path, *, repeat: int = 5) -> str:
             for name, t in times.items()]  # fmt: skip
     render = med["quadprobe render demo.yaml --scene egg --backend glsl --png"]
     lines = [
-        f"Whole processes, median of {repeat} (interleaved); CPU {cpu_model()}.",
+        f"Whole processes, median of {repeat} (interleaved, after one untimed run of each "
+        f"so Python's bytecode cache is written); CPU {cpu_model()}.",
         "",
         *markdown_table(["command", "median ms", "min ms", "ratio to numpy"], rows),
         "",
+        f"`validate` needs NumPy, PyYAML and pydantic: importing them and building one pydantic "
+        f"model takes {med[LIBRARIES] / base:.2f} times NumPy's import, the floor under "
+        "validate's ratio before its own 29 models and the engine.",
         pov_line,
     ]
     pov_name = "povray, the same ellipsoid (1920 x 1080)"
