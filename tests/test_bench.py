@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -175,5 +176,10 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     readme = Path(__file__).resolve().parent.parent / "README.md"
     startup = (tmp_path / "startup.md").read_text()
     assert "| quadprobe --help |" in startup and "| quadprobe validate demo.yaml |" in startup
+    assert "| quadprobe render demo.yaml --scene egg --backend glsl --png |" in startup
+    assert "Time to the first trial" in startup and "| egg |" in startup and "| saddle |" in startup
+    if shutil.which("povray"):  # the comparison with POV-Ray, and its outline check
+        assert "One-image render against POV-Ray:" in startup
+        assert "differs from quadprobe's hit mask at 0 of" in startup
     code, _, err = run("bench", "--study", "session", "--update-readme", str(readme))
     assert code == 2 and "--update-readme applies to --study accuracy" in err

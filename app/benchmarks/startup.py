@@ -227,6 +227,6 @@ def run(out: Path, *, repeat: int = 5) -> str:
         "",
         *markdown_table(READBACK_HEAD, _readback_rows(repeat)),
     ]
-    text = "\n".join(lines)
+    text = "\n".join(lines).rstrip("\n")
     (out / "startup.md").write_text(text + "\n")
     return text
