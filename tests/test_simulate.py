@@ -166,18 +166,26 @@ def test_kill_minus_9_then_resume_records_every_trial_once(tmp_path: Path) -> No
         assert rows[: len(first)] == first  # nothing already on disk changed
 
 
-@pytest.mark.gl
-def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
-    """Frames drawn off screen: the probe dot when it is on, the gauge figure, the stimulus."""
-    from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+def _demo_composer(exp):
+    """Return a headless context and a frame composer of the demo (no dithering)."""
+    from quadprobe.session.windows import FrameComposer
     from quadprobe.stimuli.gl.context import headless_context
 
-    exp, resolved = build_experiment(DEMO)
     context = headless_context()
     composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
                              background_luminance=0.05, probe_luminance=1.0,
                              dither=False)  # fmt: skip
+    return context, composer
+
+
+@pytest.mark.gl
+def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
+    """Frames drawn off screen: the probe dot when it is on, the gauge figure, the stimulus."""
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import HeadlessWindow
+
+    exp, resolved = build_experiment(DEMO)
+    context, composer = _demo_composer(exp)
     window = HeadlessWindow(60.0, composer=composer)
     w, h = exp.camera.width, exp.camera.height
 
@@ -208,14 +216,10 @@ def test_a_repeated_frame_is_not_redrawn_and_looks_the_same() -> None:
     """The off-screen target keeps its pixels: skipping a frame equal to the last changes
     nothing that is read back, and a changed frame is always drawn."""
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
-    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.session.windows import HeadlessWindow
 
     exp, _ = build_experiment(DEMO)
-    context = headless_context()
-    composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
-                             background_luminance=0.05, probe_luminance=1.0,
-                             dither=False)  # fmt: skip
+    context, composer = _demo_composer(exp)
     window = HeadlessWindow(60.0, composer=composer)
     window.prepare("egg")
     on = FrameSpec(scene_id="egg", probe_xy=(960.5, 540.5), probe_radius_px=4, phase="stimulus")
