@@ -108,11 +108,19 @@ def _roots(a: Any, b: Any, c: Any) -> list[Any]:
     return sorted([(-b - r) / a, (-b + r) / a])
 
 
-def hit(surface: TruthSurface, camera: Camera, px: float, py: float) -> TruthHit | None:
-    """Return the truth's first visible hit of the ray through image point (px, py)."""
+def hit(
+    surface: TruthSurface, camera: Camera, px: float, py: float, eye_x: float = 0.0
+) -> TruthHit | None:
+    """Return the truth's first visible hit of the ray through image point (px, py).
+
+    The ray starts at the eye (eye_x, 0, 0) of the eye frame (0 for the monocular eye; a
+    stereo eye sits at -e or +e) and passes through the image point on the screen z = z_p, so
+    X(t) = E + t (P - E) with t = 1 on the screen; the point is returned in the eye frame.
+    """
     mpf = mp.mpf
     cx, cy = camera.axis_px
-    d = mp.matrix([mpf(float(px)) - mpf(cx), mpf(cy) - mpf(float(py)), mpf(camera.z_p)])
+    E = mp.matrix([mpf(float(eye_x)), 0, 0])
+    d = mp.matrix([mpf(float(px)) - mpf(cx), mpf(cy) - mpf(float(py)), mpf(camera.z_p)]) - E
     if surface.general is not None:
         c = {k: mpf(float(v)) for k, v in surface.general.items()}
         A = mp.matrix(
@@ -124,12 +132,12 @@ def hit(surface: TruthSurface, camera: Camera, px: float, py: float) -> TruthHit
         )
         bv = mp.matrix([c["a14"], c["a24"], c["a34"]])
         a = (d.T * A * d)[0]
-        b = (d.T * bv)[0]
-        cc = c["a44"]
+        b = (d.T * (A * E + bv))[0]
+        cc = (E.T * A * E)[0] + 2 * (bv.T * E)[0] + c["a44"]
         for t in _roots(a, b, cc):
             if t <= 0:
                 continue
-            x = t * d
+            x = E + t * d
             if surface.clip_eye and not _inside(surface.clip_eye, x, ("x", "y", "z")):
                 continue
             grad = A * x + bv
@@ -140,7 +148,7 @@ def hit(surface: TruthSurface, camera: Camera, px: float, py: float) -> TruthHit
         R = _rot(axis, deg) * R
     T = mp.matrix([mpf(float(v)) for v in surface.translate])
     dl = R.T * d
-    ol = R.T * (-T)  # the eye in local coordinates
+    ol = R.T * (E - T)  # the eye in local coordinates
     assert surface.lam is not None
     lam = [mpf(v) for v in surface.lam]
     g = [mpf(v) for v in surface.g]
@@ -155,7 +163,7 @@ def hit(surface: TruthSurface, camera: Camera, px: float, py: float) -> TruthHit
         if surface.clip_local and not _inside(surface.clip_local, u, ("u", "v", "w")):
             continue
         grad_l = mp.matrix([lam[i] * u[i] + g[i] for i in range(3)])
-        return _hit(t, t * d, R * grad_l, d)
+        return _hit(t, E + t * d, R * grad_l, d)
     return None
 
 
@@ -178,12 +186,17 @@ def _hit(t: Any, x: Any, grad: Any, d: Any) -> TruthHit:
 
 
 def near_edge(
-    surface: TruthSurface, camera: Camera, px: float, py: float, radius: float = 1e-3
+    surface: TruthSurface,
+    camera: Camera,
+    px: float,
+    py: float,
+    radius: float = 1e-3,
+    eye_x: float = 0.0,
 ) -> bool:
     """Return whether the truth's hit/miss changes within `radius` px of the image point."""
-    base = hit(surface, camera, px, py) is not None
+    base = hit(surface, camera, px, py, eye_x) is not None
     for dx, dy in ((radius, 0), (-radius, 0), (0, radius), (0, -radius)):
-        if (hit(surface, camera, px + dx, py + dy) is not None) != base:
+        if (hit(surface, camera, px + dx, py + dy, eye_x) is not None) != base:
             return True
     return False
 

@@ -1,0 +1,175 @@
+"""Binocular viewing: each eye's exact rays, its screen, and the disparities of a point.
+
+The eyes sit at E = (-e, 0, 0) (left) and (+e, 0, 0) (right) of the eye frame, whose origin
+becomes the cyclopean point midway between them; e is half the interocular distance in pixels
+of the screen. Every surface, probe and truth stays in that cyclopean frame.
+
+An eye's ray through pixel (i, j) runs from E through the pixel's centre on its screen z = z_p:
+X(t) = E + t (P - E), t = 1 on the screen. Seen from the eye this is the monocular ray of a
+camera whose optical axis meets the screen at the cyclopean axis's point less E's x, looking at
+the scene moved by -E. So each eye is drawn by the unchanged engine (both kernels, both
+precisions, the same robust method) on that camera and that moved scene (`EyeView`), and its
+points are moved back by +E. Moving a surface changes its centre (one float64 rounding) and, for
+clip slabs given in the eye frame, their bounds; nothing else.
+
+In the modes that give each eye half the display (side by side, top and bottom) each eye's image
+is its own virtual screen of that size, at the same distance and centred on the same axis as
+the display: a mirror stereoscope or haploscope makes the two halves coincide in space.
+
+Disparities of a point are those of its two images: horizontal `x_right - x_left` and vertical
+`y_right - y_left` in screen pixels (image coordinates: x right, y down), so a point behind the
+screen has a positive (uncrossed) horizontal disparity and one in front a negative (crossed)
+one. On a fronto-parallel screen the two images always share their row (each eye's ray to the
+point meets the screen at the same fraction z_p / Z of its length), so the vertical disparity
+in pixels is zero. In arcmin: the directions in which the two eyes see their images, right
+minus left, less the same for the screen point C where the cyclopean ray to the point meets the
+screen (which both eyes see in one place: zero disparity); direction = azimuth
+atan2(x - x_E, z_p) and elevation atan2(y, hypot(x - x_E, z_p)) for a screen point at eye-frame
+(x, y, z_p). Straight ahead at depth Z this is 2 (atan(e / z_p) - atan(e / Z)), the change of
+vergence from the screen to the point; the vertical one is the difference of the elevations at
+which the two eyes, at different distances from an off-axis image, see it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.geometry import Clip, Quadric
+from quadprobe.stimuli.reference import GBuffer, ViewGeometry
+from quadprobe.stimuli.scene import Scene
+
+FloatArray = NDArray[np.float64]
+
+Eye = Literal["left", "right"]
+EYES: tuple[Eye, Eye] = ("left", "right")
+
+#: How the two eye images share the display (docs/design.md, "Binocular stereo").
+StereoMode = Literal[
+    "side_by_side", "side_by_side_crossed", "top_bottom", "anaglyph", "interleaved_rows",
+    "interleaved_columns", "frame_sequential", "two_windows",
+]  # fmt: skip
+STEREO_MODES: tuple[str, ...] = StereoMode.__args__  # type: ignore[attr-defined]
+#: Modes whose eye images are each half the display.
+HALF_WIDTH_MODES = ("side_by_side", "side_by_side_crossed")
+HALF_HEIGHT_MODES = ("top_bottom",)
+
+
+def half_interocular_px(
+    interocular_cm: float, camera: Camera, size_cm: tuple[float, float]
+) -> float:
+    """Return e, half the interocular distance in screen pixels: cm x W_px / (2 W_cm)."""
+    return interocular_cm * camera.width / (2.0 * size_cm[0])
+
+
+def eye_x(eye: Eye, half_px: float) -> float:
+    """Return the eye's x in the cyclopean eye frame: -e (left) or +e (right)."""
+    if eye not in EYES:
+        raise ValueError(f"eye must be 'left' or 'right', not {eye!r}")
+    return -half_px if eye == "left" else half_px
+
+
+def eye_screen(display: Camera, mode: str) -> Camera:
+    """Return the screen an eye's image is drawn on: the display, or its half (same pitch, same
+    distance, centred on the display's optical axis) in the half-screen modes."""
+    if mode in HALF_WIDTH_MODES:
+        return Camera(display.width // 2, display.height, display.z_p, display.eye_offset)
+    if mode in HALF_HEIGHT_MODES:
+        return Camera(display.width, display.height // 2, display.z_p, display.eye_offset)
+    return display
+
+
+def translated(q: Quadric, v: FloatArray) -> Quadric:
+    """Return the quadric moved by v (eye frame): its centre, and eye-frame clip slabs."""
+    v = np.asarray(v, dtype=np.float64)
+    clip = q.clip
+    if clip is not None and clip.frame == "eye":
+        clip = Clip("eye", clip.lo + v, clip.hi + v)  # infinite bounds stay infinite
+    return replace(q, center=q.center + v, clip=clip)
+
+
+@dataclass(frozen=True)
+class EyeView:
+    """One eye's view: the monocular camera and scene that draw it, and where the eye is."""
+
+    eye: Eye
+    position: FloatArray  # E, in the cyclopean frame (px)
+    camera: Camera  # the eye's screen seen from the eye, as a monocular camera
+    scene: Scene  # the scene moved by -E
+
+    def to_cyclopean(self, points: FloatArray) -> FloatArray:
+        """Return eye-centred points (..., 3) in the cyclopean frame."""
+        return np.asarray(points, dtype=np.float64) + self.position
+
+    def gbuffer_in_cyclopean_frame(self, g: GBuffer) -> GBuffer:
+        """Return this eye's G-buffer with its points in the cyclopean frame (t is along this
+        eye's ray, normals and angles unchanged: the slant in the view convention is relative
+        to this eye's ray)."""
+
+        def derive() -> ViewGeometry:
+            geo = g.geometry
+            return replace(geo, point=geo.point + self.position)
+
+        return replace(g, derive=derive)
+
+
+def eye_view(scene: Scene, screen: Camera, eye: Eye, half_px: float) -> EyeView:
+    """Return an eye's view of a scene on its screen (see the module docstring)."""
+    x = eye_x(eye, half_px)
+    ox, oy = screen.eye_offset
+    camera = Camera(screen.width, screen.height, screen.z_p, (ox + x, oy))
+    shift = np.array([-x, 0.0, 0.0])
+    surfaces = tuple(replace(s, quadric=translated(s.quadric, shift)) for s in scene.surfaces)
+    return EyeView(eye, np.array([x, 0.0, 0.0]), camera, replace(scene, surfaces=surfaces))
+
+
+def eye_image_xy(points: FloatArray, screen: Camera, eye: Eye, half_px: float) -> FloatArray:
+    """Return where an eye sees cyclopean points (..., 3) on its screen (image x right, y down)."""
+    x = eye_x(eye, half_px)
+    ox, oy = screen.eye_offset
+    camera = Camera(screen.width, screen.height, screen.z_p, (ox + x, oy))
+    return camera.project(np.asarray(points, dtype=np.float64) - np.array([x, 0.0, 0.0]))
+
+
+@dataclass(frozen=True)
+class Disparity:
+    """A point's two images and their disparities (see the module docstring for the signs)."""
+
+    left_xy: tuple[float, float]
+    right_xy: tuple[float, float]
+    x_px: float
+    y_px: float
+    x_arcmin: float
+    y_arcmin: float
+
+
+def _directions(xy: FloatArray, screen: Camera, ex: float) -> tuple[float, float]:
+    """Return the azimuth and elevation (radians) of an image point seen from the eye at ex."""
+    cx, cy = screen.axis_px
+    dx = float(xy[0]) - cx - ex
+    dy = cy - float(xy[1])
+    return math.atan2(dx, screen.z_p), math.atan2(dy, math.hypot(dx, screen.z_p))
+
+
+def disparity(point: FloatArray, screen: Camera, half_px: float) -> Disparity:
+    """Return the two images of a cyclopean point and its disparities (module docstring)."""
+    p = np.asarray(point, dtype=np.float64)
+    left = eye_image_xy(p, screen, "left", half_px)
+    right = eye_image_xy(p, screen, "right", half_px)
+    c = screen.project(p)  # the cyclopean image: both eyes see this screen point in one place
+    az_l, el_l = _directions(left, screen, -half_px)
+    az_r, el_r = _directions(right, screen, half_px)
+    caz_l, cel_l = _directions(c, screen, -half_px)
+    caz_r, cel_r = _directions(c, screen, half_px)
+    arcmin = 60.0 * 180.0 / math.pi
+    return Disparity(
+        left_xy=(float(left[0]), float(left[1])), right_xy=(float(right[0]), float(right[1])),
+        x_px=float(right[0] - left[0]), y_px=float(right[1] - left[1]),
+        x_arcmin=((az_r - az_l) - (caz_r - caz_l)) * arcmin,
+        y_arcmin=((el_r - el_l) - (cel_r - cel_l)) * arcmin,
+    )  # fmt: skip

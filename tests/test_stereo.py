@@ -1,0 +1,206 @@
+"""Binocular geometry: each eye's rays against mpmath cast from that eye, and disparities.
+
+Tolerances are the monocular engine's (tests/test_reference_truth.py, tests/test_gl.py): an
+eye's view is the same robust kernel on a moved scene, so float64 normals stay within 1e-6
+degrees and t within 1e-9 relative of the 60-digit truth, and float32 GLSL normals within 0.01
+degrees of the float64 reference on ordinary scenes. Image positions are float64 projections of
+float64 points: 1e-6 px is a million times the rounding of a 2000 px coordinate (2e-13 px).
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+
+import mpmath
+import numpy as np
+import pytest
+
+from quadprobe.benchmarks.cases import LAB, TYPE_CASES, Case
+from quadprobe.stimuli import truth
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.comparison import normal_errors_deg
+from quadprobe.stimuli.geometry import Clip, make_general
+from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
+from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.stereo import (
+    EYES,
+    disparity,
+    eye_image_xy,
+    eye_screen,
+    eye_view,
+    half_interocular_px,
+    translated,
+)
+
+NORMAL_TOL_DEG = 1e-6
+T_REL_TOL = 1e-9
+#: 6.3 cm on the lab display (52.7 cm across 1920 px): about 114.8 px, so e = 57.4 px
+HALF = half_interocular_px(6.3, LAB, (52.7, 29.6))
+
+
+def _scene(case: Case) -> Scene:
+    return Scene(case.name, (SceneSurface(case.quadric()),))
+
+
+def test_half_interocular_distance_in_pixels() -> None:
+    assert pytest.approx(6.3 * 1920 / (2 * 52.7), rel=1e-15) == HALF
+
+
+@pytest.mark.parametrize("eye", EYES)
+@pytest.mark.parametrize("case", TYPE_CASES, ids=lambda c: c.name)
+def test_each_eye_matches_mpmath_cast_from_that_eye(case: Case, eye: str) -> None:
+    """The engine on the eye's view against the truth's ray from E through the same pixel."""
+    view = eye_view(_scene(case), case.camera, eye, HALF)  # type: ignore[arg-type]
+    rng = np.random.default_rng(zlib.crc32(f"{case.name}-{eye}".encode()))
+    g = render_gbuffer(view.scene, view.camera)
+    from quadprobe.benchmarks.cases import sample_gbuffer_pixels
+
+    px, py = sample_gbuffer_pixels(g, rng, 30, 20, 8)
+    hits = SceneTracer(view.scene, view.camera).trace(px, py, shading=False)
+    ts = case.truth()
+    ex = float(view.position[0])
+    compared = 0
+    for m in range(len(px)):
+        th = truth.hit(ts, case.camera, px[m], py[m], eye_x=ex)
+        if (th is not None) != (hits.surface[m] >= 0):
+            assert truth.near_edge(ts, case.camera, px[m], py[m], eye_x=ex), (px[m], py[m])
+            continue
+        if th is None or np.isnan(th.normal[0]):
+            continue
+        compared += 1
+        n = np.array([hits.normal[i][m] for i in range(3)])
+        assert truth.angle_deg(n, th.normal) <= NORMAL_TOL_DEG
+        assert truth.relative_error(hits.t[m], th.t) <= T_REL_TOL
+        d = np.array([hits.direction[i][m] for i in range(3)])
+        point = view.to_cyclopean(hits.t[m] * d)  # back in the cyclopean frame
+        for k in range(3):
+            assert abs(point[k] - float(th.point[k])) <= 1e-9 * max(1.0, abs(float(th.point[k])))
+    assert compared >= 20
+
+
+def test_an_eye_is_not_the_cyclopean_view() -> None:
+    """The check above can fail: the eyes' images differ from the cyclopean one and each other."""
+    case = TYPE_CASES[1]
+    mono = render_gbuffer(_scene(case), case.camera)
+    left, right = (eye_view(_scene(case), case.camera, e, HALF) for e in EYES)
+    gl, gr = render_gbuffer(left.scene, left.camera), render_gbuffer(right.scene, right.camera)
+    assert gl.window != mono.window != gr.window
+    # a surface 2400 px away and a screen at 2077 px: the left eye sees it to the left
+    assert gl.window[0] < mono.window[0] < gr.window[0]
+
+
+def test_eye_gbuffer_points_are_cyclopean_and_t_is_along_the_eyes_ray() -> None:
+    case = TYPE_CASES[0]
+    view = eye_view(_scene(case), case.camera, "right", HALF)
+    g = view.gbuffer_in_cyclopean_frame(render_gbuffer(view.scene, view.camera))
+    j, i = np.argwhere(g.hit)[len(np.argwhere(g.hit)) // 2]
+    i_lo, _, j_lo, _ = g.window
+    ii, jj = i + i_lo, j + j_lo
+    th = truth.hit(case.truth(), case.camera, ii + 0.5, jj + 0.5, eye_x=HALF)
+    assert th is not None
+    np.testing.assert_allclose(g.point[j, i], [float(v) for v in th.point], rtol=1e-12)
+    assert truth.relative_error(g.t[j, i], th.t) <= T_REL_TOL
+
+
+def test_moving_a_general_quadric_moves_its_eye_frame_clip() -> None:
+    q = make_general(
+        {"a11": 1.0, "a22": 1.0, "a33": 1.0, "a12": 0.0, "a13": 0.0, "a23": 0.0,
+         "a14": 0.0, "a24": 0.0, "a34": -2400.0, "a44": 2400.0**2 - 100.0**2},
+        {"x": (-50.0, 80.0)},
+    )  # fmt: skip
+    assert q.clip is not None and q.clip.frame == "eye"
+    moved = translated(q, np.array([7.0, 0.0, 0.0]))
+    assert isinstance(moved.clip, Clip)
+    np.testing.assert_array_equal(moved.clip.lo[0], -43.0)
+    np.testing.assert_array_equal(moved.clip.hi[0], 87.0)
+    assert moved.clip.lo[1] == -math.inf and moved.clip.hi[2] == math.inf
+    np.testing.assert_array_equal(moved.center, q.center + np.array([7.0, 0.0, 0.0]))
+
+
+def test_disparity_of_points_against_mpmath_projections() -> None:
+    mp = mpmath.MPContext()
+    mp.dps = 40
+    cx, cy = LAB.axis_px
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        p = np.array([rng.uniform(-400, 400), rng.uniform(-300, 300), rng.uniform(1500, 4000)])
+        d = disparity(p, LAB, HALF)
+        for eye_sign, xy in ((-1, d.left_xy), (1, d.right_xy)):
+            ex = mp.mpf(eye_sign) * mp.mpf(HALF)
+            X, Y, Z = (mp.mpf(float(v)) for v in p)
+            s = mp.mpf(LAB.z_p) / Z  # the eye's ray to the point meets the screen at t = s
+            x_img = mp.mpf(cx) + ex + s * (X - ex)
+            y_img = mp.mpf(cy) - s * Y
+            assert abs(float(x_img - mp.mpf(xy[0]))) <= 1e-6
+            assert abs(float(y_img - mp.mpf(xy[1]))) <= 1e-6
+        assert d.x_px == pytest.approx(d.right_xy[0] - d.left_xy[0], abs=1e-9)
+        assert abs(d.y_px) <= 1e-9  # parallel eyes on a horizontal baseline: none vertical
+
+
+def test_disparity_signs_and_the_hand_derived_value() -> None:
+    """Straight ahead at depth Z: x_right - x_left = 2e (1 - z_p / Z); zero on the screen."""
+    zp = LAB.z_p
+    for Z in (0.5 * zp, zp, 2.0 * zp, 10.0 * zp):
+        d = disparity(np.array([0.0, 0.0, Z]), LAB, HALF)
+        assert d.x_px == pytest.approx(2 * HALF * (1 - zp / Z), abs=1e-9)
+    assert disparity(np.array([0.0, 0.0, 2 * zp]), LAB, HALF).x_px > 0  # behind: uncrossed
+    assert disparity(np.array([0.0, 0.0, 0.5 * zp]), LAB, HALF).x_px < 0  # in front: crossed
+    # in arcmin, straight ahead: 2 atan(e / Z) of vergence less 2 atan(e / z_p) at the screen
+    Z = 2 * zp
+    d = disparity(np.array([0.0, 0.0, Z]), LAB, HALF)
+    expect = 2 * (math.atan(HALF / zp) - math.atan(HALF / Z)) * 60 * 180 / math.pi
+    assert d.x_arcmin == pytest.approx(expect, rel=1e-12)
+    # a point on the screen, anywhere: both eyes see it in one place, no disparity at all
+    on = disparity(np.array([300.0, -200.0, zp]), LAB, HALF)
+    assert max(abs(on.x_px), abs(on.x_arcmin), abs(on.y_arcmin)) <= 1e-9
+    # a point above and to the side has a vertical disparity (the nearer eye sees it larger)
+    d = disparity(np.array([500.0, 300.0, 1200.0]), LAB, HALF)
+    assert d.y_px == pytest.approx(0.0, abs=1e-9)  # on a fronto-parallel screen: none in px
+    assert d.y_arcmin != 0.0  # but the eyes see the image at different elevations
+
+
+def test_half_screen_modes_give_each_eye_half_the_display() -> None:
+    assert (eye_screen(LAB, "side_by_side").width, eye_screen(LAB, "side_by_side").height) == (
+        960,
+        1080,
+    )
+    assert (eye_screen(LAB, "top_bottom").width, eye_screen(LAB, "top_bottom").height) == (
+        1920,
+        540,
+    )
+    assert eye_screen(LAB, "anaglyph") == LAB
+    odd = Camera(1921, 1081, 2000.0)
+    assert eye_screen(odd, "side_by_side_crossed").width == 960  # the last column stays blank
+
+
+def test_eye_images_of_points_are_what_each_eyes_render_shows() -> None:
+    """The projection used for probes agrees with the rays the renderer casts."""
+    case = TYPE_CASES[0]
+    for eye in EYES:
+        view = eye_view(_scene(case), case.camera, eye, HALF)
+        g = view.gbuffer_in_cyclopean_frame(render_gbuffer(view.scene, view.camera))
+        j, i = np.argwhere(g.hit)[0]
+        xy = eye_image_xy(g.point[j, i], case.camera, eye, HALF)
+        i_lo, _, j_lo, _ = g.window
+        np.testing.assert_allclose(xy, [i + i_lo + 0.5, j + j_lo + 0.5], atol=1e-6)
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("case", TYPE_CASES, ids=lambda c: c.name)
+def test_glsl_eye_images_meet_the_monocular_bounds(case: Case) -> None:
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+
+    context = headless_context()
+    try:
+        gl = GLRenderer(context.ctx)
+        for eye in EYES:
+            view = eye_view(_scene(case), case.camera, eye, HALF)
+            ref = render_gbuffer(view.scene, view.camera)
+            got64 = gl.gbuffer(view.scene, view.camera, precision="fp64")
+            assert normal_errors_deg(got64, ref).max() <= NORMAL_TOL_DEG
+            got32 = gl.gbuffer(view.scene, view.camera, precision="fp32")
+            assert normal_errors_deg(got32, ref).max() <= 0.01
+    finally:
+        context.release()
