@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -173,3 +173,112 @@ def disparity(point: FloatArray, screen: Camera, half_px: float) -> Disparity:
         x_arcmin=((az_r - az_l) - (caz_r - caz_l)) * arcmin,
         y_arcmin=((el_r - el_l) - (cel_r - cel_l)) * arcmin,
     )  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------------
+# Composition: the display frame from the two eye images
+# --------------------------------------------------------------------------------------------
+
+#: Modes that show one eye per frame or per window: there is no single composed frame.
+ONE_EYE_AT_A_TIME = ("frame_sequential", "two_windows")
+#: The channels (red, green, blue) that carry each eye's image, per kind of glasses.
+GLASSES: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {
+    "red_cyan": ((0,), (1, 2)),
+    "red_green": ((0,), (1,)),
+    "red_blue": ((0,), (2,)),
+}
+
+
+def _ordered(
+    left: NDArray[Any], right: NDArray[Any], first: Eye
+) -> tuple[NDArray[Any], NDArray[Any]]:
+    if first not in EYES:
+        raise ValueError(f"first must be 'left' or 'right', not {first!r}")
+    return (left, right) if first == "left" else (right, left)
+
+
+def compose(
+    left: NDArray[np.uint8],
+    right: NDArray[np.uint8],
+    mode: str,
+    display: tuple[int, int],
+    *,
+    first: Eye = "left",
+    fill: int = 0,
+) -> NDArray[np.uint8]:
+    """Return the display frame (H x W code values) of two eye images (codes, row 0 = top).
+
+    Each eye image has its eye screen's size (`eye_screen`). Side by side: the left eye's image
+    in the left half (crossed: in the right half); top and bottom: `first` on top; interleaved
+    rows (columns): row (column) 0, 2, 4, ... from `first`, the others from the other eye, both
+    images drawn at the display's size. Pixels no eye image covers (the last column or row of
+    an odd display split in halves) get `fill`. Anaglyphs combine luminance, not codes: see
+    `anaglyph`.
+
+    Raises
+    ------
+    ValueError
+        For frame-sequential and two-window modes (one eye per frame or window: no single
+        frame), an anaglyph, an unknown mode, or eye images of the wrong size.
+    """
+    w, h = display
+    if mode in ONE_EYE_AT_A_TIME:
+        raise ValueError(f"{mode} shows one eye at a time: there is no single composed frame")
+    if mode == "anaglyph":
+        raise ValueError("an anaglyph is composed from the eyes' luminance: use anaglyph()")
+    if mode not in STEREO_MODES:
+        raise ValueError(f"unknown stereo mode {mode!r} (modes: {', '.join(STEREO_MODES)})")
+    want = eye_screen(Camera(w, h, 1.0), mode)
+    for name, img in (("left", left), ("right", right)):
+        if img.shape != (want.height, want.width):
+            raise ValueError(
+                f"the {name} eye image is {img.shape[1]} x {img.shape[0]}, not the "
+                f"{want.width} x {want.height} of a {mode} eye screen"
+            )
+    out = np.full((h, w), fill, dtype=np.uint8)
+    if mode in HALF_WIDTH_MODES:
+        a, b = (left, right) if mode == "side_by_side" else (right, left)
+        half = want.width
+        out[:, :half] = a
+        out[:, half : 2 * half] = b
+    elif mode in HALF_HEIGHT_MODES:
+        a, b = _ordered(left, right, first)
+        half = want.height
+        out[:half] = a
+        out[half : 2 * half] = b
+    elif mode == "interleaved_rows":
+        a, b = _ordered(left, right, first)
+        out[0::2] = a[0::2]
+        out[1::2] = b[1::2]
+    else:  # interleaved_columns
+        a, b = _ordered(left, right, first)
+        out[:, 0::2] = a[:, 0::2]
+        out[:, 1::2] = b[:, 1::2]
+    return out
+
+
+def anaglyph(
+    left: FloatArray,
+    right: FloatArray,
+    glasses: str,
+    gains: tuple[float, float, float],
+    encodings: tuple[Any, Any, Any],
+) -> NDArray[np.uint8]:
+    """Return the anaglyph frame (H x W x 3 codes) of the eyes' relative luminance images.
+
+    The left eye's luminance, times the channel's gain, goes in the red channel; the right
+    eye's in green and blue (red/cyan glasses), green (red/green) or blue (red/blue); a channel
+    that carries neither eye is black. Each channel's luminance is encoded through that
+    channel's calibration (`encodings`: red, green, blue, each a `DisplayEncoding`), sampled as
+    the GLSL kernel samples its LUT (`DisplayEncoding.shader_code`).
+    """
+    if glasses not in GLASSES:
+        raise ValueError(f"unknown glasses {glasses!r} (glasses: {', '.join(GLASSES)})")
+    if left.shape != right.shape or left.ndim != 2:
+        raise ValueError(f"eye images of shapes {left.shape} and {right.shape}: need equal H x W")
+    out = np.zeros((*left.shape, 3), dtype=np.uint8)
+    for eye_channels, lum in zip(GLASSES[glasses], (left, right), strict=True):
+        for c in eye_channels:
+            scaled = np.asarray(lum, dtype=np.float64) * gains[c]
+            out[..., c] = encodings[c].shader_code(scaled.ravel()).reshape(lum.shape)
+    return out

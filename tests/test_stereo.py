@@ -204,3 +204,93 @@ def test_glsl_eye_images_meet_the_monocular_bounds(case: Case) -> None:
             assert normal_errors_deg(got32, ref).max() <= 0.01
     finally:
         context.release()
+
+
+# -- composition ----------------------------------------------------------------------------
+
+
+def _naive(mode: str, left, right, w: int, h: int, first: str, fill: int) -> list[list[int]]:
+    """The display frame pixel by pixel, as each mode's definition says (the test's oracle)."""
+    a, b = (left, right) if first == "left" else (right, left)
+    out = [[fill] * w for _ in range(h)]
+    for y in range(h):
+        for x in range(w):
+            if mode in ("side_by_side", "side_by_side_crossed"):
+                lhs, rhs = (left, right) if mode == "side_by_side" else (right, left)
+                half = w // 2
+                if x < half:
+                    out[y][x] = int(lhs[y][x])
+                elif x < 2 * half:
+                    out[y][x] = int(rhs[y][x - half])
+            elif mode == "top_bottom":
+                half = h // 2
+                if y < half:
+                    out[y][x] = int(a[y][x])
+                elif y < 2 * half:
+                    out[y][x] = int(b[y - half][x])
+            elif mode == "interleaved_rows":
+                out[y][x] = int((a if y % 2 == 0 else b)[y][x])
+            else:
+                out[y][x] = int((a if x % 2 == 0 else b)[y][x])
+    return out
+
+
+#: side by side: the mode itself says which half shows which eye (`first` is not used)
+COMPOSED = [("side_by_side", "left"), ("side_by_side_crossed", "left")] + [
+    (m, f)
+    for m in ("top_bottom", "interleaved_rows", "interleaved_columns")
+    for f in ("left", "right")
+]
+
+
+@pytest.mark.parametrize("size", [(8, 6), (7, 5)])
+@pytest.mark.parametrize(("mode", "first"), COMPOSED)
+def test_every_mode_composes_pixel_for_pixel(mode: str, size: tuple[int, int], first: str) -> None:
+    from quadprobe.stimuli.stereo import compose
+
+    w, h = size
+    screen = eye_screen(Camera(w, h, 100.0), mode)
+    rng = np.random.default_rng(zlib.crc32(f"{mode}{w}{first}".encode()))
+    left = rng.integers(1, 128, (screen.height, screen.width), dtype=np.uint8)
+    right = rng.integers(128, 255, (screen.height, screen.width), dtype=np.uint8)
+    got = compose(left, right, mode, (w, h), first=first, fill=0)  # type: ignore[arg-type]
+    assert got.tolist() == _naive(mode, left.tolist(), right.tolist(), w, h, first, 0)
+
+
+def test_composition_refuses_what_has_no_single_frame_or_the_wrong_size() -> None:
+    from quadprobe.stimuli.stereo import compose
+
+    img = np.zeros((6, 4), dtype=np.uint8)
+    for mode in ("frame_sequential", "two_windows"):
+        with pytest.raises(ValueError, match="one eye at a time"):
+            compose(img, img, mode, (8, 6))
+    with pytest.raises(ValueError, match="luminance"):
+        compose(img, img, "anaglyph", (8, 6))
+    with pytest.raises(ValueError, match="not the 8 x 6"):
+        compose(img, img, "interleaved_rows", (8, 6))
+    with pytest.raises(ValueError, match="unknown stereo mode"):
+        compose(img, img, "checkerboard", (8, 6))
+
+
+@pytest.mark.parametrize("glasses", ["red_cyan", "red_green", "red_blue"])
+def test_anaglyph_puts_each_eye_in_its_channels_through_their_calibrations(glasses: str) -> None:
+    from quadprobe.stimuli.colour import DisplayEncoding
+    from quadprobe.stimuli.stereo import anaglyph
+
+    rng = np.random.default_rng(3)
+    left, right = rng.random((5, 7)), rng.random((5, 7))
+    gains = (0.9, 0.6, 0.75)
+    enc = (DisplayEncoding("sRGB"), DisplayEncoding("gamma", gamma=2.4), DisplayEncoding("BT.1886"))
+    out = anaglyph(left, right, glasses, gains, enc)
+    channels = {"red_cyan": (1, 2), "red_green": (1,), "red_blue": (2,)}[glasses]
+    for y in range(5):
+        for x in range(7):
+            red = enc[0].shader_code(np.array([left[y, x] * 0.9]))[0]
+            assert out[y, x, 0] == red
+            for c in (1, 2):
+                want = (
+                    enc[c].shader_code(np.array([right[y, x] * gains[c]]))[0]
+                    if c in channels
+                    else 0
+                )
+                assert out[y, x, c] == want

@@ -104,6 +104,41 @@ Calibration = Annotated[
 ]
 
 
+class ChannelCalibrationModel(_Strict):
+    """Per colour channel, how its code values map to luminance (default: the display's)."""
+
+    red: Calibration | None = None
+    green: Calibration | None = None
+    blue: Calibration | None = None
+
+
+class AnaglyphModel(_Strict):
+    """A colour anaglyph: the left eye's image in red, the right eye's in the glasses' other
+    colour; each channel's relative luminance scaled by its gain, then encoded through that
+    channel's calibration."""
+
+    glasses: Literal["red_cyan", "red_green", "red_blue"] = "red_cyan"
+    gains: tuple[Unit, Unit, Unit] = Field(
+        default=(1.0, 1.0, 1.0), description="red, green, blue: the eye image's luminance x gain"
+    )
+    calibration: ChannelCalibrationModel = ChannelCalibrationModel()
+
+
+class StereoModel(_Strict):
+    """Binocular presentation: how the two eye images share the display, and the eyes' spacing."""
+
+    mode: Literal[
+        "side_by_side", "side_by_side_crossed", "top_bottom", "anaglyph", "interleaved_rows",
+        "interleaved_columns", "frame_sequential", "two_windows",
+    ]  # fmt: skip
+    interocular_cm: Annotated[Finite, Field(ge=3.0, le=10.0)] = 6.3
+    first: Literal["left", "right"] = Field(
+        default="left",
+        description="the eye shown first: top half, row or column 0, even frames, first window",
+    )
+    anaglyph: AnaglyphModel | None = None
+
+
 class DisplayModel(_Strict):
     """The lab display and where the observer's eye is."""
 
@@ -122,6 +157,7 @@ class DisplayModel(_Strict):
     max_luminance_cd_m2: Annotated[Finite, Field(gt=0.0, le=1e5)] = 100.0
     background_luminance: Unit = 0.05
     dither: Flag = Field(default=False, description="ordered dithering before 8-bit quantisation")
+    stereo: StereoModel | None = None
 
 
 # --- scenes -------------------------------------------------------------------------------
