@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from quadprobe.config import Experiment, ResolvedProbe, build_experiment, resolve_probe
 from quadprobe.examples import example_path
 from quadprobe.stimuli.reference import GBuffer, Precision, SceneTracer, render_gbuffer
+from quadprobe.stimuli.stereo import Eye, eye_view
 
 Backend = Literal["numpy", "glsl"]
 
@@ -64,6 +65,7 @@ def render(
     output: Literal["gbuffer"],
     backend: Backend = ...,
     precision: Precision | Literal["auto"] = ...,
+    eye: Eye | None = ...,
 ) -> GBuffer: ...
 @overload
 def render(
@@ -73,6 +75,7 @@ def render(
     output: Literal["codes"] = ...,
     backend: Backend = ...,
     precision: Precision | Literal["auto"] = ...,
+    eye: Eye | None = ...,
 ) -> NDArray[np.uint8]: ...
 @overload
 def render(
@@ -82,6 +85,7 @@ def render(
     output: Literal["luminance"],
     backend: Backend = ...,
     precision: Precision | Literal["auto"] = ...,
+    eye: Eye | None = ...,
 ) -> NDArray[np.float64]: ...
 def render(
     exp: Experiment,
@@ -90,6 +94,7 @@ def render(
     output: Literal["codes", "luminance", "gbuffer"] = "codes",
     backend: Backend = "numpy",
     precision: Precision | Literal["auto"] = "auto",
+    eye: Eye | None = None,
 ) -> NDArray[np.uint8] | NDArray[np.float64] | GBuffer:
     """Return one scene rendered: display codes, linear luminance, or the G-buffer.
 
@@ -105,29 +110,44 @@ def render(
     precision
         The kernel's arithmetic; ``auto`` is float64 for NumPy, and for GLSL float32 where its
         predicted normal error is below 0.01 degrees.
+    eye
+        For an experiment with ``display.stereo``: the eye whose view is drawn (required), on
+        that eye's screen; a G-buffer's points are in the cyclopean frame, t along that eye's
+        rays (`quadprobe.stimuli.stereo`).
     """
     if scene not in exp.scenes:
         raise KeyError(f"no scene {scene!r} (scenes: {', '.join(exp.scenes)})")
-    s = exp.scenes[scene]
+    s, camera = exp.scenes[scene], exp.camera
+    st = exp.display.stereo
+    view = None
+    if st is not None:
+        if eye is None:
+            raise ValueError(f"{exp.name} is a stereo experiment: pass eye='left' or eye='right'")
+        view = eye_view(s, st.screen(exp.camera), eye, st.half_px)
+        s, camera = view.scene, view.camera
+    elif eye is not None:
+        raise ValueError(f"eye={eye!r}: {exp.name} is monocular (its display has no stereo)")
     if backend == "numpy":
-        g = render_gbuffer(s, exp.camera, precision="fp64" if precision == "auto" else precision)
+        g = render_gbuffer(s, camera, precision="fp64" if precision == "auto" else precision)
         if output == "gbuffer":
-            return g
+            return g if view is None else view.gbuffer_in_cyclopean_frame(g)
         lum = g.full("luminance").astype(np.float64)
         return lum if output == "luminance" else exp.encoding.to_8bit(lum)
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.gl.precision import choose_precision
     from quadprobe.stimuli.gl.renderer import GLRenderer
 
-    kernel: Precision = choose_precision(s, exp.camera)[0] if precision == "auto" else precision
+    kernel: Precision = choose_precision(s, camera)[0] if precision == "auto" else precision
     context = headless_context()
     try:
         renderer = GLRenderer(context.ctx)
         if output == "codes":
-            frame = renderer.image(s, exp.camera, exp.encoding, precision=kernel,
+            frame = renderer.image(s, camera, exp.encoding, precision=kernel,
                                    dither=exp.display.dither)  # fmt: skip
             return frame.codes
-        g = renderer.gbuffer(s, exp.camera, precision=kernel)
-        return g if output == "gbuffer" else g.full("luminance").astype(np.float64)
+        g = renderer.gbuffer(s, camera, precision=kernel)
+        if output == "gbuffer":
+            return g if view is None else view.gbuffer_in_cyclopean_frame(g)
+        return g.full("luminance").astype(np.float64)
     finally:
         context.release()

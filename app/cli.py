@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from quadprobe.config import Experiment
     from quadprobe.session.machine import SessionWindow
     from quadprobe.session.runner import SessionPlan
+    from quadprobe.stimuli.camera import Camera
     from quadprobe.stimuli.reference import GBuffer, Precision
     from quadprobe.stimuli.scene import Scene
 
@@ -89,6 +90,14 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         f"calibration {exp.encoding.eotf}",
         file=out,
     )
+    st = exp.display.stereo
+    if st is not None:
+        screen = exp.view_camera
+        print(
+            f"  stereo {st.mode}: interocular {st.interocular_cm:g} cm = {2 * st.half_px:.2f} px; "
+            f"each eye's screen {screen.width} x {screen.height} px",
+            file=out,
+        )
     for scene in exp.scenes.values():
         kinds = []
         for s in scene.surfaces:
@@ -114,15 +123,16 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 def _render_glsl(
-    args: argparse.Namespace, exp: Experiment, scene: Scene, precision: str
-) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str, Precision]:
+    args: argparse.Namespace, exp: Experiment, scene: Scene, camera: Camera, precision: str,
+    gbuffer: bool,
+) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str, Precision]:  # fmt: skip
     from quadprobe.stimuli.gl.context import ContextError, headless_context
     from quadprobe.stimuli.gl.precision import choose_precision
     from quadprobe.stimuli.gl.renderer import GLRenderer
 
     note = ""
     if precision == "auto":
-        precision, bound = choose_precision(scene, exp.camera)
+        precision, bound = choose_precision(scene, camera)
         note = f"; auto chose {precision} (predicted float32 normal error {bound:.2g} deg)"
     kernel = _kernel_precision(precision)
     try:
@@ -136,16 +146,14 @@ def _render_glsl(
         renderer = GLRenderer(context.ctx)
         dither = exp.display.dither
         for _ in range(args.repeat):
-            if args.gbuffer or not args.png:
-                gbuf = renderer.gbuffer(scene, exp.camera, precision=kernel)
+            if gbuffer:
+                gbuf = renderer.gbuffer(scene, camera, precision=kernel)
                 times.append(gbuf.render_ms)
             else:
-                frame = renderer.image(
-                    scene, exp.camera, exp.encoding, precision=kernel, dither=dither
-                )
+                frame = renderer.image(scene, camera, exp.encoding, precision=kernel, dither=dither)
                 times.append(frame.render_ms)
         if args.png:
-            frame = renderer.image(scene, exp.camera, exp.encoding, precision=kernel, dither=dither)
+            frame = renderer.image(scene, camera, exp.encoding, precision=kernel, dither=dither)
             codes = frame.codes
         note = f"{note}; {context.renderer} through {context.backend}"
     finally:
@@ -153,11 +161,74 @@ def _render_glsl(
     return times, gbuf, codes, note, kernel
 
 
+def _render_view(
+    args: argparse.Namespace, exp: Experiment, scene: Scene, camera: Camera, precision: str,
+    gbuffer: bool,
+) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str, str]:  # fmt: skip
+    """Render one view (the monocular one, or one eye's) with the chosen backend."""
+    import numpy as np
+
+    from quadprobe.stimuli.reference import render_gbuffer
+
+    if args.backend == "glsl":
+        return _render_glsl(args, exp, scene, camera, precision, gbuffer or not args.png)
+    times: list[float] = []
+    gbuf: GBuffer | None = None
+    for _ in range(args.repeat):
+        gbuf = render_gbuffer(scene, camera, precision=_kernel_precision(precision))
+        times.append(gbuf.render_ms)
+    assert gbuf is not None
+    codes = exp.encoding.to_8bit(gbuf.full("luminance").astype(np.float64)) if args.png else None
+    return times, gbuf, codes, "", precision
+
+
+def _composed_frame(
+    args: argparse.Namespace, exp: Experiment, scene: Scene, precision: str
+) -> tuple[list[float], NDArray[np.uint8], str, str]:
+    """Render both eyes of a stereo scene and compose the display frame (codes; RGB for an
+    anaglyph)."""
+    import numpy as np
+
+    from quadprobe.stimuli.stereo import EYES, ONE_EYE_AT_A_TIME, anaglyph, compose, eye_view
+
+    st = exp.display.stereo
+    assert st is not None
+    if st.mode in ONE_EYE_AT_A_TIME:
+        raise UsageError(
+            f"--png: mode {st.mode} shows one eye at a time, so there is no single display "
+            "frame: give --eye left or --eye right"
+        )
+    screen = st.screen(exp.camera)
+    times: list[float] = []
+    images: list[NDArray[np.uint8]] = []
+    lums: list[NDArray[np.float64]] = []
+    note = chosen = ""
+    for eye in EYES:
+        view = eye_view(scene, screen, eye, st.half_px)
+        eye_times, gbuf, codes, note, chosen = _render_view(
+            args, exp, view.scene, view.camera, precision, gbuffer=st.mode == "anaglyph"
+        )
+        times += eye_times
+        if st.mode == "anaglyph":
+            assert gbuf is not None
+            lums.append(gbuf.full("luminance").astype(np.float64))
+        else:
+            assert codes is not None
+            images.append(codes)
+    if st.anaglyph is not None:
+        a = st.anaglyph
+        frame = anaglyph(lums[0], lums[1], a.glasses, a.gains, a.encodings)
+    else:
+        fill = int(exp.encoding.shader_code(np.array([scene.background_luminance]))[0])
+        w, h = exp.camera.width, exp.camera.height
+        frame = compose(images[0], images[1], st.mode, (w, h), first=st.first, fill=fill)
+    return times, frame, note, chosen
+
+
 def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     import numpy as np
 
     from quadprobe.config import build_experiment
-    from quadprobe.stimuli.reference import render_gbuffer
 
     exp, _ = build_experiment(Path(args.experiment), resolve=False)
     if args.scene not in exp.scenes:
@@ -169,20 +240,36 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise UsageError("--precision auto chooses between the GLSL kernels; use --backend glsl")
     if args.context and args.backend != "glsl":
         raise UsageError("--context applies to --backend glsl")
+    st = exp.display.stereo
+    if args.eye is not None and st is None:
+        raise UsageError(f"--eye: {args.experiment} is monocular (its display has no stereo)")
     scene = exp.scenes[args.scene]
-    if args.backend == "numpy":
-        times: list[float] = []
+    what = ""
+    codes: NDArray[np.uint8] | None
+    if st is not None and args.eye is None:
+        if args.gbuffer:
+            raise UsageError("--gbuffer: a stereo scene has one G-buffer per eye: give --eye")
+        if not args.png:
+            raise UsageError(
+                "a stereo scene: give --eye left|right, or --png for the display frame"
+            )
+        times, codes, note, precision = _composed_frame(args, exp, scene, precision)
         gbuf: GBuffer | None = None
-        for _ in range(args.repeat):
-            gbuf = render_gbuffer(scene, exp.camera, precision=_kernel_precision(precision))
-            times.append(gbuf.render_ms)
-        assert gbuf is not None
-        codes = (
-            exp.encoding.to_8bit(gbuf.full("luminance").astype(np.float64)) if args.png else None
-        )
-        note = ""
+        what = f", {st.mode} display frame of both eyes"
     else:
-        times, gbuf, codes, note, precision = _render_glsl(args, exp, scene, precision)
+        camera = exp.camera
+        view = None
+        if st is not None:
+            from quadprobe.stimuli.stereo import eye_view
+
+            view = eye_view(scene, st.screen(exp.camera), args.eye, st.half_px)
+            scene, camera = view.scene, view.camera
+            what = f", {args.eye} eye"
+        times, gbuf, codes, note, precision = _render_view(
+            args, exp, scene, camera, precision, gbuffer=bool(args.gbuffer)
+        )
+        if view is not None and gbuf is not None:
+            gbuf = view.gbuffer_in_cyclopean_frame(gbuf)
     if args.gbuffer:
         assert gbuf is not None
         assert gbuffer_path is not None
@@ -198,7 +285,7 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         assert png_path is not None
         path = _open_for_writing(png_path)
         try:
-            Image.fromarray(codes, mode="L").save(path)
+            Image.fromarray(codes, mode="RGB" if codes.ndim == 3 else "L").save(path)
         except OSError as exc:
             raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
     hit = int(gbuf.hit.sum()) if gbuf is not None else None
@@ -215,9 +302,10 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         print(json.dumps(row), file=out)
     else:
         hits = f"; {hit} pixels hit" if hit is not None else ""
+        each = " + ".join(f"{t:.1f}" for t in times)
         print(
-            f"rendered scene {args.scene} ({args.backend}, {precision}) "
-            f"in {times[0]:.1f} ms{hits}{note}",
+            f"rendered scene {args.scene} ({args.backend}, {precision}{what}) "
+            f"in {each} ms{hits}{note}",
             file=out,
         )
     return 0
@@ -229,6 +317,12 @@ def cmd_preview(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.stimuli.gl.context import ContextError
 
     exp, resolved = build_experiment(Path(args.experiment))
+    if exp.display.stereo is not None:
+        raise UsageError(
+            f"{args.experiment}: display.stereo: previews of stereo experiments are not "
+            "available yet; `quadprobe render --eye left|right` draws each eye, and `--png` "
+            "without --eye the display frame"
+        )
     out_dir = Path(args.out)
     try:
         reports, renderer = run_preview(exp, resolved, out_dir, backend=args.context, progress=err)
@@ -526,11 +620,11 @@ def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.config import build_experiment
     from quadprobe.probe_table import write_probes_csv
 
-    _, resolved = build_experiment(Path(args.experiment))
+    exp, resolved = build_experiment(Path(args.experiment))
     path = _open_for_writing(Path(args.out))
     try:
         with path.open("w", encoding="utf-8", newline="") as f:
-            write_probes_csv(resolved, f)
+            write_probes_csv(resolved, f, exp)
     except OSError as exc:
         raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
     print(f"wrote {len(resolved)} probe(s) to {path}", file=out)
@@ -607,6 +701,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--gbuffer", metavar="F.npz", help="write the G-buffer arrays")
     p.add_argument("--png", metavar="F.png", help="write the image, encoded for the display")
+    p.add_argument(
+        "--eye",
+        choices=["left", "right"],
+        default=None,
+        help="a stereo experiment: that eye's view (its G-buffer in the cyclopean frame)",
+    )
     p.add_argument(
         "--repeat",
         type=_bounded(1, 10_000),

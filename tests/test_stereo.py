@@ -35,7 +35,7 @@ from quadprobe.stimuli.stereo import (
 
 NORMAL_TOL_DEG = 1e-6
 T_REL_TOL = 1e-9
-#: 6.3 cm on the lab display (52.7 cm across 1920 px): about 114.8 px, so e = 57.4 px
+#: 6.3 cm is 229.5 px on the lab display (1920 px across 52.7 cm), so e = 114.8 px
 HALF = half_interocular_px(6.3, LAB, (52.7, 29.6))
 
 
@@ -294,3 +294,155 @@ def test_anaglyph_puts_each_eye_in_its_channels_through_their_calibrations(glass
                     else 0
                 )
                 assert out[y, x, c] == want
+
+
+# -- the experiment file and the command line -------------------------------------------------
+
+
+def _stereo_demo(tmp_path, stereo: str, name: str = "stereo.yaml"):
+    """The demo with a stereo display (its probes move to the eye screen's half if needed)."""
+    from tests.cli_run import DEMO
+
+    text = DEMO.read_text().replace(
+        "  background_luminance: 0.05\n", f"  background_luminance: 0.05\n  stereo: {stereo}\n", 1
+    )
+    if "side_by_side" in stereo:  # pixel probes on the 960 px wide eye screen
+        text = text.replace("pixel: [960, 540]", "pixel: [480, 540]").replace(
+            "pixel: [880, 460]", "pixel: [440, 500]"
+        )
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_validation_of_the_stereo_section(tmp_path) -> None:
+    from tests.cli_run import run
+
+    code, out, err = run("validate", str(_stereo_demo(tmp_path, "{mode: anaglyph}")))
+    assert code == 0, err
+    assert (
+        "stereo anaglyph: interocular 6.3 cm = 229.53 px; each eye's screen 1920 x 1080 px" in out
+    )
+    for stereo, message in [
+        ("{mode: side_by_side, first: right}", "stereo.first: mode side_by_side decides"),
+        ("{mode: top_bottom, anaglyph: {glasses: red_cyan}}", "stereo.anaglyph: an anaglyph section"),
+        ("{mode: anaglyph, interocular_cm: 30}", "interocular_cm"),
+        ("{mode: checkerboard}", "stereo.mode"),
+        ("{mode: anaglyph, anaglyph: {calibration: {red: {eotf: lut, lut_csv: none.csv}}}}",
+         "anaglyph.calibration.red.lut_csv: calibration table"),
+    ]:  # fmt: skip
+        code, _, err = run("validate", str(_stereo_demo(tmp_path, stereo, "bad.yaml")))
+        assert code == 2 and message in err, (stereo, err)
+    # a pixel probe beyond an eye's half of the display
+    path = _stereo_demo(tmp_path, "{mode: side_by_side}")
+    path.write_text(path.read_text().replace("pixel: [480, 540]", "pixel: [1500, 540]"))
+    code, _, err = run("validate", str(path))
+    assert code == 2 and "outside the 960 x 1080 screen of each eye" in err
+
+
+def test_a_monocular_experiments_trial_inputs_are_as_before_stereo(tmp_path) -> None:
+    """Sessions started before `display.stereo` existed still resume: no new key for them."""
+    from quadprobe.config import build_experiment
+    from tests.cli_run import DEMO
+
+    exp, _ = build_experiment(DEMO, resolve=False)
+    assert not any(k.startswith("display.stereo") for k in exp.fingerprint)
+    st, _ = build_experiment(_stereo_demo(tmp_path, "{mode: anaglyph}"), resolve=False)
+    assert st.fingerprint["display.stereo.mode"] == "anaglyph"
+
+
+def test_render_each_eye_and_the_composed_frame(tmp_path) -> None:
+    from PIL import Image
+
+    from quadprobe.stimuli.stereo import compose
+    from tests.cli_run import run
+
+    exp_path = _stereo_demo(tmp_path, "{mode: side_by_side_crossed}")
+    eyes = {}
+    for eye in EYES:
+        png, npz = tmp_path / f"{eye}.png", tmp_path / f"{eye}.npz"
+        code, out, err = run("render", str(exp_path), "--scene", "egg", "--eye", eye,
+                             "--png", str(png), "--gbuffer", str(npz))  # fmt: skip
+        assert code == 0 and f"{eye} eye" in out, err
+        eyes[eye] = np.asarray(Image.open(png))
+        assert eyes[eye].shape == (1080, 960)
+        # the G-buffer's points are cyclopean and on the egg, seen from that eye (mpmath)
+        g = np.load(npz)
+        egg = truth.truth_surface_from_spec("ellipsoid", [240, 180, 150], rotate_deg=[("z", 30), ("x", 10)],
+                                            translate=[0, 0, 2400])  # fmt: skip
+        screen = eye_screen(LAB, "side_by_side_crossed")
+        hits = np.argwhere(g["hit"])
+        for j, i in hits[:: max(1, len(hits) // 25)]:
+            th = truth.hit(egg, screen, i + 0.5, j + 0.5, eye_x=(-1 if eye == "left" else 1) * HALF)
+            assert th is not None
+            np.testing.assert_allclose(g["point"][j, i], [float(v) for v in th.point], rtol=1e-9)
+            assert truth.relative_error(g["t"][j, i], th.t) <= T_REL_TOL
+    frame_png = tmp_path / "frame.png"
+    code, out, err = run("render", str(exp_path), "--scene", "egg", "--png", str(frame_png))
+    assert code == 0 and "side_by_side_crossed display frame" in out, err
+    frame = np.asarray(Image.open(frame_png))
+    expect = compose(eyes["left"], eyes["right"], "side_by_side_crossed", (1920, 1080))
+    np.testing.assert_array_equal(frame, expect)
+    assert not np.array_equal(eyes["left"], eyes["right"])  # the eyes' views differ
+
+
+def test_render_refuses_what_a_stereo_scene_cannot_give(tmp_path) -> None:
+    from tests.cli_run import DEMO, run
+
+    code, _, err = run("render", str(DEMO), "--scene", "egg", "--eye", "left")
+    assert code == 2 and "is monocular" in err
+    seq = _stereo_demo(tmp_path, "{mode: frame_sequential}")
+    code, _, err = run("render", str(seq), "--scene", "egg", "--png", str(tmp_path / "x.png"))
+    assert code == 2 and "one eye at a time" in err and "--eye" in err
+    code, _, err = run("render", str(seq), "--scene", "egg", "--gbuffer", str(tmp_path / "x.npz"))
+    assert code == 2 and "one G-buffer per eye" in err
+    for command in (["simulate", str(seq), "--participant", "P1", "--out-dir", str(tmp_path / "d")],
+                    ["preview", str(seq), "--out", str(tmp_path / "p")]):  # fmt: skip
+        code, _, err = run(*command)
+        assert code == 2 and "not available yet" in err
+    # nothing written (the session's lock, taken before the experiment is read, is gone)
+    assert list((tmp_path / "d").iterdir()) == []
+    assert not (tmp_path / "p").exists()
+
+
+def test_probes_table_gains_each_eyes_image_and_the_disparities(tmp_path) -> None:
+    import csv
+
+    from quadprobe.config import build_experiment
+    from quadprobe.probe_table import PROBE_COLUMNS, STEREO_COLUMNS
+    from tests.cli_run import DEMO, run
+
+    path = _stereo_demo(tmp_path, "{mode: interleaved_rows, interocular_cm: 6.0}")
+    out = tmp_path / "probes.csv"
+    code, _, err = run("probes", str(path), "--out", str(out))
+    assert code == 0, err
+    with out.open() as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == [*PROBE_COLUMNS, *STEREO_COLUMNS]
+    exp, _ = build_experiment(path)
+    half = 6.0 * 1920 / (2 * 52.7)
+    for r in rows:
+        p = np.array([float(r[k]) for k in ("point_x", "point_y", "point_z")])
+        d = disparity(p, exp.view_camera, half)
+        assert float(r["disparity_x_px"]) == d.x_px and float(r["left_x_px"]) == d.left_xy[0]
+        # the egg and the saddle lie behind the screen: uncrossed, positive
+        assert float(r["disparity_x_px"]) > 0 and float(r["disparity_x_arcmin"]) > 0
+    code, _, _ = run("probes", str(DEMO), "--out", str(out))
+    with out.open() as f:
+        assert code == 0 and next(csv.reader(f)) == list(PROBE_COLUMNS)  # monocular
+
+
+def test_the_python_interface_draws_an_eye_and_refuses_a_missing_one(tmp_path) -> None:
+    import quadprobe
+    from tests.cli_run import DEMO
+
+    exp = quadprobe.load_experiment(_stereo_demo(tmp_path, "{mode: two_windows}"))
+    with pytest.raises(ValueError, match="pass eye='left' or eye='right'"):
+        quadprobe.render(exp, "egg")
+    g = quadprobe.render(exp, "egg", output="gbuffer", eye="right")
+    view = eye_view(exp.scenes["egg"], exp.view_camera, "right", exp.display.stereo.half_px)
+    ref = render_gbuffer(view.scene, view.camera)
+    np.testing.assert_array_equal(g.t, ref.t)
+    np.testing.assert_array_equal(g.point, ref.point + view.position)
+    with pytest.raises(ValueError, match="is monocular"):
+        quadprobe.render(quadprobe.load_experiment(DEMO), "egg", eye="left")

@@ -12,6 +12,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from quadprobe.config.domain import (
+    AnaglyphSpec,
     DesignSpec,
     DisplaySettings,
     Experiment,
@@ -19,6 +20,7 @@ from quadprobe.config.domain import (
     ProbeMarkSpec,
     ProbeSpec,
     ResolvedProbe,
+    StereoSpec,
     TrialSpec,
 )
 from quadprobe.config.locations import Loc, _describe, _format_path, _Lines, read_yaml
@@ -27,6 +29,7 @@ from quadprobe.config.models import (
     MAX_PROBES,
     MAX_SESSION_S,
     MAX_TRIALS,
+    AnaglyphModel,
     ExperimentModel,
     GammaCalibration,
     GeneralModel,
@@ -53,6 +56,7 @@ from quadprobe.stimuli.probes import (
 )
 from quadprobe.stimuli.reference import SceneTracer, screen_bounds, union_bounds
 from quadprobe.stimuli.scene import Light, Material, Scene, SceneSurface, Texture
+from quadprobe.stimuli.stereo import HALF_WIDTH_MODES, half_interocular_px
 
 
 def read_experiment_text(path: Path) -> str:
@@ -147,21 +151,11 @@ def build_experiment_text(
         )
     except CameraError as exc:
         add(("display", "size_cm"), str(exc))
-    encoding: DisplayEncoding | None = None
-    cal = d.calibration
-    if isinstance(cal, LutCalibration):
-        lut = (base_dir / cal.lut_csv).resolve()
-        if not lut.is_file():
-            add(("display", "calibration", "lut_csv"), f"calibration table {lut} does not exist")
-        else:
-            try:
-                encoding = load_lut(lut, d.max_luminance_cd_m2)
-            except CalibrationError as exc:
-                add(("display", "calibration", "lut_csv"), str(exc))
-    elif isinstance(cal, GammaCalibration):
-        encoding = DisplayEncoding("gamma", gamma=cal.gamma)
-    else:
-        encoding = DisplayEncoding(cal.eotf)
+    encoding = _encoding(d.calibration, ("display", "calibration"), base_dir,
+                         d.max_luminance_cd_m2, add)  # fmt: skip
+    stereo = _stereo(d, camera, encoding, base_dir, add)
+    # probes are given in the cyclopean view: on the display, or on an eye's half of it
+    view = camera if stereo is None or camera is None else stereo.screen(camera)
 
     scenes: dict[str, Scene] = {}
     for si, sm in enumerate(model.scenes):
@@ -195,16 +189,17 @@ def build_experiment_text(
             add(("probes", pi, "scene"), f"no scene {pm.scene!r} (scenes: {known})")
             continue
         if isinstance(pm, PixelProbeModel):
-            w, h = d.resolution_px
+            w, h = (view.width, view.height) if view is not None else d.resolution_px
             if not (pm.pixel[0] < w and pm.pixel[1] < h):
+                where = "screen" if stereo is None else "screen of each eye"
                 add(
                     ("probes", pi, "pixel"),
-                    f"pixel {list(pm.pixel)} is outside the {w} x {h} screen",
+                    f"pixel {list(pm.pixel)} is outside the {w} x {h} {where}",
                 )
                 continue
             specs.append(ProbeSpec(pm.id, pm.scene, pixel=(pm.pixel[0], pm.pixel[1])))
         elif isinstance(pm, GridProbeModel):
-            grid_specs, grid_problems = _expand_grid(pm, scenes[pm.scene], camera)
+            grid_specs, grid_problems = _expand_grid(pm, scenes[pm.scene], view)
             for msg in grid_problems:
                 add(("probes", pi), msg)
             for spec in grid_specs:
@@ -238,7 +233,7 @@ def build_experiment_text(
         _check_session_size(model, len(specs), add)
     if problems or camera is None or encoding is None:
         raise ConfigError(problems)
-    exp = _experiment(model, source, base_dir, camera, encoding, scenes, tuple(specs))
+    exp = _experiment(model, source, base_dir, camera, encoding, scenes, tuple(specs), stereo)
     resolved: list[ResolvedProbe] = []
     if resolve:
         index = {p.id: i for i, p in enumerate(model.probes)}
@@ -254,13 +249,73 @@ def build_experiment_text(
     return exp, resolved
 
 
+def _encoding(
+    cal: Any, loc: Loc, base_dir: Path, max_cd_m2: float, add: Any
+) -> DisplayEncoding | None:
+    """Return the encoding of a calibration (None, with the problem added, if it is unusable)."""
+    if isinstance(cal, LutCalibration):
+        lut = (base_dir / cal.lut_csv).resolve()
+        if not lut.is_file():
+            add((*loc, "lut_csv"), f"calibration table {lut} does not exist")
+            return None
+        try:
+            return load_lut(lut, max_cd_m2)
+        except CalibrationError as exc:
+            add((*loc, "lut_csv"), str(exc))
+            return None
+    if isinstance(cal, GammaCalibration):
+        return DisplayEncoding("gamma", gamma=cal.gamma)
+    return DisplayEncoding(cal.eotf)
+
+
+def _stereo(
+    d: Any, camera: Camera | None, encoding: DisplayEncoding | None, base_dir: Path, add: Any
+) -> StereoSpec | None:
+    """Return the display's binocular presentation (None when monocular or unusable)."""
+    st = d.stereo
+    if st is None:
+        return None
+    loc: Loc = ("display", "stereo")
+    ok = True
+    if "first" in st.model_fields_set and st.mode in (*HALF_WIDTH_MODES, "anaglyph"):
+        add((*loc, "first"),
+            f"mode {st.mode} decides which eye goes where: leave out 'first'")  # fmt: skip
+        ok = False
+    if st.anaglyph is not None and st.mode != "anaglyph":
+        add((*loc, "anaglyph"), f"an anaglyph section with mode {st.mode}: use mode anaglyph")
+        ok = False
+    anaglyph = None
+    if st.mode == "anaglyph":
+        am = st.anaglyph if st.anaglyph is not None else AnaglyphModel()
+        channels = []
+        for name in ("red", "green", "blue"):
+            cal = getattr(am.calibration, name)
+            channels.append(
+                encoding if cal is None else _encoding(
+                    cal, (*loc, "anaglyph", "calibration", name), base_dir,
+                    d.max_luminance_cd_m2, add,
+                )
+            )  # fmt: skip
+        if all(c is not None for c in channels):
+            r, g, b = channels
+            assert r is not None and g is not None and b is not None
+            anaglyph = AnaglyphSpec(am.glasses, am.gains, (r, g, b))
+        else:
+            ok = False
+    if not ok or camera is None:
+        return None
+    half = half_interocular_px(st.interocular_cm, camera, d.size_cm)
+    return StereoSpec(st.mode, st.interocular_cm, half, st.first, anaglyph)
+
+
 def _experiment(
     model: ExperimentModel, source: Path, base_dir: Path, camera: Camera,
     encoding: DisplayEncoding, scenes: dict[str, Scene], specs: tuple[ProbeSpec, ...],
+    stereo: StereoSpec | None,
 ) -> Experiment:  # fmt: skip
     """Return the plain experiment of a validated model: nothing after this reads the model."""
     d, t = model.display, model.trial
-    display = DisplaySettings(d.refresh_hz, d.background_luminance, d.dither,
+    display = DisplaySettings(d.refresh_hz, d.background_luminance, d.dither, stereo,
                               record=d.model_dump(mode="json"))  # fmt: skip
     design = DesignSpec(model.design.repetitions, model.design.order,
                         model.design.practice_trials, model.design.break_every)  # fmt: skip

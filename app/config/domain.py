@@ -12,6 +12,7 @@ from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.probes import ProbePoint
 from quadprobe.stimuli.reference import SceneTracer
 from quadprobe.stimuli.scene import Scene
+from quadprobe.stimuli.stereo import Eye, StereoMode, eye_screen
 
 
 @dataclass(frozen=True)
@@ -37,12 +38,38 @@ class ResolvedProbe:
 
 
 @dataclass(frozen=True)
+class AnaglyphSpec:
+    """Which channels carry each eye, each channel's gain and its encoding (red, green, blue)."""
+
+    glasses: Literal["red_cyan", "red_green", "red_blue"]
+    gains: tuple[float, float, float]
+    encodings: tuple[DisplayEncoding, DisplayEncoding, DisplayEncoding]
+
+
+@dataclass(frozen=True)
+class StereoSpec:
+    """Binocular presentation (`quadprobe.stimuli.stereo`): the mode, half the interocular
+    distance in screen pixels, the eye shown first, and the anaglyph's channels."""
+
+    mode: StereoMode
+    interocular_cm: float
+    half_px: float
+    first: Eye
+    anaglyph: AnaglyphSpec | None = None
+
+    def screen(self, display: Camera) -> Camera:
+        """Return the screen each eye's image is drawn on."""
+        return eye_screen(display, self.mode)
+
+
+@dataclass(frozen=True)
 class DisplaySettings:
     """What the session needs of the display beyond its geometry (`camera`) and `encoding`."""
 
     refresh_hz: float
     background_luminance: float
     dither: bool
+    stereo: StereoSpec | None = None
     #: the display section as validated, defaults included (recorded in each session's sidecar)
     record: dict[str, Any] = field(default_factory=dict, compare=False)
 
@@ -107,6 +134,14 @@ class Experiment:
     output_dir: str
     fingerprint: dict[str, Any] = field(default_factory=dict, compare=False)
 
+    @property
+    def view_camera(self) -> Camera:
+        """Return the camera of the view probes are given in: the display's, or for a stereo
+        display the cyclopean eye on an eye's screen (half the display in the side-by-side
+        and top-and-bottom modes)."""
+        st = self.display.stereo
+        return self.camera if st is None else st.screen(self.camera)
+
     def tracer(self, scene_id: str) -> SceneTracer:
-        """Return the float64 reference tracer of one scene."""
-        return SceneTracer(self.scenes[scene_id], self.camera)
+        """Return the float64 reference tracer of one scene, in the view probes are given in."""
+        return SceneTracer(self.scenes[scene_id], self.view_camera)

@@ -41,6 +41,8 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
     data = json.loads(model.model_dump_json())
     for key in _NOT_TRIAL_INPUTS:
         data.pop(key, None)
+    if data.get("display", {}).get("stereo", 0) is None:  # monocular: as before stereo existed
+        del data["display"]["stereo"]
     out: dict[str, Any] = {}
     scenes = data.pop("scenes")
     probes = data.pop("probes")
@@ -56,14 +58,19 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
         _flatten(probe, "", flat)
         out.update({f"probe {pid}: {k}": v for k, v in flat.items()})
     out["probe order"] = [p["id"] for p in json.loads(model.model_dump_json())["probes"]]
-    cal = data.get("display", {}).get("calibration", {})
-    if cal.get("eotf") == "lut":
-        table = (base_dir / str(cal["lut_csv"])).resolve()
-        try:
-            digest = hashlib.sha256(table.read_bytes()).hexdigest()
-        except OSError:
-            digest = "unreadable"
-        out["display.calibration table sha256"] = digest
+    display = data.get("display", {})
+    tables = {"display.calibration": display.get("calibration", {})}
+    anaglyph = (display.get("stereo") or {}).get("anaglyph") or {}
+    for channel, cal in (anaglyph.get("calibration") or {}).items():
+        tables[f"display.stereo.anaglyph.calibration.{channel}"] = cal or {}
+    for key, cal in tables.items():
+        if cal.get("eotf") == "lut":
+            table = (base_dir / str(cal["lut_csv"])).resolve()
+            try:
+                digest = hashlib.sha256(table.read_bytes()).hexdigest()
+            except OSError:
+                digest = "unreadable"
+            out[f"{key} table sha256"] = digest
     return out
 
 

@@ -115,6 +115,13 @@ def plan_session(
     # translation, so a CRLF file hashes to its own sha256)
     text = read_experiment_text(source)
     exp, resolved = build_experiment_text(text, source=source, base_dir=source.parent)
+    if exp.display.stereo is not None:
+        # an explicit refusal: drawing one eye, or both as one, would mislead the observer
+        raise SessionSetupError(
+            f"{source}: display.stereo ({exp.display.stereo.mode}): sessions in stereo are not "
+            "available yet; `quadprobe render --eye` and `quadprobe probes` give each eye's "
+            "view and the probes' disparities"
+        )
     if not resolved:
         raise SessionSetupError(
             f"{source}: the experiment has no probes, so a session has no trials"
