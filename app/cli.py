@@ -90,6 +90,8 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         f"calibration {exp.encoding.eotf}",
         file=out,
     )
+    for warning in exp.warnings:
+        print(f"  warning: {warning}", file=out)
     st = exp.display.stereo
     if st is not None:
         screen = exp.view_camera

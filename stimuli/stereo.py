@@ -148,17 +148,21 @@ class Disparity:
     y_arcmin: float
 
 
-def _directions(xy: FloatArray, screen: Camera, ex: float) -> tuple[float, float]:
-    """Return the azimuth and elevation (radians) of an image point seen from the eye at ex."""
+def _directions(xy: FloatArray, screen: Camera, ex: float) -> tuple[FloatArray, FloatArray]:
+    """Return the azimuth and elevation (radians) of image points (..., 2) seen from the eye
+    at ex."""
     cx, cy = screen.axis_px
-    dx = float(xy[0]) - cx - ex
-    dy = cy - float(xy[1])
-    return math.atan2(dx, screen.z_p), math.atan2(dy, math.hypot(dx, screen.z_p))
+    dx = xy[..., 0] - cx - ex
+    dy = cy - xy[..., 1]
+    return np.arctan2(dx, screen.z_p), np.arctan2(dy, np.hypot(dx, screen.z_p))
 
 
-def disparity(point: FloatArray, screen: Camera, half_px: float) -> Disparity:
-    """Return the two images of a cyclopean point and its disparities (module docstring)."""
-    p = np.asarray(point, dtype=np.float64)
+def horizontal_disparity_arcmin(points: FloatArray, screen: Camera, half_px: float) -> FloatArray:
+    """Return the horizontal disparity in arcmin of cyclopean points (..., 3) (see `disparity`)."""
+    return _angular(np.asarray(points, dtype=np.float64), screen, half_px)[0]
+
+
+def _angular(p: FloatArray, screen: Camera, half_px: float) -> tuple[FloatArray, FloatArray]:
     left = eye_image_xy(p, screen, "left", half_px)
     right = eye_image_xy(p, screen, "right", half_px)
     c = screen.project(p)  # the cyclopean image: both eyes see this screen point in one place
@@ -167,11 +171,19 @@ def disparity(point: FloatArray, screen: Camera, half_px: float) -> Disparity:
     caz_l, cel_l = _directions(c, screen, -half_px)
     caz_r, cel_r = _directions(c, screen, half_px)
     arcmin = 60.0 * 180.0 / math.pi
+    return ((az_r - az_l) - (caz_r - caz_l)) * arcmin, ((el_r - el_l) - (cel_r - cel_l)) * arcmin
+
+
+def disparity(point: FloatArray, screen: Camera, half_px: float) -> Disparity:
+    """Return the two images of a cyclopean point and its disparities (module docstring)."""
+    p = np.asarray(point, dtype=np.float64)
+    left = eye_image_xy(p, screen, "left", half_px)
+    right = eye_image_xy(p, screen, "right", half_px)
+    x_arcmin, y_arcmin = _angular(p, screen, half_px)
     return Disparity(
         left_xy=(float(left[0]), float(left[1])), right_xy=(float(right[0]), float(right[1])),
         x_px=float(right[0] - left[0]), y_px=float(right[1] - left[1]),
-        x_arcmin=((az_r - az_l) - (caz_r - caz_l)) * arcmin,
-        y_arcmin=((el_r - el_l) - (cel_r - cel_l)) * arcmin,
+        x_arcmin=float(x_arcmin), y_arcmin=float(y_arcmin),
     )  # fmt: skip
 
 
@@ -281,4 +293,50 @@ def anaglyph(
         for c in eye_channels:
             scaled = np.asarray(lum, dtype=np.float64) * gains[c]
             out[..., c] = encodings[c].shader_code(scaled.ravel()).reshape(lum.shape)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# What each eye sees of a point, and how comfortable the disparities are
+# --------------------------------------------------------------------------------------------
+
+#: Horizontal disparities (relative to the screen) beyond this many arcmin strain fusion: the
+#: "one degree" limit of comfortable viewing in Lambooij, IJsselsteijn, Fortuin & Heynderickx
+#: (2009), Visual discomfort and visual fatigue of stereoscopic displays: a review, Journal of
+#: Imaging Science and Technology 53(3), 030201.
+COMFORT_LIMIT_ARCMIN = 60.0
+
+
+def unseen_by_an_eye(
+    scene: Scene, screen: Camera, half_px: float, point: FloatArray, normal: FloatArray
+) -> list[str]:
+    """Return why each eye cannot see a surface point (empty if both see it).
+
+    An eye cannot see it when its image lies off that eye's screen, when the surface there
+    faces away from that eye (`normal` is the side the cyclopean eye sees), or when another
+    surface, or another part of the same one, is nearer along that eye's ray.
+    """
+    from quadprobe.stimuli.reference import SceneTracer
+
+    p = np.asarray(point, dtype=np.float64)
+    out = []
+    for eye in EYES:
+        view = eye_view(scene, screen, eye, half_px)
+        xy = eye_image_xy(p, screen, eye, half_px)
+        if not (0.0 <= xy[0] < screen.width and 0.0 <= xy[1] < screen.height):
+            out.append(
+                f"the {eye} eye's image of it, ({xy[0]:.1f}, {xy[1]:.1f}), is off that eye's "
+                f"{screen.width} x {screen.height} screen"
+            )
+            continue
+        if float(np.dot(normal, p - view.position)) >= 0.0:
+            out.append(f"the {eye} eye sees the other side of the surface there")
+            continue
+        hits = SceneTracer(view.scene, view.camera).trace(
+            np.array([xy[0]]), np.array([xy[1]]), shading=False
+        )
+        d = np.array([hits.direction[c][0] for c in range(3)])
+        seen = view.to_cyclopean(hits.t[0] * d) if hits.surface[0] >= 0 else None
+        if seen is None or np.linalg.norm(seen - p) > 1e-6 * max(1.0, float(np.linalg.norm(p))):
+            out.append(f"it is hidden from the {eye} eye by a nearer part of the scene")
     return out

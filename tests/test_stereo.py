@@ -446,3 +446,100 @@ def test_the_python_interface_draws_an_eye_and_refuses_a_missing_one(tmp_path) -
     np.testing.assert_array_equal(g.point, ref.point + view.position)
     with pytest.raises(ValueError, match="is monocular"):
         quadprobe.render(quadprobe.load_experiment(DEMO), "egg", eye="left")
+
+
+# -- what each eye sees, and comfort --------------------------------------------------------
+
+
+def _segment_meets_sphere(a: np.ndarray, b: np.ndarray, centre: np.ndarray, r: float) -> bool:
+    """Whether the open segment a-b passes within r of centre (the test's own geometry)."""
+    d = b - a
+    s = np.clip(np.dot(centre - a, d) / np.dot(d, d), 0.0, 1.0 - 1e-9)
+    return bool(np.linalg.norm(a + s * d - centre) < r)
+
+
+def test_a_point_one_eye_cannot_see_behind_a_nearer_surface() -> None:
+    from quadprobe.stimuli.geometry import make_surface
+    from quadprobe.stimuli.probes import resolve_pixel
+    from quadprobe.stimuli.stereo import unseen_by_an_eye
+
+    front_c, front_r = np.array([0.0, 0.0, 1500.0]), 60.0
+    scene = Scene("s", (
+        SceneSurface(make_surface("sphere", semi_axes=[front_r], translate=list(front_c))),
+        SceneSurface(make_surface("sphere", semi_axes=[3000.0], translate=[0, 0, 8000])),
+    ))  # fmt: skip
+    tracer = SceneTracer(scene, LAB)
+    verdicts = {"left": 0, "right": 0, "none": 0}
+    for i in range(1000, 1160, 4):  # just right of the front sphere's image, on the back one
+        p = resolve_pixel(tracer, i, 540)
+        if p.surface != 1:
+            continue
+        why = unseen_by_an_eye(scene, LAB, HALF, p.point, p.normal)
+        for eye, ex in (("left", -HALF), ("right", HALF)):
+            blocked = _segment_meets_sphere(np.array([ex, 0.0, 0.0]), p.point, front_c, front_r)
+            assert (f"hidden from the {eye} eye" in " ".join(why)) == blocked, (i, why)
+            verdicts[eye] += blocked
+        verdicts["none"] += not why
+    # the right eye looks past the front sphere's right side; the left eye's view is cut off
+    assert verdicts["left"] > 0 and verdicts["none"] > 0 and verdicts["right"] == 0
+
+
+def test_a_surface_facing_away_from_one_eye_and_an_image_off_its_screen() -> None:
+    from quadprobe.stimuli.geometry import make_surface
+    from quadprobe.stimuli.probes import resolve_pixel
+    from quadprobe.stimuli.stereo import unseen_by_an_eye
+
+    # the left limb of a sphere: the cyclopean and left eyes see it, the right eye sees round
+    # the other side of the rim
+    scene = Scene(
+        "s", (SceneSurface(make_surface("sphere", semi_axes=[200.0], translate=[0, 0, 2000])),)
+    )
+    tracer = SceneTracer(scene, LAB)
+    row = render_gbuffer(scene, LAB).full("hit")[540]
+    i = int(np.flatnonzero(row)[0])  # the leftmost pixel on the sphere
+    p = resolve_pixel(tracer, i, 540)
+    assert float(np.dot(p.normal, p.point - np.array([HALF, 0.0, 0.0]))) > 0  # away from R
+    assert unseen_by_an_eye(scene, LAB, HALF, p.point, p.normal) == [
+        "the right eye sees the other side of the surface there"
+    ]
+    centre = resolve_pixel(tracer, 960, 540)
+    assert unseen_by_an_eye(scene, LAB, HALF, centre.point, centre.normal) == []
+    # on the half screen of a side-by-side display, a point near its right edge and behind the
+    # screen: the right eye's image lies further right, beyond the eye screen's 960 px
+    half = eye_screen(LAB, "side_by_side")
+    wall = Scene(
+        "w", (SceneSurface(make_surface("sphere", semi_axes=[5000.0], translate=[0, 0, 9000])),)
+    )
+    q = resolve_pixel(SceneTracer(wall, half), 957, 540)
+    assert disparity(q.point, half, HALF).right_xy[0] > 960
+    why = unseen_by_an_eye(wall, half, HALF, q.point, q.normal)
+    assert len(why) == 1 and why[0].startswith("the right eye's image of it")
+    assert why[0].endswith("is off that eye's 960 x 1080 screen")
+
+
+def test_validation_refuses_a_probe_one_eye_cannot_see_and_warns_of_strain(tmp_path) -> None:
+    from tests.cli_run import run
+
+    ok = _stereo_demo(tmp_path, "{mode: anaglyph}", "ok.yaml")
+    code, out, err = run("validate", str(ok))
+    # the egg lies within 1 degree of the screen; the saddle, slanted 60 degrees, reaches back
+    # 230 px beyond the egg's depth, to 78.6 arcmin: a warning, not an error
+    assert code == 0 and "warning: scene 'egg'" not in out, err
+    assert "warning: scene 'saddle': horizontal disparities from -5.2 to 78.6 arcmin" in out
+    # a probe near the egg's left rim: the right eye sees round the other side of it there
+    # (slanted 83 degrees from the line of sight's axis towards the left: 88 degrees from the
+    # cyclopean ray, and past 90 from the right eye's, 2.9 degrees further right)
+    rim = ok.read_text().replace(
+        "{id: B, scene: egg, normal: {slant_deg: 50, tilt_deg: 200}}",
+        "{id: B, scene: egg, normal: {slant_deg: 83, tilt_deg: 180}}",
+    )
+    (tmp_path / "rim.yaml").write_text(rim)
+    code, _, err = run("validate", str(tmp_path / "rim.yaml"))
+    assert code == 2 and "probe 'B': the right eye sees the other side" in err, err
+    # the egg 1000 px away, in front of the screen (z_p = 2077 px): crossed disparities of
+    # several degrees
+    near = ok.read_text().replace("translate_px: [0, 0, 2400]", "translate_px: [0, 0, 1000]", 1)
+    (tmp_path / "near.yaml").write_text(near)
+    code, out, err = run("validate", str(tmp_path / "near.yaml"))
+    assert "warning: scene 'egg': horizontal disparities from" in out, (out, err)
+    assert "beyond the 60 arcmin (one degree)" in out

@@ -5,6 +5,7 @@ grids expanded, probes resolved. Every problem names the file, the line and the 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +57,13 @@ from quadprobe.stimuli.probes import (
 )
 from quadprobe.stimuli.reference import SceneTracer, screen_bounds, union_bounds
 from quadprobe.stimuli.scene import Light, Material, Scene, SceneSurface, Texture
-from quadprobe.stimuli.stereo import HALF_WIDTH_MODES, half_interocular_px
+from quadprobe.stimuli.stereo import (
+    COMFORT_LIMIT_ARCMIN,
+    HALF_WIDTH_MODES,
+    half_interocular_px,
+    horizontal_disparity_arcmin,
+    unseen_by_an_eye,
+)
 
 
 def read_experiment_text(path: Path) -> str:
@@ -244,9 +251,37 @@ def build_experiment_text(
                 resolved.append(ResolvedProbe(spec, resolve_probe(tracer, spec)))
             except ProbeError as exc:
                 add(("probes", index[spec.grid or spec.id]), f"probe {spec.id!r}: {exc}")
+        if stereo is not None:
+            for r in resolved:
+                scene, pt = exp.scenes[r.spec.scene], r.point
+                for why in unseen_by_an_eye(scene, exp.view_camera, stereo.half_px, pt.point,
+                                            pt.normal):  # fmt: skip
+                    add(("probes", index[r.spec.grid or r.spec.id]), f"probe {r.spec.id!r}: {why}")
         if problems:
             raise ConfigError(problems)
+    if stereo is not None:
+        exp = replace(exp, warnings=exp.warnings + tuple(_comfort(exp, stereo)))
     return exp, resolved
+
+
+def _comfort(exp: Experiment, stereo: StereoSpec) -> list[str]:
+    """Return a warning per scene whose visible surface has disparities beyond comfort."""
+    out = []
+    for scene_id, scene in exp.scenes.items():
+        g = RENDERS.reference(scene, exp.view_camera)
+        pts = g.point[g.hit]
+        if pts.size == 0:
+            continue
+        eta = horizontal_disparity_arcmin(pts, exp.view_camera, stereo.half_px)
+        lo, hi = float(eta.min()), float(eta.max())
+        if max(abs(lo), abs(hi)) > COMFORT_LIMIT_ARCMIN:
+            out.append(
+                f"scene {scene_id!r}: horizontal disparities from {lo:.1f} to {hi:.1f} arcmin "
+                f"relative to the screen, beyond the {COMFORT_LIMIT_ARCMIN:g} arcmin (one degree) "
+                "of comfortable viewing (Lambooij et al. 2009): fusion may fail or tire the "
+                "observer"
+            )
+    return out
 
 
 def _encoding(

@@ -133,6 +133,8 @@ class Experiment:
     trial: TrialSpec
     output_dir: str
     fingerprint: dict[str, Any] = field(default_factory=dict, compare=False)
+    #: what validation found worth saying that does not stop the experiment
+    warnings: tuple[str, ...] = field(default=(), compare=False)
 
     @property
     def view_camera(self) -> Camera:
