@@ -10,7 +10,7 @@ from typing import Literal
 
 from quadprobe.stimuli.geometry import Quadric
 
-TextureKind = Literal["none", "checker", "dots"]
+TextureKind = Literal["none", "checker", "dots", "random_dots"]
 
 
 @dataclass(frozen=True)
@@ -42,13 +42,17 @@ class Texture:
 
     ``checker``: cubes of side `size_px` alternate between full albedo and albedo * (1 -
     contrast). ``dots``: spheres of radius `dot_radius_px` on a cubic lattice of spacing
-    `size_px` darken the albedo by `contrast`.
+    `size_px` darken the albedo by `contrast`. ``random_dots``: one such sphere in each cube of
+    side `size_px`, centred at a position hashed from the cube's index and `seed` (at most half
+    a cube in radius): a random-dot pattern fixed on the surface, the same for both eyes, its
+    dots uniform by surface area in expectation.
     """
 
     kind: TextureKind = "none"
     size_px: float = 20.0
     contrast: float = 0.5
     dot_radius_px: float = 5.0
+    seed: int = 0
 
 
 @dataclass(frozen=True)

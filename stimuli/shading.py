@@ -23,6 +23,41 @@ def light_direction(light: Light) -> FloatArray:
     return normal_from_slant_tilt_axis(light.slant_deg, light.tilt_deg)
 
 
+#: The random-dot texture's cells repeat after this many along each axis (2^24: float32 holds
+#: every integer up to it, so both kernels hash the same cell).
+DOT_CELL_PERIOD = 16777216.0
+
+
+def pcg3d(x: NDArray[np.uint32], y: NDArray[np.uint32], z: NDArray[np.uint32]) -> tuple[
+    NDArray[np.uint32], NDArray[np.uint32], NDArray[np.uint32]
+]:  # fmt: skip
+    """Return the PCG3D hash of 32-bit words (Jarzynski & Olano 2020), wrapping as GLSL's uint."""
+    a, c = np.uint32(1664525), np.uint32(1013904223)
+    x, y, z = x * a + c, y * a + c, z * a + c
+    x = x + y * z
+    y = y + z * x
+    z = z + x * y
+    x, y, z = x ^ (x >> np.uint32(16)), y ^ (y >> np.uint32(16)), z ^ (z >> np.uint32(16))
+    x = x + y * z
+    y = y + z * x
+    z = z + x * y
+    return x, y, z
+
+
+def random_dot_offsets(cells: FloatArray, seed: int) -> FloatArray:
+    """Return where in each cell (..., 3 integer-valued indices) its dot's centre lies, in
+    [0, 1)^3: the top 24 bits of the PCG3D hash of the index (taken modulo `DOT_CELL_PERIOD`)
+    mixed with the seed. Exact in float32 and float64 alike, so both kernels agree."""
+    wrapped = np.mod(cells, DOT_CELL_PERIOD).astype(np.uint32)
+    s = np.uint32(seed)
+    with np.errstate(over="ignore"):
+        h = pcg3d(
+            wrapped[..., 0] ^ s, wrapped[..., 1] ^ (s * np.uint32(747796405)), wrapped[..., 2]
+        )
+    scale = np.asarray(2.0**-24, dtype=cells.dtype)
+    return np.stack([(v >> np.uint32(8)).astype(cells.dtype) * scale for v in h], axis=-1)
+
+
 def texture_albedo(texture: Texture, albedo: float, local: FloatArray) -> FloatArray:
     """Return the albedo at local-frame points (..., 3) under a solid texture."""
     if texture.kind == "none":
@@ -36,6 +71,18 @@ def texture_albedo(texture: Texture, albedo: float, local: FloatArray) -> FloatA
         nearest = cell - np.round(cell)
         inside = np.sum(nearest * nearest, axis=-1) * texture.size_px**2 <= texture.dot_radius_px**2
         return albedo * np.where(inside, 1.0 - texture.contrast, 1.0)
+    if texture.kind == "random_dots":
+        # one dot per cell; with the radius at most half a cell only the 2 x 2 x 2 cells
+        # around the nearest cell corner can hold a centre within reach
+        base = np.floor(cell - np.asarray(0.5, dtype=cell.dtype))
+        r2 = np.asarray(texture.dot_radius_px**2, dtype=cell.dtype)
+        s2 = np.asarray(texture.size_px**2, dtype=cell.dtype)
+        on = np.zeros(cell.shape[:-1], dtype=bool)
+        for corner in np.ndindex(2, 2, 2):
+            c = base + np.asarray(corner, dtype=cell.dtype)
+            off = cell - (c + random_dot_offsets(c, texture.seed))
+            on |= np.sum(off * off, axis=-1) * s2 <= r2
+        return albedo * np.where(on, 1.0 - texture.contrast, 1.0)
     raise ValueError(f"unknown texture kind {texture.kind!r}")
 
 

@@ -74,7 +74,16 @@ def test_the_ray_kernel_has_the_same_functions_in_the_same_order() -> None:
 def test_the_shading_has_the_same_functions_in_the_same_order() -> None:
     glsl = glsl_functions("// Shading", "// Scene: the nearest hit")
     numpy = numpy_functions(ROOT / "stimuli" / "shading.py")
-    assert _mirrored(glsl, GLSL_ONLY) == _mirrored(numpy, NUMPY_ONLY) == ["texture_albedo", "shade"]
+    assert (
+        _mirrored(glsl, GLSL_ONLY)
+        == _mirrored(numpy, NUMPY_ONLY)
+        == [
+            "pcg3d",
+            "random_dot_offsets",
+            "texture_albedo",
+            "shade",
+        ]
+    )
 
 
 def test_the_parse_notices_a_function_out_of_order(tmp_path: Path) -> None:

@@ -347,6 +347,7 @@ def test_a_monocular_experiments_trial_inputs_are_as_before_stereo(tmp_path) -> 
 
     exp, _ = build_experiment(DEMO, resolve=False)
     assert not any(k.startswith("display.stereo") for k in exp.fingerprint)
+    assert not any(k.endswith("texture.seed") for k in exp.fingerprint)  # nor random dots
     st, _ = build_experiment(_stereo_demo(tmp_path, "{mode: anaglyph}"), resolve=False)
     assert st.fingerprint["display.stereo.mode"] == "anaglyph"
 

@@ -17,6 +17,7 @@ from pydantic import (
     Strict,
     Tag,
     field_validator,
+    model_validator,
 )
 
 from quadprobe.ids import SAFE_ID
@@ -181,14 +182,31 @@ class MaterialModel(_Strict):
 
 
 class TextureModel(_Strict):
-    """A solid texture in the surface's local frame (none, checker or dots)."""
+    """A solid texture in the surface's local frame (none, checker, dots or random dots)."""
 
-    kind: Literal["none", "checker", "dots"] = "none"
+    kind: Literal["none", "checker", "dots", "random_dots"] = "none"
     size_px: Annotated[Finite, Field(ge=0.1, le=1e6)] = 20.0
     contrast: Unit = 0.5
     dot_radius_px: Annotated[Finite, Field(ge=0.01, le=1e6)] | None = Field(
         default=None, description="default: size_px / 4"
     )
+    seed: Annotated[Count, Field(ge=0, le=2**32 - 1)] = Field(
+        default=0, description="random_dots: which pattern (the same in both eyes)"
+    )
+
+    @model_validator(mode="after")
+    def _random_dots_fit_their_cells(self) -> TextureModel:
+        if self.kind != "random_dots":
+            if "seed" in self.model_fields_set:
+                raise ValueError(f"seed applies to random_dots, not to a {self.kind} texture")
+            return self
+        radius = self.dot_radius_px if self.dot_radius_px is not None else self.size_px / 4
+        if radius > self.size_px / 2:
+            raise ValueError(
+                f"random_dots: dot_radius_px {radius:g} is more than half of size_px "
+                f"{self.size_px:g}, the cell that holds each dot"
+            )
+        return self
 
 
 Slab = tuple[Position, Position]

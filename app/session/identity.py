@@ -48,6 +48,10 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
     probes = data.pop("probes")
     _flatten(data, "", out)
     for scene in scenes:
+        for surface in scene.get("surfaces", []):
+            texture = surface.get("texture") or {}
+            if texture.get("kind") != "random_dots":  # as before random dots existed
+                texture.pop("seed", None)
         sid = scene.pop("id")
         flat: dict[str, Any] = {}
         _flatten(scene, "", flat)

@@ -27,6 +27,7 @@ DEFINES = (
     "CLIP",
     "TEX_CHECKER",
     "TEX_DOTS",
+    "TEX_RANDOM_DOTS",
     "SPECULAR",
     "AA",
     "OUTPUT_GBUFFER",
@@ -45,6 +46,7 @@ class Features:
     CLIP: bool = False
     TEX_CHECKER: bool = False
     TEX_DOTS: bool = False
+    TEX_RANDOM_DOTS: bool = False
     SPECULAR: bool = False
     AA: int = 1
     OUTPUT_GBUFFER: bool = False
@@ -67,6 +69,7 @@ def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = Fa
         CLIP=any(s.quadric.clip is not None for s in scene.surfaces),
         TEX_CHECKER="checker" in kinds,
         TEX_DOTS="dots" in kinds,
+        TEX_RANDOM_DOTS="random_dots" in kinds,
         SPECULAR=any(s.material.specular > 0 for s in scene.surfaces),
         AA=scene.antialias,
         OUTPUT_GBUFFER=gbuffer,

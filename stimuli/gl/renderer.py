@@ -38,7 +38,7 @@ GLMethod = Literal["robust", "textbook"]
 
 #: Stand-ins for an unclipped axis: beyond any coordinate a scene can produce in each precision.
 _NO_CLIP = {"fp32": 3.0e38, "fp64": 1.0e300}
-_TEXTURE_KIND = {"none": 0, "checker": 1, "dots": 2}
+_TEXTURE_KIND = {"none": 0, "checker": 1, "dots": 2, "random_dots": 3}
 
 
 def _colmajor(M: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -124,6 +124,7 @@ class GLRenderer:
         self._set(prog, "u_tex_size", [s.texture.size_px for s in surfs], real)
         self._set(prog, "u_tex_contrast", [s.texture.contrast for s in surfs], real)
         self._set(prog, "u_dot_radius", [s.texture.dot_radius_px for s in surfs], real)
+        self._set(prog, "u_tex_seed", [s.texture.seed for s in surfs], "u4")
 
     def _upload_textbook(
         self, prog: moderngl.Program, prepared: list[PreparedSurface], real: str
@@ -308,7 +309,13 @@ class GLRenderer:
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
         if all_features:
             features = replace(
-                features, ROTATED=True, CLIP=True, TEX_CHECKER=True, TEX_DOTS=True, SPECULAR=True
+                features,
+                ROTATED=True,
+                CLIP=True,
+                TEX_CHECKER=True,
+                TEX_DOTS=True,
+                TEX_RANDOM_DOTS=True,
+                SPECULAR=True,
             )
         features = replace(features, TEXTBOOK=method == "textbook")
         prog = self.programs.get(features)

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+#: The condition under which some surface is textured.
+_TEXTURED = "TEX_CHECKER || TEX_DOTS || TEX_RANDOM_DOTS"
+
 #: The line of stimuli/shaders/quadric.frag that the declarations replace.
 MARKER = "// @uniforms (declared in stimuli/gl/uniforms.py)"
 
@@ -65,10 +68,11 @@ UNIFORMS: tuple[Uniform, ...] = (
     Uniform("u_albedo", "REAL", True),
     Uniform("u_specular", "REAL", True, "SPECULAR"),
     Uniform("u_shininess", "float", True, "SPECULAR"),
-    Uniform("u_tex_kind", "int", True, "TEX_CHECKER || TEX_DOTS", "0 none, 1 checker, 2 dots"),
-    Uniform("u_tex_size", "REAL", True, "TEX_CHECKER || TEX_DOTS"),
-    Uniform("u_tex_contrast", "REAL", True, "TEX_CHECKER || TEX_DOTS"),
-    Uniform("u_dot_radius", "REAL", True, "TEX_CHECKER || TEX_DOTS"),
+    Uniform("u_tex_kind", "int", True, _TEXTURED, "0 none, 1 checker, 2 dots, 3 random dots"),
+    Uniform("u_tex_size", "REAL", True, _TEXTURED),
+    Uniform("u_tex_contrast", "REAL", True, _TEXTURED),
+    Uniform("u_dot_radius", "REAL", True, _TEXTURED),
+    Uniform("u_tex_seed", "uint", True, "TEX_RANDOM_DOTS"),
     Uniform(
         "u_lut", "sampler2D", when="!OUTPUT_GBUFFER", note="code value at luminance L, at L^(1/4)"
     ),

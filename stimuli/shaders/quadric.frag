@@ -9,6 +9,7 @@
 //   CLIP            1: some surface is clipped
 //   TEX_CHECKER     1: some surface has a checker texture
 //   TEX_DOTS        1: some surface has a dot texture
+//   TEX_RANDOM_DOTS 1: some surface has a random-dot texture
 //   SPECULAR        1: some surface has a Blinn-Phong highlight
 //   AA              n: n x n rays per pixel for the luminance
 //   OUTPUT_GBUFFER  1: exact bits of t, the surface and the normal; 0: the display image
@@ -268,9 +269,31 @@ VEC3 local_coordinates(VEC3 o, VEC3 d, REAL s, int k) {
 // Shading (mirrors stimuli/shading.py)
 // ---------------------------------------------------------------------------------------------
 
+#if TEX_RANDOM_DOTS
+// The PCG3D hash of three 32-bit words (Jarzynski & Olano 2020); uint arithmetic wraps.
+uvec3 pcg3d(uvec3 v) {
+    v = v * 1664525u + 1013904223u;
+    v.x += v.y * v.z;
+    v.y += v.z * v.x;
+    v.z += v.x * v.y;
+    v ^= v >> 16u;
+    v.x += v.y * v.z;
+    v.y += v.z * v.x;
+    v.z += v.x * v.y;
+    return v;
+}
+
+// Where in cell c (integer-valued) its dot's centre lies, in [0, 1)^3: exact in both precisions.
+VEC3 random_dot_offsets(VEC3 c, uint seed) {
+    uvec3 w = uvec3(mod(c, REAL(16777216.0)));
+    uvec3 h = pcg3d(uvec3(w.x ^ seed, w.y ^ (seed * 747796405u), w.z));
+    return VEC3(h >> 8u) * REAL(5.9604644775390625e-08);  // 2^-24
+}
+#endif
+
 REAL texture_albedo(int k, VEC3 local) {
     REAL albedo = u_albedo[k];
-#if TEX_CHECKER || TEX_DOTS
+#if TEX_CHECKER || TEX_DOTS || TEX_RANDOM_DOTS
     VEC3 cell = local / u_tex_size[k];
 #endif
 #if TEX_CHECKER
@@ -286,6 +309,22 @@ REAL texture_albedo(int k, VEC3 local) {
         bool inside = dot(nearest, nearest) * (u_tex_size[k] * u_tex_size[k])
                       <= u_dot_radius[k] * u_dot_radius[k];
         return albedo * (inside ? ONE - u_tex_contrast[k] : ONE);
+    }
+#endif
+#if TEX_RANDOM_DOTS
+    if (u_tex_kind[k] == 3) {
+        // one dot per cell, at most half a cell in radius: the 2 x 2 x 2 cells around the
+        // nearest cell corner hold every centre within reach
+        VEC3 base = floor(cell - REAL(0.5));
+        REAL r2 = u_dot_radius[k] * u_dot_radius[k];
+        REAL s2 = u_tex_size[k] * u_tex_size[k];
+        bool on = false;
+        for (int corner = 0; corner < 8; corner++) {
+            VEC3 c = base + VEC3(REAL(corner >> 2), REAL((corner >> 1) & 1), REAL(corner & 1));
+            VEC3 off = cell - (c + random_dot_offsets(c, u_tex_seed[k]));
+            on = on || dot(off, off) * s2 <= r2;
+        }
+        return albedo * (on ? ONE - u_tex_contrast[k] : ONE);
     }
 #endif
     return albedo;
