@@ -90,8 +90,6 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         f"calibration {exp.encoding.eotf}",
         file=out,
     )
-    for warning in exp.warnings:
-        print(f"  warning: {warning}", file=out)
     st = exp.display.stereo
     if st is not None:
         screen = exp.view_camera
@@ -100,6 +98,8 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             f"each eye's screen {screen.width} x {screen.height} px",
             file=out,
         )
+    for warning in exp.warnings:
+        print(f"  warning: {warning}", file=out)
     for scene in exp.scenes.values():
         kinds = []
         for s in scene.surfaces:
