@@ -319,12 +319,6 @@ def cmd_preview(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.stimuli.gl.context import ContextError
 
     exp, resolved = build_experiment(Path(args.experiment))
-    if exp.display.stereo is not None:
-        raise UsageError(
-            f"{args.experiment}: display.stereo: previews of stereo experiments are not "
-            "available yet; `quadprobe render --eye left|right` draws each eye, and `--png` "
-            "without --eye the display frame"
-        )
     out_dir = Path(args.out)
     try:
         reports, renderer = run_preview(exp, resolved, out_dir, backend=args.context, progress=err)
@@ -333,9 +327,11 @@ def cmd_preview(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     except OSError as exc:
         raise UsageError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
     worst = max(r.normal_err_max_deg for r in reports)
+    each = "" if exp.display.stereo is None else " (each eye, and the display frame)"
     print(
-        f"wrote {len(reports)} scene preview(s), contact_sheet.png, probes.csv, report.md and "
-        f"report.csv to {out_dir}; worst GLSL normal error {worst:.2g} deg; {renderer}",
+        f"wrote {len(exp.scenes)} scene preview(s){each}, contact_sheet.png, probes.csv, "
+        f"report.md and report.csv to {out_dir}; worst GLSL normal error {worst:.2g} deg; "
+        f"{renderer}",
         file=out,
     )
     return 0

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TextIO
 
 import numpy as np
+from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFont
 
 from quadprobe.config import Experiment, ResolvedProbe
@@ -22,10 +23,20 @@ from quadprobe.markdown import markdown_table
 from quadprobe.probe_table import write_probes_csv
 from quadprobe.progress import Progress
 from quadprobe.stimuli.cache import RENDERS
+from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.comparison import gbuffer_errors
 from quadprobe.stimuli.gl.context import Backend, headless_context
 from quadprobe.stimuli.gl.precision import choose_precision
 from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.scene import Scene
+from quadprobe.stimuli.stereo import (
+    EYES,
+    ONE_EYE_AT_A_TIME,
+    anaglyph,
+    compose,
+    eye_image_xy,
+    eye_view,
+)
 
 REPORT_COLUMNS = (
     "scene_id", "precision", "fp32_bound_deg", "glsl_ms", "reference_ms", "normal_err_max_deg",
@@ -47,13 +58,20 @@ class SceneReport:
     t_rel_err_max: float
     hit_mismatch: int
     pixels_hit: int
+    eye: str = ""  # a stereo display's eye ("left" or "right"); empty for a monocular one
 
 
-def mark_probes(codes: np.ndarray, probes: list[ResolvedProbe], radius: float) -> Image.Image:
+def mark_probes(
+    codes: np.ndarray,
+    probes: list[ResolvedProbe],
+    radius: float,
+    positions: list[tuple[float, float]] | None = None,
+) -> Image.Image:
     """Return the image in colour with each probe circled and labelled.
 
     A grid's points are labelled by their number k only (probe id `<grid>_<k>`), smaller, with
-    the grid's id once beside its first point, so that dense grids stay legible.
+    the grid's id once beside its first point, so that dense grids stay legible. `positions`
+    are where the probes appear in this image (default: their cyclopean image positions).
     """
     img = Image.fromarray(codes, mode="L").convert("RGB")
     draw = ImageDraw.Draw(img)
@@ -61,8 +79,8 @@ def mark_probes(codes: np.ndarray, probes: list[ResolvedProbe], radius: float) -
     small = ImageFont.load_default(size=11)
     r = max(6.0, 3.0 * radius)
     named: set[str] = set()
-    for p in probes:
-        x, y = p.point.image_xy
+    where = positions if positions is not None else [p.point.image_xy for p in probes]
+    for p, (x, y) in zip(probes, where, strict=True):
         draw.ellipse((x - r, y - r, x + r, y + r), outline=(230, 40, 40), width=2)
         grid = p.spec.grid
         if grid is None:
@@ -107,65 +125,113 @@ def run_preview(
     backend: Backend | None,
     progress: TextIO,
 ) -> tuple[list[SceneReport], str]:
-    """Write the previews of every scene into out_dir; return the reports and the renderer."""
+    """Write the previews of every scene into out_dir; return the reports and the renderer.
+
+    A stereo display's scene is previewed per eye (`<scene>_left.png`, `<scene>_right.png`,
+    each eye's view on its screen with the probes where that eye sees them, and its QA row) and
+    as the display frame the modes with one (`<scene>.png`, unmarked) compose.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     context = headless_context(backend)
     try:
         renderer = GLRenderer(context.ctx)
-        bar = Progress(len(exp.scenes), progress, label="preview")
+        st = exp.display.stereo
+        views = len(exp.scenes) * (1 if st is None else 2)
+        bar = Progress(views, progress, label="preview")
         reports: list[SceneReport] = []
         images: dict[str, Image.Image] = {}
-        dither = exp.display.dither
-        radius = exp.trial.probe.radius_px
         for scene_id, scene in exp.scenes.items():
-            precision, bound = choose_precision(scene, exp.camera)
-            # the first draw of a program includes its compilation (llvmpipe compiles lazily);
-            # the second is the frame time an observer would see
-            for _ in range(2):
-                frame = renderer.image(
-                    scene, exp.camera, exp.encoding, precision=precision, dither=dither
-                )
-            got = renderer.gbuffer(scene, exp.camera, precision=precision)
-            ref = RENDERS.reference(scene, exp.camera)
-            e = gbuffer_errors(got, ref)
             probes = [r for r in resolved if r.spec.scene == scene_id]
-            img = mark_probes(frame.codes, probes, radius)
-            img.save(out_dir / f"{scene_id}.png")
-            images[scene_id] = img
-            reports.append(
-                SceneReport(
-                    scene_id,
-                    precision,
-                    bound,
-                    frame.render_ms,
-                    ref.render_ms,
-                    e.normal_max_deg,
-                    e.normal_p99_deg,
-                    e.t_rel_max,
-                    e.hit_mismatch,
-                    int(ref.hit.sum()),
+            if st is None:
+                report, img, _, _ = _preview_view(exp, renderer, scene_id, scene, exp.camera,
+                                                  probes, None)  # fmt: skip
+                img.save(out_dir / f"{scene_id}.png")
+                images[scene_id] = img
+                reports.append(report)
+                bar.step(f"{scene_id} ({report.precision}, {report.glsl_ms:.1f} ms)")
+                continue
+            eye_codes, eye_lums = [], []
+            for eye in EYES:
+                view = eye_view(scene, exp.view_camera, eye, st.half_px)
+                xy = [tuple(eye_image_xy(r.point.point, exp.view_camera, eye, st.half_px))
+                      for r in probes]  # fmt: skip
+                report, img, codes, lum = _preview_view(
+                    exp, renderer, scene_id, view.scene, view.camera, probes, xy, eye=eye
                 )
-            )
-            bar.step(f"{scene_id} ({precision}, {frame.render_ms:.1f} ms)")
+                img.save(out_dir / f"{scene_id}_{eye}.png")
+                reports.append(report)
+                eye_codes.append(codes)
+                eye_lums.append(lum)
+                bar.step(f"{scene_id}, {eye} eye ({report.precision}, {report.glsl_ms:.1f} ms)")
+            frame = _stereo_frame(exp, scene, eye_codes, eye_lums)
+            if frame is not None:
+                frame.save(out_dir / f"{scene_id}.png")
+            images[scene_id] = frame if frame is not None else Image.open(
+                out_dir / f"{scene_id}_left.png"
+            )  # fmt: skip
         contact_sheet(images).save(out_dir / "contact_sheet.png")
         with (out_dir / "probes.csv").open("w", encoding="utf-8", newline="") as f:
-            write_probes_csv(resolved, f)
+            write_probes_csv(resolved, f, exp)
         write_reports(reports, out_dir, exp, context.renderer, context.backend)
         return reports, context.renderer
     finally:
         context.release()
 
 
+def _preview_view(
+    exp: Experiment, renderer: GLRenderer, scene_id: str, scene: Scene, camera: Camera,
+    probes: list[ResolvedProbe], positions: list[tuple[float, float]] | None, eye: str = "",
+) -> tuple[SceneReport, Image.Image, NDArray[np.uint8], NDArray[np.float64]]:  # fmt: skip
+    """Render one view (monocular, or an eye's) both ways; return its QA, marked image, codes
+    and luminance."""
+    precision, bound = choose_precision(scene, camera)
+    # the first draw of a program includes its compilation (llvmpipe compiles lazily); the
+    # second is the frame time an observer would see
+    for _ in range(2):
+        frame = renderer.image(scene, camera, exp.encoding, precision=precision,
+                               dither=exp.display.dither)  # fmt: skip
+    got = renderer.gbuffer(scene, camera, precision=precision)
+    ref = RENDERS.reference(scene, camera)
+    e = gbuffer_errors(got, ref)
+    img = mark_probes(frame.codes, probes, exp.trial.probe.radius_px, positions)
+    report = SceneReport(
+        scene_id, precision, bound, frame.render_ms, ref.render_ms, e.normal_max_deg,
+        e.normal_p99_deg, e.t_rel_max, e.hit_mismatch, int(ref.hit.sum()), eye,
+    )  # fmt: skip
+    return report, img, frame.codes, got.full("luminance").astype(np.float64)
+
+
+def _stereo_frame(
+    exp: Experiment, scene: Scene, codes: list[NDArray[np.uint8]], lums: list[NDArray[np.float64]]
+) -> Image.Image | None:
+    """Return a stereo scene's display frame, or None for the modes that show one eye at a time."""
+    st = exp.display.stereo
+    assert st is not None
+    if st.mode in ONE_EYE_AT_A_TIME:
+        return None
+    if st.anaglyph is not None:
+        a = st.anaglyph
+        return Image.fromarray(anaglyph(lums[0], lums[1], a.glasses, a.gains, a.encodings), "RGB")
+    fill = int(exp.encoding.shader_code(np.array([scene.background_luminance]))[0])
+    size = (exp.camera.width, exp.camera.height)
+    frame = compose(codes[0], codes[1], st.mode, size, first=st.first, fill=fill)
+    return Image.fromarray(frame, mode="L").convert("RGB")
+
+
 def write_reports(
     reports: list[SceneReport], out_dir: Path, exp: Experiment, renderer: str, backend: str
 ) -> None:
     """Write report.csv and report.md."""
+    stereo = exp.display.stereo is not None
     rows = [[r.scene_id, r.precision, f"{r.fp32_bound_deg:.3g}", f"{r.glsl_ms:.2f}",
              f"{r.reference_ms:.1f}", f"{r.normal_err_max_deg:.3g}", f"{r.normal_err_p99_deg:.3g}",
              f"{r.t_rel_err_max:.3g}", r.hit_mismatch, r.pixels_hit] for r in reports]  # fmt: skip
+    if stereo:
+        for row, r in zip(rows, reports, strict=True):
+            row.append(r.eye)
     with (out_dir / "report.csv").open("w", encoding="utf-8", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow(REPORT_COLUMNS)
+        w.writerow(REPORT_COLUMNS + (("eye",) if stereo else ()))
         w.writerows(rows)
     lines = [
         f"# Preview of {exp.name}",
@@ -180,7 +246,7 @@ def write_reports(
     ]
     head = ["scene", "precision", "predicted fp32 error (deg)", "GLSL ms", "reference ms",
             "normal error max (deg)", "p99 (deg)", "t rel. error max", "hit/miss mismatches",
-            "pixels hit"]  # fmt: skip
+            "pixels hit"] + (["eye"] if stereo else [])  # fmt: skip
     lines += [*markdown_table(head, rows, left_columns=2), "![scenes](contact_sheet.png)", ""]
     (out_dir / "report.md").write_text("\n".join(lines), encoding="utf-8")
 

@@ -397,13 +397,12 @@ def test_render_refuses_what_a_stereo_scene_cannot_give(tmp_path) -> None:
     assert code == 2 and "one eye at a time" in err and "--eye" in err
     code, _, err = run("render", str(seq), "--scene", "egg", "--gbuffer", str(tmp_path / "x.npz"))
     assert code == 2 and "one G-buffer per eye" in err
-    for command in (["simulate", str(seq), "--participant", "P1", "--out-dir", str(tmp_path / "d")],
-                    ["preview", str(seq), "--out", str(tmp_path / "p")]):  # fmt: skip
-        code, _, err = run(*command)
-        assert code == 2 and "not available yet" in err
+    code, _, err = run(
+        "simulate", str(seq), "--participant", "P1", "--out-dir", str(tmp_path / "d")
+    )
+    assert code == 2 and "not available yet" in err
     # nothing written (the session's lock, taken before the experiment is read, is gone)
     assert list((tmp_path / "d").iterdir()) == []
-    assert not (tmp_path / "p").exists()
 
 
 def test_probes_table_gains_each_eyes_image_and_the_disparities(tmp_path) -> None:
@@ -544,3 +543,46 @@ def test_validation_refuses_a_probe_one_eye_cannot_see_and_warns_of_strain(tmp_p
     code, out, err = run("validate", str(tmp_path / "near.yaml"))
     assert "warning: scene 'egg': horizontal disparities from" in out, (out, err)
     assert "beyond the 60 arcmin (one degree)" in out
+
+
+@pytest.mark.gl
+def test_preview_shows_each_eye_and_the_display_frame(tmp_path) -> None:
+    import csv
+
+    from PIL import Image
+
+    from tests.cli_run import run
+
+    path = _stereo_demo(tmp_path, "{mode: side_by_side}")
+    out = tmp_path / "preview"
+    code, text, err = run("preview", str(path), "--out", str(out))
+    assert code == 0 and "(each eye, and the display frame)" in text, err
+    with (out / "report.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["scene_id"], r["eye"]) for r in rows] == [
+        ("egg", "left"),
+        ("egg", "right"),
+        ("saddle", "left"),
+        ("saddle", "right"),
+    ]
+    assert all(float(r["normal_err_max_deg"]) <= 0.01 for r in rows)  # fp32's bound, per eye
+    frame = np.asarray(Image.open(out / "egg.png").convert("L"))
+    assert frame.shape == (1080, 1920)
+    assert np.asarray(Image.open(out / "egg_left.png")).shape == (1080, 960, 3)  # marked probes
+    # the frame's halves are the eyes' images as `render --eye` draws them
+    for eye, half in (("left", frame[:, :960]), ("right", frame[:, 960:])):
+        png = tmp_path / f"{eye}.png"
+        code, _, err = run("render", str(path), "--scene", "egg", "--eye", eye, "--backend", "glsl",
+                           "--png", str(png))  # fmt: skip
+        assert code == 0, err
+        np.testing.assert_array_equal(half, np.asarray(Image.open(png)))
+    # one eye at a time: the eyes' images and no display frame
+    seq = _stereo_demo(tmp_path, "{mode: frame_sequential}", "seq.yaml")
+    code, _, err = run("preview", str(seq), "--out", str(tmp_path / "seq"))
+    assert code == 0, err
+    names = {p.name for p in (tmp_path / "seq").iterdir()}
+    assert {
+        "egg_left.png",
+        "egg_right.png",
+        "contact_sheet.png",
+    } <= names and "egg.png" not in names

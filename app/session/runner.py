@@ -119,7 +119,7 @@ def plan_session(
         # an explicit refusal: drawing one eye, or both as one, would mislead the observer
         raise SessionSetupError(
             f"{source}: display.stereo ({exp.display.stereo.mode}): sessions in stereo are not "
-            "available yet; `quadprobe render --eye` and `quadprobe probes` give each eye's "
+            "available yet; `quadprobe preview`, `render --eye` and `probes` give each eye's "
             "view and the probes' disparities"
         )
     if not resolved:
