@@ -10,6 +10,7 @@ import contextlib
 import io
 import json
 import math
+import os
 import statistics
 import sys
 import time
@@ -841,3 +842,10 @@ def main(
     except KeyboardInterrupt:
         print("quadprobe: interrupted", file=stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of our output went away (`quadprobe validate x.yaml | head`): say nothing
+        # more, and keep the interpreter's final flush from raising again
+        if stdout is sys.stdout:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports a process that a closed pipe stopped

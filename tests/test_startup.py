@@ -46,3 +46,17 @@ def test_validate_imports_no_plotting_table_or_gl_library() -> None:
     loaded = {m.split(".")[0] for m in _modules_after("validate", str(DEMO))}
     assert {"numpy", "pydantic", "yaml"} <= loaded  # what validation uses
     assert not loaded & {"matplotlib", "pandas", "colour", "moderngl", "pyglet"}
+
+
+def test_a_closed_pipe_ends_the_command_quietly() -> None:
+    """`quadprobe validate grid.yaml | head -1`: no traceback when the reader goes away."""
+    grid = DEMO.parent / "grid.yaml"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quadprobe", "validate", str(grid)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # the reader has gone before the first line
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    assert proc.wait(timeout=120) == 141 and err == ""
