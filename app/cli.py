@@ -421,6 +421,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
                 background_luminance=exp.display.background_luminance,
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
+                stereo=exp.display.stereo,
             )  # fmt: skip
         return HeadlessWindow(
             plan.exp.display.refresh_hz,
@@ -449,7 +450,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
                 background_luminance=exp.display.background_luminance,
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
-                windowed=args.windowed, screen=args.screen,
+                stereo=exp.display.stereo, windowed=args.windowed, screen=args.screen,
             )  # fmt: skip
         except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
             raise UsageError(

@@ -252,20 +252,31 @@ def write_reports(
 
 
 def stimulus_qa(exp: Experiment, renderer: GLRenderer) -> dict[str, dict[str, float | str | int]]:
-    """Return, per scene, the GLSL render time and its error against the float64 reference."""
+    """Return, per scene (per scene and eye, `egg/left`, on a stereo display), the GLSL render
+    time and its error against the float64 reference; each checked image goes in the render
+    cache, for the session window to show."""
     out: dict[str, dict[str, float | str | int]] = {}
     dither = exp.display.dither
+    st = exp.display.stereo
+    views: list[tuple[str, Scene, Camera]] = []
     for scene_id, scene in exp.scenes.items():
-        precision, bound = choose_precision(scene, exp.camera)
-        args = (scene, exp.camera, exp.encoding)
+        if st is None:
+            views.append((scene_id, scene, exp.camera))
+            continue
+        for eye in EYES:
+            view = eye_view(scene, exp.view_camera, eye, st.half_px)
+            views.append((f"{scene_id}/{eye}", view.scene, view.camera))
+    for label, scene, camera in views:
+        precision, bound = choose_precision(scene, camera)
+        args = (scene, camera, exp.encoding)
         renderer.image(*args, precision=precision, dither=dither)  # compile and warm up
         frame = renderer.image(*args, precision=precision, dither=dither)
         # the session window shows this very image (the render cache hands it over)
-        key = RENDERS.image_key(scene, exp.camera, exp.encoding, precision, dither)
+        key = RENDERS.image_key(scene, camera, exp.encoding, precision, dither)
         RENDERS.put_image(key, frame.codes)
-        got = renderer.gbuffer(scene, exp.camera, precision=precision)
-        e = gbuffer_errors(got, RENDERS.reference(scene, exp.camera))
-        out[scene_id] = {
+        got = renderer.gbuffer(scene, camera, precision=precision)
+        e = gbuffer_errors(got, RENDERS.reference(scene, camera))
+        out[label] = {
             "precision": precision, "fp32_bound_deg": bound, "render_ms": frame.render_ms,
             "normal_err_max_deg": e.normal_max_deg, "normal_err_p99_deg": e.normal_p99_deg,
             "t_rel_err_max": e.t_rel_max, "hit_mismatch": e.hit_mismatch, "dither": dither,

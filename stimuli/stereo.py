@@ -118,11 +118,17 @@ class EyeView:
         return replace(g, derive=derive)
 
 
+def eye_camera(screen: Camera, eye: Eye, half_px: float) -> Camera:
+    """Return the monocular camera of an eye's view: its screen, seen from the eye (the optical
+    axis meets the screen at the cyclopean axis's point less the eye's x)."""
+    ox, oy = screen.eye_offset
+    return Camera(screen.width, screen.height, screen.z_p, (ox + eye_x(eye, half_px), oy))
+
+
 def eye_view(scene: Scene, screen: Camera, eye: Eye, half_px: float) -> EyeView:
     """Return an eye's view of a scene on its screen (see the module docstring)."""
     x = eye_x(eye, half_px)
-    ox, oy = screen.eye_offset
-    camera = Camera(screen.width, screen.height, screen.z_p, (ox + x, oy))
+    camera = eye_camera(screen, eye, half_px)
     shift = np.array([-x, 0.0, 0.0])
     surfaces = tuple(replace(s, quadric=translated(s.quadric, shift)) for s in scene.surfaces)
     return EyeView(eye, np.array([x, 0.0, 0.0]), camera, replace(scene, surfaces=surfaces))
@@ -131,8 +137,7 @@ def eye_view(scene: Scene, screen: Camera, eye: Eye, half_px: float) -> EyeView:
 def eye_image_xy(points: FloatArray, screen: Camera, eye: Eye, half_px: float) -> FloatArray:
     """Return where an eye sees cyclopean points (..., 3) on its screen (image x right, y down)."""
     x = eye_x(eye, half_px)
-    ox, oy = screen.eye_offset
-    camera = Camera(screen.width, screen.height, screen.z_p, (ox + x, oy))
+    camera = eye_camera(screen, eye, half_px)
     return camera.project(np.asarray(points, dtype=np.float64) - np.array([x, 0.0, 0.0]))
 
 
@@ -193,6 +198,12 @@ def disparity(point: FloatArray, screen: Camera, half_px: float) -> Disparity:
 
 #: Modes that show one eye per frame or per window: there is no single composed frame.
 ONE_EYE_AT_A_TIME = ("frame_sequential", "two_windows")
+#: Modes whose display frame `compose` builds from the two eyes' code images (what a session
+#: window draws so far; an anaglyph is built from luminance).
+CODE_MODES = (
+    "side_by_side", "side_by_side_crossed", "top_bottom", "interleaved_rows",
+    "interleaved_columns",
+)  # fmt: skip
 #: The channels (red, green, blue) that carry each eye's image, per kind of glasses.
 GLASSES: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {
     "red_cyan": ((0,), (1, 2)),

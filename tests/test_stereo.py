@@ -310,6 +310,10 @@ def _stereo_demo(tmp_path, stereo: str, name: str = "stereo.yaml"):
         text = text.replace("pixel: [960, 540]", "pixel: [480, 540]").replace(
             "pixel: [880, 460]", "pixel: [440, 500]"
         )
+    if "top_bottom" in stereo:  # pixel probes on the 540 px high eye screen
+        text = text.replace("pixel: [960, 540]", "pixel: [960, 270]").replace(
+            "pixel: [880, 460]", "pixel: [900, 230]"
+        )
     path = tmp_path / name
     path.write_text(text)
     return path
@@ -586,3 +590,119 @@ def test_preview_shows_each_eye_and_the_display_frame(tmp_path) -> None:
         "egg_right.png",
         "contact_sheet.png",
     } <= names and "egg.png" not in names
+
+
+# -- sessions --------------------------------------------------------------------------------
+
+
+def _stereo_window(exp):
+    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.stimuli.gl.context import headless_context
+
+    context = headless_context()
+    composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
+                             background_luminance=exp.display.background_luminance,
+                             probe_luminance=1.0, dither=False, stereo=exp.display.stereo)  # fmt: skip
+    return context, HeadlessWindow(60.0, composer=composer)
+
+
+def _frame(window, exp) -> np.ndarray:
+    w, h = exp.camera.width, exp.camera.height
+    return np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize(
+    ("mode", "first"),
+    [("side_by_side", "left"), ("side_by_side_crossed", "left"), ("top_bottom", "right"),
+     ("interleaved_rows", "left"), ("interleaved_columns", "right")],
+)  # fmt: skip
+def test_the_session_window_composes_the_eyes_as_compose_does(
+    tmp_path, mode: str, first: str
+) -> None:
+    """The GL compositor of the session window against `compose` (tested above pixel for
+    pixel), from each eye's image as the GLSL kernel draws it."""
+    from quadprobe.config import build_experiment
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.stimuli.cache import RENDERS
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+    from quadprobe.stimuli.stereo import compose
+
+    extra = "" if "side_by_side" in mode else f", first: {first}"
+    exp, _ = build_experiment(_stereo_demo(tmp_path, f"{{mode: {mode}{extra}}}"))
+    st = exp.display.stereo
+    RENDERS.clear()  # the window renders each eye itself here (no QA ran)
+    context, window = _stereo_window(exp)
+    try:
+        window.prepare("egg")
+        window.draw(FrameSpec(scene_id="egg", phase="stimulus"))
+        got = _frame(window, exp)
+        eyes = []
+        for eye in EYES:
+            view = eye_view(exp.scenes["egg"], exp.view_camera, eye, st.half_px)
+            precision, _ = choose_precision(view.scene, view.camera)
+            eyes.append(GLRenderer(context.ctx).image(view.scene, view.camera, exp.encoding,
+                                                      precision=precision).codes)  # fmt: skip
+        fill = int(exp.encoding.shader_code(np.array([0.05]))[0])
+        want = compose(eyes[0], eyes[1], mode, (1920, 1080), first=st.first, fill=fill)
+        np.testing.assert_array_equal(got, want)
+        assert window.stimulus_sources == {"egg/left": "rendered", "egg/right": "rendered"}
+    finally:
+        context.release()
+
+
+@pytest.mark.gl
+def test_the_probe_and_the_gauge_are_drawn_where_each_eye_sees_them(tmp_path) -> None:
+    from quadprobe.config import build_experiment
+    from quadprobe.session.gauge import GaugeSetting
+    from quadprobe.session.machine import FrameSpec
+
+    exp, resolved = build_experiment(_stereo_demo(tmp_path, "{mode: side_by_side}"))
+    st = exp.display.stereo
+    probe = next(r for r in resolved if r.spec.id == "centre")
+    point = tuple(float(v) for v in probe.point.point)
+    d = disparity(probe.point.point, exp.view_camera, st.half_px)
+    context, window = _stereo_window(exp)
+    try:
+        window.prepare("egg")
+        window.draw(FrameSpec(scene_id="egg", phase="stimulus", probe_point=point,
+                              probe_xy=probe.point.image_xy, probe_radius_px=4))  # fmt: skip
+        frame = _frame(window, exp)
+        (lx, ly), (rx, ry) = d.left_xy, d.right_xy
+        assert frame[int(ly), int(lx)] == 255 and frame[int(ry), int(rx) + 960] == 255
+        assert abs((rx - lx) - d.x_px) < 1e-9 and d.x_px > 10  # the dots sit 15 px apart in depth
+        window.draw(FrameSpec(scene_id="egg", phase="gauge", probe_point=point, gauge_radius_px=30,
+                              gauge_setting=GaugeSetting(0.0, 0.0),
+                              gauge_circle=np.zeros((64, 2)), gauge_stick=np.zeros((2, 2))))  # fmt: skip
+        frame = _frame(window, exp)
+        for cx, cy in ((lx, ly), (rx + 960, ry)):  # a ring round each eye's image of the probe
+            ring = frame[int(cy) - 33 : int(cy) + 34, int(cx) - 33 : int(cx) + 34]
+            assert (ring == 255).sum() > 100
+    finally:
+        context.release()
+
+
+def test_a_stereo_session_is_simulated_and_recorded(tmp_path) -> None:
+    import json
+
+    from quadprobe.session.recording import read_session
+    from tests.cli_run import run
+
+    path = _stereo_demo(tmp_path, "{mode: interleaved_rows}")
+    code, _, err = run("simulate", str(path), "--participant", "S1", "--out-dir", str(tmp_path))
+    assert code == 0, err
+    rows = read_session(tmp_path / "sub-S1_ses-1_task-demo.csv")
+    assert len(rows) == 14 and max(r.angular_error_deg for r in rows) < 1e-6
+    entry = json.loads((tmp_path / "sub-S1_ses-1_task-demo.json").read_text())["starts"][-1]
+    assert set(entry["stimulus_qa"]["scenes"]) == {
+        "egg/left",
+        "egg/right",
+        "saddle/left",
+        "saddle/right",
+    }
+    assert set(entry["stimuli_shown"].values()) == {"checked image"}
+    for mode in ("anaglyph", "frame_sequential", "two_windows"):
+        code, _, err = run("simulate", str(_stereo_demo(tmp_path, f"{{mode: {mode}}}", "m.yaml")),
+                           "--participant", "S2", "--out-dir", str(tmp_path / "x"))  # fmt: skip
+        assert code == 2 and f"mode {mode}: sessions in this mode are not available yet" in err

@@ -197,3 +197,78 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
     assert any(v < 245 for v in samples if v != samples[0]) or any(v < 245 for v in samples), (
         samples
     )
+
+
+def test_a_side_by_side_stereo_session_on_a_real_window(xserver, tmp_path: Path) -> None:
+    """A mirror-stereoscope session: the probe blinks where each eye sees it, one in each half
+    of the window, and keys drive the trials to recorded rows."""
+    from quadprobe.stimuli.stereo import disparity
+
+    text = _three_trial_experiment(tmp_path).read_text()
+    text = text.replace("  background_luminance: 0.05\n",
+                        "  background_luminance: 0.05\n  stereo: {mode: side_by_side}\n")  # fmt: skip
+    text = text.replace("pixel: [960, 540]", "pixel: [480, 540]")
+    exp_path = tmp_path / "stereo.yaml"
+    exp_path.write_text(text)
+    exp, resolved = build_experiment(exp_path)
+    centre = next(r for r in resolved if r.spec.id == "centre")
+    d = disparity(centre.point.point, exp.view_camera, exp.display.stereo.half_px)
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quadprobe", "run", str(exp_path), "--participant", "X02",
+         "--windowed", "--out-dir", str(tmp_path / "data")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    data = tmp_path / "data"
+    csv_path = data / "sub-X02_ses-1_task-demo.csv"
+
+    def wait_for(condition, seconds: float = 30.0) -> None:
+        deadline = time.time() + seconds
+        while time.time() < deadline and not condition():
+            time.sleep(0.05)
+
+    try:
+        wait_for(lambda: (data / "sub-X02_ses-1_task-demo.json").exists(), 60.0)
+        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
+        _xdotool(xserver, "windowfocus", "--sync", win)
+        time.sleep(0.5)
+        origin = (
+            _xdotool(xserver, "getwindowgeometry", win).split("Position:")[1].split()[0].split(",")
+        )
+        ox, oy = int(origin[0]), int(origin[1])
+        spots = [(ox + int(d.left_xy[0]), oy + int(d.left_xy[1])),
+                 (ox + 960 + int(d.right_xy[0]), oy + int(d.right_xy[1]))]  # fmt: skip
+        _xdotool(xserver, "key", "space")  # instructions
+        seen: list[list[int]] = [[], []]
+        start = time.time()
+        while time.time() - start < 2.0:
+            for k, (x, y) in enumerate(spots):
+                grab = ImageGrab.grab(bbox=(x, y, x + 1, y + 1), xdisplay=xserver)
+                seen[k].append(grab.convert("L").getpixel((0, 0)))
+            time.sleep(0.01)
+        for k in range(3):
+            time.sleep(1.5 if k else 0.5)
+            _xdotool(xserver, "key", "Right")
+            time.sleep(0.3)
+            _xdotool(xserver, "key", "space")
+            wait_for(
+                lambda k=k: csv_path.exists() and csv_path.read_bytes().count(b"\n") - 1 >= k + 1
+            )
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # end screen
+        stdout, stderr = proc.communicate(timeout=60)
+        assert "session completed" in stdout
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-2000:]
+    from quadprobe.session.recording import read_session
+
+    rows = read_session(csv_path)
+    assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
+    assert_valid_session(csv_path)
+    # the probe (code 255) blinked at each eye's image of its point, 15 px apart in depth
+    assert d.x_px > 10
+    for k in range(2):
+        assert any(v >= 250 for v in seen[k]) and any(v < 245 for v in seen[k]), (k, seen[k])

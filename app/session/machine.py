@@ -78,6 +78,10 @@ class FrameSpec:
     phase: Literal["text", "blank", "stimulus", "gauge"] = "blank"
     probe_id: str | None = None
     gauge_setting: GaugeSetting | None = None
+    # the probe's point (cyclopean eye frame) and the gauge's size: a stereo window draws the
+    # probe and the gauge in each eye's view from them
+    probe_point: tuple[float, float, float] | None = None
+    gauge_radius_px: float = 0.0
 
 
 class SessionWindow(Protocol):
@@ -205,6 +209,7 @@ class Session:
         probe = self.probes[trial.probe_id]
         point = probe.point.point
         xy = probe.point.image_xy
+        where = (float(point[0]), float(point[1]), float(point[2]))
         self.window.prepare(trial.scene_id)  # before onset: the frames below only draw it
         dropped_before = self.dropped
         for _ in range(self._frames(cfg.blank_s)):
@@ -221,6 +226,7 @@ class Session:
                     probe_radius_px=cfg.probe.radius_px,
                     phase="stimulus",
                     probe_id=trial.probe_id,
+                    probe_point=where,
                 )
             )
             onset = t if onset is None else onset
@@ -239,6 +245,8 @@ class Session:
                     phase="gauge",
                     probe_id=trial.probe_id,
                     gauge_setting=setting,
+                    probe_point=where,
+                    gauge_radius_px=cfg.gauge.radius_px,
                 )
             )
             gauge_shown = t if gauge_shown is None else gauge_shown

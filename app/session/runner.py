@@ -51,6 +51,7 @@ from quadprobe.session.recording import (
 )
 from quadprobe.session.resume import StartState, prepare_start
 from quadprobe.session.schedule import ProbeRef, Trial, build_schedule, session_seed
+from quadprobe.stimuli.stereo import CODE_MODES
 
 
 class SessionSetupError(RuntimeError):
@@ -115,12 +116,13 @@ def plan_session(
     # translation, so a CRLF file hashes to its own sha256)
     text = read_experiment_text(source)
     exp, resolved = build_experiment_text(text, source=source, base_dir=source.parent)
-    if exp.display.stereo is not None:
+    st = exp.display.stereo
+    if st is not None and st.mode not in CODE_MODES:
         # an explicit refusal: drawing one eye, or both as one, would mislead the observer
         raise SessionSetupError(
-            f"{source}: display.stereo ({exp.display.stereo.mode}): sessions in stereo are not "
-            "available yet; `quadprobe preview`, `render --eye` and `probes` give each eye's "
-            "view and the probes' disparities"
+            f"{source}: display.stereo mode {st.mode}: sessions in this mode are not available "
+            f"yet (they are in {', '.join(CODE_MODES)}); `quadprobe preview`, "
+            "`render --eye` and `probes` give each eye's view and the probes' disparities"
         )
     if not resolved:
         raise SessionSetupError(

@@ -18,16 +18,26 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from quadprobe.session.gauge import normal_outline
 from quadprobe.session.machine import Event, FrameSpec
 from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.gl.precision import choose_precision
+from quadprobe.stimuli.gl.program import versioned
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.scene import Scene
+from quadprobe.stimuli.stereo import CODE_MODES, EYES, eye_camera, eye_view, eye_x
 
 if TYPE_CHECKING:
     import moderngl
+
+    from quadprobe.config.domain import StereoSpec
+
+
+#: The stereo modes a session window draws (`quadprobe.stimuli.stereo.CODE_MODES`: one display
+#: frame composed from both eyes' images), by their number in stimuli/shaders/stereo_compose.frag.
+SESSION_STEREO_MODES = {mode: k for k, mode in enumerate(CODE_MODES)}
 
 
 class FrameComposer:
@@ -35,6 +45,13 @@ class FrameComposer:
 
     A frame is the cached stimulus (one blit) with the probe dot or the gauge drawn over it, a
     text page, or the background; every grey level goes through the display's LUT.
+
+    With a stereo display (`stereo`, one of `SESSION_STEREO_MODES`) each eye has its own
+    stimulus, drawn on its screen from its own position; each frame is drawn once per eye, the
+    probe dot where that eye sees the probe's point and the gauge's disc and stick projected
+    from that eye (so both sit on the surface in depth), and a text page whole in each eye;
+    then `stimuli/shaders/stereo_compose.frag` composes the display frame from the two, pixel
+    for pixel as `quadprobe.stimuli.stereo.compose` does.
     """
 
     def __init__(
@@ -47,25 +64,65 @@ class FrameComposer:
         background_luminance: float,
         probe_luminance: float,
         dither: bool,
+        stereo: StereoSpec | None = None,
     ) -> None:
         from quadprobe.session.overlay import Overlay
 
         self.ctx = ctx
         self.renderer = GLRenderer(ctx)
         self.size = (camera.width, camera.height)
-        with ctx:  # current while its programs are built, whichever context was used last
-            self.overlay = Overlay(ctx, encoding, self.size)
         self.scenes, self.camera, self.encoding = scenes, camera, encoding
         self.background = background_luminance
         self.probe_luminance = probe_luminance
         self.dither = dither
+        self.stereo = stereo
         self.stimuli: dict[str, moderngl.Framebuffer] = {}
         self.render_ms: dict[str, float] = {}
-        #: per scene: "checked image" (the stimulus QA's image, uploaded) or "rendered" (here)
+        #: per scene (per scene and eye, `egg/left`): "checked image" (the stimulus QA's image,
+        #: uploaded) or "rendered" (here)
         self.source: dict[str, str] = {}
+        with ctx:  # current while its programs are built, whichever context was used last
+            self.overlay = Overlay(ctx, encoding, self.size)
+            if stereo is not None:
+                if stereo.mode not in SESSION_STEREO_MODES:
+                    raise ValueError(f"a session window cannot draw stereo mode {stereo.mode}")
+                screen = stereo.screen(camera)
+                self.eye_size = (screen.width, screen.height)
+                self.eye_cameras = [eye_camera(screen, eye, stereo.half_px) for eye in EYES]
+                self.eye_positions = [np.array([eye_x(e, stereo.half_px), 0.0, 0.0]) for e in EYES]
+                self.eye_overlays = [Overlay(ctx, encoding, self.eye_size) for _ in EYES]
+                self.eye_textures = [ctx.texture(self.eye_size, 4) for _ in EYES]
+                self.eye_fbos = [ctx.framebuffer(color_attachments=[t]) for t in self.eye_textures]
+                self.compose_prog = ctx.program(
+                    vertex_shader=versioned("fullscreen.vert"),
+                    fragment_shader=versioned("stereo_compose.frag"),
+                )
+                self.compose_vao = ctx.vertex_array(self.compose_prog, [])
+
+    def _stimulus(self, label: str, scene: Scene, camera: Camera) -> moderngl.Framebuffer:
+        """Return a framebuffer holding a view's stimulus: the QA's checked image when the
+        render cache has it (uploaded), otherwise rendered here with the same settings."""
+        precision, _ = choose_precision(scene, camera)
+        key = RENDERS.image_key(scene, camera, self.encoding, precision, self.dither)
+        codes = RENDERS.image(key)
+        size = (camera.width, camera.height)
+        if codes is not None and codes.shape == (size[1], size[0]):
+            rgba = np.empty((*codes.shape, 4), dtype=np.uint8)
+            rgba[..., :3] = codes[::-1, :, None]  # GL rows run bottom-up
+            rgba[..., 3] = 255
+            texture = self.ctx.texture(size, 4, rgba.tobytes())
+            self.source[label] = "checked image"
+            return self.ctx.framebuffer(color_attachments=[texture])
+        fbo = self.ctx.simple_framebuffer(size, components=4)
+        frame = self.renderer.image(scene, camera, self.encoding, precision=precision,
+                                    dither=self.dither, fbo=fbo)  # fmt: skip
+        RENDERS.put_image(key, frame.codes)
+        self.render_ms[label] = frame.render_ms
+        self.source[label] = "rendered"
+        return fbo
 
     def prepare(self, scene_id: str) -> None:
-        """Make a scene's stimulus ready off-screen, once.
+        """Make a scene's stimulus (each eye's, on a stereo display) ready off-screen, once.
 
         The image is the one the stimulus QA rendered and checked when it is in the process's
         render cache (the same scene, camera, encoding, precision and dithering): it is
@@ -73,33 +130,24 @@ class FrameComposer:
         is rendered here with the same settings (the precision `choose_precision` picks, the
         display's dithering).
         """
-        if scene_id in self.stimuli:
+        if scene_id in self.stimuli or f"{scene_id}/left" in self.stimuli:
             return
         scene = self.scenes[scene_id]
-        precision, _ = choose_precision(scene, self.camera)
-        key = RENDERS.image_key(scene, self.camera, self.encoding, precision, self.dither)
-        codes = RENDERS.image(key)
-        if codes is not None and codes.shape == (self.size[1], self.size[0]):
-            rgba = np.empty((*codes.shape, 4), dtype=np.uint8)
-            rgba[..., :3] = codes[::-1, :, None]  # GL rows run bottom-up
-            rgba[..., 3] = 255
-            texture = self.ctx.texture(self.size, 4, rgba.tobytes())
-            fbo = self.ctx.framebuffer(color_attachments=[texture])
-            self.source[scene_id] = "checked image"
-        else:
-            fbo = self.ctx.simple_framebuffer(self.size, components=4)
-            frame = self.renderer.image(
-                scene, self.camera, self.encoding, precision=precision, dither=self.dither,
-                fbo=fbo,
-            )  # fmt: skip
-            RENDERS.put_image(key, frame.codes)
-            self.render_ms[scene_id] = frame.render_ms
-            self.source[scene_id] = "rendered"
-        self.stimuli[scene_id] = fbo
+        if self.stereo is None:
+            self.stimuli[scene_id] = self._stimulus(scene_id, scene, self.camera)
+            return
+        screen = self.stereo.screen(self.camera)
+        for eye in EYES:
+            view = eye_view(scene, screen, eye, self.stereo.half_px)
+            label = f"{scene_id}/{eye}"
+            with self.ctx:  # a render leaves no context current: make ours current for each
+                self.stimuli[label] = self._stimulus(label, view.scene, view.camera)
 
     def compose(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
         """Draw one frame on the target framebuffer."""
-        if frame.text is not None:
+        if self.stereo is not None:
+            self._compose_stereo(frame, target)
+        elif frame.text is not None:
             target.use()
             self.overlay.text(frame.text, self.background)
         elif frame.scene_id is not None:
@@ -113,6 +161,45 @@ class FrameComposer:
             target.use()
             c = self.overlay.code(self.background)
             target.clear(c, c, c, 1.0)
+
+    def _compose_stereo(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
+        import moderngl
+
+        assert self.stereo is not None
+        point = None if frame.probe_point is None else np.asarray(frame.probe_point)
+        for k, eye in enumerate(EYES):
+            fbo, overlay = self.eye_fbos[k], self.eye_overlays[k]
+            camera, position = self.eye_cameras[k], self.eye_positions[k]
+            if frame.text is not None:
+                fbo.use()
+                overlay.text(frame.text, self.background)
+            elif frame.scene_id is not None:
+                self.ctx.copy_framebuffer(fbo, self.stimuli[f"{frame.scene_id}/{eye}"])
+                fbo.use()
+                if frame.probe_xy is not None and point is not None:
+                    x, y = camera.project(point - position)
+                    overlay.probe((float(x), float(y)), frame.probe_radius_px,
+                                  self.probe_luminance)  # fmt: skip
+                if frame.gauge_setting is not None and point is not None:
+                    n = frame.gauge_setting.normal(point)  # the same disc for both eyes
+                    circle, stick = normal_outline(n, point - position, camera,
+                                                   frame.gauge_radius_px)  # fmt: skip
+                    overlay.gauge(circle, stick)
+            else:
+                fbo.use()
+                c = overlay.code(self.background)
+                fbo.clear(c, c, c, 1.0)
+        target.use()
+        prog = self.compose_prog
+        for k, name in enumerate(("u_left", "u_right")):
+            self.eye_textures[k].use(location=k)
+            prog[name].value = k  # type: ignore[union-attr]
+        prog["u_mode"].value = SESSION_STEREO_MODES[self.stereo.mode]  # type: ignore[union-attr]
+        prog["u_first"].value = 0 if self.stereo.first == "left" else 1  # type: ignore[union-attr]
+        prog["u_display"].value = self.size  # type: ignore[union-attr]
+        prog["u_eye"].value = self.eye_size  # type: ignore[union-attr]
+        prog["u_fill"].value = self.overlay.code(self.background)  # type: ignore[union-attr]
+        self.compose_vao.render(moderngl.TRIANGLES, vertices=3)
 
 
 def _content(frame: FrameSpec) -> tuple[object, ...]:
@@ -231,6 +318,7 @@ class PygletWindow:
         background_luminance: float,
         probe_luminance: float,
         dither: bool,
+        stereo: StereoSpec | None = None,
         windowed: bool = False,
         screen: int = 0,
         measure_frames: int = 60,
@@ -273,7 +361,7 @@ class PygletWindow:
         self.composer = FrameComposer(
             self.ctx, scenes=scenes, camera=camera, encoding=encoding,
             background_luminance=background_luminance, probe_luminance=probe_luminance,
-            dither=dither,
+            dither=dither, stereo=stereo,
         )  # fmt: skip
         self._queue: list[Event] = []
         self._install_handlers()
