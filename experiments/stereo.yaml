@@ -2,8 +2,8 @@
 # left eye): a random-dot saddle lit evenly, so that only disparity shows its shape (a
 # random-dot stereogram), and a shaded egg with both shading and disparity, each probed on a
 # hex grid. `quadprobe render experiments/stereo.yaml --scene saddle --png frame.png` draws the
-# display frame, `--eye left` one eye; `quadprobe probes` lists each probe's disparities.
-# Sessions in stereo are not available yet.
+# display frame, `--eye left` one eye; `quadprobe probes` lists each probe's disparities;
+# `quadprobe run` and `simulate` run sessions with the probe and gauge drawn in depth.
 schema_version: 1
 name: stereo
 seed: 20261215
