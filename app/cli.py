@@ -560,7 +560,7 @@ def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 #: The studies of `quadprobe bench`, in the order `--study all` runs them.
-STUDIES = ("accuracy", "reference", "session", "validation", "startup")
+STUDIES = ("accuracy", "reference", "session", "validation", "startup", "stereo")
 
 
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -611,6 +611,10 @@ def _run_study(
         from quadprobe.benchmarks import startup
 
         return startup.run(out_dir, repeat=3 if args.quick else 5)
+    if study == "stereo":
+        from quadprobe.benchmarks import stereo
+
+        return stereo.run(out_dir, frames=40 if args.quick else 200)
     from quadprobe.benchmarks import validation
 
     return validation.run(out_dir, quick=args.quick)
@@ -798,8 +802,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="accuracy",
         help="accuracy: every method's error and time (default); reference: the NumPy "
         "renderer's cost; session: frame, preparation and memory costs; validation: "
-        "validation at the input limits; startup: command start-up against importing NumPy; "
-        "all: each in turn",
+        "validation at the input limits; startup: command start-up against importing NumPy "
+        "and POV-Ray; stereo: each stereo mode's frame against the monocular one; all: each "
+        "in turn",
     )
     p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
     p.add_argument("--repeat", type=_bounded(1, 10_000), default=20, metavar="N",

@@ -162,7 +162,7 @@ def test_bench_cli_rejects_bad_arguments(tmp_path: Path) -> None:
 @pytest.mark.gl
 def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     """reference, session and validation (quick variants) as `quadprobe bench --study`."""
-    for study in ("reference", "session", "validation", "startup"):
+    for study in ("reference", "session", "validation", "startup", "stereo"):
         code, out, err = run("bench", "--study", study, "--quick", "--out", str(tmp_path))
         assert code == 0, err
         assert (tmp_path / f"{study}.md").read_text() == out.rstrip("\n") + "\n"
@@ -178,6 +178,8 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     assert "| quadprobe --help |" in startup and "| quadprobe validate demo.yaml |" in startup
     assert "| quadprobe render demo.yaml --scene egg --backend glsl --png |" in startup
     assert "Time to the first trial" in startup and "| egg |" in startup and "| saddle |" in startup
+    stereo = (tmp_path / "stereo.md").read_text()
+    assert "| monocular |" in stereo and "| interleaved_columns |" in stereo
     if shutil.which("povray"):  # the comparison with POV-Ray, and its outline check
         assert "One-image render against POV-Ray:" in startup
         assert "differs from quadprobe's hit mask at 0 of" in startup
