@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import zlib
+from pathlib import Path
 
 import mpmath
 import numpy as np
@@ -706,3 +707,26 @@ def test_a_stereo_session_is_simulated_and_recorded(tmp_path) -> None:
         code, _, err = run("simulate", str(_stereo_demo(tmp_path, f"{{mode: {mode}}}", "m.yaml")),
                            "--participant", "S2", "--out-dir", str(tmp_path / "x"))  # fmt: skip
         assert code == 2 and f"mode {mode}: sessions in this mode are not available yet" in err
+
+
+def test_stereo_yaml_is_simulated_and_analysed_in_the_cyclopean_view(tmp_path) -> None:
+    """The analysis relates probes to the view they are given in (an eye's half screen here):
+    every grid probe takes part in the reconstruction, which exact settings make exact."""
+    from tests.cli_run import run
+
+    stereo = Path(__file__).resolve().parent.parent / "experiments" / "stereo.yaml"
+    code, _, err = run(
+        "simulate", str(stereo), "--participant", "SIM01", "--out-dir", str(tmp_path)
+    )
+    assert code == 0, err
+    code, out, err = run("analyze", str(tmp_path / "sub-SIM01_ses-1_task-stereo.csv"),
+                         "--out", str(tmp_path / "analysis"))  # fmt: skip
+    assert code == 0, err
+    assert "no reconstruction" not in out + err
+    import csv
+
+    with (tmp_path / "analysis" / "reconstruction.csv").open() as f:
+        recs = {r["scene_id"]: r for r in csv.DictReader(f)}
+    assert set(recs) == {"egg", "saddle"}
+    for r in recs.values():
+        assert int(r["n_probes"]) >= 20 and float(r["affine_r2"]) > 0.999

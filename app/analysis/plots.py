@@ -105,7 +105,7 @@ def plot_needles(
     resp = np.array(per[["response_normal_x", "response_normal_y", "response_normal_z"]].mean())
     resp = resp / np.linalg.norm(resp, axis=1, keepdims=True)
     picture = stimulus_image(exp, g)
-    cam = exp.camera
+    cam = exp.view_camera  # the view the probes are given in (an eye's screen in stereo)
     pad = 4 * radius_px
     x0, x1 = max(0.0, img[:, 0].min() - pad), min(cam.width, img[:, 0].max() + pad)
     y0, y1 = max(0.0, img[:, 1].min() - pad), min(cam.height, img[:, 1].max() + pad)

@@ -90,13 +90,13 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
         if exp is None or str(scene_id) not in exp.scenes:
             continue
         path = out / f"needles_{_safe(str(scene_id))}.png"
-        g_ref = RENDERS.reference(exp.scenes[str(scene_id)], exp.camera)
+        g_ref = RENDERS.reference(exp.scenes[str(scene_id)], exp.view_camera)
         plot_needles(trials[trials["config_sha256"] == sha], exp, str(scene_id), g_ref, path)
         written.append(path)
         keep = surface_mask_test(g_ref)
         for participant, gp in g.groupby("participant", sort=True):
             try:
-                rec = reconstruct(gp, exp.camera, keep)
+                rec = reconstruct(gp, exp.view_camera, keep)
             except AnalysisError as exc:  # e.g. a CSV written before true points were recorded
                 notes.append(f"{participant}, {scene_id}: no reconstruction: {exc}")
                 continue

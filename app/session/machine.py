@@ -236,7 +236,7 @@ class Session:
         gauge_shown = None
         response_time = None
         while response_time is None:
-            circle, stick = gauge_outline(setting, point, self.exp.camera, cfg.gauge.radius_px)
+            circle, stick = gauge_outline(setting, point, self.exp.view_camera, cfg.gauge.radius_px)
             t = self._flip(
                 FrameSpec(
                     scene_id=trial.scene_id,
