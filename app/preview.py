@@ -31,8 +31,10 @@ from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.scene import Scene
 from quadprobe.stimuli.stereo import (
     EYES,
+    GLASSES,
     ONE_EYE_AT_A_TIME,
     anaglyph,
+    channel_encodings,
     compose,
     eye_image_xy,
     eye_view,
@@ -276,6 +278,15 @@ def stimulus_qa(exp: Experiment, renderer: GLRenderer) -> dict[str, dict[str, fl
         RENDERS.put_image(key, frame.codes)
         got = renderer.gbuffer(scene, camera, precision=precision)
         e = gbuffer_errors(got, RENDERS.reference(scene, camera))
+        if st is not None and st.anaglyph is not None:  # each channel's image of this eye
+            a = st.anaglyph
+            eye_channels = GLASSES[a.glasses][0 if label.endswith("/left") else 1]
+            encodings = channel_encodings(a.gains, a.encodings)
+            for c in eye_channels:
+                image = renderer.image(scene, camera, encodings[c], precision=precision,
+                                       dither=dither)  # fmt: skip
+                key = RENDERS.image_key(scene, camera, encodings[c], precision, dither)
+                RENDERS.put_image(key, image.codes)
         out[label] = {
             "precision": precision, "fp32_bound_deg": bound, "render_ms": frame.render_ms,
             "normal_err_max_deg": e.normal_max_deg, "normal_err_p99_deg": e.normal_p99_deg,

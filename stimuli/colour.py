@@ -51,10 +51,13 @@ class DisplayEncoding:
     gamma: float = 2.2
     table_codes: FloatArray | None = None
     table_relative: FloatArray | None = None
+    #: the luminance is scaled by this before encoding (an anaglyph channel's gain)
+    gain: float = 1.0
 
     def encode(self, luminance: FloatArray) -> FloatArray:
-        """Return normalised code values in [0, 1] that show the given relative luminance."""
-        lum = np.clip(np.asarray(luminance, dtype=np.float64), 0.0, 1.0)
+        """Return normalised code values in [0, 1] that show the given relative luminance
+        (times `gain`)."""
+        lum = np.clip(np.asarray(luminance, dtype=np.float64) * self.gain, 0.0, 1.0)
         if self.eotf == "sRGB":
             import colour  # imported here: colour-science takes a second to import
 
@@ -77,7 +80,7 @@ class DisplayEncoding:
         table: tuple[bytes, ...] = ()
         if self.table_codes is not None and self.table_relative is not None:
             table = (self.table_codes.tobytes(), self.table_relative.tobytes())
-        return (self.eotf, self.gamma, *table)
+        return (self.eotf, self.gamma, self.gain, *table)
 
     def lut(self, size: int = LUT_SIZE) -> NDArray[np.float32]:
         """Return the 1D LUT of normalised code values at relative luminance u^4, u in [0, 1].
@@ -91,7 +94,7 @@ class DisplayEncoding:
         key = (*self.key(), size)
         table = _LUT_MEMO.get(key)
         if table is None:
-            packaged = packaged_lut(self.eotf) if size == LUT_SIZE else None
+            packaged = packaged_lut(self.eotf) if size == LUT_SIZE and self.gain == 1.0 else None
             table = packaged if packaged is not None else self.compute_lut(size)
             table.setflags(write=False)
             _LUT_MEMO[key] = table

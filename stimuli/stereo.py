@@ -198,12 +198,14 @@ def disparity(point: FloatArray, screen: Camera, half_px: float) -> Disparity:
 
 #: Modes that show one eye per frame or per window: there is no single composed frame.
 ONE_EYE_AT_A_TIME = ("frame_sequential", "two_windows")
-#: Modes whose display frame `compose` builds from the two eyes' code images (what a session
-#: window draws so far; an anaglyph is built from luminance).
+#: Modes whose display frame `compose` builds from the two eyes' code images (an anaglyph is
+#: built from luminance, `anaglyph`).
 CODE_MODES = (
     "side_by_side", "side_by_side_crossed", "top_bottom", "interleaved_rows",
     "interleaved_columns",
 )  # fmt: skip
+#: The modes a session window draws: one display frame a refresh.
+SESSION_MODES = (*CODE_MODES, "anaglyph")
 #: The channels (red, green, blue) that carry each eye's image, per kind of glasses.
 GLASSES: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {
     "red_cyan": ((0,), (1, 2)),
@@ -292,19 +294,28 @@ def anaglyph(
     The left eye's luminance, times the channel's gain, goes in the red channel; the right
     eye's in green and blue (red/cyan glasses), green (red/green) or blue (red/blue); a channel
     that carries neither eye is black. Each channel's luminance is encoded through that
-    channel's calibration (`encodings`: red, green, blue, each a `DisplayEncoding`), sampled as
-    the GLSL kernel samples its LUT (`DisplayEncoding.shader_code`).
+    channel's calibration (`encodings`: red, green, blue, each a `DisplayEncoding`) with the
+    gain built into its LUT (`channel_encodings`), sampled as the GLSL kernel samples it
+    (`DisplayEncoding.shader_code`): the session window draws the same codes.
     """
     if glasses not in GLASSES:
         raise ValueError(f"unknown glasses {glasses!r} (glasses: {', '.join(GLASSES)})")
     if left.shape != right.shape or left.ndim != 2:
         raise ValueError(f"eye images of shapes {left.shape} and {right.shape}: need equal H x W")
     out = np.zeros((*left.shape, 3), dtype=np.uint8)
+    channel = channel_encodings(gains, encodings)
     for eye_channels, lum in zip(GLASSES[glasses], (left, right), strict=True):
         for c in eye_channels:
-            scaled = np.asarray(lum, dtype=np.float64) * gains[c]
-            out[..., c] = encodings[c].shader_code(scaled.ravel()).reshape(lum.shape)
+            flat = np.asarray(lum, dtype=np.float64).ravel()
+            out[..., c] = channel[c].shader_code(flat).reshape(lum.shape)
     return out
+
+
+def channel_encodings(
+    gains: tuple[float, float, float], encodings: tuple[Any, Any, Any]
+) -> list[Any]:
+    """Return each anaglyph channel's encoding with its gain (red, green, blue)."""
+    return [replace(e, gain=float(g)) for e, g in zip(encodings, gains, strict=True)]
 
 
 # --------------------------------------------------------------------------------------------

@@ -141,3 +141,12 @@ def test_manifest_names_the_colour_science_version_that_computed_it() -> None:
     manifest = json.loads((folder / "manifest.json").read_text())
     assert set(manifest["tables"]) == set(PACKAGED_EOTFS)
     assert isinstance(manifest["colour_science"], str) and manifest["colour_science"]
+
+
+def test_a_gain_scales_the_luminance_before_encoding() -> None:
+    """An anaglyph channel's encoding: the code that shows gain x L, its own LUT."""
+    base, half = DisplayEncoding("sRGB"), DisplayEncoding("sRGB", gain=0.5)
+    np.testing.assert_array_equal(half.encode(LUM), base.encode(LUM * 0.5))
+    assert half.key() != base.key()
+    np.testing.assert_array_equal(half.lut(), half.compute_lut())  # computed, not the shipped table
+    assert half.lut()[-1] == np.float32(base.encode(np.array([0.5]))[0])

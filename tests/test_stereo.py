@@ -284,16 +284,17 @@ def test_anaglyph_puts_each_eye_in_its_channels_through_their_calibrations(glass
     enc = (DisplayEncoding("sRGB"), DisplayEncoding("gamma", gamma=2.4), DisplayEncoding("BT.1886"))
     out = anaglyph(left, right, glasses, gains, enc)
     channels = {"red_cyan": (1, 2), "red_green": (1,), "red_blue": (2,)}[glasses]
+    from dataclasses import replace as with_gain
+
     for y in range(5):
         for x in range(7):
-            red = enc[0].shader_code(np.array([left[y, x] * 0.9]))[0]
+            red = with_gain(enc[0], gain=0.9).shader_code(np.array([left[y, x]]))[0]
             assert out[y, x, 0] == red
+            # the gain is in the channel's LUT: within the LUT's 0.05 code of encoding gain x L
+            assert abs(red - enc[0].encode(np.array([left[y, x] * 0.9]))[0] * 255) < 0.55
             for c in (1, 2):
-                want = (
-                    enc[c].shader_code(np.array([right[y, x] * gains[c]]))[0]
-                    if c in channels
-                    else 0
-                )
+                g = with_gain(enc[c], gain=gains[c])
+                want = g.shader_code(np.array([right[y, x]]))[0] if c in channels else 0
                 assert out[y, x, c] == want
 
 
@@ -703,7 +704,12 @@ def test_a_stereo_session_is_simulated_and_recorded(tmp_path) -> None:
         "saddle/right",
     }
     assert set(entry["stimuli_shown"].values()) == {"checked image"}
-    for mode in ("anaglyph", "frame_sequential", "two_windows"):
+    code, _, err = run("simulate", str(_stereo_demo(tmp_path, "{mode: anaglyph}", "a.yaml")),
+                       "--participant", "S3", "--out-dir", str(tmp_path / "a"))  # fmt: skip
+    assert code == 0, err
+    shown = json.loads((tmp_path / "a" / "sub-S3_ses-1_task-demo.json").read_text())["starts"][-1]
+    assert shown["stimuli_shown"]["egg/right/green"] == "checked image"  # each channel's image
+    for mode in ("frame_sequential", "two_windows"):
         code, _, err = run("simulate", str(_stereo_demo(tmp_path, f"{{mode: {mode}}}", "m.yaml")),
                            "--participant", "S2", "--out-dir", str(tmp_path / "x"))  # fmt: skip
         assert code == 2 and f"mode {mode}: sessions in this mode are not available yet" in err
@@ -730,3 +736,37 @@ def test_stereo_yaml_is_simulated_and_analysed_in_the_cyclopean_view(tmp_path) -
     assert set(recs) == {"egg", "saddle"}
     for r in recs.values():
         assert int(r["n_probes"]) >= 20 and float(r["affine_r2"]) > 0.999
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("glasses", ["red_cyan", "red_blue"])
+def test_the_session_window_draws_the_anaglyph_as_anaglyph_does(tmp_path, glasses: str) -> None:
+    from quadprobe.config import build_experiment
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.stimuli.cache import RENDERS
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+    from quadprobe.stimuli.stereo import anaglyph
+
+    stereo = f"{{mode: anaglyph, anaglyph: {{glasses: {glasses}, gains: [0.9, 0.7, 0.8]}}}}"
+    exp, _ = build_experiment(_stereo_demo(tmp_path, stereo))
+    a = exp.display.stereo.anaglyph
+    RENDERS.clear()
+    context, window = _stereo_window(exp)
+    try:
+        window.prepare("egg")
+        window.draw(FrameSpec(scene_id="egg", phase="stimulus"))
+        with context.ctx:
+            raw = window._target.read(components=3)
+        got = np.frombuffer(raw, dtype=np.uint8).reshape(1080, 1920, 3)[::-1]
+        lums = []
+        for eye in EYES:
+            view = eye_view(exp.scenes["egg"], exp.view_camera, eye, exp.display.stereo.half_px)
+            precision, _ = choose_precision(view.scene, view.camera)
+            g = GLRenderer(context.ctx).gbuffer(view.scene, view.camera, precision=precision)
+            lums.append(g.full("luminance").astype(np.float64))
+        want = anaglyph(lums[0], lums[1], a.glasses, a.gains, a.encodings)
+        np.testing.assert_array_equal(got, want)
+        assert got[..., 0].max() > 0 and (got[..., 1].max() > 0) == (glasses == "red_cyan")
+    finally:
+        context.release()

@@ -51,7 +51,7 @@ from quadprobe.session.recording import (
 )
 from quadprobe.session.resume import StartState, prepare_start
 from quadprobe.session.schedule import ProbeRef, Trial, build_schedule, session_seed
-from quadprobe.stimuli.stereo import CODE_MODES
+from quadprobe.stimuli.stereo import SESSION_MODES
 
 
 class SessionSetupError(RuntimeError):
@@ -117,11 +117,11 @@ def plan_session(
     text = read_experiment_text(source)
     exp, resolved = build_experiment_text(text, source=source, base_dir=source.parent)
     st = exp.display.stereo
-    if st is not None and st.mode not in CODE_MODES:
+    if st is not None and st.mode not in SESSION_MODES:
         # an explicit refusal: drawing one eye, or both as one, would mislead the observer
         raise SessionSetupError(
             f"{source}: display.stereo mode {st.mode}: sessions in this mode are not available "
-            f"yet (they are in {', '.join(CODE_MODES)}); `quadprobe preview`, "
+            f"yet (they are in {', '.join(SESSION_MODES)}); `quadprobe preview`, "
             "`render --eye` and `probes` give each eye's view and the probes' disparities"
         )
     if not resolved:

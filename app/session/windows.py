@@ -27,7 +27,15 @@ from quadprobe.stimuli.gl.precision import choose_precision
 from quadprobe.stimuli.gl.program import versioned
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.scene import Scene
-from quadprobe.stimuli.stereo import CODE_MODES, EYES, eye_camera, eye_view, eye_x
+from quadprobe.stimuli.stereo import (
+    EYES,
+    GLASSES,
+    SESSION_MODES,
+    channel_encodings,
+    eye_camera,
+    eye_view,
+    eye_x,
+)
 
 if TYPE_CHECKING:
     import moderngl
@@ -37,7 +45,7 @@ if TYPE_CHECKING:
 
 #: The stereo modes a session window draws (`quadprobe.stimuli.stereo.CODE_MODES`: one display
 #: frame composed from both eyes' images), by their number in stimuli/shaders/stereo_compose.frag.
-SESSION_STEREO_MODES = {mode: k for k, mode in enumerate(CODE_MODES)}
+SESSION_STEREO_MODES = {mode: k for k, mode in enumerate(SESSION_MODES)}
 
 
 class FrameComposer:
@@ -90,8 +98,24 @@ class FrameComposer:
                 self.eye_size = (screen.width, screen.height)
                 self.eye_cameras = [eye_camera(screen, eye, stereo.half_px) for eye in EYES]
                 self.eye_positions = [np.array([eye_x(e, stereo.half_px), 0.0, 0.0]) for e in EYES]
-                self.eye_overlays = [Overlay(ctx, encoding, self.eye_size) for _ in EYES]
-                self.eye_textures = [ctx.texture(self.eye_size, 4) for _ in EYES]
+                # what each drawing unit shows: an eye, through an encoding; an anaglyph has one
+                # unit per channel (red, green, blue), each through that channel's gained
+                # encoding, carrying the eye its glasses give it (or nothing)
+                self.units: list[tuple[int, DisplayEncoding, str]] = []
+                if stereo.anaglyph is not None:
+                    a = stereo.anaglyph
+                    encs = channel_encodings(a.gains, a.encodings)
+                    for c, name in enumerate(("red", "green", "blue")):
+                        eye = 0 if c in GLASSES[a.glasses][0] else 1
+                        self.units.append((eye, encs[c], name))
+                    self.channels = tuple(
+                        int(c in GLASSES[a.glasses][0] + GLASSES[a.glasses][1]) for c in range(3)
+                    )
+                else:
+                    self.units = [(0, encoding, ""), (1, encoding, "")]
+                    self.channels = (1, 1, 1)
+                self.eye_overlays = [Overlay(ctx, enc, self.eye_size) for _, enc, _ in self.units]
+                self.eye_textures = [ctx.texture(self.eye_size, 4) for _ in self.units]
                 self.eye_fbos = [ctx.framebuffer(color_attachments=[t]) for t in self.eye_textures]
                 self.compose_prog = ctx.program(
                     vertex_shader=versioned("fullscreen.vert"),
@@ -99,11 +123,14 @@ class FrameComposer:
                 )
                 self.compose_vao = ctx.vertex_array(self.compose_prog, [])
 
-    def _stimulus(self, label: str, scene: Scene, camera: Camera) -> moderngl.Framebuffer:
+    def _stimulus(
+        self, label: str, scene: Scene, camera: Camera, encoding: DisplayEncoding | None = None
+    ) -> moderngl.Framebuffer:
         """Return a framebuffer holding a view's stimulus: the QA's checked image when the
         render cache has it (uploaded), otherwise rendered here with the same settings."""
+        encoding = self.encoding if encoding is None else encoding
         precision, _ = choose_precision(scene, camera)
-        key = RENDERS.image_key(scene, camera, self.encoding, precision, self.dither)
+        key = RENDERS.image_key(scene, camera, encoding, precision, self.dither)
         codes = RENDERS.image(key)
         size = (camera.width, camera.height)
         if codes is not None and codes.shape == (size[1], size[0]):
@@ -114,7 +141,7 @@ class FrameComposer:
             self.source[label] = "checked image"
             return self.ctx.framebuffer(color_attachments=[texture])
         fbo = self.ctx.simple_framebuffer(size, components=4)
-        frame = self.renderer.image(scene, camera, self.encoding, precision=precision,
+        frame = self.renderer.image(scene, camera, encoding, precision=precision,
                                     dither=self.dither, fbo=fbo)  # fmt: skip
         RENDERS.put_image(key, frame.codes)
         self.render_ms[label] = frame.render_ms
@@ -130,18 +157,22 @@ class FrameComposer:
         is rendered here with the same settings (the precision `choose_precision` picks, the
         display's dithering).
         """
-        if scene_id in self.stimuli or f"{scene_id}/left" in self.stimuli:
+        if scene_id in self.stimuli or self._prepared(scene_id):
             return
         scene = self.scenes[scene_id]
         if self.stereo is None:
             self.stimuli[scene_id] = self._stimulus(scene_id, scene, self.camera)
             return
         screen = self.stereo.screen(self.camera)
-        for eye in EYES:
+        for eye_index, encoding, channel in self.units:
+            eye = EYES[eye_index]
             view = eye_view(scene, screen, eye, self.stereo.half_px)
-            label = f"{scene_id}/{eye}"
+            label = f"{scene_id}/{eye}" + (f"/{channel}" if channel else "")
             with self.ctx:  # a render leaves no context current: make ours current for each
-                self.stimuli[label] = self._stimulus(label, view.scene, view.camera)
+                self.stimuli[label] = self._stimulus(label, view.scene, view.camera, encoding)
+
+    def _prepared(self, scene_id: str) -> bool:
+        return any(label.startswith(f"{scene_id}/") for label in self.stimuli)
 
     def compose(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
         """Draw one frame on the target framebuffer."""
@@ -167,14 +198,16 @@ class FrameComposer:
 
         assert self.stereo is not None
         point = None if frame.probe_point is None else np.asarray(frame.probe_point)
-        for k, eye in enumerate(EYES):
+        for k, (eye_index, _, channel) in enumerate(self.units):
+            eye = EYES[eye_index]
             fbo, overlay = self.eye_fbos[k], self.eye_overlays[k]
-            camera, position = self.eye_cameras[k], self.eye_positions[k]
+            camera, position = self.eye_cameras[eye_index], self.eye_positions[eye_index]
             if frame.text is not None:
                 fbo.use()
                 overlay.text(frame.text, self.background)
             elif frame.scene_id is not None:
-                self.ctx.copy_framebuffer(fbo, self.stimuli[f"{frame.scene_id}/{eye}"])
+                label = f"{frame.scene_id}/{eye}" + (f"/{channel}" if channel else "")
+                self.ctx.copy_framebuffer(fbo, self.stimuli[label])
                 fbo.use()
                 if frame.probe_xy is not None and point is not None:
                     x, y = camera.project(point - position)
@@ -191,9 +224,12 @@ class FrameComposer:
                 fbo.clear(c, c, c, 1.0)
         target.use()
         prog = self.compose_prog
-        for k, name in enumerate(("u_left", "u_right")):
+        for k, name in enumerate(("u_left", "u_right", "u_blue")[: len(self.units)]):
             self.eye_textures[k].use(location=k)
-            prog[name].value = k  # type: ignore[union-attr]
+            if name in prog:
+                prog[name].value = k  # type: ignore[union-attr]
+        if "u_channels" in prog:
+            prog["u_channels"].value = self.channels  # type: ignore[union-attr]
         prog["u_mode"].value = SESSION_STEREO_MODES[self.stereo.mode]  # type: ignore[union-attr]
         prog["u_first"].value = 0 if self.stereo.first == "left" else 1  # type: ignore[union-attr]
         prog["u_display"].value = self.size  # type: ignore[union-attr]

@@ -4,7 +4,10 @@
 
 uniform sampler2D u_left;
 uniform sampler2D u_right;
-uniform int u_mode;      // 0 side by side, 1 crossed, 2 top and bottom, 3 rows, 4 columns
+uniform sampler2D u_blue;  // an anaglyph's third channel image (u_left: red, u_right: green)
+uniform int u_mode;      // 0 side by side, 1 crossed, 2 top and bottom, 3 rows, 4 columns,
+                         // 5 anaglyph (each channel's own code image, or 0 where u_channels is 0)
+uniform ivec3 u_channels;
 uniform int u_first;     // 0: the left eye first (top half, row or column 0), 1: the right eye
 uniform ivec2 u_display; // the display's width and height, px
 uniform ivec2 u_eye;     // each eye image's width and height, px
@@ -17,6 +20,13 @@ float code_at(int eye, ivec2 xy_top_down) {
 }
 
 void main() {
+    if (u_mode == 5) {  // the images are display-sized and in GL's row order: no flip
+        ivec2 p = ivec2(gl_FragCoord.xy);
+        out_color = vec4(u_channels.r == 1 ? texelFetch(u_left, p, 0).r : 0.0,
+                         u_channels.g == 1 ? texelFetch(u_right, p, 0).r : 0.0,
+                         u_channels.b == 1 ? texelFetch(u_blue, p, 0).r : 0.0, 1.0);
+        return;
+    }
     int x = int(gl_FragCoord.x);
     int row = u_display.y - 1 - int(gl_FragCoord.y);  // counted from the top
     int a = u_first;      // the eye shown first
