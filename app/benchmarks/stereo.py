@@ -28,7 +28,7 @@ from quadprobe.stimuli.stereo import half_interocular_px
 
 def run(out: Path, *, frames: int = 200) -> str:
     """Time gauge frames in every session mode; write out/stereo.md and return its text."""
-    from quadprobe.config.domain import StereoSpec
+    from quadprobe.config.domain import AnaglyphSpec, StereoSpec
 
     exp, resolved = build_experiment(example_path("demo.yaml"))
     probe = next(r for r in resolved if r.spec.id == "A")
@@ -42,7 +42,13 @@ def run(out: Path, *, frames: int = 200) -> str:
     medians: dict[str | None, float] = {}
     try:
         for mode in modes:
-            stereo = None if mode is None else StereoSpec(mode, 6.3, half, "left")  # type: ignore[arg-type]
+            anaglyph = None
+            if mode == "anaglyph":
+                enc = exp.encoding
+                anaglyph = AnaglyphSpec("red_cyan", (1.0, 1.0, 1.0), (enc, enc, enc))
+            stereo = (
+                None if mode is None else StereoSpec(mode, 6.3, half, "left", anaglyph)  # type: ignore[arg-type]
+            )
             display = replace(exp.display, stereo=stereo)
             composer = FrameComposer(
                 ctx, scenes={"egg": exp.scenes["egg"]}, camera=exp.camera, encoding=exp.encoding,

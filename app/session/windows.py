@@ -94,6 +94,10 @@ class FrameComposer:
             if stereo is not None:
                 if stereo.mode not in SESSION_STEREO_MODES:
                     raise ValueError(f"a session window cannot draw stereo mode {stereo.mode}")
+                if (stereo.mode == "anaglyph") != (stereo.anaglyph is not None):
+                    raise ValueError(
+                        "an anaglyph needs its channels, and only an anaglyph has them"
+                    )
                 screen = stereo.screen(camera)
                 self.eye_size = (screen.width, screen.height)
                 self.eye_cameras = [eye_camera(screen, eye, stereo.half_px) for eye in EYES]
