@@ -82,7 +82,7 @@ def run(out: Path, *, frames: int = 200) -> str:
         f"Gauge frames at 1920 x 1080 (the demo's egg), median of {frames} after 30, on "
         f"{context.renderer} (through {context.backend}); CPU {cpu_model()}.",
         "", *markdown_table(["mode", "frame ms", "ratio to monocular"], rows, left_columns=1),
-    ])  # fmt: skip
+    ]).rstrip("\n")  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     (out / "stereo.md").write_text(text + "\n")
     return text
