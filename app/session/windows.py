@@ -43,8 +43,8 @@ if TYPE_CHECKING:
     from quadprobe.config.domain import StereoSpec
 
 
-#: The stereo modes a session window draws (`quadprobe.stimuli.stereo.CODE_MODES`: one display
-#: frame composed from both eyes' images), by their number in stimuli/shaders/stereo_compose.frag.
+#: The stereo modes a session window draws (`quadprobe.stimuli.stereo.SESSION_MODES`: one display
+#: frame a refresh, composed from the eyes' images), by their number in stereo_compose.frag.
 SESSION_STEREO_MODES = {mode: k for k, mode in enumerate(SESSION_MODES)}
 
 
@@ -59,7 +59,8 @@ class FrameComposer:
     probe dot where that eye sees the probe's point and the gauge's disc and stick projected
     from that eye (so both sit on the surface in depth), and a text page whole in each eye;
     then `stimuli/shaders/stereo_compose.frag` composes the display frame from the two, pixel
-    for pixel as `quadprobe.stimuli.stereo.compose` does.
+    for pixel as `quadprobe.stimuli.stereo.compose` does. An anaglyph is drawn once per colour
+    channel, through that channel's encoding, and composed as `anaglyph` does.
     """
 
     def __init__(
@@ -86,8 +87,8 @@ class FrameComposer:
         self.stereo = stereo
         self.stimuli: dict[str, moderngl.Framebuffer] = {}
         self.render_ms: dict[str, float] = {}
-        #: per scene (per scene and eye, `egg/left`): "checked image" (the stimulus QA's image,
-        #: uploaded) or "rendered" (here)
+        #: per scene (per scene and eye, `egg/left`, and channel, `egg/right/green`): "checked
+        #: image" (the stimulus QA's image, uploaded) or "rendered" (here)
         self.source: dict[str, str] = {}
         with ctx:  # current while its programs are built, whichever context was used last
             self.overlay = Overlay(ctx, encoding, self.size)
