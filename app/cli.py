@@ -192,7 +192,7 @@ def _composed_frame(
     anaglyph)."""
     import numpy as np
 
-    from quadprobe.stimuli.stereo import EYES, ONE_EYE_AT_A_TIME, anaglyph, compose, eye_view
+    from quadprobe.stimuli.stereo import EYES, ONE_EYE_AT_A_TIME, eye_view
 
     st = exp.display.stereo
     assert st is not None
@@ -218,13 +218,7 @@ def _composed_frame(
         else:
             assert codes is not None
             images.append(codes)
-    if st.anaglyph is not None:
-        a = st.anaglyph
-        frame = anaglyph(lums[0], lums[1], a.glasses, a.gains, a.encodings)
-    else:
-        fill = int(exp.encoding.shader_code(np.array([scene.background_luminance]))[0])
-        w, h = exp.camera.width, exp.camera.height
-        frame = compose(images[0], images[1], st.mode, (w, h), first=st.first, fill=fill)
+    frame = st.display_frame(exp.camera, exp.encoding, scene.background_luminance, images, lums)
     return times, frame, note, chosen
 
 

@@ -33,9 +33,7 @@ from quadprobe.stimuli.stereo import (
     EYES,
     GLASSES,
     ONE_EYE_AT_A_TIME,
-    anaglyph,
     channel_encodings,
-    compose,
     eye_image_xy,
     eye_view,
 )
@@ -211,13 +209,8 @@ def _stereo_frame(
     assert st is not None
     if st.mode in ONE_EYE_AT_A_TIME:
         return None
-    if st.anaglyph is not None:
-        a = st.anaglyph
-        return Image.fromarray(anaglyph(lums[0], lums[1], a.glasses, a.gains, a.encodings), "RGB")
-    fill = int(exp.encoding.shader_code(np.array([scene.background_luminance]))[0])
-    size = (exp.camera.width, exp.camera.height)
-    frame = compose(codes[0], codes[1], st.mode, size, first=st.first, fill=fill)
-    return Image.fromarray(frame, mode="L").convert("RGB")
+    frame = st.display_frame(exp.camera, exp.encoding, scene.background_luminance, codes, lums)
+    return Image.fromarray(frame, mode="RGB" if frame.ndim == 3 else "L").convert("RGB")
 
 
 def write_reports(

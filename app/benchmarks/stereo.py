@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import statistics
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from quadprobe.benchmarks.machine import cpu_model
@@ -49,10 +48,9 @@ def run(out: Path, *, frames: int = 200) -> str:
             stereo = (
                 None if mode is None else StereoSpec(mode, 6.3, half, "left", anaglyph)  # type: ignore[arg-type]
             )
-            display = replace(exp.display, stereo=stereo)
             composer = FrameComposer(
                 ctx, scenes={"egg": exp.scenes["egg"]}, camera=exp.camera, encoding=exp.encoding,
-                background_luminance=display.background_luminance, probe_luminance=1.0,
+                background_luminance=exp.display.background_luminance, probe_luminance=1.0,
                 dither=False, stereo=stereo,
             )  # fmt: skip
             with ctx:

@@ -6,13 +6,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
+from numpy.typing import NDArray
+
 from quadprobe.session.schedule import Order
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.probes import ProbePoint
 from quadprobe.stimuli.reference import SceneTracer
 from quadprobe.stimuli.scene import Scene
-from quadprobe.stimuli.stereo import Eye, StereoMode, eye_screen
+from quadprobe.stimuli.stereo import Eye, StereoMode, anaglyph, compose, eye_screen
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,29 @@ class StereoSpec:
     def screen(self, display: Camera) -> Camera:
         """Return the screen each eye's image is drawn on."""
         return eye_screen(display, self.mode)
+
+    def display_frame(
+        self,
+        display: Camera,
+        encoding: DisplayEncoding,
+        background_luminance: float,
+        codes: list[NDArray[np.uint8]],
+        luminance: list[NDArray[np.float64]],
+    ) -> NDArray[np.uint8]:
+        """Return the display frame of the two eyes' images (left, right): their code images
+        composed (H x W), or for an anaglyph their luminance images (H x W x 3).
+
+        Raises
+        ------
+        ValueError
+            For the modes that show one eye at a time (`ONE_EYE_AT_A_TIME`).
+        """
+        if self.anaglyph is not None:
+            a = self.anaglyph
+            return anaglyph(luminance[0], luminance[1], a.glasses, a.gains, a.encodings)
+        fill = int(encoding.shader_code(np.array([background_luminance]))[0])
+        size = (display.width, display.height)
+        return compose(codes[0], codes[1], self.mode, size, first=self.first, fill=fill)
 
 
 @dataclass(frozen=True)
