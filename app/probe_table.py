@@ -6,7 +6,11 @@ import csv
 from collections.abc import Sequence
 from typing import TextIO
 
+import numpy as np
+from numpy.typing import NDArray
+
 from quadprobe.config import Experiment, ResolvedProbe
+from quadprobe.session.recording import STEREO_COLUMNS
 from quadprobe.stimuli.stereo import disparity
 
 PROBE_COLUMNS = (
@@ -15,14 +19,19 @@ PROBE_COLUMNS = (
     "tilt_axis_deg", "surface",
 )  # fmt: skip
 
+__all__ = ["PROBE_COLUMNS", "STEREO_COLUMNS", "stereo_values", "write_probes_csv"]
 
-#: Added for a stereo display: each eye's image of the probe point on its screen, and the
-#: disparities (`quadprobe.stimuli.stereo`: right minus left; positive = uncrossed, behind
-#: the screen).
-STEREO_COLUMNS = (
-    "left_x_px", "left_y_px", "right_x_px", "right_y_px", "disparity_x_px", "disparity_y_px",
-    "disparity_x_arcmin", "disparity_y_arcmin",
-)  # fmt: skip
+
+def stereo_values(exp: Experiment, point: NDArray[np.float64]) -> dict[str, float]:
+    """Return `STEREO_COLUMNS` for a point of a stereo experiment: each eye's image of it on
+    that eye's screen and the disparities (`quadprobe.stimuli.stereo`: right minus left;
+    positive = uncrossed, behind the screen). The probes table and the trial CSV share it."""
+    stereo = exp.display.stereo
+    if stereo is None:
+        raise ValueError(f"experiment {exp.name!r} has no stereo display")
+    d = disparity(point, exp.view_camera, stereo.half_px)
+    values = (*d.left_xy, *d.right_xy, d.x_px, d.y_px, d.x_arcmin, d.y_arcmin)
+    return dict(zip(STEREO_COLUMNS, (float(v) for v in values), strict=True))
 
 
 def write_probes_csv(
@@ -45,7 +54,5 @@ def write_probes_csv(
             p.surface,
         ]  # fmt: skip
         if stereo is not None and exp is not None:
-            d = disparity(p.point, exp.view_camera, stereo.half_px)
-            row += [repr(v) for v in (*d.left_xy, *d.right_xy, d.x_px, d.y_px,
-                                      d.x_arcmin, d.y_arcmin)]  # fmt: skip
+            row += [repr(v) for v in stereo_values(exp, p.point).values()]
         w.writerow(row)

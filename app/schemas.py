@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from quadprobe.config import ExperimentModel
-from quadprobe.session.recording import TrialRecord
+from quadprobe.session.recording import STEREO, TrialRecord
 
 #: The schemas as installed (package data `quadprobe.data_schema`: data_schema/ of the source).
 SCHEMA_DIR = Path(str(resources.files("quadprobe.data_schema")))
@@ -33,6 +33,20 @@ def trial_schema() -> dict[str, Any]:
     return schema
 
 
+def stereo_trial_schema() -> dict[str, Any]:
+    """Return the JSON Schema of one row of a stereo session's CSV (`STEREO` layout), its
+    properties in column order (the stereo columns before `timestamp_utc`)."""
+    schema = STEREO.record.model_json_schema()
+    props = schema["properties"]
+    schema["properties"] = {c: props[c] for c in STEREO.columns}
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["description"] = (
+        "One row of a quadprobe stereo session CSV, columns in the order of 'properties'. "
+        + (schema.get("description") or "")
+    ).strip()
+    return schema
+
+
 def render(schema: dict[str, Any]) -> str:
     """Return the schema as the exact text stored in data_schema/."""
     # keys keep the models' order: a trial row's properties are its columns, in order
@@ -46,7 +60,10 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "experiment.schema.json").write_text(render(experiment_schema()), encoding="utf-8")
     (out / "trial.schema.json").write_text(render(trial_schema()), encoding="utf-8")
-    print(f"wrote {out / 'experiment.schema.json'} and {out / 'trial.schema.json'}")
+    (out / "trial-stereo.schema.json").write_text(
+        render(stereo_trial_schema()), encoding="utf-8"
+    )
+    print(f"wrote the experiment, trial and trial-stereo schemas into {out}")
     return 0
 
 

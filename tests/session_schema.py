@@ -1,4 +1,8 @@
-"""Checks that a session CSV written by a test follows data_schema/trial.schema.json."""
+"""Checks that a session CSV written by a test follows its schema in data_schema/.
+
+A monocular session's file follows trial.schema.json, a stereo session's
+trial-stereo.schema.json; the header says which (`quadprobe.session.recording.LAYOUTS`).
+"""
 
 from __future__ import annotations
 
@@ -9,14 +13,18 @@ from pathlib import Path
 import jsonschema
 
 from quadprobe.schemas import SCHEMA_DIR
-from quadprobe.session.recording import COLUMNS, read_session
+from quadprobe.session.recording import MONOCULAR, STEREO, read_on_disk
+
+SCHEMA_OF = {MONOCULAR.name: "trial.schema.json", STEREO.name: "trial-stereo.schema.json"}
 
 
-def assert_valid_session(path: Path) -> None:
+def assert_valid_session(path: Path, layout: str = MONOCULAR.name) -> None:
     """The header is the schema's columns in order, and every typed row validates."""
-    schema = json.loads((SCHEMA_DIR / "trial.schema.json").read_text())
+    schema = json.loads((SCHEMA_DIR / SCHEMA_OF[layout]).read_text())
     with path.open(newline="") as f:
         header = next(csv.reader(f))
-    assert tuple(header) == tuple(schema["properties"]) == COLUMNS
-    for record in read_session(path):
+    on_disk = read_on_disk(path)
+    assert on_disk.layout is not None and on_disk.layout.name == layout
+    assert tuple(header) == tuple(schema["properties"]) == on_disk.layout.columns
+    for _, record in on_disk.records:
         jsonschema.validate(record.model_dump(mode="json"), schema)

@@ -4,18 +4,24 @@ from __future__ import annotations
 
 import errno
 import json
+import os
 from pathlib import Path
 
 import jsonschema
 import pytest
 from pydantic import ValidationError
 
-from quadprobe.schemas import SCHEMA_DIR, render, trial_schema
+from quadprobe.schemas import SCHEMA_DIR, render, stereo_trial_schema, trial_schema
 from quadprobe.session.recording import (
     COLUMNS,
+    MONOCULAR,
+    STEREO,
+    STEREO_COLUMNS,
     RecordingError,
+    StereoTrialRecord,
     TrialRecord,
     TrialWriter,
+    format_row,
     read_on_disk,
     read_session,
     repair,
@@ -152,3 +158,85 @@ def test_sidecar_is_replaced_atomically(tmp_path: Path) -> None:
     write_sidecar(path, {"status": "finished", "trials": 3})
     assert json.loads(path.read_text()) == {"status": "finished", "trials": 3}
     assert not (tmp_path / "s.json.tmp").exists()
+
+
+# -- the stereo layout ---------------------------------------------------------------------
+
+
+def stereo_record(i: int, **kw) -> StereoTrialRecord:
+    eyes = dict(
+        left_x_px=950.25, left_y_px=540.5, right_x_px=971.75, right_y_px=540.5,
+        disparity_x_px=21.5, disparity_y_px=0.0, disparity_x_arcmin=12.125,
+        disparity_y_arcmin=-0.0625,
+    )  # fmt: skip
+    eyes.update(kw)
+    return StereoTrialRecord(**{**record(i).model_dump(), **eyes})
+
+
+def test_stereo_rows_round_trip_with_timestamp_last(tmp_path: Path) -> None:
+    path = tmp_path / "s.csv"
+    with TrialWriter(path, layout=STEREO) as w:
+        records = [stereo_record(i) for i in range(3)]
+        for r in records:
+            w.append(r)
+    header = path.read_text().splitlines()[0].split(",")
+    assert tuple(header) == STEREO.columns
+    # the monocular columns in their order, the stereo ones inserted before timestamp_utc
+    assert header[: len(COLUMNS) - 1] == list(COLUMNS[:-1]) and header[-1] == "timestamp_utc"
+    assert tuple(header[len(COLUMNS) - 1 : -1]) == STEREO_COLUMNS
+    on_disk = read_on_disk(path)
+    assert on_disk.layout is STEREO and [r for _, r in on_disk.records] == records
+    assert_valid_session(path, "stereo")
+    assert (SCHEMA_DIR / "trial-stereo.schema.json").read_text() == render(stereo_trial_schema())
+
+
+@pytest.mark.parametrize("layout", ["monocular", "stereo"])
+def test_a_last_row_cut_at_any_byte_is_never_taken_for_a_complete_one(
+    tmp_path: Path, layout: str
+) -> None:
+    """Every prefix of the last row (a write cut by a crash) is a torn tail, never a row."""
+    make, lay = (record, MONOCULAR) if layout == "monocular" else (stereo_record, STEREO)
+    path = tmp_path / "s.csv"
+    with TrialWriter(path, layout=lay) as w:
+        w.append(make(0))
+    whole = path.read_bytes()
+    last = format_row(make(1)).encode()
+    for cut in range(1, len(last) - 1):  # up to the row less its newline
+        path.write_bytes(whole + last[:cut])
+        on_disk = read_on_disk(path)
+        assert [r.trial_index for _, r in on_disk.records] == [0], cut
+        assert on_disk.tail == last[:cut] and on_disk.keep_bytes == len(whole)
+    path.write_bytes(whole + last[:-1])  # complete but for its newline: kept
+    on_disk = read_on_disk(path)
+    assert len(on_disk.records) == 2 and on_disk.newline_missing
+
+
+def test_a_header_cut_short_holds_no_trials_in_either_layout(tmp_path: Path) -> None:
+    path = tmp_path / "s.csv"
+    common = len(os.path.commonprefix([MONOCULAR.header, STEREO.header]))
+    for cut in (1, common, common + 3):
+        path.write_bytes(STEREO.header[:cut])
+        on_disk = read_on_disk(path)
+        assert not on_disk.has_trials and on_disk.keep_bytes == 0
+        with TrialWriter(path, layout=STEREO) as w:  # a failed start's file is replaced
+            w.append(stereo_record(0))
+        assert read_on_disk(path).layout is STEREO
+
+
+def test_layouts_are_never_mixed(tmp_path: Path) -> None:
+    mono, stereo = tmp_path / "m.csv", tmp_path / "s.csv"
+    with TrialWriter(mono) as w:
+        w.append(record(0))
+        with pytest.raises(RecordingError, match="a stereo trial record cannot go into"):
+            w.append(stereo_record(1))
+    with TrialWriter(stereo, layout=STEREO) as w:
+        with pytest.raises(RecordingError, match="a monocular trial record cannot go into"):
+            w.append(record(0))
+    before = mono.read_bytes()
+    with pytest.raises(RecordingError, match="is a monocular session file; this session writes"):
+        TrialWriter(mono, on_disk=read_on_disk(mono), layout=STEREO)
+    assert mono.read_bytes() == before
+    with pytest.raises(RecordingError, match=r"line 3 is not a valid trial row \(44 cells, not 36\)"):
+        # a stereo row under a monocular header is damage, not a torn write
+        mono.write_bytes(before + format_row(stereo_record(1)).encode() + before[-10:])
+        read_on_disk(mono)

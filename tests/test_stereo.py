@@ -715,6 +715,69 @@ def test_a_stereo_session_is_simulated_and_recorded(tmp_path) -> None:
         assert code == 2 and f"mode {mode}: sessions in this mode are not available yet" in err
 
 
+def test_a_stereo_sessions_rows_carry_each_eyes_image_and_resume_after_a_torn_write(
+    tmp_path,
+) -> None:
+    """The trial CSV of a stereo session has the stereo layout; each row's eye images are the
+    projections of its true point from each eye (float64, to 1e-6 px) and equal the probes
+    table's; a row cut inside the stereo columns is repaired on resume, and a row whose stereo
+    columns were edited is refused."""
+    import csv
+
+    from quadprobe.config import build_experiment
+    from quadprobe.session.recording import STEREO, read_on_disk
+    from tests.cli_run import run
+    from tests.session_schema import assert_valid_session
+
+    path = _stereo_demo(tmp_path, "{mode: side_by_side, interocular_cm: 6.5}")
+    exp, _ = build_experiment(path)
+    cam, e = exp.view_camera, exp.display.stereo.half_px
+    out = tmp_path / "out"
+    code, _, err = run("simulate", str(path), "--participant", "S1", "--out-dir", str(out))
+    assert code == 0, err
+    csv_path = out / "sub-S1_ses-1_task-demo.csv"
+    assert_valid_session(csv_path, "stereo")
+    rows = [r for _, r in read_on_disk(csv_path).records]
+    assert len(rows) == 14
+    code, _, err = run("probes", str(path), "--out", str(tmp_path / "probes.csv"))
+    assert code == 0, err
+    with (tmp_path / "probes.csv").open() as f:
+        table = {r["probe_id"]: r for r in csv.DictReader(f)}
+    cx, cy = cam.axis_px
+    for r in rows:
+        s = cam.z_p / r.true_point_z_px
+        for ex, (x, y) in ((-e, (r.left_x_px, r.left_y_px)), (e, (r.right_x_px, r.right_y_px))):
+            assert abs(cx + ex + s * (r.true_point_x_px - ex) - x) <= 1e-6
+            assert abs(cy - s * r.true_point_y_px - y) <= 1e-6
+        assert r.disparity_x_px == pytest.approx(r.right_x_px - r.left_x_px, abs=1e-9)
+        for c in ("left_x_px", "right_y_px", "disparity_x_px", "disparity_x_arcmin"):
+            assert getattr(r, c) == float(table[r.probe_id][c])
+    # a crash while trial 9 was written, cut inside its stereo columns
+    data = csv_path.read_bytes()
+    lines = data.splitlines(keepends=True)
+    keep = b"".join(lines[:10])
+    cut = lines[10][: lines[10].rfind(b",", 0, lines[10].rfind(b",")) - 3]
+    csv_path.write_bytes(keep + cut)
+    code, out_text, err = run("simulate", str(path), "--participant", "S1", "--out-dir",
+                              str(out), "--resume")  # fmt: skip
+    assert code == 0, err
+    assert "removed" in out_text + err
+    on_disk = read_on_disk(csv_path)
+    assert on_disk.layout is STEREO and len(on_disk.records) == 14
+    # an edited stereo column: refused by name, nothing changed
+    before = csv_path.read_bytes()
+    text = before.decode().splitlines(keepends=True)
+    cells = text[3].split(",")
+    i = STEREO.columns.index("disparity_x_px")
+    cells[i] = repr(float(cells[i]) + 0.5)
+    csv_path.write_text("".join(text[:3]) + ",".join(cells) + "".join(text[4:]))
+    edited = csv_path.read_bytes()
+    code, _, err = run("simulate", str(path), "--participant", "S1", "--out-dir", str(out),
+                       "--resume")  # fmt: skip
+    assert code == 2 and ":4: probe" in err and "disparity_x_px" in err, err
+    assert csv_path.read_bytes() == edited
+
+
 def test_stereo_yaml_is_simulated_and_analysed_in_the_cyclopean_view(tmp_path) -> None:
     """The analysis relates probes to the view they are given in (an eye's half screen here):
     every grid probe takes part in the reconstruction, which exact settings make exact."""

@@ -23,7 +23,8 @@ import numpy as np
 
 from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.session.gauge import GaugeSetting, gauge_outline
-from quadprobe.session.recording import TrialRecord, TrialWriter
+from quadprobe.probe_table import stereo_values
+from quadprobe.session.recording import StereoTrialRecord, TrialRecord, TrialWriter
 from quadprobe.session.schedule import Trial
 from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
 
@@ -295,7 +296,12 @@ class Session:
         def opt(v: float) -> float | None:
             return None if math.isnan(v) else float(v)
 
-        return TrialRecord(
+        extra: dict[str, float] = {}
+        record: type[TrialRecord] = TrialRecord
+        if self.exp.display.stereo is not None:
+            extra, record = stereo_values(self.exp, p.point), StereoTrialRecord
+        return record(
+            **extra,
             participant=self.participant,
             session=self.session,
             experiment=self.exp.name,

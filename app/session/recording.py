@@ -7,8 +7,11 @@ the last complete, valid row: a write cut by a crash); only that tail is removed
 saved beside the CSV first. A complete last row that lost only its newline is kept.
 
 The columns are the fields of `TrialRecord`, in order; `data_schema/trial.schema.json` is
-generated from it. Angles are degrees; a tilt is empty (null) where the slant is 0 and no tilt
-exists. Ids in the data follow `SAFE_ID`, so no cell can start a spreadsheet formula.
+generated from it. A stereo session's file has the layout `STEREO`: the same columns with each
+eye's image of the probe and its disparities (`STEREO_COLUMNS`) before `timestamp_utc`, which
+stays last so that a row cut anywhere cannot pass as complete
+(`data_schema/trial-stereo.schema.json`). A file's header says which layout it has. Angles are
+degrees; a tilt is empty (null) where the slant is 0 and no tilt exists. Ids in the data follow `SAFE_ID`, so no cell can start a spreadsheet formula.
 
 File names follow BIDS's entities: ``sub-<participant>_ses-<session>_task-<experiment>.csv``.
 A participant id has no ``_`` and a session is a number, so every (experiment, participant,
@@ -100,8 +103,52 @@ class TrialRecord(BaseModel):
     )
 
 
+class StereoTrialRecord(TrialRecord):
+    """One completed trial of a stereo session: `TrialRecord` and each eye's image of the probe.
+
+    Images are on each eye's screen (image pixels, x right, y down; `quadprobe.stimuli.stereo`);
+    disparities are right minus left: a positive horizontal one is uncrossed (behind the screen).
+    """
+
+    left_x_px: float = Field(description="the probe point's image on the left eye's screen")
+    left_y_px: float
+    right_x_px: float = Field(description="the probe point's image on the right eye's screen")
+    right_y_px: float
+    disparity_x_px: float = Field(description="horizontal disparity, right minus left (px)")
+    disparity_y_px: float = Field(description="vertical disparity, right minus left (px)")
+    disparity_x_arcmin: float = Field(description="horizontal disparity, relative to the screen")
+    disparity_y_arcmin: float = Field(description="vertical disparity (arcmin)")
+
+
+#: The columns a stereo session adds (the same names as the probes table's).
+STEREO_COLUMNS: tuple[str, ...] = tuple(
+    c for c in StereoTrialRecord.model_fields if c not in TrialRecord.model_fields
+)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The columns of a session file, and the record type of its rows."""
+
+    name: str
+    record: type[TrialRecord]
+    columns: tuple[str, ...]
+
+    @property
+    def header(self) -> bytes:
+        return (",".join(self.columns) + "\n").encode("ascii")
+
+
 COLUMNS: tuple[str, ...] = tuple(TrialRecord.model_fields)
 HEADER = (",".join(COLUMNS) + "\n").encode("ascii")
+MONOCULAR = Layout("monocular", TrialRecord, COLUMNS)
+STEREO = Layout("stereo", StereoTrialRecord, (*COLUMNS[:-1], *STEREO_COLUMNS, COLUMNS[-1]))
+LAYOUTS = (MONOCULAR, STEREO)
+
+
+def layout_of(record: TrialRecord) -> Layout:
+    """Return the layout a record is written in."""
+    return STEREO if isinstance(record, StereoTrialRecord) else MONOCULAR
 
 
 def utc_timestamp() -> str:
@@ -147,23 +194,25 @@ def _cell(value: object) -> str:
 
 
 def format_row(record: TrialRecord) -> str:
-    """Return one CSV line (with its newline) for a record."""
+    """Return one CSV line (with its newline) for a record, in its layout's column order."""
     buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow([_cell(getattr(record, c)) for c in COLUMNS])
+    columns = layout_of(record).columns
+    csv.writer(buf, lineterminator="\n").writerow([_cell(getattr(record, c)) for c in columns])
     return buf.getvalue()
 
 
-def parse_row(line: str) -> TrialRecord:
+def parse_row(line: str, layout: Layout = MONOCULAR) -> TrialRecord:
     """Return the record of one CSV line (without its newline), or raise ValueError saying why."""
     rows = list(csv.reader(io.StringIO(line)))
     if len(rows) != 1:
         raise ValueError("not one CSV row")
     row = rows[0]
-    if len(row) != len(COLUMNS):
-        raise ValueError(f"{len(row)} cells, not {len(COLUMNS)}")
-    data: dict[str, Any] = {c: (None if v == "" else v) for c, v in zip(COLUMNS, row, strict=True)}
+    columns = layout.columns
+    if len(row) != len(columns):
+        raise ValueError(f"{len(row)} cells, not {len(columns)}")
+    data: dict[str, Any] = {c: (None if v == "" else v) for c, v in zip(columns, row, strict=True)}
     try:
-        return TrialRecord.model_validate(data)
+        return layout.record.model_validate(data)
     except ValidationError as exc:
         e = exc.errors()[0]
         where = ".".join(str(p) for p in e["loc"])
@@ -186,6 +235,8 @@ class OnDisk:
         The line on which `tail` starts.
     newline_missing
         The last row is complete and valid but lacks its newline (it is kept; one is added).
+    layout
+        The file's columns, from its header (None: the header itself is incomplete).
     """
 
     records: list[tuple[int, TrialRecord]]
@@ -193,6 +244,7 @@ class OnDisk:
     tail: bytes
     tail_line: int
     newline_missing: bool
+    layout: Layout | None = MONOCULAR
 
     @property
     def has_trials(self) -> bool:
@@ -210,36 +262,38 @@ def read_on_disk(path: Path) -> OnDisk:
         data = path.read_bytes()
     except OSError as exc:
         raise RecordingError(f"cannot read {path}: {exc.strerror or exc}") from None
-    if data == HEADER:
-        return OnDisk([], len(data), b"", 2, newline_missing=False)
-    if len(data) < len(HEADER) and HEADER.startswith(data):  # cut while being created
-        return OnDisk([], 0, data, 1, newline_missing=False)
-    if not data.startswith(HEADER):
+    layout = next((lay for lay in LAYOUTS if data.startswith(lay.header)), None)
+    if layout is None:
+        if any(len(data) < len(lay.header) and lay.header.startswith(data) for lay in LAYOUTS):
+            # cut while being created
+            return OnDisk([], 0, data, 1, newline_missing=False, layout=None)
         raise RecordingError(
             f"{path}: line 1 is not the header of a quadprobe session file; nothing was changed"
         )
+    if data == layout.header:
+        return OnDisk([], len(data), b"", 2, newline_missing=False, layout=layout)
     records: list[tuple[int, TrialRecord]] = []
-    pos = len(HEADER)
+    pos = len(layout.header)
     line_no = 2
     while pos < len(data):
         end = data.find(b"\n", pos)
         last = end < 0
         chunk = data[pos:] if last else data[pos:end]
         try:
-            record = parse_row(chunk.decode("utf-8"))
+            record = parse_row(chunk.decode("utf-8"), layout)
         except (ValueError, UnicodeDecodeError) as exc:
             if last:  # a torn write: removed on resume, saved beside the file
-                return OnDisk(records, pos, data[pos:], line_no, newline_missing=False)
+                return OnDisk(records, pos, data[pos:], line_no, False, layout)
             raise RecordingError(
                 f"{path}: line {line_no} is not a valid trial row ({exc}); nothing was changed. "
                 "Restore the file from a backup, or start a new --session"
             ) from None
         records.append((line_no, record))
         if last:
-            return OnDisk(records, len(data), b"", line_no + 1, newline_missing=True)
+            return OnDisk(records, len(data), b"", line_no + 1, True, layout)
         pos = end + 1
         line_no += 1
-    return OnDisk(records, len(data), b"", line_no, newline_missing=False)
+    return OnDisk(records, len(data), b"", line_no, False, layout)
 
 
 def read_session(path: Path) -> list[TrialRecord]:
@@ -321,6 +375,9 @@ class TrialWriter:
         any other existing file is refused.
     on_disk
         Continue this file, as read by `read_on_disk` (repaired by `repair` before).
+    layout
+        The columns of a new file (a continued one keeps its own); every row appended must be
+        of this layout's record type.
     fsync
         Called with the file descriptor after each row (injected by tests).
     write
@@ -335,10 +392,20 @@ class TrialWriter:
         path: Path,
         *,
         on_disk: OnDisk | None = None,
+        layout: Layout = MONOCULAR,
         fsync: Callable[[int], None] = os.fsync,
         write: Callable[[int, bytes], None] = _write_all,
     ) -> None:
         self.path = path
+        if on_disk is not None:
+            if on_disk.layout is None:
+                raise RecordingError(f"{path}: its header is incomplete; nothing to continue")
+            if on_disk.layout is not layout:
+                raise RecordingError(
+                    f"{path} is a {on_disk.layout.name} session file; this session writes "
+                    f"{layout.name} rows. Nothing was changed; start a new --session"
+                )
+        self.layout = layout
         self._fsync = fsync
         self._write_bytes = write
         self.completed: list[CompletedTrial] = []
@@ -361,7 +428,7 @@ class TrialWriter:
             else:
                 self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
             self._size = 0
-            self._write(HEADER)
+            self._write(layout.header)
             _fsync_dir(path.parent)
         except OSError as exc:
             self.close()
@@ -381,6 +448,11 @@ class TrialWriter:
 
     def append(self, record: TrialRecord) -> None:
         """Write one trial and make it durable, or raise RecordingError saying what is safe."""
+        if layout_of(record) is not self.layout:
+            raise RecordingError(
+                f"a {layout_of(record).name} trial record cannot go into {self.path}, "
+                f"a {self.layout.name} session file"
+            )
         line = format_row(record).encode("utf-8")
         try:
             with _signals_deferred():

@@ -17,9 +17,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from quadprobe.config import ResolvedProbe
+from quadprobe.config import Experiment, ResolvedProbe
+from quadprobe.probe_table import stereo_values
 from quadprobe.session.identity import fingerprint_changes
 from quadprobe.session.recording import (
+    MONOCULAR,
+    STEREO,
+    Layout,
     OnDisk,
     RecordingError,
     TrialRecord,
@@ -56,7 +60,14 @@ def _listed(problems: Sequence[str]) -> list[str]:
     return shown
 
 
-def _truth_differs(record: TrialRecord, probe: ResolvedProbe) -> str | None:
+def session_layout(exp: Experiment) -> Layout:
+    """Return the columns of this experiment's session files: `STEREO` on a stereo display."""
+    return STEREO if exp.display.stereo is not None else MONOCULAR
+
+
+def _truth_differs(
+    record: TrialRecord, probe: ResolvedProbe, exp: Experiment | None = None
+) -> str | None:
     p = probe.point
     pairs = {
         "probe_x_px": (record.probe_x_px, p.image_xy[0]),
@@ -68,6 +79,8 @@ def _truth_differs(record: TrialRecord, probe: ResolvedProbe) -> str | None:
         "true_normal_y": (record.true_normal_y, float(p.normal[1])),
         "true_normal_z": (record.true_normal_z, float(p.normal[2])),
     }
+    if exp is not None and exp.display.stereo is not None:
+        pairs.update({c: (getattr(record, c), v) for c, v in stereo_values(exp, p.point).items()})
     for name, (have, now) in pairs.items():
         if not math.isclose(have, now, rel_tol=TRUTH_RTOL, abs_tol=TRUTH_RTOL):
             return f"{name} {have!r} on disk, {now!r} now"
@@ -84,8 +97,11 @@ def check_rows(
     session_sha256: str,
     trials: Sequence[Trial],
     probes: Sequence[ResolvedProbe],
+    exp: Experiment | None = None,
 ) -> list[str]:
-    """Return one line per row on disk that does not belong to this session (empty: all do)."""
+    """Return one line per row on disk that does not belong to this session (empty: all do).
+
+    With `exp`, a stereo experiment's rows are checked in their stereo columns too."""
     problems: list[str] = []
     by_probe = {r.spec.id: r for r in probes}
     first_line: dict[int, int] = {}
@@ -120,7 +136,7 @@ def check_rows(
                 f"on disk but {planned} in this session's schedule"
             )
             continue
-        diff = _truth_differs(r, by_probe[r.probe_id])
+        diff = _truth_differs(r, by_probe[r.probe_id], exp)
         if diff is not None:
             problems.append(f"{where}: probe {r.probe_id!r}: {diff}")
     return problems
@@ -139,10 +155,15 @@ def prepare_start(
     fingerprint: dict[str, Any],
     trials: Sequence[Trial],
     probes: Sequence[ResolvedProbe],
+    exp: Experiment | None = None,
 ) -> StartState:
-    """Return how the session starts, or raise RecordingError saying why it cannot."""
+    """Return how the session starts, or raise RecordingError saying why it cannot.
+
+    `exp` (the experiment as validated now) gives the file's layout and the stereo columns to
+    check; without it the session is monocular."""
     sidecar = read_sidecar(sidecar_path)
     on_disk = read_on_disk(csv_path) if csv_path.exists() else None
+    layout = session_layout(exp) if exp is not None else MONOCULAR
     if on_disk is None or not on_disk.has_trials:
         if resume and on_disk is None:
             raise RecordingError(f"{csv_path} does not exist: there is no session to resume")
@@ -158,6 +179,12 @@ def prepare_start(
             f"{csv_path} already exists: this participant and session have data "
             f"({len(on_disk.records)} trial(s)). Use --resume to continue it, or another "
             "--session number; nothing was changed."
+        )
+    if on_disk.layout is not layout:
+        raise RecordingError(
+            f"cannot resume {csv_path}: it is a {on_disk.layout.name if on_disk.layout else '?'} "
+            f"session file, and this experiment records {layout.name} sessions (its display "
+            "changed). Nothing was changed; restore the experiment file, or start a new --session."
         )
     notes: list[str] = []
     stored = sidecar or {}
@@ -199,7 +226,7 @@ def prepare_start(
             )
     problems = check_rows(
         csv_path, on_disk, experiment=experiment, participant=participant, session=session,
-        session_sha256=session_sha, trials=trials, probes=probes,
+        session_sha256=session_sha, trials=trials, probes=probes, exp=exp,
     )  # fmt: skip
     if problems:
         raise RecordingError(

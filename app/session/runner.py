@@ -49,7 +49,7 @@ from quadprobe.session.recording import (
     session_csv_path,
     write_sidecar,
 )
-from quadprobe.session.resume import StartState, prepare_start
+from quadprobe.session.resume import StartState, prepare_start, session_layout
 from quadprobe.session.schedule import ProbeRef, Trial, build_schedule, session_seed
 from quadprobe.stimuli.stereo import SESSION_MODES
 
@@ -149,18 +149,19 @@ def decide_start(plan: SessionPlan, *, resume: bool) -> StartState:
         csv_path=plan.csv_path, sidecar_path=plan.sidecar_path, resume=resume,
         experiment=plan.exp.name, participant=plan.participant, session=plan.session,
         config_sha256=plan.config_sha256, config_text=plan.config_text,
-        fingerprint=plan.fingerprint, trials=plan.trials, probes=plan.probes,
+        fingerprint=plan.fingerprint, trials=plan.trials, probes=plan.probes, exp=plan.exp,
     )  # fmt: skip
 
 
 def open_writer(plan: SessionPlan, state: StartState) -> tuple[TrialWriter, Repair | None]:
     """Create the session CSV, or repair and reopen the one being resumed."""
+    layout = session_layout(plan.exp)
     if state.kind == "start":
-        return TrialWriter(plan.csv_path), None
+        return TrialWriter(plan.csv_path, layout=layout), None
     assert state.on_disk is not None
     fixed = repair(plan.csv_path, state.on_disk)
     on_disk = read_on_disk(plan.csv_path) if fixed is not None else state.on_disk
-    return TrialWriter(plan.csv_path, on_disk=on_disk), fixed
+    return TrialWriter(plan.csv_path, on_disk=on_disk, layout=layout), fixed
 
 
 @dataclass(frozen=True)
