@@ -60,9 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "experiment.schema.json").write_text(render(experiment_schema()), encoding="utf-8")
     (out / "trial.schema.json").write_text(render(trial_schema()), encoding="utf-8")
-    (out / "trial-stereo.schema.json").write_text(
-        render(stereo_trial_schema()), encoding="utf-8"
-    )
+    (out / "trial-stereo.schema.json").write_text(render(stereo_trial_schema()), encoding="utf-8")
     print(f"wrote the experiment, trial and trial-stereo schemas into {out}")
     return 0
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import errno
 import json
-import os
 from pathlib import Path
 
 import jsonschema
@@ -213,7 +212,7 @@ def test_a_last_row_cut_at_any_byte_is_never_taken_for_a_complete_one(
 
 def test_a_header_cut_short_holds_no_trials_in_either_layout(tmp_path: Path) -> None:
     path = tmp_path / "s.csv"
-    common = len(os.path.commonprefix([MONOCULAR.header, STEREO.header]))
+    common = next(i for i, (a, b) in enumerate(zip(MONOCULAR.header, STEREO.header)) if a != b)
     for cut in (1, common, common + 3):
         path.write_bytes(STEREO.header[:cut])
         on_disk = read_on_disk(path)
@@ -229,14 +228,18 @@ def test_layouts_are_never_mixed(tmp_path: Path) -> None:
         w.append(record(0))
         with pytest.raises(RecordingError, match="a stereo trial record cannot go into"):
             w.append(stereo_record(1))
-    with TrialWriter(stereo, layout=STEREO) as w:
-        with pytest.raises(RecordingError, match="a monocular trial record cannot go into"):
-            w.append(record(0))
+    with (
+        TrialWriter(stereo, layout=STEREO) as w,
+        pytest.raises(RecordingError, match="a monocular trial record cannot go into"),
+    ):
+        w.append(record(0))
     before = mono.read_bytes()
     with pytest.raises(RecordingError, match="is a monocular session file; this session writes"):
         TrialWriter(mono, on_disk=read_on_disk(mono), layout=STEREO)
     assert mono.read_bytes() == before
-    with pytest.raises(RecordingError, match=r"line 3 is not a valid trial row \(44 cells, not 36\)"):
+    with pytest.raises(
+        RecordingError, match=r"line 3 is not a valid trial row \(44 cells, not 36\)"
+    ):
         # a stereo row under a monocular header is damage, not a torn write
         mono.write_bytes(before + format_row(stereo_record(1)).encode() + before[-10:])
         read_on_disk(mono)

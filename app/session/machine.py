@@ -22,8 +22,8 @@ from typing import Literal, Protocol
 import numpy as np
 
 from quadprobe.config import Experiment, ResolvedProbe
-from quadprobe.session.gauge import GaugeSetting, gauge_outline
 from quadprobe.probe_table import stereo_values
+from quadprobe.session.gauge import GaugeSetting, gauge_outline
 from quadprobe.session.recording import StereoTrialRecord, TrialRecord, TrialWriter
 from quadprobe.session.schedule import Trial
 from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view

@@ -11,7 +11,8 @@ generated from it. A stereo session's file has the layout `STEREO`: the same col
 eye's image of the probe and its disparities (`STEREO_COLUMNS`) before `timestamp_utc`, which
 stays last so that a row cut anywhere cannot pass as complete
 (`data_schema/trial-stereo.schema.json`). A file's header says which layout it has. Angles are
-degrees; a tilt is empty (null) where the slant is 0 and no tilt exists. Ids in the data follow `SAFE_ID`, so no cell can start a spreadsheet formula.
+degrees; a tilt is empty (null) where the slant is 0 and no tilt exists. Ids in the data follow
+`SAFE_ID`, so no cell can start a spreadsheet formula.
 
 File names follow BIDS's entities: ``sub-<participant>_ses-<session>_task-<experiment>.csv``.
 A participant id has no ``_`` and a session is a number, so every (experiment, participant,
