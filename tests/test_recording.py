@@ -212,7 +212,9 @@ def test_a_last_row_cut_at_any_byte_is_never_taken_for_a_complete_one(
 
 def test_a_header_cut_short_holds_no_trials_in_either_layout(tmp_path: Path) -> None:
     path = tmp_path / "s.csv"
-    common = next(i for i, (a, b) in enumerate(zip(MONOCULAR.header, STEREO.header, strict=False)) if a != b)
+    common = next(
+        i for i, (a, b) in enumerate(zip(MONOCULAR.header, STEREO.header, strict=False)) if a != b
+    )
     for cut in (1, common, common + 3):
         path.write_bytes(STEREO.header[:cut])
         on_disk = read_on_disk(path)
