@@ -445,6 +445,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 background_luminance=exp.display.background_luminance,
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
                 stereo=exp.display.stereo, windowed=args.windowed, screen=args.screen,
+                second_screen=args.second_screen,
             )  # fmt: skip
         except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
             raise UsageError(
@@ -725,6 +726,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--screen", type=_bounded(0, 63), default=0, metavar="K", help="full screen on screen K"
     )
+    p.add_argument(
+        "--second-screen", type=_bounded(0, 63), default=None, metavar="K",
+        help="two-window stereo: the other eye's window on screen K (default: --screen + 1)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("simulate", help="run a whole session headless with a simulated observer")

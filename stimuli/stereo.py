@@ -204,8 +204,12 @@ CODE_MODES = (
     "side_by_side", "side_by_side_crossed", "top_bottom", "interleaved_rows",
     "interleaved_columns",
 )  # fmt: skip
-#: The modes a session window draws: one display frame a refresh.
-SESSION_MODES = (*CODE_MODES, "anaglyph")
+#: The modes drawn as one composed display frame a refresh (stereo_compose.frag numbers them in
+#: this order).
+COMPOSED_MODES = (*CODE_MODES, "anaglyph")
+#: The modes a session runs in: every mode (composed frames; one eye per refresh, alternating,
+#: for shutter glasses; one eye per window on two screens).
+SESSION_MODES = (*COMPOSED_MODES, *ONE_EYE_AT_A_TIME)
 #: The channels (red, green, blue) that carry each eye's image, per kind of glasses.
 GLASSES: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {
     "red_cyan": ((0,), (1, 2)),

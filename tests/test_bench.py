@@ -180,6 +180,7 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     assert "Time to the first trial" in startup and "| egg |" in startup and "| saddle |" in startup
     stereo = (tmp_path / "stereo.md").read_text()
     assert "| monocular |" in stereo and "| interleaved_columns |" in stereo
+    assert "| frame_sequential |" in stereo and "| two_windows |" in stereo
     if shutil.which("povray"):  # the comparison with POV-Ray, and its outline check
         assert "One-image render against POV-Ray:" in startup
         assert "differs from quadprobe's hit mask at 0 of" in startup

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import json
+import os
 from pathlib import Path
 
 import jsonschema
@@ -245,3 +246,27 @@ def test_layouts_are_never_mixed(tmp_path: Path) -> None:
         # a stereo row under a monocular header is damage, not a torn write
         mono.write_bytes(before + format_row(stereo_record(1)).encode() + before[-10:])
         read_on_disk(mono)
+
+
+def test_a_frame_log_that_cannot_be_written_stops_with_the_disk_full_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import quadprobe.session.recording as recording
+
+    path = tmp_path / "s_frames.tsv"
+    log = recording.FrameLog(path, start=1)
+    log.add(0, 0, None, "text", "left", 0.0)
+    log.flush()
+    before = path.read_bytes()
+    assert before.splitlines()[1] == b"1\t0\t0\t\ttext\tleft\t0.0"
+
+    def half_then_full(fd: int, data: bytes) -> None:
+        os.write(fd, data[: len(data) // 2])
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(recording, "_write_all", half_then_full)
+    log.add(1, 1, 0, "blank", "right", 0.0166)
+    with pytest.raises(recording.DiskFullError, match=r"frame log.*completed trials are safe"):
+        log.flush()
+    log.close()
+    assert path.read_bytes() == before  # the half-written lines are cut back

@@ -403,12 +403,6 @@ def test_render_refuses_what_a_stereo_scene_cannot_give(tmp_path) -> None:
     assert code == 2 and "one eye at a time" in err and "--eye" in err
     code, _, err = run("render", str(seq), "--scene", "egg", "--gbuffer", str(tmp_path / "x.npz"))
     assert code == 2 and "one G-buffer per eye" in err
-    code, _, err = run(
-        "simulate", str(seq), "--participant", "P1", "--out-dir", str(tmp_path / "d")
-    )
-    assert code == 2 and "not available yet" in err
-    # nothing written (the session's lock, taken before the experiment is read, is gone)
-    assert list((tmp_path / "d").iterdir()) == []
 
 
 def test_probes_table_gains_each_eyes_image_and_the_disparities(tmp_path) -> None:
@@ -654,6 +648,78 @@ def test_the_session_window_composes_the_eyes_as_compose_does(
         context.release()
 
 
+def test_a_frame_sequential_display_shows_the_eye_of_each_refresh() -> None:
+    from quadprobe.session.windows import eye_of_refresh
+
+    assert [eye_of_refresh(n, "left") for n in range(4)] == ["left", "right", "left", "right"]
+    assert [eye_of_refresh(n, "right") for n in (0, 1, 7)] == ["right", "left", "left"]
+    with pytest.raises(ValueError, match="counted from 0"):
+        eye_of_refresh(-1, "left")
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize(("mode", "first"), [("frame_sequential", "left"),
+                                             ("frame_sequential", "right"),
+                                             ("two_windows", "right")])  # fmt: skip
+def test_one_eye_at_a_time_modes_show_each_eyes_own_image(tmp_path, mode: str, first: str) -> None:
+    """Frame-sequential: refresh n shows the eye `first` on even refreshes, the whole display
+    being that eye's image as the GLSL kernel draws it from that eye, and the probe where that
+    eye sees it. Two windows: each window shows its eye's image at every frame."""
+    from quadprobe.config import build_experiment
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.stimuli.cache import RENDERS
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+
+    exp, resolved = build_experiment(_stereo_demo(tmp_path, f"{{mode: {mode}, first: {first}}}"))
+    st = exp.display.stereo
+    RENDERS.clear()
+    want = {}
+    context, window = _stereo_window(exp)
+    try:
+        for eye in EYES:
+            view = eye_view(exp.scenes["egg"], exp.view_camera, eye, st.half_px)
+            assert (view.camera.width, view.camera.height) == (1920, 1080)  # the whole display
+            precision, _ = choose_precision(view.scene, view.camera)
+            want[eye] = GLRenderer(context.ctx).image(view.scene, view.camera, exp.encoding,
+                                                      precision=precision).codes  # fmt: skip
+        window.prepare("egg")
+        other = "left" if first == "right" else "right"
+        probe = next(r for r in resolved if r.spec.id == "centre")
+        point = tuple(float(v) for v in probe.point.point)
+        d = disparity(probe.point.point, exp.view_camera, st.half_px)
+        w, h = exp.camera.width, exp.camera.height
+        for n in range(4):
+            window.draw(FrameSpec(scene_id="egg", phase="stimulus"))
+            if mode == "frame_sequential":
+                eye = first if n % 2 == 0 else other
+                assert window.last_eye == eye and window.last_refresh == n
+                np.testing.assert_array_equal(_frame(window, exp), want[eye])
+            else:
+                assert window.last_eye is None
+                for eye in EYES:
+                    got = np.frombuffer(window.read(eye), dtype=np.uint8).reshape(h, w)[::-1]
+                    np.testing.assert_array_equal(got, want[eye])
+        # the probe dot at each eye's image of its point
+        for eye, (x, y) in (("left", d.left_xy), ("right", d.right_xy)):
+            while mode == "frame_sequential" and window.last_eye != eye:
+                window.draw(FrameSpec(scene_id="egg", phase="blank"))
+            window.draw(FrameSpec(scene_id="egg", phase="stimulus", probe_point=point,
+                                  probe_xy=probe.point.image_xy, probe_radius_px=4))  # fmt: skip
+            if mode == "frame_sequential":
+                window.draw(FrameSpec(scene_id="egg", phase="stimulus", probe_point=point,
+                                      probe_xy=probe.point.image_xy, probe_radius_px=4))  # fmt: skip
+                assert window.last_eye == eye
+                img = _frame(window, exp)
+            else:
+                img = np.frombuffer(window.read(eye), dtype=np.uint8).reshape(h, w)[::-1]
+            assert img[int(y), int(x)] == 255
+            ox = d.right_xy[0] if eye == "left" else d.left_xy[0]  # not where the other eye sees it
+            assert img[int(y), int(ox)] != 255
+    finally:
+        context.release()
+
+
 @pytest.mark.gl
 def test_the_probe_and_the_gauge_are_drawn_where_each_eye_sees_them(tmp_path) -> None:
     from quadprobe.config import build_experiment
@@ -709,10 +775,56 @@ def test_a_stereo_session_is_simulated_and_recorded(tmp_path) -> None:
     assert code == 0, err
     shown = json.loads((tmp_path / "a" / "sub-S3_ses-1_task-demo.json").read_text())["starts"][-1]
     assert shown["stimuli_shown"]["egg/right/green"] == "checked image"  # each channel's image
-    for mode in ("frame_sequential", "two_windows"):
-        code, _, err = run("simulate", str(_stereo_demo(tmp_path, f"{{mode: {mode}}}", "m.yaml")),
-                           "--participant", "S2", "--out-dir", str(tmp_path / "x"))  # fmt: skip
-        assert code == 2 and f"mode {mode}: sessions in this mode are not available yet" in err
+
+
+def test_a_frame_sequential_session_logs_the_eye_of_every_frame_and_resumes(tmp_path) -> None:
+    """Every frame of the session is in the frame log, the eyes alternating with the refresh;
+    each row's trial has its frames; a resume after a kill appends to the log (a torn last
+    line saved and removed first) as start 2."""
+    import csv
+    import json
+
+    from quadprobe.session.recording import FRAME_COLUMNS, read_session
+    from tests.cli_run import run
+
+    path = _stereo_demo(tmp_path, "{mode: frame_sequential, first: right}")
+    out = tmp_path / "out"
+    code, _, err = run("simulate", str(path), "--participant", "S1", "--out-dir", str(out))
+    assert code == 0, err
+    log = out / "sub-S1_ses-1_task-demo_frames.tsv"
+    with log.open() as f:
+        frames = list(csv.DictReader(f, delimiter="\t"))
+    assert tuple(frames[0]) == FRAME_COLUMNS
+    sidecar = json.loads((out / "sub-S1_ses-1_task-demo.json").read_text())
+    assert len(frames) == sidecar["starts"][-1]["frames"]
+    assert [int(r["frame"]) for r in frames] == list(range(len(frames)))
+    for r in frames:
+        assert r["eye"] == ("right" if int(r["refresh"]) % 2 == 0 else "left")
+    rows = read_session(out / "sub-S1_ses-1_task-demo.csv")
+    per_trial = {int(r["trial_index"]) for r in frames if r["trial_index"]}
+    assert per_trial == {r.trial_index for r in rows}
+    for r in rows:  # the stimulus frames of a trial begin at its recorded onset
+        onset = min(float(f["flip_s"]) for f in frames
+                    if f["trial_index"] == str(r.trial_index) and f["phase"] == "stimulus")  # fmt: skip
+        assert onset == r.stimulus_onset_s
+    # a kill: the last rows and a half-written frame line lost
+    csv_path = out / "sub-S1_ses-1_task-demo.csv"
+    lines = csv_path.read_bytes().splitlines(keepends=True)
+    csv_path.write_bytes(b"".join(lines[:6]))
+    log.write_bytes(log.read_bytes() + b"1\t99")
+    code, _, err = run("simulate", str(path), "--participant", "S1", "--out-dir", str(out),
+                       "--resume")  # fmt: skip
+    assert code == 0, err
+    torn = list(out.glob("sub-S1_ses-1_task-demo_frames.tsv.torn-*"))
+    assert len(torn) == 1 and torn[0].read_bytes() == b"1\t99"
+    with log.open() as f:
+        again = list(csv.DictReader(f, delimiter="\t"))
+    assert again[: len(frames)] == frames
+    assert {r["start"] for r in again[len(frames) :]} == {"2"}
+    assert (
+        len(again) - len(frames)
+        == json.loads((out / "sub-S1_ses-1_task-demo.json").read_text())["starts"][-1]["frames"]
+    )
 
 
 def test_a_stereo_sessions_rows_carry_each_eyes_image_and_resume_after_a_torn_write(

@@ -26,8 +26,7 @@ pytestmark = pytest.mark.gl
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@pytest.fixture(scope="module")
-def xserver():
+def _start_xvfb(size: str):
     """Start Xvfb on a free display number (the system package xvfb provides it)."""
     binary = shutil.which("Xvfb")
     assert binary, "Xvfb is not installed: apt-get install xvfb (make test installs it as root)"
@@ -35,13 +34,29 @@ def xserver():
         n for n in range(90, 140)
         if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists()
     )  # fmt: skip
-    proc = subprocess.Popen([binary, f":{number}", "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
+    proc = subprocess.Popen([binary, f":{number}", "-screen", "0", f"{size}x24", "-nolisten", "tcp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     for _ in range(200):
         if Path(f"/tmp/.X11-unix/X{number}").exists():
             break
         time.sleep(0.05)
-    yield f":{number}"
+    return proc, f":{number}"
+
+
+@pytest.fixture(scope="module")
+def xserver():
+    """An X server with one 1920 x 1080 screen."""
+    proc, display = _start_xvfb("1920x1080")
+    yield display
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def wide_xserver():
+    """An X server whose screen holds two 1920 x 1080 windows side by side."""
+    proc, display = _start_xvfb("3840x1080")
+    yield display
     proc.terminate()
     proc.wait(timeout=10)
 
@@ -267,8 +282,135 @@ def test_a_side_by_side_stereo_session_on_a_real_window(xserver, tmp_path: Path)
 
     rows = read_session(csv_path)
     assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
-    assert_valid_session(csv_path)
+    assert_valid_session(csv_path, "stereo")
     # the probe (code 255) blinked at each eye's image of its point, 15 px apart in depth
     assert d.x_px > 10
     for k in range(2):
+        assert any(v >= 250 for v in seen[k]) and any(v < 245 for v in seen[k]), (k, seen[k])
+
+
+def _stereo_experiment(tmp_path: Path, mode: str, captions: tuple[str, str]):
+    """The three-trial experiment in a stereo mode, and where the left and the right eye see
+    the first probe's point (one spot per caption, the left eye's first)."""
+    from quadprobe.stimuli.stereo import disparity
+
+    text = _three_trial_experiment(tmp_path).read_text()
+    text = text.replace("  background_luminance: 0.05\n",
+                        f"  background_luminance: 0.05\n  stereo: {{mode: {mode}}}\n")  # fmt: skip
+    exp_path = tmp_path / f"{mode}.yaml"
+    exp_path.write_text(text)
+    exp, resolved = build_experiment(exp_path)
+    centre = next(r for r in resolved if r.spec.id == "centre").point.point
+    d = disparity(centre, exp.view_camera, exp.display.stereo.half_px)
+    assert d.x_px > 10  # the two images of the probe lie 15 px apart
+    return exp_path, d, [(captions[0], *d.left_xy), (captions[1], *d.right_xy)]
+
+
+def _run_stereo_session(
+    display: str,
+    exp_path: Path,
+    participant: str,
+    windows: list[str],
+    spots: list[tuple[str, float, float]],
+):
+    """Run a stereo experiment on `display`, driven by key events; sample the given window
+    pixels (caption, x, y) during the first stimulus. Return the CSV and the samples."""
+    tmp_path = exp_path.parent
+    env = {**os.environ, "DISPLAY": display, "PYTHONPATH": str(ROOT)}
+    data = tmp_path / "data"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quadprobe", "run", str(exp_path), "--participant", participant,
+         "--windowed", "--out-dir", str(data)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    csv_path = data / f"sub-{participant}_ses-1_task-demo.csv"
+
+    def wait_for(condition, seconds: float = 30.0) -> None:
+        deadline = time.time() + seconds
+        while time.time() < deadline and not condition():
+            time.sleep(0.05)
+
+    seen: list[list[int]] = [[] for _ in spots]
+    try:
+        wait_for(lambda: csv_path.with_suffix(".json").exists(), 60.0)
+        time.sleep(0.5)
+        ids = {}
+        for caption in windows:
+            found = _xdotool(display, "search", "--name", f"^{caption}$").split()
+            assert found, (caption, proc.poll())
+            ids[caption] = found[0]
+        origins = {}
+        for caption, win in ids.items():
+            geometry = _xdotool(display, "getwindowgeometry", win)
+            x, y = geometry.split("Position:")[1].split()[0].split(",")
+            origins[caption] = (int(x), int(y))
+        _xdotool(display, "windowfocus", "--sync", ids[windows[0]])
+        _xdotool(display, "key", "space")  # instructions
+        start = time.time()
+        while time.time() - start < 2.0:
+            for k, (caption, x, y) in enumerate(spots):
+                ox, oy = origins[caption]
+                px, py = ox + int(x), oy + int(y)
+                grab = ImageGrab.grab(bbox=(px, py, px + 1, py + 1), xdisplay=display)
+                seen[k].append(grab.convert("L").getpixel((0, 0)))
+            time.sleep(0.01)
+        for k in range(3):
+            time.sleep(1.5 if k else 0.5)
+            _xdotool(display, "key", "Right")
+            time.sleep(0.3)
+            _xdotool(display, "key", "space")
+            wait_for(
+                lambda k=k: csv_path.exists() and csv_path.read_bytes().count(b"\n") - 1 >= k + 1
+            )
+        time.sleep(0.5)
+        _xdotool(display, "key", "space")  # end screen
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-2000:]
+    assert "session completed" in stdout
+    return csv_path, seen
+
+
+def test_a_two_window_stereo_session_shows_each_eye_in_its_own_window(
+    wide_xserver, tmp_path: Path
+) -> None:
+    """Two windows (two screens of a haploscope, here side by side on one X screen): the probe
+    blinks in each window where its eye sees it, and keys reach the session from either."""
+    from quadprobe.session.recording import read_session
+
+    captions = ("quadprobe left eye", "quadprobe right eye")
+    exp_path, d, spots = _stereo_experiment(tmp_path, "two_windows", captions)
+    csv_path, seen = _run_stereo_session(wide_xserver, exp_path, "X03", list(captions), spots)
+    rows = read_session(csv_path)
+    assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
+    assert_valid_session(csv_path, "stereo")
+    assert rows[0].left_x_px == d.left_xy[0]
+    for k in range(2):
+        assert any(v >= 250 for v in seen[k]) and any(v < 245 for v in seen[k]), (k, seen[k])
+
+
+def test_a_frame_sequential_session_alternates_the_eyes_on_a_real_window(
+    xserver, tmp_path: Path
+) -> None:
+    """Shutter-glasses stereo on a real window: the probe shows at each eye's image of its
+    point in turn, and the frame log gives every frame the eye of its refresh."""
+    import csv
+
+    from quadprobe.session.recording import read_session
+    from quadprobe.session.windows import eye_of_refresh
+
+    exp_path, _, spots = _stereo_experiment(tmp_path, "frame_sequential", ("quadprobe",) * 2)
+    csv_path, seen = _run_stereo_session(xserver, exp_path, "X04", ["quadprobe"], spots)
+    rows = read_session(csv_path)
+    assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
+    with csv_path.with_name(csv_path.stem + "_frames.tsv").open() as f:
+        frames = list(csv.DictReader(f, delimiter="\t"))
+    refreshes = [int(r["refresh"]) for r in frames]
+    assert refreshes == sorted(set(refreshes)) and refreshes[0] == 0  # later refreshes only
+    assert all(r["eye"] == eye_of_refresh(int(r["refresh"]), "left") for r in frames)
+    assert {r["eye"] for r in frames} == {"left", "right"}
+    for k in range(2):  # the probe seen at each eye's image of it, at some frames
         assert any(v >= 250 for v in seen[k]) and any(v < 245 for v in seen[k]), (k, seen[k])

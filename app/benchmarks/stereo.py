@@ -2,8 +2,10 @@
 
 The demo's egg at 1920 x 1080 on a headless context: each mode's window composer draws gauge
 frames (the gauge at a changing setting: what every frame of a response draws), median over
-`frames` after a warm-up; a stereo frame draws the stimulus and the gauge once per eye, then
-composes the display frame in one more pass.
+`frames` after a warm-up; a composed stereo frame draws the stimulus and the gauge once per
+eye, then composes the display frame in one more pass. A frame-sequential frame draws one eye
+(alternating); a two-window frame draws each eye on its own window's target (both timed here on
+one context, as the headless window draws them).
 
     quadprobe bench --study stereo [--quick] [--out DIR]
 """
@@ -22,7 +24,7 @@ from quadprobe.session.gauge import GaugeSetting, gauge_outline
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.windows import SESSION_STEREO_MODES, FrameComposer
 from quadprobe.stimuli.gl.context import headless_context
-from quadprobe.stimuli.stereo import half_interocular_px
+from quadprobe.stimuli.stereo import EYES, ONE_EYE_AT_A_TIME, half_interocular_px
 
 
 def run(out: Path, *, frames: int = 200) -> str:
@@ -34,7 +36,7 @@ def run(out: Path, *, frames: int = 200) -> str:
     x, y, z = (float(v) for v in probe.point.point)
     point = (x, y, z)
     half = half_interocular_px(6.3, exp.camera, (52.7, 29.6))
-    modes: list[str | None] = [None, *SESSION_STEREO_MODES]
+    modes: list[str | None] = [None, *SESSION_STEREO_MODES, *ONE_EYE_AT_A_TIME]
     context = headless_context()
     ctx = context.ctx
     rows = []
@@ -54,7 +56,9 @@ def run(out: Path, *, frames: int = 200) -> str:
                 dither=False, stereo=stereo,
             )  # fmt: skip
             with ctx:
-                target = ctx.simple_framebuffer((exp.camera.width, exp.camera.height), components=4)
+                size = (exp.camera.width, exp.camera.height)
+                target = ctx.simple_framebuffer(size, components=4)
+                target2 = ctx.simple_framebuffer(size, components=4)
                 composer.prepare("egg")
             times = []
             with ctx:
@@ -65,11 +69,18 @@ def run(out: Path, *, frames: int = 200) -> str:
                                      phase="gauge", gauge_setting=setting, probe_point=point,
                                      gauge_radius_px=30.0)  # fmt: skip
                     t0 = time.perf_counter()
-                    composer.compose(spec, target)
+                    if mode == "frame_sequential":
+                        composer.compose(spec, target, EYES[k % 2])
+                    elif mode == "two_windows":
+                        composer.compose(spec, target, "left")
+                        composer.compose(spec, target2, "right")
+                    else:
+                        composer.compose(spec, target)
                     ctx.finish()
                     if k >= 30:
                         times.append((time.perf_counter() - t0) * 1000.0)
                 target.release()
+                target2.release()
             medians[mode] = statistics.median(times)
     finally:
         context.release()

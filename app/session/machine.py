@@ -24,7 +24,7 @@ import numpy as np
 from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.probe_table import stereo_values
 from quadprobe.session.gauge import GaugeSetting, gauge_outline
-from quadprobe.session.recording import StereoTrialRecord, TrialRecord, TrialWriter
+from quadprobe.session.recording import FrameLog, StereoTrialRecord, TrialRecord, TrialWriter
 from quadprobe.session.schedule import Trial
 from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
 
@@ -135,8 +135,12 @@ class Session:
         session: int,
         config_sha256: str,
         seed: int,
+        frame_log: FrameLog | None = None,
     ) -> None:
         self.exp = exp
+        #: every frame and the eye it showed (frame-sequential stereo), flushed after each trial
+        self.frame_log = frame_log
+        self._trial_index: int | None = None
         self.probes = {p.spec.id: p for p in probes}
         self.trials = trials
         self.window = window
@@ -169,6 +173,10 @@ class Session:
             if interval > DROPPED_FRAME_FACTOR / self.window.refresh_hz:
                 self.dropped += 1
         self._last_flip = t
+        if self.frame_log is not None:
+            self.frame_log.add(self.frames, getattr(self.window, "last_refresh", None),
+                               self._trial_index, frame.phase,
+                               getattr(self.window, "last_eye", None), t)  # fmt: skip
         self.frames += 1
         return t
 
@@ -207,6 +215,7 @@ class Session:
     def run_trial(self, trial: Trial) -> TrialRecord:
         """Run one trial and return its record (not yet written)."""
         cfg = self.exp.trial
+        self._trial_index = trial.index
         probe = self.probes[trial.probe_id]
         point = probe.point.point
         xy = probe.point.image_xy
@@ -354,11 +363,16 @@ class Session:
                 if trial.break_before and recorded > 0:
                     self._wait_for_space(BREAK_TEXT)
                 self.writer.append(self.run_trial(trial))
+                self._trial_index = None
                 recorded += 1
+                if self.frame_log is not None:
+                    self.frame_log.flush()  # after the row: a trial's frames follow its row
             self._wait_for_space(END_TEXT)
             status: Literal["completed", "quit", "interrupted"] = "completed"
             reason = ""
         except ObserverQuitError as exc:
             status = "interrupted" if exc.interrupted else "quit"
             reason = str(exc)
+        if self.frame_log is not None:
+            self.frame_log.flush()
         return SessionResult(status, recorded, reason, self.frames, self.dropped, self.intervals)

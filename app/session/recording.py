@@ -484,6 +484,108 @@ class TrialWriter:
         self.close()
 
 
+#: Columns of a frame log (tab-separated): the start (1 for the first, 2 for the first resume,
+#: ...), the frame within that start, its refresh (counted from the start's first frame), the
+#: trial it belongs to (empty between trials), the session's phase, the eye it showed, and the
+#: session-clock time of its flip.
+FRAME_COLUMNS = ("start", "frame", "refresh", "trial_index", "phase", "eye", "flip_s")
+
+
+def frame_log_path(csv_path: Path) -> Path:
+    """Return the frame log beside a session CSV: `<stem>_frames.tsv`."""
+    return csv_path.with_name(f"{csv_path.stem}_frames.tsv")
+
+
+class FrameLog:
+    """A session's log of every frame and the eye it showed (frame-sequential stereo).
+
+    Frames are collected in memory and appended to the file with `flush`, which the session
+    calls after each trial's row is durable and when it ends: the log is written the way rows
+    are (whole lines, fsynced, signals held), and a write it cannot make stops the session
+    with the same errors as a row's. A resume appends to the log; bytes after its last
+    complete line (a write cut by a crash) are saved beside it, as a CSV's torn tail is, and
+    removed first.
+    """
+
+    def __init__(self, path: Path, start: int) -> None:
+        self.path = path
+        self.start = start
+        self._lines: list[str] = []
+        self._fd: int | None = None
+        self.written = 0  # frames on disk from this start
+        header = ("\t".join(FRAME_COLUMNS) + "\n").encode("ascii")
+        try:
+            if path.exists():
+                data = path.read_bytes()
+                keep = data.rfind(b"\n") + 1
+                if not data.startswith(header):
+                    raise RecordingError(
+                        f"{path}: line 1 is not the header of a quadprobe frame log; nothing "
+                        "was changed"
+                    )
+                if keep < len(data):
+                    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%fZ")
+                    saved = path.with_name(f"{path.name}.torn-{stamp}")
+                    with saved.open("xb") as f:
+                        f.write(data[keep:])
+                        f.flush()
+                        os.fsync(f.fileno())
+                    with path.open("r+b") as f:
+                        f.truncate(keep)
+                        os.fsync(f.fileno())
+                self._fd = os.open(path, os.O_WRONLY | os.O_APPEND)
+            else:
+                self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+                _write_all(self._fd, header)
+                os.fsync(self._fd)
+                _fsync_dir(path.parent)
+        except OSError as exc:
+            raise RecordingError(f"cannot open {path}: {exc.strerror or exc}") from None
+
+    def add(
+        self,
+        frame: int,
+        refresh: int | None,
+        trial_index: int | None,
+        phase: str,
+        eye: str | None,
+        flip_s: float,
+    ) -> None:
+        """Remember one frame (written by the next `flush`)."""
+        cells = (
+            self.start, frame, "" if refresh is None else refresh,
+            "" if trial_index is None else trial_index, phase, eye or "", repr(flip_s),
+        )  # fmt: skip
+        self._lines.append("\t".join(str(c) for c in cells) + "\n")
+
+    def flush(self) -> None:
+        """Append the frames collected so far to the file, durably."""
+        if not self._lines or self._fd is None:
+            return
+        data = "".join(self._lines).encode("ascii")
+        size = os.fstat(self._fd).st_size
+        try:
+            with _signals_deferred():
+                _write_all(self._fd, data)
+                os.fsync(self._fd)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, size)
+            full = exc.errno in _FULL
+            raise (DiskFullError if full else RecordingError)(
+                f"cannot write the frame log {self.path}: {exc.strerror or exc}. The session "
+                "stops here; its completed trials are safe in the CSV"
+            ) from None
+        self.written += len(self._lines)
+        self._lines.clear()
+
+    def close(self) -> None:
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            with suppress(OSError):
+                os.close(fd)
+
+
 @contextmanager
 def _signals_deferred() -> Iterator[None]:
     """Hold Ctrl-C and SIGTERM until a row is durable and counted, so the count is exact."""

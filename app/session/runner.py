@@ -40,9 +40,11 @@ from quadprobe.config import (
 from quadprobe.session.machine import Session, SessionWindow
 from quadprobe.session.recording import (
     DiskFullError,
+    FrameLog,
     RecordingError,
     Repair,
     TrialWriter,
+    frame_log_path,
     read_on_disk,
     read_session,
     repair,
@@ -51,7 +53,6 @@ from quadprobe.session.recording import (
 )
 from quadprobe.session.resume import StartState, prepare_start, session_layout
 from quadprobe.session.schedule import ProbeRef, Trial, build_schedule, session_seed
-from quadprobe.stimuli.stereo import SESSION_MODES
 
 
 class SessionSetupError(RuntimeError):
@@ -116,14 +117,6 @@ def plan_session(
     # translation, so a CRLF file hashes to its own sha256)
     text = read_experiment_text(source)
     exp, resolved = build_experiment_text(text, source=source, base_dir=source.parent)
-    st = exp.display.stereo
-    if st is not None and st.mode not in SESSION_MODES:
-        # an explicit refusal: drawing one eye, or both as one, would mislead the observer
-        raise SessionSetupError(
-            f"{source}: display.stereo mode {st.mode}: sessions in this mode are not available "
-            f"yet (they are in {', '.join(SESSION_MODES)}); `quadprobe preview`, "
-            "`render --eye` and `probes` give each eye's view and the probes' disparities"
-        )
     if not resolved:
         raise SessionSetupError(
             f"{source}: the experiment has no probes, so a session has no trials"
@@ -355,6 +348,8 @@ def _run_and_record(
     info: dict[str, Any],
     started: float | None,
 ) -> SessionOutcome:
+    st = plan.exp.display.stereo
+    frame_log = None
     session = Session(
         plan.exp, plan.probes, plan.trials, window, writer, participant=plan.participant,
         session=plan.session, config_sha256=info["config_sha256"], seed=plan.seed,
@@ -363,6 +358,10 @@ def _run_and_record(
     status: str
     message = ""
     try:
+        if st is not None and st.mode == "frame_sequential":
+            # which eye each frame showed: opened before the first frame, appended on resume
+            frame_log = FrameLog(frame_log_path(plan.csv_path), start=len(info["starts"]))
+            session.frame_log = frame_log
         with _signals_interrupt():
             result = session.run()
         status, message = result.status, result.reason
@@ -377,6 +376,13 @@ def _run_and_record(
     except Exception as exc:  # an internal failure: recorded, then reported with its traceback
         status, message = "failed", f"{type(exc).__name__}: {exc}"
         traceback.print_exc()
+    if frame_log is not None:
+        try:  # the frames after the last row (an interruption's, a failure's)
+            frame_log.flush()
+        except RecordingError as exc:
+            message += f" (and {exc})"
+        finally:
+            frame_log.close()
     # what is safe is what the file holds now, counted from the file itself
     try:
         on_disk = len(read_session(plan.csv_path))

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,9 +28,12 @@ from quadprobe.stimuli.gl.program import versioned
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.scene import Scene
 from quadprobe.stimuli.stereo import (
+    COMPOSED_MODES,
     EYES,
     GLASSES,
+    ONE_EYE_AT_A_TIME,
     SESSION_MODES,
+    Eye,
     channel_encodings,
     eye_camera,
     eye_view,
@@ -43,9 +46,22 @@ if TYPE_CHECKING:
     from quadprobe.config.domain import StereoSpec
 
 
-#: The stereo modes a session window draws (`quadprobe.stimuli.stereo.SESSION_MODES`: one display
-#: frame a refresh, composed from the eyes' images), by their number in stereo_compose.frag.
-SESSION_STEREO_MODES = {mode: k for k, mode in enumerate(SESSION_MODES)}
+#: The stereo modes composed into one display frame a refresh from the eyes' images
+#: (`quadprobe.stimuli.stereo.COMPOSED_MODES`), by their number in stereo_compose.frag.
+SESSION_STEREO_MODES = {mode: k for k, mode in enumerate(COMPOSED_MODES)}
+
+
+def eye_of_refresh(refresh: int, first: str) -> Eye:
+    """Return the eye a frame-sequential display shows at a refresh: `first` on even ones.
+
+    Shutter glasses alternate at every refresh, so the eye follows the refresh's number (counted
+    from the session's first frame), not the number of frames drawn: after a dropped frame the
+    next image still goes to the eye whose shutter is open.
+    """
+    if refresh < 0:
+        raise ValueError("a refresh is counted from 0")
+    other = "right" if first == "left" else "left"
+    return first if refresh % 2 == 0 else other  # type: ignore[return-value]
 
 
 class FrameComposer:
@@ -61,6 +77,11 @@ class FrameComposer:
     then `stimuli/shaders/stereo_compose.frag` composes the display frame from the two, pixel
     for pixel as `quadprobe.stimuli.stereo.compose` does. An anaglyph is drawn once per colour
     channel, through that channel's encoding, and composed as `anaglyph` does.
+
+    In the modes that show one eye at a time (frame-sequential, two windows) each eye's view
+    fills the display and `compose` draws the eye it is given straight on the target; `eyes`
+    limits the composer to some eyes (a two-window display has one composer per window, each
+    on its window's context).
     """
 
     def __init__(
@@ -74,6 +95,7 @@ class FrameComposer:
         probe_luminance: float,
         dither: bool,
         stereo: StereoSpec | None = None,
+        eyes: tuple[Eye, ...] = EYES,
     ) -> None:
         from quadprobe.session.overlay import Overlay
 
@@ -93,8 +115,10 @@ class FrameComposer:
         with ctx:  # current while its programs are built, whichever context was used last
             self.overlay = Overlay(ctx, encoding, self.size)
             if stereo is not None:
-                if stereo.mode not in SESSION_STEREO_MODES:
+                if stereo.mode not in SESSION_MODES:
                     raise ValueError(f"a session window cannot draw stereo mode {stereo.mode}")
+                if eyes != EYES and stereo.mode not in ONE_EYE_AT_A_TIME:
+                    raise ValueError(f"stereo mode {stereo.mode} draws both eyes in one frame")
                 if (stereo.mode == "anaglyph") != (stereo.anaglyph is not None):
                     raise ValueError(
                         "an anaglyph needs its channels, and only an anaglyph has them"
@@ -117,11 +141,13 @@ class FrameComposer:
                         int(c in GLASSES[a.glasses][0] + GLASSES[a.glasses][1]) for c in range(3)
                     )
                 else:
-                    self.units = [(0, encoding, ""), (1, encoding, "")]
+                    self.units = [(EYES.index(e), encoding, "") for e in eyes]
                     self.channels = (1, 1, 1)
                 self.eye_overlays = [Overlay(ctx, enc, self.eye_size) for _, enc, _ in self.units]
                 self.eye_textures = [ctx.texture(self.eye_size, 4) for _ in self.units]
                 self.eye_fbos = [ctx.framebuffer(color_attachments=[t]) for t in self.eye_textures]
+                if stereo.mode in ONE_EYE_AT_A_TIME:
+                    return  # each eye is drawn straight on its target: nothing to compose
                 self.compose_prog = ctx.program(
                     vertex_shader=versioned("fullscreen.vert"),
                     fragment_shader=versioned("stereo_compose.frag"),
@@ -179,9 +205,18 @@ class FrameComposer:
     def _prepared(self, scene_id: str) -> bool:
         return any(label.startswith(f"{scene_id}/") for label in self.stimuli)
 
-    def compose(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
-        """Draw one frame on the target framebuffer."""
-        if self.stereo is not None:
+    def compose(
+        self, frame: FrameSpec, target: moderngl.Framebuffer, eye: Eye | None = None
+    ) -> None:
+        """Draw one frame on the target framebuffer (in a one-eye-at-a-time mode: that eye's)."""
+        if self.stereo is not None and self.stereo.mode in ONE_EYE_AT_A_TIME:
+            if eye is None:
+                raise ValueError(f"stereo mode {self.stereo.mode} draws one eye a frame: name it")
+            k = next((k for k, u in enumerate(self.units) if EYES[u[0]] == eye), None)
+            if k is None:
+                raise ValueError(f"this composer draws {[EYES[u[0]] for u in self.units]} only")
+            self._draw_unit(k, frame, target)
+        elif self.stereo is not None:
             self._compose_stereo(frame, target)
         elif frame.text is not None:
             target.use()
@@ -198,35 +233,39 @@ class FrameComposer:
             c = self.overlay.code(self.background)
             target.clear(c, c, c, 1.0)
 
+    def _draw_unit(self, k: int, frame: FrameSpec, fbo: moderngl.Framebuffer) -> None:
+        """Draw drawing unit k's view of a frame (an eye, or an anaglyph's channel) on fbo."""
+        eye_index, _, channel = self.units[k]
+        eye = EYES[eye_index]
+        overlay = self.eye_overlays[k]
+        camera, position = self.eye_cameras[eye_index], self.eye_positions[eye_index]
+        point = None if frame.probe_point is None else np.asarray(frame.probe_point)
+        if frame.text is not None:
+            fbo.use()
+            overlay.text(frame.text, self.background)
+        elif frame.scene_id is not None:
+            label = f"{frame.scene_id}/{eye}" + (f"/{channel}" if channel else "")
+            self.ctx.copy_framebuffer(fbo, self.stimuli[label])
+            fbo.use()
+            if frame.probe_xy is not None and point is not None:
+                x, y = camera.project(point - position)
+                overlay.probe((float(x), float(y)), frame.probe_radius_px, self.probe_luminance)
+            if frame.gauge_setting is not None and point is not None:
+                n = frame.gauge_setting.normal(point)  # the same disc for both eyes
+                circle, stick = normal_outline(n, point - position, camera,
+                                               frame.gauge_radius_px)  # fmt: skip
+                overlay.gauge(circle, stick)
+        else:
+            fbo.use()
+            c = overlay.code(self.background)
+            fbo.clear(c, c, c, 1.0)
+
     def _compose_stereo(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
         import moderngl
 
         assert self.stereo is not None
-        point = None if frame.probe_point is None else np.asarray(frame.probe_point)
-        for k, (eye_index, _, channel) in enumerate(self.units):
-            eye = EYES[eye_index]
-            fbo, overlay = self.eye_fbos[k], self.eye_overlays[k]
-            camera, position = self.eye_cameras[eye_index], self.eye_positions[eye_index]
-            if frame.text is not None:
-                fbo.use()
-                overlay.text(frame.text, self.background)
-            elif frame.scene_id is not None:
-                label = f"{frame.scene_id}/{eye}" + (f"/{channel}" if channel else "")
-                self.ctx.copy_framebuffer(fbo, self.stimuli[label])
-                fbo.use()
-                if frame.probe_xy is not None and point is not None:
-                    x, y = camera.project(point - position)
-                    overlay.probe((float(x), float(y)), frame.probe_radius_px,
-                                  self.probe_luminance)  # fmt: skip
-                if frame.gauge_setting is not None and point is not None:
-                    n = frame.gauge_setting.normal(point)  # the same disc for both eyes
-                    circle, stick = normal_outline(n, point - position, camera,
-                                                   frame.gauge_radius_px)  # fmt: skip
-                    overlay.gauge(circle, stick)
-            else:
-                fbo.use()
-                c = overlay.code(self.background)
-                fbo.clear(c, c, c, 1.0)
+        for k in range(len(self.units)):
+            self._draw_unit(k, frame, self.eye_fbos[k])
         target.use()
         prog = self.compose_prog
         for k, name in enumerate(("u_left", "u_right", "u_blue")[: len(self.units)]):
@@ -271,7 +310,9 @@ class HeadlessWindow:
     """A window without a display: frames advance a virtual clock; input comes from a source.
 
     Given a `FrameComposer` (on a headless EGL or OSMesa context) it draws every frame off
-    screen, exactly as the lab window would; without one it only keeps the clock.
+    screen, exactly as the lab window would; without one it only keeps the clock. Each frame
+    takes one refresh, so in frame-sequential stereo frame n shows `eye_of_refresh(n)`
+    (`last_eye` says which); with two windows each eye has its own off-screen target.
     """
 
     def __init__(
@@ -286,10 +327,24 @@ class HeadlessWindow:
         self.source = source
         self.queue: list[Event] = []
         self.composer = composer
+        st = composer.stereo if composer is not None else None
+        self.stereo_mode = st.mode if st is not None else None
+        self.first: Eye = st.first if st is not None else "left"
+        #: the eye the last frame showed (frame-sequential stereo), else None (both or mono)
+        self.last_eye: Eye | None = None
+        self.last_refresh: int | None = None
+        self.refreshes = 0  # refreshes shown: every headless frame takes one
         self._target: moderngl.Framebuffer | None = None
+        #: one target per eye in two-window stereo (`_target` is then the first window's)
+        self._targets: dict[Eye, moderngl.Framebuffer] = {}
         if composer is not None:
             with composer.ctx:
-                self._target = composer.ctx.simple_framebuffer(composer.size, components=4)
+                if self.stereo_mode == "two_windows":
+                    self._targets = {e: composer.ctx.simple_framebuffer(composer.size, components=4)
+                                     for e in EYES}  # fmt: skip
+                    self._target = self._targets[self.first]
+                else:
+                    self._target = composer.ctx.simple_framebuffer(composer.size, components=4)
         self._frame = FrameSpec()
         self._drawn: tuple[object, ...] | None = None  # what the target holds now
         self.frames: list[FrameSpec] = []
@@ -312,13 +367,23 @@ class HeadlessWindow:
         self._frame = frame
         if self.keep_frames:
             self.frames.append(frame)
+        eye: Eye | None = None
+        if self.stereo_mode == "frame_sequential":
+            eye = eye_of_refresh(self.refreshes, self.first)
+        self.last_eye = eye
+        self.last_refresh = self.refreshes
         if self.composer is not None and self._target is not None:
-            shown = _content(frame)
+            shown = (_content(frame), eye)
             if shown != self._drawn:
                 with self.composer.ctx:
-                    self.composer.compose(frame, self._target)
+                    if self._targets:  # two windows: each eye on its own
+                        for e, target in self._targets.items():
+                            self.composer.compose(frame, target, e)
+                    else:
+                        self.composer.compose(frame, self._target, eye)
                 self._drawn = shown
                 self.composed += 1
+        self.refreshes += 1
         t = self.clock.now()
         self.clock.advance(1.0 / self.refresh_hz)
         return t
@@ -328,11 +393,13 @@ class HeadlessWindow:
         """Return, per scene shown, where its image came from (see `FrameComposer.prepare`)."""
         return {} if self.composer is None else dict(self.composer.source)
 
-    def read(self) -> bytes:
-        """Return the last drawn frame's red channel (rows bottom-up), when drawing."""
+    def read(self, eye: Eye | None = None) -> bytes:
+        """Return the last drawn frame's red channel (rows bottom-up), when drawing; with two
+        windows, that of the given eye's window (default: the first window's)."""
         assert self._target is not None and self.composer is not None
+        target = self._targets[eye] if eye is not None else self._target
         with self.composer.ctx:
-            return bytes(self._target.read(components=1))
+            return bytes(target.read(components=1))
 
     def events(self) -> list[Event]:
         """Return queued events, then whatever the source makes of the last frame."""
@@ -348,6 +415,18 @@ class PygletWindow:
     Each scene's stimulus is rendered off-screen once, before its first onset; a frame then
     blits that image and draws the probe or the gauge over it (`quadprobe.session.overlay`), or
     a text page. At start the refresh interval is measured over `measure_frames` flips.
+
+    Frame-sequential stereo (shutter glasses) alternates the eyes' images at every refresh:
+    each frame draws the eye of the refresh it is predicted to appear at (the last flip's
+    refresh, counted from the first frame at the measured rate, plus one, and always later than
+    the last frame's), so that after a dropped frame the images stay in step with the glasses;
+    `last_eye` and `last_refresh` say what the last frame showed, and the session's frame log
+    records them. Quad-buffered
+    stereo (GL_BACK_LEFT and GL_BACK_RIGHT) is not used: alternate frames work on every GL.
+
+    Two-window stereo opens one window per eye: the `first` eye's on `screen`, the other's on
+    `second_screen` (windowed: side by side on one screen), each with its own GL context and
+    composer; a frame is drawn in both, then both are flipped.
     """
 
     def __init__(
@@ -362,6 +441,7 @@ class PygletWindow:
         stereo: StereoSpec | None = None,
         windowed: bool = False,
         screen: int = 0,
+        second_screen: int | None = None,
         measure_frames: int = 60,
     ) -> None:
         import time
@@ -377,35 +457,82 @@ class PygletWindow:
         if not 0 <= screen < len(screens):
             raise RuntimeError(f"--screen {screen}: this display has {len(screens)} screen(s)")
         size = (camera.width, camera.height)
-        if windowed:
-            self.window = pyglet.window.Window(
-                *size, config=pyglet_config(), vsync=True, caption="quadprobe"
-            )
-        else:
-            self.window = pyglet.window.Window(
-                fullscreen=True,
-                screen=screens[screen],
-                config=pyglet_config(),
-                vsync=True,
-                caption="quadprobe",
-            )
-            if (self.window.width, self.window.height) != size:
-                w, h = self.window.width, self.window.height
-                self.window.close()
+        mode = stereo.mode if stereo is not None else None
+        self.stereo_mode = mode
+        self.first: Eye = stereo.first if stereo is not None else "left"
+        self.last_eye: Eye | None = None
+        self.last_refresh: int | None = None
+        self._t0: float | None = None
+        self._last_flip: float | None = None
+        if mode == "two_windows":
+            second_screen = screen + 1 if second_screen is None else second_screen
+            if not windowed and not 0 <= second_screen < len(screens):
                 raise RuntimeError(
-                    f"screen {screen} is {w} x {h} px but the experiment's display is "
+                    f"two-window stereo needs a second screen ({second_screen}): this display "
+                    f"has {len(screens)} screen(s); give --second-screen, or --windowed for two "
+                    "windows side by side"
+                )
+            if not windowed and second_screen == screen:
+                raise RuntimeError("two-window stereo needs two different screens")
+        elif second_screen is not None:
+            raise RuntimeError("--second-screen is for display.stereo mode two_windows only")
+
+        def open_window(k: int, on: int, caption: str) -> pyglet.window.Window:
+            if windowed:
+                win = pyglet.window.Window(*size, config=pyglet_config(), vsync=True,
+                                           caption=caption)  # fmt: skip
+                if k:
+                    win.set_location(size[0], 0)
+                return win
+            win = pyglet.window.Window(fullscreen=True, screen=screens[on],
+                                       config=pyglet_config(), vsync=True,
+                                       caption=caption)  # fmt: skip
+            if (win.width, win.height) != size:
+                w, h = win.width, win.height
+                win.close()
+                raise RuntimeError(
+                    f"screen {on} is {w} x {h} px but the experiment's display is "
                     f"{size[0]} x {size[1]}: set display.resolution_px, or use --windowed"
                 )
+            return win
+
+        def make_composer(ctx: moderngl.Context, eyes: tuple[Eye, ...] = EYES) -> FrameComposer:
+            return FrameComposer(
+                ctx, scenes=scenes, camera=camera, encoding=encoding,
+                background_luminance=background_luminance, probe_luminance=probe_luminance,
+                dither=dither, stereo=stereo, eyes=eyes,
+            )  # fmt: skip
+
+        caption = "quadprobe" if mode != "two_windows" else f"quadprobe {self.first} eye"
+        self.window = open_window(0, screen, caption)
         self.window.set_mouse_visible(False)
         self.context = open_context("window")
         self.ctx = self.context.ctx
-        self.composer = FrameComposer(
-            self.ctx, scenes=scenes, camera=camera, encoding=encoding,
-            background_luminance=background_luminance, probe_luminance=probe_luminance,
-            dither=dither, stereo=stereo,
-        )  # fmt: skip
+        #: per window: (window, its context, its composer, the eye it shows or None)
+        self.outputs: list[tuple[Any, moderngl.Context, FrameComposer, Eye | None]] = []
+        if mode == "two_windows":
+            other: Eye = "right" if self.first == "left" else "left"
+            self.composer = make_composer(self.ctx, (self.first,))
+            self.outputs.append((self.window, self.ctx, self.composer, self.first))
+            assert second_screen is not None
+            try:
+                second = open_window(1, second_screen, f"quadprobe {other} eye")
+            except BaseException:
+                self.window.close()
+                raise
+            second.set_mouse_visible(False)
+            self.second_context = open_context("window")
+            self.outputs.append(
+                (second, self.second_context.ctx,
+                 make_composer(self.second_context.ctx, (other,)), other)
+            )  # fmt: skip
+            self.window.switch_to()
+        else:
+            self.composer = make_composer(self.ctx)
+            self.outputs.append((self.window, self.ctx, self.composer, None))
         self._queue: list[Event] = []
-        self._install_handlers()
+        for win, *_ in self.outputs:
+            self._install_handlers(win)
         # measure the refresh interval with frames like a trial's: a full-screen blit, then a swap
         # (with vsync the swap sets the pace; without it, as under Xvfb, the frame's own work does)
         scratch = self.ctx.simple_framebuffer(size, components=4)
@@ -419,7 +546,7 @@ class PygletWindow:
         intervals = sorted(b - a for a, b in itertools.pairwise(stamps))
         self.refresh_hz = 1.0 / intervals[len(intervals) // 2]
 
-    def _install_handlers(self) -> None:
+    def _install_handlers(self, win: Any) -> None:
         from quadprobe.session.machine import Drag, Key
 
         key = self._pyglet.window.key
@@ -427,7 +554,6 @@ class PygletWindow:
             key.SPACE: "space", key.RETURN: "enter", key.ENTER: "enter", key.ESCAPE: "escape",
             key.Q: "q", key.LEFT: "left", key.RIGHT: "right", key.UP: "up", key.DOWN: "down",
         }  # fmt: skip
-        win = self.window
         clock = self._time
         queue = self._queue
 
@@ -447,27 +573,51 @@ class PygletWindow:
 
     def prepare(self, scene_id: str) -> None:
         """Make a scene's stimulus ready off-screen, once (`FrameComposer.prepare`)."""
-        self.composer.prepare(scene_id)
+        for win, _, composer, _ in self.outputs:
+            win.switch_to()
+            composer.prepare(scene_id)
 
     @property
     def stimulus_sources(self) -> dict[str, str]:
         """Return, per scene shown, where its image came from (see `FrameComposer.prepare`)."""
-        return dict(self.composer.source)
+        out: dict[str, str] = {}
+        for _, _, composer, _ in self.outputs:
+            out.update(composer.source)
+        return out
 
     def draw(self, frame: FrameSpec) -> float:
         """Draw one frame, swap at the next refresh, and return the time after the swap."""
-        self.window.switch_to()
-        self.composer.compose(frame, self.ctx.screen)
-        self.window.flip()
-        return self._time()
+        eye: Eye | None = None
+        if self.stereo_mode == "frame_sequential":
+            refresh = 0
+            if self._t0 is not None and self._last_flip is not None:
+                refresh = round((self._last_flip - self._t0) * self.refresh_hz) + 1
+                # each frame takes at least one refresh (without vsync, as under Xvfb, a flip
+                # can return sooner)
+                refresh = max(refresh, (self.last_refresh or 0) + 1)
+            eye = eye_of_refresh(refresh, self.first)
+            self.last_refresh = refresh
+        for win, ctx, composer, window_eye in self.outputs:
+            win.switch_to()
+            composer.compose(frame, ctx.screen, window_eye or eye)
+        for win, *_ in self.outputs:
+            win.flip()
+        t = self._time()
+        if self._t0 is None:
+            self._t0 = t
+        self._last_flip = t
+        self.last_eye = eye
+        return t
 
     def events(self) -> list[Event]:
         """Return the input since the last call."""
-        self.window.dispatch_events()
+        for win, *_ in self.outputs:
+            win.dispatch_events()
         out = list(self._queue)
         self._queue.clear()
         return out
 
     def close(self) -> None:
-        """Close the window."""
-        self.window.close()
+        """Close the window (both, with two-window stereo)."""
+        for win, *_ in self.outputs:
+            win.close()
