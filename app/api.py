@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from quadprobe.config import Experiment, ResolvedProbe, build_experiment, resolve_probe
 from quadprobe.examples import example_path
 from quadprobe.stimuli.reference import GBuffer, Precision, SceneTracer, render_gbuffer
+from quadprobe.stimuli.scene import with_dot_seeds
 from quadprobe.stimuli.stereo import Eye, eye_view
 
 Backend = Literal["numpy", "glsl"]
@@ -66,6 +67,7 @@ def render(
     backend: Backend = ...,
     precision: Precision | Literal["auto"] = ...,
     eye: Eye | None = ...,
+    dot_seeds: tuple[int, ...] | None = ...,
 ) -> GBuffer: ...
 @overload
 def render(
@@ -76,6 +78,7 @@ def render(
     backend: Backend = ...,
     precision: Precision | Literal["auto"] = ...,
     eye: Eye | None = ...,
+    dot_seeds: tuple[int, ...] | None = ...,
 ) -> NDArray[np.uint8]: ...
 @overload
 def render(
@@ -86,6 +89,7 @@ def render(
     backend: Backend = ...,
     precision: Precision | Literal["auto"] = ...,
     eye: Eye | None = ...,
+    dot_seeds: tuple[int, ...] | None = ...,
 ) -> NDArray[np.float64]: ...
 def render(
     exp: Experiment,
@@ -95,6 +99,7 @@ def render(
     backend: Backend = "numpy",
     precision: Precision | Literal["auto"] = "auto",
     eye: Eye | None = None,
+    dot_seeds: tuple[int, ...] | None = None,
 ) -> NDArray[np.uint8] | NDArray[np.float64] | GBuffer:
     """Return one scene rendered: display codes, linear luminance, or the G-buffer.
 
@@ -114,10 +119,15 @@ def render(
         For an experiment with ``display.stereo``: the eye whose view is drawn (required), on
         that eye's screen; a G-buffer's points are in the cyclopean frame, t along that eye's
         rays (`quadprobe.stimuli.stereo`).
+    dot_seeds
+        One texture seed per surface, for the pattern a session showed in a trial or frame of
+        a scene whose random dots are resampled (`quadprobe.stimuli.scene.dot_seeds`).
     """
     if scene not in exp.scenes:
         raise KeyError(f"no scene {scene!r} (scenes: {', '.join(exp.scenes)})")
     s, camera = exp.scenes[scene], exp.camera
+    if dot_seeds is not None:
+        s = with_dot_seeds(s, tuple(int(k) for k in dot_seeds))
     st = exp.display.stereo
     view = None
     if st is not None:

@@ -5,12 +5,16 @@ The engine never sees the YAML models; `quadprobe.config` converts them to these
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import hashlib
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from quadprobe.stimuli.geometry import Quadric
 
 TextureKind = Literal["none", "checker", "dots", "random_dots"]
+#: When a random-dot texture draws a new pattern: never (fixed), every trial, every frame.
+Resample = Literal["never", "trial", "frame"]
+RESAMPLE: tuple[str, ...] = Resample.__args__  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)
@@ -45,7 +49,8 @@ class Texture:
     `size_px` darken the albedo by `contrast`. ``random_dots``: one such sphere in each cube of
     side `size_px`, centred at a position hashed from the cube's index and `seed` (at most half
     a cube in radius): a random-dot pattern fixed on the surface, the same for both eyes, its
-    dots uniform by surface area in expectation.
+    dots uniform by surface area in expectation. `resample` (random dots only) asks a session
+    for a new pattern every trial or every frame (`dot_seeds`).
     """
 
     kind: TextureKind = "none"
@@ -53,6 +58,7 @@ class Texture:
     contrast: float = 0.5
     dot_radius_px: float = 5.0
     seed: int = 0
+    resample: Resample = "never"
 
 
 @dataclass(frozen=True)
@@ -73,3 +79,55 @@ class Scene:
     light: Light = field(default_factory=Light)
     antialias: int = 1
     background_luminance: float = 0.05
+
+
+def resampled_seed(seed: int, session_seed: int, trial_index: int, frame: int | None = None) -> int:
+    """Return the pattern seed of a resampled random-dot texture for a trial (and a frame).
+
+    The rule, reproducible in any language: the decimal numbers `seed/session_seed/trial_index/
+    frame` (an absent frame written `-`) as ASCII, hashed with BLAKE2b to an 8-byte digest; the
+    seed is its first 4 bytes read little-endian. The session seed is in the session's sidecar.
+    """
+    parts = (seed, session_seed, trial_index, frame)
+    text = "/".join("-" if p is None else str(int(p)) for p in parts)
+    digest = hashlib.blake2b(text.encode("ascii"), digest_size=8).digest()
+    return int.from_bytes(digest[:4], "little")
+
+
+def resample_kind(scene: Scene) -> Resample:
+    """Return how often a scene's look changes: "frame" if any surface resamples per frame,
+    else "trial" if any does per trial, else "never"."""
+    kinds = {s.texture.resample for s in scene.surfaces if s.texture.kind == "random_dots"}
+    return "frame" if "frame" in kinds else "trial" if "trial" in kinds else "never"
+
+
+def dot_seeds(
+    scene: Scene, session_seed: int, trial_index: int, frame: int
+) -> tuple[int, ...] | None:
+    """Return each surface's texture seed at a trial's frame (frame counted from the trial's
+    first stimulus frame), or None when the scene never resamples: a surface resampled per
+    trial gets `resampled_seed(seed, session_seed, trial_index)`, one resampled per frame
+    `resampled_seed(seed, session_seed, trial_index, frame)`, any other keeps its seed."""
+    if resample_kind(scene) == "never":
+        return None
+    out = []
+    for s in scene.surfaces:
+        t = s.texture
+        if t.kind != "random_dots" or t.resample == "never":
+            out.append(t.seed)
+        elif t.resample == "trial":
+            out.append(resampled_seed(t.seed, session_seed, trial_index))
+        else:
+            out.append(resampled_seed(t.seed, session_seed, trial_index, frame))
+    return tuple(out)
+
+
+def with_dot_seeds(scene: Scene, seeds: tuple[int, ...]) -> Scene:
+    """Return the scene with these texture seeds, one per surface (`dot_seeds`)."""
+    if len(seeds) != len(scene.surfaces):
+        raise ValueError(f"{len(seeds)} seeds for a scene of {len(scene.surfaces)} surfaces")
+    surfaces = tuple(
+        s if s.texture.seed == k else replace(s, texture=replace(s.texture, seed=k))
+        for s, k in zip(scene.surfaces, seeds, strict=True)
+    )
+    return replace(scene, surfaces=surfaces)

@@ -120,6 +120,14 @@ def test_the_experiment_file_takes_random_dots_and_refuses_what_does_not_fit(tmp
     tex = exp.scenes["saddle"].surfaces[0].texture
     assert (tex.kind, tex.size_px, tex.dot_radius_px, tex.seed) == ("random_dots", 12.0, 4.0, 9)
     assert exp.fingerprint["scene saddle: surfaces[0].texture.seed"] == 9
+    # a fixed pattern's fingerprint is what it was before resampling existed (old sessions resume)
+    assert not any(k.endswith("texture.resample") for k in exp.fingerprint)
+    resampled, _ = build_experiment(edited_demo(
+        tmp_path, "texture: {kind: checker, size_px: 40, contrast: 0.3}",
+        "texture: {kind: random_dots, size_px: 12, dot_radius_px: 4, seed: 9, resample: trial}",
+    ))  # fmt: skip
+    assert resampled.fingerprint["scene saddle: surfaces[0].texture.resample"] == "trial"
+    assert resampled.scenes["saddle"].surfaces[0].texture.resample == "trial"
     for old, new, message in [
         ("texture: {kind: checker, size_px: 40, contrast: 0.3}",
          "texture: {kind: random_dots, size_px: 12, dot_radius_px: 7}", "more than half of size_px 12"),
@@ -127,6 +135,10 @@ def test_the_experiment_file_takes_random_dots_and_refuses_what_does_not_fit(tmp
          "texture: {kind: checker, size_px: 40, seed: 3}", "seed applies to random_dots"),
         ("texture: {kind: checker, size_px: 40, contrast: 0.3}",
          "texture: {kind: random_dots, seed: -1}", "seed"),
+        ("texture: {kind: checker, size_px: 40, contrast: 0.3}",
+         "texture: {kind: dots, resample: frame}", "resample applies to random_dots"),
+        ("texture: {kind: checker, size_px: 40, contrast: 0.3}",
+         "texture: {kind: random_dots, resample: always}", "resample"),
     ]:  # fmt: skip
         code, _, err = run("validate", str(edited_demo(tmp_path, old, new)))
         assert code == 2 and message in err, err
@@ -176,3 +188,195 @@ def test_the_glsl_kernel_draws_the_same_dots(precision: str) -> None:
         )
         assert gap < tol, gap
     assert differ.sum() <= 0.002 * both.sum()
+
+
+# -- resampling: a new pattern every trial or every frame ------------------------------------
+
+
+def _blake_seed(*parts: int | None) -> int:
+    """The rule written out: the first 4 bytes (little-endian) of BLAKE2b with an 8-byte digest
+    of the decimal numbers joined by '/', an absent frame written as '-'."""
+    import hashlib
+
+    text = "/".join("-" if p is None else str(p) for p in parts)
+    digest = hashlib.blake2b(text.encode("ascii"), digest_size=8).digest()
+    return int.from_bytes(digest[:4], "little")
+
+
+def test_resampled_seeds_follow_the_written_rule() -> None:
+    from quadprobe.stimuli.scene import resampled_seed
+
+    for seed, session_seed, trial, frame in [(0, 0, 0, None), (7, 2**63 - 1, 199, None),
+                                             (2**32 - 1, -(2**63), 3, 0), (5, 11, 12, 999)]:  # fmt: skip
+        assert resampled_seed(seed, session_seed, trial, frame) == _blake_seed(
+            seed, session_seed, trial, frame
+        )
+    # the example of the README
+    assert resampled_seed(7, 123, 4) == _blake_seed(7, 123, 4, None)
+    # distinct trials and frames give distinct patterns (no collisions among these 10^4)
+    seeds = {resampled_seed(3, 42, t, f) for t in range(100) for f in range(100)}
+    assert len(seeds) == 10_000
+
+
+def test_dot_seeds_resample_only_what_the_texture_asks_for() -> None:
+    from quadprobe.stimuli.geometry import make_surface
+    from quadprobe.stimuli.scene import (
+        Scene,
+        SceneSurface,
+        dot_seeds,
+        resample_kind,
+        resampled_seed,
+        with_dot_seeds,
+    )
+
+    q = make_surface("sphere", semi_axes=[100.0], translate=[0, 0, 2000])
+    per_trial = SceneSurface(q, texture=Texture(kind="random_dots", seed=5, resample="trial"))
+    per_frame = SceneSurface(q, texture=Texture(kind="random_dots", seed=9, resample="frame"))
+    fixed = SceneSurface(q, texture=Texture(kind="random_dots", seed=2))
+    plain = SceneSurface(q)
+    assert resample_kind(Scene("a", (fixed, plain))) == "never"
+    assert dot_seeds(Scene("a", (fixed, plain)), 1, 0, 0) is None
+    assert resample_kind(Scene("b", (fixed, per_trial))) == "trial"
+    scene = Scene("c", (per_trial, per_frame, fixed, plain))
+    assert resample_kind(scene) == "frame"
+    seeds = dot_seeds(scene, 77, 3, 12)
+    assert seeds == (resampled_seed(5, 77, 3), resampled_seed(9, 77, 3, 12), 2, 0)
+    assert dot_seeds(scene, 77, 3, 13)[0] == seeds[0]  # the trial's pattern holds for the trial
+    assert dot_seeds(scene, 77, 3, 13)[1] != seeds[1]
+    again = with_dot_seeds(scene, seeds)
+    assert [s.texture.seed for s in again.surfaces] == list(seeds)
+    assert [s.quadric for s in again.surfaces] == [s.quadric for s in scene.surfaces]
+    with pytest.raises(ValueError, match="4 surfaces"):
+        with_dot_seeds(scene, (1, 2))
+
+
+def _resampling_demo(tmp_path, resample: str):
+    from tests.cli_run import edited_demo
+
+    return edited_demo(
+        tmp_path, "texture: {kind: checker, size_px: 40, contrast: 0.3}",
+        f"texture: {{kind: random_dots, size_px: 12, dot_radius_px: 4, seed: 9, resample: {resample}}}",
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("resample", ["trial", "frame"])
+def test_a_session_asks_for_the_pattern_of_each_trial_or_frame(tmp_path, resample: str) -> None:
+    """Every frame of the resampled scene carries the seeds the rule gives for its trial and
+    its frame (counted from the trial's first stimulus frame); other scenes carry none."""
+    from quadprobe.session.machine import Session
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.recording import TrialWriter
+    from quadprobe.session.runner import plan_session
+    from quadprobe.session.windows import HeadlessWindow
+    from quadprobe.stimuli.scene import dot_seeds
+
+    plan = plan_session(_resampling_demo(tmp_path, resample), participant="R01", session=1,
+                        out_dir=str(tmp_path))  # fmt: skip
+    truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+    window = HeadlessWindow(60.0, source=ObserverDriver(SimulatedObserver(), truths))
+    window.keep_frames = True
+    with TrialWriter(plan.csv_path) as writer:
+        Session(plan.exp, plan.probes, plan.trials, window, writer, participant="R01", session=1,
+                config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+    saddle = plan.exp.scenes["saddle"]
+    by_trial: dict[int, list] = {}
+    trial, previous = -1, None
+    for f in window.frames:
+        if f.phase == "blank" and previous != "blank":  # each trial begins with blank frames
+            trial += 1
+        previous = f.phase
+        if f.scene_id is not None:
+            by_trial.setdefault(trial, []).append(f)
+    assert len(by_trial) == len(plan.trials)
+    patterns = set()
+    for t in plan.trials:
+        frames = by_trial[t.index]
+        if t.scene_id != "saddle":
+            assert all(f.dot_seeds is None for f in frames)
+            continue
+        want = [dot_seeds(saddle, plan.seed, t.index, k if resample == "frame" else 0)
+                for k in range(len(frames))]  # fmt: skip
+        assert [f.dot_seeds for f in frames] == want
+        patterns |= set(want)
+    n_saddle = sum(len(by_trial[t.index]) for t in plan.trials if t.scene_id == "saddle")
+    trials_saddle = sum(t.scene_id == "saddle" for t in plan.trials)
+    assert len(patterns) == (n_saddle if resample == "frame" else trials_saddle)
+
+
+@pytest.mark.gl
+def test_the_window_draws_each_resampled_pattern_as_the_kernel_does(tmp_path) -> None:
+    """A frame with seeds shows the scene drawn with those seeds, pixel for pixel; new seeds
+    draw a new pattern; the same seeds draw nothing again; a stereo display shows the same
+    dots to both eyes."""
+    from quadprobe.config import build_experiment
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+    from quadprobe.stimuli.scene import with_dot_seeds
+
+    exp, _ = build_experiment(_resampling_demo(tmp_path, "frame"))
+    context = headless_context()
+    try:
+        composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
+                                 encoding=exp.encoding, background_luminance=0.05,
+                                 probe_luminance=1.0, dither=False)  # fmt: skip
+        window = HeadlessWindow(60.0, composer=composer)
+        w, h = exp.camera.width, exp.camera.height
+        images = []
+        for seeds in ((11,), (12,), (12,)):
+            window.draw(FrameSpec(scene_id="saddle", phase="stimulus", dot_seeds=seeds))
+            got = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
+            scene = with_dot_seeds(exp.scenes["saddle"], seeds)
+            precision, _ = choose_precision(scene, exp.camera)
+            want = GLRenderer(context.ctx).image(scene, exp.camera, exp.encoding,
+                                                 precision=precision).codes  # fmt: skip
+            np.testing.assert_array_equal(got, want)
+            images.append(got)
+        assert (images[0] != images[1]).mean() > 0.01  # another pattern
+        assert composer.redrawn == 2  # the repeated seeds drew nothing
+        composer.prepare("saddle", (12,))
+        assert composer.redrawn == 2
+        assert composer.source["saddle"] == "rendered, dots resampled"
+    finally:
+        context.release()
+
+
+@pytest.mark.gl
+def test_the_python_interface_draws_a_trials_pattern_again(tmp_path) -> None:
+    """The README's recipe: the seeds of a trial from the sidecar's session seed, drawn by
+    `quadprobe.render`, give the image the session window drew for that trial."""
+    import json
+
+    import quadprobe
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.scene import dot_seeds
+    from tests.cli_run import run
+
+    path = _resampling_demo(tmp_path, "trial")
+    code, _, err = run("simulate", str(path), "--participant", "R02", "--out-dir", str(tmp_path),
+                       "--no-draw")  # fmt: skip
+    assert code == 0, err
+    session_seed = json.loads((tmp_path / "sub-R02_ses-1_task-demo.json").read_text())[
+        "session_seed"
+    ]
+    exp = quadprobe.load_experiment(path)
+    seeds = dot_seeds(exp.scenes["saddle"], session_seed, 3, 0)
+    codes = quadprobe.render(exp, "saddle", backend="glsl", dot_seeds=seeds)
+    assert (codes != quadprobe.render(exp, "saddle", backend="glsl")).mean() > 0.01
+    context = headless_context()
+    try:
+        composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
+                                 encoding=exp.encoding, background_luminance=0.05,
+                                 probe_luminance=1.0, dither=exp.display.dither)  # fmt: skip
+        window = HeadlessWindow(60.0, composer=composer)
+        window.prepare("saddle", seeds)
+        window.draw(FrameSpec(scene_id="saddle", phase="stimulus", dot_seeds=seeds))
+        w, h = exp.camera.width, exp.camera.height
+        shown = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
+        np.testing.assert_array_equal(shown, codes)
+    finally:
+        context.release()

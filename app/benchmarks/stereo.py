@@ -5,7 +5,9 @@ frames (the gauge at a changing setting: what every frame of a response draws), 
 `frames` after a warm-up; a composed stereo frame draws the stimulus and the gauge once per
 eye, then composes the display frame in one more pass. A frame-sequential frame draws one eye
 (alternating); a two-window frame draws each eye on its own window's target (both timed here on
-one context, as the headless window draws them).
+one context, as the headless window draws them). The last rows give the egg random dots drawn
+anew at every frame (`texture.resample: frame`): the stimulus itself is rendered in each frame,
+monocular and side by side.
 
     quadprobe bench --study stereo [--quick] [--out DIR]
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from quadprobe.benchmarks.machine import cpu_model
@@ -24,6 +27,7 @@ from quadprobe.session.gauge import GaugeSetting, gauge_outline
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.windows import SESSION_STEREO_MODES, FrameComposer
 from quadprobe.stimuli.gl.context import headless_context
+from quadprobe.stimuli.scene import Texture
 from quadprobe.stimuli.stereo import EYES, ONE_EYE_AT_A_TIME, half_interocular_px
 
 
@@ -36,7 +40,13 @@ def run(out: Path, *, frames: int = 200) -> str:
     x, y, z = (float(v) for v in probe.point.point)
     point = (x, y, z)
     half = half_interocular_px(6.3, exp.camera, (52.7, 29.6))
-    modes: list[str | None] = [None, *SESSION_STEREO_MODES, *ONE_EYE_AT_A_TIME]
+    modes: list[str | None] = [None, *SESSION_STEREO_MODES, *ONE_EYE_AT_A_TIME,
+                               "resampled", "resampled side_by_side"]  # fmt: skip
+    dotted = replace(exp.scenes["egg"], surfaces=tuple(
+        replace(sf, texture=Texture(kind="random_dots", size_px=12.0, dot_radius_px=4.0,
+                                    resample="frame"))
+        for sf in exp.scenes["egg"].surfaces
+    ))  # fmt: skip
     context = headless_context()
     ctx = context.ctx
     rows = []
@@ -44,14 +54,18 @@ def run(out: Path, *, frames: int = 200) -> str:
     try:
         for mode in modes:
             anaglyph = None
+            resampled = mode is not None and mode.startswith("resampled")
+            geometry = "side_by_side" if mode == "resampled side_by_side" else mode
+            geometry = None if mode == "resampled" else geometry
             if mode == "anaglyph":
                 enc = exp.encoding
                 anaglyph = AnaglyphSpec("red_cyan", (1.0, 1.0, 1.0), (enc, enc, enc))
             stereo = (
-                None if mode is None else StereoSpec(mode, 6.3, half, "left", anaglyph)  # type: ignore[arg-type]
+                None if geometry is None else StereoSpec(geometry, 6.3, half, "left", anaglyph)  # type: ignore[arg-type]
             )
+            scene = dotted if resampled else exp.scenes["egg"]
             composer = FrameComposer(
-                ctx, scenes={"egg": exp.scenes["egg"]}, camera=exp.camera, encoding=exp.encoding,
+                ctx, scenes={"egg": scene}, camera=exp.camera, encoding=exp.encoding,
                 background_luminance=exp.display.background_luminance, probe_luminance=1.0,
                 dither=False, stereo=stereo,
             )  # fmt: skip
@@ -67,7 +81,8 @@ def run(out: Path, *, frames: int = 200) -> str:
                     circle, stick = gauge_outline(setting, probe.point.point, exp.camera, 30.0)
                     spec = FrameSpec(scene_id="egg", gauge_circle=circle, gauge_stick=stick,
                                      phase="gauge", gauge_setting=setting, probe_point=point,
-                                     gauge_radius_px=30.0)  # fmt: skip
+                                     gauge_radius_px=30.0,
+                                     dot_seeds=(k,) if resampled else None)  # fmt: skip
                     t0 = time.perf_counter()
                     if mode == "frame_sequential":
                         composer.compose(spec, target, EYES[k % 2])
@@ -86,7 +101,10 @@ def run(out: Path, *, frames: int = 200) -> str:
         context.release()
     base = medians[None]
     for mode in modes:
-        rows.append([mode or "monocular", f"{medians[mode]:.2f}", f"{medians[mode] / base:.2f}"])
+        names = {None: "monocular", "resampled": "monocular, dots resampled each frame",
+                 "resampled side_by_side": "side_by_side, dots resampled each frame"}  # fmt: skip
+        name = names.get(mode, mode)
+        rows.append([name, f"{medians[mode]:.2f}", f"{medians[mode] / base:.2f}"])
     text = "\n".join([
         f"Gauge frames at 1920 x 1080 (the demo's egg), median of {frames} after 30, on "
         f"{context.renderer} (through {context.backend}); CPU {cpu_model()}.",

@@ -114,7 +114,7 @@ def _quadric(model: Any) -> Quadric:
 def _texture(m: TextureModel) -> Texture:
     radius = m.dot_radius_px if m.dot_radius_px is not None else m.size_px / 4
     return Texture(kind=m.kind, size_px=m.size_px, contrast=m.contrast, dot_radius_px=radius,
-                   seed=m.seed)  # fmt: skip
+                   seed=m.seed, resample=m.resample)  # fmt: skip
 
 
 def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, list[ResolvedProbe]]:

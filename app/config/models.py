@@ -193,12 +193,18 @@ class TextureModel(_Strict):
     seed: Annotated[Count, Field(ge=0, le=2**32 - 1)] = Field(
         default=0, description="random_dots: which pattern (the same in both eyes)"
     )
+    resample: Literal["never", "trial", "frame"] = Field(
+        default="never",
+        description="random_dots in a session: a new pattern every trial or every frame, its "
+        "seed derived from seed, the session seed, the trial and the frame",
+    )
 
     @model_validator(mode="after")
     def _random_dots_fit_their_cells(self) -> TextureModel:
         if self.kind != "random_dots":
-            if "seed" in self.model_fields_set:
-                raise ValueError(f"seed applies to random_dots, not to a {self.kind} texture")
+            for key in ("seed", "resample"):
+                if key in self.model_fields_set:
+                    raise ValueError(f"{key} applies to random_dots, not to a {self.kind} texture")
             return self
         radius = self.dot_radius_px if self.dot_radius_px is not None else self.size_px / 4
         if radius > self.size_px / 2:

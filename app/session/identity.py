@@ -52,6 +52,8 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
             texture = surface.get("texture") or {}
             if texture.get("kind") != "random_dots":  # as before random dots existed
                 texture.pop("seed", None)
+            if texture.get("resample") == "never":  # as before resampling existed
+                texture.pop("resample", None)
         sid = scene.pop("id")
         flat: dict[str, Any] = {}
         _flatten(scene, "", flat)

@@ -27,6 +27,7 @@ from quadprobe.session.gauge import GaugeSetting, gauge_outline
 from quadprobe.session.recording import FrameLog, StereoTrialRecord, TrialRecord, TrialWriter
 from quadprobe.session.schedule import Trial
 from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
+from quadprobe.stimuli.scene import dot_seeds, resample_kind
 
 #: A frame later than this many refresh intervals after the previous one counts as dropped.
 DROPPED_FRAME_FACTOR = 1.5
@@ -83,6 +84,9 @@ class FrameSpec:
     # probe and the gauge in each eye's view from them
     probe_point: tuple[float, float, float] | None = None
     gauge_radius_px: float = 0.0
+    # a scene whose random dots are resampled: the texture seed of each surface at this frame
+    # (`quadprobe.stimuli.scene.dot_seeds`); None: the scene's own
+    dot_seeds: tuple[int, ...] | None = None
 
 
 class SessionWindow(Protocol):
@@ -90,8 +94,9 @@ class SessionWindow(Protocol):
 
     refresh_hz: float
 
-    def prepare(self, scene_id: str) -> None:
-        """Render a scene's stimulus off-screen, ready to be shown without delay."""
+    def prepare(self, scene_id: str, dot_seeds: tuple[int, ...] | None = None) -> None:
+        """Render a scene's stimulus off-screen, ready to be shown without delay (with these
+        texture seeds, for a scene whose random dots are resampled)."""
 
     def draw(self, frame: FrameSpec) -> float:
         """Show one frame and return the time it appeared (session clock, seconds)."""
@@ -220,7 +225,19 @@ class Session:
         point = probe.point.point
         xy = probe.point.image_xy
         where = (float(point[0]), float(point[1]), float(point[2]))
-        self.window.prepare(trial.scene_id)  # before onset: the frames below only draw it
+        scene = self.exp.scenes[trial.scene_id]
+        per_frame = resample_kind(scene) == "frame"
+        shown = 0  # frames of this trial's scene so far: a per-frame pattern's number
+
+        def seeds() -> tuple[int, ...] | None:
+            return dot_seeds(scene, self.seed, trial.index, shown if per_frame else 0)
+
+        first = seeds()
+        # before onset: the frames below only draw it
+        if first is None:
+            self.window.prepare(trial.scene_id)
+        else:
+            self.window.prepare(trial.scene_id, first)
         dropped_before = self.dropped
         for _ in range(self._frames(cfg.blank_s)):
             self._flip(FrameSpec(phase="blank"))
@@ -237,8 +254,10 @@ class Session:
                     phase="stimulus",
                     probe_id=trial.probe_id,
                     probe_point=where,
+                    dot_seeds=seeds(),
                 )
             )
+            shown += 1
             onset = t if onset is None else onset
         assert onset is not None
         initial = self._initial_setting(trial)
@@ -257,8 +276,10 @@ class Session:
                     gauge_setting=setting,
                     probe_point=where,
                     gauge_radius_px=cfg.gauge.radius_px,
+                    dot_seeds=seeds(),
                 )
             )
+            shown += 1
             gauge_shown = t if gauge_shown is None else gauge_shown
             for ev in self.window.events():
                 if isinstance(ev, Drag):

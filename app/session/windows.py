@@ -26,7 +26,7 @@ from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.gl.precision import choose_precision
 from quadprobe.stimuli.gl.program import versioned
 from quadprobe.stimuli.gl.renderer import GLRenderer
-from quadprobe.stimuli.scene import Scene
+from quadprobe.stimuli.scene import Scene, with_dot_seeds
 from quadprobe.stimuli.stereo import (
     COMPOSED_MODES,
     EYES,
@@ -109,6 +109,9 @@ class FrameComposer:
         self.stereo = stereo
         self.stimuli: dict[str, moderngl.Framebuffer] = {}
         self.render_ms: dict[str, float] = {}
+        #: per resampled scene, the texture seeds its targets hold now
+        self.variants: dict[str, tuple[int, ...]] = {}
+        self.redrawn = 0  # stimuli drawn for resampled dots
         #: per scene (per scene and eye, `egg/left`, and channel, `egg/right/green`): "checked
         #: image" (the stimulus QA's image, uploaded) or "rendered" (here)
         self.source: dict[str, str] = {}
@@ -179,7 +182,7 @@ class FrameComposer:
         self.source[label] = "rendered"
         return fbo
 
-    def prepare(self, scene_id: str) -> None:
+    def prepare(self, scene_id: str, dot_seeds: tuple[int, ...] | None = None) -> None:
         """Make a scene's stimulus (each eye's, on a stereo display) ready off-screen, once.
 
         The image is the one the stimulus QA rendered and checked when it is in the process's
@@ -187,7 +190,14 @@ class FrameComposer:
         uploaded, so what the observer sees is exactly the image that was checked. Otherwise it
         is rendered here with the same settings (the precision `choose_precision` picks, the
         display's dithering).
+
+        With `dot_seeds` (a scene whose random dots are resampled: one texture seed per surface,
+        `quadprobe.stimuli.scene.dot_seeds`) the scene is drawn with those seeds into the
+        scene's targets, replacing the pattern shown before; the same seeds again draw nothing.
         """
+        if dot_seeds is not None:
+            self._prepare_variant(scene_id, dot_seeds)
+            return
         if scene_id in self.stimuli or self._prepared(scene_id):
             return
         scene = self.scenes[scene_id]
@@ -202,6 +212,35 @@ class FrameComposer:
             with self.ctx:  # a render leaves no context current: make ours current for each
                 self.stimuli[label] = self._stimulus(label, view.scene, view.camera, encoding)
 
+    def _prepare_variant(self, scene_id: str, seeds: tuple[int, ...]) -> None:
+        """Draw a scene with these texture seeds into its targets (see `prepare`)."""
+        if self.variants.get(scene_id) == seeds:
+            return
+        scene = with_dot_seeds(self.scenes[scene_id], seeds)
+        views: list[tuple[str, Scene, Camera, DisplayEncoding]] = []
+        if self.stereo is None:
+            views.append((scene_id, scene, self.camera, self.encoding))
+        else:
+            screen = self.stereo.screen(self.camera)
+            for eye_index, encoding, channel in self.units:
+                eye = EYES[eye_index]
+                view = eye_view(scene, screen, eye, self.stereo.half_px)
+                label = f"{scene_id}/{eye}" + (f"/{channel}" if channel else "")
+                views.append((label, view.scene, view.camera, encoding))
+        for label, view_scene, camera, encoding in views:
+            with self.ctx:
+                fbo = self.stimuli.get(label)
+                if fbo is None:
+                    fbo = self.ctx.simple_framebuffer((camera.width, camera.height), components=4)
+                    self.stimuli[label] = fbo
+                precision, _ = choose_precision(view_scene, camera)
+                self.render_ms[label] = self.renderer.draw_image(
+                    view_scene, camera, encoding, fbo, precision=precision, dither=self.dither
+                )
+            self.source[label] = "rendered, dots resampled"
+        self.variants[scene_id] = seeds
+        self.redrawn += 1
+
     def _prepared(self, scene_id: str) -> bool:
         return any(label.startswith(f"{scene_id}/") for label in self.stimuli)
 
@@ -209,6 +248,14 @@ class FrameComposer:
         self, frame: FrameSpec, target: moderngl.Framebuffer, eye: Eye | None = None
     ) -> None:
         """Draw one frame on the target framebuffer (in a one-eye-at-a-time mode: that eye's)."""
+        if frame.scene_id is not None and frame.dot_seeds is not None:
+            self._prepare_variant(frame.scene_id, frame.dot_seeds)  # a new pattern each frame
+            with self.ctx:  # a render leaves no context current
+                self._compose(frame, target, eye)
+        else:
+            self._compose(frame, target, eye)
+
+    def _compose(self, frame: FrameSpec, target: moderngl.Framebuffer, eye: Eye | None) -> None:
         if self.stereo is not None and self.stereo.mode in ONE_EYE_AT_A_TIME:
             if eye is None:
                 raise ValueError(f"stereo mode {self.stereo.mode} draws one eye a frame: name it")
@@ -290,7 +337,8 @@ def _content(frame: FrameSpec) -> tuple[object, ...]:
         return ("text", frame.text)
     if frame.scene_id is None:
         return ("background",)
-    return ("scene", frame.scene_id, frame.probe_xy, frame.probe_radius_px, circle, stick)
+    return ("scene", frame.scene_id, frame.probe_xy, frame.probe_radius_px, circle, stick,
+            frame.dot_seeds)  # fmt: skip
 
 
 class VirtualClock:
@@ -351,11 +399,11 @@ class HeadlessWindow:
         self.keep_frames = False
         self.composed = 0  # frames actually drawn (a frame equal to the last is not redrawn)
 
-    def prepare(self, scene_id: str) -> None:
-        """Render a scene's stimulus once (when drawing)."""
+    def prepare(self, scene_id: str, dot_seeds: tuple[int, ...] | None = None) -> None:
+        """Render a scene's stimulus once (when drawing); see `FrameComposer.prepare`."""
         if self.composer is not None:
             with self.composer.ctx:
-                self.composer.prepare(scene_id)
+                self.composer.prepare(scene_id, dot_seeds)
 
     def draw(self, frame: FrameSpec) -> float:
         """Draw (when given a composer) and return the frame's time; the clock moves on.
@@ -571,11 +619,11 @@ class PygletWindow:
 
         win.push_handlers(on_key_press=on_key_press, on_mouse_drag=on_mouse_drag, on_close=on_close)
 
-    def prepare(self, scene_id: str) -> None:
+    def prepare(self, scene_id: str, dot_seeds: tuple[int, ...] | None = None) -> None:
         """Make a scene's stimulus ready off-screen, once (`FrameComposer.prepare`)."""
         for win, _, composer, _ in self.outputs:
             win.switch_to()
-            composer.prepare(scene_id)
+            composer.prepare(scene_id, dot_seeds)
 
     @property
     def stimulus_sources(self) -> dict[str, str]:

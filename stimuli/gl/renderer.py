@@ -293,6 +293,24 @@ class GLRenderer:
                 scene, camera, encoding, precision, dither, fbo, all_features, method, cull
             )
 
+    def draw_image(
+        self,
+        scene: Scene,
+        camera: Camera,
+        encoding: DisplayEncoding,
+        fbo: moderngl.Framebuffer,
+        *,
+        precision: Precision = "fp32",
+        dither: bool = False,
+    ) -> float:
+        """Draw the display image of a scene into `fbo` as `image` does, without reading it
+        back (a session frame that shows it at once); return the draw's milliseconds."""
+        with self.ctx:
+            ms, _ = self._render(
+                scene, camera, encoding, precision, dither, fbo, False, "robust", True
+            )
+            return ms
+
     def _image(
         self,
         scene: Scene,
@@ -305,6 +323,30 @@ class GLRenderer:
         method: GLMethod,
         cull: bool,
     ) -> Frame:
+        own = fbo is None
+        if fbo is None:
+            fbo = self.ctx.simple_framebuffer((camera.width, camera.height), components=4)
+        ms, features = self._render(
+            scene, camera, encoding, precision, dither, fbo, all_features, method, cull
+        )
+        raw = fbo.read(components=1)
+        codes = np.frombuffer(raw, dtype=np.uint8).reshape(camera.height, -1)[::-1, : camera.width]
+        if own:
+            fbo.release()
+        return Frame(codes=np.ascontiguousarray(codes), render_ms=ms, features=features)
+
+    def _render(
+        self,
+        scene: Scene,
+        camera: Camera,
+        encoding: DisplayEncoding,
+        precision: Precision,
+        dither: bool,
+        fbo: moderngl.Framebuffer,
+        all_features: bool,
+        method: GLMethod,
+        cull: bool,
+    ) -> tuple[float, Features]:
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
         if all_features:
@@ -324,9 +366,6 @@ class GLRenderer:
         lut.use(location=0)
         self._set(prog, "u_lut", [0], "i4")
         self._set(prog, "u_lut_size", [lut.width], "i4")
-        own = fbo is None
-        if fbo is None:
-            fbo = self.ctx.simple_framebuffer((camera.width, camera.height), components=4)
         fbo.use()
         fbo.scissor = (0, 0, camera.width, camera.height)
         bg = float(encoding.shader_code(np.array([scene.background_luminance]))[0]) / 255.0
@@ -334,12 +373,7 @@ class GLRenderer:
         window = union_bounds([p.bounds for p in prepared])
         if not cull:
             window = (0, camera.width, 0, camera.height)
-        ms = self._draw(prog, fbo, camera, window)
-        raw = fbo.read(components=1)
-        codes = np.frombuffer(raw, dtype=np.uint8).reshape(camera.height, -1)[::-1, : camera.width]
-        if own:
-            fbo.release()
-        return Frame(codes=np.ascontiguousarray(codes), render_ms=ms, features=features)
+        return self._draw(prog, fbo, camera, window), features
 
 
 def _doubles(lo: NDArray[np.uint32], hi: NDArray[np.uint32]) -> NDArray[np.float64]:
