@@ -321,6 +321,24 @@ def _stereo_demo(tmp_path, stereo: str, name: str = "stereo.yaml"):
     return path
 
 
+def test_quad_buffering_is_a_frame_sequential_option(tmp_path) -> None:
+    from quadprobe.config import build_experiment
+    from tests.cli_run import run
+
+    exp, _ = build_experiment(
+        _stereo_demo(tmp_path, "{mode: frame_sequential, quad_buffer: never}")
+    )
+    assert exp.display.stereo.quad_buffer == "never"
+    assert exp.fingerprint["display.stereo.quad_buffer"] == "never"
+    auto, _ = build_experiment(_stereo_demo(tmp_path, "{mode: frame_sequential}", "a.yaml"))
+    assert auto.display.stereo.quad_buffer == "auto"
+    assert "display.stereo.quad_buffer" not in auto.fingerprint  # stereo sessions before it resume
+    code, _, err = run(
+        "validate", str(_stereo_demo(tmp_path, "{mode: top_bottom, quad_buffer: auto}"))
+    )
+    assert code == 2 and "quad_buffer applies to mode frame_sequential, not top_bottom" in err
+
+
 def test_validation_of_the_stereo_section(tmp_path) -> None:
     from tests.cli_run import run
 

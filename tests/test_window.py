@@ -398,6 +398,7 @@ def test_a_frame_sequential_session_alternates_the_eyes_on_a_real_window(
     """Shutter-glasses stereo on a real window: the probe shows at each eye's image of its
     point in turn, and the frame log gives every frame the eye of its refresh."""
     import csv
+    import json
 
     from quadprobe.session.recording import read_session
     from quadprobe.session.windows import eye_of_refresh
@@ -408,9 +409,38 @@ def test_a_frame_sequential_session_alternates_the_eyes_on_a_real_window(
     assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
     with csv_path.with_name(csv_path.stem + "_frames.tsv").open() as f:
         frames = list(csv.DictReader(f, delimiter="\t"))
+    sidecar = json.loads(csv_path.with_suffix(".json").read_text())
+    assert sidecar["starts"][-1]["stereo_output"] == "alternate frames"  # no quad buffers here
     refreshes = [int(r["refresh"]) for r in frames]
     assert refreshes == sorted(set(refreshes)) and refreshes[0] == 0  # later refreshes only
     assert all(r["eye"] == eye_of_refresh(int(r["refresh"]), "left") for r in frames)
     assert {r["eye"] for r in frames} == {"left", "right"}
     for k in range(2):  # the probe seen at each eye's image of it, at some frames
         assert any(v >= 250 for v in seen[k]) and any(v < 245 for v in seen[k]), (k, seen[k])
+
+
+def test_a_session_that_requires_quad_buffers_refuses_a_display_without_them(
+    xserver, tmp_path: Path
+) -> None:
+    """Xvfb's GL offers no quad-buffered configuration: `quad_buffer: required` stops the
+    session before anything is written, saying why and what to do."""
+    text = (
+        _three_trial_experiment(tmp_path)
+        .read_text()
+        .replace(
+            "  background_luminance: 0.05\n",
+            "  background_luminance: 0.05\n  stereo: {mode: frame_sequential, quad_buffer: required}\n",
+        )
+    )
+    exp_path = tmp_path / "quad.yaml"
+    exp_path.write_text(text)
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run(
+        [sys.executable, "-m", "quadprobe", "run", str(exp_path), "--participant", "X05",
+         "--windowed", "--out-dir", str(tmp_path / "data")],
+        env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "offers no quad-buffered stereo configuration" in proc.stderr
+    assert "quad_buffer: auto" in proc.stderr
+    assert not list((tmp_path / "data").glob("*.csv"))

@@ -341,7 +341,7 @@ def _stereo(
     if not ok or camera is None:
         return None
     half = half_interocular_px(st.interocular_cm, camera, d.size_cm)
-    return StereoSpec(st.mode, st.interocular_cm, half, st.first, anaglyph)
+    return StereoSpec(st.mode, st.interocular_cm, half, st.first, anaglyph, st.quad_buffer)
 
 
 def _experiment(

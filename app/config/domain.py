@@ -59,6 +59,8 @@ class StereoSpec:
     half_px: float
     first: Eye
     anaglyph: AnaglyphSpec | None = None
+    #: frame-sequential on the lab window: "auto", "never" or "required" quad buffering
+    quad_buffer: str = "auto"
 
     def screen(self, display: Camera) -> Camera:
         """Return the screen each eye's image is drawn on."""

@@ -138,6 +138,19 @@ class StereoModel(_Strict):
         description="the eye shown first: top half, row or column 0, even frames, first window",
     )
     anaglyph: AnaglyphModel | None = None
+    quad_buffer: Literal["auto", "never", "required"] = Field(
+        default="auto",
+        description="frame_sequential on the lab display: quad-buffered OpenGL stereo "
+        "(GL_BACK_LEFT and GL_BACK_RIGHT, the driver alternating them for the glasses) where the "
+        "GL offers it (auto), never, or required (the session refuses to start without it); "
+        "otherwise alternate frames",
+    )
+
+    @model_validator(mode="after")
+    def _quad_buffer_is_frame_sequential(self) -> StereoModel:
+        if "quad_buffer" in self.model_fields_set and self.mode != "frame_sequential":
+            raise ValueError(f"quad_buffer applies to mode frame_sequential, not {self.mode}")
+        return self
 
 
 class DisplayModel(_Strict):

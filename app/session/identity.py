@@ -43,6 +43,8 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
         data.pop(key, None)
     if data.get("display", {}).get("stereo", 0) is None:  # monocular: as before stereo existed
         del data["display"]["stereo"]
+    elif (data.get("display", {}).get("stereo") or {}).get("quad_buffer") == "auto":
+        del data["display"]["stereo"]["quad_buffer"]  # as before the option existed
     out: dict[str, Any] = {}
     scenes = data.pop("scenes")
     probes = data.pop("probes")

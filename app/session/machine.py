@@ -179,9 +179,10 @@ class Session:
                 self.dropped += 1
         self._last_flip = t
         if self.frame_log is not None:
+            # no single eye: a quad-buffered frame holds both
+            eye = getattr(self.window, "last_eye", None) or "both"
             self.frame_log.add(self.frames, getattr(self.window, "last_refresh", None),
-                               self._trial_index, frame.phase,
-                               getattr(self.window, "last_eye", None), t)  # fmt: skip
+                               self._trial_index, frame.phase, eye, t)  # fmt: skip
         self.frames += 1
         return t
 

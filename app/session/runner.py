@@ -242,6 +242,9 @@ def start_sidecar(
         previous_end = last.get("status")
     entry = _host_entry(state, plan, writer)
     entry.update(previous_end=previous_end, refresh_hz_measured=window.refresh_hz, **extra)
+    output = getattr(window, "stereo_output", None)  # a stereo display: how the eyes are shown
+    if output is not None:
+        entry["stereo_output"] = output
     if fixed is not None:
         entry["repair"] = fixed.as_json()
     starts.append(entry)

@@ -382,6 +382,12 @@ class HeadlessWindow:
         self.last_eye: Eye | None = None
         self.last_refresh: int | None = None
         self.refreshes = 0  # refreshes shown: every headless frame takes one
+        #: how the eyes reach the (simulated) observer, None when monocular
+        self.stereo_output: str | None = None
+        if self.stereo_mode is not None:
+            self.stereo_output = {"frame_sequential": "alternate frames",
+                                  "two_windows": "two windows"}.get(
+                self.stereo_mode, "one composed frame a refresh")  # fmt: skip
         self._target: moderngl.Framebuffer | None = None
         #: one target per eye in two-window stereo (`_target` is then the first window's)
         self._targets: dict[Eye, moderngl.Framebuffer] = {}
@@ -469,8 +475,10 @@ class PygletWindow:
     refresh, counted from the first frame at the measured rate, plus one, and always later than
     the last frame's), so that after a dropped frame the images stay in step with the glasses;
     `last_eye` and `last_refresh` say what the last frame showed, and the session's frame log
-    records them. Quad-buffered
-    stereo (GL_BACK_LEFT and GL_BACK_RIGHT) is not used: alternate frames work on every GL.
+    records them. With `quad_buffer` auto or required the window asks first for a
+    quad-buffered configuration (GL_BACK_LEFT and GL_BACK_RIGHT): where the GL offers one,
+    every frame draws both eyes into their back buffers and the driver alternates them;
+    `stereo_output` says which way was taken.
 
     Two-window stereo opens one window per eye: the `first` eye's on `screen`, the other's on
     `second_screen` (windowed: side by side on one screen), each with its own GL context and
@@ -525,16 +533,15 @@ class PygletWindow:
         elif second_screen is not None:
             raise RuntimeError("--second-screen is for display.stereo mode two_windows only")
 
-        def open_window(k: int, on: int, caption: str) -> pyglet.window.Window:
+        def open_window(k: int, on: int, caption: str, quad: bool = False) -> pyglet.window.Window:
+            config = pyglet_config(stereo=quad)
             if windowed:
-                win = pyglet.window.Window(*size, config=pyglet_config(), vsync=True,
-                                           caption=caption)  # fmt: skip
+                win = pyglet.window.Window(*size, config=config, vsync=True, caption=caption)
                 if k:
                     win.set_location(size[0], 0)
                 return win
-            win = pyglet.window.Window(fullscreen=True, screen=screens[on],
-                                       config=pyglet_config(), vsync=True,
-                                       caption=caption)  # fmt: skip
+            win = pyglet.window.Window(fullscreen=True, screen=screens[on], config=config,
+                                       vsync=True, caption=caption)  # fmt: skip
             if (win.width, win.height) != size:
                 w, h = win.width, win.height
                 win.close()
@@ -552,7 +559,28 @@ class PygletWindow:
             )  # fmt: skip
 
         caption = "quadprobe" if mode != "two_windows" else f"quadprobe {self.first} eye"
-        self.window = open_window(0, screen, caption)
+        #: how the eyes reach the observer (recorded in the sidecar), None when monocular
+        self.stereo_output: str | None = None
+        self.quad_buffered = False
+        if mode == "frame_sequential" and stereo is not None and stereo.quad_buffer != "never":
+            try:
+                self.window = open_window(0, screen, caption, quad=True)
+                self.quad_buffered = True
+            except pyglet.window.NoSuchConfigException:
+                if stereo.quad_buffer == "required":
+                    raise RuntimeError(
+                        "display.stereo.quad_buffer is required, but this display's OpenGL "
+                        "offers no quad-buffered stereo configuration (a workstation card and "
+                        "driver with stereo enabled); set quad_buffer: auto to draw alternate "
+                        "frames"
+                    ) from None
+        if not self.quad_buffered:
+            self.window = open_window(0, screen, caption)
+        if mode is not None:
+            self.stereo_output = {
+                "frame_sequential": "quad-buffered" if self.quad_buffered else "alternate frames",
+                "two_windows": "two windows",
+            }.get(mode, "one composed frame a refresh")
         self.window.set_mouse_visible(False)
         self.context = open_context("window")
         self.ctx = self.context.ctx
@@ -578,6 +606,8 @@ class PygletWindow:
         else:
             self.composer = make_composer(self.ctx)
             self.outputs.append((self.window, self.ctx, self.composer, None))
+        if self.quad_buffered:  # each eye drawn off screen, then blitted to its back buffer
+            self._eye_targets = {e: self.ctx.simple_framebuffer(size, components=4) for e in EYES}
         self._queue: list[Event] = []
         for win, *_ in self.outputs:
             self._install_handlers(win)
@@ -636,6 +666,8 @@ class PygletWindow:
     def draw(self, frame: FrameSpec) -> float:
         """Draw one frame, swap at the next refresh, and return the time after the swap."""
         eye: Eye | None = None
+        if self.quad_buffered:
+            return self._draw_quad_buffered(frame)
         if self.stereo_mode == "frame_sequential":
             refresh = 0
             if self._t0 is not None and self._last_flip is not None:
@@ -655,6 +687,28 @@ class PygletWindow:
             self._t0 = t
         self._last_flip = t
         self.last_eye = eye
+        return t
+
+    def _draw_quad_buffered(self, frame: FrameSpec) -> float:
+        """Draw both eyes' views into the left and right back buffers, then swap: the driver
+        shows them on alternate refreshes, in step with the glasses' emitter."""
+        from pyglet import gl
+
+        self.window.switch_to()
+        w, h = self.composer.size
+        for eye, target in self._eye_targets.items():
+            self.composer.compose(frame, target, eye)
+        for eye, target in self._eye_targets.items():
+            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, target.glo)
+            gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, 0)
+            gl.glDrawBuffer(gl.GL_BACK_LEFT if eye == "left" else gl.GL_BACK_RIGHT)
+            gl.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, gl.GL_COLOR_BUFFER_BIT, gl.GL_NEAREST)
+        gl.glDrawBuffer(gl.GL_BACK_LEFT)
+        self.ctx.screen.use()  # moderngl's own binding again
+        self.window.flip()
+        t = self._time()
+        self.last_eye = None  # both eyes, every frame
+        self.last_refresh = None
         return t
 
     def events(self) -> list[Event]:

@@ -168,8 +168,9 @@ def window_context() -> GLContext:
     return GLContext(ctx, "window")
 
 
-def pyglet_config() -> Any:
-    """Return the pyglet GL configuration quadprobe's windows ask for: 4.5 core, double-buffered."""
+def pyglet_config(*, stereo: bool = False) -> Any:
+    """Return the pyglet GL configuration quadprobe's windows ask for: 4.5 core, double-buffered
+    (and quad-buffered, with left and right back buffers, for `stereo`)."""
     import pyglet
 
     # pyglet's annotations declare the base Config abstract; pyglet.gl.Config is the platform's
@@ -179,6 +180,7 @@ def pyglet_config() -> Any:
         forward_compatible=True,
         double_buffer=True,
         depth_size=0,
+        stereo=stereo,
     )
 
 
