@@ -242,6 +242,13 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise UsageError(f"--eye: {args.experiment} is monocular (its display has no stereo)")
     scene = exp.scenes[args.scene]
     what = ""
+    if args.time_s is not None:
+        if not scene.moving:
+            raise UsageError(f"--time-s: scene {args.scene!r} does not move (it has no motion)")
+        if not 0.0 <= args.time_s <= 1e6:
+            raise UsageError(f"--time-s {args.time_s:g}: give a time from 0 to 1000000 s")
+        scene = scene.at(args.time_s)
+        what = f", pose at {args.time_s:g} s"
     codes: NDArray[np.uint8] | None
     if st is not None and args.eye is None:
         if args.gbuffer:
@@ -252,7 +259,7 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             )
         times, codes, note, precision = _composed_frame(args, exp, scene, precision)
         gbuf: GBuffer | None = None
-        what = f", {st.mode} display frame of both eyes"
+        what += f", {st.mode} display frame of both eyes"
     else:
         camera = exp.camera
         view = None
@@ -261,7 +268,7 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
             view = eye_view(scene, st.screen(exp.camera), args.eye, st.half_px)
             scene, camera = view.scene, view.camera
-            what = f", {args.eye} eye"
+            what += f", {args.eye} eye"
         times, gbuf, codes, note, precision = _render_view(
             args, exp, scene, camera, precision, gbuffer=bool(args.gbuffer)
         )
@@ -705,6 +712,14 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["left", "right"],
         default=None,
         help="a stereo experiment: that eye's view (its G-buffer in the cyclopean frame)",
+    )
+    p.add_argument(
+        "--time-s",
+        type=_finite,
+        default=None,
+        metavar="T",
+        help="a moving scene: its pose T seconds after the motion starts (default: the "
+        "reference pose, angle 0)",
     )
     p.add_argument(
         "--repeat",

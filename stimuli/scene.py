@@ -9,7 +9,10 @@ import hashlib
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
+import numpy as np
+
 from quadprobe.stimuli.geometry import Quadric
+from quadprobe.stimuli.motion import Motion, moved
 
 TextureKind = Literal["none", "checker", "dots", "random_dots"]
 #: When a random-dot texture draws a new pattern: never (fixed), every trial, every frame.
@@ -63,11 +66,20 @@ class Texture:
 
 @dataclass(frozen=True)
 class SceneSurface:
-    """One surface of a scene."""
+    """One surface of a scene; `motion` turns it over time (`quadprobe.stimuli.motion`), its
+    quadric being the reference pose (angle 0)."""
 
     quadric: Quadric
     material: Material = field(default_factory=Material)
     texture: Texture = field(default_factory=Texture)
+    motion: Motion | None = None
+
+    def at(self, t: float) -> SceneSurface:
+        """Return the surface in its pose at time t, without motion (static)."""
+        if self.motion is None:
+            return self
+        q = moved(self.quadric, self.motion.rotation(t), np.array(self.motion.about))
+        return replace(self, quadric=q, motion=None)
 
 
 @dataclass(frozen=True)
@@ -79,6 +91,17 @@ class Scene:
     light: Light = field(default_factory=Light)
     antialias: int = 1
     background_luminance: float = 0.05
+
+    @property
+    def moving(self) -> bool:
+        """Whether any surface moves."""
+        return any(s.motion is not None for s in self.surfaces)
+
+    def at(self, t: float) -> Scene:
+        """Return the scene in its pose at time t (seconds from the motion's start), static."""
+        if not self.moving:
+            return self
+        return replace(self, surfaces=tuple(s.at(t) for s in self.surfaces))
 
 
 def resampled_seed(seed: int, session_seed: int, trial_index: int, frame: int | None = None) -> int:

@@ -36,6 +36,7 @@ from quadprobe.config.models import (
     GeneralModel,
     GridProbeModel,
     LutCalibration,
+    MotionModel,
     PixelProbeModel,
     SphereModel,
     TextureModel,
@@ -47,6 +48,7 @@ from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera, CameraError
 from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 from quadprobe.stimuli.geometry import GeometryError, Quadric, make_general, make_surface
+from quadprobe.stimuli.motion import Motion, unit_axis
 from quadprobe.stimuli.orientation import normal_from_slant_tilt_axis
 from quadprobe.stimuli.probes import (
     ProbeError,
@@ -109,6 +111,20 @@ def _quadric(model: Any) -> Quadric:
         translate=model.translate_px,
         clip=clip or None,
     )
+
+
+def _motion(
+    m: MotionModel, centre: np.ndarray, where: tuple[str | int, ...], add: Any
+) -> Motion | None:
+    """Return a surface's (or scene's) motion, its axis a unit vector, about a point."""
+    about = m.about_px if m.about_px is not None else tuple(float(v) for v in centre)
+    try:
+        return Motion(unit_axis(m.axis), (float(about[0]), float(about[1]), float(about[2])),
+                      m.waveform, m.amplitude_deg, m.period_s, m.phase_deg,
+                      m.frames_per_cycle)  # fmt: skip
+    except GeometryError as exc:
+        add(where, str(exc))
+        return None
 
 
 def _texture(m: TextureModel) -> Texture:
@@ -182,7 +198,15 @@ def build_experiment_text(
                 specular=surf.material.specular,
                 shininess=surf.material.shininess,
             )
-            surfaces.append(SceneSurface(q, mat, _texture(surf.texture)))
+            own = getattr(surf, "motion", None)
+            motion = None
+            if own is not None:
+                motion = _motion(own, q.center, ("scenes", si, "surfaces", qi, "motion"), add)
+            surfaces.append(SceneSurface(q, mat, _texture(surf.texture), motion))
+        if sm.motion is not None and surfaces:
+            centre = np.mean([s.quadric.center for s in surfaces], axis=0)
+            shared = _motion(sm.motion, centre, ("scenes", si, "motion"), add)
+            surfaces = [replace(s, motion=shared) for s in surfaces]
         light = Light(sm.light.slant_deg, sm.light.tilt_deg, sm.light.ambient, sm.light.intensity)
         scenes[sm.id] = Scene(sm.id, tuple(surfaces), light, sm.antialias, d.background_luminance)
 

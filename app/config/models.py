@@ -232,6 +232,36 @@ Slab = tuple[Position, Position]
 Rotation = tuple[Literal["x", "y", "z"], Angle]
 
 
+class MotionModel(_Strict):
+    """A surface (or a whole scene) turning over time: quadprobe.stimuli.motion defines it."""
+
+    axis: Literal["x", "y", "z"] | tuple[Finite, Finite, Finite] = Field(
+        default="y", description="eye frame: x, y, z or a direction [x, y, z]"
+    )
+    about_px: tuple[Position, Position, Position] | None = Field(
+        default=None,
+        description="the point the axis runs through (eye frame); default: the surface's centre "
+        "(for a scene's motion, the mean of its surfaces' centres)",
+    )
+    waveform: Literal["sine", "triangle", "constant"] = "sine"
+    amplitude_deg: Annotated[Finite, Field(ge=0.0, le=180.0)] = Field(
+        default=0.0, description="sine and triangle: the largest angle (constant ignores it)"
+    )
+    period_s: Annotated[Finite, Field(gt=0.0, le=3600.0)]
+    phase_deg: Angle = 0.0
+    frames_per_cycle: Annotated[Count, Field(ge=2, le=10000)] | None = Field(
+        default=None, description="apparent motion: this many held poses a cycle"
+    )
+
+    @model_validator(mode="after")
+    def _moves(self) -> MotionModel:
+        if self.waveform != "constant" and self.amplitude_deg == 0.0:
+            raise ValueError(f"a {self.waveform} motion needs amplitude_deg above 0")
+        if not isinstance(self.axis, str) and not any(self.axis):
+            raise ValueError("axis [0, 0, 0] has no direction")
+        return self
+
+
 class _NamedSurface(_Strict):
     rotate_deg: Annotated[list[Rotation], Field(max_length=64)] = Field(
         default_factory=list, description="applied in order"
@@ -242,6 +272,7 @@ class _NamedSurface(_Strict):
     clip: dict[Literal["u", "v", "w"], Slab] | None = Field(
         default=None, description="local-frame slabs [lo, hi]"
     )
+    motion: MotionModel | None = None
 
 
 class SphereModel(_NamedSurface):
@@ -312,6 +343,22 @@ class SceneModel(_Strict):
     light: LightModel = LightModel()
     antialias: Annotated[Count, Field(ge=1, le=8)] = 1
     surfaces: Annotated[list[Surface], Field(min_length=1, max_length=MAX_SURFACES)]
+    motion: MotionModel | None = Field(
+        default=None, description="every surface turning together (none with its own motion)"
+    )
+
+    @model_validator(mode="after")
+    def _one_motion_per_surface(self) -> SceneModel:
+        if self.motion is not None:
+            own = [i for i, s in enumerate(self.surfaces) if getattr(s, "motion", None)]
+            if own:
+                raise ValueError(
+                    f"scene {self.id}: surfaces {own} have their own motion and the scene has "
+                    "one too; give it either to the scene or to its surfaces"
+                )
+            if any(s.type == "general" for s in self.surfaces):
+                raise ValueError(f"scene {self.id}: a general quadric cannot move")
+        return self
 
 
 # --- probes, design, trial, output --------------------------------------------------------

@@ -50,7 +50,11 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
     probes = data.pop("probes")
     _flatten(data, "", out)
     for scene in scenes:
+        if scene.get("motion", 0) is None:  # as before motion existed
+            del scene["motion"]
         for surface in scene.get("surfaces", []):
+            if surface.get("motion", 0) is None:
+                del surface["motion"]
             texture = surface.get("texture") or {}
             if texture.get("kind") != "random_dots":  # as before random dots existed
                 texture.pop("seed", None)
