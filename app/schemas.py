@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from quadprobe.config import ExperimentModel
-from quadprobe.session.recording import STEREO, TrialRecord
+from quadprobe.session.recording import LAYOUTS, MONOCULAR, STEREO, Layout, TrialRecord
 
 #: The schemas as installed (package data `quadprobe.data_schema`: data_schema/ of the source).
 SCHEMA_DIR = Path(str(resources.files("quadprobe.data_schema")))
@@ -33,18 +33,28 @@ def trial_schema() -> dict[str, Any]:
     return schema
 
 
-def stereo_trial_schema() -> dict[str, Any]:
-    """Return the JSON Schema of one row of a stereo session's CSV (`STEREO` layout), its
-    properties in column order (the stereo columns before `timestamp_utc`)."""
-    schema = STEREO.record.model_json_schema()
+def layout_schema(layout: Layout) -> dict[str, Any]:
+    """Return the JSON Schema of one row of a session CSV in another layout (stereo, motion),
+    its properties in column order."""
+    schema = layout.record.model_json_schema()
     props = schema["properties"]
-    schema["properties"] = {c: props[c] for c in STEREO.columns}
+    schema["properties"] = {c: props[c] for c in layout.columns}
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["description"] = (
-        "One row of a quadprobe stereo session CSV, columns in the order of 'properties'. "
-        + (schema.get("description") or "")
+        f"One row of a quadprobe session CSV in the {layout.name} layout, columns in the order "
+        "of 'properties'. " + (schema.get("description") or "")
     ).strip()
     return schema
+
+
+def stereo_trial_schema() -> dict[str, Any]:
+    """Return the JSON Schema of one row of a stereo session's CSV (`STEREO` layout)."""
+    return layout_schema(STEREO)
+
+
+def schema_file(layout: Layout) -> str:
+    """Return the name of a layout's schema in data_schema/."""
+    return "trial.schema.json" if layout is MONOCULAR else f"trial-{layout.name}.schema.json"
 
 
 def render(schema: dict[str, Any]) -> str:
@@ -60,8 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "experiment.schema.json").write_text(render(experiment_schema()), encoding="utf-8")
     (out / "trial.schema.json").write_text(render(trial_schema()), encoding="utf-8")
-    (out / "trial-stereo.schema.json").write_text(render(stereo_trial_schema()), encoding="utf-8")
-    print(f"wrote the experiment, trial and trial-stereo schemas into {out}")
+    for layout in LAYOUTS[1:]:
+        (out / schema_file(layout)).write_text(render(layout_schema(layout)), encoding="utf-8")
+    names = ", ".join(schema_file(lay) for lay in LAYOUTS)
+    print(f"wrote experiment.schema.json, {names} into {out}")
     return 0
 
 

@@ -1,7 +1,7 @@
 """Checks that a session CSV written by a test follows its schema in data_schema/.
 
-A monocular session's file follows trial.schema.json, a stereo session's
-trial-stereo.schema.json; the header says which (`quadprobe.session.recording.LAYOUTS`).
+A monocular session's file follows trial.schema.json, the other layouts trial-<layout>.schema.json
+(stereo, motion, stereo-motion); the header says which (`quadprobe.session.recording.LAYOUTS`).
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ from pathlib import Path
 
 import jsonschema
 
-from quadprobe.schemas import SCHEMA_DIR
-from quadprobe.session.recording import MONOCULAR, STEREO, read_on_disk
+from quadprobe.schemas import SCHEMA_DIR, schema_file
+from quadprobe.session.recording import LAYOUTS, MONOCULAR, read_on_disk
 
-SCHEMA_OF = {MONOCULAR.name: "trial.schema.json", STEREO.name: "trial-stereo.schema.json"}
+SCHEMA_OF = {lay.name: schema_file(lay) for lay in LAYOUTS}
 
 
 def assert_valid_session(path: Path, layout: str = MONOCULAR.name) -> None:

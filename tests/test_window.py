@@ -444,3 +444,31 @@ def test_a_session_that_requires_quad_buffers_refuses_a_display_without_them(
     assert "offers no quad-buffered stereo configuration" in proc.stderr
     assert "quad_buffer: auto" in proc.stderr
     assert not list((tmp_path / "data").glob("*.csv"))
+
+
+def test_the_probe_moves_with_the_surface_on_a_real_window(xserver, tmp_path: Path) -> None:
+    """Two-frame apparent motion (the egg turned -20 and +20 degrees, each held 0.6 s): the
+    probe shows at both of its images, where the motion carries its point."""
+    from quadprobe.session.recording import read_session
+
+    text = _three_trial_experiment(tmp_path).read_text().replace(
+        "        texture: {kind: none}\n",
+        "        texture: {kind: none}\n        motion: {axis: y, waveform: triangle, "
+        "amplitude_deg: 20, period_s: 1.2, phase_deg: 90, frames_per_cycle: 2}\n", 1,
+    ).replace("duration_s: 0.6}", "duration_s: 3.0}")  # fmt: skip
+    exp_path = tmp_path / "moving.yaml"
+    exp_path.write_text(text)
+    exp, resolved = build_experiment(exp_path)
+    centre = next(r for r in resolved if r.spec.id == "centre").point.point
+    motion = exp.scenes["egg"].surfaces[0].motion
+    spots = []
+    for t in (0.0, 0.6):  # the two held poses: +20, then -20 degrees
+        x, y = exp.camera.project(motion.move_points(centre, t))
+        spots.append(("quadprobe", float(x), float(y)))
+    assert abs(spots[0][1] - spots[1][1]) > 20  # the two images lie far apart
+    csv_path, seen = _run_stereo_session(xserver, exp_path, "X06", ["quadprobe"], spots)
+    rows = read_session(csv_path)
+    assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
+    assert rows[0].frames_shown > 0 and rows[0].worst_frame_ms is not None
+    for k in range(2):  # the probe seen at each of its places, and not all the time
+        assert any(v >= 250 for v in seen[k]) and any(v < 245 for v in seen[k]), (k, seen[k])

@@ -23,8 +23,9 @@ import numpy as np
 
 from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.probe_table import stereo_values
-from quadprobe.session.gauge import GaugeSetting, gauge_outline
-from quadprobe.session.recording import FrameLog, StereoTrialRecord, TrialRecord, TrialWriter
+from quadprobe.session.gauge import GaugeSetting, gauge_outline, normal_outline
+from quadprobe.session.recording import FrameLog, TrialRecord, TrialWriter
+from quadprobe.session.resume import session_layout
 from quadprobe.session.schedule import Trial
 from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
 from quadprobe.stimuli.scene import dot_seeds, resample_kind
@@ -87,6 +88,10 @@ class FrameSpec:
     # a scene whose random dots are resampled: the texture seed of each surface at this frame
     # (`quadprobe.stimuli.scene.dot_seeds`); None: the scene's own
     dot_seeds: tuple[int, ...] | None = None
+    # a moving scene: the motion's time at this frame (s from the stimulus onset, the frame's
+    # predicted flip), and the gauge's normal as drawn (the setting turned with the surface)
+    time_s: float | None = None
+    gauge_normal: tuple[float, float, float] | None = None
 
 
 class SessionWindow(Protocol):
@@ -94,9 +99,12 @@ class SessionWindow(Protocol):
 
     refresh_hz: float
 
-    def prepare(self, scene_id: str, dot_seeds: tuple[int, ...] | None = None) -> None:
+    def prepare(
+        self, scene_id: str, dot_seeds: tuple[int, ...] | None = None, time_s: float | None = None
+    ) -> None:
         """Render a scene's stimulus off-screen, ready to be shown without delay (with these
-        texture seeds, for a scene whose random dots are resampled)."""
+        texture seeds, for a scene whose random dots are resampled; in the pose at this motion
+        time, for a moving scene)."""
 
     def draw(self, frame: FrameSpec) -> float:
         """Show one frame and return the time it appeared (session clock, seconds)."""
@@ -146,6 +154,7 @@ class Session:
         #: every frame and the eye it showed (frame-sequential stereo), flushed after each trial
         self.frame_log = frame_log
         self._trial_index: int | None = None
+        self.layout = session_layout(exp)
         self.probes = {p.spec.id: p for p in probes}
         self.trials = trials
         self.window = window
@@ -157,12 +166,19 @@ class Session:
         self.frames = 0
         self.dropped = 0
         self.intervals = array("f")  # frame intervals in ms: 4 bytes each, a session holds many
+        self.render_times = array("f")  # a moving scene's frames: render and overlay, ms
         self._last_flip: float | None = None
         # wall-clock times (time.time()) of this start's first frame and first stimulus frame
         self.first_frame_wall: float | None = None
         self.first_stimulus_wall: float | None = None
 
     # -- frames and input ------------------------------------------------------------------
+
+    def _next_flip(self) -> float:
+        """Return when the next frame is predicted to appear: a refresh after the last."""
+        if self._last_flip is None:
+            return 0.0
+        return self._last_flip + 1.0 / self.window.refresh_hz
 
     def _flip(self, frame: FrameSpec) -> float:
         t = self.window.draw(frame)
@@ -229,16 +245,44 @@ class Session:
         scene = self.exp.scenes[trial.scene_id]
         per_frame = resample_kind(scene) == "frame"
         shown = 0  # frames of this trial's scene so far: a per-frame pattern's number
+        # a moving scene: every frame at the pose of its predicted flip, the probe a point of
+        # its surface carried along, the gauge turned with it
+        moving = scene.moving
+        motion = scene.surfaces[probe.point.surface].motion
+        camera = self.exp.view_camera
+        onset_at: float | None = None  # the first stimulus frame's predicted flip
+        worst_ms: float | None = None
 
         def seeds() -> tuple[int, ...] | None:
             return dot_seeds(scene, self.seed, trial.index, shown if per_frame else 0)
 
+        def motion_time() -> float | None:
+            if not moving:
+                return None
+            if onset_at is None:
+                return 0.0
+            return max(0.0, self._next_flip() - onset_at)
+
+        def placed(tau: float | None) -> tuple[tuple[float, float, float], tuple[float, float]]:
+            if motion is None or tau is None:
+                return where, xy
+            p = motion.move_points(point, tau)
+            img = camera.project(p)
+            return (float(p[0]), float(p[1]), float(p[2])), (float(img[0]), float(img[1]))
+
+        def note_render() -> None:
+            nonlocal worst_ms
+            ms = getattr(self.window, "last_render_ms", None)
+            if moving and ms is not None:
+                worst_ms = ms if worst_ms is None else max(worst_ms, ms)
+                self.render_times.append(ms)
+
         first = seeds()
-        # before onset: the frames below only draw it
-        if first is None:
+        # before onset: the frames below only draw it (a moving scene: its first pose)
+        if first is None and not moving:
             self.window.prepare(trial.scene_id)
         else:
-            self.window.prepare(trial.scene_id, first)
+            self.window.prepare(trial.scene_id, first, 0.0 if moving else None)
         dropped_before = self.dropped
         for _ in range(self._frames(cfg.blank_s)):
             self._flip(FrameSpec(phase="blank"))
@@ -247,17 +291,23 @@ class Session:
         onset = None
         for k in range(max(1, self._frames(cfg.probe.duration_s))):
             on = (k // half) % 2 == 0
+            if moving and onset_at is None:
+                onset_at = self._next_flip()
+            tau = motion_time()
+            at, image_xy = placed(tau)
             t = self._flip(
                 FrameSpec(
                     scene_id=trial.scene_id,
-                    probe_xy=xy if on else None,
+                    probe_xy=image_xy if on else None,
                     probe_radius_px=cfg.probe.radius_px,
                     phase="stimulus",
                     probe_id=trial.probe_id,
-                    probe_point=where,
+                    probe_point=at,
                     dot_seeds=seeds(),
+                    time_s=tau,
                 )
             )
+            note_render()
             shown += 1
             onset = t if onset is None else onset
         assert onset is not None
@@ -266,7 +316,15 @@ class Session:
         gauge_shown = None
         response_time = None
         while response_time is None:
-            circle, stick = gauge_outline(setting, point, self.exp.view_camera, cfg.gauge.radius_px)
+            tau = motion_time()
+            at, _ = placed(tau)
+            gauge_normal = None
+            if motion is not None and tau is not None:  # the setting, turned with the surface
+                n = motion.move_vectors(setting.normal(point), tau)
+                gauge_normal = (float(n[0]), float(n[1]), float(n[2]))
+                circle, stick = normal_outline(n, np.array(at), camera, cfg.gauge.radius_px)
+            else:
+                circle, stick = gauge_outline(setting, point, camera, cfg.gauge.radius_px)
             t = self._flip(
                 FrameSpec(
                     scene_id=trial.scene_id,
@@ -275,11 +333,14 @@ class Session:
                     phase="gauge",
                     probe_id=trial.probe_id,
                     gauge_setting=setting,
-                    probe_point=where,
+                    probe_point=at,
                     gauge_radius_px=cfg.gauge.radius_px,
                     dot_seeds=seeds(),
+                    time_s=tau,
+                    gauge_normal=gauge_normal,
                 )
             )
+            note_render()
             shown += 1
             gauge_shown = t if gauge_shown is None else gauge_shown
             for ev in self.window.events():
@@ -304,6 +365,8 @@ class Session:
             gauge_shown,
             response_time,
             self.dropped - dropped_before,
+            shown,
+            worst_ms,
         )
 
     def _record(
@@ -316,6 +379,8 @@ class Session:
         gauge_shown: float,
         response: float,
         dropped: int,
+        frames_shown: int = 0,
+        worst_frame_ms: float | None = None,
     ) -> TrialRecord:
         p = probe.point
         n_true = np.asarray(p.normal)
@@ -327,11 +392,12 @@ class Session:
         def opt(v: float) -> float | None:
             return None if math.isnan(v) else float(v)
 
-        extra: dict[str, float] = {}
-        record: type[TrialRecord] = TrialRecord
+        extra: dict[str, float | int | None] = {}
         if self.exp.display.stereo is not None:
-            extra, record = stereo_values(self.exp, p.point), StereoTrialRecord
-        return record(
+            extra.update(stereo_values(self.exp, p.point))
+        if self.layout.name in ("motion", "stereo-motion"):
+            extra.update(frames_shown=frames_shown, worst_frame_ms=worst_frame_ms)
+        return self.layout.record(
             **extra,
             participant=self.participant,
             session=self.session,

@@ -121,10 +121,31 @@ class StereoTrialRecord(TrialRecord):
     disparity_y_arcmin: float = Field(description="vertical disparity (arcmin)")
 
 
+class _MotionColumns(BaseModel):
+    """What a session with moving scenes adds to each trial: how its frames went."""
+
+    frames_shown: int = Field(ge=0, description="frames of the stimulus and the gauge")
+    worst_frame_ms: float | None = Field(
+        ge=0,
+        description="the slowest of those frames' render and overlay, wall time (ms); empty "
+        "for a scene that does not move",
+    )
+
+
+class MotionTrialRecord(TrialRecord, _MotionColumns):
+    """One completed trial of a session with moving scenes."""
+
+
+class StereoMotionTrialRecord(StereoTrialRecord, _MotionColumns):
+    """One completed trial of a stereo session with moving scenes."""
+
+
 #: The columns a stereo session adds (the same names as the probes table's).
 STEREO_COLUMNS: tuple[str, ...] = tuple(
     c for c in StereoTrialRecord.model_fields if c not in TrialRecord.model_fields
 )
+#: The columns a session with moving scenes adds.
+MOTION_COLUMNS: tuple[str, ...] = tuple(_MotionColumns.model_fields)
 
 
 @dataclass(frozen=True)
@@ -144,12 +165,25 @@ COLUMNS: tuple[str, ...] = tuple(TrialRecord.model_fields)
 HEADER = (",".join(COLUMNS) + "\n").encode("ascii")
 MONOCULAR = Layout("monocular", TrialRecord, COLUMNS)
 STEREO = Layout("stereo", StereoTrialRecord, (*COLUMNS[:-1], *STEREO_COLUMNS, COLUMNS[-1]))
-LAYOUTS = (MONOCULAR, STEREO)
+MOTION = Layout("motion", MotionTrialRecord, (*COLUMNS[:-1], *MOTION_COLUMNS, COLUMNS[-1]))
+STEREO_MOTION = Layout(
+    "stereo-motion",
+    StereoMotionTrialRecord,
+    (*COLUMNS[:-1], *STEREO_COLUMNS, *MOTION_COLUMNS, COLUMNS[-1]),
+)
+LAYOUTS = (MONOCULAR, STEREO, MOTION, STEREO_MOTION)
 
 
 def layout_of(record: TrialRecord) -> Layout:
     """Return the layout a record is written in."""
-    return STEREO if isinstance(record, StereoTrialRecord) else MONOCULAR
+    return next(lay for lay in LAYOUTS if type(record) is lay.record)
+
+
+def layout_for(*, stereo: bool, motion: bool) -> Layout:
+    """Return the layout of a session: stereo columns for a stereo display, motion columns when
+    any scene moves."""
+    return {(False, False): MONOCULAR, (True, False): STEREO, (False, True): MOTION,
+            (True, True): STEREO_MOTION}[(stereo, motion)]  # fmt: skip
 
 
 def utc_timestamp() -> str:

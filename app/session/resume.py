@@ -22,11 +22,11 @@ from quadprobe.probe_table import stereo_values
 from quadprobe.session.identity import fingerprint_changes
 from quadprobe.session.recording import (
     MONOCULAR,
-    STEREO,
     Layout,
     OnDisk,
     RecordingError,
     TrialRecord,
+    layout_for,
     read_on_disk,
     read_sidecar,
 )
@@ -61,8 +61,10 @@ def _listed(problems: Sequence[str]) -> list[str]:
 
 
 def session_layout(exp: Experiment) -> Layout:
-    """Return the columns of this experiment's session files: `STEREO` on a stereo display."""
-    return STEREO if exp.display.stereo is not None else MONOCULAR
+    """Return the columns of this experiment's session files: stereo columns on a stereo
+    display, motion columns when a scene moves (`quadprobe.session.recording.layout_for`)."""
+    moving = any(scene.moving for scene in exp.scenes.values())
+    return layout_for(stereo=exp.display.stereo is not None, motion=moving)
 
 
 def _truth_differs(

@@ -15,13 +15,14 @@ observer); only the window differs. The order is what keeps data safe:
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import platform
 import signal
 import sys
 import threading
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -326,6 +327,21 @@ def run_session(
             close()
 
 
+def distribution(values: Sequence[float]) -> dict[str, float | int] | None:
+    """Return a distribution's summary for the sidecar: count, min, median, 95th and 99th
+    percentiles (nearest rank) and max, in the values' unit (None for no values)."""
+    if not values:
+        return None
+    v = sorted(values)
+    n = len(v)
+
+    def rank(q: float) -> float:
+        return round(float(v[min(n - 1, max(0, math.ceil(q * n) - 1))]), 3)
+
+    return {"n": n, "min": round(float(v[0]), 3), "median": rank(0.5), "p95": rank(0.95),
+            "p99": rank(0.99), "max": round(float(v[-1]), 3)}  # fmt: skip
+
+
 def _startup(session: Session, started: float | None) -> dict[str, Any]:
     """Return when this start showed its first frame and first stimulus (and how long after
     the command began, when `started`, its time.time(), is known)."""
@@ -397,7 +413,10 @@ def _run_and_record(
         trials_recorded=len(writer.completed) - before, trials_on_disk_at_end=on_disk,
         frames=session.frames, frames_dropped=session.dropped,
         startup=_startup(session, started),
+        frame_intervals_ms=distribution(session.intervals),
     )  # fmt: skip
+    if session.render_times:  # moving scenes: each frame rendered live
+        entry["moving_frame_render_ms"] = distribution(session.render_times)
     sources = getattr(window, "stimulus_sources", None)  # the windows that draw record this
     if sources:
         entry["stimuli_shown"] = dict(sources)

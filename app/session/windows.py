@@ -13,6 +13,7 @@ the simulated observer's driver, or a queue.
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -109,9 +110,9 @@ class FrameComposer:
         self.stereo = stereo
         self.stimuli: dict[str, moderngl.Framebuffer] = {}
         self.render_ms: dict[str, float] = {}
-        #: per resampled scene, the texture seeds its targets hold now
-        self.variants: dict[str, tuple[int, ...]] = {}
-        self.redrawn = 0  # stimuli drawn for resampled dots
+        #: per resampled or moving scene, the texture seeds and motion time its targets hold now
+        self.variants: dict[str, tuple[tuple[int, ...] | None, float | None]] = {}
+        self.redrawn = 0  # stimuli drawn for resampled dots or a moving scene
         #: per scene (per scene and eye, `egg/left`, and channel, `egg/right/green`): "checked
         #: image" (the stimulus QA's image, uploaded) or "rendered" (here)
         self.source: dict[str, str] = {}
@@ -182,7 +183,9 @@ class FrameComposer:
         self.source[label] = "rendered"
         return fbo
 
-    def prepare(self, scene_id: str, dot_seeds: tuple[int, ...] | None = None) -> None:
+    def prepare(
+        self, scene_id: str, dot_seeds: tuple[int, ...] | None = None, time_s: float | None = None
+    ) -> None:
         """Make a scene's stimulus (each eye's, on a stereo display) ready off-screen, once.
 
         The image is the one the stimulus QA rendered and checked when it is in the process's
@@ -194,9 +197,11 @@ class FrameComposer:
         With `dot_seeds` (a scene whose random dots are resampled: one texture seed per surface,
         `quadprobe.stimuli.scene.dot_seeds`) the scene is drawn with those seeds into the
         scene's targets, replacing the pattern shown before; the same seeds again draw nothing.
+        With `time_s` (a moving scene) the pose at that motion time is drawn the same way (the
+        first frame's pose, before onset: its program is compiled then, not in the trial).
         """
-        if dot_seeds is not None:
-            self._prepare_variant(scene_id, dot_seeds)
+        if dot_seeds is not None or time_s is not None:
+            self._prepare_variant(scene_id, dot_seeds, time_s)
             return
         if scene_id in self.stimuli or self._prepared(scene_id):
             return
@@ -212,11 +217,19 @@ class FrameComposer:
             with self.ctx:  # a render leaves no context current: make ours current for each
                 self.stimuli[label] = self._stimulus(label, view.scene, view.camera, encoding)
 
-    def _prepare_variant(self, scene_id: str, seeds: tuple[int, ...]) -> None:
-        """Draw a scene with these texture seeds into its targets (see `prepare`)."""
-        if self.variants.get(scene_id) == seeds:
+    def _prepare_variant(
+        self, scene_id: str, seeds: tuple[int, ...] | None, time_s: float | None
+    ) -> None:
+        """Draw a scene with these texture seeds, or in its pose at this motion time, into its
+        targets (see `prepare`); the same seeds and time again draw nothing."""
+        variant = (seeds, time_s)
+        if self.variants.get(scene_id) == variant:
             return
-        scene = with_dot_seeds(self.scenes[scene_id], seeds)
+        scene = self.scenes[scene_id]
+        if seeds is not None:
+            scene = with_dot_seeds(scene, seeds)
+        if time_s is not None:
+            scene = scene.at(time_s)
         views: list[tuple[str, Scene, Camera, DisplayEncoding]] = []
         if self.stereo is None:
             views.append((scene_id, scene, self.camera, self.encoding))
@@ -237,8 +250,9 @@ class FrameComposer:
                 self.render_ms[label] = self.renderer.draw_image(
                     view_scene, camera, encoding, fbo, precision=precision, dither=self.dither
                 )
-            self.source[label] = "rendered, dots resampled"
-        self.variants[scene_id] = seeds
+            self.source[label] = "rendered, moving" if time_s is not None else (
+                "rendered, dots resampled")  # fmt: skip
+        self.variants[scene_id] = variant
         self.redrawn += 1
 
     def _prepared(self, scene_id: str) -> bool:
@@ -248,8 +262,9 @@ class FrameComposer:
         self, frame: FrameSpec, target: moderngl.Framebuffer, eye: Eye | None = None
     ) -> None:
         """Draw one frame on the target framebuffer (in a one-eye-at-a-time mode: that eye's)."""
-        if frame.scene_id is not None and frame.dot_seeds is not None:
-            self._prepare_variant(frame.scene_id, frame.dot_seeds)  # a new pattern each frame
+        if frame.scene_id is not None and (frame.dot_seeds is not None or frame.time_s is not None):
+            # a new pattern, or a new pose, each frame
+            self._prepare_variant(frame.scene_id, frame.dot_seeds, frame.time_s)
             with self.ctx:  # a render leaves no context current
                 self._compose(frame, target, eye)
         else:
@@ -298,7 +313,9 @@ class FrameComposer:
                 x, y = camera.project(point - position)
                 overlay.probe((float(x), float(y)), frame.probe_radius_px, self.probe_luminance)
             if frame.gauge_setting is not None and point is not None:
-                n = frame.gauge_setting.normal(point)  # the same disc for both eyes
+                # the same disc for both eyes (turned with a moving surface)
+                n = (np.asarray(frame.gauge_normal) if frame.gauge_normal is not None
+                     else frame.gauge_setting.normal(point))  # fmt: skip
                 circle, stick = normal_outline(n, point - position, camera,
                                                frame.gauge_radius_px)  # fmt: skip
                 overlay.gauge(circle, stick)
@@ -338,7 +355,7 @@ def _content(frame: FrameSpec) -> tuple[object, ...]:
     if frame.scene_id is None:
         return ("background",)
     return ("scene", frame.scene_id, frame.probe_xy, frame.probe_radius_px, circle, stick,
-            frame.dot_seeds)  # fmt: skip
+            frame.dot_seeds, frame.time_s, frame.probe_point)  # fmt: skip
 
 
 class VirtualClock:
@@ -381,6 +398,8 @@ class HeadlessWindow:
         #: the eye the last frame showed (frame-sequential stereo), else None (both or mono)
         self.last_eye: Eye | None = None
         self.last_refresh: int | None = None
+        #: a moving scene's last frame: its render and overlay, wall time (ms)
+        self.last_render_ms: float | None = None
         self.refreshes = 0  # refreshes shown: every headless frame takes one
         #: how the eyes reach the (simulated) observer, None when monocular
         self.stereo_output: str | None = None
@@ -405,11 +424,13 @@ class HeadlessWindow:
         self.keep_frames = False
         self.composed = 0  # frames actually drawn (a frame equal to the last is not redrawn)
 
-    def prepare(self, scene_id: str, dot_seeds: tuple[int, ...] | None = None) -> None:
+    def prepare(
+        self, scene_id: str, dot_seeds: tuple[int, ...] | None = None, time_s: float | None = None
+    ) -> None:
         """Render a scene's stimulus once (when drawing); see `FrameComposer.prepare`."""
         if self.composer is not None:
             with self.composer.ctx:
-                self.composer.prepare(scene_id, dot_seeds)
+                self.composer.prepare(scene_id, dot_seeds, time_s)
 
     def draw(self, frame: FrameSpec) -> float:
         """Draw (when given a composer) and return the frame's time; the clock moves on.
@@ -426,15 +447,20 @@ class HeadlessWindow:
             eye = eye_of_refresh(self.refreshes, self.first)
         self.last_eye = eye
         self.last_refresh = self.refreshes
+        self.last_render_ms = None
         if self.composer is not None and self._target is not None:
             shown = (_content(frame), eye)
             if shown != self._drawn:
+                start = time.perf_counter()
                 with self.composer.ctx:
                     if self._targets:  # two windows: each eye on its own
                         for e, target in self._targets.items():
                             self.composer.compose(frame, target, e)
                     else:
                         self.composer.compose(frame, self._target, eye)
+                    if frame.time_s is not None:  # a moving scene: its frame, finished
+                        self.composer.ctx.finish()
+                        self.last_render_ms = (time.perf_counter() - start) * 1000.0
                 self._drawn = shown
                 self.composed += 1
         self.refreshes += 1
@@ -500,8 +526,6 @@ class PygletWindow:
         second_screen: int | None = None,
         measure_frames: int = 60,
     ) -> None:
-        import time
-
         import pyglet
 
         from quadprobe.stimuli.gl.context import open_context, pyglet_config
@@ -518,6 +542,7 @@ class PygletWindow:
         self.first: Eye = stereo.first if stereo is not None else "left"
         self.last_eye: Eye | None = None
         self.last_refresh: int | None = None
+        self.last_render_ms: float | None = None
         self._t0: float | None = None
         self._last_flip: float | None = None
         if mode == "two_windows":
@@ -649,11 +674,13 @@ class PygletWindow:
 
         win.push_handlers(on_key_press=on_key_press, on_mouse_drag=on_mouse_drag, on_close=on_close)
 
-    def prepare(self, scene_id: str, dot_seeds: tuple[int, ...] | None = None) -> None:
+    def prepare(
+        self, scene_id: str, dot_seeds: tuple[int, ...] | None = None, time_s: float | None = None
+    ) -> None:
         """Make a scene's stimulus ready off-screen, once (`FrameComposer.prepare`)."""
         for win, _, composer, _ in self.outputs:
             win.switch_to()
-            composer.prepare(scene_id, dot_seeds)
+            composer.prepare(scene_id, dot_seeds, time_s)
 
     @property
     def stimulus_sources(self) -> dict[str, str]:
@@ -677,9 +704,15 @@ class PygletWindow:
                 refresh = max(refresh, (self.last_refresh or 0) + 1)
             eye = eye_of_refresh(refresh, self.first)
             self.last_refresh = refresh
+        start = self._time()
         for win, ctx, composer, window_eye in self.outputs:
             win.switch_to()
             composer.compose(frame, ctx.screen, window_eye or eye)
+        self.last_render_ms = None
+        if frame.time_s is not None:  # a moving scene: how long its frame took to draw
+            for _, ctx, _, _ in self.outputs:
+                ctx.finish()
+            self.last_render_ms = (self._time() - start) * 1000.0
         for win, *_ in self.outputs:
             win.flip()
         t = self._time()
@@ -696,8 +729,13 @@ class PygletWindow:
 
         self.window.switch_to()
         w, h = self.composer.size
+        start = self._time()
         for eye, target in self._eye_targets.items():
             self.composer.compose(frame, target, eye)
+        self.last_render_ms = None
+        if frame.time_s is not None:
+            self.ctx.finish()
+            self.last_render_ms = (self._time() - start) * 1000.0
         for eye, target in self._eye_targets.items():
             gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, target.glo)
             gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, 0)

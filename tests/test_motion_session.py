@@ -1,0 +1,163 @@
+"""Sessions with moving scenes: every frame at its own pose, the probe carried by the surface,
+the gauge turned with it, and the frames of each trial recorded."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.cli_run import DEMO, run
+
+EGG_STATIC = "        texture: {kind: none}\n"
+EGG_ROCKING = ("        texture: {kind: none}\n"
+               "        motion: {axis: y, waveform: sine, amplitude_deg: 25, period_s: 1.0}\n")  # fmt: skip
+
+
+def _moving_demo(tmp_path: Path, motion: str = EGG_ROCKING) -> Path:
+    text = DEMO.read_text().replace(EGG_STATIC, motion, 1)
+    path = tmp_path / "moving.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(tmp_path) -> None:
+    """On the headless clock the motion time of stimulus frame k is k / refresh; the probe is at
+    its reference point carried by the motion, drawn where the view projects it; the gauge's
+    normal is the setting's (at the reference point) turned by the same rotation."""
+    from quadprobe.session.machine import Session
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.recording import MOTION, TrialWriter
+    from quadprobe.session.runner import plan_session
+    from quadprobe.session.windows import HeadlessWindow
+
+    plan = plan_session(_moving_demo(tmp_path), participant="M01", session=1, out_dir=str(tmp_path))
+    truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+    window = HeadlessWindow(60.0, source=ObserverDriver(SimulatedObserver(), truths))
+    window.keep_frames = True
+    with TrialWriter(plan.csv_path, layout=MOTION) as writer:
+        Session(plan.exp, plan.probes, plan.trials, window, writer, participant="M01", session=1,
+                config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+    probes = {r.spec.id: r for r in plan.probes}
+    egg = plan.exp.scenes["egg"]
+    motion = egg.surfaces[0].motion
+    cam = plan.exp.view_camera
+    seen_egg = 0
+    frames = [f for f in window.frames if f.scene_id is not None]
+    by_probe: dict[str, list] = {}
+    previous = None
+    for f in frames:
+        if f.phase == "stimulus" and previous != "stimulus":  # a trial's first stimulus frame
+            by_probe.setdefault(f.probe_id, []).append([])
+        by_probe[f.probe_id][-1].append(f)
+        previous = f.phase
+    for pid, trials in by_probe.items():
+        p0 = probes[pid].point.point
+        for trial in trials:
+            if probes[pid].spec.scene != "egg":
+                assert all(f.time_s is None for f in trial)
+                continue
+            seen_egg += 1
+            for k, f in enumerate(trial):
+                assert f.time_s == pytest.approx(k / 60.0, abs=1e-9)
+                want = motion.move_points(p0, f.time_s)
+                np.testing.assert_allclose(f.probe_point, want, rtol=0, atol=1e-9)
+                if f.phase == "stimulus" and f.probe_xy is not None:
+                    np.testing.assert_allclose(f.probe_xy, cam.project(want), atol=1e-9)
+                if f.phase == "gauge":
+                    n = motion.move_vectors(f.gauge_setting.normal(p0), f.time_s)
+                    np.testing.assert_allclose(f.gauge_normal, n, atol=1e-12)
+    assert seen_egg == sum(t.scene_id == "egg" for t in plan.trials)
+
+
+@pytest.mark.gl
+def test_a_moving_scene_is_drawn_at_each_pose_as_the_kernel_draws_it(tmp_path) -> None:
+    from quadprobe.config import build_experiment
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+
+    exp, _ = build_experiment(_moving_demo(tmp_path))
+    context = headless_context()
+    try:
+        composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
+                                 encoding=exp.encoding, background_luminance=0.05,
+                                 probe_luminance=1.0, dither=exp.display.dither)  # fmt: skip
+        window = HeadlessWindow(60.0, composer=composer)
+        window.prepare("egg", None, 0.0)
+        w, h = exp.camera.width, exp.camera.height
+        images = []
+        for tau in (0.0, 0.25, 0.6):
+            window.draw(FrameSpec(scene_id="egg", phase="stimulus", time_s=tau))
+            assert window.last_render_ms is not None and window.last_render_ms > 0
+            got = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
+            pose = exp.scenes["egg"].at(tau)
+            precision, _ = choose_precision(pose, exp.camera)
+            want = GLRenderer(context.ctx).image(pose, exp.camera, exp.encoding,
+                                                 precision=precision).codes  # fmt: skip
+            np.testing.assert_array_equal(got, want)
+            images.append(got)
+        assert (images[0] != images[1]).mean() > 0.01
+        assert composer.source["egg"] == "rendered, moving"
+    finally:
+        context.release()
+
+
+def test_a_simulated_session_of_a_moving_scene_records_its_frames_and_resumes(tmp_path) -> None:
+    from quadprobe.session.recording import MOTION, read_on_disk
+    from tests.session_schema import assert_valid_session
+
+    path = _moving_demo(tmp_path)
+    out = tmp_path / "out"
+    code, _, err = run("simulate", str(path), "--participant", "M02", "--out-dir", str(out))
+    assert code == 0, err
+    csv_path = out / "sub-M02_ses-1_task-demo.csv"
+    assert_valid_session(csv_path, "motion")
+    rows = [r for _, r in read_on_disk(csv_path).records]
+    for r in rows:
+        assert r.frames_shown >= 60  # one second of stimulus at 60 Hz, then the gauge
+        if r.scene_id == "egg":
+            assert r.worst_frame_ms is not None and r.worst_frame_ms > 0
+        else:
+            assert r.worst_frame_ms is None  # a still scene renders nothing per frame
+        assert r.frames_dropped == 0  # the headless clock never drops one
+    entry = json.loads(csv_path.with_suffix(".json").read_text())["starts"][-1]
+    assert entry["frame_intervals_ms"]["n"] == entry["frames"] - 1
+    assert entry["frame_intervals_ms"]["median"] == pytest.approx(1000 / 60, abs=1e-3)
+    moving = entry["moving_frame_render_ms"]
+    assert moving["n"] == sum(r.frames_shown for r in rows if r.scene_id == "egg")
+    assert moving["max"] == pytest.approx(max(r.worst_frame_ms or 0 for r in rows), abs=1e-3)
+    assert entry["stimuli_shown"]["egg"] == "rendered, moving"
+    # a crash in the middle of a row: repaired and continued, in the motion layout
+    lines = csv_path.read_bytes().splitlines(keepends=True)
+    csv_path.write_bytes(b"".join(lines[:5]) + lines[5][:-30])
+    code, _, err = run("simulate", str(path), "--participant", "M02", "--out-dir", str(out),
+                       "--resume", "--no-draw")  # fmt: skip
+    assert code == 0, err
+    on_disk = read_on_disk(csv_path)
+    assert on_disk.layout is MOTION and len(on_disk.records) == len(rows)
+
+
+def test_motion_yaml_is_simulated_and_analysed(tmp_path) -> None:
+    """The bundled structure-from-motion study: the VSS rocking conditions and the turning
+    saddle, simulated (without drawing: the drawn frames are tested above) and analysed."""
+    import csv
+
+    motion = Path(__file__).resolve().parent.parent / "experiments" / "motion.yaml"
+    code, out, err = run("validate", str(motion))
+    assert code == 0, err
+    code, _, err = run("simulate", str(motion), "--participant", "SIM01", "--out-dir",
+                       str(tmp_path), "--no-draw")  # fmt: skip
+    assert code == 0, err
+    code, out, err = run("analyze", str(tmp_path / "sub-SIM01_ses-1_task-motion.csv"),
+                         "--out", str(tmp_path / "analysis"))  # fmt: skip
+    assert code == 0, err
+    with (tmp_path / "analysis" / "reconstruction.csv").open() as f:
+        recs = {r["scene_id"]: r for r in csv.DictReader(f)}
+    assert set(recs) == {"rock2", "rock4", "rock8", "saddle"}
+    for r in recs.values():
+        assert int(r["n_probes"]) >= 7 and float(r["affine_r2"]) > 0.99
