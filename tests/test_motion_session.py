@@ -148,12 +148,12 @@ def test_motion_yaml_is_simulated_and_analysed(tmp_path) -> None:
     import csv
 
     motion = Path(__file__).resolve().parent.parent / "experiments" / "motion.yaml"
-    code, out, err = run("validate", str(motion))
+    code, _, err = run("validate", str(motion))
     assert code == 0, err
     code, _, err = run("simulate", str(motion), "--participant", "SIM01", "--out-dir",
                        str(tmp_path), "--no-draw")  # fmt: skip
     assert code == 0, err
-    code, out, err = run("analyze", str(tmp_path / "sub-SIM01_ses-1_task-motion.csv"),
+    code, _, err = run("analyze", str(tmp_path / "sub-SIM01_ses-1_task-motion.csv"),
                          "--out", str(tmp_path / "analysis"))  # fmt: skip
     assert code == 0, err
     with (tmp_path / "analysis" / "reconstruction.csv").open() as f:
