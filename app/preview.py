@@ -129,7 +129,8 @@ def run_preview(
 
     A stereo display's scene is previewed per eye (`<scene>_left.png`, `<scene>_right.png`,
     each eye's view on its screen with the probes where that eye sees them, and its QA row) and
-    as the display frame the modes with one (`<scene>.png`, unmarked) compose.
+    as the display frame the modes with one (`<scene>.png`, unmarked) compose. A moving scene
+    is previewed in its reference pose, and over one cycle (`write_motion_preview`).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     context = headless_context(backend)
@@ -137,6 +138,7 @@ def run_preview(
         renderer = GLRenderer(context.ctx)
         st = exp.display.stereo
         views = len(exp.scenes) * (1 if st is None else 2)
+        views += sum(scene.moving for scene in exp.scenes.values())  # their motion previews
         bar = Progress(views, progress, label="preview")
         reports: list[SceneReport] = []
         images: dict[str, Image.Image] = {}
@@ -169,6 +171,10 @@ def run_preview(
             images[scene_id] = frame if frame is not None else Image.open(
                 out_dir / f"{scene_id}_left.png"
             )  # fmt: skip
+        for scene_id, scene in exp.scenes.items():
+            if scene.moving:
+                write_motion_preview(exp, renderer, scene_id, scene, out_dir)
+                bar.step(f"{scene_id}: {scene_id}_motion.png and {scene_id}_motion.gif")
         contact_sheet(images).save(out_dir / "contact_sheet.png")
         with (out_dir / "probes.csv").open("w", encoding="utf-8", newline="") as f:
             write_probes_csv(resolved, f, exp)
@@ -176,6 +182,68 @@ def run_preview(
         return reports, context.renderer
     finally:
         context.release()
+
+
+#: A motion preview: the poses in its strip, the animation's frame rate and frames at most,
+#: and the width its images are scaled to.
+STRIP_POSES = 8
+ANIMATION_FPS = 20
+ANIMATION_MAX_FRAMES = 120
+MOTION_PREVIEW_WIDTH = 480
+
+
+def motion_poses(scene: Scene) -> tuple[list[float], list[float]]:
+    """Return the times of a moving scene's strip (one cycle of its slowest surface: its held
+    poses, at most 16, or `STRIP_POSES` evenly spaced) and of its animation (that cycle at
+    `ANIMATION_FPS`, at most `ANIMATION_MAX_FRAMES` frames)."""
+    motions = [s.motion for s in scene.surfaces if s.motion is not None]
+    if not motions:
+        raise ValueError(f"scene {scene.id!r} does not move")
+    slowest = max(motions, key=lambda m: m.period_s)
+    period = slowest.period_s
+    n = slowest.frames_per_cycle
+    strip_n = n if n is not None and n <= 16 else STRIP_POSES
+    strip = [k * period / strip_n for k in range(strip_n)]
+    frames = max(2, min(ANIMATION_MAX_FRAMES, round(period * ANIMATION_FPS)))
+    return strip, [k * period / frames for k in range(frames)]
+
+
+def write_motion_preview(
+    exp: Experiment, renderer: GLRenderer, scene_id: str, scene: Scene, out_dir: Path
+) -> tuple[Path, Path]:
+    """Write a moving scene's poses over one cycle as a strip (`<scene>_motion.png`, each pose
+    labelled with its time and angle) and an animation (`<scene>_motion.gif`), through the
+    GLSL kernel, in the cyclopean view (an eye's screen on a stereo display)."""
+    camera = exp.view_camera
+    strip_times, anim_times = motion_poses(scene)
+    scale = min(1.0, MOTION_PREVIEW_WIDTH / camera.width)
+    size = (max(1, round(camera.width * scale)), max(1, round(camera.height * scale)))
+    motion = next(s.motion for s in scene.surfaces if s.motion is not None)
+    assert motion is not None
+
+    def pose(t: float) -> Image.Image:
+        at = scene.at(t)
+        precision, _ = choose_precision(at, camera)
+        codes = renderer.image(at, camera, exp.encoding, precision=precision,
+                               dither=exp.display.dither).codes  # fmt: skip
+        return Image.fromarray(codes, mode="L").resize(size, Image.Resampling.BILINEAR)
+
+    tiles = []
+    for t in strip_times:
+        img = pose(t).convert("RGB")
+        ImageDraw.Draw(img).text((6, 6), f"t {t:.3f} s, {motion.angle_deg(t):+.2f} deg",
+                                 fill=(255, 200, 0))  # fmt: skip
+        tiles.append(img)
+    strip = Image.new("RGB", (size[0] * len(tiles), size[1]))
+    for k, tile in enumerate(tiles):
+        strip.paste(tile, (k * size[0], 0))
+    strip_path = out_dir / f"{scene_id}_motion.png"
+    strip.save(strip_path)
+    frames = [pose(t) for t in anim_times]
+    gif_path = out_dir / f"{scene_id}_motion.gif"
+    step_ms = round(1000.0 * (anim_times[1] - anim_times[0]))
+    frames[0].save(gif_path, save_all=True, append_images=frames[1:], duration=step_ms, loop=0)
+    return strip_path, gif_path
 
 
 def _preview_view(

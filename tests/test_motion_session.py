@@ -161,3 +161,44 @@ def test_motion_yaml_is_simulated_and_analysed(tmp_path) -> None:
     assert set(recs) == {"rock2", "rock4", "rock8", "saddle"}
     for r in recs.values():
         assert int(r["n_probes"]) >= 7 and float(r["affine_r2"]) > 0.99
+
+
+@pytest.mark.gl
+def test_preview_writes_each_moving_scenes_poses_as_a_strip_and_an_animation(tmp_path) -> None:
+    from PIL import Image
+
+    from quadprobe.config import build_experiment
+    from quadprobe.preview import ANIMATION_FPS, motion_poses
+
+    path = _moving_demo(tmp_path, EGG_ROCKING.replace("period_s: 1.0", "period_s: 1.0, "
+                                                      "phase_deg: 90, frames_per_cycle: 4"))  # fmt: skip
+    code, _, err = run("preview", str(path), "--out", str(tmp_path / "pv"))
+    assert code == 0, err
+    exp, _ = build_experiment(path, resolve=False)
+    strip_times, anim_times = motion_poses(exp.scenes["egg"])
+    assert strip_times == [0.0, 0.25, 0.5, 0.75]  # the held poses
+    assert len(anim_times) == ANIMATION_FPS  # one 1 s cycle
+    with Image.open(tmp_path / "pv" / "egg_motion.png") as f:
+        strip = f.copy()
+    assert strip.size == (4 * 480, 270)
+    tiles = [np.asarray(strip.crop((k * 480, 30, (k + 1) * 480, 270))) for k in range(4)]
+    assert (tiles[0] != tiles[1]).mean() > 0.01  # +25 and 0 degrees differ
+    np.testing.assert_array_equal(tiles[1], tiles[3])  # 0 degrees twice a cycle
+    # one cycle: 20 frames of 50 ms, the 5 frames of each held pose stored as one of 250 ms
+    with Image.open(tmp_path / "pv" / "egg_motion.gif") as gif:
+        assert gif.n_frames == 4
+        durations = []
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            durations.append(gif.info["duration"])
+    assert durations == [250, 250, 250, 250]
+    assert not (tmp_path / "pv" / "saddle_motion.png").exists()  # the saddle stands still
+
+
+def test_validation_warns_when_the_motion_turns_a_probe_away(tmp_path) -> None:
+    code, out, err = run("validate", str(_moving_demo(
+        tmp_path, EGG_STATIC + "        motion: {axis: y, waveform: constant, period_s: 4}\n")))  # fmt: skip
+    assert code == 0, err
+    assert "probe 'centre': its motion turns it away from the eye at 33 of 64 poses" in out + err
+    code, out, err = run("validate", str(_moving_demo(tmp_path)))  # 25 degrees: always in view
+    assert code == 0 and "turns it away" not in out + err

@@ -286,7 +286,38 @@ def build_experiment_text(
             raise ConfigError(problems)
     if stereo is not None:
         exp = replace(exp, warnings=exp.warnings + tuple(_comfort(exp, stereo)))
+    if resolved:
+        exp = replace(exp, warnings=exp.warnings + tuple(_turned_away(exp, resolved)))
     return exp, resolved
+
+
+#: Poses a cycle at which a moving probe's facing is checked (or every held pose).
+FACING_SAMPLES = 64
+
+
+def _turned_away(exp: Experiment, resolved: list[ResolvedProbe]) -> list[str]:
+    """Return a warning per moving probe that its motion turns away from the eye for part of
+    a cycle (its mark would then be drawn over the surface's far side)."""
+    out = []
+    for r in resolved:
+        surface = exp.scenes[r.spec.scene].surfaces[r.point.surface]
+        m = surface.motion
+        if m is None:
+            continue
+        n = m.frames_per_cycle or FACING_SAMPLES
+        times = [k * m.period_s / n for k in range(n)]
+        away = 0
+        for t in times:
+            p = m.move_points(r.point.point, t)
+            normal = m.move_vectors(r.point.normal, t)
+            if float(normal @ p) >= 0.0:  # the eye (at the origin) is on its far side
+                away += 1
+        if away:
+            out.append(
+                f"probe {r.spec.id!r}: its motion turns it away from the eye at {away} of "
+                f"{n} poses a cycle; its mark is drawn there over the surface's far side"
+            )
+    return out
 
 
 def _comfort(exp: Experiment, stereo: StereoSpec) -> list[str]:
