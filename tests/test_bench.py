@@ -57,6 +57,17 @@ def test_outputs_have_the_documented_files_and_columns(report: Path) -> None:
     # every ray method ran on every scene of the error-against-time study
     main = bench[bench["scene"] != "scaling egg"]
     assert main.groupby("scene")["method"].apply(set).map(lambda m: "glsl-fp32-textbook" in m).all()
+    # the floor (a constant colour over the same rectangle) on every scene, and every GLSL
+    # method's time over it: more than 1, the kernel doing more than the floor
+    floors = main[main["method"] == "glsl-floor"].set_index("scene")["ms_median"]
+    assert set(floors.index) == set(main["scene"])
+    glsl = main[(main["family"] == "glsl") & (main["method"] != "glsl-floor")]
+    ratio = glsl["ms_median"] / glsl["scene"].map(floors)
+    # bench.csv keeps 6 significant digits of each time and ratio
+    assert (abs(glsl["x_floor"] - ratio) <= 2e-5 * ratio).all()
+    assert (glsl["x_floor"] > 1).all()
+    assert main[main["family"] != "glsl"]["x_floor"].isna().all()
+    assert "x floor" in (report / "summary.md").read_text()
 
 
 def test_machine_facts_are_reported(report: Path) -> None:

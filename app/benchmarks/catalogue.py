@@ -19,8 +19,11 @@ BENCH_COLUMNS = [
     "method", "family", "scene", "scene_kind", "width", "height", "triangles", "repeat",
     "ms_median", "ms_min", "truth", "normal_err_max_deg", "normal_err_p99_deg", "t_rel_err_max",
     "hit_mismatch", "mpmath_pixels", "mpmath_normal_err_max_deg", "mpmath_t_rel_err_max",
-    "mpmath_wrong", "lum_err_mean",
+    "mpmath_wrong", "lum_err_mean", "x_floor",
 ]  # fmt: skip
+#: The floor's row in bench.csv: a constant-colour shader over the same rectangle as the
+#: kernel (`GLRenderer.floor_ms`); x_floor of a GLSL method is its time over this one's.
+FLOOR_METHOD = "glsl-floor"
 #: Columns of stiff.csv, in order.
 STIFF_COLUMNS = [
     "case", "method", "pixels", "normal_err_max_deg", "t_rel_err_max", "wrong_hit_miss",

@@ -93,6 +93,12 @@ class Bench:
             drawing.release()
         return g, med, low, mesh.n_triangles
 
+    def floor(self, scene: Scene, camera: Camera) -> tuple[float, float]:
+        """Return (median ms, min ms) of the renderer's floor over this scene's rectangle: a
+        constant-colour shader (`GLRenderer.floor_ms`)."""
+        fbo = self.fbo(camera)
+        return median_ms(lambda: self.gl.floor_ms(scene, camera, fbo), self.repeat)
+
     def release(self) -> None:
         with self.context.ctx:
             for fbo in self._fbos.values():

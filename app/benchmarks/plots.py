@@ -27,6 +27,9 @@ def plot_error_vs_time(rows: list[dict[str, Any]], path: Path, value: str, label
     for ax, scene in zip(axes.flat, scenes, strict=False):
         sub = [r for r in rows if r["scene"] == scene]
         for r in sub:
+            if r["method"] == "glsl-floor":  # no image to compare: its time, as a line
+                ax.axvline(r["ms_median"], color="0.5", linestyle=":", linewidth=1.0)
+                continue
             if r["family"] == "mesh":
                 continue
             y = max(float(r[value]), FLOOR)

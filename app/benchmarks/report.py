@@ -26,13 +26,15 @@ def scene_table(rows: list[dict[str, Any]], scene: str) -> list[str]:
             continue
         tri = f" ({r['triangles']} tri)" if r["triangles"] else ""
         body.append([
-            f"{r['method']}{tri}", _g(r["ms_median"]), _g(r["normal_err_max_deg"]),
+            f"{r['method']}{tri}", _g(r["ms_median"]), _g(r.get("x_floor", math.nan)),
+            _g(r["normal_err_max_deg"]),
             _g(r["normal_err_p99_deg"]), _g(r["t_rel_err_max"]), str(r["hit_mismatch"]),
             _g(r["mpmath_normal_err_max_deg"]), str(r["mpmath_wrong"]), _g(r["lum_err_mean"]),
         ])  # fmt: skip
     head = [
         "method",
         "ms",
+        "x floor",
         "normal max deg",
         "normal p99 deg",
         "t rel max",

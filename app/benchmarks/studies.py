@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from quadprobe.benchmarks.cases import Case
 from quadprobe.benchmarks.catalogue import (
     FAIL_NORMAL_DEG,
+    FLOOR_METHOD,
     RAY_METHODS,
     SUPERSAMPLED,
     BenchScene,
@@ -67,6 +68,7 @@ def _row(
         "mpmath_t_rel_err_max": sampled.t_rel_max if sampled else nan,
         "mpmath_wrong": sampled.hit_mismatch if sampled else -1,
         "lum_err_mean": lum_err,
+        "x_floor": nan,
     }
 
 
@@ -120,6 +122,14 @@ def error_vs_time(
                 )
             )
             progress.step(f"{bs.name}: {method.name}")
+        floor = bench.floor(bs.scene, bs.camera)
+        floor_row = _row(Method(FLOOR_METHOD, "glsl"), bs.name, bs.kind, bs.camera, 0,
+                         bench.repeat, floor, "none (a constant colour)", None, None, 0,
+                         math.nan)  # fmt: skip
+        rows.append(floor_row)
+        for r in rows:
+            if r["scene"] == bs.name and r["family"] == "glsl":
+                r["x_floor"] = r["ms_median"] / floor[0] if floor[0] > 0 else math.nan
     return rows
 
 

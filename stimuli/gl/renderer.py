@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
-from quadprobe.stimuli.gl.program import Features, ProgramCache, scene_features
+from quadprobe.stimuli.gl.program import Features, ProgramCache, scene_features, versioned
 from quadprobe.stimuli.gl.uniforms import BY_NAME as UNIFORMS_BY_NAME
 from quadprobe.stimuli.reference import (
     GBuffer,
@@ -66,6 +66,7 @@ class GLRenderer:
         self._targets: dict[
             tuple[int, int], tuple[moderngl.Framebuffer, list[moderngl.Texture]]
         ] = {}
+        self._floor: moderngl.Program | None = None
 
     # -- uniforms --------------------------------------------------------------------------
 
@@ -292,6 +293,19 @@ class GLRenderer:
             return self._image(
                 scene, camera, encoding, precision, dither, fbo, all_features, method, cull
             )
+
+    def floor_ms(self, scene: Scene, camera: Camera, fbo: moderngl.Framebuffer) -> float:
+        """Return the milliseconds of a constant-colour shader over the rectangle `image`
+        draws for this scene (`stimuli/shaders/floor.frag`): the renderer's floor, against
+        which the bench states each kernel's cost."""
+        with self.ctx:
+            if self._floor is None:
+                self._floor = self.ctx.program(vertex_shader=versioned("fullscreen.vert"),
+                                               fragment_shader=versioned("floor.frag"))  # fmt: skip
+            self._floor["u_level"].value = 0.5  # type: ignore[union-attr]
+            window = union_bounds([prepare_surface(s.quadric, camera).bounds
+                                   for s in scene.surfaces])  # fmt: skip
+            return self._draw(self._floor, fbo, camera, window)
 
     def draw_image(
         self,
