@@ -562,7 +562,7 @@ def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 #: The studies of `quadprobe bench`, in the order `--study all` runs them.
-STUDIES = ("accuracy", "reference", "session", "validation", "startup", "stereo")
+STUDIES = ("accuracy", "reference", "session", "validation", "startup", "stereo", "motion")
 
 
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -617,6 +617,10 @@ def _run_study(
         from quadprobe.benchmarks import stereo
 
         return stereo.run(out_dir, frames=40 if args.quick else 200)
+    if study == "motion":
+        from quadprobe.benchmarks import motion
+
+        return motion.run(out_dir, frames=100 if args.quick else 1000)
     from quadprobe.benchmarks import validation
 
     return validation.run(out_dir, quick=args.quick)
@@ -817,8 +821,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="accuracy: every method's error and time (default); reference: the NumPy "
         "renderer's cost; session: frame, preparation and memory costs; validation: "
         "validation at the input limits; startup: command start-up against importing NumPy "
-        "and POV-Ray; stereo: each stereo mode's frame against the monocular one; all: each "
-        "in turn",
+        "and POV-Ray; stereo: each stereo mode's frame against the monocular one; motion: "
+        "moving frames against the refresh budgets; all: each in turn",
     )
     p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
     p.add_argument("--repeat", type=_bounded(1, 10_000), default=20, metavar="N",

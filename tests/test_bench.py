@@ -173,7 +173,7 @@ def test_bench_cli_rejects_bad_arguments(tmp_path: Path) -> None:
 @pytest.mark.gl
 def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     """reference, session and validation (quick variants) as `quadprobe bench --study`."""
-    for study in ("reference", "session", "validation", "startup", "stereo"):
+    for study in ("reference", "session", "validation", "startup", "stereo", "motion"):
         code, out, err = run("bench", "--study", study, "--quick", "--out", str(tmp_path))
         assert code == 0, err
         assert (tmp_path / f"{study}.md").read_text() == out.rstrip("\n") + "\n"
@@ -192,6 +192,10 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     stereo = (tmp_path / "stereo.md").read_text()
     assert "| monocular |" in stereo and "| interleaved_columns |" in stereo
     assert "| frame_sequential |" in stereo and "| two_windows |" in stereo
+    motion = (tmp_path / "motion.md").read_text()
+    for row in ("| egg | 1280 x 720 |", "| screen-filling | 1920 x 1080 |"):
+        assert row in motion
+    assert "The egg at 1920 x 1080:" in motion and "of 100 frames over the 60 Hz budget" in motion
     if shutil.which("povray"):  # the comparison with POV-Ray, and its outline check
         assert "One-image render against POV-Ray:" in startup
         assert "differs from quadprobe's hit mask at 0 of" in startup

@@ -1,0 +1,144 @@
+"""What a moving scene's frame costs: each frame rendered at its pose, then the overlay.
+
+For the demo's egg (about 400 x 340 px at 1920 x 1080) and a screen-filling ellipsoid, each
+rocking 20 degrees about the vertical axis, at 1280 x 720 and 1920 x 1080 (the same display,
+the scenes scaled with it): the renderer's floor (a constant colour over the kernel's
+rectangle), the robust float32 kernel's draw alone and its ratio to the floor, and whole gauge
+frames through the session window's composer (pose, then the gauge), timed with glFinish, wall
+time. The egg at 1920 x 1080 runs `frames` frames (1000 by default), the others a fifth of that;
+the table gives the median, p99 and worst frame and the share of frames within the 60, 120 and
+144 Hz budgets.
+
+    quadprobe bench --study motion [--quick] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from quadprobe.benchmarks.machine import cpu_model
+from quadprobe.config import build_experiment
+from quadprobe.examples import example_path
+from quadprobe.markdown import markdown_table
+from quadprobe.session.gauge import GaugeSetting, normal_outline
+from quadprobe.session.machine import FrameSpec
+from quadprobe.session.windows import FrameComposer
+from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.geometry import make_surface
+from quadprobe.stimuli.gl.context import headless_context
+from quadprobe.stimuli.gl.precision import choose_precision
+from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.motion import Motion
+from quadprobe.stimuli.scene import Scene, SceneSurface
+
+#: Refresh rates whose frame budgets the table checks.
+BUDGETS_HZ = (60, 120, 144)
+#: Resolutions of the same display (52.7 cm wide at 57 cm): 1280 x 720 and 1920 x 1080.
+SIZES = ((1280, 720), (1920, 1080))
+
+
+def _scenes(scale: float, egg: Scene) -> dict[str, Scene]:
+    """The two moving scenes at a resolution `scale` times 1920 px wide."""
+    z = 2400.0 * scale
+    rock = Motion((0.0, 1.0, 0.0), (0.0, 0.0, z), "sine", 20.0, 2.0)
+    pose = [("z", 30.0), ("x", 10.0)]
+    egg_q = make_surface("ellipsoid", semi_axes=[240.0 * scale, 180.0 * scale, 150.0 * scale],
+                         rotate_deg=pose, translate=[0.0, 0.0, z])  # fmt: skip
+    big = make_surface("ellipsoid", semi_axes=[1400.0 * scale, 900.0 * scale, 700.0 * scale],
+                       rotate_deg=[("z", 30.0), ("x", 10.0)], translate=[0.0, 0.0, z])  # fmt: skip
+    surface = egg.surfaces[0]
+    return {
+        "egg": replace(egg, surfaces=(replace(surface, quadric=egg_q, motion=rock),)),
+        "screen-filling": replace(egg, id="big",
+                                  surfaces=(SceneSurface(big, surface.material, motion=rock),)),
+    }  # fmt: skip
+
+
+def run(out: Path, *, frames: int = 1000) -> str:
+    """Time moving frames; write out/motion.md and return its text."""
+    exp, resolved = build_experiment(example_path("demo.yaml"))
+    probe = next(r for r in resolved if r.spec.id == "centre")
+    context = headless_context()
+    ctx = context.ctx
+    rows = []
+    summary = []
+    try:
+        renderer = GLRenderer(ctx)
+        for w, h in SIZES:
+            scale = w / 1920.0
+            camera = Camera(w, h, exp.camera.z_p * scale)
+            for name, scene in _scenes(scale, exp.scenes["egg"]).items():
+                n = frames if (name, w) == ("egg", 1920) else max(20, frames // 5)
+                with ctx:
+                    fbo = ctx.simple_framebuffer((w, h), components=4)
+                pose = scene.at(0.25)
+                precision, _ = choose_precision(pose, camera)
+                floor = statistics.median(
+                    [renderer.floor_ms(pose, camera, fbo) for _ in range(25)][5:]
+                )
+                draws = [
+                    renderer.draw_image(pose, camera, exp.encoding, fbo, precision=precision)
+                    for _ in range(25)
+                ]
+                kernel = statistics.median(draws[5:])
+                composer = FrameComposer(
+                    ctx, scenes={name: scene}, camera=camera, encoding=exp.encoding,
+                    background_luminance=0.05, probe_luminance=1.0, dither=False,
+                )  # fmt: skip
+                with ctx:
+                    target = ctx.simple_framebuffer((w, h), components=4)
+                composer.prepare(name, None, 0.0)
+                motion = scene.surfaces[0].motion
+                assert motion is not None
+                p0 = probe.point.point * scale
+                times = []
+                for k in range(n + 10):
+                    tau = k / 60.0
+                    p = motion.move_points(p0, tau)
+                    normal = motion.move_vectors(GaugeSetting(30.0, 90.0 + k).normal(p0), tau)
+                    circle, stick = normal_outline(normal, p, camera, 30.0 * scale)
+                    at = (float(p[0]), float(p[1]), float(p[2]))
+                    turned = (float(normal[0]), float(normal[1]), float(normal[2]))
+                    spec = FrameSpec(scene_id=name, phase="gauge", gauge_circle=circle,
+                                     gauge_stick=stick, gauge_setting=GaugeSetting(30.0, 90.0),
+                                     probe_point=at, time_s=tau, gauge_normal=turned)  # fmt: skip
+                    start = time.perf_counter()
+                    with ctx:
+                        composer.compose(spec, target)
+                        ctx.finish()
+                    if k >= 10:  # after a warm-up
+                        times.append((time.perf_counter() - start) * 1000.0)
+                with ctx:
+                    target.release()
+                    fbo.release()
+                t = np.array(times)
+                fits = [f"{100.0 * float(np.mean(t <= 1000.0 / hz)):.1f}%" for hz in BUDGETS_HZ]
+                rows.append([
+                    name, f"{w} x {h}", f"{floor:.2f}", f"{kernel:.2f}", f"{kernel / floor:.1f}",
+                    str(n), f"{np.median(t):.2f}", f"{np.percentile(t, 99):.2f}",
+                    f"{t.max():.2f}", *fits,
+                ])  # fmt: skip
+                if (name, w) == ("egg", 1920):
+                    over = int(np.sum(t > 1000.0 / 60))
+                    summary.append(
+                        f"The egg at 1920 x 1080: {over} of {n} frames over the 60 Hz budget "
+                        f"(16.67 ms); worst {t.max():.2f} ms."
+                    )
+    finally:
+        context.release()
+    head = ["scene", "resolution", "floor ms", "kernel ms", "kernel x floor", "frames",
+            "frame ms median", "p99", "worst",
+            *(f"within {hz} Hz" for hz in BUDGETS_HZ)]  # fmt: skip
+    text = "\n".join([
+        f"Moving scenes, every frame rendered at its pose, then the gauge; on {context.renderer} "
+        f"(through {context.backend}); CPU {cpu_model()}.",
+        "", *markdown_table(head, rows, left_columns=2), *summary,
+    ]).rstrip("\n")  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "motion.md").write_text(text + "\n")
+    return text
