@@ -24,9 +24,10 @@ from quadprobe.session.machine import Event, FrameSpec
 from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
-from quadprobe.stimuli.gl.precision import choose_precision
+from quadprobe.stimuli.gl.precision import choose_precision, choose_precision_moving
 from quadprobe.stimuli.gl.program import versioned
 from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.reference import Precision
 from quadprobe.stimuli.scene import Scene, with_dot_seeds
 from quadprobe.stimuli.stereo import (
     COMPOSED_MODES,
@@ -110,6 +111,7 @@ class FrameComposer:
         self.stereo = stereo
         self.stimuli: dict[str, moderngl.Framebuffer] = {}
         self.render_ms: dict[str, float] = {}
+        self._precisions: dict[str, Precision] = {}
         #: per resampled or moving scene, the texture seeds and motion time its targets hold now
         self.variants: dict[str, tuple[tuple[int, ...] | None, float | None]] = {}
         self.redrawn = 0  # stimuli drawn for resampled dots or a moving scene
@@ -218,12 +220,17 @@ class FrameComposer:
                 self.stimuli[label] = self._stimulus(label, view.scene, view.camera, encoding)
 
     def _prepare_variant(
-        self, scene_id: str, seeds: tuple[int, ...] | None, time_s: float | None
+        self,
+        scene_id: str,
+        seeds: tuple[int, ...] | None,
+        time_s: float | None,
+        into: moderngl.Framebuffer | None = None,
     ) -> None:
         """Draw a scene with these texture seeds, or in its pose at this motion time, into its
-        targets (see `prepare`); the same seeds and time again draw nothing."""
+        targets (see `prepare`), or straight into `into` (a monocular frame's target); the same
+        seeds and time again draw nothing."""
         variant = (seeds, time_s)
-        if self.variants.get(scene_id) == variant:
+        if into is None and self.variants.get(scene_id) == variant:
             return
         scene = self.scenes[scene_id]
         if seeds is not None:
@@ -242,18 +249,34 @@ class FrameComposer:
                 views.append((label, view.scene, view.camera, encoding))
         for label, view_scene, camera, encoding in views:
             with self.ctx:
-                fbo = self.stimuli.get(label)
+                fbo = self.stimuli.get(label) if into is None else into
                 if fbo is None:
                     fbo = self.ctx.simple_framebuffer((camera.width, camera.height), components=4)
                     self.stimuli[label] = fbo
-                precision, _ = choose_precision(view_scene, camera)
                 self.render_ms[label] = self.renderer.draw_image(
-                    view_scene, camera, encoding, fbo, precision=precision, dither=self.dither
-                )
+                    view_scene, camera, encoding, fbo, precision=self._precision(label),
+                    dither=self.dither,
+                )  # fmt: skip
             self.source[label] = "rendered, moving" if time_s is not None else (
                 "rendered, dots resampled")  # fmt: skip
-        self.variants[scene_id] = variant
+        if into is None:  # drawn straight on a frame's target, they hold what they held
+            self.variants[scene_id] = variant
         self.redrawn += 1
+
+    def _precision(self, label: str) -> Precision:
+        """Return a view's kernel precision, chosen once for every pose and pattern it takes
+        (`choose_precision_moving`: its motion's poses; a pattern does not change it)."""
+        got = self._precisions.get(label)
+        if got is None:
+            scene_id = label.split("/")[0]
+            scene, camera = self.scenes[scene_id], self.camera
+            if self.stereo is not None:
+                eye: Eye = "left" if label.split("/")[1] == "left" else "right"
+                view = eye_view(scene, self.stereo.screen(self.camera), eye, self.stereo.half_px)
+                scene, camera = view.scene, view.camera
+            got = choose_precision_moving(scene, camera)[0]
+            self._precisions[label] = got
+        return got
 
     def _prepared(self, scene_id: str) -> bool:
         return any(label.startswith(f"{scene_id}/") for label in self.stimuli)
@@ -263,14 +286,19 @@ class FrameComposer:
     ) -> None:
         """Draw one frame on the target framebuffer (in a one-eye-at-a-time mode: that eye's)."""
         if frame.scene_id is not None and (frame.dot_seeds is not None or frame.time_s is not None):
-            # a new pattern, or a new pose, each frame
-            self._prepare_variant(frame.scene_id, frame.dot_seeds, frame.time_s)
+            # a new pattern, or a new pose, each frame; a monocular moving frame is drawn
+            # straight on the target (no copy), then its overlay
+            direct = self.stereo is None and frame.time_s is not None and frame.text is None
+            self._prepare_variant(frame.scene_id, frame.dot_seeds, frame.time_s,
+                                  into=target if direct else None)  # fmt: skip
             with self.ctx:  # a render leaves no context current
-                self._compose(frame, target, eye)
+                self._compose(frame, target, eye, drawn=direct)
         else:
             self._compose(frame, target, eye)
 
-    def _compose(self, frame: FrameSpec, target: moderngl.Framebuffer, eye: Eye | None) -> None:
+    def _compose(
+        self, frame: FrameSpec, target: moderngl.Framebuffer, eye: Eye | None, drawn: bool = False
+    ) -> None:
         if self.stereo is not None and self.stereo.mode in ONE_EYE_AT_A_TIME:
             if eye is None:
                 raise ValueError(f"stereo mode {self.stereo.mode} draws one eye a frame: name it")
@@ -284,7 +312,8 @@ class FrameComposer:
             target.use()
             self.overlay.text(frame.text, self.background)
         elif frame.scene_id is not None:
-            self.ctx.copy_framebuffer(target, self.stimuli[frame.scene_id])
+            if not drawn:  # the prepared stimulus (a moving frame's pose is drawn already)
+                self.ctx.copy_framebuffer(target, self.stimuli[frame.scene_id])
             target.use()
             if frame.probe_xy is not None:
                 self.overlay.probe(frame.probe_xy, frame.probe_radius_px, self.probe_luminance)

@@ -59,3 +59,21 @@ def choose_precision(scene: Scene, camera: Camera) -> tuple[Precision, float]:
     """
     bound = fp32_normal_error_bound_deg(scene, camera)
     return ("fp32" if bound < AUTO_FP32_BELOW_DEG else "fp64"), bound
+
+
+#: Poses a cycle at which a moving scene's precision is decided (or its held poses).
+MOTION_POSES = 16
+
+
+def choose_precision_moving(scene: Scene, camera: Camera) -> tuple[Precision, float]:
+    """Return `choose_precision` for every pose a moving scene takes: float32 only if every
+    pose allows it, with the largest bound. The poses: the held ones of each surface's
+    apparent motion, or `MOTION_POSES` a cycle, over the slowest surface's cycle."""
+    motions = [s.motion for s in scene.surfaces if s.motion is not None]
+    if not motions:
+        return choose_precision(scene, camera)
+    period = max(m.period_s for m in motions)
+    counts = [m.frames_per_cycle or MOTION_POSES for m in motions]
+    n = max(MOTION_POSES, *counts)
+    worst = max(fp32_normal_error_bound_deg(scene.at(k * period / n), camera) for k in range(n))
+    return ("fp32" if worst < AUTO_FP32_BELOW_DEG else "fp64"), worst
