@@ -446,13 +446,15 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     def make_window(plan: SessionPlan) -> PygletWindow:
         exp = plan.exp
+        if args.pace_hz is not None and not 1.0 <= args.pace_hz <= 1000.0:
+            raise UsageError(f"--pace-hz {args.pace_hz:g}: give a rate from 1 to 1000")
         try:
             window = PygletWindow(
                 scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
                 background_luminance=exp.display.background_luminance,
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
                 stereo=exp.display.stereo, windowed=args.windowed, screen=args.screen,
-                second_screen=args.second_screen,
+                second_screen=args.second_screen, pace_hz=args.pace_hz,
             )  # fmt: skip
         except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
             raise UsageError(
@@ -470,7 +472,8 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     def describe(plan: SessionPlan) -> dict[str, object]:
         # the QA runs on its own headless context (the same driver), before the window opens
         return {
-            "window": "windowed" if args.windowed else f"full screen {args.screen}",
+            "window": ("windowed" if args.windowed else f"full screen {args.screen}")
+            + (f", swaps paced at {args.pace_hz:g} Hz (no vsync)" if args.pace_hz else ""),
             "observer": {"kind": "human"},
             "stimulus_qa": _headless_qa(plan.exp),
         }
@@ -748,6 +751,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--second-screen", type=_bounded(0, 63), default=None, metavar="K",
         help="two-window stereo: the other eye's window on screen K (default: --screen + 1)",
+    )  # fmt: skip
+    p.add_argument(
+        "--pace-hz", type=_finite, default=None, metavar="HZ",
+        help="a display without vsync (Xvfb, a remote desktop): swap at HZ ticks a second, "
+        "as vsync would; not for a lab display",
     )  # fmt: skip
     p.set_defaults(func=cmd_run)
 

@@ -13,6 +13,7 @@ the simulated observer's driver, or a queue.
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -554,6 +555,7 @@ class PygletWindow:
         screen: int = 0,
         second_screen: int | None = None,
         measure_frames: int = 60,
+        pace_hz: float | None = None,
     ) -> None:
         import pyglet
 
@@ -561,6 +563,10 @@ class PygletWindow:
 
         self._pyglet = pyglet
         self._time = time.perf_counter
+        #: a display without vsync (Xvfb, some remote desktops): each swap waits for the next
+        #: tick of this clock, as vsync would wait for the next refresh
+        self.pace_hz = pace_hz
+        self._due: float | None = None
         display = pyglet.display.get_display()
         screens = display.get_screens()
         if not 0 <= screen < len(screens):
@@ -672,11 +678,28 @@ class PygletWindow:
         for _ in range(max(2, measure_frames)):
             self.ctx.copy_framebuffer(self.ctx.screen, scratch)
             self.ctx.screen.use()
+            self._pace()
             self.window.flip()
             stamps.append(self._time())
         scratch.release()
         intervals = sorted(b - a for a, b in itertools.pairwise(stamps))
         self.refresh_hz = 1.0 / intervals[len(intervals) // 2]
+
+    def _pace(self) -> None:
+        """With `pace_hz`, wait for the next tick before a swap: the frame appears at a tick,
+        a late frame at the first tick after it is ready (as a missed vsync would)."""
+        if self.pace_hz is None:
+            return
+        period = 1.0 / self.pace_hz
+        now = self._time()
+        if self._due is None:
+            self._due = now
+        else:
+            self._due += period
+            if self._due < now:  # late: the next tick from now
+                self._due += math.ceil((now - self._due) / period) * period
+        while (left := self._due - self._time()) > 0:
+            time.sleep(left - 0.001 if left > 0.002 else 0)  # sleep, then spin the last ms
 
     def _install_handlers(self, win: Any) -> None:
         from quadprobe.session.machine import Drag, Key
@@ -742,6 +765,7 @@ class PygletWindow:
             for _, ctx, _, _ in self.outputs:
                 ctx.finish()
             self.last_render_ms = (self._time() - start) * 1000.0
+        self._pace()
         for win, *_ in self.outputs:
             win.flip()
         t = self._time()
@@ -772,6 +796,7 @@ class PygletWindow:
             gl.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, gl.GL_COLOR_BUFFER_BIT, gl.GL_NEAREST)
         gl.glDrawBuffer(gl.GL_BACK_LEFT)
         self.ctx.screen.use()  # moderngl's own binding again
+        self._pace()
         self.window.flip()
         t = self._time()
         self.last_eye = None  # both eyes, every frame

@@ -24,6 +24,7 @@ DEFINES = (
     "NSURF",
     "FP64",
     "ROTATED",
+    "FULL_A",
     "CLIP",
     "TEX_CHECKER",
     "TEX_DOTS",
@@ -43,6 +44,7 @@ class Features:
     NSURF: int
     FP64: bool = False
     ROTATED: bool = False
+    FULL_A: bool = False
     CLIP: bool = False
     TEX_CHECKER: bool = False
     TEX_DOTS: bool = False
@@ -61,11 +63,15 @@ def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = Fa
         or np.any(s.quadric.A - np.diag(np.diag(s.quadric.A)))
         for s in scene.surfaces
     )
+    # the named types keep A diagonal in their local frame; a general quadric's reduction
+    # leaves off-diagonal terms of rounding size, which the kernel must then use
+    full_a = any(np.any(s.quadric.A - np.diag(np.diag(s.quadric.A))) for s in scene.surfaces)
     kinds = {s.texture.kind for s in scene.surfaces}
     return Features(
         NSURF=len(scene.surfaces),
         FP64=fp64,
         ROTATED=bool(rotated),
+        FULL_A=bool(full_a),
         CLIP=any(s.quadric.clip is not None for s in scene.surfaces),
         TEX_CHECKER="checker" in kinds,
         TEX_DOTS="dots" in kinds,

@@ -367,6 +367,7 @@ class GLRenderer:
             features = replace(
                 features,
                 ROTATED=True,
+                FULL_A=True,
                 CLIP=True,
                 TEX_CHECKER=True,
                 TEX_DOTS=True,

@@ -6,6 +6,8 @@
 //   NSURF           number of surfaces
 //   FP64            1: double precision throughout the ray solve (GL_ARB_gpu_shader_fp64)
 //   ROTATED         1: some surface has rotation terms (full 3x3 matrices), 0: diagonal A, R = I
+//   FULL_A          1: some surface's local A has off-diagonal terms (a general quadric's
+//                   reduction leaves them at rounding size), 0: A is diagonal (named types)
 //   CLIP            1: some surface is clipped
 //   TEX_CHECKER     1: some surface has a checker texture
 //   TEX_DOTS        1: some surface has a dot texture
@@ -53,7 +55,8 @@ layout(location = 0) out vec4 out_color;
 // ---------------------------------------------------------------------------------------------
 
 VEC3 mul_A(VEC3 v, int k) {
-#if ROTATED
+    // a diagonal A's product is the same numbers without the zero terms (exactly: x + 0 = x)
+#if FULL_A
     return u_A[k] * v;
 #else
     return VEC3(u_A[k][0][0] * v.x, u_A[k][1][1] * v.y, u_A[k][2][2] * v.z);
