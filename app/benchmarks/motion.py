@@ -7,7 +7,8 @@ rectangle), the robust float32 kernel's draw alone and its ratio to the floor, a
 frames through the session window's composer (pose, then the gauge), timed with glFinish, wall
 time. The egg at 1920 x 1080 runs `frames` frames (1000 by default), the others a fifth of that;
 the table gives the median, p99 and worst frame and the share of frames within the 60, 120 and
-144 Hz budgets.
+144 Hz budgets. Then the same egg for `frames` frames in the lab window under Xvfb, its swaps
+paced at 60 Hz (`quadprobe.benchmarks.labwindow`): the frames the session counted as dropped.
 
     quadprobe bench --study motion [--quick] [--out DIR]
 """
@@ -131,6 +132,20 @@ def run(out: Path, *, frames: int = 1000) -> str:
                     )
     finally:
         context.release()
+    from quadprobe.benchmarks.labwindow import PacedRun, run_paced_session
+
+    paced = run_paced_session(frames)
+    if isinstance(paced, PacedRun):
+        r, iv = paced.render_ms, paced.intervals_ms
+        summary.append(
+            f"The lab window under Xvfb (1920 x 1080, swaps paced at 60 Hz, measured "
+            f"{paced.refresh_hz:.2f} Hz): the egg's trial showed {paced.frames_shown} frames, "
+            f"{paced.frames_dropped} dropped (later than 1.5 intervals); render and overlay "
+            f"median {r['median']:.2f} ms, p99 {r['p99']:.2f}, worst {r['max']:.2f}; frame "
+            f"intervals median {iv['median']:.2f} ms, p99 {iv['p99']:.2f}, worst {iv['max']:.2f}."
+        )
+    else:
+        summary.append(f"The lab window under Xvfb: {paced}.")
     head = ["scene", "resolution", "floor ms", "kernel ms", "kernel x floor", "frames",
             "frame ms median", "p99", "worst",
             *(f"within {hz} Hz" for hz in BUDGETS_HZ)]  # fmt: skip
