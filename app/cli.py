@@ -243,8 +243,11 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     scene = exp.scenes[args.scene]
     what = ""
     if args.time_s is not None:
-        if not scene.moving:
-            raise UsageError(f"--time-s: scene {args.scene!r} does not move (it has no motion)")
+        if not scene.animated:
+            raise UsageError(
+                f"--time-s: scene {args.scene!r} does not change over time (no motion, no dot "
+                "lifetime)"
+            )
         if not 0.0 <= args.time_s <= 1e6:
             raise UsageError(f"--time-s {args.time_s:g}: give a time from 0 to 1000000 s")
         scene = scene.at(args.time_s)
@@ -725,8 +728,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_finite,
         default=None,
         metavar="T",
-        help="a moving scene: its pose T seconds after the motion starts (default: the "
-        "reference pose, angle 0)",
+        help="a moving scene (or dots with a lifetime): its pose and its dots T seconds after "
+        "the motion starts (default: the reference pose, angle 0)",
     )
     p.add_argument(
         "--repeat",

@@ -138,7 +138,7 @@ def run_preview(
         renderer = GLRenderer(context.ctx)
         st = exp.display.stereo
         views = len(exp.scenes) * (1 if st is None else 2)
-        views += sum(scene.moving for scene in exp.scenes.values())  # their motion previews
+        views += sum(scene.animated for scene in exp.scenes.values())  # their motion previews
         bar = Progress(views, progress, label="preview")
         reports: list[SceneReport] = []
         images: dict[str, Image.Image] = {}
@@ -172,7 +172,7 @@ def run_preview(
                 out_dir / f"{scene_id}_left.png"
             )  # fmt: skip
         for scene_id, scene in exp.scenes.items():
-            if scene.moving:
+            if scene.animated:
                 write_motion_preview(exp, renderer, scene_id, scene, out_dir)
                 bar.step(f"{scene_id}: {scene_id}_motion.png and {scene_id}_motion.gif")
         contact_sheet(images).save(out_dir / "contact_sheet.png")
@@ -197,11 +197,14 @@ def motion_poses(scene: Scene) -> tuple[list[float], list[float]]:
     poses, at most 16, or `STRIP_POSES` evenly spaced) and of its animation (that cycle at
     `ANIMATION_FPS`, at most `ANIMATION_MAX_FRAMES` frames)."""
     motions = [s.motion for s in scene.surfaces if s.motion is not None]
-    if not motions:
-        raise ValueError(f"scene {scene.id!r} does not move")
-    slowest = max(motions, key=lambda m: m.period_s)
-    period = slowest.period_s
-    n = slowest.frames_per_cycle
+    lifetimes = [s.texture.lifetime_s for s in scene.surfaces if s.texture.lifetime_s]
+    if not motions and not lifetimes:
+        raise ValueError(f"scene {scene.id!r} does not change over time")
+    if motions:
+        slowest = max(motions, key=lambda m: m.period_s)
+        period, n = slowest.period_s, slowest.frames_per_cycle
+    else:  # dots that age on a still surface: two of the longest lifetimes
+        period, n = 2.0 * max(lifetimes), None
     strip_n = n if n is not None and n <= 16 else STRIP_POSES
     strip = [k * period / strip_n for k in range(strip_n)]
     frames = max(2, min(ANIMATION_MAX_FRAMES, round(period * ANIMATION_FPS)))
@@ -218,8 +221,7 @@ def write_motion_preview(
     strip_times, anim_times = motion_poses(scene)
     scale = min(1.0, MOTION_PREVIEW_WIDTH / camera.width)
     size = (max(1, round(camera.width * scale)), max(1, round(camera.height * scale)))
-    motion = next(s.motion for s in scene.surfaces if s.motion is not None)
-    assert motion is not None
+    motion = next((s.motion for s in scene.surfaces if s.motion is not None), None)
 
     def pose(t: float) -> Image.Image:
         at = scene.at(t)
@@ -231,8 +233,8 @@ def write_motion_preview(
     tiles = []
     for t in strip_times:
         img = pose(t).convert("RGB")
-        ImageDraw.Draw(img).text((6, 6), f"t {t:.3f} s, {motion.angle_deg(t):+.2f} deg",
-                                 fill=(255, 200, 0))  # fmt: skip
+        label = f"t {t:.3f} s" + (f", {motion.angle_deg(t):+.2f} deg" if motion else "")
+        ImageDraw.Draw(img).text((6, 6), label, fill=(255, 200, 0))
         tiles.append(img)
     strip = Image.new("RGB", (size[0] * len(tiles), size[1]))
     for k, tile in enumerate(tiles):

@@ -6,6 +6,7 @@ The engine never sees the YAML models; `quadprobe.config` converts them to these
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -62,6 +63,19 @@ class Texture:
     dot_radius_px: float = 5.0
     seed: int = 0
     resample: Resample = "never"
+    #: random dots that live this long (s), each reborn elsewhere in its cell at a time of its
+    #: own (`quadprobe.stimuli.shading.random_dot_offsets`); None: dots live for ever
+    lifetime_s: float | None = None
+    #: the time at which a textured surface is drawn (s from the motion's start): the age of
+    #: dots with a lifetime (`Scene.at` sets it)
+    clock_s: float = 0.0
+
+    def dot_ticks(self) -> int | None:
+        """Return the clock in 1/65536ths of a dot's lifetime, as a 32-bit word (None: dots
+        without a lifetime). A dot's generation is its cell's phase plus this, over 65536."""
+        if self.lifetime_s is None:
+            return None
+        return math.floor(self.clock_s / self.lifetime_s * 65536.0) % 2**32
 
 
 @dataclass(frozen=True)
@@ -75,11 +89,15 @@ class SceneSurface:
     motion: Motion | None = None
 
     def at(self, t: float) -> SceneSurface:
-        """Return the surface in its pose at time t, without motion (static)."""
+        """Return the surface in its pose at time t, without motion (static), its dots aged to
+        t where they have a lifetime."""
+        out = self
+        if self.texture.lifetime_s is not None:
+            out = replace(out, texture=replace(self.texture, clock_s=float(t)))
         if self.motion is None:
-            return self
+            return out
         q = moved(self.quadric, self.motion.rotation(t), np.array(self.motion.about))
-        return replace(self, quadric=q, motion=None)
+        return replace(out, quadric=q, motion=None)
 
 
 @dataclass(frozen=True)
@@ -97,9 +115,15 @@ class Scene:
         """Whether any surface moves."""
         return any(s.motion is not None for s in self.surfaces)
 
+    @property
+    def animated(self) -> bool:
+        """Whether the scene changes over time: a surface moves, or has dots with a lifetime."""
+        return self.moving or any(s.texture.lifetime_s is not None for s in self.surfaces)
+
     def at(self, t: float) -> Scene:
-        """Return the scene in its pose at time t (seconds from the motion's start), static."""
-        if not self.moving:
+        """Return the scene at time t (seconds from the motion's start): every surface in its
+        pose, its dots aged; static."""
+        if not self.animated:
             return self
         return replace(self, surfaces=tuple(s.at(t) for s in self.surfaces))
 

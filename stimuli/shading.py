@@ -44,13 +44,30 @@ def pcg3d(x: NDArray[np.uint32], y: NDArray[np.uint32], z: NDArray[np.uint32]) -
     return x, y, z
 
 
-def random_dot_offsets(cells: FloatArray, seed: int) -> FloatArray:
+#: Multipliers that mix a dot's generation into its seed and its cell into its phase
+#: (odd 32-bit constants: 2^32 / golden ratio, and PCG's own multiplier).
+GENERATION_MIX = 2654435769
+PHASE_MIX = 2891336453
+
+
+def random_dot_offsets(cells: FloatArray, seed: int, ticks: int | None = None) -> FloatArray:
     """Return where in each cell (..., 3 integer-valued indices) its dot's centre lies, in
     [0, 1)^3: the top 24 bits of the PCG3D hash of the index (taken modulo `DOT_CELL_PERIOD`)
-    mixed with the seed. Exact in float32 and float64 alike, so both kernels agree."""
+    mixed with the seed. Exact in float32 and float64 alike, so both kernels agree.
+
+    With `ticks` (dots with a lifetime: the clock in 1/65536ths of a lifetime, `Texture.
+    dot_ticks`) each cell has a phase, the top 16 bits of the hash x of (index.x ^ p, index.y,
+    index.z ^ p), p = seed * PHASE_MIX; its dot's generation is (ticks + phase) >> 16, in 32-bit
+    words; and the seed of its place is seed ^ (generation * GENERATION_MIX). So each dot lives
+    one lifetime, and the cells' rebirths are spread evenly over it."""
     wrapped = np.mod(cells, DOT_CELL_PERIOD).astype(np.uint32)
-    s = np.uint32(seed)
+    s: NDArray[np.uint32] = np.full(wrapped.shape[:-1], seed, dtype=np.uint32)
     with np.errstate(over="ignore"):
+        if ticks is not None:
+            p = s * np.uint32(PHASE_MIX)
+            phase = pcg3d(wrapped[..., 0] ^ p, wrapped[..., 1], wrapped[..., 2] ^ p)[0]
+            generation = (np.uint32(ticks) + (phase >> np.uint32(16))) >> np.uint32(16)
+            s = s ^ (generation * np.uint32(GENERATION_MIX))
         h = pcg3d(
             wrapped[..., 0] ^ s, wrapped[..., 1] ^ (s * np.uint32(747796405)), wrapped[..., 2]
         )
@@ -80,7 +97,7 @@ def texture_albedo(texture: Texture, albedo: float, local: FloatArray) -> FloatA
         on = np.zeros(cell.shape[:-1], dtype=bool)
         for corner in np.ndindex(2, 2, 2):
             c = base + np.asarray(corner, dtype=cell.dtype)
-            off = cell - (c + random_dot_offsets(c, texture.seed))
+            off = cell - (c + random_dot_offsets(c, texture.seed, texture.dot_ticks()))
             on |= np.sum(off * off, axis=-1) * s2 <= r2
         return albedo * np.where(on, 1.0 - texture.contrast, 1.0)
     raise ValueError(f"unknown texture kind {texture.kind!r}")

@@ -211,4 +211,4 @@ def test_render_at_a_time_gives_the_pose_of_that_time(tmp_path) -> None:
     code, _, err = run(
         "render", str(DEMO), "--scene", "egg", "--time-s", "1", "--gbuffer", str(out)
     )
-    assert code == 2 and "does not move" in err
+    assert code == 2 and "does not change over time" in err

@@ -10,6 +10,7 @@ every slant.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -33,8 +34,15 @@ def _pcg3d(x: int, y: int, z: int) -> tuple[int, int, int]:
     return x, y, z
 
 
-def _offset(cell: tuple[int, int, int], seed: int) -> tuple[float, float, float]:
+def _offset(
+    cell: tuple[int, int, int], seed: int, ticks: int | None = None
+) -> tuple[float, float, float]:
     cx, cy, cz = (int(c) % int(DOT_CELL_PERIOD) for c in cell)
+    if ticks is not None:  # a dot with a lifetime: its cell's phase, its generation, its seed
+        p = (seed * 2891336453) & M32
+        phase = _pcg3d(cx ^ p, cy, cz ^ p)[0] >> 16
+        generation = ((ticks + phase) & M32) >> 16
+        seed = seed ^ ((generation * 2654435769) & M32)
     h = _pcg3d(cx ^ seed, cy ^ ((seed * 747796405) & M32), cz)
     return tuple((v >> 8) * 2.0**-24 for v in h)  # type: ignore[return-value]
 
@@ -144,9 +152,37 @@ def test_the_experiment_file_takes_random_dots_and_refuses_what_does_not_fit(tmp
         assert code == 2 and message in err, err
 
 
+def test_dots_with_a_lifetime_follow_the_definition_and_live_one_lifetime() -> None:
+    """The offsets at a clock equal the definition written with Python integers; each cell's
+    dot keeps its place for exactly one lifetime (65536 ticks), and between two clocks the share
+    of cells whose dot moved is their distance in lifetimes (the phases spread evenly)."""
+    cells = np.array([[0, 0, 0], [1, 2, 3], [-5, 7, 123456], [16777215, -1, 42]], dtype=np.float64)
+    for seed, ticks in [(0, 0), (1, 65535), (2**32 - 1, 123456789), (9, 2**32 - 1)]:
+        got = random_dot_offsets(cells, seed, ticks)
+        for row, cell in zip(got, cells.astype(int).tolist(), strict=True):
+            assert tuple(row) == _offset(tuple(cell), seed, ticks)
+    rng = np.random.default_rng(4)
+    many = rng.integers(-(10**6), 10**6, (20000, 3)).astype(np.float64)
+    base = random_dot_offsets(many, 5, 0)
+    for quarter in (1, 2, 3):  # a quarter, a half, three quarters of a lifetime later
+        moved = np.any(random_dot_offsets(many, 5, quarter * 16384) != base, axis=-1)
+        assert abs(moved.mean() - quarter / 4) < 0.015, moved.mean()  # 3 sigma of 20000 cells
+    later = random_dot_offsets(many, 5, 65536)  # one lifetime on: every dot reborn once
+    assert np.all(np.any(later != base, axis=-1))
+    # a cell's dot moves at one tick a lifetime and holds between
+    cell = np.array([[3.0, -4.0, 5.0]])
+    places = [tuple(random_dot_offsets(cell, 5, t)[0]) for t in range(0, 3 * 65536, 512)]
+    changes = sum(a != b for a, b in itertools.pairwise(places))
+    assert changes == 3 or changes == 2  # 3 lifetimes: 2 or 3 rebirths, by the cell's phase
+    tex = Texture("random_dots", seed=5, lifetime_s=0.25, clock_s=0.3)
+    assert tex.dot_ticks() == math.floor(0.3 / 0.25 * 65536)
+    assert Texture("random_dots", seed=5).dot_ticks() is None
+
+
 @pytest.mark.gl
-@pytest.mark.parametrize("precision", ["fp64", "fp32"])
-def test_the_glsl_kernel_draws_the_same_dots(precision: str) -> None:
+@pytest.mark.parametrize(("precision", "lifetime"), [("fp64", None), ("fp32", None),
+                                                     ("fp32", 0.2)])  # fmt: skip
+def test_the_glsl_kernel_draws_the_same_dots(precision: str, lifetime: float | None) -> None:
     """Every pixel's luminance agrees with the reference's, except where a dot's edge passes
     within rounding of the pixel centre (the two kernels' local coordinates differ by their
     precision's rounding: 1e-12 px in float64, 1e-4 px in float32 at 2400 px)."""
@@ -158,7 +194,8 @@ def test_the_glsl_kernel_draws_the_same_dots(precision: str) -> None:
     from quadprobe.stimuli.scene import Light, Scene, SceneSurface
 
     cam = Camera(640, 480, 1000.0)
-    tex = Texture("random_dots", size_px=9.0, contrast=0.7, dot_radius_px=3.0, seed=11)
+    tex = Texture("random_dots", size_px=9.0, contrast=0.7, dot_radius_px=3.0, seed=11,
+                  lifetime_s=lifetime, clock_s=0.0 if lifetime is None else 0.7)  # fmt: skip
     surf = make_surface("hyperbolic_paraboloid", semi_axes=[120.0, 120.0], depth_scale=90.0,
                         rotate_deg=[("x", -50.0)], translate=[0, 0, 1400],
                         clip={"u": (-150.0, 150.0), "v": (-150.0, 150.0)})  # fmt: skip
@@ -183,7 +220,12 @@ def test_the_glsl_kernel_draws_the_same_dots(precision: str) -> None:
         cell = p / 9.0
         base = np.floor(cell - 0.5)
         gap = min(
-            abs(np.linalg.norm((cell - (base + c + random_dot_offsets(base + c, 11))) * 9.0) - 3.0)
+            abs(
+                np.linalg.norm(
+                    (cell - (base + c + random_dot_offsets(base + c, 11, tex.dot_ticks()))) * 9.0
+                )
+                - 3.0
+            )
             for c in np.ndindex(2, 2, 2)
         )
         assert gap < tol, gap
@@ -378,5 +420,82 @@ def test_the_python_interface_draws_a_trials_pattern_again(tmp_path) -> None:
         w, h = exp.camera.width, exp.camera.height
         shown = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
         np.testing.assert_array_equal(shown, codes)
+    finally:
+        context.release()
+
+
+def test_the_experiment_file_takes_a_dot_lifetime(tmp_path) -> None:
+    from quadprobe.config import build_experiment
+    from tests.cli_run import DEMO, edited_demo, run
+
+    old = "texture: {kind: checker, size_px: 40, contrast: 0.3}"
+    exp, _ = build_experiment(edited_demo(tmp_path, old,
+                                          "texture: {kind: random_dots, lifetime_s: 0.25}"))  # fmt: skip
+    saddle = exp.scenes["saddle"]
+    assert saddle.surfaces[0].texture.lifetime_s == 0.25 and saddle.animated
+    assert not saddle.moving
+    assert saddle.at(0.5).surfaces[0].texture.clock_s == 0.5
+    assert exp.fingerprint["scene saddle: surfaces[0].texture.lifetime_s"] == 0.25
+    static, _ = build_experiment(DEMO)
+    assert not any(k.endswith("lifetime_s") for k in static.fingerprint)
+    for new, message in [
+        ("texture: {kind: dots, lifetime_s: 1}", "lifetime_s applies to random_dots"),
+        ("texture: {kind: random_dots, lifetime_s: 1, resample: frame}",
+         "a pattern drawn anew every frame has no lifetime"),
+        ("texture: {kind: random_dots, lifetime_s: 0}", "lifetime_s"),
+    ]:  # fmt: skip
+        code, _, err = run("validate", str(edited_demo(tmp_path, old, new)))
+        assert code == 2 and message in err, err
+
+
+@pytest.mark.gl
+def test_a_session_draws_aging_dots_at_every_frame(tmp_path) -> None:
+    """A still surface whose dots have a lifetime is drawn at every frame, its dots aged to the
+    frame's time: each frame the window shows is the kernel's image of the scene at that time."""
+    import json
+
+    from quadprobe.session.recording import read_on_disk
+    from tests.cli_run import edited_demo, run
+
+    path = edited_demo(tmp_path, "texture: {kind: checker, size_px: 40, contrast: 0.3}",
+                       "texture: {kind: random_dots, size_px: 12, dot_radius_px: 4, "
+                       "lifetime_s: 0.1}")  # fmt: skip
+    out = tmp_path / "out"
+    code, _, err = run("simulate", str(path), "--participant", "L01", "--out-dir", str(out))
+    assert code == 0, err
+    csv_path = out / "sub-L01_ses-1_task-demo.csv"
+    on_disk = read_on_disk(csv_path)
+    assert on_disk.layout is not None and on_disk.layout.name == "motion"
+    rows = [r for _, r in on_disk.records]
+    assert all((r.worst_frame_ms is not None) == (r.scene_id == "saddle") for r in rows)
+    entry = json.loads(csv_path.with_suffix(".json").read_text())["starts"][-1]
+    assert entry["stimuli_shown"]["saddle"] == "rendered, moving"
+
+    from quadprobe.config import build_experiment
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+
+    exp, _ = build_experiment(path)
+    context = headless_context()
+    try:
+        composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
+                                 encoding=exp.encoding, background_luminance=0.05,
+                                 probe_luminance=1.0, dither=exp.display.dither)  # fmt: skip
+        window = HeadlessWindow(60.0, composer=composer)
+        w, h = exp.camera.width, exp.camera.height
+        shown = []
+        for tau in (0.0, 0.05, 0.35):
+            window.draw(FrameSpec(scene_id="saddle", phase="stimulus", time_s=tau))
+            got = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
+            at = exp.scenes["saddle"].at(tau)
+            precision, _ = choose_precision(at, exp.camera)
+            want = GLRenderer(context.ctx).image(at, exp.camera, exp.encoding,
+                                                 precision=precision).codes  # fmt: skip
+            np.testing.assert_array_equal(got, want)
+            shown.append(got)
+        assert (shown[0] != shown[1]).mean() > 0.001  # half a lifetime: half the dots moved
     finally:
         context.release()

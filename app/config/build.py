@@ -130,7 +130,7 @@ def _motion(
 def _texture(m: TextureModel) -> Texture:
     radius = m.dot_radius_px if m.dot_radius_px is not None else m.size_px / 4
     return Texture(kind=m.kind, size_px=m.size_px, contrast=m.contrast, dot_radius_px=radius,
-                   seed=m.seed, resample=m.resample)  # fmt: skip
+                   seed=m.seed, resample=m.resample, lifetime_s=m.lifetime_s)  # fmt: skip
 
 
 def build_experiment(path: Path, *, resolve: bool = True) -> tuple[Experiment, list[ResolvedProbe]]:

@@ -211,11 +211,21 @@ class TextureModel(_Strict):
         description="random_dots in a session: a new pattern every trial or every frame, its "
         "seed derived from seed, the session seed, the trial and the frame",
     )
+    lifetime_s: Annotated[Finite, Field(ge=0.005, le=3600.0)] | None = Field(
+        default=None,
+        description="random_dots: each dot lives this long, then is reborn elsewhere in its "
+        "cell, the cells' rebirths spread evenly (a surface drawn at every frame)",
+    )
 
     @model_validator(mode="after")
     def _random_dots_fit_their_cells(self) -> TextureModel:
+        if self.lifetime_s is not None and self.resample == "frame":
+            raise ValueError(
+                "lifetime_s and resample: frame: a pattern drawn anew every frame has no "
+                "lifetime; give one of them"
+            )
         if self.kind != "random_dots":
-            for key in ("seed", "resample"):
+            for key in ("seed", "resample", "lifetime_s"):
                 if key in self.model_fields_set:
                     raise ValueError(f"{key} applies to random_dots, not to a {self.kind} texture")
             return self

@@ -60,6 +60,8 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
                 texture.pop("seed", None)
             if texture.get("resample") == "never":  # as before resampling existed
                 texture.pop("resample", None)
+            if texture.get("lifetime_s", 0) is None:  # as before lifetimes existed
+                texture.pop("lifetime_s", None)
         sid = scene.pop("id")
         flat: dict[str, Any] = {}
         _flatten(scene, "", flat)

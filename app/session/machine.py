@@ -247,7 +247,7 @@ class Session:
         shown = 0  # frames of this trial's scene so far: a per-frame pattern's number
         # a moving scene: every frame at the pose of its predicted flip, the probe a point of
         # its surface carried along, the gauge turned with it
-        moving = scene.moving
+        moving = scene.animated  # drawn at every frame: it moves, or its dots age
         motion = scene.surfaces[probe.point.surface].motion
         camera = self.exp.view_camera
         onset_at: float | None = None  # the first stimulus frame's predicted flip

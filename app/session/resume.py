@@ -63,7 +63,7 @@ def _listed(problems: Sequence[str]) -> list[str]:
 def session_layout(exp: Experiment) -> Layout:
     """Return the columns of this experiment's session files: stereo columns on a stereo
     display, motion columns when a scene moves (`quadprobe.session.recording.layout_for`)."""
-    moving = any(scene.moving for scene in exp.scenes.values())
+    moving = any(scene.animated for scene in exp.scenes.values())
     return layout_for(stereo=exp.display.stereo is not None, motion=moving)
 
 

@@ -29,6 +29,7 @@ DEFINES = (
     "TEX_CHECKER",
     "TEX_DOTS",
     "TEX_RANDOM_DOTS",
+    "TEX_DOT_LIFETIME",
     "SPECULAR",
     "AA",
     "OUTPUT_GBUFFER",
@@ -49,6 +50,7 @@ class Features:
     TEX_CHECKER: bool = False
     TEX_DOTS: bool = False
     TEX_RANDOM_DOTS: bool = False
+    TEX_DOT_LIFETIME: bool = False
     SPECULAR: bool = False
     AA: int = 1
     OUTPUT_GBUFFER: bool = False
@@ -76,6 +78,10 @@ def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = Fa
         TEX_CHECKER="checker" in kinds,
         TEX_DOTS="dots" in kinds,
         TEX_RANDOM_DOTS="random_dots" in kinds,
+        TEX_DOT_LIFETIME=any(
+            s.texture.kind == "random_dots" and s.texture.lifetime_s is not None
+            for s in scene.surfaces
+        ),
         SPECULAR=any(s.material.specular > 0 for s in scene.surfaces),
         AA=scene.antialias,
         OUTPUT_GBUFFER=gbuffer,

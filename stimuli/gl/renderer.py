@@ -126,6 +126,9 @@ class GLRenderer:
         self._set(prog, "u_tex_contrast", [s.texture.contrast for s in surfs], real)
         self._set(prog, "u_dot_radius", [s.texture.dot_radius_px for s in surfs], real)
         self._set(prog, "u_tex_seed", [s.texture.seed for s in surfs], "u4")
+        ticks = [s.texture.dot_ticks() for s in surfs]
+        self._set(prog, "u_tex_aging", [int(t is not None) for t in ticks], "i4")
+        self._set(prog, "u_tex_ticks", [t or 0 for t in ticks], "u4")
 
     def _upload_textbook(
         self, prog: moderngl.Program, prepared: list[PreparedSurface], real: str
@@ -372,6 +375,7 @@ class GLRenderer:
                 TEX_CHECKER=True,
                 TEX_DOTS=True,
                 TEX_RANDOM_DOTS=True,
+                TEX_DOT_LIFETIME=True,
                 SPECULAR=True,
             )
         features = replace(features, TEXTBOOK=method == "textbook")

@@ -73,6 +73,8 @@ UNIFORMS: tuple[Uniform, ...] = (
     Uniform("u_tex_contrast", "REAL", True, _TEXTURED),
     Uniform("u_dot_radius", "REAL", True, _TEXTURED),
     Uniform("u_tex_seed", "uint", True, "TEX_RANDOM_DOTS"),
+    Uniform("u_tex_aging", "int", True, "TEX_DOT_LIFETIME", "1: its dots have a lifetime"),
+    Uniform("u_tex_ticks", "uint", True, "TEX_DOT_LIFETIME", "the clock, 1/65536 lifetimes"),
     Uniform(
         "u_lut", "sampler2D", when="!OUTPUT_GBUFFER", note="code value at luminance L, at L^(1/4)"
     ),

@@ -12,6 +12,7 @@
 //   TEX_CHECKER     1: some surface has a checker texture
 //   TEX_DOTS        1: some surface has a dot texture
 //   TEX_RANDOM_DOTS 1: some surface has a random-dot texture
+//   TEX_DOT_LIFETIME 1: some surface's random dots have a lifetime
 //   SPECULAR        1: some surface has a Blinn-Phong highlight
 //   AA              n: n x n rays per pixel for the luminance
 //   OUTPUT_GBUFFER  1: exact bits of t, the surface and the normal; 0: the display image
@@ -287,8 +288,18 @@ uvec3 pcg3d(uvec3 v) {
 }
 
 // Where in cell c (integer-valued) its dot's centre lies, in [0, 1)^3: exact in both precisions.
-VEC3 random_dot_offsets(VEC3 c, uint seed) {
+// Dots with a lifetime (ticks: the clock in 1/65536ths of a lifetime) are reborn elsewhere in
+// their cell once a lifetime, each cell at its own phase (mirrors random_dot_offsets).
+VEC3 random_dot_offsets(VEC3 c, uint seed, int k) {
     uvec3 w = uvec3(mod(c, REAL(16777216.0)));
+#if TEX_DOT_LIFETIME
+    if (u_tex_aging[k] != 0) {
+        uint p = seed * 2891336453u;
+        uint phase = pcg3d(uvec3(w.x ^ p, w.y, w.z ^ p)).x;
+        uint generation = (u_tex_ticks[k] + (phase >> 16u)) >> 16u;
+        seed = seed ^ (generation * 2654435769u);
+    }
+#endif
     uvec3 h = pcg3d(uvec3(w.x ^ seed, w.y ^ (seed * 747796405u), w.z));
     return VEC3(h >> 8u) * REAL(5.9604644775390625e-08);  // 2^-24
 }
@@ -324,7 +335,7 @@ REAL texture_albedo(int k, VEC3 local) {
         bool on = false;
         for (int corner = 0; corner < 8; corner++) {
             VEC3 c = base + VEC3(REAL(corner >> 2), REAL((corner >> 1) & 1), REAL(corner & 1));
-            VEC3 off = cell - (c + random_dot_offsets(c, u_tex_seed[k]));
+            VEC3 off = cell - (c + random_dot_offsets(c, u_tex_seed[k], k));
             on = on || dot(off, off) * s2 <= r2;
         }
         return albedo * (on ? ONE - u_tex_contrast[k] : ONE);
