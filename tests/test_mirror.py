@@ -13,8 +13,10 @@ SHADER = ROOT / "stimuli" / "shaders" / "quadric.frag"
 # per-surface matrices except by index (mul_A, to_local, to_eye), and computes the texture
 # coordinates in a function of its own (NumPy returns them with the hit); NumPy works on
 # (x, y, z) tuples of arrays, which need their own products (_matvec, _dot, _local); the light's
-# direction is computed once on the CPU and is a uniform in GLSL.
-GLSL_ONLY = {"mul_A", "to_local", "to_eye", "local_coordinates"}
+# direction is computed once on the CPU and is a uniform in GLSL. GLSL shades in each surface's
+# local frame (the light turned there once, on the CPU) and turns only the G-buffer's normal to
+# the eye frame (normal_to_eye); NumPy shades in the eye frame: the same numbers but for rounding.
+GLSL_ONLY = {"mul_A", "to_local", "to_eye", "local_coordinates", "normal_to_eye"}
 NUMPY_ONLY = {"_matvec", "_dot", "_local", "light_direction"}
 
 

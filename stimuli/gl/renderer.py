@@ -113,7 +113,9 @@ class GLRenderer:
         self._set(prog, "u_clip_lo", lo, real)
         self._set(prog, "u_clip_hi", hi, real)
         light = scene.light
-        self._set(prog, "u_light", light_direction(light), real)
+        towards = light_direction(light)
+        self._set(prog, "u_light", towards, real)
+        self._set(prog, "u_light_local", [p.rotation.T @ towards for p in prepared], real)
         self._set(prog, "u_ambient", [light.ambient], real)
         self._set(prog, "u_intensity", [light.intensity], real)
         self._set(prog, "u_background", [scene.background_luminance], "f4")

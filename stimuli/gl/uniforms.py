@@ -62,6 +62,7 @@ UNIFORMS: tuple[Uniform, ...] = (
     Uniform("u_clip_lo", "VEC3", True, "CLIP", "-1e300 (fp64) or -3e38 (fp32) where not clipped"),
     Uniform("u_clip_hi", "VEC3", True, "CLIP"),
     Uniform("u_light", "VEC3", note="unit vector towards the light"),
+    Uniform("u_light_local", "VEC3", True, note="the same in each surface's local frame"),
     Uniform("u_ambient", "REAL"),
     Uniform("u_intensity", "REAL"),
     Uniform("u_background", "float"),
