@@ -19,6 +19,11 @@ def _g(x: float, digits: int = 2) -> str:
     return f"{x:.{digits}g}" if abs(x) < 1e-3 or abs(x) >= 1e4 else f"{x:.{digits + 1}g}"
 
 
+def _count(n: int) -> str:
+    """A count, or "-" where the method has none (-1: the floor draws nothing to compare)."""
+    return "-" if n < 0 else str(n)
+
+
 def scene_table(rows: list[dict[str, Any]], scene: str) -> list[str]:
     body = []
     for r in rows:
@@ -28,8 +33,8 @@ def scene_table(rows: list[dict[str, Any]], scene: str) -> list[str]:
         body.append([
             f"{r['method']}{tri}", _g(r["ms_median"]), _g(r.get("x_floor", math.nan)),
             _g(r["normal_err_max_deg"]),
-            _g(r["normal_err_p99_deg"]), _g(r["t_rel_err_max"]), str(r["hit_mismatch"]),
-            _g(r["mpmath_normal_err_max_deg"]), str(r["mpmath_wrong"]), _g(r["lum_err_mean"]),
+            _g(r["normal_err_p99_deg"]), _g(r["t_rel_err_max"]), _count(r["hit_mismatch"]),
+            _g(r["mpmath_normal_err_max_deg"]), _count(r["mpmath_wrong"]), _g(r["lum_err_mean"]),
         ])  # fmt: skip
     head = [
         "method",
@@ -107,7 +112,9 @@ def write_report(
     scenes = list(dict.fromkeys(r["scene"] for r in rows if r["scene"] != "scaling egg"))
     n_px = rows[0]["mpmath_pixels"] if rows else 0
     legend = [
-        "Columns: median render ms; normal max/p99 and t against the float64 NumPy reference over "
+        "Columns: median render ms; x floor = a GLSL method's time over the floor's "
+        "(glsl-floor: a constant colour over the same rectangle); "
+        "normal max/p99 and t against the float64 NumPy reference over "
         "every pixel where both hit (for the reference itself: against mpmath at the sampled "
         "pixels); hit/miss diff = pixels where the method and the reference disagree; mpmath "
         f"columns at {n_px} sampled pixels (wrong = disagreements farther than {EDGE_PX:g} px "
