@@ -76,30 +76,22 @@ def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(tmp_pat
 def test_a_moving_scene_is_drawn_at_each_pose_as_the_kernel_draws_it(tmp_path) -> None:
     from quadprobe.config import build_experiment
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
-    from quadprobe.stimuli.gl.precision import choose_precision
-    from quadprobe.stimuli.gl.renderer import GLRenderer
+    from tests.gl_frames import headless_window, kernel_image, shown
 
     exp, _ = build_experiment(_moving_demo(tmp_path))
     context = headless_context()
     try:
-        composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
-                                 encoding=exp.encoding, background_luminance=0.05,
-                                 probe_luminance=1.0, dither=exp.display.dither)  # fmt: skip
-        window = HeadlessWindow(60.0, composer=composer)
+        composer, window = headless_window(context.ctx, exp)
         window.prepare("egg", None, 0.0)
-        w, h = exp.camera.width, exp.camera.height
         images = []
         for tau in (0.0, 0.25, 0.6):
             window.draw(FrameSpec(scene_id="egg", phase="stimulus", time_s=tau))
             assert window.last_render_ms is not None and window.last_render_ms > 0
-            got = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
-            pose = exp.scenes["egg"].at(tau)
-            precision, _ = choose_precision(pose, exp.camera)
-            want = GLRenderer(context.ctx).image(pose, exp.camera, exp.encoding,
-                                                 precision=precision).codes  # fmt: skip
-            np.testing.assert_array_equal(got, want)
+            got = shown(window, exp)
+            np.testing.assert_array_equal(
+                got, kernel_image(context.ctx, exp.scenes["egg"].at(tau), exp)
+            )
             images.append(got)
         assert (images[0] != images[1]).mean() > 0.01
         assert composer.source["egg"] == "rendered, moving"

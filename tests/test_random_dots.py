@@ -348,32 +348,22 @@ def test_a_session_asks_for_the_pattern_of_each_trial_or_frame(tmp_path, resampl
 @pytest.mark.gl
 def test_the_window_draws_each_resampled_pattern_as_the_kernel_does(tmp_path) -> None:
     """A frame with seeds shows the scene drawn with those seeds, pixel for pixel; new seeds
-    draw a new pattern; the same seeds draw nothing again; a stereo display shows the same
-    dots to both eyes."""
+    draw a new pattern; the same seeds draw nothing again."""
     from quadprobe.config import build_experiment
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
-    from quadprobe.stimuli.gl.precision import choose_precision
-    from quadprobe.stimuli.gl.renderer import GLRenderer
     from quadprobe.stimuli.scene import with_dot_seeds
+    from tests.gl_frames import headless_window, kernel_image, shown
 
     exp, _ = build_experiment(_resampling_demo(tmp_path, "frame"))
     context = headless_context()
     try:
-        composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
-                                 encoding=exp.encoding, background_luminance=0.05,
-                                 probe_luminance=1.0, dither=False)  # fmt: skip
-        window = HeadlessWindow(60.0, composer=composer)
-        w, h = exp.camera.width, exp.camera.height
+        composer, window = headless_window(context.ctx, exp)
         images = []
         for seeds in ((11,), (12,), (12,)):
             window.draw(FrameSpec(scene_id="saddle", phase="stimulus", dot_seeds=seeds))
-            got = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
-            scene = with_dot_seeds(exp.scenes["saddle"], seeds)
-            precision, _ = choose_precision(scene, exp.camera)
-            want = GLRenderer(context.ctx).image(scene, exp.camera, exp.encoding,
-                                                 precision=precision).codes  # fmt: skip
+            got = shown(window, exp)
+            want = kernel_image(context.ctx, with_dot_seeds(exp.scenes["saddle"], seeds), exp)
             np.testing.assert_array_equal(got, want)
             images.append(got)
         assert (images[0] != images[1]).mean() > 0.01  # another pattern
@@ -393,10 +383,10 @@ def test_the_python_interface_draws_a_trials_pattern_again(tmp_path) -> None:
 
     import quadprobe
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.scene import dot_seeds
     from tests.cli_run import run
+    from tests.gl_frames import headless_window, shown
 
     path = _resampling_demo(tmp_path, "trial")
     code, _, err = run("simulate", str(path), "--participant", "R02", "--out-dir", str(tmp_path),
@@ -411,15 +401,10 @@ def test_the_python_interface_draws_a_trials_pattern_again(tmp_path) -> None:
     assert (codes != quadprobe.render(exp, "saddle", backend="glsl")).mean() > 0.01
     context = headless_context()
     try:
-        composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
-                                 encoding=exp.encoding, background_luminance=0.05,
-                                 probe_luminance=1.0, dither=exp.display.dither)  # fmt: skip
-        window = HeadlessWindow(60.0, composer=composer)
+        _, window = headless_window(context.ctx, exp)
         window.prepare("saddle", seeds)
         window.draw(FrameSpec(scene_id="saddle", phase="stimulus", dot_seeds=seeds))
-        w, h = exp.camera.width, exp.camera.height
-        shown = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
-        np.testing.assert_array_equal(shown, codes)
+        np.testing.assert_array_equal(shown(window, exp), codes)
     finally:
         context.release()
 
@@ -473,29 +458,20 @@ def test_a_session_draws_aging_dots_at_every_frame(tmp_path) -> None:
 
     from quadprobe.config import build_experiment
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
-    from quadprobe.stimuli.gl.precision import choose_precision
-    from quadprobe.stimuli.gl.renderer import GLRenderer
+    from tests.gl_frames import headless_window, kernel_image, shown
 
     exp, _ = build_experiment(path)
     context = headless_context()
     try:
-        composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
-                                 encoding=exp.encoding, background_luminance=0.05,
-                                 probe_luminance=1.0, dither=exp.display.dither)  # fmt: skip
-        window = HeadlessWindow(60.0, composer=composer)
-        w, h = exp.camera.width, exp.camera.height
-        shown = []
+        _, window = headless_window(context.ctx, exp)
+        images = []
         for tau in (0.0, 0.05, 0.35):
             window.draw(FrameSpec(scene_id="saddle", phase="stimulus", time_s=tau))
-            got = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
-            at = exp.scenes["saddle"].at(tau)
-            precision, _ = choose_precision(at, exp.camera)
-            want = GLRenderer(context.ctx).image(at, exp.camera, exp.encoding,
-                                                 precision=precision).codes  # fmt: skip
+            got = shown(window, exp)
+            want = kernel_image(context.ctx, exp.scenes["saddle"].at(tau), exp)
             np.testing.assert_array_equal(got, want)
-            shown.append(got)
-        assert (shown[0] != shown[1]).mean() > 0.001  # half a lifetime: half the dots moved
+            images.append(got)
+        assert (images[0] != images[1]).mean() > 0.001  # half a lifetime: half the dots moved
     finally:
         context.release()

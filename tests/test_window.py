@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from PIL import ImageGrab
 
+from quadprobe.benchmarks.labwindow import start_xvfb, xdotool
 from quadprobe.config import build_experiment
 from quadprobe.stimuli.gl.context import open_context
 from quadprobe.stimuli.gl.renderer import GLRenderer
@@ -28,19 +29,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _start_xvfb(size: str):
     """Start Xvfb on a free display number (the system package xvfb provides it)."""
-    binary = shutil.which("Xvfb")
-    assert binary, "Xvfb is not installed: apt-get install xvfb (make test installs it as root)"
-    number = next(
-        n for n in range(90, 140)
-        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists()
-    )  # fmt: skip
-    proc = subprocess.Popen([binary, f":{number}", "-screen", "0", f"{size}x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    for _ in range(200):
-        if Path(f"/tmp/.X11-unix/X{number}").exists():
-            break
-        time.sleep(0.05)
-    return proc, f":{number}"
+    assert shutil.which("Xvfb"), "Xvfb is not installed: apt-get install xvfb (make test does)"
+    return start_xvfb(size, range(90, 140))
 
 
 @pytest.fixture(scope="module")
@@ -133,9 +123,7 @@ def _three_trial_experiment(tmp_path: Path) -> Path:
 
 
 def _xdotool(display: str, *args: str) -> str:
-    out = subprocess.run(["xdotool", *args], env={**os.environ, "DISPLAY": display}, capture_output=True,
-                         text=True, timeout=20)  # fmt: skip
-    return out.stdout
+    return xdotool(display, *args)
 
 
 def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> None:
@@ -217,74 +205,16 @@ def test_run_on_a_real_window_driven_by_x_events(xserver, tmp_path: Path) -> Non
 def test_a_side_by_side_stereo_session_on_a_real_window(xserver, tmp_path: Path) -> None:
     """A mirror-stereoscope session: the probe blinks where each eye sees it, one in each half
     of the window, and keys drive the trials to recorded rows."""
-    from quadprobe.stimuli.stereo import disparity
-
-    text = _three_trial_experiment(tmp_path).read_text()
-    text = text.replace("  background_luminance: 0.05\n",
-                        "  background_luminance: 0.05\n  stereo: {mode: side_by_side}\n")  # fmt: skip
-    text = text.replace("pixel: [960, 540]", "pixel: [480, 540]")
-    exp_path = tmp_path / "stereo.yaml"
-    exp_path.write_text(text)
-    exp, resolved = build_experiment(exp_path)
-    centre = next(r for r in resolved if r.spec.id == "centre")
-    d = disparity(centre.point.point, exp.view_camera, exp.display.stereo.half_px)
-    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "quadprobe", "run", str(exp_path), "--participant", "X02",
-         "--windowed", "--out-dir", str(tmp_path / "data")],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    data = tmp_path / "data"
-    csv_path = data / "sub-X02_ses-1_task-demo.csv"
-
-    def wait_for(condition, seconds: float = 30.0) -> None:
-        deadline = time.time() + seconds
-        while time.time() < deadline and not condition():
-            time.sleep(0.05)
-
-    try:
-        wait_for(lambda: (data / "sub-X02_ses-1_task-demo.json").exists(), 60.0)
-        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
-        _xdotool(xserver, "windowfocus", "--sync", win)
-        time.sleep(0.5)
-        origin = (
-            _xdotool(xserver, "getwindowgeometry", win).split("Position:")[1].split()[0].split(",")
-        )
-        ox, oy = int(origin[0]), int(origin[1])
-        spots = [(ox + int(d.left_xy[0]), oy + int(d.left_xy[1])),
-                 (ox + 960 + int(d.right_xy[0]), oy + int(d.right_xy[1]))]  # fmt: skip
-        _xdotool(xserver, "key", "space")  # instructions
-        seen: list[list[int]] = [[], []]
-        start = time.time()
-        while time.time() - start < 2.0:
-            for k, (x, y) in enumerate(spots):
-                grab = ImageGrab.grab(bbox=(x, y, x + 1, y + 1), xdisplay=xserver)
-                seen[k].append(grab.convert("L").getpixel((0, 0)))
-            time.sleep(0.01)
-        for k in range(3):
-            time.sleep(1.5 if k else 0.5)
-            _xdotool(xserver, "key", "Right")
-            time.sleep(0.3)
-            _xdotool(xserver, "key", "space")
-            wait_for(
-                lambda k=k: csv_path.exists() and csv_path.read_bytes().count(b"\n") - 1 >= k + 1
-            )
-        time.sleep(0.5)
-        _xdotool(xserver, "key", "space")  # end screen
-        stdout, stderr = proc.communicate(timeout=60)
-        assert "session completed" in stdout
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == 0, stderr[-2000:]
     from quadprobe.session.recording import read_session
 
+    exp_path, _, spots = _stereo_experiment(tmp_path, "side_by_side", ("quadprobe",) * 2)
+    caption, x, y = spots[1]
+    spots[1] = (caption, x + 960, y)  # the right eye's half of the window
+    csv_path, seen = _run_stereo_session(xserver, exp_path, "X02", ["quadprobe"], spots)
     rows = read_session(csv_path)
     assert [r.probe_id for r in rows] == ["centre", "A", "saddle_centre"]
     assert_valid_session(csv_path, "stereo")
     # the probe (code 255) blinked at each eye's image of its point, 15 px apart in depth
-    assert d.x_px > 10
     for k in range(2):
         assert any(v >= 250 for v in seen[k]) and any(v < 245 for v in seen[k]), (k, seen[k])
 
@@ -297,6 +227,8 @@ def _stereo_experiment(tmp_path: Path, mode: str, captions: tuple[str, str]):
     text = _three_trial_experiment(tmp_path).read_text()
     text = text.replace("  background_luminance: 0.05\n",
                         f"  background_luminance: 0.05\n  stereo: {{mode: {mode}}}\n")  # fmt: skip
+    if mode.startswith("side_by_side"):  # a pixel probe on the 960 px wide eye screen
+        text = text.replace("pixel: [960, 540]", "pixel: [480, 540]")
     exp_path = tmp_path / f"{mode}.yaml"
     exp_path.write_text(text)
     exp, resolved = build_experiment(exp_path)

@@ -53,30 +53,39 @@ def moving_egg_experiment(frames: int) -> str:
     )
 
 
-def _xdotool(display: str, *args: str) -> str:
+def xdotool(display: str, *args: str) -> str:
+    """Run xdotool on an X display; return what it printed."""
     done = subprocess.run(["xdotool", *args], env={**os.environ, "DISPLAY": display},
                           capture_output=True, text=True, timeout=20)  # fmt: skip
     return done.stdout
 
 
+def start_xvfb(size: str = "1920x1080", numbers: range = range(150, 250)) -> tuple[Any, str]:
+    """Start Xvfb with one screen of `size` on a free display number; return the process and
+    the display name (":N"), once its socket exists."""
+    binary = shutil.which("Xvfb")
+    if not binary:
+        raise RuntimeError("Xvfb is not installed (apt-get install xvfb)")
+    number = next(
+        n for n in numbers
+        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists()
+    )  # fmt: skip
+    command = [binary, f":{number}", "-screen", "0", f"{size}x24", "-nolisten", "tcp"]
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(200):
+        if Path(f"/tmp/.X11-unix/X{number}").exists():
+            break
+        time.sleep(0.05)
+    return proc, f":{number}"
+
+
 def run_paced_session(frames: int = 1000) -> PacedRun | str:
     """Run the moving egg for `frames` frames in a 1920 x 1080 lab window under Xvfb, its swaps
     paced at 60 Hz; return what the session recorded, or why nothing was measured."""
-    xvfb, xdotool = shutil.which("Xvfb"), shutil.which("xdotool")
-    if not xvfb or not xdotool:
+    if not shutil.which("Xvfb") or not shutil.which("xdotool"):
         return "not measured: Xvfb and xdotool are not installed (apt-get install xvfb xdotool)"
-    number = next(
-        n for n in range(150, 250)
-        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists()
-    )  # fmt: skip
-    command = [xvfb, f":{number}", "-screen", "0", "1920x1080x24", "-nolisten", "tcp"]
-    server = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    display = f":{number}"
+    server, display = start_xvfb()
     try:
-        for _ in range(200):
-            if Path(f"/tmp/.X11-unix/X{number}").exists():
-                break
-            time.sleep(0.05)
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp)
             exp_path = folder / "paced.yaml"
@@ -93,20 +102,20 @@ def run_paced_session(frames: int = 1000) -> PacedRun | str:
                 while time.time() < deadline and not csv_path.with_suffix(".json").exists():
                     time.sleep(0.05)
                 time.sleep(0.5)
-                found = _xdotool(display, "search", "--name", "^quadprobe$").split()
+                found = xdotool(display, "search", "--name", "^quadprobe$").split()
                 if not found:
                     return f"not measured: the window did not open ({proc.poll()})"
-                _xdotool(display, "windowfocus", "--sync", found[0])
-                _xdotool(display, "key", "space")  # instructions
+                xdotool(display, "windowfocus", "--sync", found[0])
+                xdotool(display, "key", "space")  # instructions
                 time.sleep(frames / 60.0 + 2.0)
-                _xdotool(display, "key", "space")  # confirm the gauge
+                xdotool(display, "key", "space")  # confirm the gauge
                 deadline = time.time() + 30
                 while time.time() < deadline and not (
                     csv_path.exists() and csv_path.read_bytes().count(b"\n") >= 2
                 ):
                     time.sleep(0.1)
                 time.sleep(0.3)
-                _xdotool(display, "key", "space")  # end screen
+                xdotool(display, "key", "space")  # end screen
                 _, stderr = proc.communicate(timeout=60)
             finally:
                 if proc.poll() is None:
