@@ -130,8 +130,14 @@ def eye_view(scene: Scene, screen: Camera, eye: Eye, half_px: float) -> EyeView:
     x = eye_x(eye, half_px)
     camera = eye_camera(screen, eye, half_px)
     shift = np.array([-x, 0.0, 0.0])
-    surfaces = tuple(replace(s, quadric=translated(s.quadric, shift)) for s in scene.surfaces)
-    return EyeView(eye, np.array([x, 0.0, 0.0]), camera, replace(scene, surfaces=surfaces))
+    surfaces = []
+    for s in scene.surfaces:
+        moved = replace(s, quadric=translated(s.quadric, shift))
+        if s.motion is not None:  # a moving surface turns about its point, moved with it
+            ax, ay, az = s.motion.about
+            moved = replace(moved, motion=replace(s.motion, about=(ax - x, ay, az)))
+        surfaces.append(moved)
+    return EyeView(eye, np.array([x, 0.0, 0.0]), camera, replace(scene, surfaces=tuple(surfaces)))
 
 
 def eye_image_xy(points: FloatArray, screen: Camera, eye: Eye, half_px: float) -> FloatArray:

@@ -212,3 +212,18 @@ def test_render_at_a_time_gives_the_pose_of_that_time(tmp_path) -> None:
         "render", str(DEMO), "--scene", "egg", "--time-s", "1", "--gbuffer", str(out)
     )
     assert code == 2 and "does not change over time" in err
+
+
+def test_an_eyes_view_of_a_moving_scene_turns_about_the_same_point() -> None:
+    """Taking an eye's view (the scene moved by -E) and then the pose at t gives the pose at t
+    seen by that eye: the motion's point moves with the surfaces."""
+    from quadprobe.stimuli.stereo import eye_view
+
+    q = make_surface("ellipsoid", semi_axes=[90, 60, 50], translate=[15, -10, 900])
+    m = Motion((0.0, 1.0, 0.0), (15.0, -10.0, 900.0), "sine", 30.0, 1.0)
+    scene = _egg_scene(q, m)
+    for t in (0.2, 0.7):
+        first_view = eye_view(scene, CAM, "left", 40.0).scene.at(t).surfaces[0].quadric
+        first_pose = eye_view(scene.at(t), CAM, "left", 40.0).scene.surfaces[0].quadric
+        np.testing.assert_allclose(first_view.center, first_pose.center, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(first_view.rotation, first_pose.rotation, atol=1e-15)

@@ -24,7 +24,13 @@ import numpy as np
 from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.probe_table import stereo_values
 from quadprobe.session.gauge import GaugeSetting, gauge_outline, normal_outline
-from quadprobe.session.recording import FrameLog, TrialRecord, TrialWriter
+from quadprobe.session.recording import (
+    MOTION_COLUMNS,
+    STEREO_COLUMNS,
+    FrameLog,
+    TrialRecord,
+    TrialWriter,
+)
 from quadprobe.session.resume import session_layout
 from quadprobe.session.schedule import Trial
 from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
@@ -393,9 +399,9 @@ class Session:
             return None if math.isnan(v) else float(v)
 
         extra: dict[str, float | int | None] = {}
-        if self.exp.display.stereo is not None:
+        if self.layout.has(STEREO_COLUMNS):
             extra.update(stereo_values(self.exp, p.point))
-        if self.layout.name in ("motion", "stereo-motion"):
+        if self.layout.has(MOTION_COLUMNS):
             extra.update(frames_shown=frames_shown, worst_frame_ms=worst_frame_ms)
         return self.layout.record(
             **extra,

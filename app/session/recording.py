@@ -160,6 +160,10 @@ class Layout:
     def header(self) -> bytes:
         return (",".join(self.columns) + "\n").encode("ascii")
 
+    def has(self, columns: tuple[str, ...]) -> bool:
+        """Whether this layout holds these columns (`STEREO_COLUMNS`, `MOTION_COLUMNS`)."""
+        return set(columns) <= set(self.columns)
+
 
 COLUMNS: tuple[str, ...] = tuple(TrialRecord.model_fields)
 HEADER = (",".join(COLUMNS) + "\n").encode("ascii")

@@ -54,6 +54,16 @@ if TYPE_CHECKING:
 SESSION_STEREO_MODES = {mode: k for k, mode in enumerate(COMPOSED_MODES)}
 
 
+def stereo_output(mode: str | None, *, quad_buffered: bool = False) -> str | None:
+    """Return how a stereo window shows the eyes (the sidecar's `stereo_output`), None for a
+    monocular one."""
+    if mode is None:
+        return None
+    if mode == "frame_sequential":
+        return "quad-buffered" if quad_buffered else "alternate frames"
+    return "two windows" if mode == "two_windows" else "one composed frame a refresh"
+
+
 def eye_of_refresh(refresh: int, first: str) -> Eye:
     """Return the eye a frame-sequential display shows at a refresh: `first` on even ones.
 
@@ -208,17 +218,25 @@ class FrameComposer:
             return
         if scene_id in self.stimuli or self._prepared(scene_id):
             return
+        for label, scene, camera, encoding in self._views(scene_id):
+            with self.ctx:  # a render leaves no context current: make ours current for each
+                self.stimuli[label] = self._stimulus(label, scene, camera, encoding)
+
+    def _views(self, scene_id: str) -> list[tuple[str, Scene, Camera, DisplayEncoding]]:
+        """Return what draws a scene: (label, scene, camera, encoding) per drawing unit, the
+        scene itself on a monocular display, each eye's view (`scene/eye`, an anaglyph's
+        channels `scene/eye/channel`) on a stereo one."""
         scene = self.scenes[scene_id]
         if self.stereo is None:
-            self.stimuli[scene_id] = self._stimulus(scene_id, scene, self.camera)
-            return
+            return [(scene_id, scene, self.camera, self.encoding)]
         screen = self.stereo.screen(self.camera)
+        views = []
         for eye_index, encoding, channel in self.units:
             eye = EYES[eye_index]
             view = eye_view(scene, screen, eye, self.stereo.half_px)
             label = f"{scene_id}/{eye}" + (f"/{channel}" if channel else "")
-            with self.ctx:  # a render leaves no context current: make ours current for each
-                self.stimuli[label] = self._stimulus(label, view.scene, view.camera, encoding)
+            views.append((label, view.scene, view.camera, encoding))
+        return views
 
     def _prepare_variant(
         self,
@@ -233,51 +251,29 @@ class FrameComposer:
         variant = (seeds, time_s)
         if into is None and self.variants.get(scene_id) == variant:
             return
-        scene = self.scenes[scene_id]
-        if seeds is not None:
-            scene = with_dot_seeds(scene, seeds)
-        if time_s is not None:
-            scene = scene.at(time_s)
-        views: list[tuple[str, Scene, Camera, DisplayEncoding]] = []
-        if self.stereo is None:
-            views.append((scene_id, scene, self.camera, self.encoding))
-        else:
-            screen = self.stereo.screen(self.camera)
-            for eye_index, encoding, channel in self.units:
-                eye = EYES[eye_index]
-                view = eye_view(scene, screen, eye, self.stereo.half_px)
-                label = f"{scene_id}/{eye}" + (f"/{channel}" if channel else "")
-                views.append((label, view.scene, view.camera, encoding))
-        for label, view_scene, camera, encoding in views:
+        for label, view_scene, camera, encoding in self._views(scene_id):
+            # the kernel's precision: chosen once, for every pose and pattern the view takes
+            precision = self._precisions.get(label)
+            if precision is None:
+                precision = choose_precision_moving(view_scene, camera)[0]
+                self._precisions[label] = precision
+            if seeds is not None:
+                view_scene = with_dot_seeds(view_scene, seeds)
+            if time_s is not None:
+                view_scene = view_scene.at(time_s)
             with self.ctx:
                 fbo = self.stimuli.get(label) if into is None else into
                 if fbo is None:
                     fbo = self.ctx.simple_framebuffer((camera.width, camera.height), components=4)
                     self.stimuli[label] = fbo
                 self.render_ms[label] = self.renderer.draw_image(
-                    view_scene, camera, encoding, fbo, precision=self._precision(label),
-                    dither=self.dither,
-                )  # fmt: skip
+                    view_scene, camera, encoding, fbo, precision=precision, dither=self.dither
+                )
             self.source[label] = "rendered, moving" if time_s is not None else (
                 "rendered, dots resampled")  # fmt: skip
         if into is None:  # drawn straight on a frame's target, they hold what they held
             self.variants[scene_id] = variant
         self.redrawn += 1
-
-    def _precision(self, label: str) -> Precision:
-        """Return a view's kernel precision, chosen once for every pose and pattern it takes
-        (`choose_precision_moving`: its motion's poses; a pattern does not change it)."""
-        got = self._precisions.get(label)
-        if got is None:
-            scene_id = label.split("/")[0]
-            scene, camera = self.scenes[scene_id], self.camera
-            if self.stereo is not None:
-                eye: Eye = "left" if label.split("/")[1] == "left" else "right"
-                view = eye_view(scene, self.stereo.screen(self.camera), eye, self.stereo.half_px)
-                scene, camera = view.scene, view.camera
-            got = choose_precision_moving(scene, camera)[0]
-            self._precisions[label] = got
-        return got
 
     def _prepared(self, scene_id: str) -> bool:
         return any(label.startswith(f"{scene_id}/") for label in self.stimuli)
@@ -432,11 +428,7 @@ class HeadlessWindow:
         self.last_render_ms: float | None = None
         self.refreshes = 0  # refreshes shown: every headless frame takes one
         #: how the eyes reach the (simulated) observer, None when monocular
-        self.stereo_output: str | None = None
-        if self.stereo_mode is not None:
-            self.stereo_output = {"frame_sequential": "alternate frames",
-                                  "two_windows": "two windows"}.get(
-                self.stereo_mode, "one composed frame a refresh")  # fmt: skip
+        self.stereo_output = stereo_output(self.stereo_mode)
         self._target: moderngl.Framebuffer | None = None
         #: one target per eye in two-window stereo (`_target` is then the first window's)
         self._targets: dict[Eye, moderngl.Framebuffer] = {}
@@ -619,8 +611,6 @@ class PygletWindow:
             )  # fmt: skip
 
         caption = "quadprobe" if mode != "two_windows" else f"quadprobe {self.first} eye"
-        #: how the eyes reach the observer (recorded in the sidecar), None when monocular
-        self.stereo_output: str | None = None
         self.quad_buffered = False
         if mode == "frame_sequential" and stereo is not None and stereo.quad_buffer != "never":
             try:
@@ -636,11 +626,8 @@ class PygletWindow:
                     ) from None
         if not self.quad_buffered:
             self.window = open_window(0, screen, caption)
-        if mode is not None:
-            self.stereo_output = {
-                "frame_sequential": "quad-buffered" if self.quad_buffered else "alternate frames",
-                "two_windows": "two windows",
-            }.get(mode, "one composed frame a refresh")
+        #: how the eyes reach the observer (recorded in the sidecar), None when monocular
+        self.stereo_output = stereo_output(mode, quad_buffered=self.quad_buffered)
         self.window.set_mouse_visible(False)
         self.context = open_context("window")
         self.ctx = self.context.ctx
