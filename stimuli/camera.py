@@ -5,16 +5,27 @@ of sight into the screen; units are screen pixels. The screen is the plane z = z
 is column i from the left and row j from the top, with its centre at image coordinates
 (i + 0.5, j + 0.5); its ray is X(t) = t d with d = (i + 0.5 - W/2 - ox, H/2 - (j + 0.5) - oy, z_p)
 (Eq. 5), so t = 1 on the screen.
+
+An orthographic camera (`projection="orthographic"`, a scene option for kinetic-depth studies)
+has parallel rays along the optical axis: the ray of image point (X, Y) starts on the eye's
+plane z = 0 at o = (X - cx, cy - Y, 0) and runs along d = (0, 0, z_p), so X(t) = o + t d meets
+the screen at t = 1 exactly where the perspective ray of the same pixel does, and depth is
+z = t z_p in both. A point (x, y, z) then has the image (cx + x, cy - y): one screen pixel per
+pixel of x and y at every depth, the size a perspective image has on the screen plane.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+#: How a camera maps the eye frame to the screen.
+Projection = Literal["perspective", "orthographic"]
+PROJECTIONS: tuple[str, ...] = Projection.__args__  # type: ignore[attr-defined]
 
 #: Largest relative difference between the horizontal and vertical pixel pitch that still counts
 #: as square pixels. Display sizes are measured to about a millimetre on a 30-50 cm screen, so
@@ -28,7 +39,8 @@ class CameraError(ValueError):
 
 @dataclass(frozen=True)
 class Camera:
-    """A pinhole camera at the eye looking at the display; all lengths in pixels.
+    """A pinhole camera at the eye looking at the display (or, orthographic, parallel rays
+    along the optical axis); all lengths in pixels.
 
     Parameters
     ----------
@@ -39,12 +51,15 @@ class Camera:
     eye_offset
         Where the optical axis meets the screen, relative to the screen's centre, in pixels
         (x to the right, y up).
+    projection
+        ``"perspective"`` (rays from the eye, Eq. 5) or ``"orthographic"`` (module docstring).
     """
 
     width: int
     height: int
     z_p: float
     eye_offset: tuple[float, float] = (0.0, 0.0)
+    projection: Projection = "perspective"
 
     def __post_init__(self) -> None:
         if self.width <= 0 or self.height <= 0:
@@ -53,6 +68,21 @@ class Camera:
             raise CameraError(f"viewing distance in pixels must be positive, got {self.z_p}")
         if not all(np.isfinite(v) for v in self.eye_offset):
             raise CameraError(f"eye offset must be finite, got {self.eye_offset}")
+        if self.projection not in PROJECTIONS:
+            raise CameraError(
+                f"projection must be one of {', '.join(PROJECTIONS)}, got {self.projection!r}"
+            )
+
+    @property
+    def orthographic(self) -> bool:
+        """Whether the rays are parallel (orthographic projection)."""
+        return self.projection == "orthographic"
+
+    def with_projection(self, projection: str) -> Camera:
+        """Return this display's camera with the given projection (itself if it has it)."""
+        if projection == self.projection:
+            return self
+        return replace(self, projection=projection)  # type: ignore[arg-type]
 
     @classmethod
     def from_display(
@@ -93,34 +123,78 @@ class Camera:
         i: NDArray[np.integer] | NDArray[np.floating],
         j: NDArray[np.integer] | NDArray[np.floating],
     ) -> FloatArray:
-        """Return the rays d (..., 3) through the centres of pixels (i, j) (Eq. 5), float64."""
-        cx, cy = self.axis_px
+        """Return the rays d (..., 3) through the centres of pixels (i, j) (Eq. 5), float64;
+        orthographic: (0, 0, z_p) for every pixel."""
         i = np.asarray(i, dtype=np.float64)
         j = np.asarray(j, dtype=np.float64)
-        x = i + 0.5 - cx
-        y = cy - (j + 0.5)
-        z = np.broadcast_to(self.z_p, x.shape)
-        return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
+        return self.ray_through_image_point(np.stack(np.broadcast_arrays(i + 0.5, j + 0.5), -1))
+
+    def ray_origins(
+        self,
+        i: NDArray[np.integer] | NDArray[np.floating],
+        j: NDArray[np.integer] | NDArray[np.floating],
+    ) -> FloatArray:
+        """Return where the rays of pixels (i, j) start (..., 3): the eye (zeros), or for an
+        orthographic camera the point (X - cx, cy - Y, 0) of the eye's plane."""
+        i = np.asarray(i, dtype=np.float64)
+        j = np.asarray(j, dtype=np.float64)
+        return self.ray_origin_at_image_point(
+            np.stack(np.broadcast_arrays(i + 0.5, j + 0.5), -1)
+        )
 
     def ray_through_image_point(self, px: FloatArray) -> FloatArray:
-        """Return the ray d (..., 3) through image coordinates px (..., 2) (x right, y down)."""
+        """Return the ray direction d (..., 3) through image coordinates px (..., 2) (x right,
+        y down); t = 1 on the screen."""
         px = np.asarray(px, dtype=np.float64)
         cx, cy = self.axis_px
         x = px[..., 0] - cx
         y = cy - px[..., 1]
+        if self.orthographic:
+            x, y = np.zeros_like(x), np.zeros_like(y)
         return np.stack([x, y, np.full_like(x, self.z_p)], axis=-1)
+
+    def ray_origin_at_image_point(self, px: FloatArray) -> FloatArray:
+        """Return where the ray through image coordinates px (..., 2) starts (..., 3)."""
+        px = np.asarray(px, dtype=np.float64)
+        if not self.orthographic:
+            return np.zeros(px.shape[:-1] + (3,))
+        cx, cy = self.axis_px
+        x = px[..., 0] - cx
+        return np.stack([x, cy - px[..., 1], np.zeros_like(x)], axis=-1)
+
+    def point_on_ray(self, px: FloatArray, t: FloatArray) -> FloatArray:
+        """Return the eye-frame point (..., 3) at parameter t of the ray through image
+        coordinates px (..., 2): o + t d (depth z = t z_p)."""
+        t = np.asarray(t, dtype=np.float64)[..., None]
+        return self.ray_origin_at_image_point(px) + t * self.ray_through_image_point(px)
+
+    def sight(self, points: FloatArray) -> FloatArray:
+        """Return the direction (..., 3) of the line of sight through eye-frame points, from
+        the eye's side towards them: the points themselves (perspective) or the optical axis
+        (orthographic). The view convention's slant is measured from minus this direction,
+        and the visible side of a surface faces against it."""
+        p = np.asarray(points, dtype=np.float64)
+        if not self.orthographic:
+            return p
+        out = np.zeros(p.shape)
+        out[..., 2] = 1.0
+        return out
 
     def project(self, points: FloatArray) -> FloatArray:
         """Return the sub-pixel image coordinates (..., 2) of eye-frame points (..., 3).
 
         The screen's top-left corner is (0, 0), so pixel (i, j) has its centre at
-        (i + 0.5, j + 0.5). Points with z <= 0 (at or behind the eye) project to NaN.
+        (i + 0.5, j + 0.5). Points with z <= 0 (at or behind the eye, or its plane when
+        orthographic) project to NaN.
         """
         p = np.asarray(points, dtype=np.float64)
         z = p[..., 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scale = np.where(z > 0, self.z_p / np.where(z > 0, z, 1.0), np.nan)
         cx, cy = self.axis_px
+        if self.orthographic:
+            scale = np.where(z > 0, 1.0, np.nan)
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                scale = np.where(z > 0, self.z_p / np.where(z > 0, z, 1.0), np.nan)
         return np.stack([cx + p[..., 0] * scale, cy - p[..., 1] * scale], axis=-1)
 
     def on_screen(self, image_xy: FloatArray) -> NDArray[np.bool_]:

@@ -23,6 +23,11 @@ The robust method (docs/design.md section 4):
 4. Stable roots: q = -(b' + sign(b') sqrt(disc)), u1 = q/a, u2 = c'/q; the near root of the
    original quadratic is recovered as c / (a s_far), never by cancellation.
 
+An orthographic camera (parallel rays X(t) = o + t (0, 0, z_p), o on the eye's plane) uses the
+same steps with t0 replaced by 1 in step 2: the origin relative to x1 is (px - p0x, p0y - py, 0)
++ (o0 + t0 d - x1), the first term exact for pixel centres; every bounded surface is prepared
+about the centre of its extent box, an unbounded one about the eye-frame origin.
+
 The textbook method (a homogeneous eye-frame Q, t = (-b - sqrt(b^2 - ac)) / a) is kept only
 for error studies.
 """
@@ -81,14 +86,18 @@ class PreparedSurface:
     Attributes
     ----------
     mode
-        ``"centre"`` (ray origins moved next to the surface) or ``"eye"`` (origin at the eye).
+        ``"centre"`` (ray origins moved next to the surface) or ``"eye"`` (origin at the eye;
+        orthographic: on the eye's plane, at the pixel's own point).
     rotation
         Columns: the local axes in the eye frame; a local vector is ``v @ rotation``.
     A, h1, f1
         The local equation about x1, divided by `scale`: f(x1 + p) / scale.
     t0, pixel0, e_local
         The ray origin: t = t0 + s, origin relative to x1 = t0 (d - d0) + e with d0 the ray
-        through image point `pixel0`; `e_local` is e in local coordinates.
+        through image point `pixel0` (orthographic: (d - d0) replaced by the pixel offset
+        (px - p0x, p0y - py, 0)); `e_local` is e in local coordinates.
+    orthographic
+        Whether the camera's rays are parallel.
     u1
         x1 in local coordinates about the quadric's centre (for texture and local clipping).
     clip_matrix, clip_offset
@@ -111,6 +120,7 @@ class PreparedSurface:
     clip_matrix: NDArray[np.float64]
     clip_offset: NDArray[np.float64]
     bounds: tuple[int, int, int, int]
+    orthographic: bool = False
 
 
 _UNIT_CUBE = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
@@ -175,6 +185,8 @@ def _ellipsoid_image_bounds(q: Quadric, camera: Camera) -> list[float] | None:
     """
     if q.kind not in ("sphere", "ellipsoid") or q.clip is not None or np.any(q.g != 0.0):
         return None
+    if camera.orthographic:
+        return None  # the extent box's projection bounds the image exactly enough
     if float(q.value(np.zeros(3))) <= 0.0:
         return None  # the eye is on or inside the surface
     if np.any(_extent_corners(q)[:, 2] <= 0):
@@ -202,11 +214,13 @@ def prepare_surface(q: Quadric, camera: Camera) -> PreparedSurface:
     mode: Literal["centre", "eye"] = "eye"
     u1 = q.to_local(np.zeros(3))  # the eye, in local coordinates
     x1 = np.zeros(3)
+    ortho = camera.orthographic
     if q.is_bounded():
         mid = 0.5 * (q.extent_lo + q.extent_hi)
         half_diag = float(np.linalg.norm(0.5 * (q.extent_hi - q.extent_lo)))
         centre = q.to_eye(mid)
-        if centre[2] > 0 and float(np.linalg.norm(centre)) > FAR_FACTOR * half_diag:
+        # parallel rays pass every point of the box at the same spacing: always worth it
+        if ortho or (centre[2] > 0 and float(np.linalg.norm(centre)) > FAR_FACTOR * half_diag):
             mode, u1, x1 = "centre", mid, centre
     h1, f1 = exact_expansion(q.A, q.g, q.k, u1)
     # power-of-two scale: exact, so the float64 results do not depend on it
@@ -214,12 +228,16 @@ def prepare_surface(q: Quadric, camera: Camera) -> PreparedSurface:
     ref = amax if amax > 0 else float(np.max(np.abs(h1)))
     scale = 2.0 ** round(math.log2(ref)) if ref > 0 else 1.0
     R = q.rotation
+    cx, cy = camera.axis_px
     if mode == "centre":
         t0 = float(x1[2] / camera.z_p)
-        img = camera.project(x1)
+        # orthographic: the image of x1 is defined at any depth
+        img = (cx + x1[0], cy - x1[1]) if ortho else camera.project(x1)
         pixel0 = (math.floor(float(img[0])) + 0.5, math.floor(float(img[1])) + 0.5)
-        d0 = camera.ray_through_image_point(np.array(pixel0))
-        e = t0 * d0 - x1
+        e = camera.point_on_ray(np.array(pixel0), np.array(t0)) - x1
+    elif ortho:
+        # about the eye-frame origin: each ray's own origin (px - cx, cy - py, 0)
+        t0, pixel0, e = 0.0, (cx, cy), np.zeros(3)
     else:
         t0, pixel0, e = 0.0, (0.5, 0.5), np.zeros(3)
     if q.clip is not None and q.clip.frame == "eye":
@@ -241,6 +259,7 @@ def prepare_surface(q: Quadric, camera: Camera) -> PreparedSurface:
         clip_matrix=clip_matrix,
         clip_offset=clip_offset,
         bounds=screen_bounds(q, camera),
+        orthographic=ortho,
     )
 
 
@@ -298,6 +317,7 @@ class KernelConstants:
     clip_offset: NDArray[np.floating]
     clip_lo: NDArray[np.floating] | None
     clip_hi: NDArray[np.floating] | None
+    orthographic: bool = False
 
     @classmethod
     def of(cls, s: PreparedSurface, camera: Camera, precision: Precision) -> KernelConstants:
@@ -323,24 +343,35 @@ class KernelConstants:
             clip_offset=s.clip_offset.astype(dt),
             clip_lo=None if clip is None else clip.lo.astype(dt),
             clip_hi=None if clip is None else clip.hi.astype(dt),
+            orthographic=s.orthographic,
         )
 
 
 def ray_direction(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
-    """Return the eye-frame ray d through image points (px, py) (Eq. 5)."""
+    """Return the eye-frame ray d through image points (px, py) (Eq. 5); orthographic: the
+    optical axis (0, 0, z_p) for every ray."""
+    if k.orthographic:
+        zero = np.zeros_like(px)
+        return (zero, zero, np.full_like(px, k.z_p))
     dx = px - k.cx
     dy = k.cy - py
     return (dx, dy, np.asarray(k.z_p))  # d_z is the same for every ray: a 0-d constant
 
 
 def ray_origin(px: FloatArray, py: FloatArray, k: KernelConstants) -> Vec3:
-    """Return the local ray origin relative to x1: t0 (d - d0) + e, d - d0 an exact offset."""
-    if k.t0 == 0:
+    """Return the local ray origin relative to x1: t0 (d - d0) + e, d - d0 an exact offset;
+    orthographic: (px - p0x, p0y - py, 0) + e."""
+    if k.orthographic:
+        # parallel rays: the origin moves with the pixel, by an exact offset
+        ox = px - k.p0x
+        oy = k.p0y - py
+    elif k.t0 == 0:
         # the origin is x1 itself (the eye): constants, broadcast by the arithmetic below
         return (k.e[0], k.e[1], k.e[2])
-    # d - d0 = (px - p0x, p0y - py, 0): exact for pixel centres
-    ox = k.t0 * (px - k.p0x)
-    oy = k.t0 * (k.p0y - py)
+    else:
+        # d - d0 = (px - p0x, p0y - py, 0): exact for pixel centres
+        ox = k.t0 * (px - k.p0x)
+        oy = k.t0 * (k.p0y - py)
     return (
         ox * k.R[0, 0] + oy * k.R[1, 0] + k.e[0],
         ox * k.R[0, 1] + oy * k.R[1, 1] + k.e[1],
@@ -496,23 +527,31 @@ def intersect_textbook(
     dt = DTYPES[precision]
     Q = textbook_matrix(q).astype(dt)
     cx, cy = camera.axis_px
-    d = (px - dt(cx), dt(cy) - py, np.full_like(px, dt(camera.z_p)))
+    zero = np.zeros_like(px)
+    if camera.orthographic:
+        d = (zero, zero, np.full_like(px, dt(camera.z_p)))
+        O = (px - dt(cx), dt(cy) - py, zero)  # noqa: N806 (the ray's origin)
+    else:
+        d = (px - dt(cx), dt(cy) - py, np.full_like(px, dt(camera.z_p)))
+        O = (zero, zero, zero)  # noqa: N806
     Ad = _matvec(Q[:3, :3], d)
+    AO = _matvec(Q[:3, :3], O)  # noqa: N806
+    qv = (Q[0, 3], Q[1, 3], Q[2, 3])
     a = _dot(d, Ad)
-    b = d[0] * Q[0, 3] + d[1] * Q[1, 3] + d[2] * Q[2, 3]
-    c = Q[3, 3]
+    b = _dot(d, (AO[0] + qv[0], AO[1] + qv[1], AO[2] + qv[2]))
+    c = _dot(O, (AO[0] + 2 * qv[0], AO[1] + 2 * qv[1], AO[2] + 2 * qv[2])) + Q[3, 3]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         disc = b * b - a * c
         root = np.sqrt(np.where(disc >= 0, disc, np.nan))
         t1 = (-b - root) / a
         t2 = (-b + root) / a
         lo, hi = np.fmin(t1, t2), np.fmax(t1, t2)
-        pts_lo = np.stack([lo * d[0], lo * d[1], lo * d[2]], axis=-1).astype(np.float64)
-        pts_hi = np.stack([hi * d[0], hi * d[1], hi * d[2]], axis=-1).astype(np.float64)
+        pts_lo = np.stack([O[i] + lo * d[i] for i in range(3)], axis=-1).astype(np.float64)
+        pts_hi = np.stack([O[i] + hi * d[i] for i in range(3)], axis=-1).astype(np.float64)
         ok_lo = (lo > 0) & q.inside_clip(np.nan_to_num(pts_lo))
         ok_hi = (hi > 0) & q.inside_clip(np.nan_to_num(pts_hi))
     t = np.where(ok_lo, lo, np.where(ok_hi, hi, np.nan)).astype(dt)
-    x = (t * d[0], t * d[1], t * d[2])
+    x = (O[0] + t * d[0], O[1] + t * d[1], O[2] + t * d[2])
     Ax = _matvec(Q[:3, :3], x)
     g = (Ax[0] + Q[0, 3], Ax[1] + Q[1, 3], Ax[2] + Q[2, 3])
     return t, g
@@ -536,12 +575,18 @@ class ViewGeometry:
 
     @staticmethod
     def of(
-        t: NDArray[np.float64], normal: NDArray[np.float64], directions: NDArray[np.float64]
+        t: NDArray[np.float64],
+        normal: NDArray[np.float64],
+        directions: NDArray[np.float64],
+        origins: NDArray[np.float64] | None = None,
     ) -> ViewGeometry:
-        """Return the geometry of hits at t along `directions` with these normals."""
+        """Return the geometry of hits at t along rays o + t d (`origins` None: the eye)."""
         sv, tv = slant_tilt_view(normal, directions)
         sa, ta = slant_tilt_axis(normal)
-        return ViewGeometry(t[..., None] * directions, sv, tv, sa, ta)
+        point = t[..., None] * directions
+        if origins is not None:
+            point = point + origins
+        return ViewGeometry(point, sv, tv, sa, ta)
 
 
 @dataclass(frozen=True)
@@ -660,6 +705,14 @@ class RayHits:
     direction: Vec3
     local: Vec3
     luminance: NDArray[np.float64]
+    #: where the rays start: the eye (zeros) or, orthographic, the eye's plane
+    origin: Vec3 | None = None
+
+    def point(self, m: int) -> NDArray[np.float64]:
+        """Return the eye-frame hit point of ray m (float64; NaN where it missed)."""
+        d = np.array([float(self.direction[c][m]) for c in range(3)])
+        o = np.zeros(3) if self.origin is None else np.array([float(c[m]) for c in self.origin])
+        return o + float(self.t[m]) * d
 
 
 def _take(v: Vec3, idx: NDArray[np.intp] | NDArray[np.bool_] | slice) -> Vec3:
@@ -679,6 +732,7 @@ class SceneTracer:
         method: Method = "robust",
     ) -> None:
         self.scene = scene
+        camera = scene.camera_of(camera)
         self.camera = camera
         self.precision: Precision = precision
         self.method: Method = method
@@ -755,7 +809,13 @@ class SceneTracer:
             per_surface.append((idx, sel, hits))
 
         cx, cy = self.camera.axis_px
-        direction = (px - dt(cx), dt(cy) - py, np.broadcast_to(dt(self.camera.z_p), (n,)))
+        origin: Vec3 | None = None
+        if self.camera.orthographic:
+            zero = np.zeros(n, dtype=dt)
+            direction = (zero, zero, np.broadcast_to(dt(self.camera.z_p), (n,)))
+            origin = (px - dt(cx), dt(cy) - py, zero)
+        else:
+            direction = (px - dt(cx), dt(cy) - py, np.broadcast_to(dt(self.camera.z_p), (n,)))
         normal = tuple(_empty((n,), np.nan, dt) for _ in range(3))
         local = tuple(_empty((n,), np.nan, dt) for _ in range(3))
         lum = np.empty(n, dtype=np.float64)
@@ -788,6 +848,8 @@ class SceneTracer:
                 q = self.prepared[idx].quadric
                 tt = best_t[rows].astype(np.float64)
                 pts = np.stack([tt * dd[i] for i in range(3)], axis=-1)
+                if origin is not None:
+                    pts = pts + np.stack(_take(origin, rows), axis=-1)
                 loc = q.to_local(pts).astype(dt)
                 lp = (loc[:, 0], loc[:, 1], loc[:, 2])
             for i in range(3):
@@ -813,6 +875,7 @@ class SceneTracer:
             direction=direction,
             local=(local[0], local[1], local[2]),
             luminance=lum,
+            origin=origin,
         )
 
 
@@ -883,7 +946,10 @@ def render_gbuffer(
         nrm = np.stack(hits.normal, axis=-1).astype(np.float64, copy=False)
         dirs = np.stack(hits.direction, axis=-1).astype(np.float64, copy=False)
         normal[r] = nrm.reshape(bh, w, 3)
-        point[r] = (hits.t[:, None] * dirs).reshape(bh, w, 3)
+        pts = hits.t[:, None] * dirs
+        if hits.origin is not None:
+            pts = pts + np.stack(hits.origin, axis=-1).astype(np.float64, copy=False)
+        point[r] = pts.reshape(bh, w, 3)
         sv, tv = slant_tilt_view(nrm, dirs)
         sa, ta = slant_tilt_axis(nrm)
         for a_i, arr in enumerate((sv, tv, sa, ta)):

@@ -12,6 +12,7 @@ from typing import Literal
 
 import numpy as np
 
+from quadprobe.stimuli.camera import Camera, Projection
 from quadprobe.stimuli.geometry import Quadric
 from quadprobe.stimuli.motion import Motion, moved
 
@@ -102,13 +103,20 @@ class SceneSurface:
 
 @dataclass(frozen=True)
 class Scene:
-    """Surfaces (drawn nearest-first per pixel), the light, and the supersampling factor."""
+    """Surfaces (drawn nearest-first per pixel), the light, the supersampling factor, and the
+    projection it is seen in (`quadprobe.stimuli.camera`; `camera_of` gives its camera)."""
 
     id: str
     surfaces: tuple[SceneSurface, ...]
     light: Light = field(default_factory=Light)
     antialias: int = 1
     background_luminance: float = 0.05
+    projection: Projection = "perspective"
+
+    def camera_of(self, display: Camera) -> Camera:
+        """Return the camera this scene is seen through on a display: the display's own, with
+        the scene's projection."""
+        return display.with_projection(self.projection)
 
     @property
     def moving(self) -> bool:

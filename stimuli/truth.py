@@ -115,12 +115,20 @@ def hit(
 
     The ray starts at the eye (eye_x, 0, 0) of the eye frame (0 for the monocular eye; a
     stereo eye sits at -e or +e) and passes through the image point on the screen z = z_p, so
-    X(t) = E + t (P - E) with t = 1 on the screen; the point is returned in the eye frame.
+    X(t) = E + t (P - E) with t = 1 on the screen; the point is returned in the eye frame. An
+    orthographic camera's ray starts at E = (P_x, P_y, 0) on the eye's plane and runs along
+    (0, 0, z_p).
     """
     mpf = mp.mpf
     cx, cy = camera.axis_px
-    E = mp.matrix([mpf(float(eye_x)), 0, 0])
-    d = mp.matrix([mpf(float(px)) - mpf(cx), mpf(cy) - mpf(float(py)), mpf(camera.z_p)]) - E
+    P = mp.matrix([mpf(float(px)) - mpf(cx), mpf(cy) - mpf(float(py)), mpf(camera.z_p)])
+    if camera.orthographic:
+        if eye_x:
+            raise ValueError("an orthographic camera has no stereo eyes")
+        E = mp.matrix([P[0], P[1], 0])
+    else:
+        E = mp.matrix([mpf(float(eye_x)), 0, 0])
+    d = P - E
     if surface.general is not None:
         c = {k: mpf(float(v)) for k, v in surface.general.items()}
         A = mp.matrix(

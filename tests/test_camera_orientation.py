@@ -35,6 +35,32 @@ def test_pixel_rays_and_projection() -> None:
     assert np.all(np.isnan(cam.project(np.array([1.0, 1.0, -5.0]))))
 
 
+def test_orthographic_rays_are_parallel_and_meet_the_screen_where_perspective_ones_do() -> None:
+    persp = Camera(1920, 1080, 2000.0, (3.0, -2.0))
+    cam = persp.with_projection("orthographic")
+    assert cam.orthographic and not persp.orthographic and persp.with_projection("perspective") is persp
+    ii, jj = np.array([0, 7, 1919]), np.array([0, 500, 1079])
+    o, d = cam.ray_origins(ii, jj), cam.ray_directions(ii, jj)
+    # every ray runs along the optical axis from the eye's plane z = 0
+    np.testing.assert_array_equal(d, np.tile([0.0, 0.0, 2000.0], (3, 1)))
+    np.testing.assert_array_equal(o[:, 2], 0.0)
+    # at t = 1 both rays of a pixel are at the same screen point
+    np.testing.assert_array_equal(o + d, persp.ray_directions(ii, jj))
+    np.testing.assert_array_equal(persp.ray_origins(ii, jj), 0.0)
+    # an image is one pixel per unit of x and y at any depth: pixel (7, 500) at depth 5 z_p
+    x = cam.point_on_ray(np.array([7.5, 500.5]), np.array(5.0))
+    np.testing.assert_array_equal(x, [7.5 - 963.0, 542.0 - 500.5, 10000.0])
+    np.testing.assert_array_equal(cam.project(x), [7.5, 500.5])
+    assert np.all(np.isnan(cam.project(np.array([1.0, 1.0, 0.0]))))
+    # the line of sight is the axis everywhere, so the view convention is the axis one
+    np.testing.assert_array_equal(cam.sight(x), [0.0, 0.0, 1.0])
+    n = normal_from_slant_tilt_axis(40.0, 120.0)
+    sv, tv = slant_tilt_view(n, cam.sight(x))
+    assert sv == pytest.approx(40.0, abs=1e-12) and tv == pytest.approx(120.0, abs=1e-12)
+    with pytest.raises(CameraError, match="projection must be one of"):
+        Camera(10, 10, 100.0, projection="fisheye")  # type: ignore[arg-type]
+
+
 def test_non_square_pixels_are_an_error() -> None:
     with pytest.raises(CameraError, match="not square"):
         Camera.from_display((1920, 1080), (52.7, 39.6), 57.0)

@@ -15,7 +15,8 @@ import pytest
 
 from quadprobe.benchmarks.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
 from quadprobe.stimuli.colour import LUT_SIZE, DisplayEncoding
-from quadprobe.stimuli.comparison import normal_errors_deg
+from quadprobe.stimuli.comparison import compared_pixels, normal_errors_deg
+from quadprobe.stimuli.orientation import angle_between_deg
 from quadprobe.stimuli.gl.context import ContextError, headless_context
 from quadprobe.stimuli.gl.precision import choose_precision, fp32_normal_error_bound_deg
 from quadprobe.stimuli.gl.program import (
@@ -49,13 +50,22 @@ def assert_hit_miss_only_at_edges(ref: GBuffer, got: GBuffer) -> None:
     assert not wrong.any(), f"{int(wrong.sum())} hit/miss differences away from an edge"
 
 
-def _scene(case: Case) -> Scene:
-    return Scene(case.name, (SceneSurface(case.quadric()),))
+def _scene(case: Case, projection: str = "perspective") -> Scene:
+    return Scene(case.name, (SceneSurface(case.quadric()),), projection=projection)  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("case", ALL_CASES, ids=lambda c: c.name)
-def test_glsl_fp64_matches_the_reference(gl, case: Case) -> None:
-    scene = _scene(case)
+#: Orthographic variants (tests/test_reference_truth.py: two cases show nothing in parallel rays).
+ORTHO = [
+    pytest.param(c, "orthographic", id=f"{c.name}-ortho")
+    for c in ALL_CASES
+    if c.name not in ("huge_translation", "cylinder_axial")
+]
+PERSPECTIVE = [pytest.param(c, "perspective", id=c.name) for c in ALL_CASES]
+
+
+@pytest.mark.parametrize(("case", "projection"), PERSPECTIVE + ORTHO)
+def test_glsl_fp64_matches_the_reference(gl, case: Case, projection: str) -> None:
+    scene = _scene(case, projection)
     ref = render_gbuffer(scene, case.camera)
     got = gl.gbuffer(scene, case.camera, precision="fp64")
     assert got.window == ref.window
@@ -67,13 +77,40 @@ def test_glsl_fp64_matches_the_reference(gl, case: Case) -> None:
     assert np.max(np.abs(got.full("luminance") - ref.full("luminance"))) <= 1e-6
 
 
-@pytest.mark.parametrize("case", TYPE_CASES, ids=lambda c: c.name)
-def test_glsl_fp32_on_ordinary_scenes(gl, case: Case) -> None:
-    scene = _scene(case)
+@pytest.mark.parametrize(
+    ("case", "projection"),
+    [pytest.param(c, p, id=f"{c.name}-{p}") for c in TYPE_CASES for p in ("perspective", "orthographic")],
+)
+def test_glsl_fp32_on_ordinary_scenes(gl, case: Case, projection: str) -> None:
+    scene = _scene(case, projection)
     ref = render_gbuffer(scene, case.camera)
     got = gl.gbuffer(scene, case.camera, precision="fp32")
     assert_hit_miss_only_at_edges(ref, got)
-    assert normal_errors_deg(got, ref).max() <= 0.01
+    if projection == "perspective":
+        assert normal_errors_deg(got, ref).max() <= 0.01
+    else:
+        assert_within_001_up_to_grazing(got, ref)
+
+
+def assert_within_001_up_to_grazing(got: GBuffer, ref: GBuffer) -> None:
+    """0.01 degrees up to a view slant of 85 degrees, and beyond it 0.01 scaled by
+    cos 85 / cos(slant).
+
+    Beyond 85 degrees a ray's hit is ill-conditioned in any precision: a position error moves
+    the normal by 1 / cos(slant) times more. Measured on the orthographic paraboloid, err *
+    cos(slant) stays at 1.3e-5 to 1.5e-5 degrees from 85 to 89.92 degrees, where the error
+    itself reaches 0.011 degrees. Parallel rays are the ones that meet pixels that close to a
+    silhouette on the test scenes; the perspective variants hold 0.01 everywhere.
+    """
+    w = ref.window
+    g_hit, g_n = got.over("hit", w), got.over("normal", w)
+    both = compared_pixels(g_hit, g_n, ref.hit, ref.normal)  # type: ignore[arg-type]
+    err = angle_between_deg(g_n[both], ref.normal[both])
+    cos = np.cos(np.radians(ref.slant_deg[both]))
+    assert err.size > 0
+    assert np.all(err * np.fmax(cos, 0.0) <= 0.01 * np.cos(np.radians(85.0)))
+    # (a hyperboloid seen along its axis shows no pixel below 85 degrees)
+    assert np.all(err[cos >= np.cos(np.radians(85.0))] <= 0.01)
 
 
 @pytest.mark.parametrize("case", STIFF_CASES, ids=lambda c: c.name)
@@ -98,6 +135,7 @@ def _auto_cases():
     from quadprobe.config import build_experiment
 
     cases = [(c.name, _scene(c), c.camera) for c in ALL_CASES]
+    cases += [(f"{p.id}", _scene(p.values[0], "orthographic"), p.values[0].camera) for p in ORTHO]
     root = Path(__file__).resolve().parent.parent / "experiments"
     for name in ("demo", "figure2"):
         exp, _ = build_experiment(root / f"{name}.yaml", resolve=False)
@@ -113,7 +151,10 @@ def test_auto_precision_holds_001_degrees(gl, name, scene, camera) -> None:
     ref = render_gbuffer(scene, camera)
     got = gl.gbuffer(scene, camera, precision=precision)
     err = normal_errors_deg(got, ref)
-    assert err.max() <= 0.01
+    if scene.projection == "orthographic":
+        assert_within_001_up_to_grazing(got, ref)
+    else:
+        assert err.max() <= 0.01
     if precision == "fp32":
         # the model's prediction holds away from grazing rays, where it is meant to
         both = ref.hit & got.hit & np.isfinite(ref.normal[..., 0]) & np.isfinite(got.normal[..., 0])

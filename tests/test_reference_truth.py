@@ -14,7 +14,9 @@ import zlib
 import numpy as np
 import pytest
 
-from quadprobe.benchmarks.cases import ALL_CASES, FAR, Case, sample_pixels
+from dataclasses import replace
+
+from quadprobe.benchmarks.cases import ALL_CASES, FAR, LAB, Case, sample_gbuffer_pixels, sample_pixels
 from quadprobe.stimuli import truth
 from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
@@ -25,11 +27,57 @@ T_REL_TOL = 1e-9
 ANGLE_TOL_DEG = 1e-6
 
 
+#: Seen orthographically, two cases show nothing: the sphere translated 2e5 px sideways is off
+#: screen, and the cylinder along the line of sight is met by no ray parallel to its axis.
+ORTHO_CASES = [c for c in ALL_CASES if c.name not in ("huge_translation", "cylinder_axial")]
+
+
 @pytest.mark.parametrize("case", ALL_CASES, ids=lambda c: c.name)
 def test_reference_matches_mpmath(case: Case) -> None:
+    _check_against_mpmath(case, "perspective")
+
+
+@pytest.mark.parametrize("case", ORTHO_CASES, ids=lambda c: c.name)
+def test_reference_matches_mpmath_orthographic(case: Case) -> None:
+    """The same tolerances hold for parallel rays: the origin shift carries over with t0 -> 1."""
+    _check_against_mpmath(case, "orthographic")
+
+
+def test_orthographic_sphere_by_hand() -> None:
+    """A sphere of radius r at depth Z seen along parallel rays: z = Z - sqrt(r^2 - x^2 - y^2)
+    at (x, y) = (X - cx, cy - Y), t = z / z_p, normal (x, y, z - Z) / r; slant in both
+    conventions is asin(hypot(x, y) / r) (the line of sight is the axis everywhere)."""
+    r, Z = 200.0, 3000.0
+    q = Case("s", LAB, "sphere", {"semi_axes": [r], "translate": [0, 0, Z]}).quadric()
+    scene = Scene("s", (SceneSurface(q),), projection="orthographic")
+    g = render_gbuffer(scene, LAB)
+    cx, cy = LAB.axis_px
+    jj, ii = np.nonzero(g.full("hit"))
+    x, y = ii + 0.5 - cx, cy - (jj + 0.5)
+    # the disc of radius r about the axis, and nothing else
+    assert np.all(x * x + y * y <= r * r)
+    assert len(ii) == pytest.approx(np.pi * r * r, rel=0.01)
+    z = Z - np.sqrt(r * r - x * x - y * y)
+    np.testing.assert_allclose(g.full("t")[jj, ii], z / LAB.z_p, rtol=1e-12)
+    np.testing.assert_allclose(g.full("point")[jj, ii], np.stack([x, y, z], -1), rtol=1e-12, atol=1e-9)
+    n = np.stack([x, y, z - Z], -1) / r
+    np.testing.assert_allclose(g.full("normal")[jj, ii], n, atol=1e-12)
+    slant = np.degrees(np.arcsin(np.hypot(x, y) / r))
+    inner = slant < 80  # arcsin loses digits near 90 degrees; the atan2 of the kernel does not
+    np.testing.assert_allclose(g.full("slant_deg")[jj, ii][inner], slant[inner], atol=1e-9)
+    # the two conventions' formulas differ, so they agree to rounding (1e-12 deg), not bits
+    np.testing.assert_allclose(
+        g.full("slant_deg")[jj, ii], g.full("slant_axis_deg")[jj, ii], rtol=0, atol=1e-12
+    )
+
+
+def _check_against_mpmath(case: Case, projection: str) -> None:
     rng = np.random.default_rng(zlib.crc32(case.name.encode()))  # hash() is salted per process
-    px, py = sample_pixels(case, rng)
-    tracer = SceneTracer(Scene(case.name, (SceneSurface(case.quadric()),)), case.camera)
+    scene = Scene(case.name, (SceneSurface(case.quadric()),), projection=projection)  # type: ignore[arg-type]
+    camera = scene.camera_of(case.camera)
+    case = replace(case, camera=camera)
+    px, py = sample_gbuffer_pixels(render_gbuffer(scene, camera), rng)
+    tracer = SceneTracer(scene, camera)
     hits = tracer.trace(px, py, shading=False)
     ts = case.truth()
     worst_n = worst_t = worst_a = 0.0
@@ -53,6 +101,7 @@ def test_reference_matches_mpmath(case: Case) -> None:
         worst_n = max(worst_n, truth.angle_deg(n, th.normal))
         worst_t = max(worst_t, truth.relative_error(hits.t[m], th.t))
         d = np.array([hits.direction[i][m] for i in range(3)])
+        np.testing.assert_allclose(hits.point(m), np.array(th.point, dtype=float), rtol=T_REL_TOL)
         sv, tv = slant_tilt_view(n, d)
         st, tt = slant_tilt_view(np.array(th.normal), d)
         sa, ta = slant_tilt_axis(n)

@@ -14,6 +14,9 @@ of 85 degrees (tested, with a margin of 2 to 12 on the test and demo scenes). To
 silhouette the ray solve itself is ill-conditioned and the error of any precision grows without
 bound; there the measured worst pixel of the test and demo scenes reaches 1.2e-3 degrees, still
 well inside `auto`'s 0.01 degrees.
+
+Orthographic scenes use the same bound. It is conservative there: their ray direction (0, 0, z_p)
+and pixel offsets are exact in float32, so the distance term overstates the error.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ AUTO_FP32_BELOW_DEG = 0.01
 
 def fp32_normal_error_bound_deg(scene: Scene, camera: Camera) -> float:
     """Return the predicted worst float32 normal error of a scene, in degrees (inf: unbounded)."""
+    camera = scene.camera_of(camera)
     worst = 0.0
     for s in scene.surfaces:
         q = s.quadric

@@ -34,6 +34,7 @@ DEFINES = (
     "AA",
     "OUTPUT_GBUFFER",
     "DITHER",
+    "ORTHO",
     "TEXTBOOK",
 )
 
@@ -55,11 +56,13 @@ class Features:
     AA: int = 1
     OUTPUT_GBUFFER: bool = False
     DITHER: bool = False
+    ORTHO: bool = False
     TEXTBOOK: bool = False
 
 
 def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = False) -> Features:
-    """Return the features a scene uses: surface count, rotation terms, clipping, textures..."""
+    """Return the features a scene uses: surface count, rotation terms, clipping, textures,
+    its projection..."""
     rotated = any(
         not np.array_equal(s.quadric.rotation, np.eye(3))
         or np.any(s.quadric.A - np.diag(np.diag(s.quadric.A)))
@@ -86,6 +89,7 @@ def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = Fa
         AA=scene.antialias,
         OUTPUT_GBUFFER=gbuffer,
         DITHER=dither and not gbuffer,
+        ORTHO=scene.projection == "orthographic",
     )
 
 

@@ -191,6 +191,7 @@ class GLRenderer:
         self, scene: Scene, camera: Camera, precision: Precision, method: GLMethod
     ) -> GBuffer:
         start = time.perf_counter()
+        camera = scene.camera_of(camera)
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=True)
         features = replace(features, TEXTBOOK=method == "textbook")
@@ -237,7 +238,8 @@ class GLRenderer:
 
         def derive() -> ViewGeometry:  # on first use: a comparison of t and normals skips it
             jj, ii = np.mgrid[j_lo:j_hi, i_lo:i_hi]
-            return ViewGeometry.of(t, normal, camera.ray_directions(ii, jj))
+            origins = camera.ray_origins(ii, jj) if camera.orthographic else None
+            return ViewGeometry.of(t, normal, camera.ray_directions(ii, jj), origins)
 
         return GBuffer(
             width=camera.width, height=camera.height, window=window, hit=hit, surface=surface,
@@ -308,6 +310,7 @@ class GLRenderer:
                 self._floor = self.ctx.program(vertex_shader=versioned("fullscreen.vert"),
                                                fragment_shader=versioned("floor.frag"))  # fmt: skip
             self._floor["u_level"].value = 0.5  # type: ignore[union-attr]
+            camera = scene.camera_of(camera)
             window = union_bounds([prepare_surface(s.quadric, camera).bounds
                                    for s in scene.surfaces])  # fmt: skip
             return self._draw(self._floor, fbo, camera, window)
@@ -366,6 +369,7 @@ class GLRenderer:
         method: GLMethod,
         cull: bool,
     ) -> tuple[float, Features]:
+        camera = scene.camera_of(camera)
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
         if all_features:

@@ -18,6 +18,8 @@
 //   AA              n: n x n rays per pixel for the luminance
 //   OUTPUT_GBUFFER  1: exact bits of t, the surface and the normal; 0: the display image
 //   DITHER          1: ordered dithering before 8-bit quantisation (display output)
+//   ORTHO           1: orthographic camera: parallel rays o + t (0, 0, z_p), o on the eye's
+//                   plane at (px - cx, cy - py, 0)
 //   TEXTBOOK        1: the textbook solve instead (error studies only): the eye-frame Q,
 //                   t = (-b -+ sqrt(b^2 - ac)) / a, no re-expansion, shift or stable roots;
 //                   mirrors intersect_textbook of stimuli/reference.py
@@ -82,11 +84,20 @@ VEC3 to_eye(VEC3 v, int k) {
 }
 
 VEC3 ray_direction(vec2 pix) {
+#if ORTHO
+    return VEC3(ZERO, ZERO, u_camera.z);
+#else
     // Eq. 5: the ray through image point pix
     return VEC3(REAL(pix.x) - u_camera.x, u_camera.y - REAL(pix.y), u_camera.z);
+#endif
 }
 
 VEC3 ray_origin(vec2 pix, int k) {
+#if ORTHO
+    // parallel rays: the origin moves with the pixel, by an exact offset
+    REAL ox = REAL(pix.x) - u_p0[k].x;
+    REAL oy = u_p0[k].y - REAL(pix.y);
+#else
     if (u_t0[k] == ZERO) {
         // the origin is x1 itself (the eye)
         return u_e[k];
@@ -94,6 +105,7 @@ VEC3 ray_origin(vec2 pix, int k) {
     // d - d0 = (px - p0x, p0y - py, 0): exact for pixel centres
     REAL ox = u_t0[k] * (REAL(pix.x) - u_p0[k].x);
     REAL oy = u_t0[k] * (u_p0[k].y - REAL(pix.y));
+#endif
     return to_local(VEC3(ox, oy, ZERO), k) + u_e[k];
 }
 
@@ -186,10 +198,18 @@ bool tb_inside_clip(VEC3 x, int k) {
 // Textbook: the first unclipped root in front of the eye of d^T A d t^2 + 2 b.d t + c = 0.
 bool intersect_surface(vec2 pix, int k, out REAL t, out REAL s, out VEC3 o, out VEC3 d) {
     d = ray_direction(pix);
+#if ORTHO
+    o = VEC3(REAL(pix.x) - u_camera.x, u_camera.y - REAL(pix.y), ZERO);
+    VEC3 Ao = u_tb_A[k] * o;
+    REAL a = dot(d, u_tb_A[k] * d);
+    REAL b = dot(d, Ao + u_tb_b[k]);
+    REAL c = dot(o, Ao + TWO * u_tb_b[k]) + u_tb_c[k];
+#else
     o = VEC3(ZERO);
     REAL a = dot(d, u_tb_A[k] * d);
     REAL b = dot(d, u_tb_b[k]);
     REAL c = u_tb_c[k];
+#endif
     REAL disc = b * b - a * c;
     t = ZERO;
     s = ZERO;
@@ -201,9 +221,9 @@ bool intersect_surface(vec2 pix, int k, out REAL t, out REAL s, out VEC3 o, out 
     REAL t2 = (-b + root) / a;
     REAL lo = min(t1, t2);
     REAL hi = max(t1, t2);
-    if (lo > ZERO && tb_inside_clip(lo * d, k)) {
+    if (lo > ZERO && tb_inside_clip(o + lo * d, k)) {
         s = lo;
-    } else if (hi > ZERO && tb_inside_clip(hi * d, k)) {
+    } else if (hi > ZERO && tb_inside_clip(o + hi * d, k)) {
         s = hi;
     } else {
         return false;
@@ -213,7 +233,7 @@ bool intersect_surface(vec2 pix, int k, out REAL t, out REAL s, out VEC3 o, out 
 }
 
 VEC3 surface_normal(VEC3 o, VEC3 d, REAL s, int k) {
-    VEC3 x = s * d;
+    VEC3 x = o + s * d;
     VEC3 g = u_tb_A[k] * x + u_tb_b[k];
     REAL norm2 = dot(g, g);
     if (!(norm2 > ZERO)) {
@@ -230,7 +250,7 @@ VEC3 normal_to_eye(VEC3 n, int k) {
 #define SHADING_LIGHT(k) u_light
 
 VEC3 local_coordinates(VEC3 o, VEC3 d, REAL s, int k) {
-    return u_tb_local[k] * (s * d) + u_tb_local_offset[k];
+    return u_tb_local[k] * (o + s * d) + u_tb_local_offset[k];
 }
 #else
 // The first unclipped hit in front of the eye; a clipped near root yields the far one.
