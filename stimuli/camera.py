@@ -138,9 +138,7 @@ class Camera:
         orthographic camera the point (X - cx, cy - Y, 0) of the eye's plane."""
         i = np.asarray(i, dtype=np.float64)
         j = np.asarray(j, dtype=np.float64)
-        return self.ray_origin_at_image_point(
-            np.stack(np.broadcast_arrays(i + 0.5, j + 0.5), -1)
-        )
+        return self.ray_origin_at_image_point(np.stack(np.broadcast_arrays(i + 0.5, j + 0.5), -1))
 
     def ray_through_image_point(self, px: FloatArray) -> FloatArray:
         """Return the ray direction d (..., 3) through image coordinates px (..., 2) (x right,

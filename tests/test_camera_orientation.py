@@ -38,7 +38,11 @@ def test_pixel_rays_and_projection() -> None:
 def test_orthographic_rays_are_parallel_and_meet_the_screen_where_perspective_ones_do() -> None:
     persp = Camera(1920, 1080, 2000.0, (3.0, -2.0))
     cam = persp.with_projection("orthographic")
-    assert cam.orthographic and not persp.orthographic and persp.with_projection("perspective") is persp
+    assert (
+        cam.orthographic
+        and not persp.orthographic
+        and persp.with_projection("perspective") is persp
+    )
     ii, jj = np.array([0, 7, 1919]), np.array([0, 500, 1079])
     o, d = cam.ray_origins(ii, jj), cam.ray_directions(ii, jj)
     # every ray runs along the optical axis from the eye's plane z = 0

@@ -79,7 +79,11 @@ def test_glsl_fp64_matches_the_reference(gl, case: Case, projection: str) -> Non
 
 @pytest.mark.parametrize(
     ("case", "projection"),
-    [pytest.param(c, p, id=f"{c.name}-{p}") for c in TYPE_CASES for p in ("perspective", "orthographic")],
+    [
+        pytest.param(c, p, id=f"{c.name}-{p}")
+        for c in TYPE_CASES
+        for p in ("perspective", "orthographic")
+    ],
 )
 def test_glsl_fp32_on_ordinary_scenes(gl, case: Case, projection: str) -> None:
     scene = _scene(case, projection)

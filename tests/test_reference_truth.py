@@ -16,7 +16,14 @@ import pytest
 
 from dataclasses import replace
 
-from quadprobe.benchmarks.cases import ALL_CASES, FAR, LAB, Case, sample_gbuffer_pixels, sample_pixels
+from quadprobe.benchmarks.cases import (
+    ALL_CASES,
+    FAR,
+    LAB,
+    Case,
+    sample_gbuffer_pixels,
+    sample_pixels,
+)
 from quadprobe.stimuli import truth
 from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
@@ -59,7 +66,9 @@ def test_orthographic_sphere_by_hand() -> None:
     assert len(ii) == pytest.approx(np.pi * r * r, rel=0.01)
     z = Z - np.sqrt(r * r - x * x - y * y)
     np.testing.assert_allclose(g.full("t")[jj, ii], z / LAB.z_p, rtol=1e-12)
-    np.testing.assert_allclose(g.full("point")[jj, ii], np.stack([x, y, z], -1), rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(
+        g.full("point")[jj, ii], np.stack([x, y, z], -1), rtol=1e-12, atol=1e-9
+    )
     n = np.stack([x, y, z - Z], -1) / r
     np.testing.assert_allclose(g.full("normal")[jj, ii], n, atol=1e-12)
     slant = np.degrees(np.arcsin(np.hypot(x, y) / r))
