@@ -155,7 +155,7 @@ class Camera:
         """Return where the ray through image coordinates px (..., 2) starts (..., 3)."""
         px = np.asarray(px, dtype=np.float64)
         if not self.orthographic:
-            return np.zeros(px.shape[:-1] + (3,))
+            return np.zeros((*px.shape[:-1], 3))
         cx, cy = self.axis_px
         x = px[..., 0] - cx
         return np.stack([x, cy - px[..., 1], np.zeros_like(x)], axis=-1)

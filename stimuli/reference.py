@@ -530,28 +530,28 @@ def intersect_textbook(
     zero = np.zeros_like(px)
     if camera.orthographic:
         d = (zero, zero, np.full_like(px, dt(camera.z_p)))
-        O = (px - dt(cx), dt(cy) - py, zero)  # noqa: N806 (the ray's origin)
+        o = (px - dt(cx), dt(cy) - py, zero)  # the rays start on the eye plane
     else:
         d = (px - dt(cx), dt(cy) - py, np.full_like(px, dt(camera.z_p)))
-        O = (zero, zero, zero)  # noqa: N806
+        o = (zero, zero, zero)
     Ad = _matvec(Q[:3, :3], d)
-    AO = _matvec(Q[:3, :3], O)  # noqa: N806
+    Ao = _matvec(Q[:3, :3], o)
     qv = (Q[0, 3], Q[1, 3], Q[2, 3])
     a = _dot(d, Ad)
-    b = _dot(d, (AO[0] + qv[0], AO[1] + qv[1], AO[2] + qv[2]))
-    c = _dot(O, (AO[0] + 2 * qv[0], AO[1] + 2 * qv[1], AO[2] + 2 * qv[2])) + Q[3, 3]
+    b = _dot(d, (Ao[0] + qv[0], Ao[1] + qv[1], Ao[2] + qv[2]))
+    c = _dot(o, (Ao[0] + 2 * qv[0], Ao[1] + 2 * qv[1], Ao[2] + 2 * qv[2])) + Q[3, 3]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         disc = b * b - a * c
         root = np.sqrt(np.where(disc >= 0, disc, np.nan))
         t1 = (-b - root) / a
         t2 = (-b + root) / a
         lo, hi = np.fmin(t1, t2), np.fmax(t1, t2)
-        pts_lo = np.stack([O[i] + lo * d[i] for i in range(3)], axis=-1).astype(np.float64)
-        pts_hi = np.stack([O[i] + hi * d[i] for i in range(3)], axis=-1).astype(np.float64)
+        pts_lo = np.stack([o[i] + lo * d[i] for i in range(3)], axis=-1).astype(np.float64)
+        pts_hi = np.stack([o[i] + hi * d[i] for i in range(3)], axis=-1).astype(np.float64)
         ok_lo = (lo > 0) & q.inside_clip(np.nan_to_num(pts_lo))
         ok_hi = (hi > 0) & q.inside_clip(np.nan_to_num(pts_hi))
     t = np.where(ok_lo, lo, np.where(ok_hi, hi, np.nan)).astype(dt)
-    x = (O[0] + t * d[0], O[1] + t * d[1], O[2] + t * d[2])
+    x = (o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2])
     Ax = _matvec(Q[:3, :3], x)
     g = (Ax[0] + Q[0, 3], Ax[1] + Q[1, 3], Ax[2] + Q[2, 3])
     return t, g

@@ -16,7 +16,6 @@ import pytest
 from quadprobe.benchmarks.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
 from quadprobe.stimuli.colour import LUT_SIZE, DisplayEncoding
 from quadprobe.stimuli.comparison import compared_pixels, normal_errors_deg
-from quadprobe.stimuli.orientation import angle_between_deg
 from quadprobe.stimuli.gl.context import ContextError, headless_context
 from quadprobe.stimuli.gl.precision import choose_precision, fp32_normal_error_bound_deg
 from quadprobe.stimuli.gl.program import (
@@ -27,6 +26,7 @@ from quadprobe.stimuli.gl.program import (
     specialise,
 )
 from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.orientation import angle_between_deg
 from quadprobe.stimuli.reference import GBuffer, render_gbuffer
 from quadprobe.stimuli.scene import Material, Scene, SceneSurface, Texture
 

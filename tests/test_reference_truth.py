@@ -10,11 +10,10 @@ breaks.
 from __future__ import annotations
 
 import zlib
+from dataclasses import replace
 
 import numpy as np
 import pytest
-
-from dataclasses import replace
 
 from quadprobe.benchmarks.cases import (
     ALL_CASES,
