@@ -113,7 +113,8 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 kinds.append(f"general (classified as {q.kind}{extra})")
             else:
                 kinds.append(q.kind)
-        print(f"  scene {scene.id}: {'; '.join(kinds)}", file=out)
+        seen = ", orthographic" if scene.projection == "orthographic" else ""
+        print(f"  scene {scene.id}: {'; '.join(kinds)}{seen}", file=out)
     for r in resolved:
         p = r.point
         print(
@@ -399,7 +400,7 @@ def _headless_qa(exp: Experiment) -> dict[str, object] | str:
 
 
 def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
     from quadprobe.session.windows import HeadlessWindow
 
     def make_window(plan: SessionPlan) -> HeadlessWindow:
@@ -410,7 +411,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             )  # fmt: skip
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-        truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+        truths = truths_of(plan.probes)
         composer = None
         if not args.no_draw:
             from quadprobe.session.windows import FrameComposer

@@ -133,7 +133,8 @@ class RenderCache:
                 _freeze(a)
             return g
 
-        g = self._get("reference", content_key(scene, camera, precision), make)
+        key = content_key(scene, scene.camera_of(camera), precision)
+        g = self._get("reference", key, make)
         assert isinstance(g, GBuffer)
         return g
 
@@ -143,7 +144,8 @@ class RenderCache:
     ) -> str:
         """Return the key of a display image: the scene, camera, encoding, precision, dither."""
         key = getattr(encoding, "key", None)
-        return content_key(scene, camera, key() if callable(key) else encoding, precision, dither)
+        enc = key() if callable(key) else encoding
+        return content_key(scene, scene.camera_of(camera), enc, precision, dither)
 
     def put_image(self, key: str, codes: NDArray[np.uint8]) -> None:
         """Keep the 8-bit display image rendered under `key` (a copy, read-only)."""

@@ -53,14 +53,23 @@ class ProbePoint:
     tilt_deg: float
     slant_axis_deg: float
     tilt_axis_deg: float
+    #: the line of sight through the point, from the eye's side: the point itself
+    #: (perspective) or the optical axis (orthographic); the view convention measures from it
+    sight: FloatArray | None = None
+
+    @property
+    def line_of_sight(self) -> FloatArray:
+        """Return the line of sight through the point (the point itself if not recorded)."""
+        return self.point if self.sight is None else self.sight
 
 
 def _probe_point(
-    surface: int, image_xy: tuple[float, float], point: FloatArray, normal: FloatArray
+    surface: int, image_xy: tuple[float, float], point: FloatArray, normal: FloatArray, cam: Camera
 ) -> ProbePoint:
-    sv, tv = slant_tilt_view(normal, point)
+    sv, tv = slant_tilt_view(normal, cam.sight(point))
     sa, ta = slant_tilt_axis(normal)
-    return ProbePoint(surface, image_xy, point, normal, float(sv), float(tv), float(sa), float(ta))
+    return ProbePoint(surface, image_xy, point, normal, float(sv), float(tv), float(sa), float(ta),
+                      cam.sight(point))  # fmt: skip
 
 
 def resolve_pixel(tracer: SceneTracer, i: int, j: int) -> ProbePoint:
@@ -77,11 +86,10 @@ def resolve_pixel(tracer: SceneTracer, i: int, j: int) -> ProbePoint:
     hits = tracer.trace(np.array([i + 0.5]), np.array([j + 0.5]), shading=False)
     if hits.surface[0] < 0:
         raise ProbeError(f"pixel [{i}, {j}] shows the background: its ray meets no surface")
-    d = np.array([hits.direction[c][0] for c in range(3)])
     n = np.array([hits.normal[c][0] for c in range(3)])
     if not np.all(np.isfinite(n)):
         raise ProbeError(f"pixel [{i}, {j}] looks exactly at a cone's apex, where no normal exists")
-    return _probe_point(int(hits.surface[0]), (i + 0.5, j + 0.5), hits.t[0] * d, n)
+    return _probe_point(int(hits.surface[0]), (i + 0.5, j + 0.5), hits.point(0), n, cam)
 
 
 # --------------------------------------------------------------------------------------------
@@ -201,7 +209,7 @@ def _visibility(
     for m, x in enumerate(pts):
         if x[2] <= 0:
             ok[m], reasons[m] = False, "behind the eye"
-        elif float(n @ x) >= 0:
+        elif float(n @ cam.sight(x)) >= 0:
             ok[m], reasons[m] = False, "on the side facing away from the eye"
         elif not bool(q.inside_clip(x)):
             ok[m], reasons[m] = False, "clipped away"
@@ -253,11 +261,12 @@ def _line_samples(cam: Camera, p: FloatArray, v: FloatArray, hint: FloatArray) -
     targets = a + taus[:, None] * u
     # back-project each image point onto the 3D line: x ~ s v + p along the target's ray
     rays = cam.ray_through_image_point(targets)
+    origins = cam.ray_origin_at_image_point(targets)
     out = []
-    for r in rays:
-        # least squares for p + s v = t r: columns [v, -r]
+    for o, r in zip(origins, rays, strict=True):
+        # least squares for p + s v = o + t r: columns [v, -r]
         M = np.column_stack([v, -r])
-        sol, *_ = np.linalg.lstsq(M, -p, rcond=None)
+        sol, *_ = np.linalg.lstsq(M, o - p, rcond=None)
         out.append(p + sol[0] * v)
     return np.array(out)
 
@@ -309,7 +318,7 @@ def resolve_normal(
         best = idx[int(np.argmin(pts[idx, 2]))]
     x = pts[best]
     img_x = cam.project(x)
-    return _probe_point(index, (float(img_x[0]), float(img_x[1])), x, n)
+    return _probe_point(index, (float(img_x[0]), float(img_x[1])), x, n, cam)
 
 
 # --------------------------------------------------------------------------------------------
@@ -317,8 +326,8 @@ def resolve_normal(
 # --------------------------------------------------------------------------------------------
 
 #: Within one surface, neighbouring pixels whose depths differ by more than this many pixel
-#: footprints (z / z_p) are split by a self-occluding edge; a plane would need a view slant of
-#: atan(25) = 87.7 degrees to reach it.
+#: footprints (z / z_p; 1 px at any depth for parallel rays) are split by a self-occluding
+#: edge; a plane would need a view slant of atan(25) = 87.7 degrees to reach it.
 DEPTH_JUMP_FOOTPRINTS = 25.0
 
 
@@ -394,7 +403,8 @@ def grid_pixels(
     for a, b in (((slice(None, -1), whole), (slice(1, None), whole)),
                  ((whole, slice(None, -1)), (whole, slice(1, None)))):  # fmt: skip
         za, zb = z[a], z[b]
-        limit = DEPTH_JUMP_FOOTPRINTS * np.fmin(za, zb) / camera.z_p
+        footprint = 1.0 if camera.orthographic else np.fmin(za, zb) / camera.z_p
+        limit = DEPTH_JUMP_FOOTPRINTS * footprint
         cut = mask[a] & mask[b] & (surf[a] == surf[b]) & (np.abs(za - zb) > limit)
         ok[a] &= ~cut
         ok[b] &= ~cut

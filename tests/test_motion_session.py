@@ -28,13 +28,13 @@ def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(tmp_pat
     its reference point carried by the motion, drawn where the view projects it; the gauge's
     normal is the setting's (at the reference point) turned by the same rotation."""
     from quadprobe.session.machine import Session
-    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
     from quadprobe.session.recording import MOTION, TrialWriter
     from quadprobe.session.runner import plan_session
     from quadprobe.session.windows import HeadlessWindow
 
     plan = plan_session(_moving_demo(tmp_path), participant="M01", session=1, out_dir=str(tmp_path))
-    truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+    truths = truths_of(plan.probes)
     window = HeadlessWindow(60.0, source=ObserverDriver(SimulatedObserver(), truths))
     window.keep_frames = True
     with TrialWriter(plan.csv_path, layout=MOTION) as writer:

@@ -306,7 +306,7 @@ def test_a_session_asks_for_the_pattern_of_each_trial_or_frame(tmp_path, resampl
     """Every frame of the resampled scene carries the seeds the rule gives for its trial and
     its frame (counted from the trial's first stimulus frame); other scenes carry none."""
     from quadprobe.session.machine import Session
-    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
     from quadprobe.session.recording import TrialWriter
     from quadprobe.session.runner import plan_session
     from quadprobe.session.windows import HeadlessWindow
@@ -314,7 +314,7 @@ def test_a_session_asks_for_the_pattern_of_each_trial_or_frame(tmp_path, resampl
 
     plan = plan_session(_resampling_demo(tmp_path, resample), participant="R01", session=1,
                         out_dir=str(tmp_path))  # fmt: skip
-    truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+    truths = truths_of(plan.probes)
     window = HeadlessWindow(60.0, source=ObserverDriver(SimulatedObserver(), truths))
     window.keep_frames = True
     with TrialWriter(plan.csv_path) as writer:

@@ -419,12 +419,12 @@ def _describe(plan) -> dict[str, object]:
 
 def test_a_closed_window_is_recorded_as_interrupted(tmp_path: Path) -> None:
     from quadprobe.session.machine import Key
-    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
     from quadprobe.session.runner import run_session
     from quadprobe.session.windows import HeadlessWindow
 
     plan, state = _plan_and_state(tmp_path)
-    truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+    truths = truths_of(plan.probes)
     driver = ObserverDriver(SimulatedObserver(), truths)
     gauges = {"n": 0}
 
@@ -446,12 +446,12 @@ def test_a_closed_window_is_recorded_as_interrupted(tmp_path: Path) -> None:
 
 
 def test_an_internal_failure_is_recorded_with_its_message(tmp_path: Path) -> None:
-    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
     from quadprobe.session.runner import run_session
     from quadprobe.session.windows import HeadlessWindow
 
     plan, state = _plan_and_state(tmp_path)
-    truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+    truths = truths_of(plan.probes)
 
     class Failing(HeadlessWindow):
         def prepare(self, scene_id: str) -> None:
@@ -467,12 +467,12 @@ def test_an_internal_failure_is_recorded_with_its_message(tmp_path: Path) -> Non
 
 
 def test_a_full_disk_stops_with_one_line_and_whole_rows(tmp_path: Path) -> None:
-    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
     from quadprobe.session.runner import open_writer, run_session
     from quadprobe.session.windows import HeadlessWindow
 
     plan, state = _plan_and_state(tmp_path)
-    truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+    truths = truths_of(plan.probes)
     writes = {"n": 0}
 
     def write(fd: int, data: bytes) -> None:

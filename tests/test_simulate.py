@@ -292,7 +292,7 @@ def test_the_window_shows_the_image_the_stimulus_qa_checked(tmp_path: Path) -> N
 def test_breaks_pause_and_quit_keep_every_completed_trial(tmp_path: Path) -> None:
     """Escape pauses and Q ends the session: the completed trials are on disk, the rest are not."""
     from quadprobe.session.machine import BREAK_TEXT, PAUSE_TEXT, Key, Session
-    from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
     from quadprobe.session.recording import TrialWriter
     from quadprobe.session.runner import plan_session
     from quadprobe.session.windows import HeadlessWindow
@@ -303,7 +303,7 @@ def test_breaks_pause_and_quit_keep_every_completed_trial(tmp_path: Path) -> Non
     path = tmp_path / "breaks.yaml"
     path.write_text(text)
     plan = plan_session(path, participant="Q01", session=1, out_dir=str(tmp_path))
-    truths = {r.spec.id: (r.point.normal, r.point.point) for r in plan.probes}
+    truths = truths_of(plan.probes)
     driver = ObserverDriver(SimulatedObserver(), truths)
     gauges = {"n": 0}
 

@@ -105,7 +105,8 @@ def plot_needles(
     resp = np.array(per[["response_normal_x", "response_normal_y", "response_normal_z"]].mean())
     resp = resp / np.linalg.norm(resp, axis=1, keepdims=True)
     picture = stimulus_image(exp, g)
-    cam = exp.view_camera  # the view the probes are given in (an eye's screen in stereo)
+    # the view the probes are given in (an eye's screen in stereo), in the scene's projection
+    cam = exp.scenes[scene_id].camera_of(exp.view_camera)
     pad = 4 * radius_px
     x0, x1 = max(0.0, img[:, 0].min() - pad), min(cam.width, img[:, 0].max() + pad)
     y0, y1 = max(0.0, img[:, 1].min() - pad), min(cam.height, img[:, 1].max() + pad)
@@ -114,8 +115,8 @@ def plot_needles(
                                        (axes[1], resp, "mean setting", "red")):  # fmt: skip
         ax.imshow(picture, cmap="gray", vmin=0, vmax=255, extent=(0, cam.width, cam.height, 0))
         for (px, py), n in zip(img, normals, strict=True):
-            point = cam.ray_through_image_point(np.array([px, py]))
-            point = point / point[2] * cam.z_p  # on the screen: the gauge's projected shape
+            # on the screen: the gauge's projected shape
+            point = cam.point_on_ray(np.array([px, py]), np.array(1.0))
             circle, stick = normal_outline(n, point, cam, radius_px)
             ax.plot(*np.vstack([circle, circle[:1]]).T, color=colour, lw=0.8)
             ax.plot(*stick.T, color=colour, lw=1.2)

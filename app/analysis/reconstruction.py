@@ -45,6 +45,16 @@ class Reconstruction:
     consistency_rms: float
 
 
+def depth_gradient_orthographic(normal: FloatArray) -> FloatArray:
+    """Return (dz / dX, dz / dY) = -(n_x, n_y) / n_z at points with unit normals (N, 2): the
+    depth gradient along parallel lines of sight (orthographic scenes)."""
+    nz = normal[:, 2]
+    if np.any(nz == 0):
+        raise AnalysisError("a normal is perpendicular to its line of sight: no depth gradient")
+    out: FloatArray = -normal[:, :2] / nz[:, None]
+    return out
+
+
 def log_depth_gradient(normal: FloatArray, xy: FloatArray, z_p: float) -> FloatArray:
     """Return (d ln t / dX, d ln t / dY) at screen points with unit normals (N, 2)."""
     d = np.column_stack([xy[:, 0], xy[:, 1], np.full(len(xy), z_p)])
@@ -130,7 +140,12 @@ def _r2(y: FloatArray, fit: FloatArray) -> float:
 
 
 def reconstruct(group: pd.DataFrame, camera: Camera, keep: Any = None) -> Reconstruction | None:
-    """Return the reconstruction of one participant's main trials in a scene (None: < 4 probes)."""
+    """Return the reconstruction of one participant's main trials in a scene (None: < 4 probes).
+
+    Perspective: the log depth ln t integrated from the settings, scaled by the true mean
+    distance. Orthographic (`camera.orthographic`): the depth z itself, whose gradient along
+    parallel rays is -(n_x, n_y) / n_z, in pixels without a scale.
+    """
     main = group[~group["practice"]]
     if "true_point_z_px" not in main.columns or main["true_point_z_px"].isna().any():
         raise AnalysisError("the trials have no true_point_z_px column (the true depth)")
@@ -154,10 +169,15 @@ def reconstruct(group: pd.DataFrame, camera: Camera, keep: Any = None) -> Recons
     tri = new_index[tri_all]
     tri = tri[np.all(tri >= 0, axis=1)]
     xy, img, z, resp, true_n = xy[used], img[used], z[used], resp[used], true_n[used]
-    L, per_tri = integrate_depth(xy, log_depth_gradient(resp, xy, camera.z_p), tri)
-    zbar = float(np.exp(np.mean(np.log(z))))  # the true mean distance sets the unit
-    z_perc = zbar * L
-    z_true = zbar * (np.log(z) - np.mean(np.log(z)))
+    if camera.orthographic:
+        z_perc, per_tri = integrate_depth(xy, depth_gradient_orthographic(resp), tri)
+        z_true = z - z.mean()
+        zbar = 1.0  # relief in pixels as it is
+    else:
+        L, per_tri = integrate_depth(xy, log_depth_gradient(resp, xy, camera.z_p), tri)
+        zbar = float(np.exp(np.mean(np.log(z))))  # the true mean distance sets the unit
+        z_perc = zbar * L
+        z_true = zbar * (np.log(z) - np.mean(np.log(z)))
     a, b = np.polyfit(z_true, z_perc, 1)
     r2 = _r2(z_perc, a * z_true + b)
     X = np.column_stack([z_true, np.ones(len(z)), xy[:, 0], xy[:, 1]])

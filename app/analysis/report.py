@@ -96,7 +96,7 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
         keep = surface_mask_test(g_ref)
         for participant, gp in g.groupby("participant", sort=True):
             try:
-                rec = reconstruct(gp, exp.view_camera, keep)
+                rec = reconstruct(gp, exp.scenes[str(scene_id)].camera_of(exp.view_camera), keep)
             except AnalysisError as exc:  # e.g. a CSV written before true points were recorded
                 notes.append(f"{participant}, {scene_id}: no reconstruction: {exc}")
                 continue

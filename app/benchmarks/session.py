@@ -25,7 +25,7 @@ from quadprobe.config import build_experiment
 from quadprobe.examples import example_path
 from quadprobe.session.gauge import GaugeSetting, gauge_outline
 from quadprobe.session.machine import Session
-from quadprobe.session.observer import ObserverDriver, SimulatedObserver
+from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
 from quadprobe.session.overlay import Overlay
 from quadprobe.session.recording import TrialWriter
 from quadprobe.session.schedule import ProbeRef, build_schedule
@@ -89,7 +89,7 @@ def run(out: Path, *, n_trials: int = 2000) -> str:
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "bench_session.csv"
     csv_path.unlink(missing_ok=True)
-    truths = {r.spec.id: (r.point.normal, r.point.point) for r in resolved}
+    truths = truths_of(resolved)
     window = HeadlessWindow(
         60.0, source=ObserverDriver(SimulatedObserver(noise_deg=5, seed=2), truths)
     )

@@ -208,7 +208,12 @@ def build_experiment_text(
             shared = _motion(sm.motion, centre, ("scenes", si, "motion"), add)
             surfaces = [replace(s, motion=shared) for s in surfaces]
         light = Light(sm.light.slant_deg, sm.light.tilt_deg, sm.light.ambient, sm.light.intensity)
-        scenes[sm.id] = Scene(sm.id, tuple(surfaces), light, sm.antialias, d.background_luminance)
+        if sm.projection == "orthographic" and stereo is not None:
+            add(("scenes", si, "projection"),
+                "an orthographic scene has no eyes to separate: stereo needs perspective "
+                "(give this scene projection: perspective, or a monocular display)")  # fmt: skip
+        scenes[sm.id] = Scene(sm.id, tuple(surfaces), light, sm.antialias,
+                              d.background_luminance, sm.projection)  # fmt: skip
 
     specs: list[ProbeSpec] = []
     seen: set[str] = set()
@@ -300,7 +305,9 @@ def _turned_away(exp: Experiment, resolved: list[ResolvedProbe]) -> list[str]:
     a cycle (its mark would then be drawn over the surface's far side)."""
     out = []
     for r in resolved:
-        surface = exp.scenes[r.spec.scene].surfaces[r.point.surface]
+        scene = exp.scenes[r.spec.scene]
+        camera = scene.camera_of(exp.view_camera)
+        surface = scene.surfaces[r.point.surface]
         m = surface.motion
         if m is None:
             continue
@@ -310,7 +317,7 @@ def _turned_away(exp: Experiment, resolved: list[ResolvedProbe]) -> list[str]:
         for t in times:
             p = m.move_points(r.point.point, t)
             normal = m.move_vectors(r.point.normal, t)
-            if float(normal @ p) >= 0.0:  # the eye (at the origin) is on its far side
+            if float(normal @ camera.sight(p)) >= 0.0:  # the eye is on its far side
                 away += 1
         if away:
             out.append(
@@ -459,6 +466,7 @@ def _expand_grid(
     """Return the pixel probes of a grid probe (`<id>_<k>`, row-major), or the problems."""
     if camera is None:  # the display is already reported as wrong
         return [], []
+    camera = scene.camera_of(camera)
     n_surf = len(scene.surfaces)
     if pm.surface is not None and pm.surface >= n_surf:
         return [], [

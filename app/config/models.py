@@ -356,6 +356,12 @@ class SceneModel(_Strict):
     motion: MotionModel | None = Field(
         default=None, description="every surface turning together (none with its own motion)"
     )
+    projection: Literal["perspective", "orthographic"] = Field(
+        default="perspective",
+        description="perspective: rays from the eye; orthographic: parallel rays along the "
+        "line of sight, one screen pixel per pixel of x and y at every depth (no perspective "
+        "cues; kinetic-depth studies); monocular displays only",
+    )
 
     @model_validator(mode="after")
     def _one_motion_per_surface(self) -> SceneModel:

@@ -95,7 +95,7 @@ def gauge_outline(
     segments: int = 64,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Return the image coordinates of the gauge's circle (segments x 2) and stick (2 x 2)."""
-    return normal_outline(setting.normal(point), point, camera, radius_px, segments)
+    return normal_outline(setting.normal(camera.sight(point)), point, camera, radius_px, segments)
 
 
 def normal_outline(
@@ -108,9 +108,10 @@ def normal_outline(
     """Return the projected circle and stick of a gauge with unit normal n at an eye point.
 
     The circle lies in the plane normal to n and the stick along n, both `radius_px` long as
-    seen on the screen at the point's depth (perspective-correct).
+    seen on the screen at the point's depth (perspective-correct; orthographic: radius_px at
+    every depth).
     """
-    r3 = radius_px * float(point[2]) / camera.z_p
+    r3 = radius_px if camera.orthographic else radius_px * float(point[2]) / camera.z_p
     helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     a = np.cross(n, helper)
     a /= np.linalg.norm(a)

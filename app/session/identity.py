@@ -52,6 +52,8 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
     for scene in scenes:
         if scene.get("motion", 0) is None:  # as before motion existed
             del scene["motion"]
+        if scene.get("projection") == "perspective":  # as before the option existed
+            del scene["projection"]
         for surface in scene.get("surfaces", []):
             if surface.get("motion", 0) is None:
                 del surface["motion"]

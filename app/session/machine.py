@@ -255,7 +255,8 @@ class Session:
         # its surface carried along, the gauge turned with it
         moving = scene.animated  # drawn at every frame: it moves, or its dots age
         motion = scene.surfaces[probe.point.surface].motion
-        camera = self.exp.view_camera
+        camera = scene.camera_of(self.exp.view_camera)
+        sight = camera.sight(point)  # the view convention's line of sight at the probe
         onset_at: float | None = None  # the first stimulus frame's predicted flip
         worst_ms: float | None = None
 
@@ -326,7 +327,7 @@ class Session:
             at, _ = placed(tau)
             gauge_normal = None
             if motion is not None and tau is not None:  # the setting, turned with the surface
-                n = motion.move_vectors(setting.normal(point), tau)
+                n = motion.move_vectors(setting.normal(sight), tau)
                 gauge_normal = (float(n[0]), float(n[1]), float(n[2]))
                 circle, stick = normal_outline(n, np.array(at), camera, cfg.gauge.radius_px)
             else:
@@ -390,8 +391,8 @@ class Session:
     ) -> TrialRecord:
         p = probe.point
         n_true = np.asarray(p.normal)
-        n_resp = setting.normal(p.point)
-        sv, tv = slant_tilt_view(n_resp, p.point)
+        n_resp = setting.normal(p.line_of_sight)
+        sv, tv = slant_tilt_view(n_resp, p.line_of_sight)
         sa, ta = slant_tilt_axis(n_resp)
         error = float(angle_between_deg(n_true, n_resp))
 

@@ -9,6 +9,8 @@ the noisy and the noise-free normal is then Rayleigh-distributed with scale `spr
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -79,7 +81,8 @@ class SimulatedObserver:
         self.rng = np.random.default_rng(seed)
 
     def perceive(self, normal: NDArray[np.float64], point: NDArray[np.float64]) -> GaugeSetting:
-        """Return the gauge setting this observer would make for a true normal at a point."""
+        """Return the gauge setting this observer would make for a true normal at a point
+        (or, for an orthographic scene, along its line of sight: `ProbePoint.line_of_sight`)."""
         s, t = slant_tilt_view(normal, point)
         tilt = 0.0 if math.isnan(float(t)) else float(t)
         slant = min(float(s) * self.slant_gain, MAX_SLANT_DEG)
@@ -90,6 +93,15 @@ class SimulatedObserver:
         ):  # noise tipped it away from the eye: the gauge cannot show that
             noisy = seen
         return GaugeSetting.from_normal(noisy, point)
+
+
+Truths = dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]
+
+
+def truths_of(resolved: Iterable[Any]) -> Truths:
+    """Return what an `ObserverDriver` needs of resolved probes: by probe id, the true visible
+    normal and the line of sight through the point (the point itself in perspective)."""
+    return {r.spec.id: (r.point.normal, r.point.line_of_sight) for r in resolved}
 
 
 class ObserverDriver:
@@ -105,7 +117,7 @@ class ObserverDriver:
         truths: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
     ) -> None:
         self.observer = observer
-        self.truths = truths  # probe id -> (true visible normal, 3D point)
+        self.truths = truths  # probe id -> (true visible normal, line of sight: `truths_of`)
         self._target: GaugeSetting | None = None
 
     def __call__(self, frame: FrameSpec) -> list[Event]:

@@ -332,6 +332,7 @@ class FrameComposer:
             fbo.use()
             overlay.text(frame.text, self.background)
         elif frame.scene_id is not None:
+            camera = self.scenes[frame.scene_id].camera_of(camera)
             label = f"{frame.scene_id}/{eye}" + (f"/{channel}" if channel else "")
             self.ctx.copy_framebuffer(fbo, self.stimuli[label])
             fbo.use()
@@ -341,7 +342,7 @@ class FrameComposer:
             if frame.gauge_setting is not None and point is not None:
                 # the same disc for both eyes (turned with a moving surface)
                 n = (np.asarray(frame.gauge_normal) if frame.gauge_normal is not None
-                     else frame.gauge_setting.normal(point))  # fmt: skip
+                     else frame.gauge_setting.normal(camera.sight(point)))  # fmt: skip
                 circle, stick = normal_outline(n, point - position, camera,
                                                frame.gauge_radius_px)  # fmt: skip
                 overlay.gauge(circle, stick)
