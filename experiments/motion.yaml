@@ -2,7 +2,8 @@
 # shows their shape) rock about the vertical axis through their centre, 5 degrees a sweep (from
 # -2.5 to +2.5) in 400 ms a sweep, drawn as apparent motion with 2, 4 or 8 frames a sweep
 # (frames_per_cycle 4, 8, 16: a cycle is two sweeps), after a VSS 2012 study of kinetic depth;
-# and a shaded saddle turning about the line of sight once every 6 s. Every frame is rendered
+# the 8-frame condition again in orthographic projection (parallel rays: no perspective cue to
+# depth, only the motion; the classic kinetic-depth display); and a shaded saddle turning about the line of sight once every 6 s. Every frame is rendered
 # at its own pose; the probe moves with the surface and the gauge turns with it; settings and
 # truth refer to the reference pose (angle 0, the surfaces as given here).
 # `quadprobe render experiments/motion.yaml --scene rock8 --time-s 0.2 --png pose.png` draws a
@@ -43,6 +44,13 @@ scenes:
       - <<: *half_ellipsoid
         motion: {axis: y, waveform: triangle, amplitude_deg: 2.5, period_s: 0.8, phase_deg: 90,
                  frames_per_cycle: 16}
+  - id: rock8_ortho
+    projection: orthographic
+    light: {ambient: 1.0, intensity: 0.0}
+    surfaces:
+      - <<: *half_ellipsoid
+        motion: {axis: y, waveform: triangle, amplitude_deg: 2.5, period_s: 0.8, phase_deg: 90,
+                 frames_per_cycle: 16}
   - id: saddle
     light: {slant_deg: 40, tilt_deg: 100, ambient: 0.15, intensity: 0.85}
     surfaces:
@@ -58,6 +66,7 @@ probes:
   - {id: rock2, scene: rock2, grid: {spacing_px: 90, margin_px: 25, pattern: hex}}
   - {id: rock4, scene: rock4, grid: {spacing_px: 90, margin_px: 25, pattern: hex}}
   - {id: rock8, scene: rock8, grid: {spacing_px: 90, margin_px: 25, pattern: hex}}
+  - {id: rock8_ortho, scene: rock8_ortho, grid: {spacing_px: 90, margin_px: 25, pattern: hex}}
   - {id: saddle, scene: saddle, grid: {spacing_px: 90, margin_px: 25, pattern: hex}}
 design: {repetitions: 1, order: blocked_by_scene, practice_trials: 2, break_every: 40}
 trial:

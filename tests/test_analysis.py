@@ -141,6 +141,39 @@ def test_log_depth_gradient_of_a_plane_is_exact() -> None:
         assert g[1] == pytest.approx(0.0, abs=1e-15)
 
 
+def test_orthographic_reconstruction_integrates_depth_itself() -> None:
+    """Exact settings on a sphere seen along parallel rays: the depth gradient -(n_x, n_y) / n_z
+    integrates to the true relief z - mean z (slope 1) up to the trapezoid rule's error."""
+    from quadprobe.analysis.reconstruction import reconstruct
+    from quadprobe.stimuli.camera import Camera
+
+    cam = Camera(800, 600, 1000.0, projection="orthographic")
+    r, Z = 200.0, 3000.0
+    gx, gy = np.meshgrid(np.arange(-150.0, 151.0, 25.0), np.arange(-150.0, 151.0, 25.0))
+    keep = gx**2 + gy**2 <= 150.0**2
+    x, y = gx[keep], gy[keep]
+    z = Z - np.sqrt(r * r - x * x - y * y)
+    n = np.column_stack([x, y, z - Z]) / r
+    cx, cy = cam.axis_px
+    rows = [
+        {"participant": "P", "scene_id": "s", "probe_id": f"p{k}", "practice": False,
+         "response_normal_x": n[k, 0], "response_normal_y": n[k, 1], "response_normal_z": n[k, 2],
+         "true_normal_x": n[k, 0], "true_normal_y": n[k, 1], "true_normal_z": n[k, 2],
+         "probe_x_px": cx + x[k], "probe_y_px": cy - y[k], "true_point_z_px": z[k]}
+        for k in range(len(x))
+    ]  # fmt: skip
+    rec = reconstruct(pd.DataFrame(rows), cam)
+    assert rec is not None and rec.n_dropped == 0
+    order = [int(pid[1:]) for pid in rec.probe_ids]  # grouped by probe id, in text order
+    np.testing.assert_allclose(rec.z_true, (z - z.mean())[order], rtol=1e-12)
+    # trapezoid rule on a 25 px grid over a radius of 200 px: relief errors below 1 px
+    assert np.max(np.abs(rec.z_perc - rec.z_true)) < 1.0
+    assert abs(rec.slope - 1.0) < 0.02 and rec.r2 > 0.999
+    # the perspective formula on the same settings would not give this relief
+    persp = reconstruct(pd.DataFrame(rows), cam.with_projection("perspective"))
+    assert persp is not None and np.max(np.abs(persp.z_perc - rec.z_true)) > 5.0
+
+
 def _simulate(tmp_path: Path, participant: str, noise: float, gain: float, seed: int = 1) -> Path:
     code, _, err = run("simulate", str(GRID), "--participant", participant, "--noise-deg",
                        str(noise), "--slant-gain", str(gain), "--seed", str(seed), "--no-draw",

@@ -67,6 +67,18 @@ def test_outline_facing_the_eye_is_a_circle_of_radius_px() -> None:
     np.testing.assert_allclose(stick[1], stick[0], atol=1e-9)  # the stick points at the eye
 
 
+def test_orthographic_outline_is_radius_px_at_any_depth_and_read_along_the_axis() -> None:
+    ortho = CAM.with_projection("orthographic")
+    for depth in (500.0, 5000.0):
+        p = np.array([120.0, -80.0, depth])
+        circle, _ = gauge_outline(GaugeSetting(0.0, 0.0), p, ortho, 30.0)
+        centre = ortho.project(p)
+        np.testing.assert_allclose(np.linalg.norm(circle - centre, axis=1), 30.0, rtol=1e-12)
+    # a setting of slant 0 faces along the axis there, not towards the eye at the origin
+    _, stick = gauge_outline(GaugeSetting(0.0, 0.0), np.array([400.0, 0.0, 2000.0]), ortho, 30.0)
+    np.testing.assert_allclose(stick[1], stick[0], atol=1e-9)
+
+
 def test_outline_stick_points_along_the_tilt() -> None:
     _, stick = gauge_outline(GaugeSetting(60.0, 90.0), P_AXIS, CAM, 30.0)
     d = stick[1] - stick[0]

@@ -4,6 +4,7 @@ the gauge turned with it, and the frames of each trial recorded."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,24 +17,34 @@ EGG_ROCKING = ("        texture: {kind: none}\n"
                "        motion: {axis: y, waveform: sine, amplitude_deg: 25, period_s: 1.0}\n")  # fmt: skip
 
 
-def _moving_demo(tmp_path: Path, motion: str = EGG_ROCKING) -> Path:
+def _moving_demo(
+    tmp_path: Path, motion: str = EGG_ROCKING, projection: str = "perspective"
+) -> Path:
     text = DEMO.read_text().replace(EGG_STATIC, motion, 1)
+    if projection != "perspective":
+        text = text.replace("  - id: egg\n", f"  - id: egg\n    projection: {projection}\n", 1)
     path = tmp_path / "moving.yaml"
     path.write_text(text)
     return path
 
 
-def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(tmp_path) -> None:
+@pytest.mark.parametrize("projection", ["perspective", "orthographic"])
+def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(
+    tmp_path, projection: str
+) -> None:
     """On the headless clock the motion time of stimulus frame k is k / refresh; the probe is at
     its reference point carried by the motion, drawn where the view projects it; the gauge's
-    normal is the setting's (at the reference point) turned by the same rotation."""
+    normal is the setting's (at the reference point) turned by the same rotation. Seen
+    orthographically, the probe's image is (cx + x, cy - y), the gauge's setting is read along
+    the optical axis, and the records' two slant conventions agree."""
     from quadprobe.session.machine import Session
     from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
     from quadprobe.session.recording import MOTION, TrialWriter
     from quadprobe.session.runner import plan_session
     from quadprobe.session.windows import HeadlessWindow
 
-    plan = plan_session(_moving_demo(tmp_path), participant="M01", session=1, out_dir=str(tmp_path))
+    plan = plan_session(_moving_demo(tmp_path, projection=projection), participant="M01",
+                        session=1, out_dir=str(tmp_path))  # fmt: skip
     truths = truths_of(plan.probes)
     window = HeadlessWindow(60.0, source=ObserverDriver(SimulatedObserver(), truths))
     window.keep_frames = True
@@ -43,7 +54,8 @@ def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(tmp_pat
     probes = {r.spec.id: r for r in plan.probes}
     egg = plan.exp.scenes["egg"]
     motion = egg.surfaces[0].motion
-    cam = plan.exp.view_camera
+    cam = egg.camera_of(plan.exp.view_camera)
+    assert cam.orthographic == (projection == "orthographic")
     seen_egg = 0
     frames = [f for f in window.frames if f.scene_id is not None]
     by_probe: dict[str, list] = {}
@@ -67,19 +79,39 @@ def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(tmp_pat
                 if f.phase == "stimulus" and f.probe_xy is not None:
                     np.testing.assert_allclose(f.probe_xy, cam.project(want), atol=1e-9)
                 if f.phase == "gauge":
-                    n = motion.move_vectors(f.gauge_setting.normal(p0), f.time_s)
+                    n = motion.move_vectors(f.gauge_setting.normal(cam.sight(p0)), f.time_s)
                     np.testing.assert_allclose(f.gauge_normal, n, atol=1e-12)
     assert seen_egg == sum(t.scene_id == "egg" for t in plan.trials)
+    if projection == "orthographic":
+        cx, cy = cam.axis_px
+        p0 = probes["A"].point
+        assert p0.image_xy == pytest.approx((cx + p0.point[0], cy - p0.point[1]), abs=1e-9)
+        assert p0.slant_deg == pytest.approx(p0.slant_axis_deg, abs=1e-9)
+        assert p0.slant_axis_deg == pytest.approx(30.0, abs=1e-9)  # as the probe asks
+        for r in writer_rows(plan.csv_path):
+            if r.scene_id == "egg":
+                assert r.true_slant_deg == pytest.approx(r.true_slant_axis_deg, abs=1e-9)
+                assert r.response_slant_deg == pytest.approx(r.response_slant_axis_deg, abs=1e-6)
+                assert r.angular_error_deg < 0.05  # a noiseless observer, through the gauge's steps
+
+
+def writer_rows(csv_path: Path) -> list:
+    from quadprobe.session.recording import read_on_disk
+
+    return [r for _, r in read_on_disk(csv_path).records]
 
 
 @pytest.mark.gl
-def test_a_moving_scene_is_drawn_at_each_pose_as_the_kernel_draws_it(tmp_path) -> None:
+@pytest.mark.parametrize("projection", ["perspective", "orthographic"])
+def test_a_moving_scene_is_drawn_at_each_pose_as_the_kernel_draws_it(
+    tmp_path, projection: str
+) -> None:
     from quadprobe.config import build_experiment
     from quadprobe.session.machine import FrameSpec
     from quadprobe.stimuli.gl.context import headless_context
     from tests.gl_frames import headless_window, kernel_image, shown
 
-    exp, _ = build_experiment(_moving_demo(tmp_path))
+    exp, _ = build_experiment(_moving_demo(tmp_path, projection=projection))
     context = headless_context()
     try:
         composer, window = headless_window(context.ctx, exp)
@@ -93,6 +125,9 @@ def test_a_moving_scene_is_drawn_at_each_pose_as_the_kernel_draws_it(tmp_path) -
                 got, kernel_image(context.ctx, exp.scenes["egg"].at(tau), exp)
             )
             images.append(got)
+            if projection == "orthographic":  # not the perspective image of the same pose
+                persp = replace(exp.scenes["egg"].at(tau), projection="perspective")
+                assert (got != kernel_image(context.ctx, persp, exp)).mean() > 0.01
         assert (images[0] != images[1]).mean() > 0.01
         assert composer.source["egg"] == "rendered, moving"
     finally:
@@ -150,7 +185,7 @@ def test_motion_yaml_is_simulated_and_analysed(tmp_path) -> None:
     assert code == 0, err
     with (tmp_path / "analysis" / "reconstruction.csv").open() as f:
         recs = {r["scene_id"]: r for r in csv.DictReader(f)}
-    assert set(recs) == {"rock2", "rock4", "rock8", "saddle"}
+    assert set(recs) == {"rock2", "rock4", "rock8", "rock8_ortho", "saddle"}
     for r in recs.values():
         assert int(r["n_probes"]) >= 7 and float(r["affine_r2"]) > 0.99
 
