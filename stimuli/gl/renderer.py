@@ -265,12 +265,14 @@ class GLRenderer:
         return held
 
     def lut_texture(self, encoding: DisplayEncoding) -> moderngl.Texture:
-        """Return (building once) the LUT texture of a display encoding."""
+        """Return (building once) the LUT texture of a display encoding: texel i holds entries
+        i and i + 1 (the last entry twice), the two that the kernel interpolates between."""
         key = encoding.key()
         tex = self._lut.get(key)
         if tex is None:
             table = encoding.lut().astype(np.float32)
-            tex = self.ctx.texture((table.size, 1), 1, table.tobytes(), dtype="f4")
+            pairs = np.stack([table, np.append(table[1:], table[-1:])], axis=-1)
+            tex = self.ctx.texture((table.size, 1), 2, pairs.tobytes(), dtype="f4")
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._lut[key] = tex
         return tex

@@ -77,7 +77,10 @@ UNIFORMS: tuple[Uniform, ...] = (
     Uniform("u_tex_aging", "int", True, "TEX_DOT_LIFETIME", "1: its dots have a lifetime"),
     Uniform("u_tex_ticks", "uint", True, "TEX_DOT_LIFETIME", "the clock, 1/65536 lifetimes"),
     Uniform(
-        "u_lut", "sampler2D", when="!OUTPUT_GBUFFER", note="code value at luminance L, at L^(1/4)"
+        "u_lut",
+        "sampler2D",
+        when="!OUTPUT_GBUFFER",
+        note="code values at L^(1/4): texel i, entries i and i + 1",
     ),
     Uniform("u_lut_size", "int", when="!OUTPUT_GBUFFER"),
 )

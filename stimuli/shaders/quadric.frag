@@ -431,10 +431,13 @@ int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum) {
     lum = REAL(u_background);
     n_best = VEC3(ZERO);
     if (best >= 0) {
-        VEC3 n = surface_normal(o_best, d_best, s_best, best);
-        VEC3 local = local_coordinates(o_best, d_best, s_best, best);
-        lum = shade(n, -d_best, local, best);
-        n_best = normal_to_eye(n, best);  // the display image does not use it
+        // one surface: index its uniforms by a constant (an index that varies from pixel to
+        // pixel makes every uniform read a gather)
+        int kb = NSURF > 1 ? best : 0;
+        VEC3 n = surface_normal(o_best, d_best, s_best, kb);
+        VEC3 local = local_coordinates(o_best, d_best, s_best, kb);
+        lum = shade(n, -d_best, local, kb);
+        n_best = normal_to_eye(n, kb);  // the display image does not use it
     }
     return best;
 }
@@ -443,14 +446,13 @@ int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum) {
 float encode_for_display(float lum) {
     // the LUT is sampled at L^(1/4), where the display's inverse EOTF is smooth near black
     float u = sqrt(sqrt(clamp(lum, 0.0, 1.0)));
-    // linear interpolation between the two nearest entries, in float32 as on the CPU
+    // linear interpolation between the two nearest entries, in float32 as on the CPU; texel i
+    // holds entries i and i + 1 (the last one twice), so one fetch gives both
     float pos = u * float(u_lut_size - 1);
     int i0 = int(floor(pos));
-    int i1 = min(i0 + 1, u_lut_size - 1);
     float w = pos - float(i0);
-    float v0 = texelFetch(u_lut, ivec2(i0, 0), 0).r;
-    float v1 = texelFetch(u_lut, ivec2(i1, 0), 0).r;
-    float code = (v0 * (1.0 - w) + v1 * w) * 255.0;
+    vec2 v = texelFetch(u_lut, ivec2(i0, 0), 0).rg;
+    float code = (v.x * (1.0 - w) + v.y * w) * 255.0;
 #if DITHER
     // 4 x 4 ordered (Bayer) dither: thresholds (m + 0.5) / 16 replace rounding
     const float bayer[16] = float[16](0.0, 8.0, 2.0, 10.0, 12.0, 4.0, 14.0, 6.0,
