@@ -50,7 +50,7 @@ from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import Quadric, exact_expansion
 from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from quadprobe.stimuli.scene import Scene
-from quadprobe.stimuli.shading import shade
+from quadprobe.stimuli.shading import light_towards, shade
 
 FloatArray = NDArray[np.floating]
 #: The arithmetic of a kernel: float32 or float64 (both kernels, every module).
@@ -98,6 +98,9 @@ class PreparedSurface:
         (px - p0x, p0y - py, 0)); `e_local` is e in local coordinates.
     orthographic
         Whether the camera's rays are parallel.
+    x1
+        The point the surface is expanded about, in the eye frame (a shadow ray's origin on
+        another surface is taken relative to it).
     u1
         x1 in local coordinates about the quadric's centre (for texture and local clipping).
     clip_matrix, clip_offset
@@ -121,6 +124,7 @@ class PreparedSurface:
     clip_offset: NDArray[np.float64]
     bounds: tuple[int, int, int, int]
     orthographic: bool = False
+    x1: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
 
 
 _UNIT_CUBE = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
@@ -260,6 +264,7 @@ def prepare_surface(q: Quadric, camera: Camera) -> PreparedSurface:
         clip_offset=clip_offset,
         bounds=screen_bounds(q, camera),
         orthographic=ortho,
+        x1=np.array(x1, dtype=np.float64),
     )
 
 
@@ -318,6 +323,7 @@ class KernelConstants:
     clip_lo: NDArray[np.floating] | None
     clip_hi: NDArray[np.floating] | None
     orthographic: bool = False
+    x1: NDArray[np.floating] | None = None
 
     @classmethod
     def of(cls, s: PreparedSurface, camera: Camera, precision: Precision) -> KernelConstants:
@@ -344,6 +350,7 @@ class KernelConstants:
             clip_lo=None if clip is None else clip.lo.astype(dt),
             clip_hi=None if clip is None else clip.hi.astype(dt),
             orthographic=s.orthographic,
+            x1=s.x1.astype(dt),
         )
 
 
@@ -496,6 +503,40 @@ def surface_normal(o: Vec3, d: Vec3, s: FloatArray, k: KernelConstants) -> Vec3:
         return (g[0] * sign, g[1] * sign, g[2] * sign)
 
 
+def self_shadow(p: Vec3, lv: Vec3, point_light: bool, k: KernelConstants) -> NDArray[np.bool_]:
+    """Return whether the ray p + u lv from hits p of surface k (local, about x1) meets the
+    surface again before the light (u > 0; below 1 for a point light, lv = P - p): its own
+    cast shadow.
+
+    Along the ray f(p + u l) = f(p) + 2 u g . l + u^2 l^T A l with g = A p + h1, and f(p) = 0 at
+    a hit, so one root is u = 0 and the other u2 = -2 g . l / (l^T A l): no tolerance decides
+    which root is the start. Where l^T A l = 0 (the ray along an asymptote) there is no other.
+    """
+    Ap = _matvec(k.A, p)
+    g = (Ap[0] + k.h1[0], Ap[1] + k.h1[1], Ap[2] + k.h1[2])
+    la = _dot(lv, _matvec(k.A, lv))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u2 = -2 * _dot(g, lv) / la
+        ahead = (u2 > 0) & (u2 < 1) if point_light else u2 > 0
+        return (la != 0) & ahead & inside_clip(p, lv, u2, k)
+
+
+def shadow_hits(o: Vec3, lv: Vec3, point_light: bool, k: KernelConstants) -> NDArray[np.bool_]:
+    """Return whether rays o + u lv (local to surface k, about its x1; u > 0, and below 1 for
+    a point light) meet surface k where it is not clipped away: a cast shadow from another
+    surface."""
+    a, b, c = quadratic_coefficients(o, lv, k)
+    lo, hi = solve_quadratic(a, b, c, o, lv, k)
+    with np.errstate(invalid="ignore"):
+        if point_light:
+            near = (lo > 0) & (lo < 1) & inside_clip(o, lv, lo, k)
+            far = (hi > 0) & (hi < 1) & inside_clip(o, lv, hi, k)
+        else:
+            near = (lo > 0) & inside_clip(o, lv, lo, k)
+            far = (hi > 0) & inside_clip(o, lv, hi, k)
+    return near | far
+
+
 @dataclass(frozen=True)
 class SurfaceHits:
     """The first visible hit of one surface for a set of rays (NaN t where none)."""
@@ -615,6 +656,8 @@ class GBuffer:
     derive: ViewGeometry | Callable[[], ViewGeometry] = field(repr=False, compare=False)
     #: of `render_ms`, the GPU's draw alone (the GLSL kernel; None for the NumPy reference)
     draw_ms: float | None = None
+    #: whether each pixel's hit is in cast shadow (None: the scene casts no shadows)
+    shadowed: NDArray[np.bool_] | None = None
 
     @cached_property
     def geometry(self) -> ViewGeometry:
@@ -649,6 +692,8 @@ class GBuffer:
     def held_arrays(self) -> list[NDArray[Any]]:
         """Return the arrays this G-buffer holds now (the geometry's once computed)."""
         out: list[NDArray[Any]] = [self.hit, self.surface, self.t, self.normal, self.luminance]
+        if self.shadowed is not None:
+            out.append(self.shadowed)
         if "geometry" in self.__dict__ or isinstance(self.derive, ViewGeometry):
             g = self.geometry
             out += [g.point, g.slant_deg, g.tilt_deg, g.slant_axis_deg, g.tilt_axis_deg]
@@ -662,9 +707,14 @@ class GBuffer:
         """Return one named array over the pixel rectangle (i_lo, i_hi, j_lo, j_hi) of the
         screen, filled as a miss where the traced window does not reach."""
         win: NDArray[np.generic] = getattr(self, name)
-        fill: object = {"hit": False, "surface": -1, "luminance": self.background_luminance}.get(
-            name, np.nan
-        )
+        if name == "shadowed" and win is None:  # nothing casts a shadow
+            win = np.zeros_like(self.hit)
+        fill: object = {
+            "hit": False,
+            "surface": -1,
+            "luminance": self.background_luminance,
+            "shadowed": False,
+        }.get(name, np.nan)
         r_lo, r_hi, s_lo, s_hi = rect
         out = _empty((s_hi - s_lo, r_hi - r_lo, *win.shape[2:]), fill, win.dtype.type)  # type: ignore[arg-type]
         i_lo, i_hi, j_lo, j_hi = self.window
@@ -689,6 +739,7 @@ class GBuffer:
             "slant_axis_deg",
             "tilt_axis_deg",
             "luminance",
+            "shadowed",
         )
         out = {n: self.full(n) for n in names}
         out["render_ms"] = np.array(self.render_ms)
@@ -707,6 +758,8 @@ class RayHits:
     luminance: NDArray[np.float64]
     #: where the rays start: the eye (zeros) or, orthographic, the eye's plane
     origin: Vec3 | None = None
+    #: whether each hit is in cast shadow (False where none is cast, or no surface is hit)
+    shadowed: NDArray[np.bool_] | None = None
 
     def point(self, m: int) -> NDArray[np.float64]:
         """Return the eye-frame hit point of ray m (float64; NaN where it missed)."""
@@ -736,6 +789,11 @@ class SceneTracer:
         self.camera = camera
         self.precision: Precision = precision
         self.method: Method = method
+        if method == "textbook" and (scene.light.cast_shadows or scene.light.is_point):
+            raise ValueError(
+                "the textbook method is kept for error studies of a distant light without "
+                "shadows; use the robust method for shadows and point lights"
+            )
         self.dtype = DTYPES[precision]
         self.prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         self.constants = [KernelConstants.of(p, camera, precision) for p in self.prepared]
@@ -820,6 +878,8 @@ class SceneTracer:
         local = tuple(_empty((n,), np.nan, dt) for _ in range(3))
         lum = np.empty(n, dtype=np.float64)
         lum.fill(self.scene.background_luminance)
+        light = self.scene.light
+        shadowed = np.zeros(n, dtype=bool)
         for idx, sel, hits in per_surface:
             won = best[sel] == idx
             if not won.any():
@@ -855,6 +915,19 @@ class SceneTracer:
             for i in range(3):
                 normal[i][rows] = nv[i]
                 local[i][rows] = lp[i]
+            towards: FloatArray | None = None
+            direct: FloatArray | None = None
+            if light.is_point or light.cast_shadows:
+                dd = _take(direction, rows)
+                tt = best_t[rows]
+                x_eye = np.stack([tt * dd[i] for i in range(3)], axis=-1)
+                if origin is not None:
+                    x_eye = x_eye + np.stack(_take(origin, rows), axis=-1)
+                towards, direct = light_towards(light, x_eye)
+                if light.cast_shadows and isinstance(hits, SurfaceHits):
+                    sh = self._in_shadow(idx, hits, won_local, x_eye, towards)
+                    shadowed[rows] = sh
+                    direct = direct * ~sh
             if shading:
                 surf = self.scene.surfaces[idx]
                 view = -np.stack(_take(direction, rows), axis=-1)
@@ -862,9 +935,11 @@ class SceneTracer:
                     np.stack(nv, axis=-1),
                     view.astype(np.float64),
                     np.stack(lp, axis=-1),
-                    self.scene.light,
+                    light,
                     surf.material,
                     surf.texture,
+                    towards=towards,
+                    direct=direct,
                 )
         with np.errstate(invalid="ignore"):
             t_out = np.where(best >= 0, best_t, np.nan).astype(np.float64)
@@ -876,7 +951,33 @@ class SceneTracer:
             local=(local[0], local[1], local[2]),
             luminance=lum,
             origin=origin,
+            shadowed=shadowed,
         )
+
+    def _in_shadow(
+        self,
+        idx: int,
+        hits: SurfaceHits,
+        won: NDArray[np.bool_] | slice,
+        x_eye: FloatArray,
+        towards: FloatArray,
+    ) -> NDArray[np.bool_]:
+        """Return whether the hits of surface idx that won (eye frame x_eye, light vectors
+        `towards`) are in cast shadow: of their own surface (the other root of their shadow
+        ray, `self_shadow`) or of any other surface of the scene, on screen or not."""
+        k = self.constants[idx]
+        point = self.scene.light.is_point
+        o, d, s = _take(hits.o, won), _take(hits.d, won), hits.s[won]
+        p = (o[0] + s * d[0], o[1] + s * d[1], o[2] + s * d[2])
+        lv = (towards[:, 0], towards[:, 1], towards[:, 2])
+        out = self_shadow(p, _local(k.R, lv), point, k)
+        for j, kj in enumerate(self.constants):
+            if j == idx:
+                continue
+            assert kj.x1 is not None
+            rel = (x_eye[:, 0] - kj.x1[0], x_eye[:, 1] - kj.x1[1], x_eye[:, 2] - kj.x1[2])
+            out |= shadow_hits(_local(kj.R, rel), _local(kj.R, lv), point, kj)
+        return out
 
 
 def union_bounds(rects: list[tuple[int, int, int, int]]) -> tuple[int, int, int, int]:
@@ -928,6 +1029,7 @@ def render_gbuffer(
     normal = np.empty((h, w, 3))
     angles = np.empty((4, h, w))
     lum = np.empty((h, w))
+    shadowed = np.zeros((h, w), dtype=bool) if scene.light.cast_shadows else None
     n_aa = scene.antialias
     offsets = (np.arange(n_aa) + 0.5) / n_aa
     rows_per_block = max(1, BLOCK_PIXELS // max(1, w))
@@ -942,6 +1044,8 @@ def render_gbuffer(
         r = slice(j0 - j_lo, j1 - j_lo)
         hit[r] = (hits.surface >= 0).reshape(bh, w)
         surface[r] = hits.surface.reshape(bh, w)
+        if shadowed is not None and hits.shadowed is not None:
+            shadowed[r] = hits.shadowed.reshape(bh, w)
         t[r] = hits.t.reshape(bh, w)
         nrm = np.stack(hits.normal, axis=-1).astype(np.float64, copy=False)
         dirs = np.stack(hits.direction, axis=-1).astype(np.float64, copy=False)
@@ -985,4 +1089,5 @@ def render_gbuffer(
         background_luminance=scene.background_luminance,
         render_ms=elapsed,
         derive=ViewGeometry(point, angles[0], angles[1], angles[2], angles[3]),
+        shadowed=shadowed,
     )

@@ -24,16 +24,29 @@ RESAMPLE: tuple[str, ...] = Resample.__args__  # type: ignore[attr-defined]
 
 @dataclass(frozen=True)
 class Light:
-    """A distant light; its direction (towards the light) by slant/tilt in the axis convention.
+    """A distant light, its direction (towards the light) by slant/tilt in the axis convention,
+    or a point light at `position_px` (eye frame), optionally with inverse-square falloff.
 
-    Luminance = albedo * (ambient + intensity * max(0, n . l)) + specular term (Todd & Mingolla
-    1983 use Lambertian shading with an ambient term).
+    Luminance = albedo * (ambient + intensity * direct * max(0, n . l)) + specular term (Todd &
+    Mingolla 1983 use Lambertian shading with an ambient term), where direct is 0 at a point in
+    cast shadow (`cast_shadows`: the ray from it towards the light meets a surface first), else
+    1, times (falloff_reference_px / r)^2 at distance r from a point light with falloff.
     """
 
     slant_deg: float = 30.0
     tilt_deg: float = 135.0
     ambient: float = 0.1
     intensity: float = 0.9
+    cast_shadows: bool = False
+    #: a point light's place in the eye frame (px); None: a distant light (slant, tilt)
+    position_px: tuple[float, float, float] | None = None
+    #: inverse-square falloff: the distance (px) at which a point light gives `intensity`
+    falloff_reference_px: float | None = None
+
+    @property
+    def is_point(self) -> bool:
+        """Whether this is a point light."""
+        return self.position_px is not None
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,30 @@ FloatArray = NDArray[np.float64]
 
 
 def light_direction(light: Light) -> FloatArray:
-    """Return the unit vector towards the light (axis convention: slant 0 is from the eye)."""
+    """Return the unit vector towards a distant light (axis convention: slant 0 is from the
+    eye); for a point light, zeros (its direction depends on the point: `light_towards`)."""
+    if light.is_point:
+        return np.zeros(3)
     return normal_from_slant_tilt_axis(light.slant_deg, light.tilt_deg)
+
+
+def light_towards(light: Light, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Return, at eye-frame points (..., 3), the vector l towards the light (..., 3) that a
+    shadow ray follows, and the falloff of its direct light (...).
+
+    A distant light: l its unit direction, falloff 1. A point light P: l = P - x, unnormalised
+    (the ray x + u l reaches the light at u = 1), falloff (reference / |l|)^2 with inverse-square
+    falloff, else 1.
+    """
+    pts = np.asarray(points)
+    if light.position_px is None:
+        ld = light_direction(light).astype(pts.dtype)
+        return np.broadcast_to(ld, pts.shape), np.ones(pts.shape[:-1], dtype=pts.dtype)
+    lv = np.asarray(light.position_px, dtype=pts.dtype) - pts
+    if light.falloff_reference_px is None:
+        return lv, np.ones(pts.shape[:-1], dtype=pts.dtype)
+    ref = np.asarray(light.falloff_reference_px, dtype=pts.dtype)
+    return lv, (ref * ref) / np.sum(lv * lv, axis=-1)
 
 
 #: The random-dot texture's cells repeat after this many along each axis (2^24: float32 holds
@@ -110,25 +132,37 @@ def shade(
     light: Light,
     material: Material,
     texture: Texture,
+    towards: FloatArray | None = None,
+    direct: FloatArray | None = None,
 ) -> FloatArray:
     """Return the relative luminance in [0, 1] at hits with unit normals and view vectors.
 
     `view` points from the surface towards the eye (any length); `local` is the hit in the
-    surface's local frame, for the texture.
+    surface's local frame, for the texture. `towards` (..., 3) is the direction towards the
+    light at each hit (`light_towards`: unit for a distant light, P - x for a point light; the
+    default is the distant light's); `direct` (...) scales the direct light at each hit: 0 in
+    cast shadow, the falloff of a point light (default 1).
     """
     dtype = normal.dtype
-    ld = light_direction(light).astype(dtype)
+    if towards is None:
+        ld = np.broadcast_to(light_direction(light).astype(dtype), normal.shape)
+    else:
+        ld = np.asarray(towards, dtype=dtype)
+        if light.is_point:
+            ld = ld / np.sqrt(np.sum(ld * ld, axis=-1, keepdims=True))
     # fmax: where no normal exists (a cone's apex, NaN) only the ambient term remains
-    n_dot_l = np.fmax(normal[..., 0] * ld[0] + normal[..., 1] * ld[1] + normal[..., 2] * ld[2], 0.0)
+    n_dot_l = np.fmax(
+        normal[..., 0] * ld[..., 0] + normal[..., 1] * ld[..., 1] + normal[..., 2] * ld[..., 2],
+        0.0,
+    )
     albedo = texture_albedo(texture, material.albedo, local)
-    lum = albedo * (light.ambient + light.intensity * n_dot_l)
+    strength = light.intensity if direct is None else light.intensity * direct
+    lum = albedo * (light.ambient + strength * n_dot_l)
     if material.specular > 0.0:
         v = view / np.linalg.norm(view, axis=-1, keepdims=True)
         half = v + ld
         half /= np.linalg.norm(half, axis=-1, keepdims=True)
         n_dot_h = np.fmax(np.sum(normal * half, axis=-1), 0.0)
-        lum = lum + material.specular * light.intensity * n_dot_h**material.shininess * (
-            n_dot_l > 0
-        )
+        lum = lum + material.specular * strength * n_dot_h**material.shininess * (n_dot_l > 0)
     out: FloatArray = np.clip(lum, 0.0, 1.0).astype(dtype)
     return out

@@ -34,6 +34,8 @@ DEFINES = (
     "AA",
     "OUTPUT_GBUFFER",
     "DITHER",
+    "SHADOWS",
+    "POINT_LIGHT",
     "ORTHO",
     "TEXTBOOK",
 )
@@ -56,6 +58,8 @@ class Features:
     AA: int = 1
     OUTPUT_GBUFFER: bool = False
     DITHER: bool = False
+    SHADOWS: bool = False
+    POINT_LIGHT: bool = False
     ORTHO: bool = False
     TEXTBOOK: bool = False
 
@@ -89,6 +93,8 @@ def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = Fa
         AA=scene.antialias,
         OUTPUT_GBUFFER=gbuffer,
         DITHER=dither and not gbuffer,
+        SHADOWS=scene.light.cast_shadows,
+        POINT_LIGHT=scene.light.is_point,
         ORTHO=scene.projection == "orthographic",
     )
 

@@ -116,6 +116,14 @@ class GLRenderer:
         towards = light_direction(light)
         self._set(prog, "u_light", towards, real)
         self._set(prog, "u_light_local", [p.rotation.T @ towards for p in prepared], real)
+        self._set(prog, "u_x1", [p.x1 for p in prepared], real)
+        if light.position_px is not None:
+            pos = np.asarray(light.position_px, dtype=np.float64)
+            self._set(prog, "u_light_pos", pos, real)
+            self._set(prog, "u_light_pos_local", [p.rotation.T @ (pos - p.x1) for p in prepared],
+                      real)  # fmt: skip
+            ref = light.falloff_reference_px
+            self._set(prog, "u_falloff", [0.0 if ref is None else ref * ref], real)
         self._set(prog, "u_ambient", [light.ambient], real)
         self._set(prog, "u_intensity", [light.intensity], real)
         self._set(prog, "u_background", [scene.background_luminance], "f4")
@@ -195,6 +203,11 @@ class GLRenderer:
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=True)
         features = replace(features, TEXTBOOK=method == "textbook")
+        if features.TEXTBOOK and (features.SHADOWS or features.POINT_LIGHT):
+            raise ValueError(
+                "the textbook method is kept for error studies of a distant light without "
+                "shadows; use the robust method for shadows and point lights"
+            )
         prog = self.programs.get(features)
         self._upload(prog, scene, camera, prepared, precision)
         fbo, _ = self._gbuffer_targets((camera.width, camera.height))
@@ -217,7 +230,9 @@ class GLRenderer:
             for k in range(3 if precision == "fp64" else 2)
         ]  # fmt: skip
         out0, out1 = words[0], words[1]
-        surface = out0[..., 2].astype(np.int64)
+        word = out0[..., 2]
+        shadowed = (word >> np.uint32(31)).astype(bool) if scene.light.cast_shadows else None
+        surface = (word & np.uint32(0x7FFFFFFF)).astype(np.int64)
         surface -= 1
         hit = surface >= 0
         if precision == "fp64":
@@ -245,6 +260,7 @@ class GLRenderer:
             width=camera.width, height=camera.height, window=window, hit=hit, surface=surface,
             t=t, normal=normal, luminance=lum, background_luminance=scene.background_luminance,
             render_ms=(time.perf_counter() - start) * 1000.0, derive=derive, draw_ms=draw_ms,
+            shadowed=shadowed,
         )  # fmt: skip
 
     def _gbuffer_targets(
@@ -387,6 +403,11 @@ class GLRenderer:
                 SPECULAR=True,
             )
         features = replace(features, TEXTBOOK=method == "textbook")
+        if features.TEXTBOOK and (features.SHADOWS or features.POINT_LIGHT):
+            raise ValueError(
+                "the textbook method is kept for error studies of a distant light without "
+                "shadows; use the robust method for shadows and point lights"
+            )
         prog = self.programs.get(features)
         self._upload(prog, scene, camera, prepared, precision)
         lut = self.lut_texture(encoding)

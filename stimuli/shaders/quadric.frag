@@ -18,6 +18,8 @@
 //   AA              n: n x n rays per pixel for the luminance
 //   OUTPUT_GBUFFER  1: exact bits of t, the surface and the normal; 0: the display image
 //   DITHER          1: ordered dithering before 8-bit quantisation (display output)
+//   SHADOWS         1: cast shadows (a shadow ray from each hit towards the light)
+//   POINT_LIGHT     1: a point light (its direction and falloff per hit), else a distant one
 //   ORTHO           1: orthographic camera: parallel rays o + t (0, 0, z_p), o on the eye's
 //                   plane at (px - cx, cy - py, 0)
 //   TEXTBOOK        1: the textbook solve instead (error studies only): the eye-frame Q,
@@ -290,6 +292,40 @@ VEC3 surface_normal(VEC3 o, VEC3 d, REAL s, int k) {
     return g * (dot(g, d) > ZERO ? -inv : inv);
 }
 
+#if SHADOWS
+// Whether the ray p + u lv from a hit p of surface k (local, about x1) meets the surface again
+// before the light: along it f = 2 u g.l + u^2 l.A.l (f(p) = 0 at a hit), so one root is u = 0
+// and the other u2 = -2 g.l / l.A.l, without a tolerance; none where l.A.l = 0.
+bool self_shadow(VEC3 p, VEC3 lv, int k) {
+    VEC3 g = mul_A(p, k) + u_h1[k];
+    REAL la = dot(lv, mul_A(lv, k));
+    REAL u2 = -TWO * dot(g, lv) / la;
+#if POINT_LIGHT
+    bool ahead = u2 > ZERO && u2 < ONE;
+#else
+    bool ahead = u2 > ZERO;
+#endif
+    return la != ZERO && ahead && inside_clip(p, lv, u2, k);
+}
+
+// Whether the ray o + u lv (local to surface k, about its x1) meets surface k, unclipped,
+// before the light: a cast shadow from another surface.
+bool shadow_hits(VEC3 o, VEC3 lv, int k) {
+    REAL a, b, c;
+    quadratic_coefficients(o, lv, k, a, b, c);
+    REAL lo, hi;
+    int n = solve_quadratic(a, b, c, o, lv, k, lo, hi);
+#if POINT_LIGHT
+    bool near = n >= 1 && lo > ZERO && lo < ONE && inside_clip(o, lv, lo, k);
+    bool far = n == 2 && hi > ZERO && hi < ONE && inside_clip(o, lv, hi, k);
+#else
+    bool near = n >= 1 && lo > ZERO && inside_clip(o, lv, lo, k);
+    bool far = n == 2 && hi > ZERO && inside_clip(o, lv, hi, k);
+#endif
+    return near || far;
+}
+#endif
+
 // The G-buffer's normal, in the eye frame.
 VEC3 normal_to_eye(VEC3 n, int k) {
     return to_eye(n, k);
@@ -378,17 +414,23 @@ REAL texture_albedo(int k, VEC3 local) {
 }
 
 // normal, view and the light in one frame: the surface's local one (the eye frame for the
-// textbook solve)
-REAL shade(VEC3 normal, VEC3 view, VEC3 local, int k) {
-    VEC3 light = SHADING_LIGHT(k);
+// textbook solve); towards: the direction to the light (P - x for a point light), direct: the
+// direct light's factor (0 in cast shadow, a point light's falloff)
+REAL shade(VEC3 normal, VEC3 view, VEC3 local, VEC3 towards, REAL direct, int k) {
+#if POINT_LIGHT
+    VEC3 light = normalize(towards);
+#else
+    VEC3 light = towards;
+#endif
     REAL n_dot_l = max(dot(normal, light), ZERO);
-    REAL lum = texture_albedo(k, local) * (u_ambient + u_intensity * n_dot_l);
+    REAL strength = u_intensity * direct;
+    REAL lum = texture_albedo(k, local) * (u_ambient + strength * n_dot_l);
 #if SPECULAR
     if (u_specular[k] > ZERO) {
         VEC3 half_vector = normalize(normalize(view) + light);
         float n_dot_h = float(max(dot(normal, half_vector), ZERO));
         REAL highlight = REAL(pow(n_dot_h, u_shininess[k]));  // GLSL has no double pow
-        lum += u_specular[k] * u_intensity * highlight * (n_dot_l > ZERO ? ONE : ZERO);
+        lum += u_specular[k] * strength * highlight * (n_dot_l > ZERO ? ONE : ZERO);
     }
 #endif
     return clamp(lum, ZERO, ONE);
@@ -398,14 +440,24 @@ REAL shade(VEC3 normal, VEC3 view, VEC3 local, int k) {
 // Scene: the nearest hit over surfaces
 // ---------------------------------------------------------------------------------------------
 
+// The eye-frame point at parameter t of the ray through pix.
+VEC3 eye_point(vec2 pix, REAL t) {
+#if ORTHO
+    VEC3 o = VEC3(REAL(pix.x) - u_camera.x, u_camera.y - REAL(pix.y), ZERO);
+    return t * ray_direction(pix) + o;
+#else
+    return t * ray_direction(pix);
+#endif
+}
+
 bool in_bounds(vec2 pix, int k) {
     vec4 r = u_bounds[k];
     return pix.x >= r.x && pix.x < r.y && pix.y >= r.z && pix.y < r.w;
 }
 
 // Returns the index of the nearest surface hit by the ray through pix (-1: none), with its
-// t, normal and luminance.
-int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum) {
+// t, normal, luminance and whether it is in cast shadow.
+int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum, out bool in_shadow) {
     int best = -1;
     REAL s_best = ZERO;
     VEC3 o_best = VEC3(ZERO);
@@ -430,13 +482,38 @@ int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum) {
     }
     lum = REAL(u_background);
     n_best = VEC3(ZERO);
+    in_shadow = false;
     if (best >= 0) {
         // one surface: index its uniforms by a constant (an index that varies from pixel to
         // pixel makes every uniform read a gather)
         int kb = NSURF > 1 ? best : 0;
         VEC3 n = surface_normal(o_best, d_best, s_best, kb);
         VEC3 local = local_coordinates(o_best, d_best, s_best, kb);
-        lum = shade(n, -d_best, local, kb);
+#if POINT_LIGHT
+        // towards the light, in the local frame about x1 (the light's place turned there)
+        VEC3 towards = u_light_pos_local[kb] - (o_best + s_best * d_best);
+        REAL direct = u_falloff > ZERO ? u_falloff / dot(towards, towards) : ONE;
+#else
+        VEC3 towards = SHADING_LIGHT(kb);
+        REAL direct = ONE;
+#endif
+#if SHADOWS
+        in_shadow = self_shadow(o_best + s_best * d_best, towards, kb);
+        VEC3 x_eye = eye_point(pix, t_best);
+#if POINT_LIGHT
+        VEC3 towards_eye = u_light_pos - x_eye;
+#else
+        VEC3 towards_eye = u_light;
+#endif
+        for (int j = 0; j < NSURF; ++j) {
+            if (j != kb) {
+                VEC3 oj = to_local(x_eye - u_x1[j], j);
+                in_shadow = in_shadow || shadow_hits(oj, to_local(towards_eye, j), j);
+            }
+        }
+        direct = in_shadow ? ZERO : direct;
+#endif
+        lum = shade(n, -d_best, local, towards, direct, kb);
         n_best = normal_to_eye(n, kb);  // the display image does not use it
     }
     return best;
@@ -471,10 +548,11 @@ void main() {
     REAL t = ZERO;
     VEC3 n = VEC3(ZERO);
     REAL lum = ZERO;
+    bool in_shadow = false;
     int best = -1;
 #if OUTPUT_GBUFFER || AA == 1
     // the pixel centre: the geometry of the G-buffer, and the luminance without supersampling
-    best = trace(pix, t, n, lum);
+    best = trace(pix, t, n, lum, in_shadow);
 #endif
 #if AA > 1
     // luminance from n x n rays per pixel; geometry from the pixel centre
@@ -484,14 +562,16 @@ void main() {
             vec2 sub = floor(pix) + (vec2(sx, sy) + 0.5) / float(AA);
             REAL ts, ls;
             VEC3 ns;
-            trace(sub, ts, ns, ls);
+            bool shadow_s;
+            trace(sub, ts, ns, ls, shadow_s);
             acc += ls;
         }
     }
     lum = acc / REAL(AA * AA);
 #endif
 #if OUTPUT_GBUFFER
-    uint surface_word = uint(best + 1);
+    // bit 31: the hit is in cast shadow
+    uint surface_word = uint(best + 1) | (in_shadow ? 0x80000000u : 0u);
     uint lum_bits = floatBitsToUint(float(lum));
 #if FP64
     uvec2 tb = unpackDouble2x32(t);
