@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadprobe.config import Experiment, ResolvedProbe
-from quadprobe.session.recording import STEREO_COLUMNS
+from quadprobe.session.recording import SHADOW_COLUMNS, STEREO_COLUMNS
 from quadprobe.stimuli.stereo import disparity
 
 PROBE_COLUMNS = (
@@ -40,11 +40,15 @@ def write_probes_csv(
     """Write the probes table to a text stream (repr keeps every float64 digit).
 
     With a stereo experiment the rows gain `STEREO_COLUMNS`; pixel_x and pixel_y are then
-    the cyclopean view's (docs/design.md, "Binocular stereo").
+    the cyclopean view's (docs/design.md, "Binocular stereo"). With a scene that casts
+    shadows they gain `SHADOW_COLUMNS` (whether the point is in cast shadow, and its normal's
+    angle from the light).
     """
     stereo = exp.display.stereo if exp is not None else None
+    shadows = exp is not None and any(s.light.cast_shadows for s in exp.scenes.values())
     w = csv.writer(stream, lineterminator="\n")
-    w.writerow(PROBE_COLUMNS + (STEREO_COLUMNS if stereo is not None else ()))
+    w.writerow(PROBE_COLUMNS + (STEREO_COLUMNS if stereo is not None else ())
+               + (SHADOW_COLUMNS if shadows else ()))  # fmt: skip
     for r in resolved:
         p = r.point
         row: list[object] = [
@@ -55,4 +59,6 @@ def write_probes_csv(
         ]  # fmt: skip
         if stereo is not None and exp is not None:
             row += [repr(v) for v in stereo_values(exp, p.point).values()]
+        if shadows:
+            row += [p.in_shadow, repr(p.light_angle_deg)]
         w.writerow(row)

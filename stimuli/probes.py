@@ -14,7 +14,7 @@ hit of its own eye ray, and on screen.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -24,6 +24,7 @@ from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import Quadric
 from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
 from quadprobe.stimuli.reference import GBuffer, SceneTracer
+from quadprobe.stimuli.shading import light_towards
 
 FloatArray = NDArray[np.float64]
 
@@ -56,6 +57,10 @@ class ProbePoint:
     #: the line of sight through the point, from the eye's side: the point itself
     #: (perspective) or the optical axis (orthographic); the view convention measures from it
     sight: FloatArray | None = None
+    #: whether the point is in cast shadow (the ray from it towards the light meets a surface)
+    in_shadow: bool = False
+    #: angle between the normal and the direction to the light (deg): 90 on the terminator
+    light_angle_deg: float = math.nan
 
     @property
     def line_of_sight(self) -> FloatArray:
@@ -89,7 +94,19 @@ def resolve_pixel(tracer: SceneTracer, i: int, j: int) -> ProbePoint:
     n = np.array([hits.normal[c][0] for c in range(3)])
     if not np.all(np.isfinite(n)):
         raise ProbeError(f"pixel [{i}, {j}] looks exactly at a cone's apex, where no normal exists")
-    return _probe_point(int(hits.surface[0]), (i + 0.5, j + 0.5), hits.point(0), n, cam)
+    shadow = bool(hits.shadowed[0]) if hits.shadowed is not None else False
+    p = _probe_point(int(hits.surface[0]), (i + 0.5, j + 0.5), hits.point(0), n, cam)
+    return _lit(tracer, p, shadow)
+
+
+def _lit(tracer: SceneTracer, p: ProbePoint, in_shadow: bool) -> ProbePoint:
+    """Return the probe with its light: in cast shadow or not, and its normal's angle from the
+    direction to the light (atan2 of the cross and dot products, accurate at any angle)."""
+    lv, _ = light_towards(tracer.scene.light, p.point[None, :])
+    lv = np.asarray(lv[0], dtype=np.float64)
+    angle = math.degrees(math.atan2(float(np.linalg.norm(np.cross(p.normal, lv))),
+                                    float(p.normal @ lv)))  # fmt: skip
+    return replace(p, in_shadow=in_shadow, light_angle_deg=angle)
 
 
 # --------------------------------------------------------------------------------------------
@@ -318,7 +335,12 @@ def resolve_normal(
         best = idx[int(np.argmin(pts[idx, 2]))]
     x = pts[best]
     img_x = cam.project(x)
-    return _probe_point(index, (float(img_x[0]), float(img_x[1])), x, n, cam)
+    found = _probe_point(index, (float(img_x[0]), float(img_x[1])), x, n, cam)
+    shadow = False
+    if tracer.scene.light.cast_shadows:
+        hits = tracer.trace(np.array([img_x[0]]), np.array([img_x[1]]), shading=False)
+        shadow = bool(hits.shadowed[0]) if hits.shadowed is not None else False
+    return _lit(tracer, found, shadow)
 
 
 # --------------------------------------------------------------------------------------------
@@ -374,6 +396,7 @@ def grid_pixels(
     margin_px: float,
     pattern: Literal["square", "hex"],
     surface: int | None = None,
+    lit_only: bool = False,
 ) -> list[tuple[int, int]]:
     """Return the pixels of a lattice that lie on the visible surface, away from its edges.
 
@@ -381,7 +404,8 @@ def grid_pixels(
     apart, alternate rows shifted by half a spacing). A lattice point is kept when the pixel it
     falls in shows `surface` (any surface if None) and lies at least `margin_px` from every edge:
     the silhouette, a clip edge, another surface in front or behind, or a self-occluding edge
-    (a depth jump of more than `DEPTH_JUMP_FOOTPRINTS` pixel footprints). Distances are between
+    (a depth jump of more than `DEPTH_JUMP_FOOTPRINTS` pixel footprints), and with `lit_only`
+    the edge of a cast shadow, whose points are left out. Distances are between
     pixel centres, measured to the nearest pixel across the edge, less half a pixel. Points come
     in row-major order (top to bottom, left to right).
 
@@ -396,6 +420,8 @@ def grid_pixels(
         raise ProbeError(f"grid margin must be 0 or more, not {margin_px}")
     surf: NDArray[np.int64] = g.full("surface")  # type: ignore[assignment]
     mask = surf >= 0 if surface is None else surf == surface
+    if lit_only:  # a shadow's edge is an edge like the others
+        mask &= ~g.full("shadowed").astype(bool)
     # self-occluding edges: depth jumps between neighbours on the same surface
     z = np.where(mask, g.full("t"), 0.0) * camera.z_p
     ok = mask.copy()

@@ -518,7 +518,8 @@ def self_shadow(p: Vec3, lv: Vec3, point_light: bool, k: KernelConstants) -> NDA
     with np.errstate(divide="ignore", invalid="ignore"):
         u2 = -2 * _dot(g, lv) / la
         ahead = (u2 > 0) & (u2 < 1) if point_light else u2 > 0
-        return (la != 0) & ahead & inside_clip(p, lv, u2, k)
+        out: NDArray[np.bool_] = (la != 0) & ahead & inside_clip(p, lv, u2, k)
+        return out
 
 
 def shadow_hits(o: Vec3, lv: Vec3, point_light: bool, k: KernelConstants) -> NDArray[np.bool_]:
@@ -727,8 +728,9 @@ class GBuffer:
         return out
 
     def arrays(self) -> dict[str, NDArray[np.generic]]:
-        """Return the G-buffer as the named full-screen arrays of the .npz contract."""
-        names = (
+        """Return the G-buffer as the named full-screen arrays of the .npz contract (and
+        `shadowed`, bool, for a scene that casts shadows)."""
+        names: tuple[str, ...] = (
             "hit",
             "surface",
             "t",
@@ -739,8 +741,9 @@ class GBuffer:
             "slant_axis_deg",
             "tilt_axis_deg",
             "luminance",
-            "shadowed",
         )
+        if self.shadowed is not None:  # a scene that casts shadows: which hits are in them
+            names += ("shadowed",)
         out = {n: self.full(n) for n in names}
         out["render_ms"] = np.array(self.render_ms)
         return out

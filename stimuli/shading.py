@@ -26,7 +26,9 @@ def light_direction(light: Light) -> FloatArray:
     return normal_from_slant_tilt_axis(light.slant_deg, light.tilt_deg)
 
 
-def light_towards(light: Light, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+def light_towards(
+    light: Light, points: NDArray[np.floating]
+) -> tuple[NDArray[np.floating], NDArray[np.floating]]:
     """Return, at eye-frame points (..., 3), the vector l towards the light (..., 3) that a
     shadow ray follows, and the falloff of its direct light (...).
 
@@ -132,8 +134,8 @@ def shade(
     light: Light,
     material: Material,
     texture: Texture,
-    towards: FloatArray | None = None,
-    direct: FloatArray | None = None,
+    towards: NDArray[np.floating] | None = None,
+    direct: NDArray[np.floating] | None = None,
 ) -> FloatArray:
     """Return the relative luminance in [0, 1] at hits with unit normals and view vectors.
 

@@ -207,7 +207,9 @@ def build_experiment_text(
             centre = np.mean([s.quadric.center for s in surfaces], axis=0)
             shared = _motion(sm.motion, centre, ("scenes", si, "motion"), add)
             surfaces = [replace(s, motion=shared) for s in surfaces]
-        light = Light(sm.light.slant_deg, sm.light.tilt_deg, sm.light.ambient, sm.light.intensity)
+        lm = sm.light
+        light = Light(lm.slant_deg, lm.tilt_deg, lm.ambient, lm.intensity, lm.cast_shadows,
+                      lm.position_px, lm.falloff_reference_px)  # fmt: skip
         if sm.projection == "orthographic" and stereo is not None:
             add(("scenes", si, "projection"),
                 "an orthographic scene has no eyes to separate: stereo needs perspective "
@@ -234,7 +236,8 @@ def build_experiment_text(
                     f"pixel {list(pm.pixel)} is outside the {w} x {h} {where}",
                 )
                 continue
-            specs.append(ProbeSpec(pm.id, pm.scene, pixel=(pm.pixel[0], pm.pixel[1])))
+            specs.append(ProbeSpec(pm.id, pm.scene, pixel=(pm.pixel[0], pm.pixel[1]),
+                                   allow_shadow=pm.allow_shadow))  # fmt: skip
         elif isinstance(pm, GridProbeModel):
             grid_specs, grid_problems = _expand_grid(pm, scenes[pm.scene], view)
             for msg in grid_problems:
@@ -264,6 +267,7 @@ def build_experiment_text(
                     tilt_axis_deg=pm.normal.tilt_deg,
                     surface=pm.surface,
                     near_px=pm.near_px,
+                    allow_shadow=pm.allow_shadow,
                 )
             )
     if not problems:
@@ -278,9 +282,17 @@ def build_experiment_text(
         for spec in specs:
             tracer = tracers.setdefault(spec.scene, exp.tracer(spec.scene))
             try:
-                resolved.append(ResolvedProbe(spec, resolve_probe(tracer, spec)))
+                point = resolve_probe(tracer, spec)
             except ProbeError as exc:
                 add(("probes", index[spec.grid or spec.id]), f"probe {spec.id!r}: {exc}")
+                continue
+            if point.in_shadow and not spec.allow_shadow:
+                add(("probes", index[spec.grid or spec.id]),
+                    f"probe {spec.id!r}: its point is in cast shadow (lit by the ambient term "
+                    f"only; {point.light_angle_deg:.1f} deg from the light): move it, or give "
+                    "allow_shadow: true")  # fmt: skip
+                continue
+            resolved.append(ResolvedProbe(spec, point))
         if stereo is not None:
             for r in resolved:
                 scene, pt = exp.scenes[r.spec.scene], r.point
@@ -482,11 +494,13 @@ def _expand_grid(
     try:
         pixels = grid_pixels(
             g, camera, spacing_px=pm.grid.spacing_px, margin_px=pm.grid.margin_px,
-            pattern=pm.grid.pattern, surface=pm.surface,
+            pattern=pm.grid.pattern, surface=pm.surface, lit_only=not pm.allow_shadow,
         )  # fmt: skip
     except ProbeError as exc:
         return [], [f"probe {pm.id!r}: {exc}"]
-    specs = [ProbeSpec(f"{pm.id}_{k}", pm.scene, pixel=p, grid=pm.id) for k, p in enumerate(pixels)]
+    # the lattice already left out shadowed points unless the grid allows them
+    specs = [ProbeSpec(f"{pm.id}_{k}", pm.scene, pixel=p, grid=pm.id, allow_shadow=True)
+             for k, p in enumerate(pixels)]  # fmt: skip
     return specs, []
 
 

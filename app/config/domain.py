@@ -30,6 +30,7 @@ class ProbeSpec:
     surface: int = 0
     near_px: tuple[float, float] | None = None
     grid: str | None = None  # the id of the grid probe this point was expanded from
+    allow_shadow: bool = False  # a point in cast shadow is accepted
 
 
 @dataclass(frozen=True)

@@ -178,12 +178,38 @@ class DisplayModel(_Strict):
 
 
 class LightModel(_Strict):
-    """Direction towards the light by slant/tilt (axis convention), ambient and intensity."""
+    """A distant light (direction towards it by slant/tilt, axis convention) or a point light
+    (position_px), ambient and intensity, and whether it casts shadows."""
 
     slant_deg: Annotated[Finite, Field(ge=0.0, le=180.0)] = 30.0
     tilt_deg: Angle = 135.0
     ambient: Unit = 0.1
     intensity: Annotated[Finite, Field(ge=0.0, le=100.0)] = 0.9
+    cast_shadows: bool = Field(
+        default=False,
+        description="a point is lit only by the ambient term where the ray from it towards "
+        "the light meets a surface of the scene first",
+    )
+    position_px: tuple[Finite, Finite, Finite] | None = Field(
+        default=None, description="a point light at this eye-frame point (px), instead of a "
+        "distant light's slant and tilt",
+    )  # fmt: skip
+    falloff_reference_px: Annotated[Finite, Field(gt=0.0)] | None = Field(
+        default=None, description="a point light's inverse-square falloff: the distance (px) "
+        "at which it gives `intensity`",
+    )  # fmt: skip
+
+    @model_validator(mode="after")
+    def _point_or_distant(self) -> LightModel:
+        if self.position_px is not None:
+            given = sorted({"slant_deg", "tilt_deg"} & self.model_fields_set)
+            if given:
+                raise ValueError(
+                    f"a point light (position_px) has no direction: remove {', '.join(given)}"
+                )
+        elif self.falloff_reference_px is not None:
+            raise ValueError("falloff_reference_px is for a point light: give position_px too")
+        return self
 
 
 class MaterialModel(_Strict):
@@ -393,6 +419,11 @@ class PixelProbeModel(_Strict):
     pixel: tuple[
         Annotated[Count, Field(ge=0, le=MAX_SIDE_PX)], Annotated[Count, Field(ge=0, le=MAX_SIDE_PX)]
     ]
+    allow_shadow: bool = Field(
+        default=False,
+        description="accept a point in cast shadow (lit by the ambient term only); otherwise "
+        "such a point is refused",
+    )
 
 
 class NormalProbeModel(_Strict):
@@ -402,6 +433,11 @@ class NormalProbeModel(_Strict):
     surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] = 0
     near_px: tuple[Position, Position] | None = Field(
         default=None, description="required on cylinders and cones: pick the point nearest this"
+    )
+    allow_shadow: bool = Field(
+        default=False,
+        description="accept a point in cast shadow (lit by the ambient term only); otherwise "
+        "such a point is refused",
     )
 
 
@@ -423,6 +459,11 @@ class GridProbeModel(_Strict):
     grid: GridSpec
     surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] | None = Field(
         default=None, description="only points on this surface (default: any surface)"
+    )
+    allow_shadow: bool = Field(
+        default=False,
+        description="keep lattice points in cast shadow; otherwise they are left out, and the "
+        "margin is kept from the shadow's edge too",
     )
 
 

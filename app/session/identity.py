@@ -54,6 +54,11 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
             del scene["motion"]
         if scene.get("projection") == "perspective":  # as before the option existed
             del scene["projection"]
+        light = scene.get("light") or {}
+        for key, default in (("cast_shadows", False), ("position_px", None),
+                             ("falloff_reference_px", None)):  # fmt: skip
+            if key in light and light[key] == default:  # as before shadows and point lights
+                del light[key]
         for surface in scene.get("surfaces", []):
             if surface.get("motion", 0) is None:
                 del surface["motion"]

@@ -26,6 +26,7 @@ from quadprobe.probe_table import stereo_values
 from quadprobe.session.gauge import GaugeSetting, gauge_outline, normal_outline
 from quadprobe.session.recording import (
     MOTION_COLUMNS,
+    SHADOW_COLUMNS,
     STEREO_COLUMNS,
     FrameLog,
     TrialRecord,
@@ -402,6 +403,8 @@ class Session:
         extra: dict[str, float | int | None] = {}
         if self.layout.has(STEREO_COLUMNS):
             extra.update(stereo_values(self.exp, p.point))
+        if self.layout.has(SHADOW_COLUMNS):
+            extra.update(probe_in_shadow=p.in_shadow, probe_light_angle_deg=p.light_angle_deg)
         if self.layout.has(MOTION_COLUMNS):
             extra.update(frames_shown=frames_shown, worst_frame_ms=worst_frame_ms)
         return self.layout.record(

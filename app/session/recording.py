@@ -140,12 +140,44 @@ class StereoMotionTrialRecord(StereoTrialRecord, _MotionColumns):
     """One completed trial of a stereo session with moving scenes."""
 
 
+class _ShadowColumns(BaseModel):
+    """What a session whose scenes cast shadows adds to each trial: the probe point's light."""
+
+    probe_in_shadow: bool = Field(
+        description="the probe point is in cast shadow (at the reference pose): the ray from "
+        "it towards the light meets a surface of the scene first"
+    )
+    probe_light_angle_deg: float = Field(
+        ge=0.0, le=180.0,
+        description="angle between the probe's normal and the direction to the light (deg): "
+        "below 90 on the lit side, 90 on the terminator, above 90 turned away from the light",
+    )  # fmt: skip
+
+
+class ShadowTrialRecord(TrialRecord, _ShadowColumns):
+    """One completed trial of a session whose scenes cast shadows."""
+
+
+class StereoShadowTrialRecord(StereoTrialRecord, _ShadowColumns):
+    """One completed trial of a stereo session whose scenes cast shadows."""
+
+
+class MotionShadowTrialRecord(MotionTrialRecord, _ShadowColumns):
+    """One completed trial of a session with moving scenes that cast shadows."""
+
+
+class StereoMotionShadowTrialRecord(StereoMotionTrialRecord, _ShadowColumns):
+    """One completed trial of a stereo session with moving scenes that cast shadows."""
+
+
 #: The columns a stereo session adds (the same names as the probes table's).
 STEREO_COLUMNS: tuple[str, ...] = tuple(
     c for c in StereoTrialRecord.model_fields if c not in TrialRecord.model_fields
 )
 #: The columns a session with moving scenes adds.
 MOTION_COLUMNS: tuple[str, ...] = tuple(_MotionColumns.model_fields)
+#: The columns a session whose scenes cast shadows adds.
+SHADOW_COLUMNS: tuple[str, ...] = tuple(_ShadowColumns.model_fields)
 
 
 @dataclass(frozen=True)
@@ -161,7 +193,8 @@ class Layout:
         return (",".join(self.columns) + "\n").encode("ascii")
 
     def has(self, columns: tuple[str, ...]) -> bool:
-        """Whether this layout holds these columns (`STEREO_COLUMNS`, `MOTION_COLUMNS`)."""
+        """Whether this layout holds these columns (`STEREO_COLUMNS`, `MOTION_COLUMNS`,
+        `SHADOW_COLUMNS`)."""
         return set(columns) <= set(self.columns)
 
 
@@ -175,7 +208,19 @@ STEREO_MOTION = Layout(
     StereoMotionTrialRecord,
     (*COLUMNS[:-1], *STEREO_COLUMNS, *MOTION_COLUMNS, COLUMNS[-1]),
 )
-LAYOUTS = (MONOCULAR, STEREO, MOTION, STEREO_MOTION)
+
+
+def _with_shadows(layout: Layout, record: type[TrialRecord]) -> Layout:
+    name = "shadow" if layout is MONOCULAR else f"{layout.name}-shadow"
+    return Layout(name, record, (*layout.columns[:-1], *SHADOW_COLUMNS, layout.columns[-1]))
+
+
+SHADOW = _with_shadows(MONOCULAR, ShadowTrialRecord)
+STEREO_SHADOW = _with_shadows(STEREO, StereoShadowTrialRecord)
+MOTION_SHADOW = _with_shadows(MOTION, MotionShadowTrialRecord)
+STEREO_MOTION_SHADOW = _with_shadows(STEREO_MOTION, StereoMotionShadowTrialRecord)
+LAYOUTS = (MONOCULAR, STEREO, MOTION, STEREO_MOTION, SHADOW, STEREO_SHADOW, MOTION_SHADOW,
+           STEREO_MOTION_SHADOW)  # fmt: skip
 
 
 def layout_of(record: TrialRecord) -> Layout:
@@ -183,11 +228,16 @@ def layout_of(record: TrialRecord) -> Layout:
     return next(lay for lay in LAYOUTS if type(record) is lay.record)
 
 
-def layout_for(*, stereo: bool, motion: bool) -> Layout:
+def layout_for(*, stereo: bool, motion: bool, shadows: bool = False) -> Layout:
     """Return the layout of a session: stereo columns for a stereo display, motion columns when
-    any scene moves."""
-    return {(False, False): MONOCULAR, (True, False): STEREO, (False, True): MOTION,
+    any scene moves, shadow columns when any scene casts shadows (in that order, before
+    timestamp_utc)."""
+    base = {(False, False): MONOCULAR, (True, False): STEREO, (False, True): MOTION,
             (True, True): STEREO_MOTION}[(stereo, motion)]  # fmt: skip
+    if not shadows:
+        return base
+    return next(lay for lay in LAYOUTS if lay.name == ("shadow" if base is MONOCULAR
+                                                       else f"{base.name}-shadow"))  # fmt: skip
 
 
 def utc_timestamp() -> str:

@@ -64,7 +64,8 @@ def session_layout(exp: Experiment) -> Layout:
     """Return the columns of this experiment's session files: stereo columns on a stereo
     display, motion columns when a scene moves (`quadprobe.session.recording.layout_for`)."""
     moving = any(scene.animated for scene in exp.scenes.values())
-    return layout_for(stereo=exp.display.stereo is not None, motion=moving)
+    shadows = any(scene.light.cast_shadows for scene in exp.scenes.values())
+    return layout_for(stereo=exp.display.stereo is not None, motion=moving, shadows=shadows)
 
 
 def _truth_differs(
@@ -83,6 +84,14 @@ def _truth_differs(
     }
     if exp is not None and exp.display.stereo is not None:
         pairs.update({c: (getattr(record, c), v) for c, v in stereo_values(exp, p.point).items()})
+    shadow = getattr(record, "probe_in_shadow", None)
+    if shadow is not None:
+        if shadow != p.in_shadow:
+            return f"probe_in_shadow {shadow!r} on disk, {p.in_shadow!r} now"
+        pairs["probe_light_angle_deg"] = (
+            record.probe_light_angle_deg,
+            p.light_angle_deg,
+        )
     for name, (have, now) in pairs.items():
         if not math.isclose(have, now, rel_tol=TRUTH_RTOL, abs_tol=TRUTH_RTOL):
             return f"{name} {have!r} on disk, {now!r} now"
