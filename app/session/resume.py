@@ -88,10 +88,8 @@ def _truth_differs(
     if shadow is not None:
         if shadow != p.in_shadow:
             return f"probe_in_shadow {shadow!r} on disk, {p.in_shadow!r} now"
-        pairs["probe_light_angle_deg"] = (
-            record.probe_light_angle_deg,
-            p.light_angle_deg,
-        )
+        angle = float(record.model_dump()["probe_light_angle_deg"])
+        pairs["probe_light_angle_deg"] = (angle, p.light_angle_deg)
     for name, (have, now) in pairs.items():
         if not math.isclose(have, now, rel_tol=TRUTH_RTOL, abs_tol=TRUTH_RTOL):
             return f"{name} {have!r} on disk, {now!r} now"
