@@ -110,7 +110,10 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 extra = ""
                 if isinstance(axes, list):
                     extra = f", semi-axes {', '.join(f'{v:.4g}' for v in axes)} px"
-                kinds.append(f"general (classified as {q.kind}{extra})")
+                what = "general"
+                if "contour_match" in q.params:
+                    what = f"contour match of {q.params['contour_match']}"
+                kinds.append(f"{what} (classified as {q.kind}{extra})")
             else:
                 kinds.append(q.kind)
         seen = ", orthographic" if scene.projection == "orthographic" else ""

@@ -33,6 +33,7 @@ from quadprobe.config.models import (
     AnaglyphModel,
     ExperimentModel,
     GammaCalibration,
+    ContourMatchModel,
     GeneralModel,
     GridProbeModel,
     LutCalibration,
@@ -47,6 +48,7 @@ from quadprobe.session.identity import trial_fingerprint
 from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera, CameraError
 from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
+from quadprobe.stimuli.contours import Relief, contour_matched
 from quadprobe.stimuli.geometry import GeometryError, Quadric, make_general, make_surface
 from quadprobe.stimuli.motion import Motion, unit_axis
 from quadprobe.stimuli.orientation import normal_from_slant_tilt_axis
@@ -111,6 +113,49 @@ def _quadric(model: Any) -> Quadric:
         translate=model.translate_px,
         clip=clip or None,
     )
+
+
+def _resolve_contour_match(
+    model: ExperimentModel, scenes: dict[str, Scene], si: int, qi: int, cm: ContourMatchModel,
+    view: Camera | None, add: Any,
+) -> None:  # fmt: skip
+    """Replace the placeholder of a contour-matched surface by the relative it names."""
+    where = ("scenes", si, "surfaces", qi, "of")
+    sm = model.scenes[si]
+    if isinstance(cm.of, int):
+        target_scene, index = sm.id, cm.of
+    else:
+        name, _, number = cm.of.rpartition(".")
+        target_scene, index = name, int(number)
+    target_model = next((s for s in model.scenes if s.id == target_scene), None)
+    if target_model is None or target_scene not in scenes or sm.id not in scenes:
+        known = ", ".join(repr(s.id) for s in model.scenes)
+        add(where, f"no scene {target_scene!r} (scenes: {known})")
+        return
+    if index >= len(target_model.surfaces):
+        add(where, f"scene {target_scene!r} has {len(target_model.surfaces)} surface(s); "
+                   f"index {index} is out of range")  # fmt: skip
+        return
+    if isinstance(target_model.surfaces[index], ContourMatchModel):
+        add(where, f"{target_scene}.{index} is itself a contour match: name the surface it "
+                   "matches")  # fmt: skip
+        return
+    if view is None or index >= len(scenes[target_scene].surfaces):
+        return  # the display, or the surface itself, is already reported as wrong
+    target = scenes[target_scene].surfaces[index].quadric
+    camera = view.with_projection(sm.projection)
+    try:
+        q = contour_matched(target, camera, Relief(cm.depth_scale, cm.shear_deg))
+    except GeometryError as exc:
+        add(where, f"contour_match of {target_scene}.{index}: {exc}")
+        return
+    label = (f"{target_scene}.{index}, depth scale {cm.depth_scale:g}, shear "
+             f"[{cm.shear_deg[0]:g}, {cm.shear_deg[1]:g}] deg")  # fmt: skip
+    q = replace(q, params={**q.params, "contour_match": label})
+    scene = scenes[sm.id]
+    surfaces = list(scene.surfaces)
+    surfaces[qi] = replace(surfaces[qi], quadric=q)
+    scenes[sm.id] = replace(scene, surfaces=tuple(surfaces))
 
 
 def _motion(
@@ -182,12 +227,20 @@ def build_experiment_text(
     view = camera if stereo is None or camera is None else stereo.screen(camera)
 
     scenes: dict[str, Scene] = {}
+    matches: list[tuple[int, int, ContourMatchModel]] = []  # resolved once every scene is built
     for si, sm in enumerate(model.scenes):
         if sm.id in scenes:
             add(("scenes", si, "id"), f"duplicate scene id {sm.id!r}")
             continue
         surfaces = []
         for qi, surf in enumerate(sm.surfaces):
+            if isinstance(surf, ContourMatchModel):
+                matches.append((si, qi, surf))
+                q = make_surface("sphere", semi_axes=[1.0], translate=[0.0, 0.0, 1.0])
+                mat = Material(surf.material.albedo, surf.material.specular,
+                               surf.material.shininess)  # fmt: skip
+                surfaces.append(SceneSurface(q, mat, _texture(surf.texture)))  # replaced below
+                continue
             try:
                 q = _quadric(surf)
             except GeometryError as exc:
@@ -216,6 +269,9 @@ def build_experiment_text(
                 "(give this scene projection: perspective, or a monocular display)")  # fmt: skip
         scenes[sm.id] = Scene(sm.id, tuple(surfaces), light, sm.antialias,
                               d.background_luminance, sm.projection)  # fmt: skip
+
+    for si, qi, cm in matches:
+        _resolve_contour_match(model, scenes, si, qi, cm, view, add)
 
     specs: list[ProbeSpec] = []
     seen: set[str] = set()

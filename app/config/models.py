@@ -363,13 +363,40 @@ class GeneralModel(_Strict):
     )
 
 
+class ContourMatchModel(_Strict):
+    """A relative of another surface with exactly its outline from the eye (its occluding
+    contour): that surface's relief scaled and sheared about its centre along the lines of
+    sight (quadprobe.stimuli.contours), resolved into a general quadric."""
+
+    type: Literal["contour_match"]
+    of: (
+        Annotated[Count, Field(le=MAX_SURFACES)]
+        | Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_-]*\.[0-9]+$")]
+    ) = Field(
+        description="the surface to match: its index in this scene, or <scene id>.<index>; "
+        "an unclipped sphere or ellipsoid given by its type",
+    )
+    depth_scale: Annotated[Finite, Field(gt=0.0, le=100.0)] = Field(
+        default=1.0, description="the relief along the line of sight through the centre, times"
+    )
+    shear_deg: tuple[
+        Annotated[Finite, Field(gt=-90.0, lt=90.0)], Annotated[Finite, Field(gt=-90.0, lt=90.0)]
+    ] = Field(
+        default=(0.0, 0.0),
+        description="depth added at tan(angle) px per px to the right and upwards, at the centre",
+    )
+    material: MaterialModel = MaterialModel()
+    texture: TextureModel = TextureModel()
+
+
 Surface = Annotated[
     SphereModel
     | ThreeAxisModel
     | CylinderModel
     | ParaboloidModel
     | ParabolicCylinderModel
-    | GeneralModel,
+    | GeneralModel
+    | ContourMatchModel,
     Field(discriminator="type"),
 ]
 
@@ -398,8 +425,10 @@ class SceneModel(_Strict):
                     f"scene {self.id}: surfaces {own} have their own motion and the scene has "
                     "one too; give it either to the scene or to its surfaces"
                 )
-            if any(s.type == "general" for s in self.surfaces):
-                raise ValueError(f"scene {self.id}: a general quadric cannot move")
+            if any(s.type in ("general", "contour_match") for s in self.surfaces):
+                raise ValueError(
+                    f"scene {self.id}: a general quadric (or a contour match) cannot move"
+                )
         return self
 
 

@@ -1,0 +1,151 @@
+"""Contour-matched surfaces: relatives of an ellipsoid with exactly its outline in the image.
+
+Tolerances. The maps are checked on points of the original surface in float64: a mapped point
+must satisfy the relative's equation to 1e-10 relative to the size of its terms (rounding of
+4 x 4 products of coefficients spanning 1e-5 to 1e7), and keep its line of sight to 1e-12.
+The hit masks are compared at pixel centres farther than EDGE_PX from the analytic outline:
+the float64 kernel places a silhouette to about 1e-9 px, so 1e-3 px leaves a wide margin and
+still compares all but a handful of pixels a frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from quadprobe.benchmarks.cases import LAB
+from quadprobe.stimuli.contours import (
+    Relief,
+    conic_distance_px,
+    contour_matched,
+    map_points,
+    outline_conic,
+)
+from quadprobe.stimuli.geometry import GeometryError, make_surface
+from quadprobe.stimuli.reference import render_gbuffer
+from quadprobe.stimuli.scene import Scene, SceneSurface
+
+EDGE_PX = 1e-3
+ORTHO = LAB.with_projection("orthographic")
+
+
+def egg():
+    return make_surface("ellipsoid", semi_axes=[220.0, 160.0, 120.0],
+                        rotate_deg=[("z", 25.0), ("x", 35.0)], translate=[60.0, -30.0, 2500.0])  # fmt: skip
+
+
+def surface_points(q, n: int = 400) -> np.ndarray:
+    """Points on an ellipsoid, from its local frame (exact up to rounding)."""
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    semi = 1.0 / np.sqrt(np.diag(q.A) / -q.k)
+    return q.to_eye(u * semi)
+
+
+def relative_residual(q, pts: np.ndarray) -> np.ndarray:
+    """|f(x)| over the size of f's terms at x, for a quadric's homogeneous form."""
+    Q = q.homogeneous
+    X = np.concatenate([pts, np.ones((len(pts), 1))], axis=1)
+    terms = np.abs(np.einsum("ni,ij,nj->n", np.abs(X), np.abs(Q), np.abs(X)))
+    return np.abs(np.einsum("ni,ij,nj->n", X, Q, X)) / terms
+
+
+RELIEFS = [Relief(0.5), Relief(2.0), Relief(1.0, (20.0, -10.0)), Relief(1.5, (-15.0, 25.0))]
+
+
+@pytest.mark.parametrize("relief", RELIEFS, ids=str)
+def test_orthographic_family_is_the_affine_relief_map(relief: Relief) -> None:
+    q = egg()
+    H = relief.matrix(q.center, ORTHO)
+    s = relief.depth_scale
+    a, b = (math.tan(math.radians(t)) for t in relief.shear_deg)
+    x0, y0, z0 = q.center
+    pts = surface_points(q)
+    mapped = map_points(H, pts)
+    # exactly z' = s z + a x + b y + c, x and y unchanged, the centre fixed
+    np.testing.assert_allclose(mapped[:, :2], pts[:, :2], rtol=0, atol=1e-12)
+    c = (1 - s) * z0 - a * x0 - b * y0
+    np.testing.assert_allclose(mapped[:, 2], s * pts[:, 2] + a * pts[:, 0] + b * pts[:, 1] + c,
+                               rtol=1e-14)  # fmt: skip
+    rel = contour_matched(q, ORTHO, relief)
+    assert rel.kind == "ellipsoid"
+    assert np.max(relative_residual(rel, mapped)) < 1e-10
+    np.testing.assert_allclose(rel.center, q.center, atol=1e-6)
+
+
+@pytest.mark.parametrize("relief", RELIEFS, ids=str)
+def test_perspective_family_moves_points_along_their_lines_of_sight(relief: Relief) -> None:
+    q = egg()
+    H = relief.matrix(q.center, LAB)
+    pts = surface_points(q)
+    mapped = map_points(H, pts)
+    # each point stays on its line of sight: x' = x / (v . x + w)
+    ratio = mapped / pts
+    np.testing.assert_allclose(ratio, ratio[:, :1].repeat(3, axis=1), rtol=1e-12)
+    assert np.all(ratio[:, 0] > 0)
+    rel = contour_matched(q, LAB, relief)
+    assert np.max(relative_residual(rel, mapped)) < 1e-10
+    # the centre stays, and to first order the map is the relief the parameters name
+    np.testing.assert_allclose(map_points(H, q.center[None, :])[0], q.center, rtol=1e-14)
+    x0 = q.center
+    h = 1e-3
+    along = x0 / x0[2] * h  # a step of h in depth along the centre's line of sight
+    dz = map_points(H, (x0 + along)[None, :])[0] - map_points(H, (x0 - along)[None, :])[0]
+    assert dz[2] / (2 * h) == pytest.approx(relief.depth_scale, rel=1e-6)
+    # along the line of sight through an image point beside the centre, depth grows by tan(theta)
+    # per px of lateral offset at the centre's depth
+    for axis, theta in ((0, relief.shear_deg[0]), (1, relief.shear_deg[1])):
+        step = np.zeros(3)
+        step[axis] = 1.0
+        side = map_points(H, (x0 + step)[None, :])[0]
+        lateral = side[axis] - x0[axis] * side[2] / x0[2]  # offset from the centre's line
+        slope = (side[2] - x0[2]) / lateral
+        assert slope == pytest.approx(math.tan(math.radians(theta)), abs=2e-3)
+
+
+@pytest.mark.parametrize("camera", [LAB, ORTHO], ids=["perspective", "orthographic"])
+@pytest.mark.parametrize("relief", RELIEFS, ids=str)
+def test_hit_masks_of_matched_surfaces_agree_away_from_the_outline(camera, relief) -> None:
+    q = egg()
+    rel = contour_matched(q, camera, relief)
+    proj = camera.projection
+    g0 = render_gbuffer(Scene("a", (SceneSurface(q),), projection=proj), LAB)
+    g1 = render_gbuffer(Scene("b", (SceneSurface(rel),), projection=proj), LAB)
+    C = outline_conic(q, camera)
+    jj, ii = np.mgrid[0 : LAB.height, 0 : LAB.width]
+    px, py = ii + 0.5, jj + 0.5
+    far = conic_distance_px(C, px, py) > EDGE_PX
+    h = np.stack([px, py, np.ones_like(px)], axis=-1)
+    inside = np.einsum("...i,ij,...j->...", h, C, h) < 0
+    m0, m1 = g0.full("hit"), g1.full("hit")
+    assert inside.sum() > 50000 and (~far).sum() < 100
+    np.testing.assert_array_equal(m0[far], inside[far])  # the conic is the rendered outline
+    np.testing.assert_array_equal(m1[far], m0[far])  # and the relative's too
+    # the relative differs in depth: it is not the same surface
+    both = m0 & m1
+    assert np.max(np.abs(g1.full("t")[both] - g0.full("t")[both])) * LAB.z_p > 5.0
+
+
+def test_parameters_that_leave_the_family_are_refused() -> None:
+    q = egg()
+    with pytest.raises(GeometryError, match="positive"):
+        contour_matched(q, LAB, Relief(0.0))
+    with pytest.raises(GeometryError, match="other nappe"):
+        contour_matched(q, LAB, Relief(30.0))  # the far side is carried through infinity
+    with pytest.raises(GeometryError, match="other nappe"):
+        contour_matched(q, LAB, Relief(1.0, (89.9, 0.0)))
+    clipped = make_surface("ellipsoid", semi_axes=[100.0, 100.0, 100.0], translate=[0, 0, 2000],
+                           clip={"w": (-100.0, 0.0)})  # fmt: skip
+    with pytest.raises(GeometryError, match="unclipped sphere or ellipsoid"):
+        contour_matched(clipped, LAB, Relief(0.5))
+    saddle = make_surface("hyperbolic_paraboloid", semi_axes=[100.0, 100.0], depth_scale=50.0,
+                          translate=[0, 0, 2000])  # fmt: skip
+    with pytest.raises(GeometryError, match="hyperbolic paraboloid"):
+        contour_matched(saddle, LAB, Relief(0.5))
+    around = replace(egg(), center=np.array([0.0, 0.0, 50.0]))  # the eye inside
+    with pytest.raises(GeometryError, match="eye is inside"):
+        contour_matched(around, LAB, Relief(0.5))
