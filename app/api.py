@@ -21,9 +21,10 @@ from typing import Literal, overload
 import numpy as np
 from numpy.typing import NDArray
 
-from quadprobe.config import Experiment, ResolvedProbe, build_experiment, resolve_probe
+from quadprobe.config import Experiment, ResolvedProbe, build_experiment, resolve_probes
 from quadprobe.examples import example_path
-from quadprobe.stimuli.reference import GBuffer, Precision, SceneTracer, render_gbuffer
+from quadprobe.stimuli.probes import ProbeError
+from quadprobe.stimuli.reference import GBuffer, Precision, render_gbuffer
 from quadprobe.stimuli.scene import with_dot_seeds
 from quadprobe.stimuli.stereo import Eye, eye_view
 
@@ -50,11 +51,11 @@ def find_probes(exp: Experiment) -> list[ResolvedProbe]:
     frame `point` and visible-side `normal`, `slant_deg`/`tilt_deg` in the view convention and
     `slant_axis_deg`/`tilt_axis_deg` in the axis convention), all from the float64 reference.
     """
-    tracers: dict[str, SceneTracer] = {}
     out = []
-    for spec in exp.probes:
-        tracer = tracers.setdefault(spec.scene, exp.tracer(spec.scene))
-        out.append(ResolvedProbe(spec, resolve_probe(tracer, spec)))
+    for spec, point in resolve_probes(exp):
+        if isinstance(point, ProbeError):
+            raise point
+        out.append(ResolvedProbe(spec, point))
     return out
 
 

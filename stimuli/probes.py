@@ -99,6 +99,29 @@ def resolve_pixel(tracer: SceneTracer, i: int, j: int) -> ProbePoint:
     return _lit(tracer, p, shadow)
 
 
+def resolve_image_point(tracer: SceneTracer, image_xy: tuple[float, float]) -> ProbePoint:
+    """Return the nearest hit of the ray through an image point (sub-pixel): the point of this
+    scene on the line of sight of another scene's probe.
+
+    Raises
+    ------
+    ProbeError
+        If the point is off screen, or its ray meets no surface of this scene.
+    """
+    cam = tracer.camera
+    x, y = float(image_xy[0]), float(image_xy[1])
+    if not (0 <= x < cam.width and 0 <= y < cam.height):
+        raise ProbeError(f"image point ({x:.2f}, {y:.2f}) is off the screen")
+    hits = tracer.trace(np.array([x]), np.array([y]), shading=False)
+    if hits.surface[0] < 0:
+        raise ProbeError(f"the line of sight through ({x:.2f}, {y:.2f}) meets no surface here")
+    n = np.array([hits.normal[c][0] for c in range(3)])
+    if not np.all(np.isfinite(n)):
+        raise ProbeError(f"the line of sight through ({x:.2f}, {y:.2f}) meets a cone's apex")
+    shadow = bool(hits.shadowed[0]) if hits.shadowed is not None else False
+    return _lit(tracer, _probe_point(int(hits.surface[0]), (x, y), hits.point(0), n, cam), shadow)
+
+
 def _lit(tracer: SceneTracer, p: ProbePoint, in_shadow: bool) -> ProbePoint:
     """Return the probe with its light: in cast shadow or not, and its normal's angle from the
     direction to the light (atan2 of the cross and dot products, accurate at any angle)."""

@@ -12,6 +12,7 @@ from quadprobe.config.build import (
     parse_experiment,
     read_experiment_text,
     resolve_probe,
+    resolve_probes,
 )
 from quadprobe.config.domain import (
     DesignSpec,
@@ -66,4 +67,5 @@ __all__ = [
     "parse_experiment",
     "read_experiment_text",
     "resolve_probe",
+    "resolve_probes",
 ]

@@ -36,6 +36,7 @@ from quadprobe.config.models import (
     GammaCalibration,
     GeneralModel,
     GridProbeModel,
+    LikeProbeModel,
     LutCalibration,
     MotionModel,
     PixelProbeModel,
@@ -56,6 +57,7 @@ from quadprobe.stimuli.probes import (
     ProbeError,
     ProbePoint,
     grid_pixels,
+    resolve_image_point,
     resolve_normal,
     resolve_pixel,
 )
@@ -294,6 +296,18 @@ def build_experiment_text(
                 continue
             specs.append(ProbeSpec(pm.id, pm.scene, pixel=(pm.pixel[0], pm.pixel[1]),
                                    allow_shadow=pm.allow_shadow))  # fmt: skip
+        elif isinstance(pm, LikeProbeModel):
+            other = next((p for p in model.probes if p.id == pm.like), None)
+            if other is None or isinstance(other, (GridProbeModel, LikeProbeModel)):
+                why = ("no such probe" if other is None
+                       else "a grid or like probe: name a pixel or normal probe")  # fmt: skip
+                add(("probes", pi, "like"), f"probe {pm.like!r}: {why}")
+                continue
+            if other.scene == pm.scene:
+                add(("probes", pi, "like"), f"probe {pm.like!r} is in the same scene, "
+                                            f"{pm.scene!r}: it is its own point")  # fmt: skip
+                continue
+            specs.append(ProbeSpec(pm.id, pm.scene, like=pm.like, allow_shadow=pm.allow_shadow))
         elif isinstance(pm, GridProbeModel):
             grid_specs, grid_problems = _expand_grid(pm, scenes[pm.scene], view)
             for msg in grid_problems:
@@ -334,13 +348,9 @@ def build_experiment_text(
     resolved: list[ResolvedProbe] = []
     if resolve:
         index = {p.id: i for i, p in enumerate(model.probes)}
-        tracers: dict[str, SceneTracer] = {}
-        for spec in specs:
-            tracer = tracers.setdefault(spec.scene, exp.tracer(spec.scene))
-            try:
-                point = resolve_probe(tracer, spec)
-            except ProbeError as exc:
-                add(("probes", index[spec.grid or spec.id]), f"probe {spec.id!r}: {exc}")
+        for spec, point in resolve_probes(exp):
+            if isinstance(point, ProbeError):
+                add(("probes", index[spec.grid or spec.id]), f"probe {spec.id!r}: {point}")
                 continue
             if point.in_shadow and not spec.allow_shadow:
                 add(("probes", index[spec.grid or spec.id]),
@@ -558,6 +568,28 @@ def _expand_grid(
     specs = [ProbeSpec(f"{pm.id}_{k}", pm.scene, pixel=p, grid=pm.id, allow_shadow=True)
              for k, p in enumerate(pixels)]  # fmt: skip
     return specs, []
+
+
+def resolve_probes(exp: Experiment) -> list[tuple[ProbeSpec, ProbePoint | ProbeError]]:
+    """Return each probe of an experiment (in order) with its point, or why it has none; a
+    `like` probe takes the image position of the probe it names."""
+    tracers: dict[str, SceneTracer] = {}
+    found: dict[str, ProbePoint | ProbeError] = {}
+    for spec in sorted(exp.probes, key=lambda s: s.like is not None):  # `like` ones last
+        tracer = tracers.setdefault(spec.scene, exp.tracer(spec.scene))
+        try:
+            if spec.like is not None:
+                other = found.get(spec.like)
+                if not isinstance(other, ProbePoint):
+                    raise ProbeError(
+                        f"probe {spec.like!r}, whose line of sight it takes, has no point"
+                    )
+                found[spec.id] = resolve_image_point(tracer, other.image_xy)
+            else:
+                found[spec.id] = resolve_probe(tracer, spec)
+        except ProbeError as exc:
+            found[spec.id] = exc
+    return [(spec, found[spec.id]) for spec in exp.probes]
 
 
 def resolve_probe(tracer: SceneTracer, spec: ProbeSpec) -> ProbePoint:

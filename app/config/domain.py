@@ -31,6 +31,7 @@ class ProbeSpec:
     near_px: tuple[float, float] | None = None
     grid: str | None = None  # the id of the grid probe this point was expanded from
     allow_shadow: bool = False  # a point in cast shadow is accepted
+    like: str | None = None  # on the line of sight of this other probe's point
 
 
 @dataclass(frozen=True)

@@ -496,26 +496,44 @@ class GridProbeModel(_Strict):
     )
 
 
+class LikeProbeModel(_Strict):
+    """The point of this scene on the line of sight of another probe's point: two stimuli
+    probed at the same image position (a contour-matched relative, another shading)."""
+
+    id: Id
+    scene: Id
+    like: Id = Field(description="the id of a pixel or normal probe of another scene")
+    allow_shadow: bool = Field(
+        default=False,
+        description="accept a point in cast shadow (lit by the ambient term only); otherwise "
+        "such a point is refused",
+    )
+
+
 def _probe_kind(value: Any) -> str | None:
     if isinstance(value, dict):
-        for kind in ("pixel", "normal", "grid"):
+        for kind in ("pixel", "normal", "grid", "like"):
             if kind in value:
                 return kind
         return None
     if isinstance(value, GridProbeModel):
         return "grid"
+    if isinstance(value, LikeProbeModel):
+        return "like"
     return "pixel" if isinstance(value, PixelProbeModel) else "normal"
 
 
 Probe = Annotated[
     Annotated[PixelProbeModel, Tag("pixel")]
     | Annotated[NormalProbeModel, Tag("normal")]
-    | Annotated[GridProbeModel, Tag("grid")],
+    | Annotated[GridProbeModel, Tag("grid")]
+    | Annotated[LikeProbeModel, Tag("like")],
     Discriminator(
         _probe_kind,
         custom_error_type="probe_kind",
         custom_error_message=(
-            "a probe needs pixel: [i, j], normal: {slant_deg, tilt_deg}, or grid: {spacing_px}"
+            "a probe needs pixel: [i, j], normal: {slant_deg, tilt_deg}, grid: {spacing_px}, "
+            "or like: <probe id>"
         ),
     ),
 ]
