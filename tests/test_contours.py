@@ -149,3 +149,61 @@ def test_parameters_that_leave_the_family_are_refused() -> None:
     around = replace(egg(), center=np.array([0.0, 0.0, 50.0]))  # the eye inside
     with pytest.raises(GeometryError, match="eye is inside"):
         contour_matched(around, LAB, Relief(0.5))
+
+
+def test_contours_yaml_grids_fall_on_the_same_pixels_and_are_simulated_and_analysed(tmp_path) -> None:
+    """The bundled study: four reliefs with one outline, lit by a point light that casts
+    shadows; the same lattice in each scene; a simulated session writes the shadow layout,
+    and the analysis reconstructs every scene."""
+    import csv
+    from pathlib import Path
+
+    from quadprobe.config import build_experiment
+    from quadprobe.session.recording import SHADOW, read_on_disk
+    from tests.cli_run import run
+    from tests.session_schema import assert_valid_session
+
+    path = Path(__file__).resolve().parent.parent / "experiments" / "contours.yaml"
+    exp, resolved = build_experiment(path)
+    by_scene: dict[str, list] = {}
+    for r in resolved:
+        by_scene.setdefault(r.spec.scene, []).append(r.spec.pixel)
+    assert set(by_scene) == {"egg", "flatter", "deeper", "sheared"}
+    pixels = list(by_scene.values())
+    assert all(p == pixels[0] for p in pixels) and len(pixels[0]) >= 20
+    assert all(r.point.surface == 0 for r in resolved)
+    # the relatives are contour matches, each an ellipsoid with the egg's outline
+    for sid in ("flatter", "deeper", "sheared"):
+        q = exp.scenes[sid].surfaces[0].quadric
+        assert q.kind == "ellipsoid" and "contour_match" in q.params
+    code, _, err = run("simulate", str(path), "--participant", "SIM01", "--out-dir",
+                       str(tmp_path), "--no-draw", "--noise-deg", "3")  # fmt: skip
+    assert code == 0, err
+    csv_path = tmp_path / "sub-SIM01_ses-1_task-contours.csv"
+    assert_valid_session(csv_path, "shadow")
+    on_disk = read_on_disk(csv_path)
+    assert on_disk.layout is SHADOW
+    truth = {r.spec.id: r.point for r in resolved}
+    for _, row in on_disk.records:
+        assert row.probe_in_shadow == truth[row.probe_id].in_shadow
+        assert row.probe_light_angle_deg == pytest.approx(truth[row.probe_id].light_angle_deg)
+    # a shadow column edited on disk: a resume refuses the row by name, and changes nothing
+    text = csv_path.read_text().splitlines(keepends=True)
+    for column, value in (("probe_light_angle_deg", "1.5"), ("probe_in_shadow", "true")):
+        cells = text[3].split(",")
+        i = SHADOW.columns.index(column)
+        cells[i] = value if cells[i] != value else "false"
+        csv_path.write_text("".join(text[:3]) + ",".join(cells) + "".join(text[4:]))
+        edited = csv_path.read_bytes()
+        code, _, err = run("simulate", str(path), "--participant", "SIM01", "--out-dir",
+                           str(tmp_path), "--no-draw", "--resume")  # fmt: skip
+        assert code == 2 and ":4: probe" in err and column in err, err
+        assert csv_path.read_bytes() == edited
+    csv_path.write_text("".join(text))
+    code, _, err = run("analyze", str(csv_path), "--out", str(tmp_path / "analysis"))
+    assert code == 0, err
+    with (tmp_path / "analysis" / "reconstruction.csv").open() as f:
+        recs = {r["scene_id"]: r for r in csv.DictReader(f)}
+    assert set(recs) == {"egg", "flatter", "deeper", "sheared"}
+    for r in recs.values():
+        assert float(r["affine_r2"]) > 0.9
