@@ -572,7 +572,8 @@ def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 
 #: The studies of `quadprobe bench`, in the order `--study all` runs them.
-STUDIES = ("accuracy", "reference", "session", "validation", "startup", "stereo", "motion")
+STUDIES = ("accuracy", "reference", "session", "validation", "startup", "stereo", "motion",
+           "shadows")  # fmt: skip
 
 
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -631,6 +632,10 @@ def _run_study(
         from quadprobe.benchmarks import motion
 
         return motion.run(out_dir, frames=100 if args.quick else 1000)
+    if study == "shadows":
+        from quadprobe.benchmarks import shadows
+
+        return shadows.run(out_dir, repeat=8 if args.quick else 40)
     from quadprobe.benchmarks import validation
 
     return validation.run(out_dir, quick=args.quick)
@@ -837,7 +842,8 @@ def build_parser() -> argparse.ArgumentParser:
         "renderer's cost; session: frame, preparation and memory costs; validation: "
         "validation at the input limits; startup: command start-up against importing NumPy "
         "and POV-Ray; stereo: each stereo mode's frame against the monocular one; motion: "
-        "moving frames against the refresh budgets; all: each in turn",
+        "moving frames against the refresh budgets; shadows: frames with and without cast "
+        "shadows; all: each in turn",
     )
     p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
     p.add_argument("--repeat", type=_bounded(1, 10_000), default=20, metavar="N",

@@ -173,7 +173,7 @@ def test_bench_cli_rejects_bad_arguments(tmp_path: Path) -> None:
 @pytest.mark.gl
 def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     """reference, session and validation (quick variants) as `quadprobe bench --study`."""
-    for study in ("reference", "session", "validation", "startup", "stereo", "motion"):
+    for study in ("reference", "session", "validation", "startup", "stereo", "motion", "shadows"):
         code, out, err = run("bench", "--study", study, "--quick", "--out", str(tmp_path))
         assert code == 0, err
         assert (tmp_path / f"{study}.md").read_text() == out.rstrip("\n") + "\n"
@@ -196,6 +196,14 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     for row in ("| egg | 1280 x 720 |", "| screen-filling | 1920 x 1080 |"):
         assert row in motion
     assert "The egg at 1920 x 1080:" in motion and "of 100 frames over the 60 Hz budget" in motion
+    shadows = (tmp_path / "shadows.md").read_text()
+    for row in (
+        "| egg | point light |",
+        "| flatter | distant light |",
+        "| sheared | point light |",
+    ):
+        assert row in shadows
+    assert "Shadows multiply a frame's draw by" in shadows
     if shutil.which("povray"):  # the comparison with POV-Ray, and its outline check
         assert "One-image render against POV-Ray:" in startup
         assert "differs from quadprobe's hit mask at 0 of" in startup

@@ -151,7 +151,9 @@ def test_parameters_that_leave_the_family_are_refused() -> None:
         contour_matched(around, LAB, Relief(0.5))
 
 
-def test_contours_yaml_grids_fall_on_the_same_pixels_and_are_simulated_and_analysed(tmp_path) -> None:
+def test_contours_yaml_grids_fall_on_the_same_pixels_and_are_simulated_and_analysed(
+    tmp_path,
+) -> None:
     """The bundled study: four reliefs with one outline, lit by a point light that casts
     shadows; the same lattice in each scene; a simulated session writes the shadow layout,
     and the analysis reconstructs every scene."""
