@@ -71,7 +71,7 @@ def run(out: Path, *, repeat: int = 40) -> str:
     header = ["scene", "light", "precision", "shadowed px", "without ms", "with ms",
               "cost ms", "ratio"]  # fmt: skip
     text = "\n".join(
-        [  # fmt: skip
+        [
             "# Cast shadows: frame cost",
             "",
             f"`experiments/contours.yaml`'s scenes at {exp.camera.width} x {exp.camera.height}, "
