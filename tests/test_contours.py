@@ -209,3 +209,31 @@ def test_contours_yaml_grids_fall_on_the_same_pixels_and_are_simulated_and_analy
     assert set(recs) == {"egg", "flatter", "deeper", "sheared"}
     for r in recs.values():
         assert float(r["affine_r2"]) > 0.9
+
+
+@pytest.mark.gl
+def test_the_glsl_kernel_draws_the_relatives_as_the_reference_does() -> None:
+    """A relative is a general quadric with off-diagonal terms of rounding size (FULL_A): the
+    GLSL kernel at auto precision keeps 0.01 degrees and the reference's hit mask."""
+    from quadprobe.stimuli.comparison import normal_errors_deg
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+
+    context = headless_context()
+    try:
+        gl = GLRenderer(context.ctx)
+        for camera in (LAB, ORTHO):
+            for relief in RELIEFS:
+                rel = contour_matched(egg(), camera, relief)
+                scene = Scene("r", (SceneSurface(rel),), projection=camera.projection)
+                ref = render_gbuffer(scene, LAB)
+                precision, _ = choose_precision(scene, LAB)
+                got = gl.gbuffer(scene, LAB, precision=precision)
+                assert normal_errors_deg(got, ref).max() <= 0.01
+                C = outline_conic(egg(), camera)
+                jj, ii = np.mgrid[0 : LAB.height, 0 : LAB.width]
+                far = conic_distance_px(C, ii + 0.5, jj + 0.5) > EDGE_PX
+                np.testing.assert_array_equal(got.full("hit")[far], ref.full("hit")[far])
+    finally:
+        context.release()

@@ -12,6 +12,8 @@ not compared: there the answer depends on the last bits of the geometry in any p
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -129,6 +131,10 @@ SCENES = {
     "clipped ellipsoid over a plane": lambda: half_egg_over_floor(
         Light(slant_deg=50.0, tilt_deg=80.0, cast_shadows=True)
     ),
+    "plane and ellipsoid, orthographic": lambda: replace(
+        plane_and_ellipsoid(Light(slant_deg=60.0, tilt_deg=100.0, cast_shadows=True)),
+        projection="orthographic",
+    ),
 }
 
 
@@ -187,8 +193,6 @@ def test_glsl_shadows_match_the_independent_test_and_the_reference(gl, name, pre
 @pytest.mark.gl
 def test_a_scene_without_shadows_draws_as_before(gl) -> None:
     """cast_shadows: false leaves the kernel and its image exactly as without the option."""
-    from dataclasses import replace
-
     from quadprobe.stimuli.colour import DisplayEncoding
 
     lit = SCENES["plane and ellipsoid, distant light"]()
