@@ -513,6 +513,22 @@ def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
+def cmd_export_bids(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from quadprobe.bids import BidsError, export_bids
+
+    try:
+        done = export_bids([Path(p) for p in args.csv], Path(args.out))
+    except BidsError as exc:
+        raise UsageError(str(exc)) from None
+    except OSError as exc:
+        raise UsageError(f"{args.out}: cannot write: {exc.strerror or exc}") from None
+    for note in done.notes:
+        print(f"note: {note}", file=err)
+    print(f"wrote a BIDS dataset of {len(args.csv)} session(s) in {done.root}/ "
+          f"({len(done.files)} files)", file=out)  # fmt: skip
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """validate, preview, simulate and analyze the bundled grid experiment."""
     from quadprobe.config import parse_experiment
@@ -817,6 +833,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="the experiment of the sessions (default: from each CSV's .json sidecar)",
     )
     p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("export-bids", help="write sessions as a BIDS dataset (behavioural data)")
+    p.add_argument("csv", nargs="+", metavar="CSV", help="session CSVs (sidecars beside them)")
+    p.add_argument("--out", required=True, metavar="DIR", help="the dataset's folder")
+    p.set_defaults(func=cmd_export_bids)
 
     p = sub.add_parser("demo", help="validate, preview, simulate and analyze the grid demo")
     p.add_argument("--out", default="demo-output", metavar="DIR", help="default demo-output/")

@@ -1,0 +1,302 @@
+"""Sessions as a BIDS dataset (Brain Imaging Data Structure, behavioural data).
+
+`quadprobe export-bids CSV... --out DIR` writes, for the sessions given:
+
+    DIR/dataset_description.json, README, participants.tsv, participants.json
+    DIR/sub-<p>/ses-<n>/beh/sub-<p>_ses-<n>_task-<t>_beh.tsv   (the trial rows)
+    DIR/sub-<p>/ses-<n>/beh/sub-<p>_ses-<n>_task-<t>_beh.json  (every column described)
+    DIR/sourcedata/<the session CSV and its sidecar, as recorded>
+
+BIDS labels are letters and digits only: a participant, session or experiment whose name has
+other characters loses them in the file names (the TSV keeps the original values), and two
+names that become one label are refused. Empty cells (an undefined tilt) are written "n/a".
+The `_beh.json` gives each column its description, units and levels (from the trial record
+types and the conventions of docs/design.md section 3), the task's description from the
+experiment file, the stimulus presentation software, and the sidecar's provenance (the
+experiment file's sha256, the display, every start of the session with its machine and
+versions). Only complete rows are exported: a session whose file ends in a torn row is read as
+`read_on_disk` reads it, the torn tail left out (and said so).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import shutil
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from quadprobe.session.recording import Layout, RecordingError, read_on_disk
+
+#: BIDS's version this exporter writes to.
+BIDS_VERSION = "1.10.0"
+
+
+class BidsError(ValueError):
+    """The sessions cannot be exported; the message says which and why."""
+
+
+def bids_label(value: str) -> str:
+    """Return a BIDS label (letters and digits) of an id."""
+    return re.sub(r"[^0-9A-Za-z]", "", value)
+
+
+@dataclass(frozen=True)
+class SessionFile:
+    """One session CSV read for export."""
+
+    csv: Path
+    sidecar: Path | None
+    layout: Layout
+    header: list[str]
+    rows: list[list[str]]
+    participant: str
+    session: str
+    task: str
+    torn: bool
+
+
+def _read(path: Path) -> SessionFile:
+    if not path.is_file():
+        raise BidsError(f"{path}: no such file")
+    try:
+        on_disk = read_on_disk(path)
+    except RecordingError as exc:
+        raise BidsError(f"{path}: not a quadprobe session file ({exc})") from None
+    if on_disk.layout is None:
+        raise BidsError(f"{path}: not a quadprobe session file (its header is not a layout's)")
+    complete = {line for line, _ in on_disk.records}
+    with path.open(newline="", encoding="utf-8") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = [row for line, row in enumerate(reader, start=2) if line in complete]
+    if not rows:
+        raise BidsError(f"{path}: no complete trial to export")
+    first = on_disk.records[0][1]
+    sidecar = path.with_suffix(".json")
+    return SessionFile(path, sidecar if sidecar.is_file() else None, on_disk.layout, header,
+                       rows, first.participant, str(first.session), first.experiment,
+                       len(on_disk.tail) > 0)  # fmt: skip
+
+
+#: Units by the end of a column's name.
+_UNITS = (("_px", "pixel"), ("_deg", "degree"), ("_arcmin", "arcminute"), ("_ms", "ms"),
+          ("_s", "s"))  # fmt: skip
+
+#: What the record types do not say of their columns, in the words of docs/design.md.
+_FRAME = "eye frame: origin at the eye, x right, y up, z along the line of sight into the screen"
+_DESCRIPTIONS = {
+    "participant": "participant id as given to quadprobe",
+    "session": "session number",
+    "experiment": "the experiment's name (its YAML file's `name`)",
+    "config_sha256": "sha256 of the experiment file's trial inputs (the session's identity)",
+    "practice": "whether the trial is a practice trial",
+    "scene_id": "the scene shown (an id of the experiment file)",
+    "probe_id": "the probe (an id of the experiment file; grid points as <grid>_<k>)",
+    "true_point_y_px": f"the probed surface point, y ({_FRAME})",
+    "true_normal_x": f"true visible-side unit normal at the probe, x ({_FRAME})",
+    "true_normal_y": f"true visible-side unit normal at the probe, y ({_FRAME})",
+    "true_normal_z": f"true visible-side unit normal at the probe, z ({_FRAME})",
+    "true_slant_deg": "true slant, view convention: angle between the normal and the direction "
+    "to the eye, 0 to 90",
+    "true_tilt_deg": "true tilt, view convention: screen direction in which the normal's tip "
+    "moves from the point, counter-clockwise from screen-right, 0 to 360; n/a where the slant "
+    "is 0",
+    "true_slant_axis_deg": "true slant, axis convention: angle from the optical axis, "
+    "atan2(hypot(n_x, n_y), -n_z)",
+    "true_tilt_axis_deg": "true tilt, axis convention: atan2(n_y, n_x), 0 to 360; n/a where the "
+    "slant is 0",
+    "response_normal_x": f"the observer's setting as a unit normal, x ({_FRAME})",
+    "response_normal_y": f"the observer's setting as a unit normal, y ({_FRAME})",
+    "response_normal_z": f"the observer's setting as a unit normal, z ({_FRAME})",
+    "response_slant_deg": "the setting's slant, view convention",
+    "response_tilt_deg": "the setting's tilt, view convention; n/a where the slant is 0",
+    "response_slant_axis_deg": "the setting's slant, axis convention",
+    "response_tilt_axis_deg": "the setting's tilt, axis convention; n/a where the slant is 0",
+    "angular_error_deg": "angle between the true normal and the setting",
+    "timestamp_utc": "when the row was written (ISO 8601, UTC)",
+}
+
+
+def column_descriptions(layout: Layout) -> dict[str, dict[str, Any]]:
+    """Return the `_beh.json` entry of every column of a layout: description, units, levels."""
+    fields = layout.record.model_fields
+    out: dict[str, dict[str, Any]] = {}
+    for name in layout.columns:
+        info = fields[name]
+        text = _DESCRIPTIONS.get(name) or info.description or name.replace("_", " ")
+        if info.description and name in _DESCRIPTIONS:
+            text = f"{_DESCRIPTIONS[name]} ({info.description})"
+        entry: dict[str, Any] = {"Description": text}
+        unit = next((u for suffix, u in _UNITS if name.endswith(suffix)), None)
+        if unit is not None:
+            entry["Units"] = unit
+        if info.annotation is bool:
+            entry["Levels"] = {"true": "yes", "false": "no"}
+        out[name] = entry
+    return out
+
+
+def _task_description(config: str) -> str:
+    """Return the experiment file's opening comment (what it says it is), as one paragraph."""
+    lines = []
+    for line in config.splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line.lstrip("#").strip())
+    return " ".join(x for x in lines if x)
+
+
+#: What the export keeps of a session's sidecar, and of each of its starts.
+_SESSION_KEYS = (
+    "experiment",
+    "config_file",
+    "config_sha256",
+    "display",
+    "session_seed",
+    "status",
+    "trials_scheduled",
+    "trials_on_disk",
+    "refresh_hz_configured",
+)
+_START_KEYS = (
+    "kind",
+    "started_utc",
+    "ended_utc",
+    "status",
+    "command",
+    "host",
+    "platform",
+    "quadprobe",
+    "versions",
+    "window",
+    "observer",
+    "refresh_hz_measured",
+    "frames_dropped",
+    "trials_recorded",
+    "stimulus_qa",
+)
+
+
+def _provenance(sidecar: dict[str, Any]) -> dict[str, Any]:
+    out = {k: sidecar[k] for k in _SESSION_KEYS if k in sidecar}
+    out["starts"] = [{k: s[k] for k in _START_KEYS if k in s} for s in sidecar.get("starts", [])]
+    return out
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    path.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+
+
+@dataclass(frozen=True)
+class Exported:
+    """What an export wrote."""
+
+    root: Path
+    files: list[Path]
+    notes: list[str]
+
+
+def export_bids(csv_paths: Sequence[Path], out: Path) -> Exported:
+    """Write the sessions as a BIDS dataset under `out` (module docstring).
+
+    Raises
+    ------
+    BidsError
+        For a file that is not a session, two sessions with the same BIDS names, or an
+        existing non-empty `out` that is not a dataset this exporter wrote.
+    """
+    from quadprobe import __version__
+
+    sessions = [_read(Path(p)) for p in csv_paths]
+    if not sessions:
+        raise BidsError("give at least one session CSV")
+    notes: list[str] = []
+    seen: dict[tuple[str, str, str], Path] = {}
+    for s in sessions:
+        key = (bids_label(s.participant), bids_label(s.session), bids_label(s.task))
+        if not all(key):
+            raise BidsError(f"{s.csv}: a participant, session or experiment name has no letter "
+                            "or digit to make a BIDS label of")  # fmt: skip
+        if key in seen:
+            raise BidsError(f"{s.csv} and {seen[key]} are the same BIDS session "
+                            f"sub-{key[0]}_ses-{key[1]}_task-{key[2]}")  # fmt: skip
+        seen[key] = s.csv
+        for what, value, label in (("participant", s.participant, key[0]),
+                                   ("experiment", s.task, key[2])):  # fmt: skip
+            if value != label:
+                notes.append(f"{s.csv.name}: {what} {value!r} is labelled {label!r} in BIDS names")
+        if s.torn:
+            notes.append(f"{s.csv.name}: its torn last row (a crash during a write) is left out")
+    out = Path(out)
+    description = out / "dataset_description.json"
+    if out.exists() and any(out.iterdir()) and not description.is_file():
+        raise BidsError(f"{out}: exists and is not a BIDS dataset; give an empty or new folder")
+    out.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    tasks = sorted({s.task for s in sessions})
+    _write_json(description, {
+        "Name": f"quadprobe sessions: {', '.join(tasks)}",
+        "BIDSVersion": BIDS_VERSION,
+        "DatasetType": "raw",
+        "GeneratedBy": [{"Name": "quadprobe", "Version": __version__,
+                         "Description": "quadprobe export-bids"}],
+    })  # fmt: skip
+    files.append(description)
+    readme = out / "README"
+    readme.write_text(
+        "Gauge-figure settings on computer-rendered quadric surfaces, recorded by quadprobe.\n\n"
+        "Each beh.tsv has one row per completed trial; its beh.json describes every column.\n"
+        "Coordinates are screen pixels in the eye frame (origin at the eye, x right, y up, z\n"
+        "into the screen); slant and tilt are given in two conventions (view and axis).\n"
+        "sourcedata/ holds each session's CSV and JSON sidecar as recorded.\n",
+        encoding="utf-8",
+    )
+    files.append(readme)
+    participants = sorted({bids_label(s.participant) for s in sessions})
+    ptsv = out / "participants.tsv"
+    ptsv.write_text("participant_id\n" + "".join(f"sub-{p}\n" for p in participants))
+    pjson = out / "participants.json"
+    label = "participant label (quadprobe's participant id, letters and digits)"
+    _write_json(pjson, {"participant_id": {"Description": label}})
+    files += [ptsv, pjson]
+    for s in sessions:
+        sub, ses, task = bids_label(s.participant), bids_label(s.session), bids_label(s.task)
+        folder = out / f"sub-{sub}" / f"ses-{ses}" / "beh"
+        folder.mkdir(parents=True, exist_ok=True)
+        stem = f"sub-{sub}_ses-{ses}_task-{task}_beh"
+        tsv = folder / f"{stem}.tsv"
+        with tsv.open("w", encoding="utf-8", newline="") as f:
+            w = csv.writer(f, delimiter="\t", lineterminator="\n")
+            w.writerow(s.header)
+            w.writerows([cell if cell != "" else "n/a" for cell in row] for row in s.rows)
+        sidecar = json.loads(s.sidecar.read_text()) if s.sidecar is not None else {}
+        meta: dict[str, Any] = {
+            "TaskName": s.task,
+            "TaskDescription": _task_description(sidecar.get("config", ""))
+            or f"quadprobe experiment {s.task!r}",
+            "Instructions": "Set the gauge figure so that it looks like a circle painted on the "
+            "surface at the blinking probe, its stick standing out along the surface's normal; "
+            "drag with the mouse or use the arrow keys, confirm with Space or Enter.",
+            "StimulusPresentation": {"SoftwareName": "quadprobe", "SoftwareVersion": __version__},
+            **column_descriptions(s.layout),
+        }
+        if sidecar:
+            meta["StimulusDescription"] = {
+                "ExperimentFile": sidecar.get("config", ""),
+                "Provenance": _provenance(sidecar),
+            }
+        else:
+            notes.append(f"{s.csv.name}: no sidecar beside it; its provenance is not exported")
+        bjson = folder / f"{stem}.json"
+        _write_json(bjson, meta)
+        files += [tsv, bjson]
+        source = out / "sourcedata" / f"sub-{sub}" / f"ses-{ses}"
+        source.mkdir(parents=True, exist_ok=True)
+        for original in (s.csv, s.sidecar):
+            if original is not None:
+                files.append(Path(shutil.copy2(original, source / original.name)))
+    return Exported(out, files, notes)
