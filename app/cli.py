@@ -403,6 +403,7 @@ def _headless_qa(exp: Experiment) -> dict[str, object] | str:
 
 
 def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from quadprobe.session.gauge import Marks
     from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
     from quadprobe.session.windows import HeadlessWindow
 
@@ -429,7 +430,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
                 background_luminance=exp.display.background_luminance,
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
-                stereo=exp.display.stereo,
+                stereo=exp.display.stereo, marks=Marks.of(exp.trial),
             )  # fmt: skip
         return HeadlessWindow(
             plan.exp.display.refresh_hz,
@@ -443,12 +444,14 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         window = "headless, virtual clock, " + (
             "not drawing" if args.no_draw else "drawn off screen"
         )
-        return {"window": window, "observer": observer, "stimulus_qa": _headless_qa(plan.exp)}
+        return {"window": window, "observer": observer, "stimulus_qa": _headless_qa(plan.exp),
+                "marks": Marks.of(plan.exp.trial).record()}  # fmt: skip
 
     return _session(args, out, err, make_window, describe)
 
 
 def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from quadprobe.session.gauge import Marks
     from quadprobe.session.windows import PygletWindow
 
     def make_window(plan: SessionPlan) -> PygletWindow:
@@ -461,7 +464,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 background_luminance=exp.display.background_luminance,
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
                 stereo=exp.display.stereo, windowed=args.windowed, screen=args.screen,
-                second_screen=args.second_screen, pace_hz=args.pace_hz,
+                second_screen=args.second_screen, pace_hz=args.pace_hz, marks=Marks.of(exp.trial),
             )  # fmt: skip
         except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
             raise UsageError(
@@ -483,6 +486,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             + (f", swaps paced at {args.pace_hz:g} Hz (no vsync)" if args.pace_hz else ""),
             "observer": {"kind": "human"},
             "stimulus_qa": _headless_qa(plan.exp),
+            "marks": Marks.of(plan.exp.trial).record(),
         }
 
     return _session(args, out, err, make_window, describe)

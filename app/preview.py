@@ -12,7 +12,7 @@ import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -139,6 +139,7 @@ def run_preview(
         st = exp.display.stereo
         views = len(exp.scenes) * (1 if st is None else 2)
         views += sum(scene.animated for scene in exp.scenes.values())  # their motion previews
+        views += len(exp.scenes) if st is None else 0  # the gauge over each scene
         bar = Progress(views, progress, label="preview")
         reports: list[SceneReport] = []
         images: dict[str, Image.Image] = {}
@@ -175,6 +176,12 @@ def run_preview(
             if scene.animated:
                 write_motion_preview(exp, renderer, scene_id, scene, out_dir)
                 bar.step(f"{scene_id}: {scene_id}_motion.png and {scene_id}_motion.gif")
+        if st is None:
+            for scene_id in exp.scenes:
+                probes = [r for r in resolved if r.spec.scene == scene_id]
+                if probes:
+                    write_gauge_preview(exp, context.ctx, scene_id, probes, out_dir)
+                bar.step(f"{scene_id}: {scene_id}_gauges.png")
         contact_sheet(images).save(out_dir / "contact_sheet.png")
         with (out_dir / "probes.csv").open("w", encoding="utf-8", newline="") as f:
             write_probes_csv(resolved, f, exp)
@@ -182,6 +189,62 @@ def run_preview(
         return reports, context.renderer
     finally:
         context.release()
+
+
+#: The settings the gauge preview shows, (slant, tilt) in the view convention: facing the
+#: eye, and three turned ones.
+GAUGE_PREVIEW_SETTINGS = ((0.0, 0.0), (35.0, 90.0), (60.0, 210.0), (75.0, 330.0))
+
+
+def write_gauge_preview(
+    exp: Experiment, ctx: Any, scene_id: str, probes: list[ResolvedProbe], out_dir: Path
+) -> Path:
+    """Write `<scene>_gauges.png`: the scene as a session shows it, the probe dot and the
+    gauge drawn by the session's own overlay with the experiment's marks (`trial.probe`,
+    `trial.gauge`), at `GAUGE_PREVIEW_SETTINGS` on up to four probes spread over the scene
+    (its true setting on a fifth), cropped to the probes' neighbourhood."""
+    from quadprobe.session.gauge import GaugeSetting, Marks, gauge_outline
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer
+
+    scene = exp.scenes[scene_id]
+    camera = scene.camera_of(exp.camera)
+    marks = Marks.of(exp.trial)
+    composer = FrameComposer(
+        ctx, scenes={scene_id: scene}, camera=exp.camera, encoding=exp.encoding,
+        background_luminance=exp.display.background_luminance,
+        probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither, marks=marks,
+    )  # fmt: skip
+    radius = exp.trial.gauge.radius_px
+    picks = [probes[round(k * (len(probes) - 1) / 4)] for k in range(min(5, len(probes)))]
+    with ctx:
+        target = ctx.simple_framebuffer((camera.width, camera.height), components=4)
+    composer.prepare(scene_id)
+    with ctx:  # current again: a render's `with` leaves none current
+        composer.compose(FrameSpec(scene_id=scene_id, phase="stimulus"), target)
+        target.use()
+        for k, r in enumerate(picks):
+            p = r.point
+            if k < len(GAUGE_PREVIEW_SETTINGS):
+                setting = GaugeSetting(*GAUGE_PREVIEW_SETTINGS[k])
+            else:  # the probe's own true setting
+                tilt = 0.0 if math.isnan(p.tilt_deg) else p.tilt_deg
+                setting = GaugeSetting(p.slant_deg, tilt)
+            circle, stick = gauge_outline(setting, p.point, camera, radius,
+                                          stick_length=marks.stick_length)  # fmt: skip
+            composer.overlay.gauge(circle, stick, marks)
+            composer.overlay.probe(p.image_xy, exp.trial.probe.radius_px,
+                                   exp.trial.probe.luminance, marks)  # fmt: skip
+        raw = target.read(components=1)
+        target.release()
+    codes = np.frombuffer(raw, dtype=np.uint8).reshape(camera.height, -1)[::-1, : camera.width]
+    xy = np.array([r.point.image_xy for r in picks])
+    pad = 3 * radius
+    x0, x1 = max(0, int(xy[:, 0].min() - pad)), min(camera.width, int(xy[:, 0].max() + pad))
+    y0, y1 = max(0, int(xy[:, 1].min() - pad)), min(camera.height, int(xy[:, 1].max() + pad))
+    path = out_dir / f"{scene_id}_gauges.png"
+    Image.fromarray(np.ascontiguousarray(codes[y0:y1, x0:x1]), mode="L").save(path)
+    return path
 
 
 #: A motion preview: the poses in its strip, the animation's frame rate and frames at most,

@@ -70,9 +70,11 @@ def test_preview_writes_everything_it_names(tmp_path: Path) -> None:
         "probes.csv",
         "report.md",
         "report.csv",
+        "egg_gauges.png",
+        "saddle_gauges.png",
     ):
         assert (out_dir / name).is_file(), name
-    assert "preview 2/2" in err  # progress
+    assert "preview 4/4" in err  # progress: two scenes, and the gauge over each
     with (out_dir / "report.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert tuple(rows[0]) == REPORT_COLUMNS

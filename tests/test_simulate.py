@@ -212,6 +212,95 @@ def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
 
 
 @pytest.mark.gl
+def test_the_marks_are_drawn_as_configured_with_an_outline_of_their_own() -> None:
+    """A gauge's line at its luminance's code, flanked by its outline's; without the outline,
+    the stimulus shows beside the line; a dot's ring likewise; the stick's length follows."""
+    from quadprobe.session.gauge import GaugeSetting, Marks, gauge_outline
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.stimuli.gl.context import headless_context
+
+    exp, resolved = build_experiment(DEMO)
+    probe = next(r for r in resolved if r.spec.id == "centre")
+    w, h = exp.camera.width, exp.camera.height
+    context = headless_context()
+    try:
+        for marks in (Marks(gauge_luminance=0.5, gauge_width_px=3.0, gauge_outline_px=2.0,
+                            gauge_outline_luminance=0.0, probe_outline_px=2.0),
+                      Marks(gauge_outline_px=0.0, probe_outline_px=0.0)):  # fmt: skip
+            composer = FrameComposer(context.ctx, scenes=exp.scenes, camera=exp.camera,
+                                     encoding=exp.encoding, background_luminance=0.05,
+                                     probe_luminance=1.0, dither=False, marks=marks)  # fmt: skip
+            window = HeadlessWindow(60.0, composer=composer)
+            window.prepare("egg")
+            window.draw(FrameSpec(scene_id="egg", phase="stimulus"))
+            plain = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1].copy()
+            circle, stick = gauge_outline(GaugeSetting(0.0, 0.0), probe.point.point, exp.camera,
+                                          30.0)  # fmt: skip
+            window.draw(FrameSpec(scene_id="egg", gauge_circle=circle, gauge_stick=stick,
+                                  probe_xy=(960.5, 540.5), probe_radius_px=4, phase="gauge"))  # fmt: skip
+            rows = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
+            # the circle's topmost point, straight above the probe: along the column through it
+            top = int(round(float(circle[:, 1].min())))
+            column = rows[top - 6 : top + 7, 960].astype(int)
+            line = composer.overlay.code(marks.gauge_luminance) * 255
+            assert np.abs(column - line).min() <= 1  # the line itself
+            dark = composer.overlay.code(0.0) * 255
+            if marks.gauge_outline_px > 0:
+                assert np.abs(column - dark).min() <= 1  # the outline beside it
+            else:  # the stimulus right beside the line, unchanged
+                assert rows[top - 4, 960] == plain[top - 4, 960]
+            ring = rows[540, 960 + 5]  # just outside the 4 px dot
+            if marks.probe_outline_px > 0:
+                assert abs(int(ring) - dark) <= 1
+            else:
+                assert ring == plain[540, 960 + 5]
+    finally:
+        context.release()
+    # the stick is stick_length times the radius
+    setting = GaugeSetting(60.0, 0.0)
+    _, one = gauge_outline(setting, probe.point.point, exp.camera, 30.0)
+    _, two = gauge_outline(setting, probe.point.point, exp.camera, 30.0, stick_length=2.0)
+    np.testing.assert_allclose(two[0], one[0])
+    assert np.linalg.norm(two[1] - two[0]) == pytest.approx(
+        2 * np.linalg.norm(one[1] - one[0]), rel=0.02
+    )  # perspective: the longer stick reaches a little deeper
+
+
+def test_the_marks_are_set_in_the_experiment_and_recorded_in_the_sidecar(tmp_path) -> None:
+    import json
+
+    text = DEMO.read_text().replace("  gauge: {radius_px: 30}", "  gauge: {radius_px: 30, "
+                                    "luminance: 0.8, line_width_px: 2.5, stick_length: 1.5, "
+                                    "outline_px: 1.5, outline_luminance: 0.02}")  # fmt: skip
+    assert text != DEMO.read_text()
+    path = tmp_path / "marked.yaml"
+    path.write_text(text)
+    code, _, err = run("simulate", str(path), "--participant", "M1", "--out-dir", str(tmp_path),
+                       "--no-draw")  # fmt: skip
+    assert code == 0, err
+    entry = json.loads((tmp_path / "sub-M1_ses-1_task-demo.json").read_text())["starts"][-1]
+    assert entry["marks"] == {
+        "gauge_luminance": 0.8, "gauge_width_px": 2.5, "gauge_outline_px": 1.5,
+        "gauge_outline_luminance": 0.02, "stick_length": 1.5, "probe_outline_px": 1.0,
+        "probe_outline_luminance": 0.0,
+    }  # fmt: skip
+    from quadprobe.config import build_experiment as build
+
+    plain, _ = build(DEMO, resolve=False)
+    defaults = DEMO.read_text().replace("  gauge: {radius_px: 30}", "  gauge: {radius_px: 30, "
+                                        "luminance: 1.0, outline_px: 1.0}")  # fmt: skip
+    (tmp_path / "defaults.yaml").write_text(defaults)
+    same, _ = build(tmp_path / "defaults.yaml", resolve=False)
+    assert same.fingerprint == plain.fingerprint  # defaults given: sessions still resume
+    bad = DEMO.read_text().replace("  gauge: {radius_px: 30}", "  gauge: {radius_px: 30, "
+                                   "line_width_px: 0}")  # fmt: skip
+    (tmp_path / "bad.yaml").write_text(bad)
+    code, _, err = run("validate", str(tmp_path / "bad.yaml"))
+    assert code == 2 and "line_width_px" in err
+
+
+@pytest.mark.gl
 def test_a_repeated_frame_is_not_redrawn_and_looks_the_same() -> None:
     """The off-screen target keeps its pixels: skipping a frame equal to the last changes
     nothing that is read back, and a changed frame is always drawn."""

@@ -495,10 +495,13 @@ def _experiment(
                               record=d.model_dump(mode="json"))  # fmt: skip
     design = DesignSpec(model.design.repetitions, model.design.order,
                         model.design.practice_trials, model.design.break_every)  # fmt: skip
-    probe = ProbeMarkSpec(t.probe.blink_hz, t.probe.radius_px, t.probe.luminance,
-                          t.probe.duration_s)  # fmt: skip
-    gauge = GaugeSpec(t.gauge.radius_px, t.gauge.initial, t.gauge.initial_slant_deg,
-                      t.gauge.initial_tilt_deg)  # fmt: skip
+    p = t.probe
+    probe = ProbeMarkSpec(p.blink_hz, p.radius_px, p.luminance, p.duration_s, p.outline_px,
+                          p.outline_luminance)  # fmt: skip
+    g = t.gauge
+    gauge = GaugeSpec(g.radius_px, g.initial, g.initial_slant_deg, g.initial_tilt_deg,
+                      g.luminance, g.line_width_px, g.stick_length, g.outline_px,
+                      g.outline_luminance)  # fmt: skip
     return Experiment(
         name=model.name, seed=model.seed, source=source, camera=camera, encoding=encoding,
         display=display, scenes=scenes, probes=specs, design=design,

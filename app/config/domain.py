@@ -122,6 +122,8 @@ class ProbeMarkSpec:
     radius_px: float
     luminance: float
     duration_s: float
+    outline_px: float = 1.0
+    outline_luminance: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -132,6 +134,11 @@ class GaugeSpec:
     initial: Literal["random", "fixed"]
     initial_slant_deg: float
     initial_tilt_deg: float
+    luminance: float = 1.0
+    line_width_px: float = 1.5
+    stick_length: float = 1.0
+    outline_px: float = 1.0
+    outline_luminance: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -557,12 +557,30 @@ class ProbeMarkModel(_Strict):
     duration_s: Seconds = Field(
         default=1.0, description="how long the probe blinks before the gauge appears"
     )
+    outline_px: Annotated[Finite, Field(ge=0.0, le=20.0)] = Field(
+        default=1.0, description="a ring of outline_luminance around the dot (0: none), so that "
+        "it reads on a light surface as on a dark one",
+    )  # fmt: skip
+    outline_luminance: Unit = Field(default=0.0, description="relative luminance of the ring")
 
 
 class GaugeModel(_Strict):
     """The gauge figure the observer sets: a circle with a stick along its normal."""
 
     radius_px: MarkSize = 30.0
+    luminance: Unit = Field(
+        default=1.0, description="relative luminance of the circle and stick (the calibration "
+        "makes it a code value)",
+    )  # fmt: skip
+    line_width_px: Annotated[Finite, Field(ge=0.5, le=20.0)] = 1.5
+    stick_length: Annotated[Finite, Field(gt=0.0, le=5.0)] = Field(
+        default=1.0, description="the stick's length over the circle's radius"
+    )
+    outline_px: Annotated[Finite, Field(ge=0.0, le=20.0)] = Field(
+        default=1.0, description="an outline of outline_luminance on each side of the lines (0: "
+        "none), so that the gauge reads on a light surface as on a dark one",
+    )  # fmt: skip
+    outline_luminance: Unit = Field(default=0.0, description="relative luminance of the outline")
     initial: Literal["random", "fixed"] = Field(
         default="random", description="random: slant 10-70 deg, any tilt (recorded); fixed: below"
     )

@@ -93,9 +93,11 @@ def gauge_outline(
     camera: Camera,
     radius_px: float,
     segments: int = 64,
+    stick_length: float = 1.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Return the image coordinates of the gauge's circle (segments x 2) and stick (2 x 2)."""
-    return normal_outline(setting.normal(camera.sight(point)), point, camera, radius_px, segments)
+    n = setting.normal(camera.sight(point))
+    return normal_outline(n, point, camera, radius_px, segments, stick_length)
 
 
 def normal_outline(
@@ -104,12 +106,13 @@ def normal_outline(
     camera: Camera,
     radius_px: float,
     segments: int = 64,
+    stick_length: float = 1.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Return the projected circle and stick of a gauge with unit normal n at an eye point.
 
-    The circle lies in the plane normal to n and the stick along n, both `radius_px` long as
-    seen on the screen at the point's depth (perspective-correct; orthographic: radius_px at
-    every depth).
+    The circle lies in the plane normal to n, `radius_px` in radius as seen on the screen at
+    the point's depth (perspective-correct; orthographic: radius_px at every depth), and the
+    stick along n, `stick_length` times the radius.
     """
     r3 = radius_px if camera.orthographic else radius_px * float(point[2]) / camera.z_p
     helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -118,5 +121,32 @@ def normal_outline(
     b = np.cross(n, a)
     phi = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
     circle = point + r3 * (np.cos(phi)[:, None] * a + np.sin(phi)[:, None] * b)
-    stick = np.stack([point, point + r3 * n])
+    stick = np.stack([point, point + stick_length * r3 * n])
     return camera.project(circle), camera.project(stick)
+
+
+@dataclass(frozen=True)
+class Marks:
+    """How the probe dot and the gauge figure look (the experiment file's `trial.probe` and
+    `trial.gauge`): luminances go through the display's calibration like the stimulus's. Each
+    mark has an outline of its own luminance (`outline_px` wide on each side, 0: none), by
+    default black around white, so that it reads on a light surface as on a dark one."""
+
+    gauge_luminance: float = 1.0
+    gauge_width_px: float = 1.5
+    gauge_outline_px: float = 1.0
+    gauge_outline_luminance: float = 0.0
+    stick_length: float = 1.0
+    probe_outline_px: float = 1.0
+    probe_outline_luminance: float = 0.0
+
+    @classmethod
+    def of(cls, trial: object) -> Marks:
+        """Return the marks of an experiment's `TrialSpec`."""
+        g, p = trial.gauge, trial.probe  # type: ignore[attr-defined]
+        return cls(g.luminance, g.line_width_px, g.outline_px, g.outline_luminance,
+                   g.stick_length, p.outline_px, p.outline_luminance)  # fmt: skip
+
+    def record(self) -> dict[str, float]:
+        """Return the settings as the sidecar records them."""
+        return {k: float(v) for k, v in self.__dict__.items()}

@@ -18,6 +18,12 @@ from typing import Any
 #: Keys of the experiment that do not change what a trial shows or records.
 _NOT_TRIAL_INPUTS = ("output",)
 _MISSING = object()
+#: The marks' settings at their defaults, left out of the fingerprint (as before they existed).
+_MARK_DEFAULTS: dict[str, dict[str, float]] = {
+    "gauge": {"luminance": 1.0, "line_width_px": 1.5, "stick_length": 1.0, "outline_px": 1.0,
+              "outline_luminance": 0.0},
+    "probe": {"outline_px": 1.0, "outline_luminance": 0.0},
+}  # fmt: skip
 
 
 def _flatten(value: Any, path: str, out: dict[str, Any]) -> None:
@@ -45,6 +51,11 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
         del data["display"]["stereo"]
     elif (data.get("display", {}).get("stereo") or {}).get("quad_buffer") == "auto":
         del data["display"]["stereo"]["quad_buffer"]  # as before the option existed
+    for mark, defaults in _MARK_DEFAULTS.items():  # as before the marks could be set
+        held = (data.get("trial") or {}).get(mark) or {}
+        for key, mark_default in defaults.items():
+            if held.get(key, _MISSING) == mark_default:
+                del held[key]
     out: dict[str, Any] = {}
     scenes = data.pop("scenes")
     probes = data.pop("probes")
@@ -55,8 +66,12 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
         if scene.get("projection") == "perspective":  # as before the option existed
             del scene["projection"]
         light = scene.get("light") or {}
-        for key, default in (("cast_shadows", False), ("position_px", None),
-                             ("falloff_reference_px", None)):  # fmt: skip
+        unset: tuple[tuple[str, object], ...] = (
+            ("cast_shadows", False),
+            ("position_px", None),
+            ("falloff_reference_px", None),
+        )
+        for key, default in unset:
             if key in light and light[key] == default:  # as before shadows and point lights
                 del light[key]
         for surface in scene.get("surfaces", []):

@@ -330,9 +330,11 @@ class Session:
             if motion is not None and tau is not None:  # the setting, turned with the surface
                 n = motion.move_vectors(setting.normal(sight), tau)
                 gauge_normal = (float(n[0]), float(n[1]), float(n[2]))
-                circle, stick = normal_outline(n, np.array(at), camera, cfg.gauge.radius_px)
+                circle, stick = normal_outline(n, np.array(at), camera, cfg.gauge.radius_px,
+                                               stick_length=cfg.gauge.stick_length)  # fmt: skip
             else:
-                circle, stick = gauge_outline(setting, point, camera, cfg.gauge.radius_px)
+                circle, stick = gauge_outline(setting, point, camera, cfg.gauge.radius_px,
+                                              stick_length=cfg.gauge.stick_length)  # fmt: skip
             t = self._flip(
                 FrameSpec(
                     scene_id=trial.scene_id,

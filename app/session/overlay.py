@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFont
 
+from quadprobe.session.gauge import Marks
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.gl.program import versioned
 
@@ -76,23 +77,37 @@ class Overlay:
         vao.release()
         vbo.release()
 
-    def probe(self, xy: tuple[float, float], radius_px: float, luminance: float) -> None:
-        """Draw the probe dot."""
-        self._shapes([(xy[0], xy[1], xy[0], xy[1], radius_px, self.code(luminance))])
+    def probe(
+        self, xy: tuple[float, float], radius_px: float, luminance: float,
+        marks: Marks | None = None,
+    ) -> None:  # fmt: skip
+        """Draw the probe dot (on a ring of the outline's luminance)."""
+        m = marks or Marks()
+        shapes = []
+        if m.probe_outline_px > 0:
+            shapes.append((xy[0], xy[1], xy[0], xy[1], radius_px + m.probe_outline_px,
+                           self.code(m.probe_outline_luminance)))  # fmt: skip
+        shapes.append((xy[0], xy[1], xy[0], xy[1], radius_px, self.code(luminance)))
+        self._shapes(shapes)
 
-    def gauge(self, circle: NDArray[np.float64], stick: NDArray[np.float64], luminance: float = 1.0,
-              width_px: float = 1.5) -> None:  # fmt: skip
-        """Draw the gauge: its projected circle as segments, and the stick."""
-        c = self.code(luminance)
-        hw = width_px / 2
+    def gauge(
+        self, circle: NDArray[np.float64], stick: NDArray[np.float64], marks: Marks | None = None
+    ) -> None:
+        """Draw the gauge: its projected circle as segments, and the stick, each over its
+        outline."""
+        m = marks or Marks()
         pts = np.vstack([circle, circle[:1]])
-        shapes = [
-            (float(a[0]), float(a[1]), float(b[0]), float(b[1]), hw, c)
-            for a, b in itertools.pairwise(pts)
-        ]
-        shapes.append(
-            (float(stick[0][0]), float(stick[0][1]), float(stick[1][0]), float(stick[1][1]), hw, c)
-        )
+        segments = [(float(a[0]), float(a[1]), float(b[0]), float(b[1]))
+                    for a, b in itertools.pairwise(pts)]  # fmt: skip
+        segments.append((float(stick[0][0]), float(stick[0][1]), float(stick[1][0]),
+                         float(stick[1][1])))  # fmt: skip
+        hw = m.gauge_width_px / 2
+        shapes = []
+        if m.gauge_outline_px > 0:  # the outline first, all of it, so the lines stay on top
+            c = self.code(m.gauge_outline_luminance)
+            shapes += [(*s, hw + m.gauge_outline_px, c) for s in segments]
+        c = self.code(m.gauge_luminance)
+        shapes += [(*s, hw, c) for s in segments]
         self._shapes(shapes)
 
     def text(self, text: str, background: float, foreground: float = 0.9) -> None:

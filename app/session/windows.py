@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadprobe.session.gauge import normal_outline
+from quadprobe.session.gauge import Marks, normal_outline
 from quadprobe.session.machine import Event, FrameSpec
 from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera
@@ -109,6 +109,7 @@ class FrameComposer:
         dither: bool,
         stereo: StereoSpec | None = None,
         eyes: tuple[Eye, ...] = EYES,
+        marks: Marks | None = None,
     ) -> None:
         from quadprobe.session.overlay import Overlay
 
@@ -118,6 +119,7 @@ class FrameComposer:
         self.scenes, self.camera, self.encoding = scenes, camera, encoding
         self.background = background_luminance
         self.probe_luminance = probe_luminance
+        self.marks = marks or Marks()
         self.dither = dither
         self.stereo = stereo
         self.stimuli: dict[str, moderngl.Framebuffer] = {}
@@ -313,9 +315,10 @@ class FrameComposer:
                 self.ctx.copy_framebuffer(target, self.stimuli[frame.scene_id])
             target.use()
             if frame.probe_xy is not None:
-                self.overlay.probe(frame.probe_xy, frame.probe_radius_px, self.probe_luminance)
+                self.overlay.probe(frame.probe_xy, frame.probe_radius_px, self.probe_luminance,
+                                   self.marks)  # fmt: skip
             if frame.gauge_circle is not None and frame.gauge_stick is not None:
-                self.overlay.gauge(frame.gauge_circle, frame.gauge_stick)
+                self.overlay.gauge(frame.gauge_circle, frame.gauge_stick, self.marks)
         else:
             target.use()
             c = self.overlay.code(self.background)
@@ -338,14 +341,15 @@ class FrameComposer:
             fbo.use()
             if frame.probe_xy is not None and point is not None:
                 x, y = camera.project(point - position)
-                overlay.probe((float(x), float(y)), frame.probe_radius_px, self.probe_luminance)
+                overlay.probe((float(x), float(y)), frame.probe_radius_px, self.probe_luminance,
+                              self.marks)  # fmt: skip
             if frame.gauge_setting is not None and point is not None:
                 # the same disc for both eyes (turned with a moving surface)
                 n = (np.asarray(frame.gauge_normal) if frame.gauge_normal is not None
                      else frame.gauge_setting.normal(camera.sight(point)))  # fmt: skip
-                circle, stick = normal_outline(n, point - position, camera,
-                                               frame.gauge_radius_px)  # fmt: skip
-                overlay.gauge(circle, stick)
+                circle, stick = normal_outline(n, point - position, camera, frame.gauge_radius_px,
+                                               stick_length=self.marks.stick_length)  # fmt: skip
+                overlay.gauge(circle, stick, self.marks)
         else:
             fbo.use()
             c = overlay.code(self.background)
@@ -549,6 +553,7 @@ class PygletWindow:
         second_screen: int | None = None,
         measure_frames: int = 60,
         pace_hz: float | None = None,
+        marks: Marks | None = None,
     ) -> None:
         import pyglet
 
@@ -608,7 +613,7 @@ class PygletWindow:
             return FrameComposer(
                 ctx, scenes=scenes, camera=camera, encoding=encoding,
                 background_luminance=background_luminance, probe_luminance=probe_luminance,
-                dither=dither, stereo=stereo, eyes=eyes,
+                dither=dither, stereo=stereo, eyes=eyes, marks=marks,
             )  # fmt: skip
 
         caption = "quadprobe" if mode != "two_windows" else f"quadprobe {self.first} eye"
