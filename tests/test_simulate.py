@@ -241,7 +241,7 @@ def test_the_marks_are_drawn_as_configured_with_an_outline_of_their_own() -> Non
                                   probe_xy=(960.5, 540.5), probe_radius_px=4, phase="gauge"))  # fmt: skip
             rows = np.frombuffer(window.read(), dtype=np.uint8).reshape(h, w)[::-1]
             # the circle's topmost point, straight above the probe: along the column through it
-            top = int(round(float(circle[:, 1].min())))
+            top = round(float(circle[:, 1].min()))
             column = rows[top - 6 : top + 7, 960].astype(int)
             line = composer.overlay.code(marks.gauge_luminance) * 255
             assert np.abs(column - line).min() <= 1  # the line itself
