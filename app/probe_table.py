@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.session.recording import SHADOW_COLUMNS, STEREO_COLUMNS
+from quadprobe.stimuli.curvature import category_of, curvedness, principal_curvatures, shape_index
 from quadprobe.stimuli.stereo import disparity
 
 PROBE_COLUMNS = (
@@ -18,8 +19,10 @@ PROBE_COLUMNS = (
     "normal_x", "normal_y", "normal_z", "slant_deg", "tilt_deg", "slant_axis_deg",
     "tilt_axis_deg", "surface",
 )  # fmt: skip
+#: The shape at the probe (`quadprobe.stimuli.curvature`): every probes table ends with them.
+SHAPE_COLUMNS = ("k1_per_px", "k2_per_px", "shape_index", "curvedness_per_px", "shape_category")
 
-__all__ = ["PROBE_COLUMNS", "STEREO_COLUMNS", "stereo_values", "write_probes_csv"]
+__all__ = ["PROBE_COLUMNS", "SHAPE_COLUMNS", "STEREO_COLUMNS", "stereo_values", "write_probes_csv"]
 
 
 def stereo_values(exp: Experiment, point: NDArray[np.float64]) -> dict[str, float]:
@@ -48,7 +51,7 @@ def write_probes_csv(
     shadows = exp is not None and any(s.light.cast_shadows for s in exp.scenes.values())
     w = csv.writer(stream, lineterminator="\n")
     w.writerow(PROBE_COLUMNS + (STEREO_COLUMNS if stereo is not None else ())
-               + (SHADOW_COLUMNS if shadows else ()))  # fmt: skip
+               + (SHADOW_COLUMNS if shadows else ()) + SHAPE_COLUMNS)  # fmt: skip
     for r in resolved:
         p = r.point
         row: list[object] = [
@@ -61,4 +64,15 @@ def write_probes_csv(
             row += [repr(v) for v in stereo_values(exp, p.point).values()]
         if shadows:
             row += [p.in_shadow, repr(p.light_angle_deg)]
+        row += _shape(exp, r)
         w.writerow(row)
+
+
+def _shape(exp: Experiment | None, r: ResolvedProbe) -> list[object]:
+    """Return the shape columns of a probe (empty cells without the experiment's scenes)."""
+    if exp is None:
+        return [""] * len(SHAPE_COLUMNS)
+    q = exp.scenes[r.spec.scene].surfaces[r.point.surface].quadric
+    k1, k2 = principal_curvatures(q, r.point.point, r.point.normal)
+    s = shape_index(k1, k2)
+    return [repr(k1), repr(k2), repr(s), repr(curvedness(k1, k2)), category_of(s)]

@@ -14,7 +14,7 @@ import yaml
 from PIL import Image
 
 from quadprobe.config import build_experiment
-from quadprobe.probe_table import PROBE_COLUMNS
+from quadprobe.probe_table import PROBE_COLUMNS, SHAPE_COLUMNS
 from quadprobe.schemas import SCHEMA_DIR, experiment_schema, render
 from tests.cli_run import edited_demo, run
 
@@ -193,7 +193,7 @@ def test_probes_csv(tmp_path: Path) -> None:
     assert code == 0, err
     with path.open() as f:
         rows = list(csv.DictReader(f))
-    assert tuple(rows[0].keys()) == PROBE_COLUMNS
+    assert tuple(rows[0].keys()) == PROBE_COLUMNS + SHAPE_COLUMNS
     by_id = {r["probe_id"]: r for r in rows}
     assert by_id["centre"]["pixel_x"] == "960.5" and by_id["centre"]["pixel_y"] == "540.5"
     # the orientation probe's row carries the requested axis slant and tilt

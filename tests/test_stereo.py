@@ -427,7 +427,7 @@ def test_probes_table_gains_each_eyes_image_and_the_disparities(tmp_path) -> Non
     import csv
 
     from quadprobe.config import build_experiment
-    from quadprobe.probe_table import PROBE_COLUMNS, STEREO_COLUMNS
+    from quadprobe.probe_table import PROBE_COLUMNS, SHAPE_COLUMNS, STEREO_COLUMNS
     from tests.cli_run import DEMO, run
 
     path = _stereo_demo(tmp_path, "{mode: interleaved_rows, interocular_cm: 6.0}")
@@ -436,7 +436,7 @@ def test_probes_table_gains_each_eyes_image_and_the_disparities(tmp_path) -> Non
     assert code == 0, err
     with out.open() as f:
         rows = list(csv.DictReader(f))
-    assert list(rows[0]) == [*PROBE_COLUMNS, *STEREO_COLUMNS]
+    assert list(rows[0]) == [*PROBE_COLUMNS, *STEREO_COLUMNS, *SHAPE_COLUMNS]
     exp, _ = build_experiment(path)
     half = 6.0 * 1920 / (2 * 52.7)
     for r in rows:
