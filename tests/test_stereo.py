@@ -447,7 +447,7 @@ def test_probes_table_gains_each_eyes_image_and_the_disparities(tmp_path) -> Non
         assert float(r["disparity_x_px"]) > 0 and float(r["disparity_x_arcmin"]) > 0
     code, _, _ = run("probes", str(DEMO), "--out", str(out))
     with out.open() as f:
-        assert code == 0 and next(csv.reader(f)) == list(PROBE_COLUMNS)  # monocular
+        assert code == 0 and next(csv.reader(f)) == [*PROBE_COLUMNS, *SHAPE_COLUMNS]  # monocular
 
 
 def test_the_python_interface_draws_an_eye_and_refuses_a_missing_one(tmp_path) -> None:
