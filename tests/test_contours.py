@@ -237,3 +237,42 @@ def test_the_glsl_kernel_draws_the_relatives_as_the_reference_does() -> None:
                 np.testing.assert_array_equal(got.full("hit")[far], ref.full("hit")[far])
     finally:
         context.release()
+
+
+def test_both_spellings_of_a_relative_in_the_experiment_file(tmp_path) -> None:
+    """`{contour_match: {of, depth_scale, shear_deg}, material}` is the same surface as
+    `{type: contour_match, of, ...}`; a bad parameter is reported at its line and key."""
+    from quadprobe.config import build_experiment
+    from tests.cli_run import run
+
+    head = """schema_version: 1
+name: cm
+display: {resolution_px: [1920, 1080], size_cm: [52.7, 29.6], viewing_distance_cm: 57.0,
+          calibration: {eotf: sRGB}}
+scenes:
+  - id: egg
+    surfaces:
+      - {type: ellipsoid, semi_axes_px: [220, 160, 120], translate_px: [60, -30, 2500]}
+  - id: rel
+    surfaces:
+"""
+    tail = "probes:\n  - {id: c, scene: egg, pixel: [1000, 520]}\n"
+    nested = tmp_path / "nested.yaml"
+    nested.write_text(head + "      - contour_match: {of: egg.0, depth_scale: 0.5, shear_deg: "
+                      "[10, 0]}\n        material: {albedo: 0.6}\n" + tail)  # fmt: skip
+    flat = tmp_path / "flat.yaml"
+    flat.write_text(head + "      - {type: contour_match, of: egg.0, depth_scale: 0.5, "
+                    "shear_deg: [10, 0], material: {albedo: 0.6}}\n" + tail)  # fmt: skip
+    a, _ = build_experiment(nested, resolve=False)
+    b, _ = build_experiment(flat, resolve=False)
+    qa, qb = a.scenes["rel"].surfaces[0], b.scenes["rel"].surfaces[0]
+    np.testing.assert_array_equal(qa.quadric.homogeneous, qb.quadric.homogeneous)
+    assert qa.material.albedo == qb.material.albedo == 0.6
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(head + "      - contour_match: {of: egg.0, depth_scale: -2}\n" + tail)
+    code, _, err = run("validate", str(bad))
+    assert code == 2 and "bad.yaml:11:" in err and "depth_scale" in err, err
+    missing = tmp_path / "missing.yaml"
+    missing.write_text(head + "      - contour_match: {of: nowhere.0}\n" + tail)
+    code, _, err = run("validate", str(missing))
+    assert code == 2 and "no scene 'nowhere'" in err, err

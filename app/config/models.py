@@ -416,6 +416,23 @@ class SceneModel(_Strict):
         "cues; kinetic-depth studies); monocular displays only",
     )
 
+    @field_validator("surfaces", mode="before")
+    @classmethod
+    def _contour_match_entries(cls, value: Any) -> Any:
+        """Accept a relative written `{contour_match: {of, depth_scale, shear_deg}, material,
+        texture}` as well as `{type: contour_match, of, ...}`."""
+        if not isinstance(value, list):
+            return value
+        out = []
+        for entry in value:
+            if isinstance(entry, dict) and "contour_match" in entry and "type" not in entry:
+                inner = entry["contour_match"]
+                if isinstance(inner, dict):
+                    rest = {k: v for k, v in entry.items() if k != "contour_match"}
+                    entry = {"type": "contour_match", **inner, **rest}
+            out.append(entry)
+        return out
+
     @model_validator(mode="after")
     def _one_motion_per_surface(self) -> SceneModel:
         if self.motion is not None:
