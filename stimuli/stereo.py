@@ -137,7 +137,12 @@ def eye_view(scene: Scene, screen: Camera, eye: Eye, half_px: float) -> EyeView:
             ax, ay, az = s.motion.about
             moved = replace(moved, motion=replace(s.motion, about=(ax - x, ay, az)))
         surfaces.append(moved)
-    return EyeView(eye, np.array([x, 0.0, 0.0]), camera, replace(scene, surfaces=tuple(surfaces)))
+    light = scene.light
+    if light.position_px is not None:  # a point light stays where it is among the surfaces
+        lx, ly, lz = light.position_px
+        light = replace(light, position_px=(lx - x, ly, lz))
+    view = replace(scene, surfaces=tuple(surfaces), light=light)
+    return EyeView(eye, np.array([x, 0.0, 0.0]), camera, view)
 
 
 def eye_image_xy(points: FloatArray, screen: Camera, eye: Eye, half_px: float) -> FloatArray:

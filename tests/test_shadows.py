@@ -203,3 +203,24 @@ def test_a_scene_without_shadows_draws_as_before(gl) -> None:
     assert (a != b).sum() > 500  # the shadow darkens the floor
     g = gl.gbuffer(plain, LAB, precision="fp32")
     assert g.shadowed is None and not g.full("shadowed").any()
+
+
+def test_each_eye_sees_the_same_light_and_shadow_on_a_surface_point() -> None:
+    """A stereo eye's view moves the point light with the surfaces: a point of the scene has
+    one luminance and one shadow for both eyes (Lambertian shading does not depend on the eye)."""
+    from quadprobe.stimuli.stereo import eye_view
+
+    scene = SCENES["plane and ellipsoid, point light"]()
+    screen = LAB
+    half = 60.0
+    seen = {}
+    for eye in ("left", "right"):
+        view = eye_view(scene, screen, eye, half)
+        tracer = SceneTracer(view.scene, view.camera)
+        # cyclopean points on the floor and on the ellipsoid, seen through this eye
+        pts = np.array([[40.0, -200.0, 2450.0], [300.0, -200.0, 2900.0], [40.0, -60.0, 2480.0]])
+        xy = view.camera.project(pts - view.position)
+        hits = tracer.trace(xy[:, 0], xy[:, 1])
+        seen[eye] = (hits.luminance, hits.shadowed)
+    np.testing.assert_allclose(seen["left"][0], seen["right"][0], rtol=1e-9)
+    np.testing.assert_array_equal(seen["left"][1], seen["right"][1])
