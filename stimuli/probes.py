@@ -88,15 +88,8 @@ def resolve_pixel(tracer: SceneTracer, i: int, j: int) -> ProbePoint:
     cam = tracer.camera
     if not (0 <= i < cam.width and 0 <= j < cam.height):
         raise ProbeError(f"pixel [{i}, {j}] is outside the {cam.width} x {cam.height} screen")
-    hits = tracer.trace(np.array([i + 0.5]), np.array([j + 0.5]), shading=False)
-    if hits.surface[0] < 0:
-        raise ProbeError(f"pixel [{i}, {j}] shows the background: its ray meets no surface")
-    n = np.array([hits.normal[c][0] for c in range(3)])
-    if not np.all(np.isfinite(n)):
-        raise ProbeError(f"pixel [{i}, {j}] looks exactly at a cone's apex, where no normal exists")
-    shadow = bool(hits.shadowed[0]) if hits.shadowed is not None else False
-    p = _probe_point(int(hits.surface[0]), (i + 0.5, j + 0.5), hits.point(0), n, cam)
-    return _lit(tracer, p, shadow)
+    return _first_hit(tracer, (i + 0.5, j + 0.5), f"pixel [{i}, {j}]",
+                      "shows the background: its ray meets no surface")  # fmt: skip
 
 
 def resolve_image_point(tracer: SceneTracer, image_xy: tuple[float, float]) -> ProbePoint:
@@ -112,14 +105,22 @@ def resolve_image_point(tracer: SceneTracer, image_xy: tuple[float, float]) -> P
     x, y = float(image_xy[0]), float(image_xy[1])
     if not (0 <= x < cam.width and 0 <= y < cam.height):
         raise ProbeError(f"image point ({x:.2f}, {y:.2f}) is off the screen")
-    hits = tracer.trace(np.array([x]), np.array([y]), shading=False)
+    return _first_hit(tracer, (x, y), f"the line of sight through ({x:.2f}, {y:.2f})",
+                      "meets no surface of this scene")  # fmt: skip
+
+
+def _first_hit(tracer: SceneTracer, xy: tuple[float, float], where: str, missed: str) -> ProbePoint:
+    """Return the probe point of the nearest hit of the ray through image point xy, its light
+    included; `where` and `missed` word the errors."""
+    hits = tracer.trace(np.array([xy[0]]), np.array([xy[1]]), shading=False)
     if hits.surface[0] < 0:
-        raise ProbeError(f"the line of sight through ({x:.2f}, {y:.2f}) meets no surface here")
+        raise ProbeError(f"{where} {missed}")
     n = np.array([hits.normal[c][0] for c in range(3)])
     if not np.all(np.isfinite(n)):
-        raise ProbeError(f"the line of sight through ({x:.2f}, {y:.2f}) meets a cone's apex")
+        raise ProbeError(f"{where} looks exactly at a cone's apex, where no normal exists")
     shadow = bool(hits.shadowed[0]) if hits.shadowed is not None else False
-    return _lit(tracer, _probe_point(int(hits.surface[0]), (x, y), hits.point(0), n, cam), shadow)
+    found = _probe_point(int(hits.surface[0]), xy, hits.point(0), n, tracer.camera)
+    return _lit(tracer, found, shadow)
 
 
 def _lit(tracer: SceneTracer, p: ProbePoint, in_shadow: bool) -> ProbePoint:

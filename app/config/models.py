@@ -61,6 +61,8 @@ Position = Annotated[Finite, Field(ge=-POSITION_PX, le=POSITION_PX)]
 Angle = Annotated[Finite, Field(ge=-ANGLE_DEG, le=ANGLE_DEG)]
 Seconds = Annotated[Finite, Field(ge=0.0, le=MAX_PHASE_S)]
 MarkSize = Annotated[Finite, Field(gt=0.0, le=1e4)]
+#: The width (px) of a mark's outline on each side; 0: none.
+OutlineWidth = Annotated[Finite, Field(ge=0.0, le=20.0)]
 Flag = Annotated[bool, Strict()]
 #: Ids reach file names and CSV cells: a letter or digit first, so none reads as a formula.
 Id = Annotated[str, Field(pattern=SAFE_ID)]
@@ -574,7 +576,7 @@ class ProbeMarkModel(_Strict):
     duration_s: Seconds = Field(
         default=1.0, description="how long the probe blinks before the gauge appears"
     )
-    outline_px: Annotated[Finite, Field(ge=0.0, le=20.0)] = Field(
+    outline_px: OutlineWidth = Field(
         default=1.0, description="a ring of outline_luminance around the dot (0: none), so that "
         "it reads on a light surface as on a dark one",
     )  # fmt: skip
@@ -593,7 +595,7 @@ class GaugeModel(_Strict):
     stick_length: Annotated[Finite, Field(gt=0.0, le=5.0)] = Field(
         default=1.0, description="the stick's length over the circle's radius"
     )
-    outline_px: Annotated[Finite, Field(ge=0.0, le=20.0)] = Field(
+    outline_px: OutlineWidth = Field(
         default=1.0, description="an outline of outline_luminance on each side of the lines (0: "
         "none), so that the gauge reads on a light surface as on a dark one",
     )  # fmt: skip
