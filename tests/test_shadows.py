@@ -224,3 +224,32 @@ def test_each_eye_sees_the_same_light_and_shadow_on_a_surface_point() -> None:
         seen[eye] = (hits.luminance, hits.shadowed)
     np.testing.assert_allclose(seen["left"][0], seen["right"][0], rtol=1e-9)
     np.testing.assert_array_equal(seen["left"][1], seen["right"][1])
+
+
+def test_bad_lights_and_projections_are_refused_with_one_line_each(tmp_path) -> None:
+    """A point light with a direction, a falloff without a point light, an orthographic
+    scene on a stereo display: each refused at its line and key."""
+    from tests.cli_run import DEMO, run
+
+    ROOT = DEMO.parent.parent
+
+    text = DEMO.read_text()
+    cases = {
+        "light: {position_px: [0, 500, 2000], slant_deg: 30}": "has no direction: remove slant_deg",
+        "light: {falloff_reference_px: 500}": "falloff_reference_px is for a point light",
+    }
+    for light, message in cases.items():
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(text.replace("    light: {slant_deg: 30, tilt_deg: 135, ambient: 0.1, "
+                                    "intensity: 0.9}", f"    {light}", 1))  # fmt: skip
+        assert bad.read_text() != text
+        code, _, err = run("validate", str(bad))
+        assert code == 2 and message in err and "bad.yaml:" in err, err
+    stereo = (ROOT / "experiments" / "stereo.yaml").read_text()
+    ortho = tmp_path / "ortho.yaml"
+    ortho.write_text(
+        stereo.replace("  - id: egg\n", "  - id: egg\n    projection: orthographic\n", 1)
+    )
+    assert ortho.read_text() != stereo
+    code, _, err = run("validate", str(ortho))
+    assert code == 2 and "stereo needs perspective" in err and "projection" in err, err
