@@ -21,7 +21,8 @@ The robust method (docs/design.md section 4):
    parabola, s_c = -b/a, before taking the discriminant; otherwise (including a = 0, rays along
    an asymptote) the coefficients are used as they are.
 4. Stable roots: q = -(b' + sign(b') sqrt(disc)), u1 = q/a, u2 = c'/q; the near root of the
-   original quadratic is recovered as c / (a s_far), never by cancellation.
+   original quadratic is recovered as (c / a) / s_far, never by cancellation; one division by a
+   serves the shift, the far root and the recovery.
 
 An orthographic camera (parallel rays X(t) = o + t (0, 0, z_p), o on the eye's plane) uses the
 same steps with t0 replaced by 1 in step 2: the origin relative to x1 is (px - p0x, p0y - py, 0)
@@ -413,12 +414,14 @@ def solve_quadratic(
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         # closest-point shift where the discriminant would cancel by 4 bits or more
         shift = np.flatnonzero(a * c > SHIFT_ABOVE * (b * b))
+        # one division by a, shared by the shift, the far root and the recovery
+        inv_a = 1 / a
         b_s, c_s = b, c
         if shift.size:
             b_s = np.array(b, copy=True)
             c_s = np.array(c, copy=True)
-            a_k = a[shift]
-            s_c = -b[shift] / a_k
+            inv_a_k = inv_a[shift]  # a != 0 here: a c > 15/16 b^2 >= 0
+            s_c = -b[shift] * inv_a_k
             o_k, d_k = _take(o, shift), _take(d, shift)
             p = (o_k[0] + s_c * d_k[0], o_k[1] + s_c * d_k[1], o_k[2] + s_c * d_k[2])
             Ap = _matvec(k.A, p)
@@ -429,7 +432,7 @@ def solve_quadratic(
         root = np.sqrt(np.maximum(disc, 0))
         # stable roots: never divide by a for the finite root
         q = -(b_s + np.copysign(root, b_s))
-        s1 = q / a  # +-inf where a = 0: a ray along an asymptote has no far root
+        s1 = q * inv_a  # +-inf where a = 0: a ray along an asymptote has no far root
         s2 = c_s / q
         zero_q = np.flatnonzero(q == 0)  # b' = disc = 0: a double root at the vertex
         if zero_q.size:
@@ -440,8 +443,7 @@ def solve_quadratic(
             t1, t2 = s_c + s1[shift], s_c + s2[shift]
             one_is_far = np.abs(t1) >= np.abs(t2)
             far = np.where(one_is_far, t1, t2)
-            denom = a_k * far
-            near = np.where(denom != 0, c[shift] / denom, np.where(one_is_far, t2, t1))
+            near = np.where(far != 0, (c[shift] * inv_a_k) / far, np.where(one_is_far, t2, t1))
             s1[shift], s2[shift] = far, near
         lo = np.fmin(s1, s2)
         hi = np.fmax(s1, s2)

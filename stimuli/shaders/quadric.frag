@@ -129,8 +129,10 @@ int solve_quadratic(REAL a, REAL b, REAL c, VEC3 o, VEC3 d, int k, out REAL lo, 
     REAL s_c = ZERO;
     // closest-point shift where the discriminant would cancel by 4 bits or more
     bool shift = a * c > SHIFT_ABOVE * (b * b);
+    // one division by a, shared by the shift, the far root and the recovery
+    REAL inv_a = ONE / a;
     if (shift) {
-        s_c = -b / a;
+        s_c = -b * inv_a;  // a != 0 here: a c > 15/16 b^2 >= 0
         VEC3 p = o + s_c * d;
         VEC3 gp = mul_A(p, k) + u_h1[k];
         b_s = dot(d, gp);
@@ -147,7 +149,7 @@ int solve_quadratic(REAL a, REAL b, REAL c, VEC3 o, VEC3 d, int k, out REAL lo, 
     REAL q = -(b_s + (b_s < ZERO ? -root : root));
     bool has1 = a != ZERO;        // a ray along an asymptote has no far root
     bool has2 = q != ZERO || has1;
-    REAL s1 = has1 ? q / a : ZERO;
+    REAL s1 = has1 ? q * inv_a : ZERO;
     REAL s2 = q != ZERO ? c_s / q : ZERO;  // q = 0: a double root at the vertex
     if (shift) {
         // back to the unshifted parameter: the root of larger magnitude has no cancellation,
@@ -156,8 +158,7 @@ int solve_quadratic(REAL a, REAL b, REAL c, VEC3 o, VEC3 d, int k, out REAL lo, 
         REAL t2 = s_c + s2;
         bool one_is_far = abs(t1) >= abs(t2);
         REAL far_root = one_is_far ? t1 : t2;
-        REAL denom = a * far_root;
-        REAL near_root = denom != ZERO ? c / denom : (one_is_far ? t2 : t1);
+        REAL near_root = far_root != ZERO ? (c * inv_a) / far_root : (one_is_far ? t2 : t1);
         s1 = far_root;
         s2 = near_root;
     }
