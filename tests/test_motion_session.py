@@ -39,7 +39,7 @@ def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(
     the optical axis, and the records' two slant conventions agree."""
     from quadprobe.session.machine import Session
     from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
-    from quadprobe.session.recording import MOTION, TrialWriter
+    from quadprobe.session.recording import MOTION, TrialWriter, read_session
     from quadprobe.session.runner import plan_session
     from quadprobe.session.windows import HeadlessWindow
 
@@ -88,17 +88,11 @@ def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(
         assert p0.image_xy == pytest.approx((cx + p0.point[0], cy - p0.point[1]), abs=1e-9)
         assert p0.slant_deg == pytest.approx(p0.slant_axis_deg, abs=1e-9)
         assert p0.slant_axis_deg == pytest.approx(30.0, abs=1e-9)  # as the probe asks
-        for r in writer_rows(plan.csv_path):
+        for r in read_session(plan.csv_path):
             if r.scene_id == "egg":
                 assert r.true_slant_deg == pytest.approx(r.true_slant_axis_deg, abs=1e-9)
                 assert r.response_slant_deg == pytest.approx(r.response_slant_axis_deg, abs=1e-6)
                 assert r.angular_error_deg < 0.05  # a noiseless observer, through the gauge's steps
-
-
-def writer_rows(csv_path: Path) -> list:
-    from quadprobe.session.recording import read_on_disk
-
-    return [r for _, r in read_on_disk(csv_path).records]
 
 
 @pytest.mark.gl

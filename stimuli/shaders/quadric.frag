@@ -490,16 +490,19 @@ int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum, out bool in_
         int kb = NSURF > 1 ? best : 0;
         VEC3 n = surface_normal(o_best, d_best, s_best, kb);
         VEC3 local = local_coordinates(o_best, d_best, s_best, kb);
+#if POINT_LIGHT || SHADOWS
+        VEC3 hit_local = o_best + s_best * d_best;  // the hit, local about x1
+#endif
 #if POINT_LIGHT
         // towards the light, in the local frame about x1 (the light's place turned there)
-        VEC3 towards = u_light_pos_local[kb] - (o_best + s_best * d_best);
+        VEC3 towards = u_light_pos_local[kb] - hit_local;
         REAL direct = u_falloff > ZERO ? u_falloff / dot(towards, towards) : ONE;
 #else
         VEC3 towards = SHADING_LIGHT(kb);
         REAL direct = ONE;
 #endif
 #if SHADOWS
-        in_shadow = self_shadow(o_best + s_best * d_best, towards, kb);
+        in_shadow = self_shadow(hit_local, towards, kb);
         VEC3 x_eye = eye_point(pix, t_best);
 #if POINT_LIGHT
         VEC3 towards_eye = u_light_pos - x_eye;
