@@ -404,18 +404,31 @@ def _headless_qa(exp: Experiment) -> dict[str, object] | str:
 
 def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.session.gauge import Marks
-    from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
+    from quadprobe.session.machine import Event, FrameSpec
+    from quadprobe.session.observer import (
+        ObserverDriver,
+        SimulatedObserver,
+        TaskDriver,
+        TaskObserver,
+        task_truths,
+        truths_of,
+    )
     from quadprobe.session.windows import HeadlessWindow
 
     def make_window(plan: SessionPlan) -> HeadlessWindow:
+        seed = args.seed if args.seed is not None else plan.seed
+        source: Callable[[FrameSpec], list[Event]]
         try:
-            observer = SimulatedObserver(
-                noise_deg=args.noise_deg, slant_gain=args.slant_gain,
-                seed=args.seed if args.seed is not None else plan.seed,
-            )  # fmt: skip
+            if plan.exp.design.task == "gauge":
+                observer = SimulatedObserver(noise_deg=args.noise_deg,
+                                             slant_gain=args.slant_gain, seed=seed)  # fmt: skip
+                source = ObserverDriver(observer, truths_of(plan.probes))
+            else:
+                answers = TaskObserver(depth_noise_px=args.depth_noise_px,
+                                       shape_noise=args.shape_noise, seed=seed)  # fmt: skip
+                source = TaskDriver(answers, task_truths(plan.exp, plan.probes))
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-        truths = truths_of(plan.probes)
         composer = None
         if not args.no_draw:
             from quadprobe.session.windows import FrameComposer
@@ -432,15 +445,14 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
                 stereo=exp.display.stereo, marks=Marks.of(exp.trial),
             )  # fmt: skip
-        return HeadlessWindow(
-            plan.exp.display.refresh_hz,
-            source=ObserverDriver(observer, truths),
-            composer=composer,
-        )
+        return HeadlessWindow(plan.exp.display.refresh_hz, source=source, composer=composer)
 
     def describe(plan: SessionPlan) -> dict[str, object]:
-        observer = {"kind": "simulated", "noise_deg": args.noise_deg,
-                    "slant_gain": args.slant_gain, "seed": args.seed}  # fmt: skip
+        observer: dict[str, object] = {"kind": "simulated", "seed": args.seed}
+        if plan.exp.design.task == "gauge":
+            observer.update(noise_deg=args.noise_deg, slant_gain=args.slant_gain)
+        else:
+            observer.update(depth_noise_px=args.depth_noise_px, shape_noise=args.shape_noise)
         window = "headless, virtual clock, " + (
             "not drawing" if args.no_draw else "drawn off screen"
         )
@@ -806,6 +818,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         metavar="G",
         help="perceived slant = G x true slant (default 1)",
+    )
+    p.add_argument(
+        "--depth-noise-px",
+        type=_finite,
+        default=0.0,
+        metavar="D",
+        help="depth_pairs: sd of each point's perceived depth, px (default 0)",
+    )
+    p.add_argument(
+        "--shape-noise",
+        type=_finite,
+        default=0.0,
+        metavar="S",
+        help="shape_index: sd of the perceived shape index (default 0)",
     )
     p.add_argument(
         "--seed",

@@ -5,6 +5,7 @@ grids expanded, probes resolved. Every problem names the file, the line and the 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -46,10 +47,12 @@ from quadprobe.config.models import (
 from quadprobe.config.yaml_input import YamlInputError, read_text
 from quadprobe.errors import ConfigError
 from quadprobe.session.identity import trial_fingerprint
+from quadprobe.session.schedule import pair_count
 from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera, CameraError
 from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 from quadprobe.stimuli.contours import Relief, contour_matched
+from quadprobe.stimuli.curvature import principal_curvatures, shape_index
 from quadprobe.stimuli.geometry import GeometryError, Quadric, make_general, make_surface
 from quadprobe.stimuli.motion import Motion, unit_axis
 from quadprobe.stimuli.orientation import normal_from_slant_tilt_axis
@@ -340,8 +343,9 @@ def build_experiment_text(
                     allow_shadow=pm.allow_shadow,
                 )
             )
+    _check_task(model, scenes, specs, add)
     if not problems:
-        _check_session_size(model, len(specs), add)
+        _check_session_size(model, specs, add)
     if problems or camera is None or encoding is None:
         raise ConfigError(problems)
     exp = _experiment(model, source, base_dir, camera, encoding, scenes, tuple(specs), stereo)
@@ -357,6 +361,11 @@ def build_experiment_text(
                     f"probe {spec.id!r}: its point is in cast shadow (lit by the ambient term "
                     f"only; {point.light_angle_deg:.1f} deg from the light): move it, or give "
                     "allow_shadow: true")  # fmt: skip
+                continue
+            if model.design.task == "shape_index" and math.isnan(shape_at(exp, spec, point)):
+                add(("probes", index[spec.grid or spec.id]),
+                    f"probe {spec.id!r}: the surface is flat there, so it has no shape category "
+                    "(design.task shape_index): probe a curved surface")  # fmt: skip
                 continue
             resolved.append(ResolvedProbe(spec, point))
         if stereo is not None:
@@ -493,8 +502,9 @@ def _experiment(
     d, t = model.display, model.trial
     display = DisplaySettings(d.refresh_hz, d.background_luminance, d.dither, stereo,
                               record=d.model_dump(mode="json"))  # fmt: skip
-    design = DesignSpec(model.design.repetitions, model.design.order,
-                        model.design.practice_trials, model.design.break_every)  # fmt: skip
+    md = model.design
+    design = DesignSpec(md.repetitions, md.order, md.practice_trials, md.break_every, md.task,
+                        md.pairs.sample if md.pairs is not None else None)  # fmt: skip
     p = t.probe
     probe = ProbeMarkSpec(p.blink_hz, p.radius_px, p.luminance, p.duration_s, p.outline_px,
                           p.outline_luminance)  # fmt: skip
@@ -510,16 +520,62 @@ def _experiment(
     )  # fmt: skip
 
 
-def _check_session_size(model: ExperimentModel, n_probes: int, add: Any) -> None:
+def shape_at(exp: Experiment, spec: ProbeSpec, point: ProbePoint) -> float:
+    """Return the shape index at a probe's point (NaN where the surface is flat there)."""
+    q = exp.scenes[spec.scene].surfaces[point.surface].quadric
+    return shape_index(*principal_curvatures(q, point.point, point.normal))
+
+
+def _check_task(
+    model: ExperimentModel, scenes: dict[str, Scene], specs: list[ProbeSpec], add: Any
+) -> None:
+    """Refuse what a task cannot show: the tasks other than the gauge draw a monocular, still,
+    unshadowed stimulus; depth_pairs needs two probes in a scene and pairs to draw."""
+    d = model.design
+    loc: Loc = ("design", "task")
+    if d.pairs is not None and d.task != "depth_pairs":
+        add(("design", "pairs"), f"pairs are the depth_pairs task's; this task is {d.task}")
+    if d.task == "gauge":
+        return
+    if model.display.stereo is not None:
+        add(loc, f"task {d.task} is shown monocular: remove display.stereo, or use the gauge")
+    for sid, scene in scenes.items():
+        if scene.animated:
+            add(loc, f"task {d.task} shows still scenes; scene {sid!r} moves or its dots are "
+                     "resampled")  # fmt: skip
+        if scene.light.cast_shadows:
+            add(loc, f"task {d.task} records no shadow columns; scene {sid!r} casts shadows "
+                     "(light.cast_shadows): the gauge task records them")  # fmt: skip
+    if d.task == "depth_pairs":
+        counts = Counter(s.scene for s in specs)
+        for sid, n in counts.items():
+            if n < 2:
+                add(loc, f"depth_pairs compares two points of one scene; scene {sid!r} has "
+                         f"{n} probe")  # fmt: skip
+
+
+def _units(model: ExperimentModel, specs: list[ProbeSpec]) -> tuple[int, str]:
+    """Return how many trials one repetition has, and what they are (probes or ordered pairs)."""
+    d = model.design
+    if d.task != "depth_pairs":
+        return len(specs), "probes"
+    counts = Counter(s.scene for s in specs)
+    sample = d.pairs.sample if d.pairs is not None else None
+    return sum(2 * pair_count(n, sample) for n in counts.values()), "ordered pairs"
+
+
+def _check_session_size(model: ExperimentModel, specs: list[ProbeSpec], add: Any) -> None:
     """Refuse probe and trial counts, and session lengths, that no real study reaches."""
+    n_probes = len(specs)
     if n_probes > MAX_PROBES:
         add(("probes",), f"{n_probes} probes (grids expanded); at most {MAX_PROBES}")
         return
     d, t = model.design, model.trial
-    trials = d.practice_trials + d.repetitions * n_probes
+    units, what = _units(model, specs)
+    trials = d.practice_trials + d.repetitions * units
     if trials > MAX_TRIALS:
         add(("design", "repetitions"),
-            f"{d.repetitions} repetitions of {n_probes} probes and {d.practice_trials} practice "
+            f"{d.repetitions} repetitions of {units} {what} and {d.practice_trials} practice "
             f"trials make {trials} trials; a session has at most {MAX_TRIALS}")  # fmt: skip
         return
     least = trials * (t.blank_s + t.probe.duration_s)

@@ -112,6 +112,10 @@ class DesignSpec:
     order: Order
     practice_trials: int
     break_every: int
+    #: what the observer does (`quadprobe.session.tasks`)
+    task: str = "gauge"
+    #: depth_pairs: pairs drawn per scene (None: every pair)
+    pairs_sample: int | None = None
 
 
 @dataclass(frozen=True)

@@ -558,7 +558,27 @@ Probe = Annotated[
 ]
 
 
+#: The tasks a session can ask of the observer (`quadprobe.session.tasks`).
+TASKS = ("gauge", "depth_pairs", "shape_index")
+
+
+class PairsModel(_Strict):
+    """Which pairs of a scene's probes a depth_pairs session shows, each in both orders."""
+
+    sample: Annotated[Count, Field(ge=1, le=MAX_TRIALS)] | None = Field(
+        default=None, description="pairs drawn per scene, the same for every participant (from "
+        "the experiment's seed); default: every pair of the scene's probes",
+    )  # fmt: skip
+
+
 class DesignModel(_Strict):
+    task: Literal["gauge", "depth_pairs", "shape_index"] = Field(
+        default="gauge", description="gauge: set the gauge figure; depth_pairs: which of two "
+        "points is closer; shape_index: the shape category at the probe",
+    )  # fmt: skip
+    pairs: PairsModel | None = Field(
+        default=None, description="depth_pairs only: the pairs shown (default: all pairs)"
+    )
     repetitions: Annotated[Count, Field(ge=1, le=10_000)] = 1
     order: Literal["random", "sequential", "blocked_by_scene"] = "random"
     practice_trials: Annotated[Count, Field(ge=0, le=10_000)] = 0

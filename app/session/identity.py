@@ -56,6 +56,11 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
         for key, mark_default in defaults.items():
             if held.get(key, _MISSING) == mark_default:
                 del held[key]
+    design = data.get("design") or {}
+    if design.get("task") == "gauge":  # as before tasks existed
+        del design["task"]
+    if design.get("pairs", 0) is None:
+        del design["pairs"]
     out: dict[str, Any] = {}
     scenes = data.pop("scenes")
     probes = data.pop("probes")

@@ -17,7 +17,7 @@ from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
-from typing import Literal, Protocol
+from typing import Literal, Protocol, cast
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from quadprobe.session.recording import (
     SHADOW_COLUMNS,
     STEREO_COLUMNS,
     FrameLog,
+    RecordBase,
     TrialRecord,
     TrialWriter,
 )
@@ -85,7 +86,7 @@ class FrameSpec:
     gauge_stick: np.ndarray | None = None
     text: str | None = None
     # for observers and logs: what the screen is asking for
-    phase: Literal["text", "blank", "stimulus", "gauge"] = "blank"
+    phase: Literal["text", "blank", "stimulus", "gauge", "response"] = "blank"
     probe_id: str | None = None
     gauge_setting: GaugeSetting | None = None
     # the probe's point (cyclopean eye frame) and the gauge's size: a stereo window draws the
@@ -99,6 +100,12 @@ class FrameSpec:
     # predicted flip), and the gauge's normal as drawn (the setting turned with the surface)
     time_s: float | None = None
     gauge_normal: tuple[float, float, float] | None = None
+    # the tasks other than the gauge (`quadprobe.session.tasks`): more probe dots, a label
+    # beside a dot (its text and the dot's image position), a line of text at the bottom
+    extra_probes: tuple[tuple[float, float], ...] = ()
+    labels: tuple[tuple[str, float, float], ...] = ()
+    prompt: str | None = None
+    second_probe_id: str | None = None  # a depth pair's point B (`probe_id` is A)
 
 
 class SessionWindow(Protocol):
@@ -241,8 +248,16 @@ class Session:
         rng = np.random.default_rng([self.seed, trial.index])
         return GaugeSetting(float(rng.uniform(10.0, 70.0)), float(rng.uniform(0.0, 360.0)))
 
-    def run_trial(self, trial: Trial) -> TrialRecord:
+    def run_trial(self, trial: Trial) -> RecordBase:
         """Run one trial and return its record (not yet written)."""
+        if self.exp.design.task != "gauge":
+            from quadprobe.session.tasks import run_task_trial
+
+            self._trial_index = trial.index
+            return run_task_trial(self, trial)
+        return self._gauge_trial(trial)
+
+    def _gauge_trial(self, trial: Trial) -> TrialRecord:
         cfg = self.exp.trial
         self._trial_index = trial.index
         probe = self.probes[trial.probe_id]
@@ -409,7 +424,8 @@ class Session:
             extra.update(probe_in_shadow=p.in_shadow, probe_light_angle_deg=p.light_angle_deg)
         if self.layout.has(MOTION_COLUMNS):
             extra.update(frames_shown=frames_shown, worst_frame_ms=worst_frame_ms)
-        return self.layout.record(
+        record = cast(type[TrialRecord], self.layout.record)  # a gauge layout's
+        return record(
             **extra,
             participant=self.participant,
             session=self.session,
@@ -451,12 +467,19 @@ class Session:
 
     # -- the whole session -----------------------------------------------------------------
 
+    def _instructions(self) -> str:
+        if self.exp.design.task == "gauge":
+            return INSTRUCTIONS
+        from quadprobe.session.tasks import TASK_INSTRUCTIONS
+
+        return TASK_INSTRUCTIONS[self.exp.design.task]
+
     def run(self) -> SessionResult:
         """Run every trial not yet on disk; return how the session ended."""
         done = {r.trial_index for r in self.writer.completed}
         recorded = 0
         try:
-            self._wait_for_space(INSTRUCTIONS)
+            self._wait_for_space(self._instructions())
             for trial in self.trials:
                 if trial.index in done:
                     continue

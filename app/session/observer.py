@@ -135,3 +135,71 @@ class ObserverDriver:
             return [Drag((tx - qx) * DRAG_PX_PER_UNIT, -(ty - qy) * DRAG_PX_PER_UNIT)]
         self._target = None
         return [Key("space")]
+
+
+class TaskObserver:
+    """Answers the tasks other than the gauge from the engine's truth, with Gaussian noise.
+
+    depth_pairs: each point's depth is perceived with independent noise of sd
+    `depth_noise_px` (Thurstone's case V: the difference has sd sqrt(2) times that), and the
+    nearer perceived point is chosen. shape_index: the shape index is perceived with noise of
+    sd `shape_noise` (clipped to [-1, 1]) and its category chosen. An exact tie is a coin toss.
+    """
+
+    def __init__(self, *, depth_noise_px: float = 0.0, shape_noise: float = 0.0,
+                 seed: int = 0) -> None:  # fmt: skip
+        for name, v in (("the depth noise", depth_noise_px), ("the shape noise", shape_noise)):
+            if not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a number >= 0")
+        self.depth_noise_px = depth_noise_px
+        self.shape_noise = shape_noise
+        self.rng = np.random.default_rng(seed)
+
+    def closer(self, z_a: float, z_b: float) -> str:
+        """Return "a" or "b": the point this observer sees as closer (smaller depth)."""
+        sd = self.depth_noise_px
+        za = z_a + (self.rng.normal(0.0, sd) if sd > 0 else 0.0)
+        zb = z_b + (self.rng.normal(0.0, sd) if sd > 0 else 0.0)
+        if za == zb:
+            return "a" if self.rng.uniform() < 0.5 else "b"
+        return "a" if za < zb else "b"
+
+    def category(self, shape_index: float) -> str:
+        """Return the shape category this observer sees for a true shape index."""
+        from quadprobe.stimuli.curvature import category_of
+
+        s = shape_index + (self.rng.normal(0.0, self.shape_noise) if self.shape_noise > 0 else 0.0)
+        return category_of(min(1.0, max(-1.0, s)))
+
+
+class TaskDriver:
+    """Turns a `TaskObserver` into key presses: Space on text screens, and on a response
+    screen's first frame the answer key (`quadprobe.session.tasks`)."""
+
+    def __init__(self, observer: TaskObserver, truths: dict[str, tuple[float, float]]) -> None:
+        self.observer = observer
+        self.truths = truths  # probe id -> (depth z px, shape index): `task_truths`
+        self._answered: FrameSpec | None = None  # the response screen answered last
+
+    def __call__(self, frame: FrameSpec) -> list[Event]:
+        from quadprobe.session.tasks import PAIR_KEYS, SHAPE_KEYS
+
+        if frame.phase == "text":
+            return [Key("space")]
+        if frame.phase != "response" or frame.probe_id is None or frame is self._answered:
+            return []
+        self._answered = frame  # one answer a screen (a trial's screen is one object)
+        if frame.second_probe_id is not None:
+            choice = self.observer.closer(self.truths[frame.probe_id][0],
+                                          self.truths[frame.second_probe_id][0])  # fmt: skip
+            return [Key(next(k for k, v in PAIR_KEYS.items() if v == choice))]
+        category = self.observer.category(self.truths[frame.probe_id][1])
+        return [Key(next(k for k, v in SHAPE_KEYS.items() if v == category))]
+
+
+def task_truths(exp: Any, resolved: Iterable[Any]) -> dict[str, tuple[float, float]]:
+    """Return what a `TaskDriver` needs of resolved probes: by id, (depth z, shape index)."""
+    from quadprobe.session.tasks import shape_truth
+
+    return {r.spec.id: (float(r.point.point[2]), float(shape_truth(exp, r)["shape_index"]))
+            for r in resolved}  # fmt: skip

@@ -42,6 +42,13 @@ class Overlay:
         self.quad_vbo = ctx.buffer(quad.tobytes())
         self.quad_vao = ctx.vertex_array(self.tex_prog, [(self.quad_vbo, "2f", "in_pos")])
         self._texts: dict[str, moderngl.Texture] = {}
+        self.label_prog = ctx.program(
+            vertex_shader=versioned("overlay_label.vert"),
+            fragment_shader=versioned("overlay_image.frag"),
+        )
+        self.label_prog["u_size"].value = (float(size[0]), float(size[1]))  # type: ignore[union-attr]
+        self.label_vao = ctx.vertex_array(self.label_prog, [(self.quad_vbo, "2f", "in_pos")])
+        self._labels: dict[tuple[str, float, float], moderngl.Texture] = {}
 
     def code(self, luminance: float) -> float:
         """Return the normalised code value of a relative luminance, through the display LUT."""
@@ -128,3 +135,44 @@ class Overlay:
         tex.use(location=0)
         self.tex_prog["u_image"].value = 0  # type: ignore[union-attr]
         self.quad_vao.render(moderngl.TRIANGLE_STRIP)
+
+    def label_size_px(self) -> int:
+        """Return the height of a label's letters (px): a fortieth of the screen, at least 14."""
+        return max(14, self.size[1] // 40)
+
+    def _label_texture(self, text: str, foreground: float, background: float) -> moderngl.Texture:
+        key = (text, foreground, background)
+        tex = self._labels.get(key)
+        if tex is None:
+            font = ImageFont.load_default(size=self.label_size_px())
+            probe = ImageDraw.Draw(Image.new("L", (1, 1)))
+            box = probe.textbbox((0, 0), text, font=font)
+            pad = max(3, self.label_size_px() // 4)
+            w, h = int(box[2] - box[0]) + 2 * pad, int(box[3] - box[1]) + 2 * pad
+            img = Image.new("L", (w, h), round(self.code(background) * 255))
+            ImageDraw.Draw(img).text((pad - box[0], pad - box[1]), text, font=font,
+                                     fill=round(self.code(foreground) * 255))  # fmt: skip
+            tex = self.ctx.texture((w, h), 1, img.tobytes())
+            self._labels[key] = tex
+        return tex
+
+    def label(
+        self, text: str, xy: tuple[float, float], foreground: float, background: float,
+        *, beside_px: float | None = None,
+    ) -> None:  # fmt: skip
+        """Draw a text label on an opaque box (so it reads on any surface): with `beside_px`,
+        to the upper right of a mark of that radius at xy; otherwise centred at the bottom of
+        the screen with its centre at x = xy[0]."""
+        tex = self._label_texture(text, foreground, background)
+        w, h = tex.size
+        if beside_px is not None:
+            left, top = xy[0] + beside_px + 2.0, xy[1] - beside_px - 2.0 - h
+            left = min(max(left, 0.0), self.size[0] - w)  # kept on the screen
+            top = min(max(top, 0.0), self.size[1] - h)
+        else:
+            left, top = xy[0] - w / 2.0, self.size[1] - h - max(8.0, self.size[1] / 40.0)
+        tex.use(location=0)
+        self.label_prog["u_image"].value = 0  # type: ignore[union-attr]
+        self.label_prog["u_rect"].value = (float(round(left)), float(round(top)), float(w),  # type: ignore[union-attr]
+                                           float(h))  # fmt: skip
+        self.label_vao.render(moderngl.TRIANGLE_STRIP)

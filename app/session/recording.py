@@ -35,7 +35,7 @@ from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -59,8 +59,8 @@ class DiskFullError(RecordingError):
     """A row could not be written because the disk (or the quota) is full."""
 
 
-class TrialRecord(BaseModel):
-    """One completed trial: a row of the session CSV (fields in column order)."""
+class RecordBase(BaseModel):
+    """What every row of every task begins with: whose trial it is, and where in the session."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
@@ -72,6 +72,11 @@ class TrialRecord(BaseModel):
     block: int = Field(ge=0, description="0: practice; main blocks from 1")
     practice: bool
     scene_id: str = Field(pattern=SAFE_ID)
+
+
+class TrialRecord(RecordBase):
+    """One completed trial: a row of the session CSV (fields in column order)."""
+
     probe_id: str = Field(pattern=ROW_ID)
     probe_x_px: float = Field(description="image x of the probe; the screen's left edge is 0")
     probe_y_px: float = Field(description="image y of the probe; the screen's top edge is 0")
@@ -170,6 +175,82 @@ class StereoMotionShadowTrialRecord(StereoMotionTrialRecord, _ShadowColumns):
     """One completed trial of a stereo session with moving scenes that cast shadows."""
 
 
+Category = Literal["cup", "rut", "saddle", "ridge", "cap"]
+
+
+class _Timing(BaseModel):
+    """How the response went, and when the row was made (`timestamp_utc` stays last)."""
+
+    rt_s: float = Field(ge=0, description="from the response screen's first frame to the key")
+    stimulus_onset_s: float = Field(description="session clock, at the first frame of the stimulus")
+    response_s: float = Field(description="session clock, at the response key")
+    frames_dropped: int = Field(ge=0, description="frames later than 1.5 refresh intervals")
+    timestamp_utc: str = Field(
+        pattern=TIMESTAMP_PATTERN, description="ISO 8601 (UTC, milliseconds), when the row was made"
+    )
+
+
+class ShapeTrialRecord(RecordBase, _Timing):
+    """One trial of the shape_index task: the shape category chosen for the surface at the
+    probe, and the engine's exact curvatures there (`quadprobe.stimuli.curvature`)."""
+
+    probe_id: str = Field(pattern=ROW_ID)
+    probe_x_px: float = Field(description="image x of the probe; the screen's left edge is 0")
+    probe_y_px: float = Field(description="image y of the probe; the screen's top edge is 0")
+    true_point_x_px: float = Field(description="the probed surface point, eye frame (px)")
+    true_point_y_px: float
+    true_point_z_px: float = Field(description="depth along the line of sight (px)")
+    true_normal_x: float
+    true_normal_y: float
+    true_normal_z: float
+    true_slant_deg: float
+    true_tilt_deg: float | None
+    k1_per_px: float = Field(
+        description="the larger principal curvature, signed by the side "
+        "the eye sees: positive bending away from the eye (1/px)"
+    )
+    k2_per_px: float = Field(description="the smaller principal curvature (1/px)")
+    shape_index: float = Field(
+        ge=-1.0,
+        le=1.0,
+        description="(2/pi) atan2(k1 + k2, k1 - k2): 1 cap, 0.5 ridge, 0 saddle, -0.5 rut, -1 cup",
+    )
+    curvedness_per_px: float = Field(ge=0.0, description="sqrt((k1^2 + k2^2) / 2) (1/px)")
+    true_category: Category = Field(description="the category of the true shape index")
+    response_category: Category = Field(description="the category the observer chose")
+    correct: bool = Field(description="response_category is true_category")
+
+
+class DepthPairTrialRecord(RecordBase, _Timing):
+    """One trial of the depth_pairs task: which of two points of a scene looked closer.
+
+    Depth is the point's z in the eye frame (px, along the optical axis from the eye's plane);
+    the closer point is the one of smaller depth."""
+
+    probe_a_id: str = Field(pattern=ROW_ID, description="the point labelled A (blinks first)")
+    probe_b_id: str = Field(pattern=ROW_ID, description="the point labelled B")
+    a_x_px: float = Field(description="image x of A; the screen's left edge is 0")
+    a_y_px: float = Field(description="image y of A; the screen's top edge is 0")
+    b_x_px: float
+    b_y_px: float
+    a_point_x_px: float = Field(description="A's surface point, eye frame (px)")
+    a_point_y_px: float
+    a_point_z_px: float = Field(description="A's depth (px)")
+    b_point_x_px: float
+    b_point_y_px: float
+    b_point_z_px: float = Field(description="B's depth (px)")
+    depth_difference_px: float = Field(
+        description="B's depth minus A's: positive where A is closer"
+    )
+    true_closer: Literal["a", "b"] | None = Field(
+        description="the closer point; empty where both are at one depth (to 1e-9 px)"
+    )
+    response_closer: Literal["a", "b"] = Field(description="the point the observer chose")
+    correct: bool | None = Field(
+        description="response_closer is true_closer (empty: no true answer)"
+    )
+
+
 #: The columns a stereo session adds (the same names as the probes table's).
 STEREO_COLUMNS: tuple[str, ...] = tuple(
     c for c in StereoTrialRecord.model_fields if c not in TrialRecord.model_fields
@@ -185,7 +266,7 @@ class Layout:
     """The columns of a session file, and the record type of its rows."""
 
     name: str
-    record: type[TrialRecord]
+    record: type[RecordBase]
     columns: tuple[str, ...]
 
     @property
@@ -219,11 +300,23 @@ SHADOW = _with_shadows(MONOCULAR, ShadowTrialRecord)
 STEREO_SHADOW = _with_shadows(STEREO, StereoShadowTrialRecord)
 MOTION_SHADOW = _with_shadows(MOTION, MotionShadowTrialRecord)
 STEREO_MOTION_SHADOW = _with_shadows(STEREO_MOTION, StereoMotionShadowTrialRecord)
+
+
+def _task_layout(name: str, record: type[RecordBase]) -> Layout:
+    timing = tuple(_Timing.model_fields)
+    own = tuple(c for c in record.model_fields if c not in timing)
+    return Layout(name, record, (*own, *timing))
+
+
+#: The tasks other than the gauge, one layout each (monocular, still scenes).
+SHAPE_INDEX = _task_layout("shape_index", ShapeTrialRecord)
+DEPTH_PAIRS = _task_layout("depth_pairs", DepthPairTrialRecord)
+TASK_LAYOUTS = {"shape_index": SHAPE_INDEX, "depth_pairs": DEPTH_PAIRS}
 LAYOUTS = (MONOCULAR, STEREO, MOTION, STEREO_MOTION, SHADOW, STEREO_SHADOW, MOTION_SHADOW,
-           STEREO_MOTION_SHADOW)  # fmt: skip
+           STEREO_MOTION_SHADOW, SHAPE_INDEX, DEPTH_PAIRS)  # fmt: skip
 
 
-def layout_of(record: TrialRecord) -> Layout:
+def layout_of(record: RecordBase) -> Layout:
     """Return the layout a record is written in."""
     return next(lay for lay in LAYOUTS if type(record) is lay.record)
 
@@ -251,11 +344,13 @@ class CompletedTrial:
 
     trial_index: int
     practice: bool
-    angular_error_deg: float
+    angular_error_deg: float | None  # the gauge's
+    correct: bool | None = None  # the other tasks' (None: no true answer)
 
     @classmethod
-    def of(cls, record: TrialRecord) -> CompletedTrial:
-        return cls(record.trial_index, record.practice, record.angular_error_deg)
+    def of(cls, record: RecordBase) -> CompletedTrial:
+        return cls(record.trial_index, record.practice, getattr(record, "angular_error_deg", None),
+                   getattr(record, "correct", None))  # fmt: skip
 
 
 def session_csv_path(out_dir: Path, experiment: str, participant: str, session: int) -> Path:
@@ -282,7 +377,7 @@ def _cell(value: object) -> str:
     return str(value)
 
 
-def format_row(record: TrialRecord) -> str:
+def format_row(record: RecordBase) -> str:
     """Return one CSV line (with its newline) for a record, in its layout's column order."""
     buf = io.StringIO()
     columns = layout_of(record).columns
@@ -290,7 +385,7 @@ def format_row(record: TrialRecord) -> str:
     return buf.getvalue()
 
 
-def parse_row(line: str, layout: Layout = MONOCULAR) -> TrialRecord:
+def parse_row(line: str, layout: Layout = MONOCULAR) -> RecordBase:
     """Return the record of one CSV line (without its newline), or raise ValueError saying why."""
     rows = list(csv.reader(io.StringIO(line)))
     if len(rows) != 1:
@@ -328,7 +423,7 @@ class OnDisk:
         The file's columns, from its header (None: the header itself is incomplete).
     """
 
-    records: list[tuple[int, TrialRecord]]
+    records: list[tuple[int, RecordBase]]
     keep_bytes: int
     tail: bytes
     tail_line: int
@@ -361,7 +456,7 @@ def read_on_disk(path: Path) -> OnDisk:
         )
     if data == layout.header:
         return OnDisk([], len(data), b"", 2, newline_missing=False, layout=layout)
-    records: list[tuple[int, TrialRecord]] = []
+    records: list[tuple[int, RecordBase]] = []
     pos = len(layout.header)
     line_no = 2
     while pos < len(data):
@@ -385,7 +480,7 @@ def read_on_disk(path: Path) -> OnDisk:
     return OnDisk(records, len(data), b"", line_no, False, layout)
 
 
-def read_session(path: Path) -> list[TrialRecord]:
+def read_session(path: Path) -> list[RecordBase]:
     """Return the trials recorded in a session CSV (a torn last line is left out)."""
     return [r for _, r in read_on_disk(path).records]
 
@@ -535,7 +630,7 @@ class TrialWriter:
             raise
         self._size += len(data)
 
-    def append(self, record: TrialRecord) -> None:
+    def append(self, record: RecordBase) -> None:
         """Write one trial and make it durable, or raise RecordingError saying what is safe."""
         if layout_of(record) is not self.layout:
             raise RecordingError(

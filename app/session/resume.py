@@ -22,6 +22,8 @@ from quadprobe.probe_table import stereo_values
 from quadprobe.session.identity import fingerprint_changes
 from quadprobe.session.recording import (
     MONOCULAR,
+    TASK_LAYOUTS,
+    DepthPairTrialRecord,
     Layout,
     OnDisk,
     RecordingError,
@@ -63,6 +65,8 @@ def _listed(problems: Sequence[str]) -> list[str]:
 def session_layout(exp: Experiment) -> Layout:
     """Return the columns of this experiment's session files: stereo columns on a stereo
     display, motion columns when a scene moves (`quadprobe.session.recording.layout_for`)."""
+    if exp.design.task != "gauge":
+        return TASK_LAYOUTS[exp.design.task]
     moving = any(scene.animated for scene in exp.scenes.values())
     shadows = any(scene.light.cast_shadows for scene in exp.scenes.values())
     return layout_for(stereo=exp.display.stereo is not None, motion=moving, shadows=shadows)
@@ -137,17 +141,34 @@ def check_rows(
             continue
         first_line[r.trial_index] = line
         t = trials[r.trial_index]
-        planned = (t.block, t.practice, t.scene_id, t.probe_id)
-        have = (r.block, r.practice, r.scene_id, r.probe_id)
+        planned: tuple[object, ...] = (t.block, t.practice, t.scene_id, t.probe_id)
+        have: tuple[object, ...]
+        what = "(block, practice, scene, probe)"
+        if isinstance(r, DepthPairTrialRecord):
+            planned += (t.second_probe_id,)
+            have = (r.block, r.practice, r.scene_id, r.probe_a_id, r.probe_b_id)
+            what = "(block, practice, scene, probe A, probe B)"
+        else:
+            have = (r.block, r.practice, r.scene_id, getattr(r, "probe_id", None))
         if have != planned:
             problems.append(
-                f"{where}: trial {r.trial_index} is (block, practice, scene, probe) {have} "
+                f"{where}: trial {r.trial_index} is {what} {have} "
                 f"on disk but {planned} in this session's schedule"
             )
             continue
-        diff = _truth_differs(r, by_probe[r.probe_id], exp)
+        if isinstance(r, TrialRecord):
+            diff = _truth_differs(r, by_probe[r.probe_id], exp)
+        elif exp is not None:
+            from quadprobe.session.tasks import task_truth_differs  # it imports the session
+
+            diff = task_truth_differs(r, by_probe, exp)
+        else:
+            diff = None
+        if diff is not None and isinstance(r, DepthPairTrialRecord):
+            problems.append(f"{where}: pair ({r.probe_a_id!r}, {r.probe_b_id!r}): {diff}")
+            continue
         if diff is not None:
-            problems.append(f"{where}: probe {r.probe_id!r}: {diff}")
+            problems.append(f"{where}: probe {getattr(r, 'probe_id', None)!r}: {diff}")
     return problems
 
 

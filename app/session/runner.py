@@ -53,7 +53,13 @@ from quadprobe.session.recording import (
     write_sidecar,
 )
 from quadprobe.session.resume import StartState, prepare_start, session_layout
-from quadprobe.session.schedule import ProbeRef, Trial, build_schedule, session_seed
+from quadprobe.session.schedule import (
+    ProbeRef,
+    Trial,
+    build_schedule,
+    pair_refs,
+    session_seed,
+)
 
 
 class SessionSetupError(RuntimeError):
@@ -124,8 +130,11 @@ def plan_session(
         )
     seed = session_seed(exp.seed, participant, session)
     d = exp.design
+    refs = [ProbeRef(r.spec.id, r.spec.scene) for r in resolved]
+    if d.task == "depth_pairs":  # the trials are ordered pairs of a scene's probes
+        refs = pair_refs(refs, sample=d.pairs_sample, seed=exp.seed)
     trials = build_schedule(
-        [ProbeRef(r.spec.id, r.spec.scene) for r in resolved], repetitions=d.repetitions,
+        refs, repetitions=d.repetitions,
         order=d.order, practice_trials=d.practice_trials, break_every=d.break_every, seed=seed,
     )  # fmt: skip
     directory = Path(out_dir) if out_dir else Path(exp.output_dir)
@@ -172,6 +181,9 @@ class SessionOutcome:
     csv_path: Path
     sidecar_path: Path
     sidecar_note: str
+    task: str = "gauge"
+    proportion_correct: float = float("nan")  # the tasks with a true answer
+    answered: int = 0  # main trials with a true answer
 
     @property
     def exit_code(self) -> int:
@@ -193,9 +205,12 @@ class SessionOutcome:
         }[self.status]
         safe = f"{self.on_disk} of {self.scheduled} trial(s) are safe in {self.csv_path}"
         tail = ""
-        if self.status == "completed":
+        if self.status == "completed" and self.task == "gauge":
             tail = (f"; mean angular error {self.mean_error_deg:.3g} deg over "
                     f"{self.main_trials} main trials")  # fmt: skip
+        elif self.status == "completed":
+            tail = (f"; {self.proportion_correct:.1%} correct over {self.answered} main "
+                    "trials with a true answer")  # fmt: skip
         elif self.on_disk < self.scheduled:
             tail = "; continue with --resume"
         lines = [f"{ended}: {self.recorded} trial(s) recorded now; {safe}{tail}; "
@@ -426,8 +441,13 @@ def _run_and_record(
         write_sidecar(plan.sidecar_path, info)
     except RecordingError as exc:
         note = f"warning: the sidecar still says 'running': {exc}"
-    errors = [r.angular_error_deg for r in writer.completed if not r.practice]
+    errors = [r.angular_error_deg for r in writer.completed
+              if not r.practice and r.angular_error_deg is not None]  # fmt: skip
+    answers = [r.correct for r in writer.completed if not r.practice and r.correct is not None]
     return SessionOutcome(
+        task=plan.exp.design.task,
+        proportion_correct=sum(answers) / len(answers) if answers else float("nan"),
+        answered=len(answers),
         status=status, message=message, recorded=len(writer.completed) - before, on_disk=on_disk,
         scheduled=len(plan.trials),
         mean_error_deg=sum(errors) / len(errors) if errors else float("nan"),

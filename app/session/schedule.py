@@ -32,6 +32,36 @@ class ProbeRef:
 
     probe_id: str
     scene_id: str
+    #: a depth_pairs trial's second point (the first is `probe_id`)
+    second: str | None = None
+
+
+def pair_refs(probes: Sequence[ProbeRef], *, sample: int | None, seed: int) -> list[ProbeRef]:
+    """Return the ordered pairs of a depth_pairs session: pairs of probes of one scene, each
+    pair in both orders, the scenes and pairs in the probes' order.
+
+    With `sample`, that many pairs of each scene are drawn without replacement (the same for
+    every participant: `seed` is the experiment's); a scene with fewer pairs keeps them all.
+    """
+    rng = np.random.default_rng([seed, 0x9A1F])
+    out: list[ProbeRef] = []
+    scenes = list(dict.fromkeys(p.scene_id for p in probes))
+    for scene in scenes:
+        members = [p for p in probes if p.scene_id == scene]
+        pairs = [(a, b) for i, a in enumerate(members) for b in members[i + 1 :]]
+        if sample is not None and sample < len(pairs):
+            keep = sorted(rng.choice(len(pairs), size=sample, replace=False).tolist())
+            pairs = [pairs[k] for k in keep]
+        for a, b in pairs:
+            out.append(ProbeRef(a.probe_id, scene, b.probe_id))
+            out.append(ProbeRef(b.probe_id, scene, a.probe_id))
+    return out
+
+
+def pair_count(n_probes: int, sample: int | None) -> int:
+    """Return the number of pairs of a scene with `n_probes` probes (each shown in both orders)."""
+    pairs = n_probes * (n_probes - 1) // 2
+    return pairs if sample is None else min(sample, pairs)
 
 
 @dataclass(frozen=True)
@@ -57,6 +87,7 @@ class Trial:
     scene_id: str
     repetition: int
     break_before: bool
+    second_probe_id: str | None = None  # a depth_pairs trial's second point
 
 
 def session_seed(experiment_seed: int, participant: str, session: int) -> int:
@@ -108,7 +139,7 @@ def build_schedule(
     while len(draws) < practice_trials:
         draws.extend(probes[i] for i in rng.permutation(len(probes)))
     for k, p in enumerate(draws[:practice_trials]):
-        trials.append(Trial(len(trials), 0, True, p.probe_id, p.scene_id, k, False))
+        trials.append(Trial(len(trials), 0, True, p.probe_id, p.scene_id, k, False, p.second))
 
     block = 0
     count = 0  # main trials so far
@@ -119,6 +150,8 @@ def build_schedule(
                 block += 1
             # a break before every block after the first (not right after the practice)
             brk = new_block and block > 1
-            trials.append(Trial(len(trials), block, False, p.probe_id, p.scene_id, rep, brk))
+            trials.append(
+                Trial(len(trials), block, False, p.probe_id, p.scene_id, rep, brk, p.second)
+            )
             count += 1
     return tuple(trials)

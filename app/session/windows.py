@@ -317,12 +317,25 @@ class FrameComposer:
             if frame.probe_xy is not None:
                 self.overlay.probe(frame.probe_xy, frame.probe_radius_px, self.probe_luminance,
                                    self.marks)  # fmt: skip
+            for xy in frame.extra_probes:
+                self.overlay.probe(xy, frame.probe_radius_px, self.probe_luminance, self.marks)
             if frame.gauge_circle is not None and frame.gauge_stick is not None:
                 self.overlay.gauge(frame.gauge_circle, frame.gauge_stick, self.marks)
+            self._task_text(frame)
         else:
             target.use()
             c = self.overlay.code(self.background)
             target.clear(c, c, c, 1.0)
+
+    def _task_text(self, frame: FrameSpec) -> None:
+        """Draw a frame's labels beside their marks and its prompt (the tasks' response
+        screens): the probe's luminance on a box of its outline's, so they read anywhere."""
+        fg, bg = self.probe_luminance, self.marks.probe_outline_luminance
+        beside = frame.probe_radius_px + self.marks.probe_outline_px
+        for text, x, y in frame.labels:
+            self.overlay.label(text, (x, y), fg, bg, beside_px=beside)
+        if frame.prompt is not None:
+            self.overlay.label(frame.prompt, (self.size[0] / 2.0, 0.0), fg, bg)
 
     def _draw_unit(self, k: int, frame: FrameSpec, fbo: moderngl.Framebuffer) -> None:
         """Draw drawing unit k's view of a frame (an eye, or an anaglyph's channel) on fbo."""
@@ -386,7 +399,8 @@ def _content(frame: FrameSpec) -> tuple[object, ...]:
     if frame.scene_id is None:
         return ("background",)
     return ("scene", frame.scene_id, frame.probe_xy, frame.probe_radius_px, circle, stick,
-            frame.dot_seeds, frame.time_s, frame.probe_point)  # fmt: skip
+            frame.dot_seeds, frame.time_s, frame.probe_point, frame.extra_probes, frame.labels,
+            frame.prompt)  # fmt: skip
 
 
 class VirtualClock:
@@ -701,7 +715,10 @@ class PygletWindow:
         names = {
             key.SPACE: "space", key.RETURN: "enter", key.ENTER: "enter", key.ESCAPE: "escape",
             key.Q: "q", key.LEFT: "left", key.RIGHT: "right", key.UP: "up", key.DOWN: "down",
+            key.A: "a", key.B: "b",  # the depth pairs' answers
         }  # fmt: skip
+        for k in range(1, 6):  # the tasks' answers, on the main keys and the keypad
+            names[getattr(key, f"_{k}")] = names[getattr(key, f"NUM_{k}")] = str(k)
         clock = self._time
         queue = self._queue
 
