@@ -21,6 +21,9 @@ from typing import TYPE_CHECKING, TextIO
 from quadprobe import __version__
 from quadprobe.errors import ConfigError
 
+#: The values of design.task (`quadprobe.config.models.TASKS`; here so --help stays light).
+TASKS = ("gauge", "depth_pairs", "shape_index")
+
 # Each command imports what it uses when it runs, so `quadprobe --help` and a bad argument
 # cost no more than the interpreter's start (tests/test_startup.py lists what --help loads).
 if TYPE_CHECKING:
@@ -517,6 +520,12 @@ def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise UsageError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
     for note in result.notes:
         print(f"note: {note}", file=err)
+    if result.task != "gauge":
+        for line in result.lines:
+            print(line, file=out)
+        print(f"wrote {len(result.files)} files in {out_dir}/: report.md, summary.csv and the "
+              "plots", file=out)  # fmt: skip
+        return 0
     recon = result.reconstruction
     for _, r in recon.iterrows():
         print(
@@ -551,23 +560,41 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.examples import example_path
     from quadprobe.session.recording import session_csv_path
 
-    exp_path = Path(args.experiment) if args.experiment else example_path("grid.yaml")
+    example = {"gauge": "grid.yaml", "depth_pairs": "depth_pairs.yaml",
+               "shape_index": "shapes.yaml"}[args.task]  # fmt: skip
+    exp_path = Path(args.experiment) if args.experiment else example_path(example)
     if not exp_path.is_file():
         raise UsageError(f"--experiment {exp_path}: no such file")
     base = Path(args.out)
-    name = parse_experiment(exp_path)[0].name  # the steps below validate and resolve it
+    model = parse_experiment(exp_path)[0]  # the steps below validate and resolve it
+    if model.design.task != args.task:
+        raise UsageError(f"--experiment {exp_path} is a {model.design.task} experiment, not "
+                         f"--task {args.task}")  # fmt: skip
     participant = "SIM01"
     data = base / "data"
-    csv_path = session_csv_path(data, name, participant, 1)
+    csv_path = session_csv_path(data, model.name, participant, 1)
+    observer = {
+        "gauge": ["--noise-deg", str(args.noise_deg), "--slant-gain", str(args.slant_gain)],
+        "depth_pairs": ["--depth-noise-px", str(args.depth_noise_px)],
+        "shape_index": ["--shape-noise", str(args.shape_noise)],
+    }[args.task]
     steps = [
         ["validate", str(exp_path)],
         ["preview", str(exp_path), "--out", str(base / "preview")],
         ["simulate", str(exp_path), "--participant", participant, "--out-dir", str(data),
-         "--noise-deg", str(args.noise_deg), "--slant-gain", str(args.slant_gain)],
-        ["analyze", str(csv_path), "--out", str(base / "analysis")],
+         *observer],
     ]  # fmt: skip
+    analysed = [csv_path]
+    if args.task == "depth_pairs" and not args.experiment:
+        # the same egg set with the gauge, so the analysis compares the two tasks' depths
+        grid = example_path("grid.yaml")
+        analysed.append(session_csv_path(data, parse_experiment(grid)[0].name, participant, 1))
+        steps.append(["simulate", str(grid), "--participant", participant, "--out-dir", str(data),
+                      "--noise-deg", str(args.noise_deg), "--slant-gain", str(args.slant_gain),
+                      "--no-draw"])  # fmt: skip
+    steps.append(["analyze", *map(str, analysed), "--out", str(base / "analysis")])
     # a fresh simulated session each time: the demo owns its output folder
-    for path in (csv_path, csv_path.with_suffix(".json")):
+    for path in [p for c in analysed for p in (c, c.with_suffix(".json"))]:
         try:
             path.unlink(missing_ok=True)
         except OSError as exc:
@@ -579,8 +606,10 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         if code != 0:
             return code
     print(f"\ndemo: report {base / 'analysis' / 'report.md'}", file=out)
-    print(f"      plots   {base / 'analysis'}/*.png (slant, tilt error, needle maps, "
-          "reconstructions)", file=out)  # fmt: skip
+    plots = {"gauge": "slant, tilt error, needle maps, reconstructions",
+             "depth_pairs": "scales of closeness against the true and the gauge depth",
+             "shape_index": "confusion matrices"}[args.task]  # fmt: skip
+    print(f"      plots   {base / 'analysis'}/*.png ({plots})", file=out)
     print(f"      preview {base / 'preview' / 'report.md'}", file=out)
     print(f"      data    {csv_path} (+ .json sidecar)", file=out)
     return 0
@@ -873,6 +902,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="demo-output", metavar="DIR", help="default demo-output/")
     p.add_argument("--experiment", default=None, metavar="EXP.yaml",
                    help="instead of experiments/grid.yaml")  # fmt: skip
+    p.add_argument(
+        "--task",
+        choices=TASKS,
+        default="gauge",
+        help="the task's example: gauge (grid.yaml), depth_pairs, shape_index",
+    )
+    p.add_argument(
+        "--depth-noise-px",
+        type=_finite,
+        default=3.0,
+        metavar="D",
+        help="depth_pairs: the simulated observer's depth noise (default 3 px)",
+    )
+    p.add_argument(
+        "--shape-noise",
+        type=_finite,
+        default=0.15,
+        metavar="S",
+        help="shape_index: the simulated observer's shape-index noise (default 0.15)",
+    )
     p.add_argument("--noise-deg", type=_finite, default=8.0, metavar="X",
                    help="the simulated observer's spread (default 8)")  # fmt: skip
     p.add_argument("--slant-gain", type=_finite, default=0.8, metavar="G",

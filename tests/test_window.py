@@ -422,3 +422,60 @@ def test_moving_frames_paced_at_60_hz_on_a_real_window() -> None:
     assert 0 < run.render_ms["median"] < 1000 / 60
     assert abs(run.intervals_ms["median"] - 1000 / 60) < 0.5, run.intervals_ms
     assert run.worst_frame_ms == pytest.approx(run.render_ms["max"], abs=1e-3)
+
+
+def test_a_depth_pairs_session_answered_with_letter_and_keypad_keys(xserver, tmp_path) -> None:
+    """The depth_pairs task on the lab window: each trial answered by a real key press, A on
+    the letter key, then 2 on the keypad; the rows hold those answers."""
+    text = (ROOT / "experiments" / "depth_pairs.yaml").read_text()
+    start, end = text.index("probes:"), text.index("# `pairs")
+    text = text[:start] + (
+        "probes:\n  - {id: c, scene: egg, pixel: [960, 540]}\n"
+        "  - {id: l, scene: egg, pixel: [860, 540]}\n"
+    ) + text[end:]  # fmt: skip
+    text = text.replace("practice_trials: 4", "practice_trials: 0")
+    exp = tmp_path / "pairs.yaml"
+    exp.write_text(text)
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    data = tmp_path / "data"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quadprobe", "run", str(exp), "--participant", "K01", "--windowed",
+         "--out-dir", str(data)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    csv_path = data / "sub-K01_ses-1_task-depthpairs.csv"
+
+    def rows_on_disk() -> int:
+        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else -1
+
+    def wait_for(condition, seconds: float = 30.0) -> None:
+        deadline = time.time() + seconds
+        while time.time() < deadline and not condition():
+            time.sleep(0.05)
+
+    try:
+        wait_for(lambda: csv_path.with_suffix(".json").exists(), 60.0)
+        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
+        _xdotool(xserver, "windowfocus", "--sync", win)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # instructions
+        for k, key in enumerate(("a", "KP_2")):
+            time.sleep(1.8)  # the blank and the blinking pair
+            _xdotool(xserver, "key", key)
+            wait_for(lambda k=k: rows_on_disk() >= k + 1)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # end screen
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-2000:]
+    from quadprobe.session.recording import read_session
+
+    assert_valid_session(csv_path, "depth_pairs")
+    rows = read_session(csv_path)
+    assert [r.response_closer for r in rows] == ["a", "b"]
+    assert {(r.probe_a_id, r.probe_b_id) for r in rows} == {("c", "l"), ("l", "c")}
+    assert all(r.rt_s > 0 for r in rows)
+    assert "session completed" in stdout

@@ -52,10 +52,47 @@ class AnalysisResult:
     notes: list[str]
     summary: pd.DataFrame
     reconstruction: pd.DataFrame
+    task: str = "gauge"
+    lines: tuple[str, ...] = ()  # what the console shows of a task's results
+
+
+def _analyze_tasks(
+    paths: Sequence[Path], tasks: list[str], out: Path, experiment: Path | None
+) -> AnalysisResult:
+    """Analyse shape_index sessions, or depth_pairs sessions with any gauge sessions given
+    to compare with (`quadprobe.analysis.tasks`)."""
+    from quadprobe.analysis.tasks import analyze_depth_pairs, analyze_shapes, load_task_trials
+
+    kinds = sorted(set(tasks) - {"gauge"})
+    if len(kinds) > 1 or (kinds == ["shape_index"] and "gauge" in tasks):
+        raise AnalysisError(
+            f"these CSVs hold sessions of the tasks {', '.join(sorted(set(tasks)))}: analyse "
+            "each task's sessions on their own (depth_pairs sessions may come with gauge "
+            "sessions of the same scenes, to compare with)"
+        )
+    notes: list[str] = []
+    if experiment is not None:
+        notes.append("--experiment is not needed by the task analyses: the rows hold the truth")
+    own = [p for p, t in zip(paths, tasks, strict=True) if t == kinds[0]]
+    gauge = [p for p, t in zip(paths, tasks, strict=True) if t == "gauge"]
+    trials = load_task_trials(own, notes)
+    out.mkdir(parents=True, exist_ok=True)
+    if kinds[0] == "shape_index":
+        files, lines = analyze_shapes(trials, out, notes)
+    else:
+        files, lines = analyze_depth_pairs(trials, gauge, out, notes)
+    summary = pd.read_csv(out / "summary.csv")
+    return AnalysisResult(files, notes, summary, pd.DataFrame(columns=RECON_COLUMNS),
+                          task=kinds[0], lines=tuple(lines))  # fmt: skip
 
 
 def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) -> AnalysisResult:
     """Analyse trial CSVs into `out`; return the files written, the notes and the tables."""
+    from quadprobe.analysis.tasks import task_of
+
+    tasks = [task_of(p) if p.is_file() else "gauge" for p in paths]
+    if any(t != "gauge" for t in tasks):
+        return _analyze_tasks(paths, tasks, out, experiment)
     notes: list[str] = []
     trials = trial_errors(load_trials(paths, notes))
     out.mkdir(parents=True, exist_ok=True)
