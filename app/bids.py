@@ -24,6 +24,7 @@ import csv
 import json
 import re
 import shutil
+import typing
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,8 +84,8 @@ def _read(path: Path) -> SessionFile:
 
 
 #: Units by the end of a column's name.
-_UNITS = (("_px", "pixel"), ("_deg", "degree"), ("_arcmin", "arcminute"), ("_ms", "ms"),
-          ("_s", "s"))  # fmt: skip
+_UNITS = (("_per_px", "1/pixel"), ("_px", "pixel"), ("_deg", "degree"),
+          ("_arcmin", "arcminute"), ("_ms", "ms"), ("_s", "s"))  # fmt: skip
 
 #: What the record types do not say of their columns, in the words of docs/design.md.
 _FRAME = "eye frame: origin at the eye, x right, y up, z along the line of sight into the screen"
@@ -121,6 +122,15 @@ _DESCRIPTIONS = {
 }
 
 
+#: The levels of the tasks' categorical columns.
+_LEVELS = {
+    "cup": "shape index below -0.75 (a hollow)", "rut": "shape index -0.75 to -0.25 (a trough)",
+    "saddle": "shape index -0.25 to 0.25", "ridge": "shape index 0.25 to 0.75",
+    "cap": "shape index above 0.75 (a dome)", "a": "the point labelled A",
+    "b": "the point labelled B",
+}  # fmt: skip
+
+
 def column_descriptions(layout: Layout) -> dict[str, dict[str, Any]]:
     """Return the `_beh.json` entry of every column of a layout: description, units, levels."""
     fields = layout.record.model_fields
@@ -134,8 +144,14 @@ def column_descriptions(layout: Layout) -> dict[str, dict[str, Any]]:
         unit = next((u for suffix, u in _UNITS if name.endswith(suffix)), None)
         if unit is not None:
             entry["Units"] = unit
-        if info.annotation is bool:
+        values = [a for a in typing.get_args(info.annotation) if a is not type(None)]
+        if info.annotation is bool or values == [bool]:
             entry["Levels"] = {"true": "yes", "false": "no"}
+        elif typing.get_origin(info.annotation) is typing.Literal:
+            entry["Levels"] = {str(v): _LEVELS.get(str(v), str(v)) for v in values}
+        elif values and typing.get_origin(values[0]) is typing.Literal:  # optional
+            entry["Levels"] = {str(v): _LEVELS.get(str(v), str(v))
+                               for v in typing.get_args(values[0])}  # fmt: skip
         out[name] = entry
     return out
 

@@ -118,3 +118,25 @@ def test_bad_inputs_are_refused_with_a_message(sessions, tmp_path) -> None:
     code, _, err = run("export-bids", str(sessions[0]), "--out", str(busy))
     assert code == 2 and "is not a BIDS dataset" in err
     assert (busy / "notes.txt").read_text() == "mine"
+
+
+def test_task_sessions_pass_the_bids_validator(tmp_path) -> None:
+    """The depth_pairs and shape_index layouts: every column described, categories levelled."""
+    data = tmp_path / "data"
+    for participant, exp in (("T01", "depth_pairs.yaml"), ("T02", "shapes.yaml")):
+        code, _, err = run("simulate", str(ROOT / "experiments" / exp), "--participant",
+                           participant, "--out-dir", str(data), "--no-draw")  # fmt: skip
+        assert code == 0, err
+    code, _, err = run("export-bids", *map(str, sorted(data.glob("*.csv"))), "--out",
+                       str(tmp_path / "bids"))  # fmt: skip
+    assert code == 0, err
+    errors = [i for i in validate(tmp_path / "bids") if i["severity"] == "error"]
+    assert errors == [], errors
+    pairs = json.loads(next((tmp_path / "bids" / "sub-T01").rglob("*_beh.json")).read_text())
+    assert set(pairs["response_closer"]["Levels"]) == {"a", "b"}
+    assert set(pairs["true_closer"]["Levels"]) == {"a", "b"}
+    assert pairs["correct"]["Levels"] == {"true": "yes", "false": "no"}
+    shapes = json.loads(next((tmp_path / "bids" / "sub-T02").rglob("*_beh.json")).read_text())
+    assert list(shapes["response_category"]["Levels"]) == ["cup", "rut", "saddle", "ridge", "cap"]
+    assert shapes["k1_per_px"]["Units"] == "1/pixel"
+    assert shapes["probe_x_px"]["Units"] == "pixel"

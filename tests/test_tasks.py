@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from quadprobe.config import ConfigError, build_experiment
+from quadprobe.config import build_experiment
 from quadprobe.config.models import TASKS, DesignModel
 from quadprobe.session.recording import DEPTH_PAIRS, SHAPE_INDEX, read_session
 from quadprobe.session.schedule import ProbeRef, pair_count, pair_refs
@@ -131,7 +131,7 @@ def test_a_noiseless_shape_session_names_every_probe_as_the_engine_does(tmp_path
     csv_path = tmp_path / "sub-S0_ses-1_task-shapes.csv"
     assert_valid_session(csv_path, SHAPE_INDEX.name)
     rows = read_session(csv_path)
-    exp, resolved = build_experiment(SHAPES)
+    _exp, resolved = build_experiment(SHAPES)
     assert len([r for r in rows if not r.practice]) == len(resolved)
     assert run("probes", str(SHAPES), "--out", str(tmp_path / "probes.csv"))[0] == 0
     with (tmp_path / "probes.csv").open() as f:
@@ -211,7 +211,7 @@ def test_a_noiseless_depth_observer_gives_the_true_order(tmp_path) -> None:
     assert_valid_session(csv_path, DEPTH_PAIRS.name)
     rows = read_session(csv_path)
     main = [r for r in rows if not r.practice]
-    exp, resolved = build_experiment(PAIRS)
+    _exp, resolved = build_experiment(PAIRS)
     n = len(resolved)
     assert len(main) == n * (n - 1)  # every pair, both orders
     assert {(r.probe_a_id, r.probe_b_id) for r in main} == {
@@ -221,7 +221,7 @@ def test_a_noiseless_depth_observer_gives_the_true_order(tmp_path) -> None:
     for r in main:
         assert r.depth_difference_px == pytest.approx(z[r.probe_b_id] - z[r.probe_a_id], abs=0)
         assert r.correct and r.response_closer == r.true_closer
-    code, out, err = run("analyze", str(csv_path), "--out", str(tmp_path / "an"))
+    code, _out, err = run("analyze", str(csv_path), "--out", str(tmp_path / "an"))
     assert code == 0, err
     summary = pd.read_csv(tmp_path / "an" / "summary.csv")
     assert bool(summary["order_exact"].iloc[0])
@@ -235,7 +235,7 @@ def test_a_noiseless_depth_observer_gives_the_true_order(tmp_path) -> None:
 def test_depth_choices_against_a_gauge_reconstruction_of_the_same_egg(tmp_path) -> None:
     """The demo's pairing: depth pairs with noise, and grid.yaml's gauge settings of the same
     egg; the analysis compares the choices' order with the affine-corrected reconstruction."""
-    code, out, err = run("demo", "--task", "depth_pairs", "--out", str(tmp_path))
+    code, _out, err = run("demo", "--task", "depth_pairs", "--out", str(tmp_path))
     assert code == 0, err
     summary = pd.read_csv(tmp_path / "analysis" / "summary.csv")
     row = summary.iloc[0]
@@ -256,7 +256,7 @@ def test_a_gauge_session_of_another_scene_is_not_compared(tmp_path) -> None:
         code, _, err = run("simulate", str(exp), "--participant", "S2", "--out-dir",
                            str(tmp_path / "d"), "--no-draw")  # fmt: skip
         assert code == 0, err
-    code, out, err = run("analyze", str(tmp_path / "d" / "sub-S2_ses-1_task-depthpairs.csv"),
+    code, _out, err = run("analyze", str(tmp_path / "d" / "sub-S2_ses-1_task-depthpairs.csv"),
                          str(tmp_path / "d" / "sub-S2_ses-1_task-grid.csv"), "--out",
                          str(tmp_path / "an"))  # fmt: skip
     assert code == 0, err
@@ -306,7 +306,7 @@ def test_a_quit_task_session_resumes_and_an_edited_truth_is_refused(tmp_path) ->
         result = Session(plan.exp, plan.probes, plan.trials, window, writer, participant="R1",
                          session=1, config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
     assert result.status == "quit" and result.recorded == 4
-    code, out, err = run("simulate", str(path), "--participant", "R1", "--out-dir",
+    code, _out, err = run("simulate", str(path), "--participant", "R1", "--out-dir",
                          str(tmp_path / "d"), "--no-draw", "--resume")  # fmt: skip
     assert code == 0, err
     rows = read_session(plan.csv_path)
