@@ -204,7 +204,7 @@ def test_triads_and_scales_by_hand() -> None:
 
 
 def test_a_noiseless_depth_observer_gives_the_true_order(tmp_path) -> None:
-    code, out, err = run("simulate", str(PAIRS), "--participant", "S0", "--out-dir",
+    code, _, err = run("simulate", str(PAIRS), "--participant", "S0", "--out-dir",
                          str(tmp_path), "--no-draw")  # fmt: skip
     assert code == 0, err
     csv_path = tmp_path / "sub-S0_ses-1_task-depthpairs.csv"

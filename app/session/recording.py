@@ -14,6 +14,10 @@ stays last so that a row cut anywhere cannot pass as complete
 degrees; a tilt is empty (null) where the slant is 0 and no tilt exists. Ids in the data follow
 `SAFE_ID`, so no cell can start a spreadsheet formula.
 
+The tasks other than the gauge write their own layouts (`SHAPE_INDEX`, `DEPTH_PAIRS`): rows
+that begin with `RecordBase` and end with the timing columns and `timestamp_utc`
+(`quadprobe.session.tasks`).
+
 File names follow BIDS's entities: ``sub-<participant>_ses-<session>_task-<experiment>.csv``.
 A participant id has no ``_`` and a session is a number, so every (experiment, participant,
 session) triple has its own name.

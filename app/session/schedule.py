@@ -7,6 +7,9 @@ Every probe appears `repetitions` times among the main trials. Orders:
 * ``blocked_by_scene``: one block per scene, the blocks in random order and the trials
   shuffled within each block.
 
+A depth_pairs session's units are ordered pairs of one scene's probes (`pair_refs`) instead of
+probes; everything below applies to them alike.
+
 `practice_trials` come first, drawn from the probes (each probe once before any repeats) and
 marked; they are block 0. Main blocks are numbered from 1: a new block starts after each break
 (`break_every` main trials, 0 for none) and, with ``blocked_by_scene``, at each new scene. The
