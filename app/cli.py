@@ -22,7 +22,7 @@ from quadprobe import __version__
 from quadprobe.errors import ConfigError
 
 #: The values of design.task (`quadprobe.config.models.TASKS`; here so --help stays light).
-TASKS = ("gauge", "depth_pairs", "shape_index")
+TASKS = ("gauge", "depth_pairs", "shape_index", "slant_2afc")
 
 # Each command imports what it uses when it runs, so `quadprobe --help` and a bad argument
 # cost no more than the interpreter's start (tests/test_startup.py lists what --help loads).
@@ -104,7 +104,17 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         )
     for warning in exp.warnings:
         print(f"  warning: {warning}", file=out)
+    slant = exp.design.slant
+    comparisons = set(slant.comparisons.values()) - set(slant.standards) if slant else set()
+    if slant is not None:
+        print(f"  slant_2afc: {len(slant.standards)} standard(s), each with "
+              f"{len(slant.comparisons) // len(slant.standards) - 1} comparison scenes "
+              f"(differences {slant.min_deg:g} to {slant.max_deg:g} by {slant.step_deg:g} deg), "
+              f"{slant.procedures} QUEST+ procedure(s) of {slant.trials_per_procedure} trials "
+              f"and {slant.catch_trials} catch trials each", file=out)  # fmt: skip
     for scene in exp.scenes.values():
+        if scene.id in comparisons:
+            continue
         kinds = []
         for s in scene.surfaces:
             q = s.quadric
@@ -120,6 +130,11 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             else:
                 kinds.append(q.kind)
         seen = ", orthographic" if scene.projection == "orthographic" else ""
+        if slant is not None:
+            from quadprobe.session.slant2afc import patch_of
+
+            patch = patch_of(scene.surfaces[slant.surface].quadric)
+            seen += f"; standard patch: slant {patch.slant_deg:.2f}, tilt {patch.tilt_deg:.2f}"
         print(f"  scene {scene.id}: {'; '.join(kinds)}{seen}", file=out)
     for r in resolved:
         p = r.point
@@ -428,7 +443,9 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 source = ObserverDriver(observer, truths_of(plan.probes))
             else:
                 answers = TaskObserver(depth_noise_px=args.depth_noise_px,
-                                       shape_noise=args.shape_noise, seed=seed)  # fmt: skip
+                                       shape_noise=args.shape_noise,
+                                       slant_jnd_deg=args.slant_jnd_deg, lapse=args.lapse,
+                                       seed=seed)  # fmt: skip
                 source = TaskDriver(answers, task_truths(plan.exp, plan.probes))
         except ValueError as exc:
             raise UsageError(str(exc)) from None
@@ -455,7 +472,12 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         if plan.exp.design.task == "gauge":
             observer.update(noise_deg=args.noise_deg, slant_gain=args.slant_gain)
         else:
-            observer.update(depth_noise_px=args.depth_noise_px, shape_noise=args.shape_noise)
+            observer.update(
+                depth_noise_px=args.depth_noise_px,
+                shape_noise=args.shape_noise,
+                slant_jnd_deg=args.slant_jnd_deg,
+                lapse=args.lapse,
+            )
         window = "headless, virtual clock, " + (
             "not drawing" if args.no_draw else "drawn off screen"
         )
@@ -561,7 +583,7 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.session.recording import session_csv_path
 
     example = {"gauge": "grid.yaml", "depth_pairs": "depth_pairs.yaml",
-               "shape_index": "shapes.yaml"}[args.task]  # fmt: skip
+               "shape_index": "shapes.yaml", "slant_2afc": "slant.yaml"}[args.task]  # fmt: skip
     exp_path = Path(args.experiment) if args.experiment else example_path(example)
     if not exp_path.is_file():
         raise UsageError(f"--experiment {exp_path}: no such file")
@@ -577,6 +599,7 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         "gauge": ["--noise-deg", str(args.noise_deg), "--slant-gain", str(args.slant_gain)],
         "depth_pairs": ["--depth-noise-px", str(args.depth_noise_px)],
         "shape_index": ["--shape-noise", str(args.shape_noise)],
+        "slant_2afc": ["--slant-jnd-deg", str(args.slant_jnd_deg), "--lapse", str(args.lapse)],
     }[args.task]
     steps = [
         ["validate", str(exp_path)],
@@ -608,7 +631,8 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     print(f"\ndemo: report {base / 'analysis' / 'report.md'}", file=out)
     plots = {"gauge": "slant, tilt error, needle maps, reconstructions",
              "depth_pairs": "scales of closeness against the true and the gauge depth",
-             "shape_index": "confusion matrices"}[args.task]  # fmt: skip
+             "shape_index": "confusion matrices",
+             "slant_2afc": "psychometric functions"}[args.task]  # fmt: skip
     print(f"      plots   {base / 'analysis'}/*.png ({plots})", file=out)
     print(f"      preview {base / 'preview' / 'report.md'}", file=out)
     print(f"      data    {csv_path} (+ .json sidecar)", file=out)
@@ -863,6 +887,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="shape_index: sd of the perceived shape index (default 0)",
     )
     p.add_argument(
+        "--slant-jnd-deg",
+        type=_finite,
+        default=0.0,
+        metavar="J",
+        help="slant_2afc: the slant difference chosen right 75%% of the time (default 0)",
+    )
+    p.add_argument(
+        "--lapse",
+        type=_finite,
+        default=0.0,
+        metavar="L",
+        help="slant_2afc: the share of trials answered by a coin toss (default 0)",
+    )
+    p.add_argument(
         "--seed",
         type=_bounded(0, 2**63 - 1),
         default=None,
@@ -921,6 +959,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.15,
         metavar="S",
         help="shape_index: the simulated observer's shape-index noise (default 0.15)",
+    )
+    p.add_argument(
+        "--slant-jnd-deg",
+        type=_finite,
+        default=2.5,
+        metavar="J",
+        help="slant_2afc: the simulated observer's JND (default 2.5 deg)",
+    )
+    p.add_argument(
+        "--lapse",
+        type=_finite,
+        default=0.02,
+        metavar="L",
+        help="slant_2afc: the simulated observer's lapse rate (default 0.02)",
     )
     p.add_argument("--noise-deg", type=_finite, default=8.0, metavar="X",
                    help="the simulated observer's spread (default 8)")  # fmt: skip

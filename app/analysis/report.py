@@ -61,10 +61,15 @@ def _analyze_tasks(
 ) -> AnalysisResult:
     """Analyse shape_index sessions, or depth_pairs sessions with any gauge sessions given
     to compare with (`quadprobe.analysis.tasks`)."""
-    from quadprobe.analysis.tasks import analyze_depth_pairs, analyze_shapes, load_task_trials
+    from quadprobe.analysis.tasks import (
+        analyze_depth_pairs,
+        analyze_shapes,
+        analyze_slant,
+        load_task_trials,
+    )
 
     kinds = sorted(set(tasks) - {"gauge"})
-    if len(kinds) > 1 or (kinds == ["shape_index"] and "gauge" in tasks):
+    if len(kinds) > 1 or (kinds != ["depth_pairs"] and "gauge" in tasks):
         raise AnalysisError(
             f"these CSVs hold sessions of the tasks {', '.join(sorted(set(tasks)))}: analyse "
             "each task's sessions on their own (depth_pairs sessions may come with gauge "
@@ -79,6 +84,8 @@ def _analyze_tasks(
     out.mkdir(parents=True, exist_ok=True)
     if kinds[0] == "shape_index":
         files, lines = analyze_shapes(trials, out, notes)
+    elif kinds[0] == "slant_2afc":
+        files, lines = analyze_slant(trials, out, notes)
     else:
         files, lines = analyze_depth_pairs(trials, gauge, out, notes)
     summary = pd.read_csv(out / "summary.csv")

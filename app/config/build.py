@@ -5,6 +5,7 @@ grids expanded, probes resolved. Every problem names the file, the line and the 
 from __future__ import annotations
 
 import math
+import re
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
@@ -22,6 +23,7 @@ from quadprobe.config.domain import (
     ProbeMarkSpec,
     ProbeSpec,
     ResolvedProbe,
+    SlantSpec,
     StereoSpec,
     TrialSpec,
 )
@@ -41,6 +43,7 @@ from quadprobe.config.models import (
     LutCalibration,
     MotionModel,
     PixelProbeModel,
+    Slant2afcModel,
     SphereModel,
     TextureModel,
 )
@@ -503,8 +506,11 @@ def _experiment(
     display = DisplaySettings(d.refresh_hz, d.background_luminance, d.dither, stereo,
                               record=d.model_dump(mode="json"))  # fmt: skip
     md = model.design
+    slant = None
+    if md.task == "slant_2afc":
+        slant, scenes = _slant_spec(model, scenes)
     design = DesignSpec(md.repetitions, md.order, md.practice_trials, md.break_every, md.task,
-                        md.pairs.sample if md.pairs is not None else None)  # fmt: skip
+                        md.pairs.sample if md.pairs is not None else None, slant)  # fmt: skip
     p = t.probe
     probe = ProbeMarkSpec(p.blink_hz, p.radius_px, p.luminance, p.duration_s, p.outline_px,
                           p.outline_luminance)  # fmt: skip
@@ -535,6 +541,9 @@ def _check_task(
     loc: Loc = ("design", "task")
     if d.pairs is not None and d.task != "depth_pairs":
         add(("design", "pairs"), f"pairs are the depth_pairs task's; this task is {d.task}")
+    if d.slant_2afc is not None and d.task != "slant_2afc":
+        add(("design", "slant_2afc"), f"this section is the slant_2afc task's; this task is "
+                                      f"{d.task}")  # fmt: skip
     if d.task == "gauge":
         return
     if model.display.stereo is not None:
@@ -546,6 +555,8 @@ def _check_task(
         if scene.light.cast_shadows:
             add(loc, f"task {d.task} records no shadow columns; scene {sid!r} casts shadows "
                      "(light.cast_shadows): the gauge task records them")  # fmt: skip
+    if d.task == "slant_2afc":
+        _check_slant(model, scenes, specs, add)
     if d.task == "depth_pairs":
         counts = Counter(s.scene for s in specs)
         for sid, n in counts.items():
@@ -554,9 +565,76 @@ def _check_task(
                          f"{n} probe")  # fmt: skip
 
 
+def _check_slant(
+    model: ExperimentModel, scenes: dict[str, Scene], specs: list[ProbeSpec], add: Any
+) -> None:
+    """Refuse standards slant_2afc cannot turn: no planar patch, or a slant that some
+    difference would take below 0 or to 89 degrees and beyond."""
+    from quadprobe.session.slant2afc import SlantTaskError, patch_of, variant_id
+
+    sp = model.design.slant_2afc or Slant2afcModel()
+    loc: Loc = ("design", "slant_2afc")
+    if specs:
+        add(("probes",), "slant_2afc compares whole patches: its trials have no probes; "
+                         "remove them")  # fmt: skip
+    if sp.step_deg > sp.max_deg - sp.min_deg:
+        add((*loc, "step_deg"), f"step_deg {sp.step_deg:g} is wider than the domain "
+                                f"[{sp.min_deg:g}, {sp.max_deg:g}]")  # fmt: skip
+    for sid, scene in scenes.items():
+        if sp.surface >= len(scene.surfaces):
+            add((*loc, "surface"), f"scene {sid!r} has {len(scene.surfaces)} surface(s); "
+                                   f"index {sp.surface} is out of range")  # fmt: skip
+            continue
+        try:
+            patch = patch_of(scene.surfaces[sp.surface].quadric)
+        except SlantTaskError as exc:
+            add((*loc, "surface"), f"scene {sid!r}, surface {sp.surface}: {exc}")
+            continue
+        if patch.slant_deg + sp.min_deg < 0.5 or patch.slant_deg + sp.max_deg > 89.0:
+            add(
+                (*loc,),
+                f"scene {sid!r}: its patch's slant is {patch.slant_deg:.2f} deg, so "
+                f"the differences {sp.min_deg:g} to {sp.max_deg:g} would reach "
+                f"{patch.slant_deg + sp.min_deg:.2f} to "
+                f"{patch.slant_deg + sp.max_deg:.2f}; keep them within 0.5 to 89",
+            )
+        reserved = re.compile(re.escape(variant_id(sid, 0.0)[: -len("p0.00")]) + r"[pm]\d+\.\d\d")
+        clash = [o for o in scenes if reserved.fullmatch(o)]
+        if clash:
+            add(("scenes",), f"scene id {clash[0]!r} is reserved for the comparisons of "
+                             f"scene {sid!r} (slant_2afc): rename it")  # fmt: skip
+
+
+def _slant_spec(
+    model: ExperimentModel, scenes: dict[str, Scene]
+) -> tuple[SlantSpec, dict[str, Scene]]:
+    """Return slant_2afc's procedures and the scenes with every comparison added."""
+    from quadprobe.session.slant2afc import comparison_scene, domain
+
+    sp = model.design.slant_2afc or Slant2afcModel()
+    out = dict(scenes)
+    comparisons: dict[tuple[str, float], str] = {}
+    for sid, scene in scenes.items():
+        for delta in domain(sp.min_deg, sp.max_deg, sp.step_deg):
+            if delta == 0.0:
+                comparisons[(sid, 0.0)] = sid
+                continue
+            c = comparison_scene(scene, sp.surface, float(delta))
+            out[c.id] = c
+            comparisons[(sid, float(delta))] = c.id
+    spec = SlantSpec(sp.surface, sp.min_deg, sp.max_deg, sp.step_deg, sp.procedures,
+                     sp.trials_per_procedure, sp.catch_trials, sp.interval_s, sp.gap_s,
+                     tuple(scenes), comparisons)  # fmt: skip
+    return spec, out
+
+
 def _units(model: ExperimentModel, specs: list[ProbeSpec]) -> tuple[int, str]:
     """Return how many trials one repetition has, and what they are (probes or ordered pairs)."""
     d = model.design
+    if d.task == "slant_2afc":
+        sp = d.slant_2afc or Slant2afcModel()
+        per = sp.procedures * sp.trials_per_procedure + sp.catch_trials
+        return len(model.scenes) * per, "procedure and catch trials"
     if d.task != "depth_pairs":
         return len(specs), "probes"
     counts = Counter(s.scene for s in specs)

@@ -105,6 +105,25 @@ class DisplaySettings:
 
 
 @dataclass(frozen=True)
+class SlantSpec:
+    """slant_2afc's procedures (`quadprobe.session.slant2afc`): each standard scene's patch,
+    the differences, and each standard's comparison scenes by difference."""
+
+    surface: int
+    min_deg: float
+    max_deg: float
+    step_deg: float
+    procedures: int
+    trials_per_procedure: int
+    catch_trials: int
+    interval_s: float
+    gap_s: float
+    standards: tuple[str, ...] = ()
+    #: (standard scene id, difference) -> the comparison scene's id (the standard at 0)
+    comparisons: dict[tuple[str, float], str] = field(default_factory=dict, compare=False)
+
+
+@dataclass(frozen=True)
 class DesignSpec:
     """How trials are scheduled (`quadprobe.session.schedule`)."""
 
@@ -116,6 +135,8 @@ class DesignSpec:
     task: str = "gauge"
     #: depth_pairs: pairs drawn per scene (None: every pair)
     pairs_sample: int | None = None
+    #: slant_2afc: the procedures and the comparison scenes
+    slant: SlantSpec | None = None
 
 
 @dataclass(frozen=True)

@@ -559,7 +559,7 @@ Probe = Annotated[
 
 
 #: The tasks a session can ask of the observer (`quadprobe.session.tasks`).
-TASKS = ("gauge", "depth_pairs", "shape_index")
+TASKS = ("gauge", "depth_pairs", "shape_index", "slant_2afc")
 
 
 class PairsModel(_Strict):
@@ -571,11 +571,42 @@ class PairsModel(_Strict):
     )  # fmt: skip
 
 
+class Slant2afcModel(_Strict):
+    """Adaptive slant discrimination: each scene is a standard, its planar patch turned by the
+    differences that interleaved QUEST+ procedures choose (`quadprobe.session.slant2afc`)."""
+
+    surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] = Field(
+        default=0, description="the index of each scene's patch: a plane clipped in x and y"
+    )
+    min_deg: Annotated[Finite, Field(ge=-45.0, le=0.0)] = Field(
+        default=-12.0, description="the least slant difference, comparison minus standard"
+    )
+    max_deg: Annotated[Finite, Field(ge=0.0, le=45.0)] = Field(
+        default=12.0, description="the greatest slant difference"
+    )
+    step_deg: Annotated[Finite, Field(ge=0.05, le=45.0)] = Field(
+        default=1.5, description="the step of the differences between min_deg and max_deg"
+    )
+    procedures: Annotated[Count, Field(ge=1, le=16)] = Field(
+        default=2, description="interleaved QUEST+ procedures per standard"
+    )
+    trials_per_procedure: Annotated[Count, Field(ge=1, le=MAX_TRIALS)] = 40
+    catch_trials: Annotated[Count, Field(ge=0, le=MAX_TRIALS)] = Field(
+        default=4, description="per standard: the largest difference, of random sign"
+    )
+    interval_s: Seconds = Field(default=1.0, description="how long each patch is shown")
+    gap_s: Seconds = Field(default=0.5, description="the blank between the two patches")
+
+
 class DesignModel(_Strict):
-    task: Literal["gauge", "depth_pairs", "shape_index"] = Field(
+    task: Literal["gauge", "depth_pairs", "shape_index", "slant_2afc"] = Field(
         default="gauge", description="gauge: set the gauge figure; depth_pairs: which of two "
-        "points is closer; shape_index: the shape category at the probe",
+        "points is closer; shape_index: the shape category at the probe; slant_2afc: which "
+        "of two patches is more slanted",
     )  # fmt: skip
+    slant_2afc: Slant2afcModel | None = Field(
+        default=None, description="slant_2afc only: the procedures (default: their defaults)"
+    )
     pairs: PairsModel | None = Field(
         default=None, description="depth_pairs only: the pairs shown (default: all pairs)"
     )

@@ -59,8 +59,9 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
     design = data.get("design") or {}
     if design.get("task") == "gauge":  # as before tasks existed
         del design["task"]
-    if design.get("pairs", 0) is None:
-        del design["pairs"]
+    for key in ("pairs", "slant_2afc"):
+        if design.get(key, 0) is None:  # as before the tasks' options existed
+            del design[key]
     out: dict[str, Any] = {}
     scenes = data.pop("scenes")
     probes = data.pop("probes")

@@ -106,6 +106,7 @@ class FrameSpec:
     labels: tuple[tuple[str, float, float], ...] = ()
     prompt: str | None = None
     second_probe_id: str | None = None  # a depth pair's point B (`probe_id` is A)
+    slants_deg: tuple[float, float] | None = None  # slant_2afc: the two intervals' patches
 
 
 class SessionWindow(Protocol):

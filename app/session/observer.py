@@ -146,14 +146,42 @@ class TaskObserver:
     sd `shape_noise` (clipped to [-1, 1]) and its category chosen. An exact tie is a coin toss.
     """
 
-    def __init__(self, *, depth_noise_px: float = 0.0, shape_noise: float = 0.0,
-                 seed: int = 0) -> None:  # fmt: skip
-        for name, v in (("the depth noise", depth_noise_px), ("the shape noise", shape_noise)):
+    def __init__(
+        self,
+        *,
+        depth_noise_px: float = 0.0,
+        shape_noise: float = 0.0,
+        slant_jnd_deg: float = 0.0,
+        lapse: float = 0.0,
+        seed: int = 0,
+    ) -> None:
+        for name, v in (("the depth noise", depth_noise_px), ("the shape noise", shape_noise),
+                        ("the slant JND", slant_jnd_deg)):  # fmt: skip
             if not math.isfinite(v) or v < 0:
                 raise ValueError(f"{name} must be a number >= 0")
+        if not 0.0 <= lapse <= 1.0:
+            raise ValueError("the lapse rate must be from 0 to 1")
         self.depth_noise_px = depth_noise_px
         self.shape_noise = shape_noise
+        self.slant_jnd_deg = slant_jnd_deg
+        self.lapse = lapse
         self.rng = np.random.default_rng(seed)
+
+    def more_slanted(self, first_deg: float, second_deg: float) -> int:
+        """Return 1 or 2: the interval whose patch this observer sees as more slanted. Each
+        slant is perceived with Gaussian noise of sd JND / (sqrt(2) Phi^-1(0.75)), so that a
+        difference of one JND is chosen right 75 % of the time; with probability `lapse` the
+        answer is a coin toss."""
+        from quadprobe.session.slant2afc import JND_PER_SIGMA
+
+        if self.lapse > 0 and self.rng.uniform() < self.lapse:
+            return 1 if self.rng.uniform() < 0.5 else 2
+        sd = self.slant_jnd_deg / (math.sqrt(2.0) * JND_PER_SIGMA)
+        a = first_deg + (self.rng.normal(0.0, sd) if sd > 0 else 0.0)
+        b = second_deg + (self.rng.normal(0.0, sd) if sd > 0 else 0.0)
+        if a == b:
+            return 1 if self.rng.uniform() < 0.5 else 2
+        return 1 if a > b else 2
 
     def closer(self, z_a: float, z_b: float) -> str:
         """Return "a" or "b": the point this observer sees as closer (smaller depth)."""
@@ -189,6 +217,8 @@ class TaskDriver:
         if frame.phase != "response" or frame.probe_id is None or frame is self._answered:
             return []
         self._answered = frame  # one answer a screen (a trial's screen is one object)
+        if frame.slants_deg is not None:
+            return [Key(str(self.observer.more_slanted(*frame.slants_deg)))]
         if frame.second_probe_id is not None:
             choice = self.observer.closer(self.truths[frame.probe_id][0],
                                           self.truths[frame.second_probe_id][0])  # fmt: skip

@@ -255,6 +255,44 @@ class DepthPairTrialRecord(RecordBase, _Timing):
     )
 
 
+class SlantTrialRecord(RecordBase, _Timing):
+    """One trial of the slant_2afc task: the standard and a comparison patch, one after the
+    other; which looked more slanted. `scene_id` is the standard's scene; slants and tilts are
+    the patches' at their centres (view convention)."""
+
+    procedure_id: str = Field(
+        pattern=ROW_ID,
+        description="<standard>.q<k>: the k-th QUEST+ "
+        "procedure of the standard; <standard>.catch: a catch trial",
+    )
+    procedure_trial: int | None = Field(
+        ge=0, description="the trial's place in its procedure, from 0 (empty: catch or practice)"
+    )
+    catch: bool = Field(
+        description="a catch or practice trial: the largest difference, of "
+        "random sign, informing no procedure"
+    )
+    standard_slant_deg: float = Field(ge=0.0, lt=90.0)
+    standard_tilt_deg: float
+    difference_deg: float = Field(description="the comparison's slant minus the standard's")
+    comparison_slant_deg: float = Field(ge=0.0, lt=90.0)
+    comparison_first: bool = Field(description="the comparison was shown in the first interval")
+    response_interval: int = Field(
+        ge=1, le=2, description="the interval (1 or 2) chosen as more slanted"
+    )
+    chose_comparison: bool = Field(description="the comparison was chosen as more slanted")
+    correct: bool | None = Field(
+        description="the more slanted patch was chosen (empty: equal slants)"
+    )
+    posterior_pse_deg: float | None = Field(
+        description="the procedure's posterior mean of the point of subjective equality after "
+        "this trial (empty: catch or practice)"
+    )
+    posterior_sigma_deg: float | None = Field(
+        gt=0.0, description="the procedure's posterior mean of sigma (the JND is 0.674 sigma)"
+    )
+
+
 #: The columns a stereo session adds (the same names as the probes table's).
 STEREO_COLUMNS: tuple[str, ...] = tuple(
     c for c in StereoTrialRecord.model_fields if c not in TrialRecord.model_fields
@@ -315,9 +353,10 @@ def _task_layout(name: str, record: type[RecordBase]) -> Layout:
 #: The tasks other than the gauge, one layout each (monocular, still scenes).
 SHAPE_INDEX = _task_layout("shape_index", ShapeTrialRecord)
 DEPTH_PAIRS = _task_layout("depth_pairs", DepthPairTrialRecord)
-TASK_LAYOUTS = {"shape_index": SHAPE_INDEX, "depth_pairs": DEPTH_PAIRS}
+SLANT_2AFC = _task_layout("slant_2afc", SlantTrialRecord)
+TASK_LAYOUTS = {"shape_index": SHAPE_INDEX, "depth_pairs": DEPTH_PAIRS, "slant_2afc": SLANT_2AFC}
 LAYOUTS = (MONOCULAR, STEREO, MOTION, STEREO_MOTION, SHADOW, STEREO_SHADOW, MOTION_SHADOW,
-           STEREO_MOTION_SHADOW, SHAPE_INDEX, DEPTH_PAIRS)  # fmt: skip
+           STEREO_MOTION_SHADOW, SHAPE_INDEX, DEPTH_PAIRS, SLANT_2AFC)  # fmt: skip
 
 
 def layout_of(record: RecordBase) -> Layout:

@@ -27,6 +27,7 @@ from quadprobe.session.recording import (
     Layout,
     OnDisk,
     RecordingError,
+    SlantTrialRecord,
     TrialRecord,
     layout_for,
     read_on_disk,
@@ -148,6 +149,9 @@ def check_rows(
             planned += (t.second_probe_id,)
             have = (r.block, r.practice, r.scene_id, r.probe_a_id, r.probe_b_id)
             what = "(block, practice, scene, probe A, probe B)"
+        elif isinstance(r, SlantTrialRecord):
+            have = (r.block, r.practice, r.scene_id, r.procedure_id)
+            what = "(block, practice, scene, procedure)"
         else:
             have = (r.block, r.practice, r.scene_id, getattr(r, "probe_id", None))
         if have != planned:
@@ -168,7 +172,15 @@ def check_rows(
             problems.append(f"{where}: pair ({r.probe_a_id!r}, {r.probe_b_id!r}): {diff}")
             continue
         if diff is not None:
-            problems.append(f"{where}: probe {getattr(r, 'probe_id', None)!r}: {diff}")
+            unit = (f"procedure {r.procedure_id!r}" if isinstance(r, SlantTrialRecord)
+                    else f"probe {getattr(r, 'probe_id', None)!r}")  # fmt: skip
+            problems.append(f"{where}: {unit}: {diff}")
+    if exp is not None and exp.design.slant is not None and not problems:
+        from quadprobe.session.slant2afc import SlantState  # the procedures, replayed
+
+        state = SlantState(exp.design.slant, exp.scenes)
+        problems += [f"{path.name}:{p.removeprefix('line ')}"
+                     for p in state.replay(on_disk.records)]  # fmt: skip
     return problems
 
 

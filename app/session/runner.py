@@ -60,6 +60,7 @@ from quadprobe.session.schedule import (
     pair_refs,
     session_seed,
 )
+from quadprobe.session.slant2afc import slant_refs
 
 
 class SessionSetupError(RuntimeError):
@@ -124,7 +125,7 @@ def plan_session(
     # translation, so a CRLF file hashes to its own sha256)
     text = read_experiment_text(source)
     exp, resolved = build_experiment_text(text, source=source, base_dir=source.parent)
-    if not resolved:
+    if not resolved and exp.design.task != "slant_2afc":  # its trials need no probe
         raise SessionSetupError(
             f"{source}: the experiment has no probes, so a session has no trials"
         )
@@ -133,6 +134,8 @@ def plan_session(
     refs = [ProbeRef(r.spec.id, r.spec.scene) for r in resolved]
     if d.task == "depth_pairs":  # the trials are ordered pairs of a scene's probes
         refs = pair_refs(refs, sample=d.pairs_sample, seed=exp.seed)
+    if d.slant is not None:  # the trials are the procedures' and the catch trials
+        refs = slant_refs(d.slant)
     trials = build_schedule(
         refs, repetitions=d.repetitions,
         order=d.order, practice_trials=d.practice_trials, break_every=d.break_every, seed=seed,

@@ -27,8 +27,10 @@ from quadprobe.session.recording import (
     DepthPairTrialRecord,
     RecordBase,
     ShapeTrialRecord,
+    SlantTrialRecord,
 )
 from quadprobe.session.schedule import Trial
+from quadprobe.session.slant2afc import INSTRUCTIONS as SLANT_INSTRUCTIONS
 from quadprobe.stimuli.curvature import (
     CATEGORIES,
     category_of,
@@ -51,6 +53,7 @@ PAIR_PROMPT = "Which point is closer to you?   1 or A: A     2 or B: B"
 TIE_PX = 1e-9
 
 TASK_INSTRUCTIONS = {
+    "slant_2afc": SLANT_INSTRUCTIONS,
     "shape_index": (
         "Each trial shows a surface with a blinking dot. Then the dot stays and you say what\n"
         "shape the surface has there:\n"
@@ -198,6 +201,11 @@ def run_task_trial(session: Session, trial: Trial) -> RecordBase:
         return _shape_trial(session, trial)
     if task == "depth_pairs":
         return _pair_trial(session, trial)
+    if task == "slant_2afc":
+        from quadprobe.session.slant2afc import slant_trial
+
+        record: RecordBase = slant_trial(session, trial)
+        return record
     raise ValueError(f"no trial for task {task!r}")
 
 
@@ -219,6 +227,16 @@ def task_truth_differs(
                **shape_truth(exp, r)}  # fmt: skip
     elif isinstance(record, DepthPairTrialRecord):
         now = pair_truth(probes[record.probe_a_id], probes[record.probe_b_id])
+    elif isinstance(record, SlantTrialRecord):
+        from quadprobe.session.slant2afc import patch_of
+
+        sp = exp.design.slant
+        assert sp is not None
+        patch = patch_of(exp.scenes[record.scene_id].surfaces[sp.surface].quadric)
+        if (record.scene_id, record.difference_deg) not in sp.comparisons:
+            return f"difference_deg {record.difference_deg!r} is not one of the design's"
+        now = {"standard_slant_deg": patch.slant_deg, "standard_tilt_deg": patch.tilt_deg,
+               "comparison_slant_deg": patch.slant_deg + record.difference_deg}  # fmt: skip
     else:
         raise TypeError(f"not a task row: {type(record).__name__}")
     for name, value in now.items():

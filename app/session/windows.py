@@ -326,6 +326,7 @@ class FrameComposer:
             target.use()
             c = self.overlay.code(self.background)
             target.clear(c, c, c, 1.0)
+            self._task_text(frame)  # a question on the background (slant_2afc)
 
     def _task_text(self, frame: FrameSpec) -> None:
         """Draw a frame's labels beside their marks and its prompt (the tasks' response
@@ -397,7 +398,7 @@ def _content(frame: FrameSpec) -> tuple[object, ...]:
     if frame.text is not None:
         return ("text", frame.text)
     if frame.scene_id is None:
-        return ("background",)
+        return ("background", frame.prompt)
     return ("scene", frame.scene_id, frame.probe_xy, frame.probe_radius_px, circle, stick,
             frame.dot_seeds, frame.time_s, frame.probe_point, frame.extra_probes, frame.labels,
             frame.prompt)  # fmt: skip
