@@ -658,7 +658,7 @@ def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 #: The studies of `quadprobe bench`, in the order `--study all` runs them.
 STUDIES = ("accuracy", "reference", "session", "validation", "startup", "stereo", "motion",
-           "shadows")  # fmt: skip
+           "shadows", "slant")  # fmt: skip
 
 
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -721,6 +721,10 @@ def _run_study(
         from quadprobe.benchmarks import shadows
 
         return shadows.run(out_dir, repeat=8 if args.quick else 40)
+    if study == "slant":
+        from quadprobe.benchmarks import slant
+
+        return slant.run(out_dir, quick=args.quick)
     from quadprobe.benchmarks import validation
 
     return validation.run(out_dir, quick=args.quick)
@@ -995,7 +999,8 @@ def build_parser() -> argparse.ArgumentParser:
         "validation at the input limits; startup: command start-up against importing NumPy "
         "and POV-Ray; stereo: each stereo mode's frame against the monocular one; motion: "
         "moving frames against the refresh budgets; shadows: frames with and without cast "
-        "shadows; all: each in turn",
+        "shadows; slant: the JND that slant_2afc's procedures measure in simulated runs; all: "
+        "each in turn",
     )
     p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
     p.add_argument("--repeat", type=_bounded(1, 10_000), default=20, metavar="N",

@@ -173,7 +173,8 @@ def test_bench_cli_rejects_bad_arguments(tmp_path: Path) -> None:
 @pytest.mark.gl
 def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     """reference, session and validation (quick variants) as `quadprobe bench --study`."""
-    for study in ("reference", "session", "validation", "startup", "stereo", "motion", "shadows"):
+    for study in ("reference", "session", "validation", "startup", "stereo", "motion", "shadows",
+                  "slant"):  # fmt: skip
         code, out, err = run("bench", "--study", study, "--quick", "--out", str(tmp_path))
         assert code == 0, err
         assert (tmp_path / f"{study}.md").read_text() == out.rstrip("\n") + "\n"
@@ -196,6 +197,8 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     for row in ("| egg | 1280 x 720 |", "| screen-filling | 1920 x 1080 |"):
         assert row in motion
     assert "The egg at 1920 x 1080:" in motion and "of 100 frames over the 60 Hz budget" in motion
+    slant = (tmp_path / "slant.md").read_text()
+    assert "| 2.5 | 6 | 150 |" in slant and (tmp_path / "slant_jnd.png").is_file()
     shadows = (tmp_path / "shadows.md").read_text()
     for row in (
         "| egg | point light |",

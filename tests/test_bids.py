@@ -121,9 +121,11 @@ def test_bad_inputs_are_refused_with_a_message(sessions, tmp_path) -> None:
 
 
 def test_task_sessions_pass_the_bids_validator(tmp_path) -> None:
-    """The depth_pairs and shape_index layouts: every column described, categories levelled."""
+    """The task layouts (depth_pairs, shape_index, slant_2afc): every column described,
+    categories levelled."""
     data = tmp_path / "data"
-    for participant, exp in (("T01", "depth_pairs.yaml"), ("T02", "shapes.yaml")):
+    for participant, exp in (("T01", "depth_pairs.yaml"), ("T02", "shapes.yaml"),
+                             ("T03", "slant.yaml")):  # fmt: skip
         code, _, err = run("simulate", str(ROOT / "experiments" / exp), "--participant",
                            participant, "--out-dir", str(data), "--no-draw")  # fmt: skip
         assert code == 0, err
@@ -140,3 +142,6 @@ def test_task_sessions_pass_the_bids_validator(tmp_path) -> None:
     assert list(shapes["response_category"]["Levels"]) == ["cup", "rut", "saddle", "ridge", "cap"]
     assert shapes["k1_per_px"]["Units"] == "1/pixel"
     assert shapes["probe_x_px"]["Units"] == "pixel"
+    slant = json.loads(next((tmp_path / "bids" / "sub-T03").rglob("*_beh.json")).read_text())
+    assert slant["difference_deg"]["Units"] == "degree"
+    assert slant["catch"]["Levels"] == {"true": "yes", "false": "no"}

@@ -310,7 +310,7 @@ class StudyResult:
     trials: int
     within: float  # the share of runs whose fitted JND is within `tolerance` of the truth
     tolerance: float
-    trials_needed: int  # by the Fisher information of the design the runs placed
+    trials_needed: int  # by the Fisher information of the design the runs placed, lapse known
 
     def percentiles(self) -> dict[str, float]:
         q = np.percentile(self.fitted_jnd_deg / self.true_jnd_deg, [5, 25, 50, 75, 95])
@@ -351,9 +351,12 @@ def simulate_runs(
         fitted[k] = fit_psychometric(np.array(d), np.array(y)).jnd_deg
         if progress is not None:
             progress(k + 1, runs)
+    rel = tolerance / float(norm.ppf(0.9))  # two-sided 80 %: |error| < 1.2816 SE
+    # (mu, sigma) with the lapse known: where the observer has no lapse the fitted lapse sits
+    # on its bound 0, where the three-parameter asymptotics do not hold (they ask for over
+    # 1000 trials, while the bounded fit does far better)
     info = fisher_per_trial(np.array(placed), pse_deg, sigma, lapse).mean(axis=0)
     var_sigma_one = float(np.linalg.inv(info)[1, 1])  # per trial, mu estimated too
-    rel = tolerance / float(norm.ppf(0.9))  # two-sided 80 %: |error| < 1.2816 SE
     needed = math.ceil(var_sigma_one / (rel * sigma) ** 2)
     ratio = fitted / jnd_deg
     within = float(np.mean(np.abs(ratio - 1.0) <= tolerance))
