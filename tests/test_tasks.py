@@ -374,3 +374,39 @@ def test_the_response_screens_draw_their_labels_and_question() -> None:
         == bare[int(b[1]) - 40 : int(b[1]) + 5, int(b[0]) - 5 : int(b[0]) + 40]
     ).all()
     context.release()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ["shape_index", "slant_2afc"])
+def test_the_demo_runs_each_task_end_to_end(tmp_path, task) -> None:
+    code, out, err = run("demo", "--task", task, "--out", str(tmp_path))
+    assert code == 0, err
+    assert (tmp_path / "analysis" / "report.md").is_file()
+    assert (tmp_path / "preview" / "contact_sheet.png").is_file()
+    plots = {"shape_index": "confusion_SIM01.png", "slant_2afc": "psychometric_SIM01_slant30.png"}
+    assert (tmp_path / "analysis" / plots[task]).stat().st_size > 5000
+    assert "demo: report" in out
+
+
+def test_a_torn_task_row_is_set_aside_and_the_session_resumed(tmp_path) -> None:
+    """A shape session cut by a crash in the middle of a row: the resume saves the torn bytes
+    beside the file, removes them, and records every remaining trial once."""
+    path = edited(tmp_path, SHAPES, ("practice_trials: 3", "practice_trials: 0"))
+    out_dir = tmp_path / "d"
+    assert run("simulate", str(path), "--participant", "T1", "--out-dir", str(out_dir),
+               "--no-draw")[0] == 0  # fmt: skip
+    csv_path = out_dir / "sub-T1_ses-1_task-shapes.csv"
+    data = csv_path.read_bytes()
+    lines = data.splitlines(keepends=True)
+    kept = b"".join(lines[:41])  # the header and 40 rows
+    torn = lines[41][: len(lines[41]) // 2]
+    csv_path.write_bytes(kept + torn)
+    code, _, err = run("simulate", str(path), "--participant", "T1", "--out-dir", str(out_dir),
+                       "--no-draw", "--resume")  # fmt: skip
+    assert code == 0, err
+    assert "removed" in err and "incomplete row" in err
+    saved = list(out_dir.glob("*.torn-line42-*"))
+    assert len(saved) == 1 and saved[0].read_bytes() == torn
+    rows = read_session(csv_path)
+    assert sorted(r.trial_index for r in rows) == list(range(len(lines) - 1))
+    assert csv_path.read_bytes().startswith(kept)  # the rows before it untouched

@@ -479,3 +479,63 @@ def test_a_depth_pairs_session_answered_with_letter_and_keypad_keys(xserver, tmp
     assert {(r.probe_a_id, r.probe_b_id) for r in rows} == {("c", "l"), ("l", "c")}
     assert all(r.rt_s > 0 for r in rows)
     assert "session completed" in stdout
+
+
+def test_a_slant_2afc_session_answered_on_a_real_window(xserver, tmp_path) -> None:
+    """slant_2afc on the lab window: two patches in turn, then the question; each trial
+    answered by a real key, 1 then 2 (main keys), 2 then 1 on the keypad."""
+    text = (ROOT / "experiments" / "slant.yaml").read_text()
+    start, end = text.index("  - id: slant50"), text.index("design:")
+    text = text[:start] + text[end:]  # one standard
+    text = text.replace("practice_trials: 4", "practice_trials: 0").replace(
+        "min_deg: -12, max_deg: 12, step_deg: 1.5, procedures: 2, trials_per_procedure: 40,\n"
+        "               catch_trials: 4, interval_s: 0.8, gap_s: 0.4",
+        "min_deg: -3, max_deg: 3, step_deg: 1.5, procedures: 1, trials_per_procedure: 4,\n"
+        "               catch_trials: 0, interval_s: 0.3, gap_s: 0.2",
+    )
+    assert "trials_per_procedure: 4," in text
+    exp = tmp_path / "slant.yaml"
+    exp.write_text(text)
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    data = tmp_path / "data"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quadprobe", "run", str(exp), "--participant", "K02", "--windowed",
+         "--out-dir", str(data)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    csv_path = data / "sub-K02_ses-1_task-slant.csv"
+
+    def rows_on_disk() -> int:
+        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else -1
+
+    def wait_for(condition, seconds: float = 30.0) -> None:
+        deadline = time.time() + seconds
+        while time.time() < deadline and not condition():
+            time.sleep(0.05)
+
+    keys = ("1", "2", "KP_2", "KP_1")
+    try:
+        wait_for(lambda: csv_path.with_suffix(".json").exists(), 90.0)
+        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
+        _xdotool(xserver, "windowfocus", "--sync", win)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # instructions
+        for k, key in enumerate(keys):
+            time.sleep(1.6)  # the blank, two patches and the gap
+            _xdotool(xserver, "key", key)
+            wait_for(lambda k=k: rows_on_disk() >= k + 1)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # end screen
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-2000:]
+    from quadprobe.session.recording import read_session
+
+    assert_valid_session(csv_path, "slant_2afc")
+    rows = read_session(csv_path)
+    assert [r.response_interval for r in rows] == [1, 2, 2, 1]
+    assert [r.procedure_trial for r in rows] == [0, 1, 2, 3]
+    assert "session completed" in stdout
