@@ -424,6 +424,46 @@ def test_moving_frames_paced_at_60_hz_on_a_real_window() -> None:
     assert run.worst_frame_ms == pytest.approx(run.render_ms["max"], abs=1e-3)
 
 
+def _answer_by_keys(xserver, exp: Path, participant: str, csv_path: Path, keys, pause_s: float):
+    """Run a session of `exp` on a real window and answer each trial with the next of `keys`
+    after `pause_s`; return the finished process's stdout, asserting a clean exit."""
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quadprobe", "run", str(exp), "--participant", participant,
+         "--windowed", "--out-dir", str(csv_path.parent)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+    def rows_on_disk() -> int:
+        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else -1
+
+    def wait_for(condition, seconds: float = 30.0) -> None:
+        deadline = time.time() + seconds
+        while time.time() < deadline and not condition():
+            time.sleep(0.05)
+
+    try:
+        wait_for(lambda: csv_path.with_suffix(".json").exists(), 90.0)
+        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
+        _xdotool(xserver, "windowfocus", "--sync", win)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # instructions
+        for k, key in enumerate(keys):
+            time.sleep(pause_s)  # the trial's screens before its question
+            _xdotool(xserver, "key", key)
+            wait_for(lambda k=k: rows_on_disk() >= k + 1)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # end screen
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-2000:]
+    assert "session completed" in stdout
+    return stdout
+
+
 def test_a_depth_pairs_session_answered_with_letter_and_keypad_keys(xserver, tmp_path) -> None:
     """The depth_pairs task on the lab window: each trial answered by a real key press, A on
     the letter key, then 2 on the keypad; the rows hold those answers."""
@@ -436,41 +476,8 @@ def test_a_depth_pairs_session_answered_with_letter_and_keypad_keys(xserver, tmp
     text = text.replace("practice_trials: 4", "practice_trials: 0")
     exp = tmp_path / "pairs.yaml"
     exp.write_text(text)
-    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
-    data = tmp_path / "data"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "quadprobe", "run", str(exp), "--participant", "K01", "--windowed",
-         "--out-dir", str(data)],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    csv_path = data / "sub-K01_ses-1_task-depthpairs.csv"
-
-    def rows_on_disk() -> int:
-        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else -1
-
-    def wait_for(condition, seconds: float = 30.0) -> None:
-        deadline = time.time() + seconds
-        while time.time() < deadline and not condition():
-            time.sleep(0.05)
-
-    try:
-        wait_for(lambda: csv_path.with_suffix(".json").exists(), 60.0)
-        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
-        _xdotool(xserver, "windowfocus", "--sync", win)
-        time.sleep(0.5)
-        _xdotool(xserver, "key", "space")  # instructions
-        for k, key in enumerate(("a", "KP_2")):
-            time.sleep(1.8)  # the blank and the blinking pair
-            _xdotool(xserver, "key", key)
-            wait_for(lambda k=k: rows_on_disk() >= k + 1)
-        time.sleep(0.5)
-        _xdotool(xserver, "key", "space")  # end screen
-        stdout, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == 0, stderr[-2000:]
+    csv_path = tmp_path / "data" / "sub-K01_ses-1_task-depthpairs.csv"
+    _answer_by_keys(xserver, exp, "K01", csv_path, ("a", "KP_2"), 1.8)
     from quadprobe.session.recording import read_session
 
     assert_valid_session(csv_path, "depth_pairs")
@@ -478,7 +485,6 @@ def test_a_depth_pairs_session_answered_with_letter_and_keypad_keys(xserver, tmp
     assert [r.response_closer for r in rows] == ["a", "b"]
     assert {(r.probe_a_id, r.probe_b_id) for r in rows} == {("c", "l"), ("l", "c")}
     assert all(r.rt_s > 0 for r in rows)
-    assert "session completed" in stdout
 
 
 def test_a_slant_2afc_session_answered_on_a_real_window(xserver, tmp_path) -> None:
@@ -496,46 +502,11 @@ def test_a_slant_2afc_session_answered_on_a_real_window(xserver, tmp_path) -> No
     assert "trials_per_procedure: 4," in text
     exp = tmp_path / "slant.yaml"
     exp.write_text(text)
-    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
-    data = tmp_path / "data"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "quadprobe", "run", str(exp), "--participant", "K02", "--windowed",
-         "--out-dir", str(data)],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    csv_path = data / "sub-K02_ses-1_task-slant.csv"
-
-    def rows_on_disk() -> int:
-        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else -1
-
-    def wait_for(condition, seconds: float = 30.0) -> None:
-        deadline = time.time() + seconds
-        while time.time() < deadline and not condition():
-            time.sleep(0.05)
-
-    keys = ("1", "2", "KP_2", "KP_1")
-    try:
-        wait_for(lambda: csv_path.with_suffix(".json").exists(), 90.0)
-        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
-        _xdotool(xserver, "windowfocus", "--sync", win)
-        time.sleep(0.5)
-        _xdotool(xserver, "key", "space")  # instructions
-        for k, key in enumerate(keys):
-            time.sleep(1.6)  # the blank, two patches and the gap
-            _xdotool(xserver, "key", key)
-            wait_for(lambda k=k: rows_on_disk() >= k + 1)
-        time.sleep(0.5)
-        _xdotool(xserver, "key", "space")  # end screen
-        stdout, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == 0, stderr[-2000:]
+    csv_path = tmp_path / "data" / "sub-K02_ses-1_task-slant.csv"
+    _answer_by_keys(xserver, exp, "K02", csv_path, ("1", "2", "KP_2", "KP_1"), 1.6)
     from quadprobe.session.recording import read_session
 
     assert_valid_session(csv_path, "slant_2afc")
     rows = read_session(csv_path)
     assert [r.response_interval for r in rows] == [1, 2, 2, 1]
     assert [r.procedure_trial for r in rows] == [0, 1, 2, 3]
-    assert "session completed" in stdout

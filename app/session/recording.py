@@ -78,8 +78,8 @@ class RecordBase(BaseModel):
     scene_id: str = Field(pattern=SAFE_ID)
 
 
-class TrialRecord(RecordBase):
-    """One completed trial: a row of the session CSV (fields in column order)."""
+class ProbeRecord(RecordBase):
+    """A row about one probe: its image position and the engine's truth there."""
 
     probe_id: str = Field(pattern=ROW_ID)
     probe_x_px: float = Field(description="image x of the probe; the screen's left edge is 0")
@@ -92,6 +92,11 @@ class TrialRecord(RecordBase):
     true_normal_z: float
     true_slant_deg: float
     true_tilt_deg: float | None
+
+
+class TrialRecord(ProbeRecord):
+    """One completed trial: a row of the session CSV (fields in column order)."""
+
     true_slant_axis_deg: float
     true_tilt_axis_deg: float | None
     response_normal_x: float
@@ -194,21 +199,10 @@ class _Timing(BaseModel):
     )
 
 
-class ShapeTrialRecord(RecordBase, _Timing):
+class ShapeTrialRecord(ProbeRecord, _Timing):
     """One trial of the shape_index task: the shape category chosen for the surface at the
     probe, and the engine's exact curvatures there (`quadprobe.stimuli.curvature`)."""
 
-    probe_id: str = Field(pattern=ROW_ID)
-    probe_x_px: float = Field(description="image x of the probe; the screen's left edge is 0")
-    probe_y_px: float = Field(description="image y of the probe; the screen's top edge is 0")
-    true_point_x_px: float = Field(description="the probed surface point, eye frame (px)")
-    true_point_y_px: float
-    true_point_z_px: float = Field(description="depth along the line of sight (px)")
-    true_normal_x: float
-    true_normal_y: float
-    true_normal_z: float
-    true_slant_deg: float
-    true_tilt_deg: float | None
     k1_per_px: float = Field(
         description="the larger principal curvature, signed by the side "
         "the eye sees: positive bending away from the eye (1/px)"
