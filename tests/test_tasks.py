@@ -410,3 +410,26 @@ def test_a_torn_task_row_is_set_aside_and_the_session_resumed(tmp_path) -> None:
     rows = read_session(csv_path)
     assert sorted(r.trial_index for r in rows) == list(range(len(lines) - 1))
     assert csv_path.read_bytes().startswith(kept)  # the rows before it untouched
+
+
+def test_bad_task_inputs_are_refused_in_one_line(tmp_path) -> None:
+    for flag, value, message in (("--slant-jnd-deg", "-1", "the slant JND must be"),
+                                 ("--lapse", "2", "the lapse rate must be"),
+                                 ("--depth-noise-px", "-3", "the depth noise must be"),
+                                 ("--shape-noise", "-0.1", "the shape noise must be")):  # fmt: skip
+        code, _, err = run("simulate", str(SHAPES), "--participant", "B1", "--out-dir",
+                           str(tmp_path / "d"), "--no-draw", flag, value)  # fmt: skip
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert not list((tmp_path / "d").glob("*.csv"))  # nothing was written
+    # a task file whose header was cut as it was made, and a file of another task's columns
+    code, _, err = run("simulate", str(PAIRS), "--participant", "B2", "--out-dir",
+                       str(tmp_path / "e"), "--no-draw")  # fmt: skip
+    assert code == 0, err
+    full = (tmp_path / "e" / "sub-B2_ses-1_task-depthpairs.csv").read_bytes()
+    cut = tmp_path / "cut.csv"
+    cut.write_bytes(full[:200])
+    code, _, err = run("analyze", str(cut), "--out", str(tmp_path / "a"))
+    assert code == 2 and "its header is cut short" in err
+    code, _, err = run("demo", "--task", "shape_index", "--experiment", str(PAIRS), "--out",
+                       str(tmp_path / "f"))  # fmt: skip
+    assert code == 2 and "is a depth_pairs experiment, not --task shape_index" in err

@@ -56,6 +56,9 @@ def task_of(path: Path) -> str:
     for lay in LAYOUTS:
         if head == lay.header:
             return lay.name if lay.name in TASK_LAYOUTS else "gauge"
+    for name, lay in TASK_LAYOUTS.items():  # a header cut short while the file was made
+        if head and not head.endswith(b"\n") and lay.header.startswith(head):
+            return name
     return "gauge"  # not a quadprobe file at all: the gauge reader says what is missing
 
 
@@ -80,7 +83,12 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
             notes.append(f"{path}: line {disk.tail_line} is an incomplete row (a write cut "
                          "short): left out")  # fmt: skip
         if not disk.records:
-            raise AnalysisError(f"{path}: holds no trials (only its header)")
+            cut = (
+                " (its header is cut short: the session ended as it began)"
+                if (disk.layout is None)
+                else " (only its header)"
+            )
+            raise AnalysisError(f"{path}: holds no trials{cut}")
         df = pd.DataFrame([r.model_dump() for _, r in disk.records])
         for key in (
             df[["participant", "session", "config_sha256"]]
