@@ -34,7 +34,9 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from quadprobe.analysis.trials import AnalysisError
+from quadprobe.analysis.plots import _pyplot
+from quadprobe.analysis.report import _fmt, _safe
+from quadprobe.analysis.trials import AnalysisError, register_sessions
 from quadprobe.markdown import markdown_table
 from quadprobe.session.recording import LAYOUTS, TASK_LAYOUTS, RecordingError, read_on_disk
 from quadprobe.stimuli.curvature import CATEGORIES
@@ -64,10 +66,10 @@ def task_of(path: Path) -> str:
 
 def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
     """Return the rows of task session CSVs (each row validated by its record type), with a
-    `source` column; refuse a file given twice under two names' sessions, and no main trials."""
+    `source` column; refuse two files holding one session, and files without main trials."""
     frames = []
     seen: list[Path] = []
-    sessions: dict[tuple[str, int, str], Path] = {}
+    sessions: dict[tuple[str, str, str], Path] = {}
     for path in paths:
         if not path.is_file():
             raise AnalysisError(f"{path}: no such file")
@@ -90,18 +92,7 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
             )
             raise AnalysisError(f"{path}: holds no trials{cut}")
         df = pd.DataFrame([r.model_dump() for _, r in disk.records])
-        for key in (
-            df[["participant", "session", "config_sha256"]]
-            .drop_duplicates()
-            .itertuples(index=False)
-        ):
-            ident = (str(key[0]), int(key[1]), str(key[2]))
-            if ident in sessions:
-                raise AnalysisError(
-                    f"{path} and {sessions[ident]} both hold session {ident[1]} of participant "
-                    f"{ident[0]} (configuration {ident[2][:12]}): analyse one of them"
-                )
-            sessions[ident] = path
+        register_sessions(df, path, sessions)
         df["source"] = str(path)
         frames.append(df)
     out = pd.concat(frames, ignore_index=True)
@@ -110,28 +101,9 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
     return out
 
 
-def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _fmt(x: Any) -> str:
-    if isinstance(x, float | np.floating):
-        return "-" if math.isnan(float(x)) else f"{float(x):.3g}"
-    return str(x)
-
-
 def _table(df: pd.DataFrame, cols: list[str]) -> list[str]:
     return markdown_table(cols, [[_fmt(r[c]) for c in cols] for _, r in df.iterrows()],
                           left_columns=1)  # fmt: skip
-
-
-def _safe(name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
 
 
 # -- shape categories ------------------------------------------------------------------------

@@ -64,6 +64,21 @@ def _check_cells(df: pd.DataFrame, path: Path) -> None:
             )
 
 
+def register_sessions(
+    df: pd.DataFrame, path: Path, sessions: dict[tuple[str, str, str], Path]
+) -> None:
+    """Note the sessions (participant, session, configuration) a file holds in `sessions`;
+    raise AnalysisError if another file already held one of them."""
+    for key, _ in df.groupby(["participant", "session", "config_sha256"]):
+        ident = (str(key[0]), str(key[1]), str(key[2]))
+        if ident in sessions:
+            raise AnalysisError(
+                f"{path} and {sessions[ident]} both hold session {ident[1]} of participant "
+                f"{ident[0]} (configuration {ident[2][:12]}): analyse one of them"
+            )
+        sessions[ident] = path
+
+
 def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.DataFrame:
     """Return the trials of one or more session CSVs, with a `source` column naming the file.
 
@@ -99,14 +114,7 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
         if df.empty:
             raise AnalysisError(f"{path}: holds no trials (only its header)")
         _check_cells(df, path)
-        for key, _ in df.groupby(["participant", "session", "config_sha256"]):
-            ident = (str(key[0]), str(key[1]), str(key[2]))
-            if ident in sessions:
-                raise AnalysisError(
-                    f"{path} and {sessions[ident]} both hold session {ident[1]} of participant "
-                    f"{ident[0]} (configuration {ident[2][:12]}): analyse one of them"
-                )
-            sessions[ident] = path
+        register_sessions(df, path, sessions)
         # the checked columns are converted; ids, hashes and times stay text; the rest are numbers
         done = {*_IDS, *_NUMERIC, "practice", "config_sha256", "experiment", "timestamp_utc"}
         for col in (c for c in df.columns if c not in done):
