@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck pytest bench bench-report clean system-deps
+.PHONY: demo test lint typecheck pytest bytecode bench bench-report clean system-deps
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml
 system-deps:
 	@bash tools/system-deps.sh
 
-demo: $(STAMP)
+demo: bytecode
 	$(BIN)/quadprobe demo --out demo-output
 
 lint: $(STAMP)
@@ -33,16 +33,23 @@ typecheck: $(STAMP)
 	cd .typecheck && set -o pipefail && ../$(BIN)/mypy --config-file ../pyproject.toml -p quadprobe \
 		| sed -e 's|^quadprobe/stimuli/|stimuli/|' -e 's|^quadprobe/|app/|'
 
-pytest: $(STAMP)
+# Python's bytecode cache for the project's own modules, as pip writes it for an installed
+# package: an editable install gets none, and with PYTHONDONTWRITEBYTECODE set (as on some CI
+# machines) every process, each test's child process too, would compile them again. Only files
+# changed since their last compile are compiled; a stale cache is never used.
+bytecode: $(STAMP)
+	@$(BIN)/python -m compileall -q -j 0 app stimuli > /dev/null
+
+pytest: bytecode
 	$(BIN)/python -m pytest
 
 test: lint typecheck pytest
 
-bench: $(STAMP)
+bench: bytecode
 	$(BIN)/quadprobe bench --out bench-output --study all
 
 # the README's "Accuracy and speed" tables and plots, regenerated on this machine
-bench-report: $(STAMP)
+bench-report: bytecode
 	$(BIN)/quadprobe bench --out docs/bench/llvmpipe --update-readme README.md
 
 clean:

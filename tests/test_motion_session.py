@@ -147,7 +147,10 @@ def test_a_simulated_session_of_a_moving_scene_records_its_frames_and_resumes(tm
             assert r.worst_frame_ms is None  # a still scene renders nothing per frame
         assert r.frames_dropped == 0  # the headless clock never drops one
     entry = json.loads(csv_path.with_suffix(".json").read_text())["starts"][-1]
-    assert entry["frame_intervals_ms"]["n"] == entry["frames"] - 1
+    # every interval between two frames is a frame interval, except the one pause per trial
+    # that held its stimulus preparation (before its first frame: never a dropped frame)
+    assert entry["preparation_gaps_ms"]["n"] == len(rows)
+    assert entry["frame_intervals_ms"]["n"] + len(rows) == entry["frames"] - 1
     assert entry["frame_intervals_ms"]["median"] == pytest.approx(1000 / 60, abs=1e-3)
     moving = entry["moving_frame_render_ms"]
     assert moving["n"] == sum(r.frames_shown for r in rows if r.scene_id == "egg")

@@ -439,3 +439,56 @@ def test_escape_and_q_work_on_every_text_screen(tmp_path: Path) -> None:
                          config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
     assert result.status == "quit" and result.recorded == 0
     assert read_session(plan.csv_path) == []
+
+
+def test_a_slow_preparation_is_no_dropped_frame_but_a_late_stimulus_frame_is(
+    tmp_path: Path,
+) -> None:
+    """The pause that holds a trial's stimulus preparation (the last frame stays on screen) is
+    recorded as a preparation gap, not as a dropped frame of the trial; a frame of the trial
+    shown two refreshes late counts as dropped, in its own trial only. The cyclic garbage
+    collector is held off while a trial runs, and back on between trials."""
+    import gc
+
+    from quadprobe.session.machine import Session
+    from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
+    from quadprobe.session.recording import TrialWriter
+    from quadprobe.session.runner import plan_session
+    from quadprobe.session.windows import HeadlessWindow
+
+    plan = plan_session(DEMO, participant="G01", session=1, out_dir=str(tmp_path))
+    driver = ObserverDriver(SimulatedObserver(), truths_of(plan.probes))
+    collector: list[bool] = []
+
+    class SlowWindow(HeadlessWindow):
+        stimulus_frames = 0
+
+        def prepare(self, scene_id, dot_seeds=None, time_s=None):
+            collector.append(gc.isenabled())
+            super().prepare(scene_id, dot_seeds, time_s)
+            self.clock.advance(0.25)  # a quarter second to get the stimulus ready
+
+        def draw(self, frame):
+            if frame.phase == "stimulus":
+                SlowWindow.stimulus_frames += 1
+                if SlowWindow.stimulus_frames == 90:  # in the second trial: two refreshes late
+                    self.clock.advance(2.0 / self.refresh_hz)
+            return super().draw(frame)
+
+    window = SlowWindow(60.0, source=driver)
+    with TrialWriter(plan.csv_path) as writer:
+        session = Session(plan.exp, plan.probes, plan.trials, window, writer, participant="G01",
+                          session=1, config_sha256=plan.config_sha256, seed=plan.seed)  # fmt: skip
+        result = session.run()
+    assert result.status == "completed"
+    rows = read_session(plan.csv_path)
+    assert len(rows) == len(plan.trials) >= 3
+    per_trial = 60  # duration_s 1.0 at 60 Hz: the 90th stimulus frame is the second trial's
+    assert plan.exp.trial.probe.duration_s * 60.0 == per_trial
+    assert [r.frames_dropped for r in rows] == [0, 1] + [0] * (len(rows) - 2)
+    assert result.frames_dropped == 1
+    assert len(session.preparation_gaps) == len(rows)
+    assert min(session.preparation_gaps) >= 250.0
+    assert max(session.intervals) < 1.5 * 1000.0 / 60.0 + 2.0 * 1000.0 / 60.0
+    assert collector == [False] * len(rows)  # held off in every trial
+    assert gc.isenabled()  # and on again after the session

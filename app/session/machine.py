@@ -11,6 +11,7 @@ Escape again, or Q, quits with every completed trial on disk.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from array import array
@@ -182,6 +183,10 @@ class Session:
         self.dropped = 0
         self.intervals = array("f")  # frame intervals in ms: 4 bytes each, a session holds many
         self.render_times = array("f")  # a moving scene's frames: render and overlay, ms
+        #: intervals, ms, that held a trial's stimulus preparation (the frame before it stayed
+        #: on screen meanwhile): not frame intervals of a trial, so never counted as dropped
+        self.preparation_gaps = array("f")
+        self._preparing = False
         self._last_flip: float | None = None
         # wall-clock times (time.time()) of this start's first frame and first stimulus frame
         self.first_frame_wall: float | None = None
@@ -203,11 +208,14 @@ class Session:
                 self.first_frame_wall = now
             if frame.scene_id is not None:
                 self.first_stimulus_wall = now
-        if self._last_flip is not None:
+        if self._last_flip is not None and self._preparing:
+            self.preparation_gaps.append((t - self._last_flip) * 1000.0)
+        elif self._last_flip is not None:
             interval = t - self._last_flip
             self.intervals.append(interval * 1000.0)
             if interval > DROPPED_FRAME_FACTOR / self.window.refresh_hz:
                 self.dropped += 1
+        self._preparing = False
         self._last_flip = t
         if self.frame_log is not None:
             # no single eye: a quad-buffered frame holds both
@@ -216,6 +224,15 @@ class Session:
                                self._trial_index, frame.phase, eye, t)  # fmt: skip
         self.frames += 1
         return t
+
+    def prepare(
+        self, scene_id: str, dot_seeds: tuple[int, ...] | None = None, time_s: float | None = None
+    ) -> None:
+        """Make a trial's stimulus ready (`SessionWindow.prepare`) between two frames: the
+        interval that holds it is a pause before the trial's first frame, recorded among the
+        preparation gaps, not a frame interval that could count as dropped."""
+        self.window.prepare(scene_id, dot_seeds, time_s)
+        self._preparing = True
 
     def _wait_for_space(self, text: str, *, paused: bool = False) -> None:
         """Show a text page until Space or Enter; Escape pauses (quits when paused); Q quits."""
@@ -304,9 +321,9 @@ class Session:
         first = seeds()
         # before onset: the frames below only draw it (a moving scene: its first pose)
         if first is None and not moving:
-            self.window.prepare(trial.scene_id)
+            self.prepare(trial.scene_id)
         else:
-            self.window.prepare(trial.scene_id, first, 0.0 if moving else None)
+            self.prepare(trial.scene_id, first, 0.0 if moving else None)
         dropped_before = self.dropped
         for _ in range(self._frames(cfg.blank_s)):
             self._flip(FrameSpec(phase="blank"))
@@ -475,8 +492,29 @@ class Session:
 
         return TASK_INSTRUCTIONS[self.exp.design.task]
 
+    def _timed_trial(self, trial: Trial) -> RecordBase:
+        """Run one trial with Python's cyclic garbage collector held off: a collection
+        between two frames could make a frame late. It runs again, and catches up, as soon as
+        the trial's response is in (objects in cycles wait until then; the rest are freed as
+        they always are, when their last reference goes)."""
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return self.run_trial(trial)
+        finally:
+            if enabled:
+                gc.enable()
+
     def run(self) -> SessionResult:
         """Run every trial not yet on disk; return how the session ended."""
+        gc.collect()
+        gc.freeze()  # what the session set up stays: later collections need not walk it
+        try:
+            return self._run()
+        finally:
+            gc.unfreeze()
+
+    def _run(self) -> SessionResult:
         done = {r.trial_index for r in self.writer.completed}
         recorded = 0
         try:
@@ -486,7 +524,7 @@ class Session:
                     continue
                 if trial.break_before and recorded > 0:
                     self._wait_for_space(BREAK_TEXT)
-                self.writer.append(self.run_trial(trial))
+                self.writer.append(self._timed_trial(trial))
                 self._trial_index = None
                 recorded += 1
                 if self.frame_log is not None:

@@ -433,6 +433,8 @@ def _run_and_record(
         startup=_startup(session, started),
         frame_intervals_ms=distribution(session.intervals),
     )  # fmt: skip
+    if session.preparation_gaps:  # the pauses that held each trial's stimulus preparation
+        entry["preparation_gaps_ms"] = distribution(session.preparation_gaps)
     if session.render_times:  # moving scenes: each frame rendered live
         entry["moving_frame_render_ms"] = distribution(session.render_times)
     sources = getattr(window, "stimulus_sources", None)  # the windows that draw record this

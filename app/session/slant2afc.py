@@ -469,8 +469,8 @@ def slant_trial(session: Any, trial: Any) -> Any:
     other = spec.comparisons[(trial.scene_id, delta)]
     first, second = (other, trial.scene_id) if comparison_first else (trial.scene_id, other)
     slants = (comparison, standard) if comparison_first else (standard, comparison)
-    session.window.prepare(first)
-    session.window.prepare(second)
+    session.prepare(first)
+    session.prepare(second)
     dropped = session.dropped
     cfg = session.exp.trial
     for _ in range(session._frames(cfg.blank_s)):

@@ -73,7 +73,7 @@ def _present(session: Session, trial: Trial, marks: list[FrameSpec]) -> float:
     """Show the blank, then the stimulus frames cycling through `marks` at the blink rate;
     return the stimulus onset (session clock)."""
     cfg = session.exp.trial
-    session.window.prepare(trial.scene_id)
+    session.prepare(trial.scene_id)
     for _ in range(session._frames(cfg.blank_s)):
         session._flip(FrameSpec(phase="blank"))
     half = max(1, round(session.window.refresh_hz / (2.0 * cfg.probe.blink_hz)))

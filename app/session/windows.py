@@ -740,10 +740,24 @@ class PygletWindow:
     def prepare(
         self, scene_id: str, dot_seeds: tuple[int, ...] | None = None, time_s: float | None = None
     ) -> None:
-        """Make a scene's stimulus ready off-screen, once (`FrameComposer.prepare`)."""
-        for win, _, composer, _ in self.outputs:
+        """Make a scene's stimulus ready off-screen, once (`FrameComposer.prepare`).
+
+        A moving scene on a monocular display is drawn at every frame straight into the
+        window's back buffer, whose format differs from the off-screen targets': its first
+        pose, with a probe dot, is drawn there now too (and not shown: the next frame covers
+        it), so that the GL compiles what those frames need before the trial, not at its first
+        stimulus frame."""
+        for win, ctx, composer, _ in self.outputs:
             win.switch_to()
             composer.prepare(scene_id, dot_seeds, time_s)
+            if time_s is not None and self.stereo_mode is None:
+                w, h = composer.size
+                composer.compose(
+                    FrameSpec(scene_id=scene_id, probe_xy=(w / 2.0, h / 2.0), probe_radius_px=1.0,
+                              phase="stimulus", dot_seeds=dot_seeds, time_s=time_s),
+                    ctx.screen,
+                )  # fmt: skip
+                ctx.finish()
 
     @property
     def stimulus_sources(self) -> dict[str, str]:
