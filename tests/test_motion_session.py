@@ -128,6 +128,37 @@ def test_a_moving_scene_is_drawn_at_each_pose_as_the_kernel_draws_it(
         context.release()
 
 
+def test_settling_the_clear_before_the_timed_draw_leaves_the_image_as_it_is(tmp_path) -> None:
+    """`draw_image(settle=True)` (the bench's kernel alone, its frame's clear finished first)
+    draws the same frame as a session's draw, which queues the clear with the kernel."""
+    from quadprobe.config import build_experiment
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+
+    exp, _ = build_experiment(_moving_demo(tmp_path))
+    scene = exp.scenes["egg"].at(0.3)
+    context = headless_context()
+    try:
+        ctx = context.ctx
+        renderer = GLRenderer(ctx)
+        frames = []
+        for settle in (False, True):
+            with ctx:
+                fbo = ctx.simple_framebuffer((exp.camera.width, exp.camera.height), components=4)
+                fbo.use()
+                fbo.clear(1.0, 0.0, 0.0, 1.0)  # what a back buffer held before: overwritten
+            ms = renderer.draw_image(scene, exp.camera, exp.encoding, fbo, settle=settle)
+            assert ms > 0
+            with ctx:
+                frames.append(np.frombuffer(fbo.read(components=3), dtype=np.uint8).copy())
+                fbo.release()
+        np.testing.assert_array_equal(frames[0], frames[1])
+        rgb = frames[0].reshape(-1, 3)
+        assert (rgb[:, 0] == rgb[:, 1]).all()  # grey everywhere: the red is gone
+    finally:
+        context.release()
+
+
 def test_a_simulated_session_of_a_moving_scene_records_its_frames_and_resumes(tmp_path) -> None:
     from quadprobe.session.recording import MOTION, read_on_disk
     from tests.session_schema import assert_valid_session

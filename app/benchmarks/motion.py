@@ -3,7 +3,8 @@
 For the demo's egg (about 400 x 340 px at 1920 x 1080) and a screen-filling ellipsoid, each
 rocking 20 degrees about the vertical axis, at 1280 x 720 and 1920 x 1080 (the same display,
 the scenes scaled with it): the renderer's floor (a constant colour over the kernel's
-rectangle), the robust float32 kernel's draw alone and its ratio to the floor, and whole gauge
+rectangle), the robust float32 kernel's draw alone (the frame's clear finished before it, as the
+floor has none; the two drawn in alternation) and its ratio to the floor, and whole gauge
 frames through the session window's composer (pose, then the gauge), timed with glFinish, wall
 time. The egg at 1920 x 1080 runs `frames` frames (1000 by default), the others a fifth of that;
 the table gives the median, p99 and worst frame and the share of frames within the 60, 120 and
@@ -79,14 +80,16 @@ def run(out: Path, *, frames: int = 1000) -> str:
                     fbo = ctx.simple_framebuffer((w, h), components=4)
                 pose = scene.at(0.25)
                 precision, _ = choose_precision(pose, camera)
-                floor = statistics.median(
-                    [renderer.floor_ms(pose, camera, fbo) for _ in range(25)][5:]
-                )
-                draws = [
-                    renderer.draw_image(pose, camera, exp.encoding, fbo, precision=precision)
+                # in alternation, so that a change in the machine's load hits both alike; the
+                # kernel alone (its frame's clear finished first), as the floor has none
+                pairs = [
+                    (renderer.floor_ms(pose, camera, fbo),
+                     renderer.draw_image(pose, camera, exp.encoding, fbo, precision=precision,
+                                         settle=True))
                     for _ in range(25)
-                ]
-                kernel = statistics.median(draws[5:])
+                ][5:]  # fmt: skip
+                floor = statistics.median(f for f, _ in pairs)
+                kernel = statistics.median(k for _, k in pairs)
                 composer = FrameComposer(
                     ctx, scenes={name: scene}, camera=camera, encoding=exp.encoding,
                     background_luminance=0.05, probe_luminance=1.0, dither=False,

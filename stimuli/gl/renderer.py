@@ -51,6 +51,8 @@ class Frame:
     """A rendered display image and what it took."""
 
     codes: NDArray[np.uint8]  # H x W code values, row 0 = top
+    #: the kernel's draw over its rectangle, ms (the frame's clear finished before it starts,
+    #: as the floor's draw has none: `floor_ms`)
     render_ms: float
     features: Features
 
@@ -342,12 +344,18 @@ class GLRenderer:
         *,
         precision: Precision = "fp32",
         dither: bool = False,
+        settle: bool = False,
     ) -> float:
         """Draw the display image of a scene into `fbo` as `image` does, without reading it
-        back (a session frame that shows it at once); return the draw's milliseconds."""
+        back (a session frame that shows it at once); return the draw's milliseconds.
+
+        The frame's clear (the background outside the kernel's rectangle) is queued with the
+        draw, so a session frame pays for one pass over the frame, and the time includes it.
+        `settle=True` finishes the clear first, so that the time is the kernel's alone, over
+        its rectangle, as `floor_ms` times the floor's (the bench's kernel against floor)."""
         with self.ctx:
             ms, _ = self._render(
-                scene, camera, encoding, precision, dither, fbo, False, "robust", True
+                scene, camera, encoding, precision, dither, fbo, False, "robust", True, settle
             )
             return ms
 
@@ -367,7 +375,7 @@ class GLRenderer:
         if fbo is None:
             fbo = self.ctx.simple_framebuffer((camera.width, camera.height), components=4)
         ms, features = self._render(
-            scene, camera, encoding, precision, dither, fbo, all_features, method, cull
+            scene, camera, encoding, precision, dither, fbo, all_features, method, cull, True
         )
         raw = fbo.read(components=1)
         codes = np.frombuffer(raw, dtype=np.uint8).reshape(camera.height, -1)[::-1, : camera.width]
@@ -386,6 +394,7 @@ class GLRenderer:
         all_features: bool,
         method: GLMethod,
         cull: bool,
+        settle: bool = False,
     ) -> tuple[float, Features]:
         camera = scene.camera_of(camera)
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
@@ -418,6 +427,8 @@ class GLRenderer:
         fbo.scissor = (0, 0, camera.width, camera.height)
         bg = float(encoding.shader_code(np.array([scene.background_luminance]))[0]) / 255.0
         fbo.clear(bg, bg, bg, 1.0)
+        if settle:  # the clear done before the timed draw: the time is the kernel's alone
+            self.ctx.finish()
         window = union_bounds([p.bounds for p in prepared])
         if not cull:
             window = (0, camera.width, 0, camera.height)
