@@ -658,7 +658,7 @@ def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 #: The studies of `quadprobe bench`, in the order `--study all` runs them.
 STUDIES = ("accuracy", "reference", "session", "validation", "startup", "stereo", "motion",
-           "shadows", "slant")  # fmt: skip
+           "kernel", "shadows", "slant")  # fmt: skip
 
 
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -717,6 +717,10 @@ def _run_study(
         from quadprobe.benchmarks import motion
 
         return motion.run(out_dir, frames=100 if args.quick else 1000)
+    if study == "kernel":
+        from quadprobe.benchmarks import kernel
+
+        return kernel.run(out_dir, quick=args.quick)
     if study == "shadows":
         from quadprobe.benchmarks import shadows
 
@@ -998,7 +1002,8 @@ def build_parser() -> argparse.ArgumentParser:
         "renderer's cost; session: frame, preparation and memory costs; validation: "
         "validation at the input limits; startup: command start-up against importing NumPy "
         "and POV-Ray; stereo: each stereo mode's frame against the monocular one; motion: "
-        "moving frames against the refresh budgets; shadows: frames with and without cast "
+        "moving frames against the refresh budgets; kernel: what each step of the robust "
+        "kernel costs, one left out at a time; shadows: frames with and without cast "
         "shadows; slant: the JND that slant_2afc's procedures measure in simulated runs; all: "
         "each in turn",
     )

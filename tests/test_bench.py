@@ -173,8 +173,8 @@ def test_bench_cli_rejects_bad_arguments(tmp_path: Path) -> None:
 @pytest.mark.gl
 def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     """reference, session and validation (quick variants) as `quadprobe bench --study`."""
-    for study in ("reference", "session", "validation", "startup", "stereo", "motion", "shadows",
-                  "slant"):  # fmt: skip
+    for study in ("reference", "session", "validation", "startup", "stereo", "motion", "kernel",
+                  "shadows", "slant"):  # fmt: skip
         code, out, err = run("bench", "--study", study, "--quick", "--out", str(tmp_path))
         assert code == 0, err
         assert (tmp_path / f"{study}.md").read_text() == out.rstrip("\n") + "\n"
@@ -197,6 +197,12 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     for row in ("| egg | 1280 x 720 |", "| screen-filling | 1920 x 1080 |"):
         assert row in motion
     assert "The egg at 1920 x 1080:" in motion and "of 100 frames over the 60 Hz budget" in motion
+    from quadprobe.benchmarks.kernel import FLOOR, KERNEL, TEXTBOOK, VARIANTS
+
+    kernel = (tmp_path / "kernel.md").read_text()
+    for row in (f"| {KERNEL} |", f"| {TEXTBOOK} |", f"| {FLOOR} | ", "| without the LUT encode"):
+        assert row in kernel
+    assert sum(ln.startswith("| without ") for ln in kernel.splitlines()) == len(VARIANTS)
     slant = (tmp_path / "slant.md").read_text()
     assert "| 2.5 | 6 | 150 |" in slant and (tmp_path / "slant_jnd.png").is_file()
     shadows = (tmp_path / "shadows.md").read_text()
@@ -212,3 +218,17 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
         assert "differs from quadprobe's hit mask at 0 of" in startup
     code, _, err = run("bench", "--study", "session", "--update-readme", str(readme))
     assert code == 2 and "--update-readme applies to --study accuracy" in err
+
+
+def test_each_kernel_variant_leaves_out_one_step_of_todays_kernel() -> None:
+    """The kernel study's edits each find their line in quadric.frag once and change it: a
+    kernel whose text moved on makes the study fail, not measure the kernel twice."""
+    from quadprobe.benchmarks.kernel import VARIANTS, _without
+    from quadprobe.stimuli.gl.program import shader_source
+
+    base = shader_source("quadric.frag")
+    edited = {name: edit(base) for name, edit in VARIANTS.items()}
+    assert all(text != base for text in edited.values())
+    assert len(set(edited.values())) == len(VARIANTS)
+    with pytest.raises(ValueError, match="the kernel's text has changed"):
+        _without("no such line", "")(base)

@@ -131,16 +131,24 @@ def specialise(source: str, defines: Mapping[str, int | bool]) -> str:
     return "\n".join(lines) + "\n" + source
 
 
-def fragment_source(features: Features) -> str:
-    """Return the specialised fragment shader of a feature set."""
-    return specialise(with_declarations(shader_source("quadric.frag")), asdict(features))
+def fragment_source(features: Features, kernel: str | None = None) -> str:
+    """Return the specialised fragment shader of a feature set (of `kernel`, a variant of
+    quadric.frag's text, when given)."""
+    source = shader_source("quadric.frag") if kernel is None else kernel
+    return specialise(with_declarations(source), asdict(features))
 
 
 class ProgramCache:
-    """Compiled programs of one context, by feature set."""
+    """Compiled programs of one context, by feature set.
 
-    def __init__(self, ctx: moderngl.Context) -> None:
+    `kernel` replaces quadric.frag's text: the bench's measurements of what a step of the kernel
+    costs draw with variants that leave it out (`quadprobe.benchmarks.kernel`); nothing else
+    does.
+    """
+
+    def __init__(self, ctx: moderngl.Context, kernel: str | None = None) -> None:
         self.ctx = ctx
+        self.kernel = kernel
         self._programs: dict[Features, moderngl.Program] = {}
 
     def get(self, features: Features) -> moderngl.Program:
@@ -149,7 +157,7 @@ class ProgramCache:
         if prog is None:
             prog = self.ctx.program(
                 vertex_shader=versioned("fullscreen.vert"),
-                fragment_shader=fragment_source(features),
+                fragment_shader=fragment_source(features, self.kernel),
             )
             self._programs[features] = prog
         return prog

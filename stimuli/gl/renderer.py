@@ -60,9 +60,10 @@ class Frame:
 class GLRenderer:
     """Renders scenes with the GLSL kernel on one moderngl context."""
 
-    def __init__(self, ctx: moderngl.Context) -> None:
+    def __init__(self, ctx: moderngl.Context, kernel: str | None = None) -> None:
         self.ctx = ctx
-        self.programs = ProgramCache(ctx)
+        #: `kernel`: a variant of quadric.frag's text, for the bench's step costs only
+        self.programs = ProgramCache(ctx, kernel)
         self._vao: dict[int, moderngl.VertexArray] = {}
         self._lut: dict[tuple[object, ...], moderngl.Texture] = {}
         self._targets: dict[
