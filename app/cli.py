@@ -11,7 +11,6 @@ import io
 import json
 import math
 import os
-import statistics
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -319,12 +318,14 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
     hit = int(gbuf.hit.sum()) if gbuf is not None else None
     if args.repeat > 1:
+        from statistics import median
+
         row = {
             "scene": args.scene,
             "backend": args.backend,
             "precision": precision,
             "repeat": args.repeat,
-            "median_ms": round(statistics.median(times), 3),
+            "median_ms": round(median(times), 3),
             "min_ms": round(min(times), 3),
             "pixels_hit": hit,
         }

@@ -39,7 +39,6 @@ import math
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, Literal
@@ -1076,6 +1075,8 @@ def render_gbuffer(
     starts = list(range(j_lo, j_hi, rows_per_block))
     n_workers = workers if workers is not None else (os.cpu_count() or 1)
     if n_workers > 1 and len(starts) > 1:
+        from concurrent.futures import ThreadPoolExecutor  # imported only where it is used
+
         with ThreadPoolExecutor(max_workers=n_workers) as pool:
             list(pool.map(block, starts))
     else:

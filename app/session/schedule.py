@@ -19,7 +19,6 @@ exactly and different participants get different orders.
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -95,6 +94,8 @@ class Trial:
 
 def session_seed(experiment_seed: int, participant: str, session: int) -> int:
     """Return the seed of one session: a stable hash of (experiment seed, participant, session)."""
+    import hashlib  # imported when a seed is derived: validation needs none
+
     digest = hashlib.sha256(f"{experiment_seed}\x1f{participant}\x1f{session}".encode()).digest()
     return int.from_bytes(digest[:8], "little")
 
