@@ -60,6 +60,18 @@ ONE_MODEL = (
 )
 
 
+def _experiment_models() -> int:
+    """Return how many pydantic models the experiment file's schema builds."""
+    from pydantic import BaseModel
+
+    from quadprobe.config import models
+
+    return sum(
+        1 for v in vars(models).values()
+        if isinstance(v, type) and issubclass(v, BaseModel) and v.__module__ == models.__name__
+    )  # fmt: skip
+
+
 def _commands(work: Path, povray_argv: list[str] | None) -> dict[str, list[str]]:
     demo = str(example_path("demo.yaml"))
     commands = {
@@ -198,7 +210,7 @@ def run(out: Path, *, repeat: int = 5) -> str:
         "",
         f"`validate` needs NumPy, PyYAML and pydantic: importing them and building one pydantic "
         f"model takes {med[LIBRARIES] / base:.2f} times NumPy's import, the floor under "
-        "validate's ratio before its own 29 models and the engine.",
+        f"validate's ratio before its own {_experiment_models()} models and the engine.",
         pov_line,
     ]
     pov_name = "povray, the same ellipsoid (1920 x 1080)"
