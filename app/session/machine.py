@@ -231,7 +231,10 @@ class Session:
         """Make a trial's stimulus ready (`SessionWindow.prepare`) between two frames: the
         interval that holds it is a pause before the trial's first frame, recorded among the
         preparation gaps, not a frame interval that could count as dropped."""
-        self.window.prepare(scene_id, dot_seeds, time_s)
+        if dot_seeds is None and time_s is None:
+            self.window.prepare(scene_id)
+        else:
+            self.window.prepare(scene_id, dot_seeds, time_s)
         self._preparing = True
 
     def _wait_for_space(self, text: str, *, paused: bool = False) -> None:
@@ -507,7 +510,6 @@ class Session:
 
     def run(self) -> SessionResult:
         """Run every trial not yet on disk; return how the session ended."""
-        gc.collect()
         gc.freeze()  # what the session set up stays: later collections need not walk it
         try:
             return self._run()
