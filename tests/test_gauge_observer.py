@@ -137,3 +137,47 @@ def test_bad_observer_parameters() -> None:
         SimulatedObserver(slant_gain=0.0)
     with pytest.raises(ValueError):
         kappa_for_spread(-1.0)
+
+
+def test_each_overlay_shape_is_two_triangles_over_its_padded_box() -> None:
+    """The vertex data of the marks, worked by hand: a segment from (10, 20) to (30, 5) of
+    half width 1.5 covers its box padded by 1.5 + 1 px, as two triangles whose six vertices
+    each carry the segment and its style; the gauge sends its outline first, then its lines."""
+    from quadprobe.session.gauge import Marks
+    from quadprobe.session.overlay import Overlay
+
+    sent: list[np.ndarray] = []
+
+    class Recorder:  # stands in for the GL context: keeps the vertex buffers it is given
+        blend_func = None
+
+        def buffer(self, data: bytes):
+            sent.append(np.frombuffer(data, dtype="f4").reshape(-1, 8).copy())
+            return self
+
+        def vertex_array(self, *args):
+            return self
+
+        def render(self, *args) -> None: ...
+        def release(self) -> None: ...
+        def enable(self, *args) -> None: ...
+        def disable(self, *args) -> None: ...
+
+    overlay = object.__new__(Overlay)
+    overlay.ctx, overlay.prog, overlay._codes = Recorder(), None, {}
+    overlay._shapes([(10.0, 20.0, 30.0, 5.0, 1.5, 0.25)])
+    box = [(7.5, 2.5), (32.5, 2.5), (7.5, 22.5), (32.5, 2.5), (32.5, 22.5), (7.5, 22.5)]
+    expected = np.array([(x, y, 10.0, 20.0, 30.0, 5.0, 1.5, 0.25) for x, y in box], dtype="f4")
+    np.testing.assert_array_equal(sent[0], expected)
+    # a gauge of 4 circle points and its stick: 5 segments, outline (wider, code 0) first
+    overlay._codes = {1.0: 1.0, 0.0: 0.0}  # code values by luminance, as the LUT gives them
+    square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    overlay.gauge(square, np.array([[5.0, 5.0], [5.0, -5.0]]), Marks())
+    rows = sent[1][::6]  # one row per shape
+    assert len(rows) == 10
+    np.testing.assert_array_equal(rows[:5, 6:], [[0.75 + 1.0, 0.0]] * 5)  # the outline
+    np.testing.assert_array_equal(rows[5:, 6:], [[0.75, 1.0]] * 5)  # the lines over it
+    np.testing.assert_array_equal(
+        rows[5:, 2:6],
+        [[0, 0, 10, 0], [10, 0, 10, 10], [10, 10, 0, 10], [0, 10, 0, 0], [5, 5, 5, -5]],
+    )

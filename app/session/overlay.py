@@ -8,7 +8,7 @@ Pillow into a texture.
 
 from __future__ import annotations
 
-import itertools
+from collections.abc import Sequence
 
 import moderngl
 import numpy as np
@@ -42,6 +42,7 @@ class Overlay:
         self.quad_vbo = ctx.buffer(quad.tobytes())
         self.quad_vao = ctx.vertex_array(self.tex_prog, [(self.quad_vbo, "2f", "in_pos")])
         self._texts: dict[str, moderngl.Texture] = {}
+        self._codes: dict[float, float] = {}
         self.label_prog = ctx.program(
             vertex_shader=versioned("overlay_label.vert"),
             fragment_shader=versioned("overlay_image.frag"),
@@ -51,29 +52,29 @@ class Overlay:
         self._labels: dict[tuple[str, float, float], moderngl.Texture] = {}
 
     def code(self, luminance: float) -> float:
-        """Return the normalised code value of a relative luminance, through the display LUT."""
-        return float(self.encoding.shader_code(np.array([luminance]))[0]) / 255.0
+        """Return the normalised code value of a relative luminance, through the display LUT
+        (each luminance once: the marks ask for the same few at every frame)."""
+        code = self._codes.get(luminance)
+        if code is None:
+            code = float(self.encoding.shader_code(np.array([luminance]))[0]) / 255.0
+            self._codes[luminance] = code
+        return code
 
-    def _shapes(self, shapes: list[tuple[float, float, float, float, float, float]]) -> None:
-        """Draw segments/discs: (x0, y0, x1, y1, half width px, code value)."""
-        if not shapes:
+    def _shapes(self, shapes: NDArray[np.float64] | Sequence[Sequence[float]]) -> None:
+        """Draw segments/discs: rows of (x0, y0, x1, y1, half width px, code value), each as
+        two triangles over its box padded by the half width and a pixel (one array, no loop:
+        the gauge's 130 shapes are drawn at every frame of a moving scene)."""
+        s = np.asarray(shapes, dtype=np.float64).reshape(-1, 6)
+        if not len(s):
             return
-        verts = []
-        for x0, y0, x1, y1, hw, code in shapes:
-            pad = hw + 1.0
-            lo_x, hi_x = min(x0, x1) - pad, max(x0, x1) + pad
-            lo_y, hi_y = min(y0, y1) - pad, max(y0, y1) + pad
-            for qx, qy in (
-                (lo_x, lo_y),
-                (hi_x, lo_y),
-                (lo_x, hi_y),
-                (hi_x, lo_y),
-                (hi_x, hi_y),
-                (lo_x, hi_y),
-            ):
-                verts.append((qx, qy, x0, y0, x1, y1, hw, code))
-        data = np.asarray(verts, dtype="f4")
-        vbo = self.ctx.buffer(data.tobytes())
+        pad = s[:, 4] + 1.0
+        lo_x, hi_x = np.minimum(s[:, 0], s[:, 2]) - pad, np.maximum(s[:, 0], s[:, 2]) + pad
+        lo_y, hi_y = np.minimum(s[:, 1], s[:, 3]) - pad, np.maximum(s[:, 1], s[:, 3]) + pad
+        verts = np.empty((len(s), 6, 8), dtype=np.float64)
+        verts[..., 0] = np.stack([lo_x, hi_x, lo_x, hi_x, hi_x, lo_x], axis=1)
+        verts[..., 1] = np.stack([lo_y, lo_y, hi_y, lo_y, hi_y, hi_y], axis=1)
+        verts[..., 2:] = s[:, None, :]
+        vbo = self.ctx.buffer(verts.astype("f4").tobytes())
         vao = self.ctx.vertex_array(
             self.prog, [(vbo, "2f 4f 2f", "in_pos", "in_shape", "in_style")]
         )
@@ -103,19 +104,19 @@ class Overlay:
         """Draw the gauge: its projected circle as segments, and the stick, each over its
         outline."""
         m = marks or Marks()
-        pts = np.vstack([circle, circle[:1]])
-        segments = [(float(a[0]), float(a[1]), float(b[0]), float(b[1]))
-                    for a, b in itertools.pairwise(pts)]  # fmt: skip
-        segments.append((float(stick[0][0]), float(stick[0][1]), float(stick[1][0]),
-                         float(stick[1][1])))  # fmt: skip
+        pts = np.vstack([circle, circle[:1]]).astype(np.float64)
+        # the circle's segments, then the stick: rows of (x0, y0, x1, y1)
+        segments = np.vstack([np.hstack([pts[:-1], pts[1:]]),
+                              np.asarray(stick, dtype=np.float64).reshape(1, 4)])  # fmt: skip
         hw = m.gauge_width_px / 2
-        shapes = []
+        n = len(segments)
+        parts = []
         if m.gauge_outline_px > 0:  # the outline first, all of it, so the lines stay on top
             c = self.code(m.gauge_outline_luminance)
-            shapes += [(*s, hw + m.gauge_outline_px, c) for s in segments]
+            parts.append(np.column_stack([segments, np.full((n, 2), (hw + m.gauge_outline_px, c))]))
         c = self.code(m.gauge_luminance)
-        shapes += [(*s, hw, c) for s in segments]
-        self._shapes(shapes)
+        parts.append(np.column_stack([segments, np.full((n, 2), (hw, c))]))
+        self._shapes(np.vstack(parts))
 
     def text(self, text: str, background: float, foreground: float = 0.9) -> None:
         """Draw a whole-screen text page (rendered once per text)."""
