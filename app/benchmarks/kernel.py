@@ -88,13 +88,11 @@ def _measure(rounds: int, draws: int) -> dict[str, list[float]]:
         renderers.update({name: GLRenderer(ctx, edit(base)) for name, edit in VARIANTS.items()})
         times: dict[str, list[float]] = {name: [] for name in (FLOOR, *renderers)}
 
-        def kernel_ms(name: str) -> float:
-            r = renderers[name]
-            with ctx:
-                method: GLMethod = "textbook" if name == TEXTBOOK else "robust"
-                ms, _ = r._render(scene, camera, exp.encoding, "fp32", False, fbo, False,
-                                  method, True, True)  # fmt: skip
-            return ms
+        def kernel_ms(name: str) -> float:  # the draw alone, as the floor's (`image`)
+            method: GLMethod = "textbook" if name == TEXTBOOK else "robust"
+            frame = renderers[name].image(scene, camera, exp.encoding, precision="fp32",
+                                          method=method, fbo=fbo)  # fmt: skip
+            return frame.render_ms
 
         for k in range(rounds + 1):  # the first round compiles and warms up: not kept
             for name in times:
