@@ -215,8 +215,8 @@ CODE_MODES = (
     "side_by_side", "side_by_side_crossed", "top_bottom", "interleaved_rows",
     "interleaved_columns",
 )  # fmt: skip
-#: The modes drawn as one composed display frame a refresh (stereo_compose.frag numbers them in
-#: this order).
+#: The modes drawn as one composed display frame a refresh (the session window composes them with
+#: stereo_compose.frag).
 COMPOSED_MODES = (*CODE_MODES, "anaglyph")
 #: The modes a session runs in: every mode (composed frames; one eye per refresh, alternating,
 #: for shutter glasses; one eye per window on two screens).

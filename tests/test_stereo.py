@@ -666,6 +666,81 @@ def test_the_session_window_composes_the_eyes_as_compose_does(
         context.release()
 
 
+def test_the_session_window_has_a_composition_for_every_composed_mode() -> None:
+    from quadprobe.session.windows import SESSION_STEREO_MODES
+    from quadprobe.stimuli.stereo import COMPOSED_MODES
+
+    assert set(SESSION_STEREO_MODES) == set(COMPOSED_MODES)
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize(
+    ("stereo", "size"),
+    [("{mode: side_by_side}", (1920, 1080)), ("{mode: side_by_side_crossed}", (1921, 1081)),
+     ("{mode: top_bottom, first: right}", (1921, 1081)),
+     ("{mode: interleaved_rows, first: right}", (1920, 1080)),
+     ("{mode: interleaved_columns}", (1920, 1080)),
+     ("{mode: anaglyph, anaglyph: {glasses: red_blue}}", (1920, 1080))],
+)  # fmt: skip
+def test_a_static_stereo_frame_recomposes_its_marks_only_and_equals_the_whole_composition(
+    tmp_path, stereo: str, size: tuple[int, int]
+) -> None:
+    """A gauge frame of a static scene starts from the scene's composed stimulus and recomposes
+    only the rectangle of the marks drawn in the eyes' views. Each frame must still equal the
+    composition of the eyes' views as drawn, marks included: `compose` of their code images,
+    or for an anaglyph each channel's image in its channel (black where it carries no eye).
+    The second frame's gauge is elsewhere, so the first frame's marks must be gone. An odd
+    display leaves a column or a row to the background."""
+    from quadprobe.config import build_experiment
+    from quadprobe.session.gauge import GaugeSetting
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.stimuli.cache import RENDERS
+    from quadprobe.stimuli.stereo import compose
+
+    path = _stereo_demo(tmp_path, stereo)
+    path.write_text(path.read_text().replace("resolution_px: [1920, 1080]",
+                                             f"resolution_px: [{size[0]}, {size[1]}]"))  # fmt: skip
+    exp, resolved = build_experiment(path)
+    st = exp.display.stereo
+    probe = next(r for r in resolved if r.spec.id == "centre")
+    point = tuple(float(v) for v in probe.point.point)
+    RENDERS.clear()
+    context, window = _stereo_window(exp)
+    composer = window.composer
+    w, h = size
+    fill = int(exp.encoding.shader_code(np.array([0.05]))[0])
+    try:
+        window.prepare("egg")
+        window.draw(FrameSpec(scene_id="egg", phase="stimulus"))
+        with context.ctx:
+            plain = np.frombuffer(window._target.read(components=3), np.uint8).reshape(h, w, 3)
+        frames = []
+        for setting in (GaugeSetting(40.0, 30.0), GaugeSetting(60.0, 250.0)):
+            window.draw(FrameSpec(scene_id="egg", phase="gauge", probe_xy=(0.0, 0.0),
+                                  probe_point=point, gauge_setting=setting,
+                                  gauge_radius_px=40.0))  # fmt: skip
+            with context.ctx:
+                got = np.frombuffer(window._target.read(components=3), np.uint8).reshape(h, w, 3)
+                ew, eh = composer.eye_size
+                views = [np.frombuffer(fbo.read(components=1), np.uint8).reshape(eh, ew)[::-1]
+                         for fbo in composer.eye_fbos]  # fmt: skip
+            got = got[::-1]
+            if st.mode == "anaglyph":
+                want = np.stack([v * np.uint8(on) for v, on in zip(views, composer.channels, strict=True)],
+                                axis=-1)  # fmt: skip
+                np.testing.assert_array_equal(got, want)
+            else:
+                want = compose(views[0], views[1], st.mode, size, first=st.first, fill=fill)
+                np.testing.assert_array_equal(got[..., 0], want)
+            changed = np.any(got != plain[::-1], axis=-1)
+            assert 100 < changed.sum() < 0.05 * w * h  # the marks, in both eyes' views
+            frames.append(got)
+        assert not np.array_equal(frames[0], frames[1])  # the gauge turned
+        assert "egg" in composer.composed
+    finally:
+        context.release()
+
+
 def test_a_frame_sequential_display_shows_the_eye_of_each_refresh() -> None:
     from quadprobe.session.windows import eye_of_refresh
 

@@ -23,6 +23,10 @@ from quadprobe.stimuli.gl.program import versioned
 class Overlay:
     """Draws probe dots, gauge figures and text screens on a moderngl framebuffer."""
 
+    #: the rectangle (x0, y0, x1, y1, image pixels, y down) holding every pixel drawn since it
+    #: was last set to None (None: nothing drawn); a stereo compositor recomposes only it
+    touched: tuple[float, float, float, float] | None = None
+
     def __init__(
         self, ctx: moderngl.Context, encoding: DisplayEncoding, size: tuple[int, int]
     ) -> None:
@@ -51,6 +55,11 @@ class Overlay:
         self.label_vao = ctx.vertex_array(self.label_prog, [(self.quad_vbo, "2f", "in_pos")])
         self._labels: dict[tuple[str, float, float], moderngl.Texture] = {}
 
+    def _touch(self, x0: float, y0: float, x1: float, y1: float) -> None:
+        t = self.touched
+        self.touched = (x0, y0, x1, y1) if t is None else (
+            min(t[0], x0), min(t[1], y0), max(t[2], x1), max(t[3], y1))  # fmt: skip
+
     def code(self, luminance: float) -> float:
         """Return the normalised code value of a relative luminance, through the display LUT
         (each luminance once: the marks ask for the same few at every frame)."""
@@ -70,6 +79,8 @@ class Overlay:
         pad = s[:, 4] + 1.0
         lo_x, hi_x = np.minimum(s[:, 0], s[:, 2]) - pad, np.maximum(s[:, 0], s[:, 2]) + pad
         lo_y, hi_y = np.minimum(s[:, 1], s[:, 3]) - pad, np.maximum(s[:, 1], s[:, 3]) + pad
+        # every fragment lies in the triangles' boxes
+        self._touch(float(lo_x.min()), float(lo_y.min()), float(hi_x.max()), float(hi_y.max()))
         verts = np.empty((len(s), 6, 8), dtype=np.float64)
         verts[..., 0] = np.stack([lo_x, hi_x, lo_x, hi_x, hi_x, lo_x], axis=1)
         verts[..., 1] = np.stack([lo_y, lo_y, hi_y, lo_y, hi_y, hi_y], axis=1)
@@ -133,6 +144,7 @@ class Overlay:
             )
             tex = self.ctx.texture((w, h), 1, img.tobytes())
             self._texts[text] = tex
+        self._touch(0.0, 0.0, float(self.size[0]), float(self.size[1]))
         tex.use(location=0)
         self.tex_prog["u_image"].value = 0  # type: ignore[union-attr]
         self.quad_vao.render(moderngl.TRIANGLE_STRIP)
@@ -172,6 +184,8 @@ class Overlay:
             top = min(max(top, 0.0), self.size[1] - h)
         else:
             left, top = xy[0] - w / 2.0, self.size[1] - h - max(8.0, self.size[1] / 40.0)
+        self._touch(float(round(left)), float(round(top)), float(round(left)) + w,
+                    float(round(top)) + h)  # fmt: skip
         tex.use(location=0)
         self.label_prog["u_image"].value = 0  # type: ignore[union-attr]
         self.label_prog["u_rect"].value = (float(round(left)), float(round(top)), float(w),  # type: ignore[union-attr]

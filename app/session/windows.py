@@ -26,12 +26,11 @@ from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.gl.precision import choose_precision, choose_precision_moving
-from quadprobe.stimuli.gl.program import versioned
+from quadprobe.stimuli.gl.program import GLSL_VERSION, shader_source, versioned
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.reference import Precision
 from quadprobe.stimuli.scene import Scene, with_dot_seeds
 from quadprobe.stimuli.stereo import (
-    COMPOSED_MODES,
     EYES,
     GLASSES,
     ONE_EYE_AT_A_TIME,
@@ -50,8 +49,12 @@ if TYPE_CHECKING:
 
 
 #: The stereo modes composed into one display frame a refresh from the eyes' images
-#: (`quadprobe.stimuli.stereo.COMPOSED_MODES`), by their number in stereo_compose.frag.
-SESSION_STEREO_MODES = {mode: k for k, mode in enumerate(COMPOSED_MODES)}
+#: (`quadprobe.stimuli.stereo.COMPOSED_MODES`, all of them), each by the kind of composition
+#: stereo_compose.frag is compiled for: 0 regions, 1 interleaved rows, 2 columns, 3 anaglyph.
+SESSION_STEREO_MODES = {
+    "side_by_side": 0, "side_by_side_crossed": 0, "top_bottom": 0, "interleaved_rows": 1,
+    "interleaved_columns": 2, "anaglyph": 3,
+}  # fmt: skip
 
 
 def stereo_output(mode: str | None, *, quad_buffered: bool = False) -> str | None:
@@ -167,11 +170,20 @@ class FrameComposer:
                 self.eye_fbos = [ctx.framebuffer(color_attachments=[t]) for t in self.eye_textures]
                 if stereo.mode in ONE_EYE_AT_A_TIME:
                     return  # each eye is drawn straight on its target: nothing to compose
+                kind = SESSION_STEREO_MODES[stereo.mode]
+                channels = zip("RGB", self.channels, strict=True)
+                defines = f"#define MODE {kind}\n" + "".join(
+                    f"#define CH_{c} {on}\n" for c, on in channels
+                )
                 self.compose_prog = ctx.program(
                     vertex_shader=versioned("fullscreen.vert"),
-                    fragment_shader=versioned("stereo_compose.frag"),
+                    fragment_shader=f"{GLSL_VERSION}\n{defines}{shader_source('stereo_compose.frag')}",
                 )
                 self.compose_vao = ctx.vertex_array(self.compose_prog, [])
+                self.regions = _eye_regions(stereo.mode, stereo.first, self.size, self.eye_size)
+                #: per static scene, its display frame composed from the eyes' stimuli (each
+                #: frame starts from it and recomposes only where marks were drawn)
+                self.composed: dict[str, moderngl.Framebuffer] = {}
 
     def _stimulus(
         self, label: str, scene: Scene, camera: Camera, encoding: DisplayEncoding | None = None
@@ -218,11 +230,13 @@ class FrameComposer:
         if dot_seeds is not None or time_s is not None:
             self._prepare_variant(scene_id, dot_seeds, time_s)
             return
-        if scene_id in self.stimuli or self._prepared(scene_id):
-            return
-        for label, scene, camera, encoding in self._views(scene_id):
-            with self.ctx:  # a render leaves no context current: make ours current for each
-                self.stimuli[label] = self._stimulus(label, scene, camera, encoding)
+        if not (scene_id in self.stimuli or self._prepared(scene_id)):
+            for label, scene, camera, encoding in self._views(scene_id):
+                with self.ctx:  # a render leaves no context current: make ours current for each
+                    self.stimuli[label] = self._stimulus(label, scene, camera, encoding)
+        if self._composes():
+            with self.ctx:
+                self._composed_stimulus(scene_id)
 
     def _views(self, scene_id: str) -> list[tuple[str, Scene, Camera, DisplayEncoding]]:
         """Return what draws a scene: (label, scene, camera, encoding) per drawing unit, the
@@ -275,10 +289,31 @@ class FrameComposer:
                 "rendered, dots resampled")  # fmt: skip
         if into is None:  # drawn straight on a frame's target, they hold what they held
             self.variants[scene_id] = variant
+            if self._composes():
+                self.composed.pop(scene_id, None)  # the eyes' stimuli changed
         self.redrawn += 1
 
     def _prepared(self, scene_id: str) -> bool:
         return any(label.startswith(f"{scene_id}/") for label in self.stimuli)
+
+    def _composes(self) -> bool:
+        """Whether this composer draws stereo frames composed from the eyes' images."""
+        return self.stereo is not None and self.stereo.mode not in ONE_EYE_AT_A_TIME
+
+    def _unit_label(self, scene_id: str, k: int) -> str:
+        eye_index, _, channel = self.units[k]
+        return f"{scene_id}/{EYES[eye_index]}" + (f"/{channel}" if channel else "")
+
+    def _composed_stimulus(self, scene_id: str) -> moderngl.Framebuffer:
+        """Return a scene's display frame composed from its eyes' stimuli (made once)."""
+        fbo = self.composed.get(scene_id)
+        if fbo is None:
+            for k in range(len(self.units)):
+                _blit(self.ctx, self.eye_fbos[k], self.stimuli[self._unit_label(scene_id, k)])
+            fbo = self.ctx.framebuffer(color_attachments=[self.ctx.texture(self.size, 4)])
+            self._compose_eyes(fbo)
+            self.composed[scene_id] = fbo
+        return fbo
 
     def compose(
         self, frame: FrameSpec, target: moderngl.Framebuffer, eye: Eye | None = None
@@ -351,8 +386,7 @@ class FrameComposer:
         elif frame.scene_id is not None:
             camera = self.scenes[frame.scene_id].camera_of(camera)
             label = f"{frame.scene_id}/{eye}" + (f"/{channel}" if channel else "")
-            self.ctx.copy_framebuffer(fbo, self.stimuli[label])
-            fbo.use()
+            _blit(self.ctx, fbo, self.stimuli[label])
             if frame.probe_xy is not None and point is not None:
                 x, y = camera.project(point - position)
                 overlay.probe((float(x), float(y)), frame.probe_radius_px, self.probe_luminance,
@@ -370,25 +404,134 @@ class FrameComposer:
             fbo.clear(c, c, c, 1.0)
 
     def _compose_stereo(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
+        """Draw each eye's view of a frame, then compose the display frame from them.
+
+        A frame of a static scene starts from the scene's composed stimulus (one blit) and
+        recomposes only the rectangle holding the marks drawn in the eyes' views: outside it
+        each eye's view is its stimulus, so the display frame is the same pixel for pixel as
+        composing the whole of it, at a small part of the cost."""
+        assert self.stereo is not None
+        static = frame.scene_id is not None and frame.text is None and (
+            frame.dot_seeds is None and frame.time_s is None)  # fmt: skip
+        if not static:
+            for k in range(len(self.units)):
+                self._draw_unit(k, frame, self.eye_fbos[k])
+            self._compose_eyes(target)
+            return
+        assert frame.scene_id is not None
+        _blit(self.ctx, target, self._composed_stimulus(frame.scene_id))
+        box: tuple[int, int, int, int] | None = None
+        for k in range(len(self.units)):
+            self.eye_overlays[k].touched = None
+            self._draw_unit(k, frame, self.eye_fbos[k])
+            box = _union(box, self._display_box(k, self.eye_overlays[k].touched))
+        if box is not None:
+            self._compose_eyes(target, box)
+
+    def _display_box(
+        self, k: int, touched: tuple[float, float, float, float] | None
+    ) -> tuple[int, int, int, int] | None:
+        """Return the display's pixels (x, y, width, height; GL rows, from the bottom) showing
+        the part `touched` (eye image pixels, y down) of drawing unit k's image, a pixel wider
+        on every side."""
+        if touched is None:
+            return None
+        ew, eh = self.eye_size
+        i0, i1 = max(0, math.floor(touched[0]) - 1), min(ew, math.ceil(touched[2]) + 1)
+        j0, j1 = max(0, math.floor(touched[1]) - 1), min(eh, math.ceil(touched[3]) + 1)
+        if i0 >= i1 or j0 >= j1:
+            return None
+        x, y = self.regions[k] if self.regions else (0, 0)  # an image's corner on the display
+        return (x + i0, y + eh - j1, i1 - i0, j1 - j0)
+
+    def _compose_eyes(
+        self, target: moderngl.Framebuffer, box: tuple[int, int, int, int] | None = None
+    ) -> None:
+        """Compose the display frame on `target` from the eye framebuffers' images, over the
+        whole frame or over `box` (x, y, width, height; GL rows) only."""
         import moderngl
 
         assert self.stereo is not None
-        for k in range(len(self.units)):
-            self._draw_unit(k, frame, self.eye_fbos[k])
-        target.use()
+        w, h = self.size
+        box = (0, 0, w, h) if box is None else box
         prog = self.compose_prog
-        for k, name in enumerate(("u_left", "u_right", "u_blue")[: len(self.units)]):
-            self.eye_textures[k].use(location=k)
-            if name in prog:
-                prog[name].value = k  # type: ignore[union-attr]
-        if "u_channels" in prog:
-            prog["u_channels"].value = self.channels  # type: ignore[union-attr]
-        prog["u_mode"].value = SESSION_STEREO_MODES[self.stereo.mode]  # type: ignore[union-attr]
-        prog["u_first"].value = 0 if self.stereo.first == "left" else 1  # type: ignore[union-attr]
-        prog["u_display"].value = self.size  # type: ignore[union-attr]
-        prog["u_eye"].value = self.eye_size  # type: ignore[union-attr]
-        prog["u_fill"].value = self.overlay.code(self.background)  # type: ignore[union-attr]
-        self.compose_vao.render(moderngl.TRIANGLES, vertices=3)
+        target.use()
+        if self.regions:  # each eye's image translated into its region
+            ew, eh = self.eye_size
+            if sum(ew * eh for _ in self.regions) < w * h:  # pixels no eye image covers
+                target.scissor = box
+                c = self.overlay.code(self.background)
+                target.clear(c, c, c, 1.0)
+            for k, (x, y) in enumerate(self.regions):
+                part = _intersection(box, (x, y, ew, eh))
+                if part is None:
+                    continue
+                target.scissor = part
+                self.eye_textures[k].use(location=0)
+                prog["u_image"].value = 0  # type: ignore[union-attr]
+                prog["u_offset"].value = (x, y)  # type: ignore[union-attr]
+                self.compose_vao.render(moderngl.TRIANGLES, vertices=3)
+        else:
+            if self.stereo.mode == "anaglyph":
+                names = ["u_red", "u_green", "u_blue"]
+            else:  # interleaved: row (column) 0 from the eye shown first
+                first = EYES.index(self.stereo.first)
+                names = ["u_even", "u_odd"] if first == 0 else ["u_odd", "u_even"]
+            for k, name in enumerate(names):
+                self.eye_textures[k].use(location=k)
+                if name in prog:
+                    prog[name].value = k  # type: ignore[union-attr]
+            if "u_height" in prog:
+                prog["u_height"].value = h  # type: ignore[union-attr]
+            target.scissor = box
+            self.compose_vao.render(moderngl.TRIANGLES, vertices=3)
+        target.scissor = None  # type: ignore[assignment]  # the whole frame
+
+
+def _blit(ctx: moderngl.Context, dst: moderngl.Framebuffer, src: moderngl.Framebuffer) -> None:
+    """Copy src onto dst whole, and leave dst bound: a copy obeys the scissor box in force,
+    which the last framebuffer used may have left smaller than dst."""
+    dst.use()
+    dst.scissor = None  # type: ignore[assignment]  # the whole frame
+    ctx.copy_framebuffer(dst, src)
+    dst.use()
+
+
+def _eye_regions(
+    mode: str, first: Eye, display: tuple[int, int], eye: tuple[int, int]
+) -> list[tuple[int, int]]:
+    """Return where each eye's image sits on the display in the modes that translate them
+    (side by side, crossed, top and bottom): its lower-left corner (GL rows) per eye, in
+    `EYES` order, as `quadprobe.stimuli.stereo.compose` places them; [] in the other modes."""
+    h = display[1]
+    ew, eh = eye
+    if mode in ("side_by_side", "side_by_side_crossed"):
+        left_x = 0 if mode == "side_by_side" else ew
+        return [(left_x, h - eh), (ew - left_x, h - eh)]
+    if mode == "top_bottom":  # `first` on top: rows counted from the top start at 0
+        top, below = (h - eh, h - 2 * eh)
+        return [(0, top), (0, below)] if first == "left" else [(0, below), (0, top)]
+    return []
+
+
+def _intersection(
+    a: tuple[int, int, int, int], b: tuple[int, int, int, int]
+) -> tuple[int, int, int, int] | None:
+    """Return the overlap of two rectangles (x, y, width, height), None when empty."""
+    x0, y0 = max(a[0], b[0]), max(a[1], b[1])
+    x1, y1 = min(a[0] + a[2], b[0] + b[2]), min(a[1] + a[3], b[1] + b[3])
+    return (x0, y0, x1 - x0, y1 - y0) if x0 < x1 and y0 < y1 else None
+
+
+def _union(
+    a: tuple[int, int, int, int] | None, b: tuple[int, int, int, int] | None
+) -> tuple[int, int, int, int] | None:
+    """Return the smallest rectangle (x, y, width, height) holding both (None: nothing)."""
+    if a is None or b is None:
+        return b if a is None else a
+    x0, y0 = min(a[0], b[0]), min(a[1], b[1])
+    x1, y1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
+    return (x0, y0, x1 - x0, y1 - y0)
 
 
 def _content(frame: FrameSpec) -> tuple[object, ...]:
@@ -399,9 +542,11 @@ def _content(frame: FrameSpec) -> tuple[object, ...]:
         return ("text", frame.text)
     if frame.scene_id is None:
         return ("background", frame.prompt)
+    # a stereo window draws the gauge from its setting (or turned normal), at the probe's point
     return ("scene", frame.scene_id, frame.probe_xy, frame.probe_radius_px, circle, stick,
             frame.dot_seeds, frame.time_s, frame.probe_point, frame.extra_probes, frame.labels,
-            frame.prompt)  # fmt: skip
+            frame.prompt, frame.gauge_setting, frame.gauge_normal,
+            frame.gauge_radius_px)  # fmt: skip
 
 
 class VirtualClock:
