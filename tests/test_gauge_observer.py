@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections import defaultdict
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -164,17 +166,24 @@ def test_each_overlay_shape_is_two_triangles_over_its_padded_box() -> None:
         def disable(self, *args) -> None: ...
 
     overlay = object.__new__(Overlay)
-    overlay.ctx, overlay.prog, overlay._codes = Recorder(), None, {}
+    uniforms: dict[str, SimpleNamespace] = defaultdict(SimpleNamespace)  # the program's
+    overlay.ctx, overlay.prog, overlay._codes = Recorder(), uniforms, {}
     overlay._shapes([(10.0, 20.0, 30.0, 5.0, 1.5, 0.25)])
     box = [(7.5, 2.5), (32.5, 2.5), (7.5, 22.5), (32.5, 2.5), (32.5, 22.5), (7.5, 22.5)]
     expected = np.array([(x, y, 10.0, 20.0, 30.0, 5.0, 1.5, 0.25) for x, y in box], dtype="f4")
     np.testing.assert_array_equal(sent[0], expected)
+    # what it drew lies in that box (a stereo frame recomposes only it); drawn in place
+    assert overlay.touched == (7.5, 2.5, 32.5, 22.5)
+    assert uniforms["u_origin"].value == (0.0, 0.0) and uniforms["u_interleave"].value == (0, 0)
     # a gauge of 4 circle points and its stick: 5 segments, outline (wider, code 0) first
     overlay._codes = {1.0: 1.0, 0.0: 0.0}  # code values by luminance, as the LUT gives them
     square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    overlay.touched = None
     overlay.gauge(square, np.array([[5.0, 5.0], [5.0, -5.0]]), Marks())
     rows = sent[1][::6]  # one row per shape
     assert len(rows) == 10
+    # the square's box grows by the outline's half width and a pixel: 0.75 + 1 + 1 px
+    assert overlay.touched == (-2.75, -5.0 - 2.75, 12.75, 12.75)
     np.testing.assert_array_equal(rows[:5, 6:], [[0.75 + 1.0, 0.0]] * 5)  # the outline
     np.testing.assert_array_equal(rows[5:, 6:], [[0.75, 1.0]] * 5)  # the lines over it
     np.testing.assert_array_equal(

@@ -741,6 +741,85 @@ def test_a_static_stereo_frame_recomposes_its_marks_only_and_equals_the_whole_co
         context.release()
 
 
+@pytest.mark.gl
+@pytest.mark.parametrize(
+    ("stereo", "size"),
+    [("{mode: side_by_side}", (1920, 1080)), ("{mode: side_by_side_crossed}", (1921, 1081)),
+     ("{mode: top_bottom}", (1921, 1081)), ("{mode: interleaved_rows}", (1920, 1080)),
+     ("{mode: interleaved_columns, first: right}", (1920, 1080)),
+     ("{mode: anaglyph, anaglyph: {glasses: red_blue}}", (1920, 1080))],
+)  # fmt: skip
+def test_a_moving_stereo_frame_drawn_in_place_equals_the_composition_of_the_eyes_images(
+    tmp_path, stereo: str, size: tuple[int, int]
+) -> None:
+    """A moving stereo frame is drawn eye by eye straight on the display frame: each eye's
+    image in its region, its rows or columns, or its colour channel, then its marks there. It
+    must equal, pixel for pixel, the composition of the eyes' images drawn whole one by one at
+    the same pose with the same marks (`compose`; an anaglyph: each channel's image in its
+    channel, black where it carries no eye), at two times of the rocking egg, with ordered
+    dithering on (its pattern follows each eye image's own pixels, whatever its place)."""
+    from dataclasses import replace
+
+    from quadprobe.config import build_experiment
+    from quadprobe.session.gauge import GaugeSetting
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.motion import Motion
+    from quadprobe.stimuli.stereo import compose
+
+    path = _stereo_demo(tmp_path, stereo)
+    path.write_text(path.read_text().replace("resolution_px: [1920, 1080]",
+                                             f"resolution_px: [{size[0]}, {size[1]}]"))  # fmt: skip
+    exp, _ = build_experiment(path, resolve=False)
+    st = exp.display.stereo
+    egg = exp.scenes["egg"]
+    rock = Motion((0.0, 1.0, 0.0), (0.0, 0.0, 2400.0), "sine", 20.0, 2.0)
+    egg = replace(egg, surfaces=(replace(egg.surfaces[0], motion=rock),))
+    p0 = np.array([60.0, 40.0, 2400.0 - 150.0])  # near the egg's front, in its reference pose
+    context = headless_context()
+    ctx = context.ctx
+    w, h = size
+    fill = int(exp.encoding.shader_code(np.array([0.05]))[0])
+    try:
+        composer = FrameComposer(ctx, scenes={"egg": egg}, camera=exp.camera,
+                                 encoding=exp.encoding, background_luminance=0.05,
+                                 probe_luminance=1.0, dither=True, stereo=st)  # fmt: skip
+        with ctx:
+            target = ctx.simple_framebuffer(size, components=4)
+        composer.prepare("egg", None, 0.0)
+        for t in (0.3, 1.1):
+            point = tuple(float(v) for v in rock.move_points(p0, t))
+            turned = tuple(float(v) for v in rock.move_vectors(np.array([0.3, 0.2, -0.93]), t))
+            frame = FrameSpec(scene_id="egg", phase="gauge", probe_xy=(0.0, 0.0),
+                              probe_radius_px=4.0, probe_point=point,
+                              gauge_setting=GaugeSetting(30.0, 45.0), gauge_normal=turned,
+                              gauge_radius_px=40.0, time_s=t)  # fmt: skip
+            composer.compose(frame, target)
+            with ctx:
+                got = np.frombuffer(target.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
+            # each eye's (channel's) image drawn whole, then its marks
+            composer._prepare_variant("egg", None, t)
+            views = []
+            with ctx:
+                for k in range(len(composer.units)):
+                    composer._draw_unit(k, frame, composer.eye_fbos[k])
+                    ew, eh = composer.eye_size
+                    raw = composer.eye_fbos[k].read(components=1)
+                    views.append(np.frombuffer(raw, np.uint8).reshape(eh, ew)[::-1])
+            if st.mode == "anaglyph":
+                want = np.stack([v * np.uint8(on) for v, on in
+                                 zip(views, composer.channels, strict=True)], axis=-1)  # fmt: skip
+                np.testing.assert_array_equal(got, want)
+            else:
+                want = compose(views[0], views[1], st.mode, size, first=st.first, fill=fill)
+                np.testing.assert_array_equal(got[..., 0], want)
+                assert np.array_equal(got[..., 0], got[..., 2])
+            assert len(np.unique(want)) > 50  # shading, dithered, and the marks
+    finally:
+        context.release()
+
+
 def test_a_frame_sequential_display_shows_the_eye_of_each_refresh() -> None:
     from quadprobe.session.windows import eye_of_refresh
 

@@ -26,6 +26,11 @@ class Overlay:
     #: the rectangle (x0, y0, x1, y1, image pixels, y down) holding every pixel drawn since it
     #: was last set to None (None: nothing drawn); a stereo compositor recomposes only it
     touched: tuple[float, float, float, float] | None = None
+    #: where the marks' image sits on the target: its pixel (0, 0) (GL rows from the bottom),
+    #: and 1 (2) with a parity: only its rows (columns) of that parity are drawn (a stereo
+    #: eye's marks drawn straight on the display frame)
+    origin: tuple[float, float] = (0.0, 0.0)
+    interleave: tuple[int, int] = (0, 0)
 
     def __init__(
         self, ctx: moderngl.Context, encoding: DisplayEncoding, size: tuple[int, int]
@@ -85,6 +90,8 @@ class Overlay:
         verts[..., 0] = np.stack([lo_x, hi_x, lo_x, hi_x, hi_x, lo_x], axis=1)
         verts[..., 1] = np.stack([lo_y, lo_y, hi_y, lo_y, hi_y, hi_y], axis=1)
         verts[..., 2:] = s[:, None, :]
+        self.prog["u_origin"].value = self.origin  # type: ignore[union-attr]
+        self.prog["u_interleave"].value = self.interleave  # type: ignore[union-attr]
         vbo = self.ctx.buffer(verts.astype("f4").tobytes())
         vao = self.ctx.vertex_array(
             self.prog, [(vbo, "2f 4f 2f", "in_pos", "in_shape", "in_style")]

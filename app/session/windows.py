@@ -46,6 +46,7 @@ if TYPE_CHECKING:
     import moderngl
 
     from quadprobe.config.domain import StereoSpec
+    from quadprobe.session.overlay import Overlay
 
 
 #: The stereo modes composed into one display frame a refresh from the eyes' images
@@ -267,16 +268,9 @@ class FrameComposer:
         variant = (seeds, time_s)
         if into is None and self.variants.get(scene_id) == variant:
             return
-        for label, view_scene, camera, encoding in self._views(scene_id):
-            # the kernel's precision: chosen once, for every pose and pattern the view takes
-            precision = self._precisions.get(label)
-            if precision is None:
-                precision = choose_precision_moving(view_scene, camera)[0]
-                self._precisions[label] = precision
-            if seeds is not None:
-                view_scene = with_dot_seeds(view_scene, seeds)
-            if time_s is not None:
-                view_scene = view_scene.at(time_s)
+        for label, view_scene, camera, encoding, precision in self._variant_views(
+            scene_id, seeds, time_s
+        ):
             with self.ctx:
                 fbo = self.stimuli.get(label) if into is None else into
                 if fbo is None:
@@ -292,6 +286,24 @@ class FrameComposer:
             if self._composes():
                 self.composed.pop(scene_id, None)  # the eyes' stimuli changed
         self.redrawn += 1
+
+    def _variant_views(
+        self, scene_id: str, seeds: tuple[int, ...] | None, time_s: float | None
+    ) -> list[tuple[str, Scene, Camera, DisplayEncoding, Precision]]:
+        """Return `_views` with each view's scene given these seeds and its pose at this time,
+        and the kernel's precision, chosen once for every pose and pattern the view takes."""
+        out = []
+        for label, view_scene, camera, encoding in self._views(scene_id):
+            precision = self._precisions.get(label)
+            if precision is None:
+                precision = choose_precision_moving(view_scene, camera)[0]
+                self._precisions[label] = precision
+            if seeds is not None:
+                view_scene = with_dot_seeds(view_scene, seeds)
+            if time_s is not None:
+                view_scene = view_scene.at(time_s)
+            out.append((label, view_scene, camera, encoding, precision))
+        return out
 
     def _prepared(self, scene_id: str) -> bool:
         return any(label.startswith(f"{scene_id}/") for label in self.stimuli)
@@ -323,6 +335,9 @@ class FrameComposer:
             # a new pattern, or a new pose, each frame; a monocular moving frame is drawn
             # straight on the target (no copy), then its overlay
             direct = self.stereo is None and frame.time_s is not None and frame.text is None
+            if self._composes() and frame.time_s is not None and frame.text is None:
+                self._compose_placed(frame, target)  # each eye straight on the display frame
+                return
             self._prepare_variant(frame.scene_id, frame.dot_seeds, frame.time_s,
                                   into=target if direct else None)  # fmt: skip
             with self.ctx:  # a render leaves no context current
@@ -373,31 +388,41 @@ class FrameComposer:
         if frame.prompt is not None:
             self.overlay.label(frame.prompt, (self.size[0] / 2.0, 0.0), fg, bg)
 
+    def _draw_marks(self, k: int, frame: FrameSpec, overlay: Overlay) -> None:
+        """Draw a frame's probe dot and gauge as drawing unit k's eye sees them, with
+        `overlay`, on the framebuffer in use: the dot where that eye sees the probe's point, the
+        gauge's disc and stick at the point projected from that eye."""
+        assert frame.scene_id is not None
+        eye_index = self.units[k][0]
+        camera = self.scenes[frame.scene_id].camera_of(self.eye_cameras[eye_index])
+        position = self.eye_positions[eye_index]
+        if frame.probe_point is None:
+            return
+        point = np.asarray(frame.probe_point)
+        if frame.probe_xy is not None:
+            x, y = camera.project(point - position)
+            overlay.probe((float(x), float(y)), frame.probe_radius_px, self.probe_luminance,
+                          self.marks)  # fmt: skip
+        if frame.gauge_setting is not None:
+            # the same disc for both eyes (turned with a moving surface)
+            n = (np.asarray(frame.gauge_normal) if frame.gauge_normal is not None
+                 else frame.gauge_setting.normal(camera.sight(point)))  # fmt: skip
+            circle, stick = normal_outline(n, point - position, camera, frame.gauge_radius_px,
+                                           stick_length=self.marks.stick_length)  # fmt: skip
+            overlay.gauge(circle, stick, self.marks)
+
     def _draw_unit(self, k: int, frame: FrameSpec, fbo: moderngl.Framebuffer) -> None:
         """Draw drawing unit k's view of a frame (an eye, or an anaglyph's channel) on fbo."""
         eye_index, _, channel = self.units[k]
         eye = EYES[eye_index]
         overlay = self.eye_overlays[k]
-        camera, position = self.eye_cameras[eye_index], self.eye_positions[eye_index]
-        point = None if frame.probe_point is None else np.asarray(frame.probe_point)
         if frame.text is not None:
             fbo.use()
             overlay.text(frame.text, self.background)
         elif frame.scene_id is not None:
-            camera = self.scenes[frame.scene_id].camera_of(camera)
             label = f"{frame.scene_id}/{eye}" + (f"/{channel}" if channel else "")
             _blit(self.ctx, fbo, self.stimuli[label])
-            if frame.probe_xy is not None and point is not None:
-                x, y = camera.project(point - position)
-                overlay.probe((float(x), float(y)), frame.probe_radius_px, self.probe_luminance,
-                              self.marks)  # fmt: skip
-            if frame.gauge_setting is not None and point is not None:
-                # the same disc for both eyes (turned with a moving surface)
-                n = (np.asarray(frame.gauge_normal) if frame.gauge_normal is not None
-                     else frame.gauge_setting.normal(camera.sight(point)))  # fmt: skip
-                circle, stick = normal_outline(n, point - position, camera, frame.gauge_radius_px,
-                                               stick_length=self.marks.stick_length)  # fmt: skip
-                overlay.gauge(circle, stick, self.marks)
+            self._draw_marks(k, frame, overlay)
         else:
             fbo.use()
             c = overlay.code(self.background)
@@ -411,8 +436,9 @@ class FrameComposer:
         each eye's view is its stimulus, so the display frame is the same pixel for pixel as
         composing the whole of it, at a small part of the cost."""
         assert self.stereo is not None
-        static = frame.scene_id is not None and frame.text is None and (
-            frame.dot_seeds is None and frame.time_s is None)  # fmt: skip
+        # new dots are drawn into the eyes' stimuli before this (`_prepare_variant`), and the
+        # scene's composed frame made again from them
+        static = frame.scene_id is not None and frame.text is None and frame.time_s is None
         if not static:
             for k in range(len(self.units)):
                 self._draw_unit(k, frame, self.eye_fbos[k])
@@ -427,6 +453,60 @@ class FrameComposer:
             box = _union(box, self._display_box(k, self.eye_overlays[k].touched))
         if box is not None:
             self._compose_eyes(target, box)
+
+    def _compose_placed(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
+        """Draw a moving stereo frame: each eye's image at the frame's pose (each channel's, in
+        an anaglyph) straight on the display frame, in its place (`Placement`: its region, its
+        rows or columns, its colour channel), then its marks there; nothing to compose.
+
+        Every pixel is computed as in that eye's own image (the kernel and the marks take the
+        image's own pixel coordinates), so the frame is `compose` (or `anaglyph`) of the eyes'
+        images; the eyes' stimuli are left as they are, as a monocular moving frame leaves its
+        scene's."""
+        from quadprobe.stimuli.gl.renderer import Placement
+
+        assert self.stereo is not None and frame.scene_id is not None
+        w, h = self.size
+        ew, eh = self.eye_size
+        anaglyph = self.stereo.mode == "anaglyph"
+        interleave = {"interleaved_rows": 1, "interleaved_columns": 2}.get(self.stereo.mode, 0)
+        first = EYES.index(self.stereo.first)
+        views = self._variant_views(frame.scene_id, frame.dot_seeds, frame.time_s)
+        with self.ctx:
+            target.use()
+            target.scissor = None  # type: ignore[assignment]  # the whole frame
+            if anaglyph:  # a channel that carries no eye stays black
+                r, g, b = (self.eye_overlays[k].code(self.background) if on else 0.0
+                           for k, on in enumerate(self.channels))  # fmt: skip
+                target.clear(r, g, b, 1.0)
+            else:
+                c = self.overlay.code(self.background)
+                target.clear(c, c, c, 1.0)
+            for k, (label, scene, camera, encoding, precision) in enumerate(views):
+                if anaglyph and not self.channels[k]:
+                    continue
+                eye_index = self.units[k][0]
+                origin = self.regions[k] if self.regions else (0, 0)
+                parity = int(eye_index != first) if interleave else 0
+                if anaglyph:
+                    target.color_mask = (k == 0, k == 1, k == 2, False)
+                self.renderer.draw_placed(scene, camera, encoding, target,
+                                          Placement(origin, interleave, parity),
+                                          precision=precision, dither=self.dither)  # fmt: skip
+                self.source[label] = "rendered, moving"
+                overlay = self.eye_overlays[k]
+                overlay.origin, overlay.interleave = (float(origin[0]), float(origin[1])), (
+                    interleave, parity)  # fmt: skip
+                target.viewport = (origin[0], origin[1], ew, eh)
+                target.use()
+                try:
+                    self._draw_marks(k, frame, overlay)
+                finally:
+                    overlay.origin, overlay.interleave = (0.0, 0.0), (0, 0)
+                    target.viewport = (0, 0, w, h)
+            target.color_mask = (True, True, True, True)
+            target.use()
+        self.redrawn += 1
 
     def _display_box(
         self, k: int, touched: tuple[float, float, float, float] | None
@@ -887,18 +967,20 @@ class PygletWindow:
     ) -> None:
         """Make a scene's stimulus ready off-screen, once (`FrameComposer.prepare`).
 
-        A moving scene on a monocular display is drawn at every frame straight into the
-        window's back buffer, whose format differs from the off-screen targets': its first
-        pose, with a probe dot, is drawn there now too (and not shown: the next frame covers
-        it), so that the GL compiles what those frames need before the trial, not at its first
-        stimulus frame."""
+        A moving scene on a monocular display, or on a stereo display composed into one frame,
+        is drawn at every frame straight into the window's back buffer, whose format differs
+        from the off-screen targets' (and on a stereo display by a kernel compiled for drawing
+        into part of a frame): its first pose, with a probe dot, is drawn there now too (and
+        not shown: the next frame covers it), so that the GL compiles what those frames need
+        before the trial, not at its first stimulus frame."""
         for win, ctx, composer, _ in self.outputs:
             win.switch_to()
             composer.prepare(scene_id, dot_seeds, time_s)
-            if time_s is not None and self.stereo_mode is None:
+            if time_s is not None and self.stereo_mode not in ONE_EYE_AT_A_TIME:
                 w, h = composer.size
                 composer.compose(
                     FrameSpec(scene_id=scene_id, probe_xy=(w / 2.0, h / 2.0), probe_radius_px=1.0,
+                              probe_point=(0.0, 0.0, composer.camera.z_p),  # (stereo: each eye's)
                               phase="stimulus", dot_seeds=dot_seeds, time_s=time_s),
                     ctx.screen,
                 )  # fmt: skip

@@ -37,6 +37,7 @@ DEFINES = (
     "SHADOWS",
     "POINT_LIGHT",
     "ORTHO",
+    "PLACED",
     "TEXTBOOK",
 )
 
@@ -61,6 +62,7 @@ class Features:
     SHADOWS: bool = False
     POINT_LIGHT: bool = False
     ORTHO: bool = False
+    PLACED: bool = False
     TEXTBOOK: bool = False
 
 

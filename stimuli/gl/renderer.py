@@ -57,6 +57,19 @@ class Frame:
     features: Features
 
 
+@dataclass(frozen=True)
+class Placement:
+    """Where a display image goes in a larger target: its pixel (0, 0) at `origin` (target
+    pixels, GL rows from the bottom), and with `interleave` 1 (2) only its rows (columns) of
+    `parity`, counted from the image's top (left). A stereo display's eye image is drawn so,
+    straight on the display frame; the image's own pixels are computed as they would be alone.
+    """
+
+    origin: tuple[int, int] = (0, 0)
+    interleave: int = 0
+    parity: int = 0
+
+
 class GLRenderer:
     """Renders scenes with the GLSL kernel on one moderngl context."""
 
@@ -162,7 +175,8 @@ class GLRenderer:
         self._set(prog, "u_tb_clip_offset", clip_off, real)
 
     def _draw(self, prog: moderngl.Program, fbo: moderngl.Framebuffer, camera: Camera,
-              window: tuple[int, int, int, int]) -> float:  # fmt: skip
+              window: tuple[int, int, int, int], origin: tuple[int, int] = (0, 0),
+              timed: bool = True) -> float:  # fmt: skip
         vao = self._vao.get(id(prog))
         if vao is None:
             vao = self.ctx.vertex_array(prog, [])
@@ -170,11 +184,12 @@ class GLRenderer:
         i_lo, i_hi, j_lo, j_hi = window
         fbo.use()
         # GL's scissor box counts rows from the bottom
-        fbo.scissor = (i_lo, camera.height - j_hi, i_hi - i_lo, j_hi - j_lo)
+        fbo.scissor = (origin[0] + i_lo, origin[1] + camera.height - j_hi, i_hi - i_lo, j_hi - j_lo)
         start = time.perf_counter()
         if i_lo < i_hi and j_lo < j_hi:
             vao.render(moderngl.TRIANGLES, vertices=3)
-        self.ctx.finish()
+        if timed:
+            self.ctx.finish()
         elapsed = (time.perf_counter() - start) * 1000.0
         # the scissor test also limits clears and blits: leave the whole frame enabled
         fbo.scissor = (0, 0, fbo.width, fbo.height)
@@ -360,6 +375,26 @@ class GLRenderer:
             )
             return ms
 
+    def draw_placed(
+        self,
+        scene: Scene,
+        camera: Camera,
+        encoding: DisplayEncoding,
+        fbo: moderngl.Framebuffer,
+        placement: Placement,
+        *,
+        precision: Precision = "fp32",
+        dither: bool = False,
+    ) -> None:
+        """Draw the display image of a scene into part of `fbo` (`Placement`): the pixels the
+        surfaces can cover, each as `image` computes it; nothing else is touched (no clear:
+        the caller clears the frame once, with the background). The draw is queued, not
+        waited for. The target's colour mask applies (an anaglyph's channel). The caller makes
+        the context current (`with ctx:`) around all of a frame's draws: leaving one here would
+        leave no context current for the rest of the frame."""
+        self._render(scene, camera, encoding, precision, dither, fbo, False, "robust", True,
+                     placement=placement)  # fmt: skip
+
     def _image(
         self,
         scene: Scene,
@@ -396,10 +431,13 @@ class GLRenderer:
         method: GLMethod,
         cull: bool,
         settle: bool = False,
+        placement: Placement | None = None,
     ) -> tuple[float, Features]:
         camera = scene.camera_of(camera)
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
+        if placement is not None:
+            features = replace(features, PLACED=True)
         if all_features:
             features = replace(
                 features,
@@ -424,15 +462,20 @@ class GLRenderer:
         lut.use(location=0)
         self._set(prog, "u_lut", [0], "i4")
         self._set(prog, "u_lut_size", [lut.width], "i4")
+        window = union_bounds([p.bounds for p in prepared])
+        if not cull:
+            window = (0, camera.width, 0, camera.height)
+        if placement is not None:
+            self._set(prog, "u_origin", placement.origin, "f4")
+            self._set(prog, "u_interleave", [placement.interleave, placement.parity], "i4")
+            self._draw(prog, fbo, camera, window, placement.origin, timed=False)
+            return float("nan"), features
         fbo.use()
         fbo.scissor = (0, 0, camera.width, camera.height)
         bg = float(encoding.shader_code(np.array([scene.background_luminance]))[0]) / 255.0
         fbo.clear(bg, bg, bg, 1.0)
         if settle:  # the clear done before the timed draw: the time is the kernel's alone
             self.ctx.finish()
-        window = union_bounds([p.bounds for p in prepared])
-        if not cull:
-            window = (0, camera.width, 0, camera.height)
         return self._draw(prog, fbo, camera, window), features
 
 

@@ -37,6 +37,8 @@ class Uniform:
 
 UNIFORMS: tuple[Uniform, ...] = (
     Uniform("u_screen", "vec2", note="W, H"),
+    Uniform("u_origin", "vec2", when="PLACED", note="the image's pixel (0, 0) on the target"),
+    Uniform("u_interleave", "ivec2", when="PLACED", note="0 all, 1 rows, 2 columns; parity"),
     Uniform("u_camera", "VEC3", note="optical axis image point cx, cy, and z_p"),
     Uniform("u_bounds", "vec4", True, note="pixel rectangle i_lo, i_hi, j_lo, j_hi it can cover"),
     Uniform("u_to_local", "MAT3", True, note="eye frame -> local frame"),

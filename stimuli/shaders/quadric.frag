@@ -22,6 +22,11 @@
 //   POINT_LIGHT     1: a point light (its direction and falloff per hit), else a distant one
 //   ORTHO           1: orthographic camera: parallel rays o + t (0, 0, z_p), o on the eye's
 //                   plane at (px - cx, cy - py, 0)
+//   PLACED          1: the image is drawn into part of a larger frame (a stereo display's
+//                   eye, drawn straight on the display frame): its pixel (0, 0) sits at
+//                   u_origin of the target, and with u_interleave.x = 1 (2) only the rows
+//                   (columns) of parity u_interleave.y, counted from the image's top (left),
+//                   are drawn
 //   TEXTBOOK        1: the textbook solve instead (error studies only): the eye-frame Q,
 //                   t = (-b -+ sqrt(b^2 - ac)) / a, no re-expansion, shift or stable roots;
 //                   mirrors intersect_textbook of stimuli/reference.py
@@ -524,7 +529,8 @@ int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum, out bool in_
 }
 
 #if !OUTPUT_GBUFFER
-float encode_for_display(float lum) {
+// frag: the image's own pixel (gl_FragCoord, less the origin of a placed image)
+float encode_for_display(float lum, vec2 frag) {
     // the LUT is sampled at L^(1/4), where the display's inverse EOTF is smooth near black
     float u = sqrt(sqrt(clamp(lum, 0.0, 1.0)));
     // linear interpolation between the two nearest entries, in float32 as on the CPU; texel i
@@ -538,7 +544,7 @@ float encode_for_display(float lum) {
     // 4 x 4 ordered (Bayer) dither: thresholds (m + 0.5) / 16 replace rounding
     const float bayer[16] = float[16](0.0, 8.0, 2.0, 10.0, 12.0, 4.0, 14.0, 6.0,
                                       3.0, 11.0, 1.0, 9.0, 15.0, 7.0, 13.0, 5.0);
-    ivec2 c = ivec2(gl_FragCoord.xy) & 3;
+    ivec2 c = ivec2(frag) & 3;
     float threshold = (bayer[c.y * 4 + c.x] + 0.5) / 16.0;
     return clamp(floor(code + threshold), 0.0, 255.0) / 255.0;
 #else
@@ -548,7 +554,20 @@ float encode_for_display(float lum) {
 #endif
 
 void main() {
-    vec2 pix = vec2(gl_FragCoord.x, u_screen.y - gl_FragCoord.y);
+#if PLACED
+    vec2 frag = gl_FragCoord.xy - u_origin;  // integer offsets: exact
+#else
+    vec2 frag = gl_FragCoord.xy;
+#endif
+    vec2 pix = vec2(frag.x, u_screen.y - frag.y);
+#if PLACED
+    if (u_interleave.x != 0) {
+        int k = u_interleave.x == 1 ? int(pix.y) : int(pix.x);
+        if ((k & 1) != u_interleave.y) {
+            discard;  // the other eye's row (column)
+        }
+    }
+#endif
     REAL t = ZERO;
     VEC3 n = VEC3(ZERO);
     REAL lum = ZERO;
@@ -588,7 +607,7 @@ void main() {
     out2 = uvec4(0u);
 #endif
 #else
-    float v = encode_for_display(float(lum));
+    float v = encode_for_display(float(lum), frag);
     out_color = vec4(v, v, v, 1.0);
 #endif
 }
