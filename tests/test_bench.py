@@ -193,6 +193,7 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     stereo = (tmp_path / "stereo.md").read_text()
     assert "| monocular |" in stereo and "| interleaved_columns |" in stereo
     assert "| frame_sequential |" in stereo and "| two_windows |" in stereo
+    assert "| monocular, moving |" in stereo and "| anaglyph, moving |" in stereo
     motion = (tmp_path / "motion.md").read_text()
     for row in ("| egg | 1280 x 720 |", "| screen-filling | 1920 x 1080 |"):
         assert row in motion

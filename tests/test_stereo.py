@@ -820,6 +820,67 @@ def test_a_moving_stereo_frame_drawn_in_place_equals_the_composition_of_the_eyes
         context.release()
 
 
+@pytest.mark.gl
+@pytest.mark.parametrize("stereo", ["{mode: side_by_side}", "{mode: interleaved_rows}"])
+def test_new_random_dots_reach_every_stereo_frame_that_shows_them(tmp_path, stereo: str) -> None:
+    """Random dots drawn anew (a trial's pattern, or a frame's) are drawn into the eyes'
+    stimuli, so the scene's composed stimulus no longer shows them: the frame that brings them
+    is composed whole, the next one with the same dots from the stimulus composed again, and
+    every frame equals `compose` of the eyes' views as drawn (dots and marks), through three
+    patterns, one of them kept for two frames."""
+    from dataclasses import replace
+
+    from quadprobe.config import build_experiment
+    from quadprobe.session.gauge import GaugeSetting
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import FrameComposer
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.scene import Texture
+    from quadprobe.stimuli.stereo import compose
+
+    exp, resolved = build_experiment(_stereo_demo(tmp_path, stereo))
+    st = exp.display.stereo
+    egg = exp.scenes["egg"]
+    dots = Texture(kind="random_dots", size_px=12.0, dot_radius_px=4.0, resample="trial")
+    egg = replace(egg, surfaces=tuple(replace(sf, texture=dots) for sf in egg.surfaces))
+    probe = next(r for r in resolved if r.spec.id == "centre")
+    point = tuple(float(v) for v in probe.point.point)
+    fill = int(exp.encoding.shader_code(np.array([0.05]))[0])
+    context = headless_context()
+    ctx = context.ctx
+    try:
+        composer = FrameComposer(ctx, scenes={"egg": egg}, camera=exp.camera,
+                                 encoding=exp.encoding, background_luminance=0.05,
+                                 probe_luminance=1.0, dither=False, stereo=st)  # fmt: skip
+        with ctx:
+            target = ctx.simple_framebuffer((1920, 1080), components=4)
+        composer.prepare("egg", (1,))
+        shown, fresh = [], []
+        for n, seed in enumerate((1, 2, 2, 3)):
+            frame = FrameSpec(scene_id="egg", phase="gauge", probe_xy=(0.0, 0.0),
+                              probe_radius_px=4.0, probe_point=point,
+                              gauge_setting=GaugeSetting(20.0 + 10 * n, 60.0 * n),
+                              gauge_radius_px=40.0, dot_seeds=(seed,))  # fmt: skip
+            composer.compose(frame, target)
+            with ctx:
+                got = np.frombuffer(target.read(components=1), np.uint8).reshape(1080, 1920)
+                ew, eh = composer.eye_size
+                views = [np.frombuffer(fbo.read(components=1), np.uint8).reshape(eh, ew)[::-1]
+                         for fbo in composer.eye_fbos]  # fmt: skip
+            want = compose(views[0], views[1], st.mode, (1920, 1080), first=st.first, fill=fill)
+            np.testing.assert_array_equal(got[::-1], want)
+            shown.append(got)
+            fresh.append("egg" in composer._fresh)
+        # each pattern differs from the one before it (not only the marks)
+        for a, b in ((0, 1), (2, 3)):
+            assert (shown[a] != shown[b]).sum() > 20000
+        # composed again only for the second frame of a pattern (the first one of the trial's
+        # was drawn by the preparation)
+        assert fresh == [False, False, True, False]
+    finally:
+        context.release()
+
+
 def test_a_frame_sequential_display_shows_the_eye_of_each_refresh() -> None:
     from quadprobe.session.windows import eye_of_refresh
 

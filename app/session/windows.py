@@ -183,8 +183,12 @@ class FrameComposer:
                 self.compose_vao = ctx.vertex_array(self.compose_prog, [])
                 self.regions = _eye_regions(stereo.mode, stereo.first, self.size, self.eye_size)
                 #: per static scene, its display frame composed from the eyes' stimuli (each
-                #: frame starts from it and recomposes only where marks were drawn)
+                #: frame starts from it and recomposes only where marks were drawn); `_fresh`:
+                #: the scenes whose composed frame shows their stimuli as they are now, `_calm`:
+                #: those whose stimuli were not drawn anew since their last frame
                 self.composed: dict[str, moderngl.Framebuffer] = {}
+                self._fresh: set[str] = set()
+                self._calm: set[str] = set()
 
     def _stimulus(
         self, label: str, scene: Scene, camera: Camera, encoding: DisplayEncoding | None = None
@@ -237,7 +241,7 @@ class FrameComposer:
                     self.stimuli[label] = self._stimulus(label, scene, camera, encoding)
         if self._composes():
             with self.ctx:
-                self._composed_stimulus(scene_id)
+                self._composed_stimulus(scene_id)  # (its stimuli may have been drawn anew)
 
     def _views(self, scene_id: str) -> list[tuple[str, Scene, Camera, DisplayEncoding]]:
         """Return what draws a scene: (label, scene, camera, encoding) per drawing unit, the
@@ -283,8 +287,9 @@ class FrameComposer:
                 "rendered, dots resampled")  # fmt: skip
         if into is None:  # drawn straight on a frame's target, they hold what they held
             self.variants[scene_id] = variant
-            if self._composes():
-                self.composed.pop(scene_id, None)  # the eyes' stimuli changed
+            if self._composes():  # the eyes' stimuli changed
+                self._fresh.discard(scene_id)
+                self._calm.discard(scene_id)
         self.redrawn += 1
 
     def _variant_views(
@@ -317,14 +322,18 @@ class FrameComposer:
         return f"{scene_id}/{EYES[eye_index]}" + (f"/{channel}" if channel else "")
 
     def _composed_stimulus(self, scene_id: str) -> moderngl.Framebuffer:
-        """Return a scene's display frame composed from its eyes' stimuli (made once)."""
+        """Return a scene's display frame composed from its eyes' stimuli as they are now
+        (composed again only after they were drawn anew; one framebuffer per scene)."""
         fbo = self.composed.get(scene_id)
         if fbo is None:
+            fbo = self.ctx.framebuffer(color_attachments=[self.ctx.texture(self.size, 4)])
+            self.composed[scene_id] = fbo
+        if scene_id not in self._fresh:
             for k in range(len(self.units)):
                 _blit(self.ctx, self.eye_fbos[k], self.stimuli[self._unit_label(scene_id, k)])
-            fbo = self.ctx.framebuffer(color_attachments=[self.ctx.texture(self.size, 4)])
             self._compose_eyes(fbo)
-            self.composed[scene_id] = fbo
+            self._fresh.add(scene_id)
+        self._calm.add(scene_id)
         return fbo
 
     def compose(
@@ -434,11 +443,16 @@ class FrameComposer:
         A frame of a static scene starts from the scene's composed stimulus (one blit) and
         recomposes only the rectangle holding the marks drawn in the eyes' views: outside it
         each eye's view is its stimulus, so the display frame is the same pixel for pixel as
-        composing the whole of it, at a small part of the cost."""
+        composing the whole of it, at a small part of the cost. New dots are drawn into the
+        eyes' stimuli before this (`_prepare_variant`): that frame is composed whole, and the
+        scene's composed stimulus made again at the next frame that shows the same dots (dots
+        drawn anew at every frame are composed whole at every frame)."""
         assert self.stereo is not None
-        # new dots are drawn into the eyes' stimuli before this (`_prepare_variant`), and the
-        # scene's composed frame made again from them
-        static = frame.scene_id is not None and frame.text is None and frame.time_s is None
+        sid = frame.scene_id
+        static = sid is not None and frame.text is None and frame.time_s is None and (
+            sid in self._fresh or sid in self._calm)  # fmt: skip
+        if sid is not None and not static:
+            self._calm.add(sid)
         if not static:
             for k in range(len(self.units)):
                 self._draw_unit(k, frame, self.eye_fbos[k])
