@@ -197,6 +197,39 @@ def test_a_simulated_session_of_a_moving_scene_records_its_frames_and_resumes(tm
     assert on_disk.layout is MOTION and len(on_disk.records) == len(rows)
 
 
+@pytest.mark.parametrize("mode", ["side_by_side", "interleaved_rows"])
+def test_a_simulated_stereo_session_of_a_moving_scene_draws_each_eye_at_every_pose(
+    tmp_path, mode: str
+) -> None:
+    """A moving scene on a stereo display: every frame draws each eye's image at its pose (in
+    place on the display frame), and the session records it as the monocular one does, in the
+    stereo-motion layout (each eye's probe image and disparity, the frames, the worst frame)."""
+    from quadprobe.session.recording import read_on_disk
+    from tests.session_schema import assert_valid_session
+
+    path = _moving_demo(tmp_path)
+    text = path.read_text().replace(
+        "  background_luminance: 0.05\n",
+        f"  background_luminance: 0.05\n  stereo: {{mode: {mode}}}\n", 1)  # fmt: skip
+    if mode == "side_by_side":  # pixel probes on the 960 px wide eye screen
+        text = text.replace("pixel: [960, 540]", "pixel: [480, 540]").replace(
+            "pixel: [880, 460]", "pixel: [440, 500]")  # fmt: skip
+    path.write_text(text)
+    out = tmp_path / "out"
+    code, _, err = run("simulate", str(path), "--participant", "M03", "--out-dir", str(out))
+    assert code == 0, err
+    csv_path = out / "sub-M03_ses-1_task-demo.csv"
+    assert_valid_session(csv_path, "stereo-motion")
+    rows = [r for _, r in read_on_disk(csv_path).records]
+    moving = [r for r in rows if r.scene_id == "egg"]
+    assert moving and all(r.frames_shown >= 60 and r.frames_dropped == 0 for r in rows)
+    assert all(r.worst_frame_ms is not None and r.worst_frame_ms > 0 for r in moving)
+    entry = json.loads(csv_path.with_suffix(".json").read_text())["starts"][-1]
+    assert entry["stimuli_shown"]["egg/left"] == entry["stimuli_shown"]["egg/right"] == (
+        "rendered, moving")  # fmt: skip
+    assert entry["moving_frame_render_ms"]["n"] == sum(r.frames_shown for r in moving)
+
+
 def test_motion_yaml_is_simulated_and_analysed(tmp_path) -> None:
     """The bundled structure-from-motion study: the VSS rocking conditions and the turning
     saddle, simulated (without drawing: the drawn frames are tested above) and analysed."""

@@ -54,7 +54,7 @@ VARIANTS: dict[str, Callable[[str], str]] = {
         "    vec2 v = texelFetch(u_lut, ivec2(i0, 0), 0).rg;", "    vec2 v = vec2(w, float(i0));"
     ),
     "the LUT encode (luminance written as it is)": _without(
-        "    float v = encode_for_display(float(lum));", "    float v = float(lum);"
+        "    float v = encode_for_display(float(lum), frag);", "    float v = float(lum);"
     ),
     "the whole trace (luminance from the pixel's x)": _without(
         "    best = trace(pix, t, n, lum, in_shadow);", "    lum = pix.x * 0.001;"

@@ -33,10 +33,15 @@ class PacedRun:
     intervals_ms: dict[str, Any]
 
 
-def moving_egg_experiment(frames: int) -> str:
+def moving_egg_experiment(frames: int, stereo: str | None = None) -> str:
     """The demo's egg rocking 20 degrees (sine, 2 s), one trial of `frames` stimulus frames at
-    60 Hz, probed at the screen's centre."""
+    60 Hz, probed at the screen's centre (the eye screen's, with `stereo`: a display's stereo
+    mode)."""
     text = example_path("demo.yaml").read_text()
+    if stereo is not None:
+        line = "  background_luminance: 0.05\n"
+        text = text.replace(line, f"{line}  stereo: {{mode: {stereo}}}\n", 1)
+    centre = [480, 540] if stereo in ("side_by_side", "side_by_side_crossed") else [960, 540]
     text = text.replace(
         "        texture: {kind: none}\n",
         "        texture: {kind: none}\n"
@@ -44,7 +49,7 @@ def moving_egg_experiment(frames: int) -> str:
     )  # fmt: skip
     head = text[: text.index("probes:")]
     return (
-        head + "probes:\n  - {id: centre, scene: egg, pixel: [960, 540]}\n"
+        head + f"probes:\n  - {{id: centre, scene: egg, pixel: {centre}}}\n"
         "design: {repetitions: 1, order: sequential, practice_trials: 0, break_every: 0}\n"
         f"trial:\n  blank_s: 0.1\n  probe: {{blink_hz: 2.0, radius_px: 4, "
         f"duration_s: {frames / 60.0:.4f}}}\n"
@@ -79,9 +84,10 @@ def start_xvfb(size: str = "1920x1080", numbers: range = range(150, 250)) -> tup
     return proc, f":{number}"
 
 
-def run_paced_session(frames: int = 1000) -> PacedRun | str:
+def run_paced_session(frames: int = 1000, stereo: str | None = None) -> PacedRun | str:
     """Run the moving egg for `frames` frames in a 1920 x 1080 lab window under Xvfb, its swaps
-    paced at 60 Hz; return what the session recorded, or why nothing was measured."""
+    paced at 60 Hz (on a stereo display of that mode, with `stereo`); return what the session
+    recorded, or why nothing was measured."""
     if not shutil.which("Xvfb") or not shutil.which("xdotool"):
         return "not measured: Xvfb and xdotool are not installed (apt-get install xvfb xdotool)"
     server, display = start_xvfb()
@@ -89,7 +95,7 @@ def run_paced_session(frames: int = 1000) -> PacedRun | str:
         with tempfile.TemporaryDirectory() as tmp:
             folder = Path(tmp)
             exp_path = folder / "paced.yaml"
-            exp_path.write_text(moving_egg_experiment(frames))
+            exp_path.write_text(moving_egg_experiment(frames, stereo))
             csv_path = folder / "data" / "sub-PACE01_ses-1_task-demo.csv"
             env = {**os.environ, "DISPLAY": display}
             proc = subprocess.Popen(
@@ -123,10 +129,14 @@ def run_paced_session(frames: int = 1000) -> PacedRun | str:
                     proc.communicate()
             if proc.returncode != 0:
                 return f"not measured: the session failed ({stderr.strip()[-300:]})"
-            from quadprobe.session.recording import MotionTrialRecord, read_session
+            from quadprobe.session.recording import (
+                MotionTrialRecord,
+                StereoMotionTrialRecord,
+                read_session,
+            )
 
             (row,) = read_session(csv_path)
-            assert isinstance(row, MotionTrialRecord)
+            assert isinstance(row, MotionTrialRecord | StereoMotionTrialRecord)
             entry = json.loads(csv_path.with_suffix(".json").read_text())["starts"][-1]
             return PacedRun(
                 frames_shown=row.frames_shown, frames_dropped=row.frames_dropped,

@@ -137,18 +137,21 @@ def run(out: Path, *, frames: int = 1000) -> str:
         context.release()
     from quadprobe.benchmarks.labwindow import PacedRun, run_paced_session
 
-    paced = run_paced_session(frames)
-    if isinstance(paced, PacedRun):
-        r, iv = paced.render_ms, paced.intervals_ms
-        summary.append(
-            f"The lab window under Xvfb (1920 x 1080, swaps paced at 60 Hz, measured "
-            f"{paced.refresh_hz:.2f} Hz): the egg's trial showed {paced.frames_shown} frames, "
-            f"{paced.frames_dropped} dropped (later than 1.5 intervals); render and overlay "
-            f"median {r['median']:.2f} ms, p99 {r['p99']:.2f}, worst {r['max']:.2f}; frame "
-            f"intervals median {iv['median']:.2f} ms, p99 {iv['p99']:.2f}, worst {iv['max']:.2f}."
-        )
-    else:
-        summary.append(f"The lab window under Xvfb: {paced}.")
+    for stereo in (None, "side_by_side"):
+        paced = run_paced_session(frames, stereo)
+        shown = "" if stereo is None else f", a {stereo.replace('_', '-')} stereo display"
+        if isinstance(paced, PacedRun):
+            r, iv = paced.render_ms, paced.intervals_ms
+            summary.append(
+                f"The lab window under Xvfb (1920 x 1080{shown}, swaps paced at 60 Hz, measured "
+                f"{paced.refresh_hz:.2f} Hz): the egg's trial showed {paced.frames_shown} "
+                f"frames, {paced.frames_dropped} dropped (later than 1.5 intervals); render and "
+                f"overlay median {r['median']:.2f} ms, p99 {r['p99']:.2f}, worst "
+                f"{r['max']:.2f}; frame intervals median {iv['median']:.2f} ms, p99 "
+                f"{iv['p99']:.2f}, worst {iv['max']:.2f}."
+            )
+        else:
+            summary.append(f"The lab window under Xvfb{shown}: {paced}.")
     head = ["scene", "resolution", "floor ms", "kernel ms", "kernel x floor", "frames",
             "frame ms median", "p99", "worst",
             *(f"within {hz} Hz" for hz in BUDGETS_HZ)]  # fmt: skip
