@@ -348,7 +348,9 @@ def test_a_session_asks_for_the_pattern_of_each_trial_or_frame(tmp_path, resampl
 @pytest.mark.gl
 def test_the_window_draws_each_resampled_pattern_as_the_kernel_does(tmp_path) -> None:
     """A frame with seeds shows the scene drawn with those seeds, pixel for pixel; new seeds
-    draw a new pattern; the same seeds draw nothing again."""
+    draw a new pattern; a frame equal to the last draws nothing. Dots drawn anew at every frame
+    go straight on the frame, leaving the scene's stimulus as it was: preparing a pattern draws
+    it there, once."""
     from quadprobe.config import build_experiment
     from quadprobe.session.machine import FrameSpec
     from quadprobe.stimuli.gl.context import headless_context
@@ -369,7 +371,8 @@ def test_the_window_draws_each_resampled_pattern_as_the_kernel_does(tmp_path) ->
         assert (images[0] != images[1]).mean() > 0.01  # another pattern
         assert composer.redrawn == 2  # the repeated seeds drew nothing
         composer.prepare("saddle", (12,))
-        assert composer.redrawn == 2
+        composer.prepare("saddle", (12,))
+        assert composer.redrawn == 3
         assert composer.source["saddle"] == "rendered, dots resampled"
     finally:
         context.release()

@@ -749,15 +749,17 @@ def test_a_static_stereo_frame_recomposes_its_marks_only_and_equals_the_whole_co
      ("{mode: interleaved_columns, first: right}", (1920, 1080)),
      ("{mode: anaglyph, anaglyph: {glasses: red_blue}}", (1920, 1080))],
 )  # fmt: skip
+@pytest.mark.parametrize("anew", ["pose", "dots"])
 def test_a_moving_stereo_frame_drawn_in_place_equals_the_composition_of_the_eyes_images(
-    tmp_path, stereo: str, size: tuple[int, int]
+    tmp_path, stereo: str, size: tuple[int, int], anew: str
 ) -> None:
-    """A moving stereo frame is drawn eye by eye straight on the display frame: each eye's
+    """A stereo frame whose images are new at every frame (the rocking egg's pose; random dots
+    drawn anew at every frame) is drawn eye by eye straight on the display frame: each eye's
     image in its region, its rows or columns, or its colour channel, then its marks there. It
-    must equal, pixel for pixel, the composition of the eyes' images drawn whole one by one at
-    the same pose with the same marks (`compose`; an anaglyph: each channel's image in its
-    channel, black where it carries no eye), at two times of the rocking egg, with ordered
-    dithering on (its pattern follows each eye image's own pixels, whatever its place)."""
+    must equal, pixel for pixel, the composition of the eyes' images drawn whole one by one
+    with the same pose or dots and the same marks (`compose`; an anaglyph: each channel's image
+    in its channel, black where it carries no eye), at two frames, with ordered dithering on
+    (its pattern follows each eye image's own pixels, whatever its place)."""
     from dataclasses import replace
 
     from quadprobe.config import build_experiment
@@ -766,6 +768,7 @@ def test_a_moving_stereo_frame_drawn_in_place_equals_the_composition_of_the_eyes
     from quadprobe.session.windows import FrameComposer
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.motion import Motion
+    from quadprobe.stimuli.scene import Texture
     from quadprobe.stimuli.stereo import compose
 
     path = _stereo_demo(tmp_path, stereo)
@@ -775,7 +778,11 @@ def test_a_moving_stereo_frame_drawn_in_place_equals_the_composition_of_the_eyes
     st = exp.display.stereo
     egg = exp.scenes["egg"]
     rock = Motion((0.0, 1.0, 0.0), (0.0, 0.0, 2400.0), "sine", 20.0, 2.0)
-    egg = replace(egg, surfaces=(replace(egg.surfaces[0], motion=rock),))
+    if anew == "pose":
+        egg = replace(egg, surfaces=(replace(egg.surfaces[0], motion=rock),))
+    else:
+        dots = Texture(kind="random_dots", size_px=12.0, dot_radius_px=4.0, resample="frame")
+        egg = replace(egg, surfaces=(replace(egg.surfaces[0], texture=dots),))
     p0 = np.array([60.0, 40.0, 2400.0 - 150.0])  # near the egg's front, in its reference pose
     context = headless_context()
     ctx = context.ctx
@@ -787,19 +794,26 @@ def test_a_moving_stereo_frame_drawn_in_place_equals_the_composition_of_the_eyes
                                  probe_luminance=1.0, dither=True, stereo=st)  # fmt: skip
         with ctx:
             target = ctx.simple_framebuffer(size, components=4)
-        composer.prepare("egg", None, 0.0)
-        for t in (0.3, 1.1):
+        composer.prepare("egg", *((None, 0.0) if anew == "pose" else ((3,), None)))
+        for n, t in enumerate((0.3, 1.1)):
+            seeds = None if anew == "pose" else (7 + n,)
+            time_s = t if anew == "pose" else None
+            if anew == "dots":
+                t = 0.0  # the egg stays still
             point = tuple(float(v) for v in rock.move_points(p0, t))
             turned = tuple(float(v) for v in rock.move_vectors(np.array([0.3, 0.2, -0.93]), t))
             frame = FrameSpec(scene_id="egg", phase="gauge", probe_xy=(0.0, 0.0),
                               probe_radius_px=4.0, probe_point=point,
                               gauge_setting=GaugeSetting(30.0, 45.0), gauge_normal=turned,
-                              gauge_radius_px=40.0, time_s=t)  # fmt: skip
+                              gauge_radius_px=40.0, time_s=time_s, dot_seeds=seeds)  # fmt: skip
+            redrawn = composer.redrawn
             composer.compose(frame, target)
+            assert composer.redrawn == redrawn + 1
+            assert composer.variants.get("egg") != (seeds, time_s)  # drawn in place, not there
             with ctx:
                 got = np.frombuffer(target.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
             # each eye's (channel's) image drawn whole, then its marks
-            composer._prepare_variant("egg", None, t)
+            composer._prepare_variant("egg", seeds, time_s)
             views = []
             with ctx:
                 for k in range(len(composer.units)):

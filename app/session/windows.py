@@ -29,7 +29,7 @@ from quadprobe.stimuli.gl.precision import choose_precision, choose_precision_mo
 from quadprobe.stimuli.gl.program import GLSL_VERSION, shader_source, versioned
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.reference import Precision
-from quadprobe.stimuli.scene import Scene, with_dot_seeds
+from quadprobe.stimuli.scene import Scene, resample_kind, with_dot_seeds
 from quadprobe.stimuli.stereo import (
     EYES,
     GLASSES,
@@ -341,11 +341,15 @@ class FrameComposer:
     ) -> None:
         """Draw one frame on the target framebuffer (in a one-eye-at-a-time mode: that eye's)."""
         if frame.scene_id is not None and (frame.dot_seeds is not None or frame.time_s is not None):
-            # a new pattern, or a new pose, each frame; a monocular moving frame is drawn
-            # straight on the target (no copy), then its overlay
-            direct = self.stereo is None and frame.time_s is not None and frame.text is None
-            if self._composes() and frame.time_s is not None and frame.text is None:
-                self._compose_placed(frame, target)  # each eye straight on the display frame
+            # a new pattern, or a new pose: a frame whose image is new at every frame (a moving
+            # scene, dots drawn anew each frame) is drawn straight on the target, then its
+            # overlay (on a composed stereo display, each eye in its place); a trial's pattern
+            # is drawn into the scene's stimuli, once
+            anew = frame.text is None and (frame.time_s is not None or resample_kind(
+                self.scenes[frame.scene_id]) == "frame")  # fmt: skip
+            direct = self.stereo is None and anew
+            if self._composes() and anew:
+                self._compose_placed(frame, target)
                 return
             self._prepare_variant(frame.scene_id, frame.dot_seeds, frame.time_s,
                                   into=target if direct else None)  # fmt: skip
@@ -469,9 +473,10 @@ class FrameComposer:
             self._compose_eyes(target, box)
 
     def _compose_placed(self, frame: FrameSpec, target: moderngl.Framebuffer) -> None:
-        """Draw a moving stereo frame: each eye's image at the frame's pose (each channel's, in
-        an anaglyph) straight on the display frame, in its place (`Placement`: its region, its
-        rows or columns, its colour channel), then its marks there; nothing to compose.
+        """Draw a stereo frame whose images are new at every frame (a moving scene's pose, dots
+        drawn anew each frame): each eye's image (each channel's, in an anaglyph) straight on
+        the display frame, in its place (`Placement`: its region, its rows or columns, its
+        colour channel), then its marks there; nothing to compose.
 
         Every pixel is computed as in that eye's own image (the kernel and the marks take the
         image's own pixel coordinates), so the frame is `compose` (or `anaglyph`) of the eyes'
@@ -507,7 +512,8 @@ class FrameComposer:
                 self.renderer.draw_placed(scene, camera, encoding, target,
                                           Placement(origin, interleave, parity),
                                           precision=precision, dither=self.dither)  # fmt: skip
-                self.source[label] = "rendered, moving"
+                self.source[label] = "rendered, moving" if frame.time_s is not None else (
+                    "rendered, dots resampled")  # fmt: skip
                 overlay = self.eye_overlays[k]
                 overlay.origin, overlay.interleave = (float(origin[0]), float(origin[1])), (
                     interleave, parity)  # fmt: skip
@@ -981,8 +987,9 @@ class PygletWindow:
     ) -> None:
         """Make a scene's stimulus ready off-screen, once (`FrameComposer.prepare`).
 
-        A moving scene on a monocular display, or on a stereo display composed into one frame,
-        is drawn at every frame straight into the window's back buffer, whose format differs
+        A moving scene (or one whose dots are drawn anew at every frame) on a monocular
+        display, or on a stereo display composed into one frame, is drawn at every frame
+        straight into the window's back buffer, whose format differs
         from the off-screen targets' (and on a stereo display by a kernel compiled for drawing
         into part of a frame): its first pose, with a probe dot, is drawn there now too (and
         not shown: the next frame covers it), so that the GL compiles what those frames need
@@ -990,7 +997,9 @@ class PygletWindow:
         for win, ctx, composer, _ in self.outputs:
             win.switch_to()
             composer.prepare(scene_id, dot_seeds, time_s)
-            if time_s is not None and self.stereo_mode not in ONE_EYE_AT_A_TIME:
+            per_frame = resample_kind(composer.scenes[scene_id]) == "frame"
+            anew = time_s is not None or (dot_seeds is not None and per_frame)
+            if anew and self.stereo_mode not in ONE_EYE_AT_A_TIME:
                 w, h = composer.size
                 composer.compose(
                     FrameSpec(scene_id=scene_id, probe_xy=(w / 2.0, h / 2.0), probe_radius_px=1.0,
