@@ -93,7 +93,10 @@ class FrameComposer:
     from that eye (so both sit on the surface in depth), and a text page whole in each eye;
     then `stimuli/shaders/stereo_compose.frag` composes the display frame from the two, pixel
     for pixel as `quadprobe.stimuli.stereo.compose` does. An anaglyph is drawn once per colour
-    channel, through that channel's encoding, and composed as `anaglyph` does.
+    channel, through that channel's encoding, and composed as `anaglyph` does. A static scene's
+    composition is made once and each frame recomposes only around its marks
+    (`_compose_stereo`); a frame whose images are new at every frame draws each eye straight in
+    its place on the display frame instead (`_compose_placed`).
 
     In the modes that show one eye at a time (frame-sequential, two windows) each eye's view
     fills the display and `compose` draws the eye it is given straight on the target; `eyes`
