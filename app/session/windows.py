@@ -409,11 +409,11 @@ class FrameComposer:
         `overlay`, on the framebuffer in use: the dot where that eye sees the probe's point, the
         gauge's disc and stick at the point projected from that eye."""
         assert frame.scene_id is not None
+        if frame.probe_point is None:
+            return
         eye_index = self.units[k][0]
         camera = self.scenes[frame.scene_id].camera_of(self.eye_cameras[eye_index])
         position = self.eye_positions[eye_index]
-        if frame.probe_point is None:
-            return
         point = np.asarray(frame.probe_point)
         if frame.probe_xy is not None:
             x, y = camera.project(point - position)
@@ -450,10 +450,10 @@ class FrameComposer:
         A frame of a static scene starts from the scene's composed stimulus (one blit) and
         recomposes only the rectangle holding the marks drawn in the eyes' views: outside it
         each eye's view is its stimulus, so the display frame is the same pixel for pixel as
-        composing the whole of it, at a small part of the cost. New dots are drawn into the
-        eyes' stimuli before this (`_prepare_variant`): that frame is composed whole, and the
-        scene's composed stimulus made again at the next frame that shows the same dots (dots
-        drawn anew at every frame are composed whole at every frame)."""
+        composing the whole of it, at a small part of the cost. A trial's new dots are drawn
+        into the eyes' stimuli before this (`_prepare_variant`): that frame is composed whole,
+        and the scene's composed stimulus made again at the next frame that shows the same dots
+        (dots drawn anew at every frame go to `_compose_placed` instead)."""
         assert self.stereo is not None
         sid = frame.scene_id
         static = sid is not None and frame.text is None and frame.time_s is None and (
@@ -561,7 +561,7 @@ class FrameComposer:
         target.use()
         if self.regions:  # each eye's image translated into its region
             ew, eh = self.eye_size
-            if sum(ew * eh for _ in self.regions) < w * h:  # pixels no eye image covers
+            if len(self.regions) * ew * eh < w * h:  # pixels no eye image covers
                 target.scissor = box
                 c = self.overlay.code(self.background)
                 target.clear(c, c, c, 1.0)
