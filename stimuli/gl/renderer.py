@@ -469,7 +469,7 @@ class GLRenderer:
             self._set(prog, "u_origin", placement.origin, "f4")
             self._set(prog, "u_interleave", [placement.interleave, placement.parity], "i4")
             self._draw(prog, fbo, camera, window, placement.origin, timed=False)
-            return float("nan"), features
+            return float("nan"), features  # queued with the rest of its frame: not timed
         fbo.use()
         fbo.scissor = (0, 0, camera.width, camera.height)
         bg = float(encoding.shader_code(np.array([scene.background_luminance]))[0]) / 255.0
