@@ -58,14 +58,14 @@ def test_outputs_have_the_documented_files_and_columns(report: Path) -> None:
     main = bench[bench["scene"] != "scaling egg"]
     assert main.groupby("scene")["method"].apply(set).map(lambda m: "glsl-fp32-textbook" in m).all()
     # the floor (a constant colour over the same rectangle) on every scene, and every GLSL
-    # method's time over it: more than 1, the kernel doing more than the floor
+    # method's time over it. Not asserted above 1: on a scene of a few pixels (the far sphere)
+    # both times are a draw's fixed cost, about 0.12 ms, and the machine's noise orders them
     floors = main[main["method"] == "glsl-floor"].set_index("scene")["ms_median"]
     assert set(floors.index) == set(main["scene"])
     glsl = main[(main["family"] == "glsl") & (main["method"] != "glsl-floor")]
     ratio = glsl["ms_median"] / glsl["scene"].map(floors)
     # bench.csv keeps 6 significant digits of each time and ratio
     assert (abs(glsl["x_floor"] - ratio) <= 2e-5 * ratio).all()
-    assert (glsl["x_floor"] > 1).all()
     assert main[main["family"] != "glsl"]["x_floor"].isna().all()
     assert "x floor" in (report / "summary.md").read_text()
 
