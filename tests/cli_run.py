@@ -24,3 +24,20 @@ def edited_demo(tmp_path: Path, old: str, new: str) -> Path:
     path = tmp_path / "bad.yaml"
     path.write_text(text.replace(old, new, 1))
     return path
+
+
+def with_stereo(text: str, stereo: str) -> str:
+    """Return the demo's text (or an edit of it) on a stereo display (`stereo`: the section, as
+    YAML), its pixel probes moved onto the eye screen's half where the mode halves it."""
+    text = text.replace(
+        "  background_luminance: 0.05\n", f"  background_luminance: 0.05\n  stereo: {stereo}\n", 1
+    )
+    if "side_by_side" in stereo:  # pixel probes on the 960 px wide eye screen
+        text = text.replace("pixel: [960, 540]", "pixel: [480, 540]").replace(
+            "pixel: [880, 460]", "pixel: [440, 500]"
+        )
+    if "top_bottom" in stereo:  # pixel probes on the 540 px high eye screen
+        text = text.replace("pixel: [960, 540]", "pixel: [960, 270]").replace(
+            "pixel: [880, 460]", "pixel: [900, 230]"
+        )
+    return text

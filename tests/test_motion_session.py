@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.cli_run import DEMO, run
+from tests.cli_run import DEMO, run, with_stereo
 
 EGG_STATIC = "        texture: {kind: none}\n"
 EGG_ROCKING = ("        texture: {kind: none}\n"
@@ -208,13 +208,7 @@ def test_a_simulated_stereo_session_of_a_moving_scene_draws_each_eye_at_every_po
     from tests.session_schema import assert_valid_session
 
     path = _moving_demo(tmp_path)
-    text = path.read_text().replace(
-        "  background_luminance: 0.05\n",
-        f"  background_luminance: 0.05\n  stereo: {{mode: {mode}}}\n", 1)  # fmt: skip
-    if mode == "side_by_side":  # pixel probes on the 960 px wide eye screen
-        text = text.replace("pixel: [960, 540]", "pixel: [480, 540]").replace(
-            "pixel: [880, 460]", "pixel: [440, 500]")  # fmt: skip
-    path.write_text(text)
+    path.write_text(with_stereo(path.read_text(), f"{{mode: {mode}}}"))
     out = tmp_path / "out"
     code, _, err = run("simulate", str(path), "--participant", "M03", "--out-dir", str(out))
     assert code == 0, err

@@ -303,21 +303,10 @@ def test_anaglyph_puts_each_eye_in_its_channels_through_their_calibrations(glass
 
 def _stereo_demo(tmp_path, stereo: str, name: str = "stereo.yaml"):
     """The demo with a stereo display (its probes move to the eye screen's half if needed)."""
-    from tests.cli_run import DEMO
+    from tests.cli_run import DEMO, with_stereo
 
-    text = DEMO.read_text().replace(
-        "  background_luminance: 0.05\n", f"  background_luminance: 0.05\n  stereo: {stereo}\n", 1
-    )
-    if "side_by_side" in stereo:  # pixel probes on the 960 px wide eye screen
-        text = text.replace("pixel: [960, 540]", "pixel: [480, 540]").replace(
-            "pixel: [880, 460]", "pixel: [440, 500]"
-        )
-    if "top_bottom" in stereo:  # pixel probes on the 540 px high eye screen
-        text = text.replace("pixel: [960, 540]", "pixel: [960, 270]").replace(
-            "pixel: [880, 460]", "pixel: [900, 230]"
-        )
     path = tmp_path / name
-    path.write_text(text)
+    path.write_text(with_stereo(DEMO.read_text(), stereo))
     return path
 
 
