@@ -8,7 +8,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from quadprobe.config import ExperimentModel
+from quadprobe.config.models import ExperimentModel
 from quadprobe.session.recording import LAYOUTS, MONOCULAR, STEREO, Layout, TrialRecord
 
 #: The schemas as installed (package data `quadprobe.data_schema`: data_schema/ of the source).

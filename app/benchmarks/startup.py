@@ -3,10 +3,12 @@ from `simulate` to the first trial, and the GLSL G-buffer's read-back against th
 
 1. Commands, each in a fresh process `repeat` times, interleaved (a change in the machine's load
    hits every command alike), after one untimed run each (so Python's bytecode cache exists, as
-   for an installed package): `python -c "import numpy"`, NumPy and PyYAML imported and one
-   pydantic model built (the libraries validation needs: the floor under its time), `quadprobe
-   --help`, `quadprobe validate` of the demo, a one-image `quadprobe render --backend glsl
-   --png` of the demo's egg, and POV-Ray rendering the same ellipsoid at the same resolution
+   for an installed package): `python -c "import numpy"`, NumPy and PyYAML imported (the
+   libraries validating a valid file needs: the floor under its time), the same with one
+   pydantic model built (what a valid file no longer pays: `quadprobe.config.accept`), `quadprobe
+   --help`, `quadprobe validate` of the demo and of a wrong copy of it (whose problems the
+   pydantic models list), a one-image `quadprobe render --backend glsl --png` of the demo's
+   egg, and POV-Ray rendering the same ellipsoid at the same resolution
    (when `povray` is installed; `quadprobe.benchmarks.povray` writes its scene, and the outlines
    are compared pixel by pixel). Medians; ratios to importing NumPy (target: at most 2 for
    --help and validate) and of the render to POV-Ray's (target: at most 1).
@@ -41,17 +43,23 @@ _ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 def _wall_ms(argv: list[str]) -> float:
     t0 = time.perf_counter()
-    subprocess.run(argv, check=True, capture_output=True, timeout=600, env=_ENV)
-    return (time.perf_counter() - t0) * 1000.0
+    done = subprocess.run(argv, capture_output=True, timeout=600, env=_ENV)
+    ms = (time.perf_counter() - t0) * 1000.0
+    wrong = argv[-1].endswith("wrong.yaml")
+    if done.returncode != (2 if wrong else 0):
+        raise RuntimeError(f"{' '.join(argv)} exited {done.returncode}: {done.stderr[-2000:]!r}")
+    return ms
 
 
 def _quadprobe(*args: str) -> list[str]:
     return [sys.executable, "-m", "quadprobe", *args]
 
 
-#: The libraries `validate` cannot do without, pydantic with one model built (its internals load
-#: with the first model): the floor under validate's time.
-LIBRARIES = "python: import numpy, yaml and build one pydantic model"
+#: The libraries `validate` of a valid file cannot do without: the floor under its time.
+LIBRARIES = "python: import numpy, yaml"
+#: The same with pydantic and one model built (its internals load with the first model): what
+#: validating with the models alone would cost before the models themselves.
+WITH_PYDANTIC = "python: import numpy, yaml and build one pydantic model"
 ONE_MODEL = (
     "import numpy, yaml\nfrom pydantic import BaseModel, ConfigDict\n"
     "class M(BaseModel):\n    model_config = ConfigDict(extra='forbid', frozen=True)\n"
@@ -60,25 +68,28 @@ ONE_MODEL = (
 )
 
 
-def _experiment_models() -> int:
-    """Return how many pydantic models the experiment file's schema builds."""
-    from pydantic import BaseModel
+#: The demo with one wrong value: `validate` exits 2 listing it, through the pydantic models.
+WRONG = "quadprobe validate wrong.yaml (the demo, one value out of bounds)"
 
-    from quadprobe.config import models
 
-    return sum(
-        1 for v in vars(models).values()
-        if isinstance(v, type) and issubclass(v, BaseModel) and v.__module__ == models.__name__
-    )  # fmt: skip
+def _wrong_demo(work: Path) -> Path:
+    text = example_path("demo.yaml").read_text(encoding="utf-8")
+    wrong = text.replace("viewing_distance_cm: ", "viewing_distance_cm: -", 1)
+    assert wrong != text
+    path = work / "wrong.yaml"
+    path.write_text(wrong, encoding="utf-8")
+    return path
 
 
 def _commands(work: Path, povray_argv: list[str] | None) -> dict[str, list[str]]:
     demo = str(example_path("demo.yaml"))
     commands = {
         'python -c "import numpy"': [sys.executable, "-c", "import numpy"],
-        LIBRARIES: [sys.executable, "-c", ONE_MODEL],
+        LIBRARIES: [sys.executable, "-c", "import numpy, yaml"],
+        WITH_PYDANTIC: [sys.executable, "-c", ONE_MODEL],
         "quadprobe --help": _quadprobe("--help"),
         "quadprobe validate demo.yaml": _quadprobe("validate", demo),
+        WRONG: _quadprobe("validate", str(_wrong_demo(work))),
         "quadprobe render demo.yaml --scene egg --backend glsl --png": _quadprobe(
             "render", demo, "--scene", "egg", "--backend", "glsl", "--png", str(work / "egg.png")
         ),
@@ -208,9 +219,11 @@ def run(out: Path, *, repeat: int = 5) -> str:
         "",
         *markdown_table(["command", "median ms", "min ms", "ratio to numpy"], rows),
         "",
-        f"`validate` needs NumPy, PyYAML and pydantic: importing them and building one pydantic "
-        f"model takes {med[LIBRARIES] / base:.2f} times NumPy's import, the floor under "
-        f"validate's ratio before its own {_experiment_models()} models and the engine.",
+        f"`validate` of a valid file needs NumPy and PyYAML ({med[LIBRARIES] / base:.2f} times "
+        f"NumPy's import): the generated records take the file without pydantic, whose import "
+        f"with one model built would take it to {med[WITH_PYDANTIC] / base:.2f} before the "
+        f"schema's own models. A wrong file goes to the pydantic models, which list its "
+        f"problems ({med[WRONG] / base:.2f}).",
         pov_line,
     ]
     pov_name = "povray, the same ellipsoid (1920 x 1080)"

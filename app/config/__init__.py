@@ -1,9 +1,12 @@
-"""The experiment file: YAML -> validated pydantic models (the boundary) -> plain domain objects.
+"""The experiment file: YAML -> validated records (the boundary) -> plain domain objects.
 
 Validation happens once, here; the engine in `stimuli/` and the runner after `build_experiment`
 see only the domain objects (`quadprobe.config.domain`). Modules: `yaml_input` (reading
-YAML safely), `models` (the schema and its bounds), `locations` (file, line and key path of a
-problem), `build` (the checks beyond the schema, grids, probes), `domain` (the plain objects).
+YAML safely), `models` (the schema: pydantic models), `records` (generated from the models by
+`generate`: what a valid file becomes, checked without pydantic, see `accept`), `rules` (the
+schema's checks across fields, shared by both), `limits` (the bounds), `locations` (file, line
+and key path of a problem), `build` (the checks beyond the schema, grids, probes), `domain`
+(the plain objects).
 """
 
 from quadprobe.config.build import (
@@ -24,7 +27,7 @@ from quadprobe.config.domain import (
     ResolvedProbe,
     TrialSpec,
 )
-from quadprobe.config.models import (
+from quadprobe.config.limits import (
     ANGLE_DEG,
     LENGTH_PX,
     MAX_DISPLAY_PX,
@@ -36,7 +39,6 @@ from quadprobe.config.models import (
     MAX_SURFACES,
     MAX_TRIALS,
     POSITION_PX,
-    ExperimentModel,
 )
 from quadprobe.errors import ConfigError
 
@@ -56,7 +58,6 @@ __all__ = [
     "DesignSpec",
     "DisplaySettings",
     "Experiment",
-    "ExperimentModel",
     "GaugeSpec",
     "ProbeMarkSpec",
     "ProbeSpec",

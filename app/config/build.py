@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import ValidationError
 
+from quadprobe.config.accept import RecordError
 from quadprobe.config.domain import (
     AnaglyphSpec,
     DesignSpec,
@@ -27,12 +27,9 @@ from quadprobe.config.domain import (
     StereoSpec,
     TrialSpec,
 )
+from quadprobe.config.limits import MAX_DISPLAY_PX, MAX_PROBES, MAX_SESSION_S, MAX_TRIALS
 from quadprobe.config.locations import Loc, _describe, _format_path, _Lines, read_yaml
-from quadprobe.config.models import (
-    MAX_DISPLAY_PX,
-    MAX_PROBES,
-    MAX_SESSION_S,
-    MAX_TRIALS,
+from quadprobe.config.records import (
     AnaglyphModel,
     ContourMatchModel,
     ExperimentModel,
@@ -87,10 +84,22 @@ def read_experiment_text(path: Path) -> str:
 
 
 def parse_experiment_text(text: str, fname: str) -> tuple[ExperimentModel, _Lines]:
-    """Return the validated model of an experiment's text, or raise ConfigError."""
+    """Return the validated record of an experiment's text, or raise ConfigError.
+
+    The records take a valid file without pydantic (`quadprobe.config.accept`); what they do
+    not take, the pydantic models validate, listing every problem.
+    """
     data, lines = read_yaml(text, fname)
     try:
-        return ExperimentModel.model_validate(data), lines
+        return ExperimentModel.from_raw(data), lines
+    except RecordError:
+        pass
+    from pydantic import ValidationError
+
+    from quadprobe.config import models
+
+    try:
+        model = models.ExperimentModel.model_validate(data)
     except ValidationError as exc:
         problems = []
         for err in exc.errors():
@@ -98,6 +107,19 @@ def parse_experiment_text(text: str, fname: str) -> tuple[ExperimentModel, _Line
             where = f"{fname}:{line}" if line is not None else fname
             problems.append(f"{where}: {_format_path(clean)}: {_describe(dict(err))}")
         raise ConfigError(problems) from None
+    return record_of(model), lines
+
+
+def record_of(model: Any) -> ExperimentModel:
+    """Return the record of an experiment the pydantic models validated: the models' values,
+    in the canonical form the records take, with the same keys given."""
+    try:
+        return ExperimentModel.from_raw(model.model_dump(exclude_unset=True))
+    except RecordError as exc:
+        raise RuntimeError(
+            f"quadprobe's records do not take what its models validated ({exc}): "
+            "regenerate them with `python -m quadprobe.config.generate`"
+        ) from None
 
 
 def parse_experiment(path: Path) -> tuple[ExperimentModel, _Lines]:

@@ -20,33 +20,23 @@ from pydantic import (
     model_validator,
 )
 
+from quadprobe.config import rules
+from quadprobe.config.limits import (  # noqa: F401 (re-exported)
+    ANGLE_DEG,
+    LENGTH_PX,
+    MAX_DISPLAY_PX,
+    MAX_PHASE_S,
+    MAX_PROBES,
+    MAX_SCENES,
+    MAX_SESSION_S,
+    MAX_SIDE_PX,
+    MAX_SURFACES,
+    MAX_TRIALS,
+    POSITION_PX,
+)
 from quadprobe.ids import SAFE_ID
 
-# --- numbers: finite, never a boolean, within bounds no real study reaches -------------------
-#
-# Every number is strict (`true` is not 1) and finite (no .nan or .inf). The bounds are far
-# beyond any study and keep every computation finite: a length of 1e9 px is 300 km on a lab
-# display, and 1e-3 px is a thousandth of a pixel.
-
-#: Lengths of surfaces (radius, semi-axes, depth scale), px.
-LENGTH_PX = (1e-3, 1e9)
-#: Positions (translations, clip slabs, probe hints), px either side of the eye.
-POSITION_PX = 1e9
-#: Angles (rotations, tilts), degrees either way: ten turns.
-ANGLE_DEG = 3600.0
-#: The display: pixels per side, and pixels in all (a little over 8K UHD, 7680 x 4320).
-MAX_SIDE_PX = 16384
-MAX_DISPLAY_PX = 40_000_000
-#: Counts: scenes, surfaces per scene (the shader holds each surface's uniforms), probes
-#: (after grids expand), trials per session, and the stimulus time a session needs at least.
-MAX_SCENES = 256
-MAX_SURFACES = 16
-MAX_PROBES = 10_000
-MAX_TRIALS = 100_000
-MAX_SESSION_S = 24 * 3600.0
-#: Durations of a trial's phases, seconds.
-MAX_PHASE_S = 60.0
-
+# --- numbers: finite, never a boolean, within bounds no real study reaches (limits) -------
 
 #: A strict finite float (an int is accepted; a bool, a string, .nan or .inf are not).
 Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]
@@ -150,8 +140,7 @@ class StereoModel(_Strict):
 
     @model_validator(mode="after")
     def _quad_buffer_is_frame_sequential(self) -> StereoModel:
-        if "quad_buffer" in self.model_fields_set and self.mode != "frame_sequential":
-            raise ValueError(f"quad_buffer applies to mode frame_sequential, not {self.mode}")
+        rules.quad_buffer_is_frame_sequential(self)
         return self
 
 
@@ -203,14 +192,7 @@ class LightModel(_Strict):
 
     @model_validator(mode="after")
     def _point_or_distant(self) -> LightModel:
-        if self.position_px is not None:
-            given = sorted({"slant_deg", "tilt_deg"} & self.model_fields_set)
-            if given:
-                raise ValueError(
-                    f"a point light (position_px) has no direction: remove {', '.join(given)}"
-                )
-        elif self.falloff_reference_px is not None:
-            raise ValueError("falloff_reference_px is for a point light: give position_px too")
+        rules.point_or_distant(self)
         return self
 
 
@@ -247,22 +229,7 @@ class TextureModel(_Strict):
 
     @model_validator(mode="after")
     def _random_dots_fit_their_cells(self) -> TextureModel:
-        if self.lifetime_s is not None and self.resample == "frame":
-            raise ValueError(
-                "lifetime_s and resample: frame: a pattern drawn anew every frame has no "
-                "lifetime; give one of them"
-            )
-        if self.kind != "random_dots":
-            for key in ("seed", "resample", "lifetime_s"):
-                if key in self.model_fields_set:
-                    raise ValueError(f"{key} applies to random_dots, not to a {self.kind} texture")
-            return self
-        radius = self.dot_radius_px if self.dot_radius_px is not None else self.size_px / 4
-        if radius > self.size_px / 2:
-            raise ValueError(
-                f"random_dots: dot_radius_px {radius:g} is more than half of size_px "
-                f"{self.size_px:g}, the cell that holds each dot"
-            )
+        rules.random_dots_fit_their_cells(self)
         return self
 
 
@@ -293,10 +260,7 @@ class MotionModel(_Strict):
 
     @model_validator(mode="after")
     def _moves(self) -> MotionModel:
-        if self.waveform != "constant" and self.amplitude_deg == 0.0:
-            raise ValueError(f"a {self.waveform} motion needs amplitude_deg above 0")
-        if not isinstance(self.axis, str) and not any(self.axis):
-            raise ValueError("axis [0, 0, 0] has no direction")
+        rules.moves(self)
         return self
 
 
@@ -421,33 +385,11 @@ class SceneModel(_Strict):
     @field_validator("surfaces", mode="before")
     @classmethod
     def _contour_match_entries(cls, value: Any) -> Any:
-        """Accept a relative written `{contour_match: {of, depth_scale, shear_deg}, material,
-        texture}` as well as `{type: contour_match, of, ...}`."""
-        if not isinstance(value, list):
-            return value
-        out = []
-        for entry in value:
-            if isinstance(entry, dict) and "contour_match" in entry and "type" not in entry:
-                inner = entry["contour_match"]
-                if isinstance(inner, dict):
-                    rest = {k: v for k, v in entry.items() if k != "contour_match"}
-                    entry = {"type": "contour_match", **inner, **rest}
-            out.append(entry)
-        return out
+        return rules.contour_match_entries(value)
 
     @model_validator(mode="after")
     def _one_motion_per_surface(self) -> SceneModel:
-        if self.motion is not None:
-            own = [i for i, s in enumerate(self.surfaces) if getattr(s, "motion", None)]
-            if own:
-                raise ValueError(
-                    f"scene {self.id}: surfaces {own} have their own motion and the scene has "
-                    "one too; give it either to the scene or to its surfaces"
-                )
-            if any(s.type in ("general", "contour_match") for s in self.surfaces):
-                raise ValueError(
-                    f"scene {self.id}: a general quadric (or a contour match) cannot move"
-                )
+        rules.one_motion_per_surface(self)
         return self
 
 
@@ -529,26 +471,13 @@ class LikeProbeModel(_Strict):
     )
 
 
-def _probe_kind(value: Any) -> str | None:
-    if isinstance(value, dict):
-        for kind in ("pixel", "normal", "grid", "like"):
-            if kind in value:
-                return kind
-        return None
-    if isinstance(value, GridProbeModel):
-        return "grid"
-    if isinstance(value, LikeProbeModel):
-        return "like"
-    return "pixel" if isinstance(value, PixelProbeModel) else "normal"
-
-
 Probe = Annotated[
     Annotated[PixelProbeModel, Tag("pixel")]
     | Annotated[NormalProbeModel, Tag("normal")]
     | Annotated[GridProbeModel, Tag("grid")]
     | Annotated[LikeProbeModel, Tag("like")],
     Discriminator(
-        _probe_kind,
+        rules.probe_kind,
         custom_error_type="probe_kind",
         custom_error_message=(
             "a probe needs pixel: [i, j], normal: {slant_deg, tilt_deg}, grid: {spacing_px}, "
@@ -686,6 +615,4 @@ class ExperimentModel(_Strict):
     @field_validator("schema_version", mode="before")
     @classmethod
     def _version_is_a_number(cls, value: Any) -> Any:
-        if isinstance(value, bool):
-            raise ValueError("schema_version is the number 1, not a boolean")
-        return value
+        return rules.version_is_a_number(value)

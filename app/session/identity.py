@@ -44,7 +44,7 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
     probes' order, which the schedule follows: it is one entry of its own). A calibration
     table's path is taken from `base_dir`, the experiment file's folder.
     """
-    data = json.loads(model.model_dump_json())
+    data = model.model_dump(mode="json")
     for key in _NOT_TRIAL_INPUTS:
         data.pop(key, None)
     if data.get("display", {}).get("stereo", 0) is None:  # monocular: as before stereo existed
@@ -99,7 +99,7 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
         flat = {}
         _flatten(probe, "", flat)
         out.update({f"probe {pid}: {k}": v for k, v in flat.items()})
-    out["probe order"] = [p["id"] for p in json.loads(model.model_dump_json())["probes"]]
+    out["probe order"] = [p["id"] for p in model.model_dump(mode="json")["probes"]]
     display = data.get("display", {})
     tables = {"display.calibration": display.get("calibration", {})}
     anaglyph = (display.get("stereo") or {}).get("anaglyph") or {}

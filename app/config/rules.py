@@ -1,0 +1,111 @@
+"""The schema's checks that one field's bounds cannot say, in plain Python.
+
+The pydantic models (`quadprobe.config.models`) and the generated records
+(`quadprobe.config.records`) both call these, so that the two accept the same files. A check
+reads its object's attributes and ``model_fields_set`` (which both kinds of object have) and
+raises ValueError. A ``before`` rule takes a field's raw value and returns the value to validate.
+Each rule is named after the validator that calls it in the models, less its leading ``_``
+(`quadprobe.config.generate` relies on that).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def quad_buffer_is_frame_sequential(st: Any) -> None:
+    """display.stereo: quad_buffer only with mode frame_sequential."""
+    if "quad_buffer" in st.model_fields_set and st.mode != "frame_sequential":
+        raise ValueError(f"quad_buffer applies to mode frame_sequential, not {st.mode}")
+
+
+def point_or_distant(light: Any) -> None:
+    """A point light has no direction; a falloff needs a point light."""
+    if light.position_px is not None:
+        given = sorted({"slant_deg", "tilt_deg"} & light.model_fields_set)
+        if given:
+            raise ValueError(
+                f"a point light (position_px) has no direction: remove {', '.join(given)}"
+            )
+    elif light.falloff_reference_px is not None:
+        raise ValueError("falloff_reference_px is for a point light: give position_px too")
+
+
+def random_dots_fit_their_cells(tex: Any) -> None:
+    """The options of random dots only on random dots; a dot smaller than half its cell."""
+    if tex.lifetime_s is not None and tex.resample == "frame":
+        raise ValueError(
+            "lifetime_s and resample: frame: a pattern drawn anew every frame has no "
+            "lifetime; give one of them"
+        )
+    if tex.kind != "random_dots":
+        for key in ("seed", "resample", "lifetime_s"):
+            if key in tex.model_fields_set:
+                raise ValueError(f"{key} applies to random_dots, not to a {tex.kind} texture")
+        return
+    radius = tex.dot_radius_px if tex.dot_radius_px is not None else tex.size_px / 4
+    if radius > tex.size_px / 2:
+        raise ValueError(
+            f"random_dots: dot_radius_px {radius:g} is more than half of size_px "
+            f"{tex.size_px:g}, the cell that holds each dot"
+        )
+
+
+def moves(motion: Any) -> None:
+    """A sine or triangle motion has an amplitude; an axis has a direction."""
+    if motion.waveform != "constant" and motion.amplitude_deg == 0.0:
+        raise ValueError(f"a {motion.waveform} motion needs amplitude_deg above 0")
+    if not isinstance(motion.axis, str) and not any(motion.axis):
+        raise ValueError("axis [0, 0, 0] has no direction")
+
+
+def contour_match_entries(value: Any) -> Any:
+    """scenes[].surfaces (before): accept a relative written `{contour_match: {of, depth_scale,
+    shear_deg}, material, texture}` as well as `{type: contour_match, of, ...}`."""
+    if not isinstance(value, list):
+        return value
+    out = []
+    for entry in value:
+        if isinstance(entry, dict) and "contour_match" in entry and "type" not in entry:
+            inner = entry["contour_match"]
+            if isinstance(inner, dict):
+                rest = {k: v for k, v in entry.items() if k != "contour_match"}
+                entry = {"type": "contour_match", **inner, **rest}
+        out.append(entry)
+    return out
+
+
+def one_motion_per_surface(scene: Any) -> None:
+    """A scene's motion moves all its surfaces: none with its own, none general."""
+    if scene.motion is not None:
+        own = [i for i, s in enumerate(scene.surfaces) if getattr(s, "motion", None)]
+        if own:
+            raise ValueError(
+                f"scene {scene.id}: surfaces {own} have their own motion and the scene has "
+                "one too; give it either to the scene or to its surfaces"
+            )
+        if any(s.type in ("general", "contour_match") for s in scene.surfaces):
+            raise ValueError(
+                f"scene {scene.id}: a general quadric (or a contour match) cannot move"
+            )
+
+
+def probe_kind(value: Any) -> str | None:
+    """Which kind of probe an entry is: the key it has (pixel, normal, grid, like), or for a
+    validated probe the field it has; None when it has none."""
+    if isinstance(value, dict):
+        for kind in ("pixel", "normal", "grid", "like"):
+            if kind in value:
+                return kind
+        return None
+    for kind in ("grid", "like", "pixel"):
+        if hasattr(value, kind):
+            return kind
+    return "normal"
+
+
+def version_is_a_number(value: Any) -> Any:
+    """schema_version (before): the number 1, never a boolean (True == 1 in Python)."""
+    if isinstance(value, bool):
+        raise ValueError("schema_version is the number 1, not a boolean")
+    return value
