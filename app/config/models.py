@@ -21,14 +21,12 @@ from pydantic import (
 )
 
 from quadprobe.config import rules
-from quadprobe.config.limits import (  # noqa: F401 (re-exported)
+from quadprobe.config.limits import (
     ANGLE_DEG,
     LENGTH_PX,
-    MAX_DISPLAY_PX,
     MAX_PHASE_S,
     MAX_PROBES,
     MAX_SCENES,
-    MAX_SESSION_S,
     MAX_SIDE_PX,
     MAX_SURFACES,
     MAX_TRIALS,
