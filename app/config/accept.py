@@ -7,10 +7,10 @@ is first offered to the records of `quadprobe.config.records`: plain classes, ge
 models (`python -m quadprobe.config.generate`), that check the same types, bounds, literals,
 unions and rules (`quadprobe.config.rules`) on the YAML data, and take defaults from the models'.
 
-The records decide nothing alone: they accept a file or give up (`RecordError`), and only the models
-report problems. When they give up, the models validate the data; the file is wrong, and the
-models list its problems, or it is right in a form the records do not take (the models' lax
-booleans, ``1.0`` for the literal 1, ...), and the models' values become records. The records
+The records never report a problem: they accept a file or give up (`RecordError`). When they
+give up, the models validate the data. Either the file is wrong, and the models list its
+problems, or it is right in a form the records do not take (the models' lax booleans, ``1.0``
+for the literal 1, ...), and the models' values become records. The records
 take a value only in the canonical form that the models take with the same result, so that
 what they accept the models accept, with the same values and the same keys given
 (`tests/test_records.py` compares the two on every example and on mutated files).
