@@ -275,12 +275,23 @@ def _field_meta(field: FieldInfo) -> list[Any]:
     return meta
 
 
+#: The models being walked (a model that contains itself is refused, not walked forever).
+_OPEN: set[type[BaseModel]] = set()
+
+
 def _reach(model: type[BaseModel], reached: list[type[BaseModel]]) -> None:
+    """Add a model, and every model its fields name, to `reached`: dependencies first."""
     if model in reached:
         return
+    if model in _OPEN:
+        raise GenerateError(f"{model.__name__} contains itself: a recursive model")
+    _OPEN.add(model)
+    try:
+        for name, field in model.model_fields.items():
+            _check(field.annotation, _field_meta(field), f"{model.__name__}.{name}", reached)
+    finally:
+        _OPEN.discard(model)
     reached.append(model)
-    for name, field in model.model_fields.items():
-        _check(field.annotation, _field_meta(field), f"{model.__name__}.{name}", reached)
 
 
 def _validators(model: type[BaseModel]) -> tuple[dict[str, str], list[str]]:
@@ -338,22 +349,8 @@ def _record(model: type[BaseModel]) -> str:
 
 def records_source() -> str:
     """Return the text of records.py for the current models."""
-    reached: list[type[BaseModel]] = []
-    _reach(models.ExperimentModel, reached)
     order: list[type[BaseModel]] = []
-
-    def visit(m: type[BaseModel]) -> None:  # dependencies first: a record names them
-        if m in order:
-            return
-        inner: list[type[BaseModel]] = []
-        for name, f in m.model_fields.items():
-            _check(f.annotation, _field_meta(f), f"{m.__name__}.{name}", inner)
-        for dep in inner:
-            if dep is not m:
-                visit(dep)
-        order.append(m)
-
-    visit(models.ExperimentModel)
+    _reach(models.ExperimentModel, order)  # a record names only records defined before it
     names = ", ".join(f'"{m.__name__}"' for m in sorted(order, key=lambda m: m.__name__))
     body = "\n\n\n".join(_record(m) for m in order)
     return HEADER.format(names=names) + "\n\n" + body + "\n"
