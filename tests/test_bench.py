@@ -198,12 +198,17 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     for row in ("| egg | 1280 x 720 |", "| screen-filling | 1920 x 1080 |"):
         assert row in motion
     assert "The egg at 1920 x 1080:" in motion and "of 100 frames over the 60 Hz budget" in motion
-    from quadprobe.benchmarks.kernel import FLOOR, KERNEL, TEXTBOOK, VARIANTS
+    from quadprobe.benchmarks.kernel import FLOOR, KERNEL, LEAN, TEXTBOOK, VARIANTS, YARDSTICKS
 
     kernel = (tmp_path / "kernel.md").read_text()
-    for row in (f"| {KERNEL} |", f"| {TEXTBOOK} |", f"| {FLOOR} | ", "| without the LUT encode"):
+    for row in (f"| {KERNEL} |", f"| {TEXTBOOK} |", f"| {FLOOR} | ", "| without the LUT encode",
+                *(f"| {name} |" for name in YARDSTICKS)):  # fmt: skip
         assert row in kernel
     assert sum(ln.startswith("| without ") for ln in kernel.splitlines()) == len(VARIANTS)
+    threaded = kernel.split("llvmpipe's own threads")[1].splitlines()
+    lean_row = next(ln for ln in threaded if ln.startswith(f"| {LEAN} |"))
+    assert lean_row.endswith("| 1.00 |")  # its own yardstick
+    assert sum(ln.startswith(f"| {KERNEL} |") for ln in threaded) == 1
     slant = (tmp_path / "slant.md").read_text()
     assert "| 2.5 | 6 | 150 |" in slant and (tmp_path / "slant_jnd.png").is_file()
     shadows = (tmp_path / "shadows.md").read_text()
@@ -221,6 +226,44 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     assert code == 2 and "--update-readme applies to --study accuracy" in err
 
 
+def test_the_lean_textbook_yardstick_draws_the_textbook_image() -> None:
+    """The kernel study's lean textbook shader is a renderer of the same image as the textbook
+    solve, not a cheaper stand-in: on the study's screen-filling ellipsoid and on the egg (a
+    third of 1920 x 1080), the same pixels show the background, and the codes differ by at most
+    1 at no more than 0.01% of the pixels. Its near root comes from the stable c / q where the
+    textbook takes (-b - root) / a, so float32 rounding can carry a luminance across a code
+    boundary, never further; the study's own 1920 x 1080 images measured 9 and 4 such pixels."""
+    import numpy as np
+
+    from quadprobe.benchmarks.kernel import LEAN, yardstick_source
+    from quadprobe.benchmarks.motion import _scenes
+    from quadprobe.config import build_experiment
+    from quadprobe.examples import example_path
+    from quadprobe.stimuli.camera import Camera
+    from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.stimuli.gl.program import shader_source
+    from quadprobe.stimuli.gl.renderer import GLRenderer
+
+    exp, _ = build_experiment(example_path("demo.yaml"), resolve=False)
+    scale = 1.0 / 3.0
+    camera = Camera(640, 360, exp.camera.z_p * scale)
+    context = headless_context()
+    try:
+        textbook = GLRenderer(context.ctx)
+        lean = GLRenderer(context.ctx, yardstick_source(shader_source("quadric.frag"), LEAN))
+        for name, scene in _scenes(scale, exp.scenes["egg"]).items():
+            pose = scene.at(0.25)
+            a, b = (r.image(pose, camera, exp.encoding, method="textbook").codes.astype(int)
+                    for r in (textbook, lean))  # fmt: skip
+            bg = int(exp.encoding.shader_code(np.array([pose.background_luminance]))[0])
+            assert np.array_equal(a == bg, b == bg), name
+            assert 0 < int(np.sum(a != bg)) < a.size, name  # both hit and background shown
+            assert int(np.abs(a - b).max()) <= 1, name
+            assert int(np.sum(a != b)) <= a.size // 10_000, name
+    finally:
+        context.release()
+
+
 def test_each_kernel_variant_leaves_out_one_step_of_todays_kernel() -> None:
     """The kernel study's edits each find their line in quadric.frag once and change it: a
     kernel whose text moved on makes the study fail, not measure the kernel twice."""
@@ -233,3 +276,7 @@ def test_each_kernel_variant_leaves_out_one_step_of_todays_kernel() -> None:
     assert len(set(edited.values())) == len(VARIANTS)
     with pytest.raises(ValueError, match="the kernel's text has changed"):
         _without("no such line", "")(base)
+    from quadprobe.benchmarks.kernel import YARDSTICKS, yardstick_source
+
+    sticks = {yardstick_source(base, name) for name in YARDSTICKS}
+    assert len(sticks) == len(YARDSTICKS) and base not in sticks

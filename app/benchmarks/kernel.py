@@ -9,6 +9,16 @@ llvmpipe thread (`LP_NUM_THREADS=0`: the rasteriser works in the calling thread)
 scheduling of its worker threads on a shared machine is the largest part of the noise; one
 thread's times are longer than a frame's, and their differences are what the table states.
 
+Three more shaders go in place of the whole trace, as yardsticks rather than steps: a lean
+textbook shader (`LEAN`: the eye-frame Q, the near root from the stable formula, the normal,
+Lambert shading and the same LUT encode, and nothing else: no surface loop, no clipping, no
+origin offset or shift), and two sums of the same 96 multiply-adds, once as one chain of
+dependent steps and once as four independent chains. The chains show what llvmpipe's fragment
+cost follows: each group of pixels runs the shader as one sequence of vector instructions, so a
+kernel costs the length of its longest chain of dependent steps more than its count of
+operations. A second child, with llvmpipe's own threads (a frame's conditions), times the floor,
+the kernel, the textbook solve and the lean shader again.
+
     quadprobe bench --study kernel [--quick] [--out DIR]
 """
 
@@ -21,9 +31,13 @@ import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.markdown import markdown_table
+
+if TYPE_CHECKING:
+    from quadprobe.stimuli.gl.renderer import GLMethod
 
 
 def _without(anchor: str, replacement: str) -> Callable[[str], str]:
@@ -63,44 +77,111 @@ VARIANTS: dict[str, Callable[[str], str]] = {
 KERNEL = "robust float32 kernel"
 TEXTBOOK = "textbook solve (eye-frame Q, no robust steps)"
 FLOOR = "floor (a constant colour)"
+LEAN = "lean textbook shader (one surface: the near root, normal, Lambert, LUT; nothing else)"
+CHAIN = "96 dependent multiply-adds, in place of the trace"
+CHAINS = "the same 96 in four independent chains, in place of the trace"
+
+#: The line of quadric.frag's main() that the yardsticks replace: the whole trace.
+TRACE_LINE = "    best = trace(pix, t, n, lum, in_shadow);"
+
+#: A lean textbook shader: for one unclipped, untextured surface under a distant light seen
+#: from outside, the textbook's eye-frame Q (uniforms u_tb_*), the near root from the stable
+#: formula s = c / q, the unit gradient facing the eye, Lambert shading; the kernel's own LUT
+#: encode follows it in main(). The same image as the textbook solve's on such a scene (tested).
+LEAN_TRACE = """    {
+        VEC3 d = ray_direction(pix);
+        REAL a = dot(d, u_tb_A[0] * d);
+        REAL b = dot(d, u_tb_b[0]);
+        REAL c = u_tb_c[0];
+        REAL disc = b * b - a * c;
+        lum = REAL(u_background);
+        if (disc >= ZERO) {
+            REAL root = sqrt(disc);
+            REAL q = -(b + (b < ZERO ? -root : root));
+            VEC3 g = normalize(u_tb_A[0] * ((c / q) * d) + u_tb_b[0]);
+            g = dot(g, d) > ZERO ? -g : g;
+            REAL lit = max(dot(g, u_light), ZERO);
+            lum = clamp(u_albedo[0] * (u_ambient + u_intensity * lit), ZERO, ONE);
+            best = 0;
+        }
+    }"""
+
+_STEP = "x * 0.99991 + 0.00013"
+#: 96 multiply-adds on one value, each waiting for the one before.
+CHAIN_TRACE = f"""    {{
+        float x = pix.x * 0.001;
+        for (int i = 0; i < 96; ++i) {{ x = {_STEP}; }}
+        lum = x;
+    }}"""
+#: The same 96 multiply-adds on four values, 24 each, independent until the last line.
+CHAINS_TRACE = f"""    {{
+        float x0 = pix.x * 0.001, x1 = pix.y * 0.001, x2 = x0 + 0.5, x3 = x1 + 0.25;
+        for (int i = 0; i < 24; ++i) {{
+            x0 = {_STEP.replace("x", "x0")}; x1 = {_STEP.replace("x", "x1")};
+            x2 = {_STEP.replace("x", "x2")}; x3 = {_STEP.replace("x", "x3")};
+        }}
+        lum = (x0 + x1) * (x2 + x3);
+    }}"""
+
+#: Each yardstick: its GLSL in place of the trace, and the method whose uniforms it reads.
+YARDSTICKS: dict[str, tuple[str, GLMethod]] = {
+    LEAN: (LEAN_TRACE, "textbook"),
+    CHAIN: (CHAIN_TRACE, "robust"),
+    CHAINS: (CHAINS_TRACE, "robust"),
+}
+#: What the second child times with llvmpipe's own threads.
+THREADED = (KERNEL, TEXTBOOK, LEAN)
 
 
-def _measure(rounds: int, draws: int) -> dict[str, list[float]]:
-    """In this process: every variant's draw times (ms), in alternation."""
+def yardstick_source(base: str, name: str) -> str:
+    """Return quadric.frag's text with a yardstick in place of the trace."""
+    return _without(TRACE_LINE, YARDSTICKS[name][0])(base)
+
+
+def _measure(rounds: int, draws: int, names: list[str] | None = None) -> dict[str, list[float]]:
+    """In this process: the draw times (ms) of the named shaders (all by default, the floor
+    always), in alternation."""
     from quadprobe.benchmarks.motion import _scenes
     from quadprobe.config import build_experiment
     from quadprobe.examples import example_path
     from quadprobe.stimuli.camera import Camera
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.gl.program import shader_source
-    from quadprobe.stimuli.gl.renderer import GLMethod, GLRenderer
+    from quadprobe.stimuli.gl.renderer import GLRenderer
 
     exp, _ = build_experiment(example_path("demo.yaml"), resolve=False)
     camera = Camera(1920, 1080, exp.camera.z_p)
     scene = _scenes(1.0, exp.scenes["egg"])["screen-filling"].at(0.25)
     base = shader_source("quadric.frag")
+    wanted = [KERNEL, TEXTBOOK, *YARDSTICKS, *VARIANTS] if names is None else names
     context = headless_context()
     ctx = context.ctx
     try:
         with ctx:
             fbo = ctx.simple_framebuffer((camera.width, camera.height), components=4)
-        renderers = {KERNEL: GLRenderer(ctx), TEXTBOOK: GLRenderer(ctx)}
-        renderers.update({name: GLRenderer(ctx, edit(base)) for name, edit in VARIANTS.items()})
+        renderers: dict[str, tuple[GLRenderer, GLMethod]] = {}
+        for name in wanted:
+            if name in (KERNEL, TEXTBOOK):
+                renderers[name] = (GLRenderer(ctx), "textbook" if name == TEXTBOOK else "robust")
+            elif name in YARDSTICKS:
+                renderers[name] = (GLRenderer(ctx, yardstick_source(base, name)),
+                                   YARDSTICKS[name][1])  # fmt: skip
+            else:
+                renderers[name] = (GLRenderer(ctx, VARIANTS[name](base)), "robust")
         times: dict[str, list[float]] = {name: [] for name in (FLOOR, *renderers)}
+        floor_renderer = next(iter(renderers.values()))[0]
 
-        def kernel_ms(name: str) -> float:  # the draw alone, as the floor's (`image`)
-            method: GLMethod = "textbook" if name == TEXTBOOK else "robust"
-            frame = renderers[name].image(scene, camera, exp.encoding, precision="fp32",
-                                          method=method, fbo=fbo)  # fmt: skip
+        def draw_ms(name: str) -> float:  # the draw alone, as the floor's (`image`)
+            if name == FLOOR:
+                return floor_renderer.floor_ms(scene, camera, fbo)
+            renderer, method = renderers[name]
+            frame = renderer.image(scene, camera, exp.encoding, precision="fp32",
+                                   method=method, fbo=fbo)  # fmt: skip
             return frame.render_ms
 
         for k in range(rounds + 1):  # the first round compiles and warms up: not kept
             for name in times:
-                got = [
-                    renderers[KERNEL].floor_ms(scene, camera, fbo) if name == FLOOR
-                    else kernel_ms(name)
-                    for _ in range(draws)
-                ]  # fmt: skip
+                got = [draw_ms(name) for _ in range(draws)]
                 if k:
                     times[name] += got
         return times
@@ -108,24 +189,35 @@ def _measure(rounds: int, draws: int) -> dict[str, list[float]]:
         context.release()
 
 
-def run(out: Path, *, quick: bool = False) -> str:
-    """Measure in a one-thread child process; write out/kernel.md and return its text."""
-    rounds, draws = (2, 3) if quick else (5, 5)
+def _child(
+    rounds: int, draws: int, names: list[str] | None, one_thread: bool
+) -> tuple[dict[str, float], int]:
+    """Run `_measure` in a child process; return each shader's median ms."""
     code = (
         "import json, sys\nfrom quadprobe.benchmarks.kernel import _measure\n"
-        f"json.dump(_measure({rounds}, {draws}), sys.stdout)\n"
+        f"json.dump(_measure({rounds}, {draws}, {names!r}), sys.stdout)\n"
     )
-    env = {**os.environ, "LP_NUM_THREADS": "0"}
+    env = dict(os.environ)
+    env.pop("LP_NUM_THREADS", None)
+    if one_thread:
+        env["LP_NUM_THREADS"] = "0"
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                           timeout=1800)  # fmt: skip
     if done.returncode != 0:
         raise RuntimeError(f"the kernel study's child failed: {done.stderr.strip()[-500:]}")
     times = json.loads(done.stdout)
-    med = {name: statistics.median(v) for name, v in times.items()}
+    return {name: statistics.median(v) for name, v in times.items()}, len(times[KERNEL])
+
+
+def run(out: Path, *, quick: bool = False) -> str:
+    """Measure in a one-thread child process, then the frame's shaders in a threaded one; write
+    out/kernel.md and return its text."""
+    rounds, draws = (2, 3) if quick else (5, 5)
+    med, n = _child(rounds, draws, None, one_thread=True)
     floor, kernel = med[FLOOR], med[KERNEL]
     rows = []
-    for name in (KERNEL, TEXTBOOK, *VARIANTS):
-        left = "" if name in (KERNEL, TEXTBOOK) else "without "
+    for name in (KERNEL, TEXTBOOK, *VARIANTS, *YARDSTICKS):
+        left = "without " if name in VARIANTS else ""
         saved = kernel - med[name]
         rows.append([
             f"{left}{name}", f"{med[name]:.2f}", f"{med[name] / floor:.1f}",
@@ -133,15 +225,24 @@ def run(out: Path, *, quick: bool = False) -> str:
             "" if name == KERNEL else f"{100.0 * saved / kernel:+.1f}%",
         ])  # fmt: skip
     rows.append([FLOOR, f"{floor:.2f}", "1.0", "", ""])
-    n = len(times[KERNEL])
+    threaded, m = _child(rounds, draws, list(THREADED), one_thread=False)
+    rows2 = [[name, f"{threaded[name]:.2f}", f"{threaded[name] / threaded[FLOOR]:.1f}",
+              f"{threaded[name] / threaded[LEAN]:.2f}"] for name in THREADED]  # fmt: skip
+    rows2.append([FLOOR, f"{threaded[FLOOR]:.2f}", "1.0", ""])
     text = (
         f"What each step of the robust float32 kernel costs: the screen-filling ellipsoid at "
         f"1920 x 1080 (rotated, untextured, Lambert-shaded), drawn with one llvmpipe thread; "
         f"medians of {n} draws each, every variant in alternation; CPU {cpu_model()}.\n\n"
         + "\n".join(markdown_table(["drawn", "ms", "x floor", "saves ms", "saves"], rows))
         + "\nA variant leaves one step out and draws a less exact image: measured here, "
-        "never shipped. The floor on one thread is not the multi-threaded frame's floor: "
-        "the ratios here are for comparing the rows, the motion study's for the frame.\n"
+        "never shipped. The last three rows replace the whole trace: a lean textbook shader, "
+        "and the same 96 multiply-adds as one chain of dependent steps and as four independent "
+        "chains (llvmpipe's cost follows a shader's longest chain of dependent steps). The "
+        "floor on one thread is not the multi-threaded frame's floor: the ratios here are for "
+        "comparing the rows, the motion study's for the frame.\n\n"
+        f"The same scene with llvmpipe's own threads (a frame's conditions; medians of {m} "
+        "draws each, in alternation):\n\n"
+        + "\n".join(markdown_table(["drawn", "ms", "x floor", "x lean textbook"], rows2))
     )
     out.mkdir(parents=True, exist_ok=True)
     (out / "kernel.md").write_text(text, encoding="utf-8")
