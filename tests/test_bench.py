@@ -198,6 +198,7 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     for row in ("| egg | 1280 x 720 |", "| screen-filling | 1920 x 1080 |"):
         assert row in motion
     assert "The egg at 1920 x 1080:" in motion and "of 100 frames over the 60 Hz budget" in motion
+    assert "| kernel x floor | lean textbook ms | kernel x lean textbook |" in motion
     from quadprobe.benchmarks.kernel import FLOOR, KERNEL, LEAN, TEXTBOOK, VARIANTS, YARDSTICKS
 
     kernel = (tmp_path / "kernel.md").read_text()

@@ -4,12 +4,19 @@ For the demo's egg (about 400 x 340 px at 1920 x 1080) and a screen-filling elli
 rocking 20 degrees about the vertical axis, at 1280 x 720 and 1920 x 1080 (the same display,
 the scenes scaled with it): the renderer's floor (a constant colour over the kernel's
 rectangle), the robust float32 kernel's draw alone (the frame's clear finished before it, as the
-floor has none; the two drawn in alternation) and its ratio to the floor, and whole gauge
-frames through the session window's composer (pose, then the gauge), timed with glFinish, wall
-time. The egg at 1920 x 1080 runs `frames` frames (1000 by default), the others a fifth of that;
-the table gives the median, p99 and worst frame and the share of frames within the 60, 120 and
-144 Hz budgets. Then the same egg for `frames` frames in the lab window under Xvfb, its swaps
-paced at 60 Hz (`quadprobe.benchmarks.labwindow`): the frames the session counted as dropped.
+floor has none), its ratio to the floor, the kernel study's lean textbook shader over the same
+pixels (`quadprobe.benchmarks.kernel.LEAN`: no robust steps) and the kernel's ratio to it, the
+three drawn in alternation; then whole gauge frames through the session window's composer
+(pose, then the gauge), timed with glFinish, wall time. The egg at 1920 x 1080 runs `frames`
+frames (1000 by default), the others a fifth of that; the table gives the median, p99 and worst
+frame and the share of frames within the 60, 120 and 144 Hz budgets. Then the same egg for
+`frames` frames in the lab window under Xvfb, its swaps paced at 60 Hz
+(`quadprobe.benchmarks.labwindow`): the frames the session counted as dropped.
+
+The floor is one pass of writes over the frame's memory; the kernel and the lean shader are
+arithmetic. On a shared machine the floor's time can double from one run to the next (other
+tenants' memory traffic) while theirs hardly moves, so "x floor" moves with it; "x lean
+textbook" compares two arithmetic shaders and stays put.
 
     quadprobe bench --study motion [--quick] [--out DIR]
 """
@@ -23,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadprobe.benchmarks.kernel import LEAN, yardstick_source
 from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.config import build_experiment
 from quadprobe.examples import example_path
@@ -34,6 +42,7 @@ from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import make_surface
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.precision import choose_precision
+from quadprobe.stimuli.gl.program import shader_source
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.motion import Motion
 from quadprobe.stimuli.scene import Scene, SceneSurface
@@ -71,6 +80,7 @@ def run(out: Path, *, frames: int = 1000) -> str:
     summary = []
     try:
         renderer = GLRenderer(ctx)
+        lean = GLRenderer(ctx, yardstick_source(shader_source("quadric.frag"), LEAN))
         for w, h in SIZES:
             scale = w / 1920.0
             camera = Camera(w, h, exp.camera.z_p * scale)
@@ -82,14 +92,16 @@ def run(out: Path, *, frames: int = 1000) -> str:
                 precision, _ = choose_precision(pose, camera)
                 # in alternation, so that a change in the machine's load hits both alike; the
                 # kernel alone (its frame's clear finished first), as the floor has none
-                pairs = [
+                triples = [
                     (renderer.floor_ms(pose, camera, fbo),
                      renderer.draw_image(pose, camera, exp.encoding, fbo, precision=precision,
-                                         settle=True))
+                                         settle=True),
+                     lean.image(pose, camera, exp.encoding, method="textbook", fbo=fbo).render_ms)
                     for _ in range(25)
                 ][5:]  # fmt: skip
-                floor = statistics.median(f for f, _ in pairs)
-                kernel = statistics.median(k for _, k in pairs)
+                floor = statistics.median(f for f, _, _ in triples)
+                kernel = statistics.median(k for _, k, _ in triples)
+                yardstick = statistics.median(y for _, _, y in triples)
                 composer = FrameComposer(
                     ctx, scenes={name: scene}, camera=camera, encoding=exp.encoding,
                     background_luminance=0.05, probe_luminance=1.0, dither=False,
@@ -124,6 +136,7 @@ def run(out: Path, *, frames: int = 1000) -> str:
                 fits = [f"{100.0 * float(np.mean(t <= 1000.0 / hz)):.1f}%" for hz in BUDGETS_HZ]
                 rows.append([
                     name, f"{w} x {h}", f"{floor:.2f}", f"{kernel:.2f}", f"{kernel / floor:.1f}",
+                    f"{yardstick:.2f}", f"{kernel / yardstick:.2f}",
                     str(n), f"{np.median(t):.2f}", f"{np.percentile(t, 99):.2f}",
                     f"{t.max():.2f}", *fits,
                 ])  # fmt: skip
@@ -152,13 +165,18 @@ def run(out: Path, *, frames: int = 1000) -> str:
             )
         else:
             summary.append(f"The lab window under Xvfb{shown}: {paced}.")
-    head = ["scene", "resolution", "floor ms", "kernel ms", "kernel x floor", "frames",
+    head = ["scene", "resolution", "floor ms", "kernel ms", "kernel x floor", "lean textbook ms",
+            "kernel x lean textbook", "frames",
             "frame ms median", "p99", "worst",
             *(f"within {hz} Hz" for hz in BUDGETS_HZ)]  # fmt: skip
     text = "\n".join([
         f"Moving scenes, every frame rendered at its pose, then the gauge; on {context.renderer} "
         f"(through {context.backend}); CPU {cpu_model()}.",
-        "", *markdown_table(head, rows, left_columns=2), *summary,
+        "", *markdown_table(head, rows, left_columns=2),
+        "The floor is a pass of writes over memory, the kernel and the lean textbook shader "
+        "arithmetic: the floor's time can double from one run to the next on a shared machine "
+        "while theirs hardly moves, so \"x floor\" moves with it and \"x lean textbook\" "
+        "does not.", *summary,
     ]).rstrip("\n")  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     (out / "motion.md").write_text(text + "\n")
