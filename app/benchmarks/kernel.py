@@ -61,8 +61,8 @@ VARIANTS: dict[str, Callable[[str], str]] = {
         "    d = to_local(ray_direction(pix), k);", "    d = ray_direction(pix);"
     ),
     "the normal (n = d)": _without(
-        "        VEC3 n = surface_normal(o_best, d_best, s_best, kb);",
-        "        VEC3 n = d_best;",
+        "        VEC3 n = surface_normal(o_best, d_best, s_best, kb, g, scale);",
+        "        VEC3 n = d_best;\n        g = d_best;\n        scale = ONE;",
     ),
     "the LUT's texel fetch": _without(
         "    vec2 v = texelFetch(u_lut, ivec2(i0, 0), 0).rg;", "    vec2 v = vec2(w, float(i0));"

@@ -240,15 +240,17 @@ bool intersect_surface(vec2 pix, int k, out REAL t, out REAL s, out VEC3 o, out 
     return true;
 }
 
-VEC3 surface_normal(VEC3 o, VEC3 d, REAL s, int k) {
+VEC3 surface_normal(VEC3 o, VEC3 d, REAL s, int k, out VEC3 g, out REAL scale) {
     VEC3 x = o + s * d;
-    VEC3 g = u_tb_A[k] * x + u_tb_b[k];
+    g = u_tb_A[k] * x + u_tb_b[k];
     REAL norm2 = dot(g, g);
+    scale = ZERO;
     if (!(norm2 > ZERO)) {
         return VEC3(ZERO);
     }
     REAL inv = ONE / sqrt(norm2);
-    return g * (dot(g, d) > ZERO ? -inv : inv);
+    scale = dot(g, d) > ZERO ? -inv : inv;
+    return g * scale;
 }
 
 // the textbook solve works in the eye frame: its normal, ray and light are eye-frame already
@@ -287,15 +289,19 @@ bool intersect_surface(vec2 pix, int k, out REAL t, out REAL s, out VEC3 o, out 
 // u_light_local: a rotation keeps every dot product, and the display image needs no turn back
 // to the eye frame); zero where the gradient is exactly zero (a ray through a cone's apex),
 // where no normal exists.
-VEC3 surface_normal(VEC3 o, VEC3 d, REAL s, int k) {
+// g: the half-gradient A p + h1 at p = o + s d; scale: the factor -+1 / |g| that makes it the
+// normal (0 where g = 0).
+VEC3 surface_normal(VEC3 o, VEC3 d, REAL s, int k, out VEC3 g, out REAL scale) {
     VEC3 p = o + s * d;
-    VEC3 g = mul_A(p, k) + u_h1[k];
+    g = mul_A(p, k) + u_h1[k];
     REAL norm2 = dot(g, g);
+    scale = ZERO;
     if (!(norm2 > ZERO)) {
         return VEC3(ZERO);
     }
     REAL inv = ONE / sqrt(norm2);
-    return g * (dot(g, d) > ZERO ? -inv : inv);
+    scale = dot(g, d) > ZERO ? -inv : inv;
+    return g * scale;
 }
 
 #if SHADOWS
@@ -420,15 +426,19 @@ REAL texture_albedo(int k, VEC3 local) {
 }
 
 // normal, view and the light in one frame: the surface's local one (the eye frame for the
-// textbook solve); towards: the direction to the light (P - x for a point light), direct: the
-// direct light's factor (0 in cast shadow, a point light's falloff)
-REAL shade(VEC3 normal, VEC3 view, VEC3 local, VEC3 towards, REAL direct, int k) {
+// textbook solve); normal = gradient * scale (surface_normal); towards: the direction to the
+// light (P - x for a point light), direct: the direct light's factor (0 in cast shadow, a point
+// light's falloff)
+REAL shade(VEC3 normal, VEC3 gradient, REAL scale, VEC3 view, VEC3 local, VEC3 towards,
+           REAL direct, int k) {
 #if POINT_LIGHT
     VEC3 light = normalize(towards);
 #else
     VEC3 light = towards;
 #endif
-    REAL n_dot_l = max(dot(normal, light), ZERO);
+    // n . l as (g . l) scale: the same number but for rounding, and the dot product need not
+    // wait for the normalisation (llvmpipe's time follows the longest chain of dependent steps)
+    REAL n_dot_l = max(dot(gradient, light) * scale, ZERO);
     REAL strength = u_intensity * direct;
     REAL lum = texture_albedo(k, local) * (u_ambient + strength * n_dot_l);
 #if SPECULAR
@@ -493,7 +503,9 @@ int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum, out bool in_
         // one surface: index its uniforms by a constant (an index that varies from pixel to
         // pixel makes every uniform read a gather)
         int kb = NSURF > 1 ? best : 0;
-        VEC3 n = surface_normal(o_best, d_best, s_best, kb);
+        VEC3 g;
+        REAL scale;
+        VEC3 n = surface_normal(o_best, d_best, s_best, kb, g, scale);
         VEC3 local = local_coordinates(o_best, d_best, s_best, kb);
 #if POINT_LIGHT || SHADOWS
         VEC3 hit_local = o_best + s_best * d_best;  // the hit, local about x1
@@ -522,7 +534,7 @@ int trace(vec2 pix, out REAL t_best, out VEC3 n_best, out REAL lum, out bool in_
         }
         direct = in_shadow ? ZERO : direct;
 #endif
-        lum = shade(n, -d_best, local, towards, direct, kb);
+        lum = shade(n, g, scale, -d_best, local, towards, direct, kb);
         n_best = normal_to_eye(n, kb);  // the display image does not use it
     }
     return best;
