@@ -90,8 +90,8 @@ def run(out: Path, *, frames: int = 1000) -> str:
                     fbo = ctx.simple_framebuffer((w, h), components=4)
                 pose = scene.at(0.25)
                 precision, _ = choose_precision(pose, camera)
-                # in alternation, so that a change in the machine's load hits both alike; the
-                # kernel alone (its frame's clear finished first), as the floor has none
+                # in alternation, so that a change in the machine's load hits all three alike;
+                # the kernel alone (its frame's clear finished first), as the floor has none
                 triples = [
                     (renderer.floor_ms(pose, camera, fbo),
                      renderer.draw_image(pose, camera, exp.encoding, fbo, precision=precision,
