@@ -14,9 +14,9 @@ frame and the share of frames within the 60, 120 and 144 Hz budgets. Then the sa
 (`quadprobe.benchmarks.labwindow`): the frames the session counted as dropped.
 
 The floor is one pass of writes over the frame's memory; the kernel and the lean shader are
-arithmetic. On a shared machine the floor's time can double from one run to the next (other
-tenants' memory traffic) while theirs hardly moves, so "x floor" moves with it; "x lean
-textbook" compares two arithmetic shaders and stays put.
+arithmetic. On a shared machine the floor's time can double from one run to the next while
+theirs hardly moves, so "x floor" moves with it; "x lean textbook" compares two arithmetic
+shaders and stays put.
 
     quadprobe bench --study motion [--quick] [--out DIR]
 """
