@@ -31,6 +31,9 @@ PROJECTIONS: tuple[str, ...] = Projection.__args__  # type: ignore[attr-defined]
 #: as square pixels. Display sizes are measured to about a millimetre on a 30-50 cm screen, so
 #: the ratio of two such measurements is uncertain by roughly 0.5 %; 1 % leaves room for that.
 SQUARE_PIXEL_TOLERANCE = 0.01
+#: The least viewing distance in pixels: nearer, the eye would sit inside the screen's pixels
+#: (and a distance of rounding size, 5e-324 cm, overflowed the surfaces' preparation).
+MIN_Z_P = 1.0
 
 
 class CameraError(ValueError):
@@ -64,8 +67,11 @@ class Camera:
     def __post_init__(self) -> None:
         if self.width <= 0 or self.height <= 0:
             raise CameraError(f"resolution must be positive, got {self.width} x {self.height}")
-        if not (np.isfinite(self.z_p) and self.z_p > 0):
-            raise CameraError(f"viewing distance in pixels must be positive, got {self.z_p}")
+        if not (np.isfinite(self.z_p) and self.z_p >= MIN_Z_P):
+            raise CameraError(
+                f"viewing distance in pixels must be finite and at least {MIN_Z_P:g} "
+                f"(the eye at least a pixel from the screen), got {self.z_p:g}"
+            )
         if not all(np.isfinite(v) for v in self.eye_offset):
             raise CameraError(f"eye offset must be finite, got {self.eye_offset}")
         if self.projection not in PROJECTIONS:
@@ -111,7 +117,13 @@ class Camera:
                 f"(differ by {100 * abs(pitch_x / pitch_y - 1):.2f} %, more than "
                 f"{100 * SQUARE_PIXEL_TOLERANCE:.0f} %); check size_cm against resolution_px"
             )
-        return cls(int(w), int(h), viewing_distance_cm * pitch_x, eye_offset_px)
+        z_p = viewing_distance_cm * pitch_x
+        if not z_p >= MIN_Z_P:
+            raise CameraError(
+                f"viewing distance {viewing_distance_cm:g} cm is {z_p:g} px at "
+                f"{pitch_x:g} px/cm: the eye must be at least {MIN_Z_P:g} px from the screen"
+            )
+        return cls(int(w), int(h), z_p, eye_offset_px)
 
     @property
     def axis_px(self) -> tuple[float, float]:

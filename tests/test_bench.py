@@ -198,18 +198,32 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     for row in ("| egg | 1280 x 720 |", "| screen-filling | 1920 x 1080 |"):
         assert row in motion
     assert "The egg at 1920 x 1080:" in motion and "of 100 frames over the 60 Hz budget" in motion
-    assert "| kernel x floor | lean textbook ms | kernel x lean textbook |" in motion
-    from quadprobe.benchmarks.kernel import FLOOR, KERNEL, LEAN, TEXTBOOK, VARIANTS, YARDSTICKS
+    assert (
+        "| kernel x floor | lean textbook ms | kernel x lean textbook | fragment-shader "
+        "kernel ms | its x floor |"
+    ) in motion
+    from quadprobe.benchmarks.kernel import (
+        FLOOR,
+        KERNEL,
+        KERNEL_FRAGMENT,
+        LEAN,
+        LEAN_FRAGMENT,
+        TEXTBOOK,
+        VARIANTS,
+        YARDSTICKS,
+    )
 
     kernel = (tmp_path / "kernel.md").read_text()
     for row in (f"| {KERNEL} |", f"| {TEXTBOOK} |", f"| {FLOOR} | ", "| without the LUT encode",
+                f"| {KERNEL_FRAGMENT} |", f"| {LEAN_FRAGMENT} |",
                 *(f"| {name} |" for name in YARDSTICKS)):  # fmt: skip
         assert row in kernel
     assert sum(ln.startswith("| without ") for ln in kernel.splitlines()) == len(VARIANTS)
     threaded = kernel.split("llvmpipe's own threads")[1].splitlines()
-    lean_row = next(ln for ln in threaded if ln.startswith(f"| {LEAN} |"))
-    assert lean_row.endswith("| 1.00 |")  # its own yardstick
+    for lean in (LEAN, LEAN_FRAGMENT):  # each its own yardstick, for its own path
+        assert next(ln for ln in threaded if ln.startswith(f"| {lean} |")).endswith("| 1.00 |")
     assert sum(ln.startswith(f"| {KERNEL} |") for ln in threaded) == 1
+    assert sum(ln.startswith(f"| {KERNEL_FRAGMENT} |") for ln in threaded) == 1
     slant = (tmp_path / "slant.md").read_text()
     assert "| 2.5 | 6 | 150 |" in slant and (tmp_path / "slant_jnd.png").is_file()
     shadows = (tmp_path / "shadows.md").read_text()

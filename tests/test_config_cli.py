@@ -90,6 +90,8 @@ BROKEN = [
     ("    surfaces:\n      - type: ellipsoid", "    surfaces: []\n    unused:\n      - type: ellipsoid",
      "scenes[0].surfaces: List should have at least 1 item"),
     ("  size_cm: [52.7, 29.6]", "  size_cm: [52.7, 39.6]", "display.size_cm: pixels are not square"),
+    ("  viewing_distance_cm: 57.0", "  viewing_distance_cm: 5.0e-324",
+     "display.viewing_distance_cm: viewing distance 4.94066e-324 cm is 1.77864e-322 px at 36.4326 px/cm: the eye must be at least 1 px"),
     ("schema_version: 1", "schema_version: 2", "schema_version: Input should be 1"),
     ("scenes:\n  - id: egg", "scenes: []\nunused:\n  - id: egg", "scenes: List should have at least 1 item"),
     ("  - id: saddle", "  - id: egg", "scenes[1].id: duplicate scene id 'egg'"),

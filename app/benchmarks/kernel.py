@@ -19,6 +19,12 @@ kernel costs the length of its longest chain of dependent steps more than its co
 operations. A second child, with llvmpipe's own threads (a frame's conditions), times the floor,
 the kernel, the textbook solve and the lean shader again.
 
+Every shader of kernel text is drawn as the display image is, by the compute shader (several
+pixels of a row per invocation, `quadprobe.stimuli.gl.renderer.DISPLAY_PIXELS`), and the kernel
+and the lean shader once more by the fragment shader (one pixel per invocation, as the display
+image was drawn before): the two paths' difference is what running independent pixels side by
+side saves.
+
     quadprobe bench --study kernel [--quick] [--out DIR]
 """
 
@@ -37,7 +43,7 @@ from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.markdown import markdown_table
 
 if TYPE_CHECKING:
-    from quadprobe.stimuli.gl.renderer import GLMethod
+    from quadprobe.stimuli.gl.renderer import DisplayPath, GLMethod
 
 
 def _without(anchor: str, replacement: str) -> Callable[[str], str]:
@@ -68,16 +74,21 @@ VARIANTS: dict[str, Callable[[str], str]] = {
         "    vec2 v = texelFetch(u_lut, ivec2(i0, 0), 0).rg;", "    vec2 v = vec2(w, float(i0));"
     ),
     "the LUT encode (luminance written as it is)": _without(
-        "    float v = encode_for_display(float(lum), frag);", "    float v = float(lum);"
+        "    return encode_for_display(float(lum), frag);", "    return float(lum);"
     ),
     "the whole trace (luminance from the pixel's x)": _without(
         "    best = trace(pix, t, n, lum, in_shadow);", "    lum = pix.x * 0.001;"
     ),
 }
 KERNEL = "robust float32 kernel"
+KERNEL_FRAGMENT = "robust float32 kernel, drawn by the fragment shader"
 TEXTBOOK = "textbook solve (eye-frame Q, no robust steps)"
 FLOOR = "floor (a constant colour)"
 LEAN = "lean textbook shader (one surface: the near root, normal, Lambert, LUT; nothing else)"
+LEAN_FRAGMENT = "lean textbook shader, drawn by the fragment shader"
+#: The rows drawn by the fragment shader (`GLRenderer(display="fragment")`); every other row
+#: of kernel text is drawn as the display image is, by the compute shader.
+FRAGMENT = {KERNEL_FRAGMENT: KERNEL, LEAN_FRAGMENT: LEAN}
 CHAIN = "96 dependent multiply-adds, in place of the trace"
 CHAINS = "the same 96 in four independent chains, in place of the trace"
 
@@ -130,7 +141,7 @@ YARDSTICKS: dict[str, tuple[str, GLMethod]] = {
     CHAINS: (CHAINS_TRACE, "robust"),
 }
 #: What the second child times with llvmpipe's own threads.
-THREADED = (KERNEL, TEXTBOOK, LEAN)
+THREADED = (KERNEL, KERNEL_FRAGMENT, TEXTBOOK, LEAN, LEAN_FRAGMENT)
 
 
 def yardstick_source(base: str, name: str) -> str:
@@ -153,7 +164,8 @@ def _measure(rounds: int, draws: int, names: list[str] | None = None) -> dict[st
     camera = Camera(1920, 1080, exp.camera.z_p)
     scene = _scenes(1.0, exp.scenes["egg"])["screen-filling"].at(0.25)
     base = shader_source("quadric.frag")
-    wanted = [KERNEL, TEXTBOOK, *YARDSTICKS, *VARIANTS] if names is None else names
+    wanted = ([KERNEL, KERNEL_FRAGMENT, TEXTBOOK, *YARDSTICKS, LEAN_FRAGMENT, *VARIANTS]
+              if names is None else names)  # fmt: skip
     context = headless_context()
     ctx = context.ctx
     try:
@@ -161,11 +173,14 @@ def _measure(rounds: int, draws: int, names: list[str] | None = None) -> dict[st
             fbo = ctx.simple_framebuffer((camera.width, camera.height), components=4)
         renderers: dict[str, tuple[GLRenderer, GLMethod]] = {}
         for name in wanted:
-            if name in (KERNEL, TEXTBOOK):
-                renderers[name] = (GLRenderer(ctx), "textbook" if name == TEXTBOOK else "robust")
-            elif name in YARDSTICKS:
-                renderers[name] = (GLRenderer(ctx, yardstick_source(base, name)),
-                                   YARDSTICKS[name][1])  # fmt: skip
+            display: DisplayPath = "fragment" if name in FRAGMENT else "compute"
+            shown = FRAGMENT.get(name, name)
+            if shown in (KERNEL, TEXTBOOK):
+                renderers[name] = (GLRenderer(ctx, display=display),
+                                   "textbook" if shown == TEXTBOOK else "robust")  # fmt: skip
+            elif shown in YARDSTICKS:
+                renderers[name] = (GLRenderer(ctx, yardstick_source(base, shown), display=display),
+                                   YARDSTICKS[shown][1])  # fmt: skip
             else:
                 renderers[name] = (GLRenderer(ctx, VARIANTS[name](base)), "robust")
         times: dict[str, list[float]] = {name: [] for name in (FLOOR, *renderers)}
@@ -212,11 +227,13 @@ def _child(
 def run(out: Path, *, quick: bool = False) -> str:
     """Measure in a one-thread child process, then the frame's shaders in a threaded one; write
     out/kernel.md and return its text."""
+    from quadprobe.stimuli.gl.renderer import DISPLAY_PIXELS
+
     rounds, draws = (2, 3) if quick else (5, 5)
     med, n = _child(rounds, draws, None, one_thread=True)
     floor, kernel = med[FLOOR], med[KERNEL]
     rows = []
-    for name in (KERNEL, TEXTBOOK, *VARIANTS, *YARDSTICKS):
+    for name in (KERNEL, KERNEL_FRAGMENT, TEXTBOOK, *VARIANTS, *YARDSTICKS, LEAN_FRAGMENT):
         left = "without " if name in VARIANTS else ""
         saved = kernel - med[name]
         rows.append([
@@ -226,23 +243,31 @@ def run(out: Path, *, quick: bool = False) -> str:
         ])  # fmt: skip
     rows.append([FLOOR, f"{floor:.2f}", "1.0", "", ""])
     threaded, m = _child(rounds, draws, list(THREADED), one_thread=False)
+    # each against the lean shader drawn the same way: what the robust steps cost
+    lean_of = {name: LEAN_FRAGMENT if name in FRAGMENT else LEAN for name in THREADED}
     rows2 = [[name, f"{threaded[name]:.2f}", f"{threaded[name] / threaded[FLOOR]:.1f}",
-              f"{threaded[name] / threaded[LEAN]:.2f}"] for name in THREADED]  # fmt: skip
+              f"{threaded[name] / threaded[lean_of[name]]:.2f}"]
+             for name in THREADED]  # fmt: skip
     rows2.append([FLOOR, f"{threaded[FLOOR]:.2f}", "1.0", ""])
     text = (
         f"What each step of the robust float32 kernel costs: the screen-filling ellipsoid at "
         f"1920 x 1080 (rotated, untextured, Lambert-shaded), drawn with one llvmpipe thread; "
         f"medians of {n} draws each, every variant in alternation; CPU {cpu_model()}.\n\n"
         + "\n".join(markdown_table(["drawn", "ms", "x floor", "saves ms", "saves"], rows))
-        + "\nA variant leaves one step out and draws a less exact image: measured here, "
-        "never shipped. The last three rows replace the whole trace: a lean textbook shader, "
-        "and the same 96 multiply-adds as one chain of dependent steps and as four independent "
-        "chains (llvmpipe's cost follows a shader's longest chain of dependent steps). The "
-        "floor on one thread is not the multi-threaded frame's floor: the ratios here are for "
-        "comparing the rows, the motion study's for the frame.\n\n"
+        + "\nEvery row of kernel text is drawn as the display image is, by the compute shader "
+        f"({DISPLAY_PIXELS} pixels of a row per invocation, then a blit of the rectangle), "
+        "except the two drawn by the fragment shader, one pixel per invocation, as before. A "
+        "variant leaves one step out and draws a less exact image: measured here, never "
+        "shipped. The yardsticks replace the whole trace: a lean textbook shader, and the same "
+        "96 multiply-adds as one chain of dependent steps and as four independent chains "
+        "(llvmpipe's cost follows a shader's longest chain of dependent steps). The floor on "
+        "one thread is not the multi-threaded frame's floor: the ratios here are for comparing "
+        "the rows, the motion study's for the frame.\n\n"
         f"The same scene with llvmpipe's own threads (a frame's conditions; medians of {m} "
         "draws each, in alternation):\n\n"
         + "\n".join(markdown_table(["drawn", "ms", "x floor", "x lean textbook"], rows2))
+        + '\n"x lean textbook" divides by the lean shader drawn the same way (compute or '
+        "fragment shader): it is what the robust steps cost.\n"
     )
     out.mkdir(parents=True, exist_ok=True)
     (out / "kernel.md").write_text(text, encoding="utf-8")

@@ -5,8 +5,10 @@ rocking 20 degrees about the vertical axis, at 1280 x 720 and 1920 x 1080 (the s
 the scenes scaled with it): the renderer's floor (a constant colour over the kernel's
 rectangle), the robust float32 kernel's draw alone (the frame's clear finished before it, as the
 floor has none), its ratio to the floor, the kernel study's lean textbook shader over the same
-pixels (`quadprobe.benchmarks.kernel.LEAN`: no robust steps) and the kernel's ratio to it, the
-three drawn in alternation; then whole gauge frames through the session window's composer
+pixels (`quadprobe.benchmarks.kernel.LEAN`: no robust steps, drawn the same way) and the
+kernel's ratio to it, and the kernel drawn by the fragment shader (one pixel per invocation, as
+before the compute shader drew the display image), the four drawn in alternation; then whole
+gauge frames through the session window's composer
 (pose, then the gauge), timed with glFinish, wall time. The egg at 1920 x 1080 runs `frames`
 frames (1000 by default), the others a fifth of that; the table gives the median, p99 and worst
 frame and the share of frames within the 60, 120 and 144 Hz budgets. Then the same egg for
@@ -80,6 +82,7 @@ def run(out: Path, *, frames: int = 1000) -> str:
     summary = []
     try:
         renderer = GLRenderer(ctx)
+        by_fragment = GLRenderer(ctx, display="fragment")
         lean = GLRenderer(ctx, yardstick_source(shader_source("quadric.frag"), LEAN))
         for w, h in SIZES:
             scale = w / 1920.0
@@ -90,18 +93,19 @@ def run(out: Path, *, frames: int = 1000) -> str:
                     fbo = ctx.simple_framebuffer((w, h), components=4)
                 pose = scene.at(0.25)
                 precision, _ = choose_precision(pose, camera)
-                # in alternation, so that a change in the machine's load hits all three alike;
+                # in alternation, so that a change in the machine's load hits all four alike;
                 # the kernel alone (its frame's clear finished first), as the floor has none
-                triples = [
+                draws = [
                     (renderer.floor_ms(pose, camera, fbo),
                      renderer.draw_image(pose, camera, exp.encoding, fbo, precision=precision,
                                          settle=True),
-                     lean.image(pose, camera, exp.encoding, method="textbook", fbo=fbo).render_ms)
+                     lean.image(pose, camera, exp.encoding, method="textbook", fbo=fbo).render_ms,
+                     by_fragment.draw_image(pose, camera, exp.encoding, fbo, precision=precision,
+                                            settle=True))
                     for _ in range(25)
                 ][5:]  # fmt: skip
-                floor = statistics.median(f for f, _, _ in triples)
-                kernel = statistics.median(k for _, k, _ in triples)
-                yardstick = statistics.median(y for _, _, y in triples)
+                floor, kernel, yardstick, fragment = (statistics.median(d[i] for d in draws)
+                                                      for i in range(4))  # fmt: skip
                 composer = FrameComposer(
                     ctx, scenes={name: scene}, camera=camera, encoding=exp.encoding,
                     background_luminance=0.05, probe_luminance=1.0, dither=False,
@@ -136,9 +140,9 @@ def run(out: Path, *, frames: int = 1000) -> str:
                 fits = [f"{100.0 * float(np.mean(t <= 1000.0 / hz)):.1f}%" for hz in BUDGETS_HZ]
                 rows.append([
                     name, f"{w} x {h}", f"{floor:.2f}", f"{kernel:.2f}", f"{kernel / floor:.1f}",
-                    f"{yardstick:.2f}", f"{kernel / yardstick:.2f}",
-                    str(n), f"{np.median(t):.2f}", f"{np.percentile(t, 99):.2f}",
-                    f"{t.max():.2f}", *fits,
+                    f"{yardstick:.2f}", f"{kernel / yardstick:.2f}", f"{fragment:.2f}",
+                    f"{fragment / floor:.1f}", str(n), f"{np.median(t):.2f}",
+                    f"{np.percentile(t, 99):.2f}", f"{t.max():.2f}", *fits,
                 ])  # fmt: skip
                 if (name, w) == ("egg", 1920):
                     over = int(np.sum(t > 1000.0 / 60))
@@ -166,7 +170,7 @@ def run(out: Path, *, frames: int = 1000) -> str:
         else:
             summary.append(f"The lab window under Xvfb{shown}: {paced}.")
     head = ["scene", "resolution", "floor ms", "kernel ms", "kernel x floor", "lean textbook ms",
-            "kernel x lean textbook", "frames",
+            "kernel x lean textbook", "fragment-shader kernel ms", "its x floor", "frames",
             "frame ms median", "p99", "worst",
             *(f"within {hz} Hz" for hz in BUDGETS_HZ)]  # fmt: skip
     text = "\n".join([
@@ -176,7 +180,9 @@ def run(out: Path, *, frames: int = 1000) -> str:
         "The floor is a pass of writes over memory, the kernel and the lean textbook shader "
         "arithmetic: the floor's time can double from one run to the next on a shared machine "
         "while theirs hardly moves, so \"x floor\" moves with it and \"x lean textbook\" "
-        "does not.", *summary,
+        "does not. The kernel and the lean shader are drawn as the display image is, by the "
+        "compute shader; the fragment-shader kernel is the same kernel drawn one pixel per "
+        "invocation, as before.", *summary,
     ]).rstrip("\n")  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     (out / "motion.md").write_text(text + "\n")

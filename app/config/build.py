@@ -249,7 +249,8 @@ def build_experiment_text(
             d.resolution_px, d.size_cm, d.viewing_distance_cm, d.eye_offset_px
         )
     except CameraError as exc:
-        add(("display", "size_cm"), str(exc))
+        field = "viewing_distance_cm" if "viewing distance" in str(exc) else "size_cm"
+        add(("display", field), str(exc))
     encoding = _encoding(d.calibration, ("display", "calibration"), base_dir,
                          d.max_luminance_cd_m2, add)  # fmt: skip
     stereo = _stereo(d, camera, encoding, base_dir, add)

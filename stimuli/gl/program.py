@@ -39,6 +39,7 @@ DEFINES = (
     "ORTHO",
     "PLACED",
     "TEXTBOOK",
+    "COMPUTE",
 )
 
 
@@ -64,6 +65,9 @@ class Features:
     ORTHO: bool = False
     PLACED: bool = False
     TEXTBOOK: bool = False
+    #: 0: a fragment shader; n > 0: the display image by a compute shader, n pixels of a row
+    #: per invocation (`stimuli.gl.renderer.DISPLAY_PIXELS`)
+    COMPUTE: int = 0
 
 
 def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = False) -> Features:
@@ -151,16 +155,19 @@ class ProgramCache:
     def __init__(self, ctx: moderngl.Context, kernel: str | None = None) -> None:
         self.ctx = ctx
         self.kernel = kernel
-        self._programs: dict[Features, moderngl.Program] = {}
+        self._programs: dict[Features, moderngl.Program | moderngl.ComputeShader] = {}
 
-    def get(self, features: Features) -> moderngl.Program:
-        """Return the program of a feature set, compiling it the first time."""
+    def get(self, features: Features) -> moderngl.Program | moderngl.ComputeShader:
+        """Return the program of a feature set, compiling it the first time: a compute shader
+        where `features.COMPUTE`, else the full-screen triangle and the fragment shader."""
         prog = self._programs.get(features)
         if prog is None:
-            prog = self.ctx.program(
-                vertex_shader=versioned("fullscreen.vert"),
-                fragment_shader=fragment_source(features, self.kernel),
-            )
+            source = fragment_source(features, self.kernel)
+            if features.COMPUTE:
+                prog = self.ctx.compute_shader(source)
+            else:
+                prog = self.ctx.program(vertex_shader=versioned("fullscreen.vert"),
+                                        fragment_shader=source)  # fmt: skip
             self._programs[features] = prog
         return prog
 

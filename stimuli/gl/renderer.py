@@ -6,6 +6,15 @@ the NumPy kernel uses, so the two kernels differ only in the per-pixel arithmeti
 * the G-buffer: exact bits of t, the surface index and the normal in unsigned-integer targets
   (float64 through `unpackDouble2x32`), decoded into the `GBuffer` of the NumPy reference;
 * the display image: luminance encoded through the display's LUT, 8 bits per pixel.
+
+The display image is drawn by the kernel compiled as a compute shader (`COMPUTE`): each
+invocation computes `DISPLAY_PIXELS` neighbouring pixels of a row, each with the same arithmetic
+as the fragment shader, and stores them in an image the size of the target; the rectangle the
+surfaces can cover is then blitted into the target. On llvmpipe that draws the same codes 20 to
+25% sooner than the fragment shader (`quadprobe bench --study kernel`), because the pixels'
+independent chains of steps run side by side. A placed image (a stereo display's eye, drawn
+straight on the display frame, rows or columns interleaved) keeps the fragment shader, and
+`GLRenderer(ctx, display="fragment")` draws every display image with it.
 """
 
 from __future__ import annotations
@@ -35,6 +44,14 @@ from quadprobe.stimuli.scene import Scene
 from quadprobe.stimuli.shading import light_direction
 
 GLMethod = Literal["robust", "textbook"]
+DisplayPath = Literal["compute", "fragment"]
+#: A compiled kernel: the fragment shader's program, or the display image's compute shader.
+AnyProgram = moderngl.Program | moderngl.ComputeShader
+
+#: Pixels of a row per invocation of the display image's compute shader (1 to 4).
+DISPLAY_PIXELS = 4
+#: The compute shader's workgroup, in invocations (quadric.frag's local size).
+WORKGROUP = (8, 8)
 
 #: Stand-ins for an unclipped axis: beyond any coordinate a scene can produce in each precision.
 _NO_CLIP = {"fp32": 3.0e38, "fp64": 1.0e300}
@@ -73,10 +90,21 @@ class Placement:
 class GLRenderer:
     """Renders scenes with the GLSL kernel on one moderngl context."""
 
-    def __init__(self, ctx: moderngl.Context, kernel: str | None = None) -> None:
+    def __init__(
+        self, ctx: moderngl.Context, kernel: str | None = None, *,
+        display: DisplayPath = "compute",
+    ) -> None:  # fmt: skip
+        if display not in ("compute", "fragment"):
+            raise ValueError(f"display path {display!r}: use 'compute' or 'fragment'")
         self.ctx = ctx
+        #: how the display image is drawn: the compute shader or the fragment shader
+        self.display: DisplayPath = display
         #: `kernel`: a variant of quadric.frag's text, for the bench's step costs only
         self.programs = ProgramCache(ctx, kernel)
+        #: the compute shader's image, with a framebuffer to blit from, per target size
+        self._display_targets: dict[
+            tuple[int, int], tuple[moderngl.Texture, moderngl.Framebuffer]
+        ] = {}
         self._vao: dict[int, moderngl.VertexArray] = {}
         self._lut: dict[tuple[object, ...], moderngl.Texture] = {}
         self._targets: dict[
@@ -86,7 +114,7 @@ class GLRenderer:
 
     # -- uniforms --------------------------------------------------------------------------
 
-    def _set(self, prog: moderngl.Program, name: str, values: object, dtype: str) -> None:
+    def _set(self, prog: AnyProgram, name: str, values: object, dtype: str) -> None:
         if name not in UNIFORMS_BY_NAME:
             raise KeyError(f"{name!r} is not a uniform of the kernel (stimuli/gl/uniforms.py)")
         if name not in prog:  # compiled out in this specialisation
@@ -96,7 +124,7 @@ class GLRenderer:
         uniform.write(np.asarray(values, dtype=dtype).tobytes())
 
     def _upload(
-        self, prog: moderngl.Program, scene: Scene, camera: Camera, prepared: list[PreparedSurface],
+        self, prog: AnyProgram, scene: Scene, camera: Camera, prepared: list[PreparedSurface],
         precision: Precision,
     ) -> None:  # fmt: skip
         real = "f8" if precision == "fp64" else "f4"
@@ -157,7 +185,7 @@ class GLRenderer:
         self._set(prog, "u_tex_ticks", [t or 0 for t in ticks], "u4")
 
     def _upload_textbook(
-        self, prog: moderngl.Program, prepared: list[PreparedSurface], real: str
+        self, prog: AnyProgram, prepared: list[PreparedSurface], real: str
     ) -> None:
         """Upload the textbook method's eye-frame Q, as `intersect_textbook` scales it."""
         Qs = [textbook_matrix(p.quadric) for p in prepared]
@@ -174,7 +202,7 @@ class GLRenderer:
         self._set(prog, "u_tb_clip", [_colmajor(M) for M in clip], real)
         self._set(prog, "u_tb_clip_offset", clip_off, real)
 
-    def _draw(self, prog: moderngl.Program, fbo: moderngl.Framebuffer, camera: Camera,
+    def _draw(self, prog: AnyProgram, fbo: moderngl.Framebuffer, camera: Camera,
               window: tuple[int, int, int, int], origin: tuple[int, int] = (0, 0),
               timed: bool = True) -> float:  # fmt: skip
         vao = self._vao.get(id(prog))
@@ -438,6 +466,8 @@ class GLRenderer:
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
         if placement is not None:
             features = replace(features, PLACED=True)
+        elif self.display == "compute":
+            features = replace(features, COMPUTE=DISPLAY_PIXELS)
         if all_features:
             features = replace(
                 features,
@@ -476,7 +506,53 @@ class GLRenderer:
         fbo.clear(bg, bg, bg, 1.0)
         if settle:  # the clear done before the timed draw: the time is the kernel's alone
             self.ctx.finish()
+        if features.COMPUTE:
+            assert isinstance(prog, moderngl.ComputeShader)
+            return self._dispatch(prog, fbo, camera, window), features
         return self._draw(prog, fbo, camera, window), features
+
+    def _dispatch(self, prog: moderngl.ComputeShader, fbo: moderngl.Framebuffer, camera: Camera,
+                  window: tuple[int, int, int, int]) -> float:  # fmt: skip
+        """Compute the display image's pixels over `window` into an image the size of `fbo`,
+        then blit that rectangle into `fbo`; return the milliseconds of both."""
+        target, source = self._display_target(fbo.size)
+        i_lo, i_hi, j_lo, j_hi = window
+        self._set(prog, "u_target", [1], "i4")
+        target.bind_to_image(1, read=False, write=True)
+        # GL's rows count from the bottom: the rectangle's first row there is H - j_hi
+        self._set(prog, "u_base", [i_lo, camera.height - j_hi], "i4")
+        per_group = DISPLAY_PIXELS * WORKGROUP[0]
+        groups = (-(-(i_hi - i_lo) // per_group), -(-(j_hi - j_lo) // WORKGROUP[1]))
+        start = time.perf_counter()
+        if i_lo < i_hi and j_lo < j_hi:
+            prog.run(groups[0], groups[1], 1)
+            # the image's stores seen by the blit that reads it
+            self.ctx.memory_barrier(moderngl.FRAMEBUFFER_BARRIER_BIT)
+            fbo.use()
+            # the scissor limits the blit to the rectangle: the rest of fbo keeps its clear
+            fbo.scissor = (i_lo, camera.height - j_hi, i_hi - i_lo, j_hi - j_lo)
+            self.ctx.copy_framebuffer(fbo, source)
+        self.ctx.finish()
+        elapsed = (time.perf_counter() - start) * 1000.0
+        fbo.scissor = (0, 0, fbo.width, fbo.height)
+        fbo.use()
+        return elapsed
+
+    def _display_target(
+        self, size: tuple[int, int]
+    ) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
+        """Return the compute shader's RGBA8 image of a target size, with a framebuffer that
+        reads it, made once (one size at a time is kept)."""
+        held = self._display_targets.get(size)
+        if held is None:
+            for tex, fb in self._display_targets.values():
+                fb.release()
+                tex.release()
+            self._display_targets.clear()
+            tex = self.ctx.texture(size, 4)
+            held = (tex, self.ctx.framebuffer(color_attachments=[tex]))
+            self._display_targets[size] = held
+        return held
 
 
 def _doubles(lo: NDArray[np.uint32], hi: NDArray[np.uint32]) -> NDArray[np.float64]:

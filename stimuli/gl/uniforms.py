@@ -28,10 +28,12 @@ class Uniform:
     per_surface: bool = False
     when: str = ""  # preprocessor condition; empty: always declared
     note: str = ""
+    qualifiers: str = ""  # written before `uniform` (an image's format and access)
 
     def declaration(self) -> str:
         size = "[NSURF]" if self.per_surface else ""
-        text = f"uniform {self.glsl_type} {self.name}{size};"
+        lead = f"{self.qualifiers} " if self.qualifiers else ""
+        text = f"{lead}uniform {self.glsl_type} {self.name}{size};"
         return f"{text}  // {self.note}" if self.note else text
 
 
@@ -89,6 +91,14 @@ UNIFORMS: tuple[Uniform, ...] = (
         note="code values at L^(1/4): texel i, entries i and i + 1",
     ),
     Uniform("u_lut_size", "int", when="!OUTPUT_GBUFFER"),
+    Uniform("u_base", "ivec2", when="COMPUTE", note="the dispatch's first pixel (GL rows up)"),
+    Uniform(
+        "u_target",
+        "image2D",
+        when="COMPUTE",
+        note="the image unit of the display image's pixels",
+        qualifiers="layout(rgba8) writeonly",
+    ),
 )
 
 BY_NAME = {u.name: u for u in UNIFORMS}

@@ -30,6 +30,11 @@
 //   TEXTBOOK        1: the textbook solve instead (error studies only): the eye-frame Q,
 //                   t = (-b -+ sqrt(b^2 - ac)) / a, no re-expansion, shift or stable roots;
 //                   mirrors intersect_textbook of stimuli/reference.py
+//   COMPUTE         n > 0: compiled as a compute shader for the display image (not with
+//                   OUTPUT_GBUFFER or PLACED): each invocation computes n neighbouring pixels
+//                   of a row, each exactly as the fragment shader would, and stores them in
+//                   the image u_target; the independent pixels give the CPU's vector units
+//                   several chains of work at once (see design.md, section 9)
 
 #if FP64
 #define REAL double
@@ -57,6 +62,9 @@ const REAL SHIFT_ABOVE = 0.9375;
 layout(location = 0) out uvec4 out0;  // t (1 or 2 words), surface + 1, luminance bits
 layout(location = 1) out uvec4 out1;  // normal x, y (fp64: 2 words each) or x, y, z (fp32)
 layout(location = 2) out uvec4 out2;  // normal z (fp64)
+#elif COMPUTE
+// a workgroup: 8 x 8 invocations, each n pixels of a row (stimuli/gl/renderer.py: WORKGROUP)
+layout(local_size_x = 8, local_size_y = 8) in;
 #else
 layout(location = 0) out vec4 out_color;
 #endif
@@ -565,30 +573,72 @@ float encode_for_display(float lum, vec2 frag) {
 }
 #endif
 
-void main() {
-#if PLACED
-    vec2 frag = gl_FragCoord.xy - u_origin;  // integer offsets: exact
-#else
-    vec2 frag = gl_FragCoord.xy;
-#endif
+#if !OUTPUT_GBUFFER
+// The display value (code / 255) of the image's pixel whose centre is frag (GL's window
+// coordinates: rows from the bottom, as gl_FragCoord)
+float display_value(vec2 frag) {
     vec2 pix = vec2(frag.x, u_screen.y - frag.y);
-#if PLACED
-    if (u_interleave.x != 0) {
-        int k = u_interleave.x == 1 ? int(pix.y) : int(pix.x);
-        if ((k & 1) != u_interleave.y) {
-            discard;  // the other eye's row (column)
-        }
-    }
-#endif
     REAL t = ZERO;
     VEC3 n = VEC3(ZERO);
     REAL lum = ZERO;
     bool in_shadow = false;
     int best = -1;
-#if OUTPUT_GBUFFER || AA == 1
-    // the pixel centre: the geometry of the G-buffer, and the luminance without supersampling
+#if AA == 1
     best = trace(pix, t, n, lum, in_shadow);
+#else
+    // luminance from n x n rays per pixel
+    REAL acc = ZERO;
+    for (int sy = 0; sy < AA; ++sy) {
+        for (int sx = 0; sx < AA; ++sx) {
+            vec2 sub = floor(pix) + (vec2(sx, sy) + 0.5) / float(AA);
+            REAL ts, ls;
+            VEC3 ns;
+            bool shadow_s;
+            trace(sub, ts, ns, ls, shadow_s);
+            acc += ls;
+        }
+    }
+    lum = acc / REAL(AA * AA);
 #endif
+    return encode_for_display(float(lum), frag);
+}
+#endif
+
+#if COMPUTE
+// One pixel of the display image into u_target (p: GL's pixel, rows from the bottom); the
+// dispatch's overhang beyond the image is not stored (imageStore ignores it)
+void store_pixel(ivec2 p) {
+    float v = display_value(vec2(p) + 0.5);
+    imageStore(u_target, p, vec4(v, v, v, 1.0));
+}
+
+void main() {
+    ivec2 p = ivec2(gl_GlobalInvocationID.xy) * ivec2(COMPUTE, 1) + u_base;
+    // written out, not looped: each pixel's chain of steps stands beside the others'
+    store_pixel(p);
+#if COMPUTE > 1
+    store_pixel(p + ivec2(1, 0));
+#endif
+#if COMPUTE > 2
+    store_pixel(p + ivec2(2, 0));
+#endif
+#if COMPUTE > 3
+    store_pixel(p + ivec2(3, 0));
+#endif
+#if COMPUTE > 4
+#error "COMPUTE: at most 4 pixels per invocation"
+#endif
+}
+#elif OUTPUT_GBUFFER
+void main() {
+    vec2 frag = gl_FragCoord.xy;
+    vec2 pix = vec2(frag.x, u_screen.y - frag.y);
+    REAL t = ZERO;
+    VEC3 n = VEC3(ZERO);
+    REAL lum = ZERO;
+    bool in_shadow = false;
+    // the pixel centre: the geometry, and the luminance without supersampling
+    int best = trace(pix, t, n, lum, in_shadow);
 #if AA > 1
     // luminance from n x n rays per pixel; geometry from the pixel centre
     REAL acc = ZERO;
@@ -604,7 +654,6 @@ void main() {
     }
     lum = acc / REAL(AA * AA);
 #endif
-#if OUTPUT_GBUFFER
     // bit 31: the hit is in cast shadow
     uint surface_word = uint(best + 1) | (in_shadow ? 0x80000000u : 0u);
     uint lum_bits = floatBitsToUint(float(lum));
@@ -618,8 +667,21 @@ void main() {
     out1 = uvec4(floatBitsToUint(n.x), floatBitsToUint(n.y), floatBitsToUint(n.z), 0u);
     out2 = uvec4(0u);
 #endif
-#else
-    float v = encode_for_display(float(lum), frag);
-    out_color = vec4(v, v, v, 1.0);
-#endif
 }
+#else
+void main() {
+#if PLACED
+    vec2 frag = gl_FragCoord.xy - u_origin;  // integer offsets: exact
+    if (u_interleave.x != 0) {
+        int k = u_interleave.x == 1 ? int(u_screen.y - frag.y) : int(frag.x);
+        if ((k & 1) != u_interleave.y) {
+            discard;  // the other eye's row (column)
+        }
+    }
+#else
+    vec2 frag = gl_FragCoord.xy;
+#endif
+    float v = display_value(frag);
+    out_color = vec4(v, v, v, 1.0);
+}
+#endif
