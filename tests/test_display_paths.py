@@ -21,7 +21,8 @@ from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.geometry import make_general, make_surface
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.program import Features, ProgramCache
-from quadprobe.stimuli.gl.renderer import DISPLAY_PIXELS, WORKGROUP, GLRenderer
+from quadprobe.stimuli.gl.renderer import COMPUTE_FROM_RAYS, DISPLAY_PIXELS, WORKGROUP, GLRenderer
+from quadprobe.stimuli.reference import prepare_surface
 from quadprobe.stimuli.scene import Light, Material, Scene, SceneSurface, Texture
 
 pytestmark = pytest.mark.gl
@@ -35,7 +36,7 @@ SRGB = DisplayEncoding("sRGB")
 @pytest.fixture(scope="module")
 def paths():
     context = headless_context()
-    yield GLRenderer(context.ctx), GLRenderer(context.ctx, display="fragment")
+    yield GLRenderer(context.ctx, display="compute"), GLRenderer(context.ctx, display="fragment")
     context.release()
 
 
@@ -148,6 +149,23 @@ def test_a_target_larger_than_the_image(paths) -> None:
     np.testing.assert_array_equal(frames[0], frames[1])
 
 
+def test_auto_draws_large_images_by_the_compute_shader_and_small_ones_by_fragments(
+    paths,
+) -> None:
+    """`display="auto"` (the default) picks the compute shader from `COMPUTE_FROM_RAYS` rays
+    of the surfaces' rectangle up, counting every ray of a supersampled pixel."""
+    auto = GLRenderer(paths[0].ctx)
+    assert auto.display == "auto"
+    large = _one(make_surface("ellipsoid", semi_axes=[900, 500, 400], translate=[0, 0, 2400]))
+    small = _one(make_surface("sphere", semi_axes=[120], translate=[0, 0, 2400]))
+    i_lo, i_hi, j_lo, j_hi = prepare_surface(small.surfaces[0].quadric, LAB).bounds
+    rays = (i_hi - i_lo) * (j_hi - j_lo)
+    assert rays < COMPUTE_FROM_RAYS <= 16 * rays  # small alone, large at 4 x 4 rays a pixel
+    assert auto.image(large, LAB, SRGB).features.COMPUTE == DISPLAY_PIXELS
+    assert auto.image(small, LAB, SRGB).features.COMPUTE == 0
+    assert auto.image(replace(small, antialias=4), LAB, SRGB).features.COMPUTE == DISPLAY_PIXELS
+
+
 def test_the_workgroup_is_the_shaders_and_at_most_four_pixels_an_invocation() -> None:
     local = re.search(r"layout\(local_size_x = (\d+), local_size_y = (\d+)\) in;", SHADER)
     assert local is not None and (int(local[1]), int(local[2])) == WORKGROUP
@@ -163,7 +181,7 @@ def test_the_workgroup_is_the_shaders_and_at_most_four_pixels_an_invocation() ->
 def test_an_unknown_display_path_is_refused() -> None:
     context = headless_context()
     try:
-        with pytest.raises(ValueError, match="display path 'vertex'"):
+        with pytest.raises(ValueError, match="display path 'vertex': use 'auto'"):
             GLRenderer(context.ctx, display="vertex")  # type: ignore[arg-type]
     finally:
         context.release()

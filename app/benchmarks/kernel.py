@@ -182,7 +182,8 @@ def _measure(rounds: int, draws: int, names: list[str] | None = None) -> dict[st
                 renderers[name] = (GLRenderer(ctx, yardstick_source(base, shown), display=display),
                                    YARDSTICKS[shown][1])  # fmt: skip
             else:
-                renderers[name] = (GLRenderer(ctx, VARIANTS[name](base)), "robust")
+                renderers[name] = (GLRenderer(ctx, VARIANTS[name](base), display=display),
+                                   "robust")  # fmt: skip
         times: dict[str, list[float]] = {name: [] for name in (FLOOR, *renderers)}
         floor_renderer = next(iter(renderers.values()))[0]
 

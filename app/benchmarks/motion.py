@@ -7,7 +7,8 @@ rectangle), the robust float32 kernel's draw alone (the frame's clear finished b
 floor has none), its ratio to the floor, the kernel study's lean textbook shader over the same
 pixels (`quadprobe.benchmarks.kernel.LEAN`: no robust steps, drawn the same way) and the
 kernel's ratio to it, and the kernel drawn by the fragment shader (one pixel per invocation, as
-before the compute shader drew the display image), the four drawn in alternation; then whole
+every frame was before large ones went to the compute shader), the four drawn in alternation;
+then whole
 gauge frames through the session window's composer
 (pose, then the gauge), timed with glFinish, wall time. The egg at 1920 x 1080 runs `frames`
 frames (1000 by default), the others a fifth of that; the table gives the median, p99 and worst
@@ -45,7 +46,7 @@ from quadprobe.stimuli.geometry import make_surface
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.precision import choose_precision
 from quadprobe.stimuli.gl.program import shader_source
-from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.gl.renderer import COMPUTE_FROM_RAYS, GLRenderer
 from quadprobe.stimuli.motion import Motion
 from quadprobe.stimuli.scene import Scene, SceneSurface
 
@@ -180,9 +181,11 @@ def run(out: Path, *, frames: int = 1000) -> str:
         "The floor is a pass of writes over memory, the kernel and the lean textbook shader "
         "arithmetic: the floor's time can double from one run to the next on a shared machine "
         "while theirs hardly moves, so \"x floor\" moves with it and \"x lean textbook\" "
-        "does not. The kernel and the lean shader are drawn as the display image is, by the "
-        "compute shader; the fragment-shader kernel is the same kernel drawn one pixel per "
-        "invocation, as before.", *summary,
+        "does not. The kernel and the lean shader are drawn as a frame draws them: by the "
+        f"compute shader from {COMPUTE_FROM_RAYS} rays of the surfaces' rectangle up (here "
+        "the screen-filling scene), by the fragment shader below (the egg). The "
+        "fragment-shader kernel is the same kernel drawn one pixel per invocation, as every "
+        "frame was before.", *summary,
     ]).rstrip("\n")  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     (out / "motion.md").write_text(text + "\n")

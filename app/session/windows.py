@@ -992,7 +992,8 @@ class PygletWindow:
 
         A moving scene (or one whose dots are drawn anew at every frame) on a monocular
         display, or on a stereo display composed into one frame, is drawn at every frame
-        straight into the window's back buffer, whose format differs
+        into the window's back buffer (straight, or for a large scene by the compute shader
+        and a blit: `quadprobe.stimuli.gl.renderer`), whose format differs
         from the off-screen targets' (and on a stereo display by a kernel compiled for drawing
         into part of a frame): its first pose, with a probe dot, is drawn there now too (and
         not shown: the next frame covers it), so that the GL compiles what those frames need

@@ -7,14 +7,16 @@ the NumPy kernel uses, so the two kernels differ only in the per-pixel arithmeti
   (float64 through `unpackDouble2x32`), decoded into the `GBuffer` of the NumPy reference;
 * the display image: luminance encoded through the display's LUT, 8 bits per pixel.
 
-The display image is drawn by the kernel compiled as a compute shader (`COMPUTE`): each
+A large display image is drawn by the kernel compiled as a compute shader (`COMPUTE`): each
 invocation computes `DISPLAY_PIXELS` neighbouring pixels of a row, each with the same arithmetic
 as the fragment shader, and stores them in an image the size of the target; the rectangle the
 surfaces can cover is then blitted into the target. On llvmpipe that draws the same codes 20 to
-25% sooner than the fragment shader (`quadprobe bench --study kernel`), because the pixels'
-independent chains of steps run side by side. A placed image (a stereo display's eye, drawn
-straight on the display frame, rows or columns interleaved) keeps the fragment shader, and
-`GLRenderer(ctx, display="fragment")` draws every display image with it.
+28% sooner than the fragment shader on a screen-filling scene (`quadprobe bench --study
+kernel`), because the pixels' independent chains of steps run side by side; below
+`COMPUTE_FROM_RAYS` rays the dispatch's and blit's fixed cost outweighs that, and the fragment
+shader draws. A placed image (a stereo display's eye, drawn straight on the display frame, rows
+or columns interleaved) keeps the fragment shader. `GLRenderer(ctx, display="compute")` or
+`"fragment"` fixes the path for every display image.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from quadprobe.stimuli.scene import Scene
 from quadprobe.stimuli.shading import light_direction
 
 GLMethod = Literal["robust", "textbook"]
-DisplayPath = Literal["compute", "fragment"]
+DisplayPath = Literal["auto", "compute", "fragment"]
 #: A compiled kernel: the fragment shader's program, or the display image's compute shader.
 AnyProgram = moderngl.Program | moderngl.ComputeShader
 
@@ -52,6 +54,12 @@ AnyProgram = moderngl.Program | moderngl.ComputeShader
 DISPLAY_PIXELS = 4
 #: The compute shader's workgroup, in invocations (quadric.frag's local size).
 WORKGROUP = (8, 8)
+#: With `display="auto"`, the compute shader draws rectangles of at least this many rays
+#: (pixels times the rays per pixel); smaller ones keep the fragment shader. The compute
+#: shader's dispatch and blit cost about 0.3 ms on llvmpipe here whatever the size, and it saves
+#: about a fifth of the fragment shader's time: the two break even near a 1920 x 1080 frame's
+#: egg (about 136,000 pixels, 1.8 to 2.0 ms either way; `quadprobe bench --study motion`).
+COMPUTE_FROM_RAYS = 1 << 18
 
 #: Stand-ins for an unclipped axis: beyond any coordinate a scene can produce in each precision.
 _NO_CLIP = {"fp32": 3.0e38, "fp64": 1.0e300}
@@ -92,12 +100,13 @@ class GLRenderer:
 
     def __init__(
         self, ctx: moderngl.Context, kernel: str | None = None, *,
-        display: DisplayPath = "compute",
+        display: DisplayPath = "auto",
     ) -> None:  # fmt: skip
-        if display not in ("compute", "fragment"):
-            raise ValueError(f"display path {display!r}: use 'compute' or 'fragment'")
+        if display not in ("auto", "compute", "fragment"):
+            raise ValueError(f"display path {display!r}: use 'auto', 'compute' or 'fragment'")
         self.ctx = ctx
-        #: how the display image is drawn: the compute shader or the fragment shader
+        #: how the display image is drawn: by the compute shader, by the fragment shader, or
+        #: ("auto") by the compute shader from `COMPUTE_FROM_RAYS` rays up
         self.display: DisplayPath = display
         #: `kernel`: a variant of quadric.frag's text, for the bench's step costs only
         self.programs = ProgramCache(ctx, kernel)
@@ -464,9 +473,12 @@ class GLRenderer:
         camera = scene.camera_of(camera)
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
         features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
+        window = union_bounds([p.bounds for p in prepared])
+        if not cull:
+            window = (0, camera.width, 0, camera.height)
         if placement is not None:
             features = replace(features, PLACED=True)
-        elif self.display == "compute":
+        elif self._computes(window, scene.antialias):
             features = replace(features, COMPUTE=DISPLAY_PIXELS)
         if all_features:
             features = replace(
@@ -492,9 +504,6 @@ class GLRenderer:
         lut.use(location=0)
         self._set(prog, "u_lut", [0], "i4")
         self._set(prog, "u_lut_size", [lut.width], "i4")
-        window = union_bounds([p.bounds for p in prepared])
-        if not cull:
-            window = (0, camera.width, 0, camera.height)
         if placement is not None:
             self._set(prog, "u_origin", placement.origin, "f4")
             self._set(prog, "u_interleave", [placement.interleave, placement.parity], "i4")
@@ -510,6 +519,13 @@ class GLRenderer:
             assert isinstance(prog, moderngl.ComputeShader)
             return self._dispatch(prog, fbo, camera, window), features
         return self._draw(prog, fbo, camera, window), features
+
+    def _computes(self, window: tuple[int, int, int, int], antialias: int) -> bool:
+        """Whether the display image over `window` is drawn by the compute shader."""
+        if self.display != "auto":
+            return self.display == "compute"
+        i_lo, i_hi, j_lo, j_hi = window
+        return (i_hi - i_lo) * (j_hi - j_lo) * antialias**2 >= COMPUTE_FROM_RAYS
 
     def _dispatch(self, prog: moderngl.ComputeShader, fbo: moderngl.Framebuffer, camera: Camera,
                   window: tuple[int, int, int, int]) -> float:  # fmt: skip
