@@ -11,7 +11,7 @@ A large display image is drawn by the kernel compiled as a compute shader (`COMP
 invocation computes `DISPLAY_PIXELS` neighbouring pixels of a row, each with the same arithmetic
 as the fragment shader, and stores them in an image the size of the target; the rectangle the
 surfaces can cover is then blitted into the target. On llvmpipe that draws the same codes 20 to
-28% sooner than the fragment shader on a screen-filling scene (`quadprobe bench --study
+25% sooner than the fragment shader on a screen-filling scene (`quadprobe bench --study
 kernel`), because the pixels' independent chains of steps run side by side; below
 `COMPUTE_FROM_RAYS` rays the dispatch's and blit's fixed cost outweighs that, and the fragment
 shader draws. A placed image (a stereo display's eye, drawn straight on the display frame, rows
