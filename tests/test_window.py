@@ -51,8 +51,22 @@ def wide_xserver():
     proc.wait(timeout=10)
 
 
+def _large_scene(exp):
+    """The demo's egg grown to fill the screen: its display image is the compute shader's."""
+    from dataclasses import replace
+
+    from quadprobe.stimuli.geometry import make_surface
+
+    egg = exp.scenes["egg"]
+    big = make_surface("ellipsoid", semi_axes=[1400.0, 900.0, 700.0],
+                       rotate_deg=[("z", 30.0), ("x", 10.0)], translate=[0.0, 0.0, 2400.0])  # fmt: skip
+    return replace(egg, surfaces=(replace(egg.surfaces[0], quadric=big),))
+
+
 def draw_in_window(out: str) -> None:
-    """Child process: render the demo egg with a window's context, blit it, read the window."""
+    """Child process: render the demo egg with a window's context, blit it, read the window;
+    then draw a screen-filling scene straight on the window's back buffer (the compute
+    shader's image blitted there, as a moving frame is drawn) and read it too."""
     import pyglet
 
     from quadprobe.stimuli.gl.context import pyglet_config
@@ -71,13 +85,22 @@ def draw_in_window(out: str) -> None:
     # read the window back the way pyglet does (its back buffer, before the swap)
     data = pyglet.image.get_buffer_manager().get_color_buffer().get_image_data()
     shown = np.frombuffer(data.get_data("RGBA", w * 4), dtype=np.uint8).reshape(h, w, 4)[::-1, :, 0]
+    compute = GLRenderer(ctx, display="compute")
+    with ctx:
+        compute.draw_image(_large_scene(exp), exp.camera, exp.encoding, ctx.screen)
+    ctx.screen.use()
+    large_error = ctx.error
+    data = pyglet.image.get_buffer_manager().get_color_buffer().get_image_data()
+    large = np.frombuffer(data.get_data("RGBA", w * 4), dtype=np.uint8).reshape(h, w, 4)[::-1]
     window.flip()
     window.close()
     np.savez(
         out,
         frame=frame.codes,
         shown=shown,
+        large=large,
         error=np.array(error),
+        large_error=np.array(large_error),
         renderer=np.array(context.renderer),
     )
 
@@ -99,6 +122,17 @@ def test_window_context_draws_what_headless_draws(xserver, tmp_path: Path) -> No
     assert got["frame"].shape == reference.shape == got["shown"].shape
     assert np.abs(got["frame"].astype(int) - reference.astype(int)).max() <= 1
     assert np.abs(got["shown"].astype(int) - reference.astype(int)).max() <= 1
+    # the compute shader's frame on the window: grey, opaque, and the fragment shader's codes
+    assert str(got["large_error"]) == "GL_NO_ERROR"
+    headless = open_context()
+    fragment = GLRenderer(headless.ctx, display="fragment")
+    large = fragment.image(_large_scene(exp), exp.camera, exp.encoding).codes
+    headless.release()
+    rgba = got["large"]
+    assert (rgba[..., 0] == rgba[..., 1]).all() and (rgba[..., 0] == rgba[..., 2]).all()
+    assert (rgba[..., 3] == 255).all()
+    assert np.count_nonzero(large != large[0, 0]) > large.size // 2  # the surface fills most
+    np.testing.assert_array_equal(rgba[..., 0], large)
 
 
 def _three_trial_experiment(tmp_path: Path) -> Path:
