@@ -573,6 +573,24 @@ float encode_for_display(float lum, vec2 frag) {
 }
 #endif
 
+#if AA > 1
+// The luminance of the pixel holding pix from AA x AA rays through it
+REAL supersampled_luminance(vec2 pix) {
+    REAL acc = ZERO;
+    for (int sy = 0; sy < AA; ++sy) {
+        for (int sx = 0; sx < AA; ++sx) {
+            vec2 sub = floor(pix) + (vec2(sx, sy) + 0.5) / float(AA);
+            REAL ts, ls;
+            VEC3 ns;
+            bool shadow_s;
+            trace(sub, ts, ns, ls, shadow_s);
+            acc += ls;
+        }
+    }
+    return acc / REAL(AA * AA);
+}
+#endif
+
 #if !OUTPUT_GBUFFER
 // The display value (code / 255) of the image's pixel whose centre is frag (GL's window
 // coordinates: rows from the bottom, as gl_FragCoord)
@@ -586,19 +604,7 @@ float display_value(vec2 frag) {
 #if AA == 1
     best = trace(pix, t, n, lum, in_shadow);
 #else
-    // luminance from n x n rays per pixel
-    REAL acc = ZERO;
-    for (int sy = 0; sy < AA; ++sy) {
-        for (int sx = 0; sx < AA; ++sx) {
-            vec2 sub = floor(pix) + (vec2(sx, sy) + 0.5) / float(AA);
-            REAL ts, ls;
-            VEC3 ns;
-            bool shadow_s;
-            trace(sub, ts, ns, ls, shadow_s);
-            acc += ls;
-        }
-    }
-    lum = acc / REAL(AA * AA);
+    lum = supersampled_luminance(pix);
 #endif
     return encode_for_display(float(lum), frag);
 }
@@ -640,19 +646,8 @@ void main() {
     // the pixel centre: the geometry, and the luminance without supersampling
     int best = trace(pix, t, n, lum, in_shadow);
 #if AA > 1
-    // luminance from n x n rays per pixel; geometry from the pixel centre
-    REAL acc = ZERO;
-    for (int sy = 0; sy < AA; ++sy) {
-        for (int sx = 0; sx < AA; ++sx) {
-            vec2 sub = floor(pix) + (vec2(sx, sy) + 0.5) / float(AA);
-            REAL ts, ls;
-            VEC3 ns;
-            bool shadow_s;
-            trace(sub, ts, ns, ls, shadow_s);
-            acc += ls;
-        }
-    }
-    lum = acc / REAL(AA * AA);
+    // geometry from the pixel centre
+    lum = supersampled_luminance(pix);
 #endif
     // bit 31: the hit is in cast shadow
     uint surface_word = uint(best + 1) | (in_shadow ? 0x80000000u : 0u);
