@@ -1,20 +1,36 @@
-# The two commands of the README: `make demo` and `make test`. Each creates .venv, installs the
-# project into it, and installs missing system GL libraries (as root) or prints the command.
+# The two commands of the README: `make demo` and `make test`. Each installs the system GL
+# libraries it lacks (as root) or prints the command, then builds .venv from the lock (uv.lock)
+# with uv, itself pinned by hash in tools/uv.txt and kept in .tools/.
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TOOLS := .tools
+UV := $(TOOLS)/bin/uv
+LATEST := .venv-latest
+# the machine's Python, never one that uv would download; .venv, not whatever VIRTUAL_ENV names
+export UV_PYTHON_DOWNLOADS := never
+export UV_PROJECT_ENVIRONMENT := $(CURDIR)/$(VENV)
+unexport VIRTUAL_ENV
 
-.PHONY: demo test lint typecheck pytest bytecode bench bench-report clean system-deps
+.PHONY: demo test lint lock-check typecheck pytest bytecode bench bench-report clean \
+	system-deps lock test-latest fresh-clone
 
-$(STAMP): pyproject.toml
+$(UV): tools/uv.txt
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
 		{ echo "quadprobe needs Python 3.11 or newer; run make with PYTHON=python3.11 (or newer)"; exit 1; }
 	@PYTHON=$(PYTHON) bash tools/system-deps.sh
-	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@rm -rf $(TOOLS) && $(PYTHON) -m venv $(TOOLS)
+	$(TOOLS)/bin/python -m pip install --quiet --disable-pip-version-check --require-hashes \
+		-r tools/uv.txt
+	@touch $(UV)
+
+# exactly the locked set: --locked refuses a lock that no longer matches pyproject.toml, and
+# sync removes whatever else the environment holds
+$(STAMP): pyproject.toml uv.lock $(UV)
+	@PYTHON=$(PYTHON) bash tools/system-deps.sh
+	$(UV) sync --quiet --locked --extra test --python $(PYTHON)
 	@touch $(STAMP)
 
 system-deps:
@@ -22,6 +38,10 @@ system-deps:
 
 demo: bytecode
 	$(BIN)/quadprobe demo --out demo-output
+
+# fails when pyproject.toml's dependencies and uv.lock disagree (`make lock` refreshes the lock)
+lock-check: $(UV)
+	$(UV) lock --check --quiet --python $(PYTHON)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -43,7 +63,26 @@ bytecode: $(STAMP)
 pytest: bytecode
 	$(BIN)/python -m pytest
 
-test: lint typecheck pytest
+test: lock-check lint typecheck pytest
+
+# the lock moved to the newest versions that pyproject.toml's ranges allow
+lock: $(UV)
+	$(UV) lock --upgrade --python $(PYTHON)
+
+# the whole suite in a throwaway environment of the newest allowed versions, not the lock's: the
+# next drift (a new mypy, NumPy's stubs, a pandas release), seen by a developer before a user
+test-latest: $(UV)
+	rm -rf $(LATEST)
+	$(UV) venv --quiet --python $(PYTHON) $(LATEST)
+	$(UV) pip install --quiet --refresh --python $(LATEST)/bin/python -e '.[test]'
+	$(UV) pip list --python $(LATEST)/bin/python > $(LATEST)/versions.txt
+	@touch $(LATEST)/.installed
+	$(MAKE) VENV=$(LATEST) lint typecheck pytest
+
+# a clone of the committed tree in a temporary folder, set up from the lock with no cache, and
+# `make demo` run there; prints how long each step took
+fresh-clone:
+	bash tools/fresh-clone.sh
 
 bench: bytecode
 	$(BIN)/quadprobe bench --out bench-output --study all
@@ -53,4 +92,4 @@ bench-report: bytecode
 	$(BIN)/quadprobe bench --out docs/bench/llvmpipe --update-readme README.md
 
 clean:
-	rm -rf $(VENV) demo-output bench-output .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(LATEST) $(TOOLS) demo-output bench-output .pytest_cache .mypy_cache .ruff_cache

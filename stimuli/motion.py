@@ -57,7 +57,8 @@ def rotation_about(axis: FloatArray, angle_deg: float) -> FloatArray:
     c, s = _cos_sin_deg(angle_deg)
     x, y, z = (float(v) for v in a)
     cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return c * np.eye(3) + s * cross + (1.0 - c) * np.outer(a, a)
+    out: FloatArray = c * np.eye(3) + s * cross + (1.0 - c) * np.outer(a, a)
+    return out
 
 
 def unit_axis(axis: str | tuple[float, float, float]) -> tuple[float, float, float]:

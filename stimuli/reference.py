@@ -769,7 +769,8 @@ class RayHits:
         """Return the eye-frame hit point of ray m (float64; NaN where it missed)."""
         d = np.array([float(self.direction[c][m]) for c in range(3)])
         o = np.zeros(3) if self.origin is None else np.array([float(c[m]) for c in self.origin])
-        return o + float(self.t[m]) * d
+        out: NDArray[np.float64] = o + float(self.t[m]) * d
+        return out
 
 
 def _take(v: Vec3, idx: NDArray[np.intp] | NDArray[np.bool_] | slice) -> Vec3:

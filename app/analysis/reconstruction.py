@@ -189,7 +189,7 @@ def reconstruct(group: pd.DataFrame, camera: Camera, keep: Any = None) -> Recons
         probe_ids=[ids[k] for k in np.nonzero(used)[0]], xy=xy, image_xy=img, triangles=tri,
         z_true=z_true, z_perc=z_perc, triangle_residual=per_tri * zbar,
         n_dropped=len(ids) - int(used.sum()), slope=float(a), intercept=float(b), r2=r2,
-        affine=coef, affine_r2=_r2(z_perc, fit),
+        affine=np.asarray(coef, dtype=np.float64), affine_r2=_r2(z_perc, fit),
         residual_sd=math.sqrt(float(np.sum((z_perc - fit) ** 2)) / dof),
         consistency_rms=float(math.sqrt(np.mean(per_tri**2))) * zbar if len(per_tri) else 0.0,
     )  # fmt: skip

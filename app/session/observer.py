@@ -42,7 +42,8 @@ def sample_vmf(
     a /= np.linalg.norm(a)
     b = np.cross(mu, a)
     phi = rng.uniform(0.0, 2.0 * math.pi)
-    return w * mu + sin_angle * (math.cos(phi) * a + math.sin(phi) * b)
+    out: NDArray[np.float64] = w * mu + sin_angle * (math.cos(phi) * a + math.sin(phi) * b)
+    return out
 
 
 def kappa_for_spread(spread_deg: float) -> float:

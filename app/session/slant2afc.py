@@ -152,7 +152,7 @@ def comparison_scene(scene: Scene, surface: int, delta_deg: float) -> Scene:
 def domain(min_deg: float, max_deg: float, step_deg: float) -> FloatArray:
     """Return the differences a procedure may show: min to max by step (both included)."""
     n = round((max_deg - min_deg) / step_deg)
-    out: FloatArray = np.round(min_deg + step_deg * np.arange(n + 1), 10)
+    out: FloatArray = (min_deg + step_deg * np.arange(n + 1, dtype=np.float64)).round(10)
     return out
 
 

@@ -574,4 +574,5 @@ class GLRenderer:
 def _doubles(lo: NDArray[np.uint32], hi: NDArray[np.uint32]) -> NDArray[np.float64]:
     """Return the float64 values whose low and high 32-bit words are given."""
     bits = (hi.astype(np.uint64) << np.uint64(32)) | lo.astype(np.uint64)
-    return bits.view(np.float64)
+    out: NDArray[np.float64] = bits.view(np.float64)
+    return out
