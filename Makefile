@@ -5,7 +5,6 @@ SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
 TOOLS := .tools
 UV := $(TOOLS)/bin/uv
 LATEST := .venv-latest
@@ -14,7 +13,7 @@ export UV_PYTHON_DOWNLOADS := never
 export UV_PROJECT_ENVIRONMENT := $(CURDIR)/$(VENV)
 unexport VIRTUAL_ENV
 
-.PHONY: demo test lint lock-check typecheck pytest bytecode bench bench-report clean \
+.PHONY: venv demo test lint lock-check typecheck pytest bytecode bench bench-report clean \
 	system-deps lock test-latest fresh-clone
 
 $(UV): tools/uv.txt
@@ -26,12 +25,14 @@ $(UV): tools/uv.txt
 		-r tools/uv.txt
 	@touch $(UV)
 
-# exactly the locked set: --locked refuses a lock that no longer matches pyproject.toml, and
-# sync removes whatever else the environment holds
-$(STAMP): pyproject.toml uv.lock $(UV)
+# exactly the locked set, every time (a no-op takes milliseconds): --locked refuses a lock that
+# no longer matches pyproject.toml, and sync removes or replaces whatever else was installed
+venv: $(UV)
 	@PYTHON=$(PYTHON) bash tools/system-deps.sh
 	$(UV) sync --quiet --locked --extra test --python $(PYTHON)
-	@touch $(STAMP)
+
+# what the checks below run in: the locked .venv, or (make test-latest) the environment it built
+VENV_READY := venv
 
 system-deps:
 	@bash tools/system-deps.sh
@@ -43,11 +44,11 @@ demo: bytecode
 lock-check: $(UV)
 	$(UV) lock --check --quiet --python $(PYTHON)
 
-lint: $(STAMP)
+lint: $(VENV_READY)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-typecheck: $(STAMP)
+typecheck: $(VENV_READY)
 	@rm -rf .typecheck && mkdir .typecheck
 	@cp -rs "$(CURDIR)/app" .typecheck/quadprobe && cp -rs "$(CURDIR)/stimuli" .typecheck/quadprobe/stimuli
 	cd .typecheck && set -o pipefail && ../$(BIN)/mypy --config-file ../pyproject.toml -p quadprobe \
@@ -57,7 +58,7 @@ typecheck: $(STAMP)
 # package: an editable install gets none, and with PYTHONDONTWRITEBYTECODE set (as on some CI
 # machines) every process, each test's child process too, would compile them again. Only files
 # changed since their last compile are compiled; a stale cache is never used.
-bytecode: $(STAMP)
+bytecode: $(VENV_READY)
 	@$(BIN)/python -m compileall -q -j 0 app stimuli > /dev/null
 
 pytest: bytecode
@@ -76,8 +77,8 @@ test-latest: $(UV)
 	$(UV) venv --quiet --python $(PYTHON) $(LATEST)
 	$(UV) pip install --quiet --refresh --python $(LATEST)/bin/python -e '.[test]'
 	$(UV) pip list --python $(LATEST)/bin/python > $(LATEST)/versions.txt
-	@touch $(LATEST)/.installed
-	$(MAKE) VENV=$(LATEST) lint typecheck pytest
+	QUADPROBE_UNLOCKED_ENV=1 $(MAKE) --no-print-directory VENV=$(LATEST) VENV_READY= lint typecheck pytest
+	@echo "test-latest: passed with the versions in $(LATEST)/versions.txt"
 
 # a clone of the committed tree in a temporary folder, set up from the lock with no cache, and
 # `make demo` run there; prints how long each step took

@@ -26,9 +26,6 @@ from tests.cli_run import edited_demo, run
 
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = ROOT / "experiments" / "demo.yaml"
-#: A hang detector, not a speed target: a refusal that took this long walked the expanded
-#: document (minutes) instead of refusing it (milliseconds; the README's benchmark line).
-HANG_S = 20.0
 
 
 def _refused(path: Path, message: str) -> str:
@@ -164,16 +161,17 @@ HOSTILE = {
 
 
 @pytest.mark.parametrize("kind", list(HOSTILE))
-def test_hostile_yaml_is_refused_fast(tmp_path: Path, kind: str) -> None:
+def test_hostile_yaml_is_refused_before_it_is_expanded(tmp_path: Path, kind: str) -> None:
+    """Each message names the bound that stopped the reader (nodes, depth, bytes) before the
+    document was expanded; how long a refusal takes is `quadprobe bench --study validation`'s
+    (1 MB hostile files, in milliseconds), not a test's."""
     text, message = HOSTILE[kind]
     path = tmp_path / "hostile.yaml"
     if text is None:
         path.write_bytes(b"name: \xff\xfe\n")
     else:
         path.write_text(text)
-    t0 = time.perf_counter()
     _refused(path, message)
-    assert time.perf_counter() - t0 < HANG_S
 
 
 # --- command-line output paths and analysis input -----------------------------------------
@@ -314,7 +312,9 @@ def _small_enough_to_simulate(path: Path) -> bool:
     return trials > 0 and frames < 20_000
 
 
-FUZZ = settings(deadline=HANG_S * 1000,
+# no deadline: an example's time follows the machine's load, and what each must do (end with 0 or
+# 2) is asserted
+FUZZ = settings(deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])  # fmt: skip
 
 

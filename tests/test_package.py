@@ -53,9 +53,12 @@ def test_the_api_doctest() -> None:
 
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The wheel as a build frontend makes it without isolation: setuptools' PEP 517 hook,
+    called in a fresh process in the checkout (the locked environment has no pip)."""
     out = tmp_path_factory.mktemp("wheel")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                    "-w", str(out), str(ROOT)], check=True, capture_output=True, timeout=600)  # fmt: skip
+    hook = "import sys, setuptools.build_meta as b; b.build_wheel(sys.argv[1])"
+    subprocess.run([sys.executable, "-c", hook, str(out)], cwd=ROOT, check=True,
+                   capture_output=True, timeout=600)  # fmt: skip
     (path,) = out.glob("quadprobe-*.whl")
     return path
 

@@ -286,11 +286,10 @@ def test_a_second_process_for_a_running_session_exits_2_at_once(tmp_path: Path) 
     proc = _spawn_simulate(exp, out)
     try:
         _wait_for_rows(csv_of(out), 20, proc)
-        t0 = time.perf_counter()
         for args in ((), ("--resume",)):
-            code, _, err = simulate(exp, out, *args)
+            code, stdout, err = simulate(exp, out, *args)
             assert code == 2 and f"in use by process {proc.pid} " in err, err
-        assert time.perf_counter() - t0 < 10  # refused before any session work
+            assert stdout == ""  # refused before any session work (a session reports on stdout)
     finally:
         proc.kill()
         proc.communicate()

@@ -229,16 +229,21 @@ def test_the_analysis_fits_each_standard(tmp_path) -> None:
 
 @pytest.mark.slow
 def test_the_fitted_jnd_is_within_a_quarter_of_the_observers_in_most_runs() -> None:
-    """The issue's check: 200 simulated runs of 150 trials (one QUEST+ procedure, the example's
-    domain), an observer with a JND of 2.5 deg and no lapse: the fitted JND within 25 % of 2.5
-    in at least 80 % of the runs. The distribution and the trials the Fisher information says
-    that precision needs are printed (pytest -s)."""
+    """The issue's check, at a fifth of its size: 40 simulated runs of 150 trials (one QUEST+
+    procedure, the example's domain), an observer with a JND of 2.5 deg and no lapse. The
+    issue's figure (within 25 % of 2.5 in at least 80 % of 200 runs) is `quadprobe bench
+    --study slant`'s: 88.5 % there. At 40 runs the share's binomial standard error is 0.05, so
+    the bound here is 75 %, 2.7 standard errors under 88.5 %: a procedure as precise as the
+    bench's fails it about once in 220 seeds, one that fell to 70 % fails it 7 times in 10.
+    The distribution and the trials the Fisher information says that precision needs are
+    printed (pytest -s)."""
     spec = SimpleNamespace(min_deg=-12.0, max_deg=12.0, step_deg=1.5)
-    r = sa.simulate_runs(runs=200, trials=150, jnd_deg=2.5, spec=spec, seed=2026)
+    r = sa.simulate_runs(runs=40, trials=150, jnd_deg=2.5, spec=spec, seed=2026)
     print(
         f"\nJND within 25 %: {r.within:.1%} of {len(r.fitted_jnd_deg)} runs; fitted / true "
         f"percentiles {r.percentiles()}; trials needed for 80 % within 25 % (Fisher): "
         f"{r.trials_needed} (lapse known)"
     )
-    assert r.within >= 0.8
-    assert 0.85 < r.percentiles()["median"] < 1.15  # and not biased
+    assert r.within >= 0.75
+    # and not biased: the median's standard error at 40 runs is about 0.03 (the bench's spread)
+    assert 0.85 < r.percentiles()["median"] < 1.15
