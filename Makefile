@@ -61,8 +61,9 @@ typecheck: $(VENV_READY)
 bytecode: $(VENV_READY)
 	@$(BIN)/python -m compileall -q -j 0 app stimuli > /dev/null
 
+# the 20 slowest tests listed at the end: the suite's time budget (docs/design.md section 13)
 pytest: bytecode
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --durations=20
 
 test: lock-check lint typecheck pytest
 

@@ -204,6 +204,20 @@ def load_lut(path: Path, max_luminance_cd_m2: float | None = None) -> DisplayEnc
             f"{path}: needs rows of 'code value, cd/m^2' (two columns, two rows or more)"
         )
     code, cd = table[:, 0], table[:, 1]
+    if not np.all(np.isfinite(table)):
+        raise CalibrationError(f"{path}: every code value and luminance must be a finite number")
+    outside = code[(code < 0) | (code > 255) | (code != np.round(code))]
+    if outside.size:
+        raise CalibrationError(
+            f"{path}: code value {outside[0]:g} is not a whole number from 0 to 255: the table "
+            "gives 8-bit codes (a table measured on a 10-bit scale, 0-1023, must be given as "
+            "the 8-bit codes the display was driven with)"
+        )
+    if np.unique(code).size != code.size:
+        twice = code[np.flatnonzero(np.diff(np.sort(code)) == 0)[0]]
+        raise CalibrationError(f"{path}: code value {twice:g} appears twice; give each once")
+    if np.any(cd < 0):
+        raise CalibrationError(f"{path}: luminance {cd[cd < 0][0]:g} cd/m^2 is negative")
     order = np.argsort(code)
     code, cd = code[order], cd[order]
     if np.any(np.diff(cd) <= 0):

@@ -67,6 +67,15 @@ NON_FINITE_AND_BOUNDS = [
     ("seed: 20261213", "seed: 1.5", "seed: Input should be a valid integer"),
     ("schema_version: 1", "schema_version: true", "schema_version"),
     (PROBE_A, "  - {id: A, scene: egg, grid: {spacing_px: 1}}", f"an experiment has at most {MAX_PROBES} probes"),
+    # a direction of 1e308 normalised to (0, 0, 0): the surface would never move
+    (EGG, EGG + "\n        motion: {axis: [1.0e+308, 1.0e+308, 0], amplitude_deg: 10, period_s: 2}",
+     "scenes[0].surfaces[0].motion.axis[0]: Input should be less than or equal to 1000000000"),
+    (EGG, EGG + "\n        motion: {axis: [1.0e-300, 0, 0], amplitude_deg: 10, period_s: 2}",
+     "axis [1e-300, 0, 0] has no direction: its length is below 1e-09"),
+    # a point light at 1e308 px: every probe's light angle recorded as 90 deg
+    ("light: {slant_deg: 30, tilt_deg: 135, ambient: 0.1, intensity: 0.9}",
+     "light: {position_px: [1.0e+308, 0, 0], ambient: 0.1, intensity: 0.9}",
+     "scenes[0].light.position_px[0]: Input should be less than or equal to 1000000000"),
 ]  # fmt: skip
 
 FORMULAS = [
@@ -171,6 +180,59 @@ def test_hostile_yaml_is_refused_before_it_is_expanded(tmp_path: Path, kind: str
         path.write_bytes(b"name: \xff\xfe\n")
     else:
         path.write_text(text)
+    _refused(path, message)
+
+
+YAML11_NUMBERS = [
+    ("translate_px: [0, 0, 2400]", "translate_px: [0, 0, 02400]",
+     "scenes[0].surfaces[0].translate_px[2]: '02400' is octal (1280) in YAML 1.1 and decimal (2400) in YAML 1.2"),
+    ("seed: 20261213", "seed: 0042", "seed: '0042' is octal (34) in YAML 1.1 and decimal (42)"),
+    ("blink_hz: 2.0", "blink_hz: 1:30", "trial.probe.blink_hz: '1:30' is base 60 (90) in YAML 1.1 and text in YAML 1.2"),
+    ("seed: 20261213", "seed: 20_261_213", "seed: '20_261_213' is 20261213 in YAML 1.1 and text"),
+    ("seed: 20261213", "seed: 0b101", "seed: '0b101' is binary (5) in YAML 1.1"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("old", "new", "message"), YAML11_NUMBERS)
+def test_numbers_that_yaml_1_1_and_1_2_read_differently_are_refused(
+    tmp_path: Path, old: str, new: str, message: str
+) -> None:
+    """PyYAML reads YAML 1.1: a plain 02400 would place the egg at 1280 px, `seed: 0042` would
+    seed 34. Such numbers are refused with both readings, at their line and key."""
+    err = _refused(edited_demo(tmp_path, old, new), message)
+    assert "or quote it as text" in err
+
+
+def test_numbers_both_versions_read_alike_are_taken(tmp_path: Path) -> None:
+    path = edited_demo(tmp_path, "translate_px: [0, 0, 2400]", "translate_px: [0x0, 007, 2.4e3]")
+    code, _, err = run("validate", str(path))
+    assert code == 0, err
+    quoted = edited_demo(tmp_path, "  - id: egg", "  - id: '0042'")
+    code, _, err = run("validate", str(quoted))
+    assert code == 2 and "(scenes: '0042', 'saddle')" in err  # a quoted id is text, as it was
+
+
+CONTOURS = ROOT / "experiments" / "contours.yaml"
+STRICT_EDITS = [
+    # Python's negative index: of: -2 resolved to a surface counted from the end
+    ("of: egg.0, depth_scale: 0.5", "of: -2, depth_scale: 0.5",
+     "scenes[1].surfaces[0].of: Input should be greater than or equal to 0"),
+    ("falloff_reference_px: 1300, cast_shadows: true", "falloff_reference_px: 1300, cast_shadows: 1",
+     "scenes[0].light.cast_shadows: Input should be a valid boolean"),
+    ("falloff_reference_px: 1300, cast_shadows: true", "falloff_reference_px: 1300, cast_shadows: \"true\"",
+     "scenes[0].light.cast_shadows: Input should be a valid boolean"),
+    ("margin_px: 20, pattern: hex}, surface: 0,\n     allow_shadow: true}",
+     "margin_px: 20, pattern: hex}, surface: 0,\n     allow_shadow: \"true\"}",
+     "probes[0].grid.allow_shadow: Input should be a valid boolean"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("old", "new", "message"), STRICT_EDITS)
+def test_indices_and_flags_are_strict(tmp_path: Path, old: str, new: str, message: str) -> None:
+    text = CONTOURS.read_text()
+    assert old in text, old
+    path = tmp_path / "bad.yaml"
+    path.write_text(text.replace(old, new, 1))
     _refused(path, message)
 
 

@@ -142,9 +142,22 @@ def test_unwritable_folder(tmp_path: Path) -> None:
 
 def test_participant_ids_are_file_safe(tmp_path: Path) -> None:
     assert session_csv_path(tmp_path, "demo", "P01", 2).name == "sub-P01_ses-2_task-demo.csv"
-    for bad in ("../x", "a b", "", "é", "a_b", "-P01"):
+    # "P01\n": a pattern's `$` also matches before a final newline, and the file names had one
+    for bad in ("../x", "a b", "", "é", "a_b", "-P01", "P01\n", "P01\r\n"):
         with pytest.raises(RecordingError, match="participant id"):
             session_csv_path(tmp_path, "demo", bad, 1)
+
+
+def test_a_participant_id_with_a_newline_is_refused_before_anything_is_written(
+    tmp_path: Path,
+) -> None:
+    from tests.cli_run import DEMO, run
+
+    out = tmp_path / "data"
+    code, _, err = run("simulate", str(DEMO), "--participant", "P01\n", "--out-dir", str(out),
+                       "--no-draw")  # fmt: skip
+    assert code == 2 and "participant id 'P01\\n' must be" in err, err
+    assert not out.exists() or not any(out.iterdir())
 
 
 def test_non_finite_values_are_refused() -> None:

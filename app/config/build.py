@@ -101,11 +101,20 @@ def parse_experiment_text(text: str, fname: str) -> tuple[ExperimentModel, _Line
     try:
         model = models.ExperimentModel.model_validate(data)
     except ValidationError as exc:
-        problems = []
+        found = []
         for err in exc.errors():
             clean, line = lines.resolve(tuple(err["loc"]))
+            found.append((clean, line, len(clean) < len(err["loc"]), dict(err)))
+        # of a union's members, the one that got further into the value is the one the file
+        # meant (`axis: [1e308, 0, 0]` is a direction, not a misspelt 'x'): the others' errors
+        # at the value itself are left out
+        deeper = {c[:k] for c, _, _, _ in found for k in range(len(c))}
+        problems = []
+        for clean, line, in_union, details in found:
+            if in_union and clean in deeper:
+                continue
             where = f"{fname}:{line}" if line is not None else fname
-            problems.append(f"{where}: {_format_path(clean)}: {_describe(dict(err))}")
+            problems.append(f"{where}: {_format_path(clean)}: {_describe(details)}")
         raise ConfigError(problems) from None
     return record_of(model), lines
 

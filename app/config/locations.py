@@ -68,6 +68,8 @@ class _Lines:
                     node = None
             elif isinstance(part, str) and part in _TAGS and nxt is not None:
                 continue
+            elif isinstance(part, str) and isinstance(node, yaml.SequenceNode | yaml.ScalarNode):
+                continue  # a union's member (`tuple[...]`, `literal[...]`) at a list or a value
             else:
                 clean.append(part)
                 node = None

@@ -174,12 +174,12 @@ class LightModel(_Strict):
     tilt_deg: Angle = 135.0
     ambient: Unit = 0.1
     intensity: Annotated[Finite, Field(ge=0.0, le=100.0)] = 0.9
-    cast_shadows: bool = Field(
+    cast_shadows: Flag = Field(
         default=False,
         description="a point is lit only by the ambient term where the ray from it towards "
         "the light meets a surface of the scene first",
     )
-    position_px: tuple[Finite, Finite, Finite] | None = Field(
+    position_px: tuple[Position, Position, Position] | None = Field(
         default=None, description="a point light at this eye-frame point (px), instead of a "
         "distant light's slant and tilt",
     )  # fmt: skip
@@ -238,7 +238,7 @@ Rotation = tuple[Literal["x", "y", "z"], Angle]
 class MotionModel(_Strict):
     """A surface (or a whole scene) turning over time: quadprobe.stimuli.motion defines it."""
 
-    axis: Literal["x", "y", "z"] | tuple[Finite, Finite, Finite] = Field(
+    axis: Literal["x", "y", "z"] | tuple[Position, Position, Position] = Field(
         default="y", description="eye frame: x, y, z or a direction [x, y, z]"
     )
     about_px: tuple[Position, Position, Position] | None = Field(
@@ -334,7 +334,7 @@ class ContourMatchModel(_Strict):
 
     type: Literal["contour_match"]
     of: (
-        Annotated[Count, Field(le=MAX_SURFACES)]
+        Annotated[Count, Field(ge=0, le=MAX_SURFACES)]
         | Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_-]*\.[0-9]+$")]
     ) = Field(
         description="the surface to match: its index in this scene, or <scene id>.<index>; "
@@ -407,7 +407,7 @@ class PixelProbeModel(_Strict):
     pixel: tuple[
         Annotated[Count, Field(ge=0, le=MAX_SIDE_PX)], Annotated[Count, Field(ge=0, le=MAX_SIDE_PX)]
     ]
-    allow_shadow: bool = Field(
+    allow_shadow: Flag = Field(
         default=False,
         description="accept a point in cast shadow (lit by the ambient term only); otherwise "
         "such a point is refused",
@@ -422,7 +422,7 @@ class NormalProbeModel(_Strict):
     near_px: tuple[Position, Position] | None = Field(
         default=None, description="required on cylinders and cones: pick the point nearest this"
     )
-    allow_shadow: bool = Field(
+    allow_shadow: Flag = Field(
         default=False,
         description="accept a point in cast shadow (lit by the ambient term only); otherwise "
         "such a point is refused",
@@ -448,7 +448,7 @@ class GridProbeModel(_Strict):
     surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] | None = Field(
         default=None, description="only points on this surface (default: any surface)"
     )
-    allow_shadow: bool = Field(
+    allow_shadow: Flag = Field(
         default=False,
         description="keep lattice points in cast shadow; otherwise they are left out, and the "
         "margin is kept from the shadow's edge too",
@@ -462,7 +462,7 @@ class LikeProbeModel(_Strict):
     id: Id
     scene: Id
     like: Id = Field(description="the id of a pixel or normal probe of another scene")
-    allow_shadow: bool = Field(
+    allow_shadow: Flag = Field(
         default=False,
         description="accept a point in cast shadow (lit by the ambient term only); otherwise "
         "such a point is refused",

@@ -167,7 +167,7 @@ class LightModel(Record):
         ('ambient', finite(ge=0.0, le=1.0), lambda: 0.1),
         ('intensity', finite(ge=0.0, le=100.0), lambda: 0.9),
         ('cast_shadows', boolean(), lambda: False),
-        ('position_px', optional(fixed(finite(), finite(), finite())), lambda: None),
+        ('position_px', optional(fixed(finite(ge=-1000000000.0, le=1000000000.0), finite(ge=-1000000000.0, le=1000000000.0), finite(ge=-1000000000.0, le=1000000000.0))), lambda: None),
         ('falloff_reference_px', optional(finite(gt=0.0)), lambda: None),
     )
     _after = (rules.point_or_distant,)
@@ -222,7 +222,7 @@ class MotionModel(Record):
     phase_deg: float
     frames_per_cycle: int | None
     _fields = (
-        ('axis', either(literal('x', 'y', 'z'), fixed(finite(), finite(), finite())), lambda: 'y'),
+        ('axis', either(literal('x', 'y', 'z'), fixed(finite(ge=-1000000000.0, le=1000000000.0), finite(ge=-1000000000.0, le=1000000000.0), finite(ge=-1000000000.0, le=1000000000.0))), lambda: 'y'),
         ('about_px', optional(fixed(finite(ge=-1000000000.0, le=1000000000.0), finite(ge=-1000000000.0, le=1000000000.0), finite(ge=-1000000000.0, le=1000000000.0))), lambda: None),
         ('waveform', literal('sine', 'triangle', 'constant'), lambda: 'sine'),
         ('amplitude_deg', finite(ge=0.0, le=180.0), lambda: 0.0),
@@ -405,7 +405,7 @@ class ContourMatchModel(Record):
     texture: TextureModel
     _fields = (
         ('type', literal('contour_match'), None),
-        ('of', either(integer(le=16), text(pattern='^[A-Za-z0-9][A-Za-z0-9_-]*\\.[0-9]+$')), None),
+        ('of', either(integer(ge=0, le=16), text(pattern='^[A-Za-z0-9][A-Za-z0-9_-]*\\.[0-9]+$')), None),
         ('depth_scale', finite(gt=0.0, le=100.0), lambda: 1.0),
         ('shear_deg', fixed(finite(gt=-90.0, lt=90.0), finite(gt=-90.0, lt=90.0)), lambda: (0.0, 0.0)),
         ('material', section(MaterialModel), lambda: MaterialModel.from_raw({})),

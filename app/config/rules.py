@@ -10,7 +10,11 @@ Each rule is named after the validator that calls it in the models, less its lea
 
 from __future__ import annotations
 
+import math
 from typing import Any
+
+#: A motion axis given as a direction is normalised; shorter than this, its square underflows.
+MIN_AXIS_LENGTH = 1e-9
 
 
 def quad_buffer_is_frame_sequential(st: Any) -> None:
@@ -55,8 +59,12 @@ def moves(motion: Any) -> None:
     """A sine or triangle motion has an amplitude; an axis has a direction."""
     if motion.waveform != "constant" and motion.amplitude_deg == 0.0:
         raise ValueError(f"a {motion.waveform} motion needs amplitude_deg above 0")
-    if not isinstance(motion.axis, str) and not any(motion.axis):
-        raise ValueError("axis [0, 0, 0] has no direction")
+    if not isinstance(motion.axis, str) and math.hypot(*motion.axis) < MIN_AXIS_LENGTH:
+        shown = ", ".join(f"{c:g}" for c in motion.axis)
+        raise ValueError(
+            f"axis [{shown}] has no direction: its length is below {MIN_AXIS_LENGTH:g} "
+            "(a direction's scale does not matter: write it with components near 1)"
+        )
 
 
 def contour_match_entries(value: Any) -> Any:

@@ -9,7 +9,10 @@ to find cycles, and to find duplicate keys. Only a document within the limits is
 Python values. Every refusal is one line naming the file and, where known, the line.
 
 Numbers follow YAML 1.2 as well as 1.1: ``1e-4`` and ``3E8`` are floats (PyYAML alone reads
-them as strings, because YAML 1.1 asks for a dot and a signed exponent).
+them as strings, because YAML 1.1 asks for a dot and a signed exponent). A plain number that the
+two versions read differently is refused, naming both readings: a leading zero (``02400`` is
+octal 1280 in YAML 1.1, decimal 2400 in 1.2), base 60 (``1:30`` is 90 in 1.1, text in 1.2),
+``0b`` binary and ``_`` separators (text in 1.2).
 """
 
 from __future__ import annotations
@@ -86,6 +89,43 @@ def _path_of(node: yaml.Node, parent: dict[int, yaml.Node | None]) -> Loc:
     return tuple(reversed(loc))
 
 
+_INT = "tag:yaml.org,2002:int"
+_FLOAT = "tag:yaml.org,2002:float"
+
+
+def _base60(text: str) -> float:
+    value = 0.0
+    for part in text.split(":"):
+        value = value * 60 + float(part)
+    return value
+
+
+def _versions_differ(node: yaml.ScalarNode) -> str | None:
+    """Return how YAML 1.1 and 1.2 read a plain number differently, or None where they agree."""
+    if node.style not in (None, "") or node.tag not in (_INT, _FLOAT):  # plain scalars only
+        return None
+    text = str(node.value)
+    sign = -1 if text.startswith("-") else 1
+    body = text.lstrip("+-").replace("_", "")
+    if ":" in text:
+        v = sign * _base60(body)
+        value = int(v) if node.tag == _INT else v
+        return f"{text!r} is base 60 ({value}) in YAML 1.1 and text in YAML 1.2: write {value}"
+    if node.tag == _INT and body.startswith("0b"):
+        value = sign * int(body[2:], 2)
+        return f"{text!r} is binary ({value}) in YAML 1.1 and text in YAML 1.2: write {value}"
+    if node.tag == _INT and len(body) > 1 and body.startswith("0") and body[1] != "x":
+        octal, decimal = sign * int(body, 8), sign * int(body, 10)
+        if octal == decimal:  # 00 to 07
+            return None
+        return (f"{text!r} is octal ({octal}) in YAML 1.1 and decimal ({decimal}) in YAML "
+                f"1.2: write {decimal} (or {octal}) without the leading zero")  # fmt: skip
+    if "_" in text:
+        value = sign * (int(body, 0) if node.tag == _INT else float(body))
+        return f"{text!r} is {value} in YAML 1.1 and text in YAML 1.2: write {value}"
+    return None
+
+
 def _event_line(ev: yaml.Event) -> int:
     mark = ev.start_mark
     return int(mark.line) + 1 if mark is not None else 1
@@ -131,6 +171,7 @@ def inspect_nodes(root: yaml.Node, fname: str) -> list[str]:
     measured: dict[int, tuple[int, int]] = {}  # node -> (expanded size, depth)
     entered = {id(root)}
     duplicates: list[tuple[yaml.Node, yaml.Node]] = []  # (mapping, repeated key)
+    ambiguous: list[tuple[yaml.Node, yaml.Node, str]] = []  # (parent, number, the two readings)
 
     def enter(node: yaml.Node) -> None:
         if isinstance(node, yaml.MappingNode):
@@ -158,6 +199,8 @@ def inspect_nodes(root: yaml.Node, fname: str) -> list[str]:
             parent[cid] = node
             if not isinstance(child, collections):
                 measured[cid] = (1, 1)
+                if isinstance(child, yaml.ScalarNode) and (why := _versions_differ(child)):
+                    ambiguous.append((node, child, why))
                 continue
             entered.add(cid)
             enter(child)
@@ -182,6 +225,15 @@ def inspect_nodes(root: yaml.Node, fname: str) -> list[str]:
     ]
     if len(duplicates) > MAX_LISTED:
         problems.append(f"{fname}: and {len(duplicates) - MAX_LISTED} more duplicate keys")
+    for up, number, why in ambiguous[:MAX_LISTED]:
+        at: Loc = _path_of(up, parent)
+        if isinstance(up, yaml.MappingNode):  # the number is a value (or a key) of `up`
+            at = (*at, *(str(getattr(k, "value", "?")) for k, v in up.value if number in (k, v)))
+        elif isinstance(up, yaml.SequenceNode):
+            at = (*at, *(i for i, v in enumerate(up.value) if v is number))
+        problems.append(f"{fname}:{_line(number)}: {_format(at)}: {why}, or quote it as text")
+    if len(ambiguous) > MAX_LISTED:
+        problems.append(f"{fname}: and {len(ambiguous) - MAX_LISTED} more such numbers")
     return problems
 
 

@@ -392,7 +392,7 @@ class CompletedTrial:
 
 def session_csv_path(out_dir: Path, experiment: str, participant: str, session: int) -> Path:
     """Return `<out_dir>/sub-<participant>_ses-<session>_task-<experiment>.csv`."""
-    if not re.match(PARTICIPANT_PATTERN, participant):
+    if not re.fullmatch(PARTICIPANT_PATTERN, participant):  # `$` alone lets "P01\n" through
         raise RecordingError(
             f"participant id {participant!r} must be 1-64 letters, digits or '-', starting with "
             "a letter or digit (it names files; '_' separates the parts of the name)"
