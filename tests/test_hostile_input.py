@@ -236,6 +236,41 @@ def test_indices_and_flags_are_strict(tmp_path: Path, old: str, new: str, messag
     _refused(path, message)
 
 
+@pytest.mark.parametrize("blink", ["200", "31"])
+def test_a_blink_faster_than_half_the_refresh_is_refused(tmp_path: Path, blink: str) -> None:
+    """At 60 Hz a 200 Hz blink was shown at 30 Hz, silently: a blink needs a frame on and one
+    off."""
+    path = edited_demo(tmp_path, "blink_hz: 2.0", f"blink_hz: {blink}")
+    _refused(path, f"trial.probe.blink_hz: {blink} Hz: a blink needs at least one frame on and "
+             "one off, so at most half the display's refresh_hz (30 Hz at 60 Hz)")  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "warning"),
+    [
+        ("blink_hz: 2.0", "blink_hz: 30", None),  # one frame on, one off: exact
+        ("blink_hz: 2.0", "blink_hz: 7", "trial.probe.blink_hz: 7 Hz at refresh_hz 60 is 4.29 frames on"),
+        ("viewing_distance_cm: 57.0", "viewing_distance_cm: 0.57",
+         "display.viewing_distance_cm: 0.57 cm is outside the 20 to 1000 cm"),
+        ("size_cm: [52.7, 29.6]", "size_cm: [0.527, 0.296]",
+         "display.size_cm: 0.527 x 0.296 cm over 1920 x 1080 px is 0.00274 mm a pixel"),
+    ],
+)  # fmt: skip
+def test_implausible_displays_validate_with_a_warning_naming_the_key_and_unit(
+    tmp_path: Path, old: str, new: str, warning: str | None
+) -> None:
+    path = edited_demo(tmp_path, old, new)
+    text = path.read_text()  # the probes that still resolve on such a display: the centres
+    probes = text[text.index("probes:\n") : text.index("design:")]
+    kept = [ln for ln in probes.splitlines(keepends=True) if "pixel: [960, 540]" in ln]
+    path.write_text(text.replace(probes, "probes:\n" + "".join(kept)))
+    code, out, err = run("validate", str(path))
+    assert code == 0, err
+    warnings = [ln.strip() for ln in out.splitlines() if ln.strip().startswith("warning:")]
+    assert warnings == ([] if warning is None else [w for w in warnings if warning in w]), out
+    assert len(warnings) == (warning is not None), out
+
+
 # --- command-line output paths and analysis input -----------------------------------------
 
 

@@ -379,11 +379,13 @@ def build_experiment_text(
                 )
             )
     _check_task(model, scenes, specs, add)
+    display_warnings = _check_display_timing_and_size(model, add)
     if not problems:
         _check_session_size(model, specs, add)
     if problems or camera is None or encoding is None:
         raise ConfigError(problems)
     exp = _experiment(model, source, base_dir, camera, encoding, scenes, tuple(specs), stereo)
+    exp = replace(exp, warnings=exp.warnings + tuple(display_warnings))
     resolved: list[ResolvedProbe] = []
     if resolve:
         index = {p.id: i for i, p in enumerate(model.probes)}
@@ -416,6 +418,49 @@ def build_experiment_text(
     if resolved:
         exp = replace(exp, warnings=exp.warnings + tuple(_turned_away(exp, resolved)))
     return exp, resolved
+
+
+#: What a display is plausibly viewed from, and its pixels' plausible size: a value outside
+#: validates with a warning (most often a unit slip: metres or millimetres for centimetres).
+PLAUSIBLE_VIEWING_CM = (20.0, 1000.0)
+PLAUSIBLE_PIXEL_MM = (0.05, 5.0)  # a phone's pixel to an LED wall's
+
+
+def _check_display_timing_and_size(model: Any, add: Any) -> list[str]:
+    """Refuse a blink the display cannot show; return warnings for an implausible viewing
+    distance or screen size, naming the key and its unit."""
+    d, probe = model.display, model.trial.probe
+    half_frames = d.refresh_hz / (2.0 * probe.blink_hz)  # frames of each half-cycle
+    warnings = []
+    if half_frames < 1.0:
+        add(("trial", "probe", "blink_hz"),
+            f"{probe.blink_hz:g} Hz: a blink needs at least one frame on and one off, so at most "
+            f"half the display's refresh_hz ({d.refresh_hz / 2:g} Hz at {d.refresh_hz:g} Hz); "
+            "the display would show another rate")  # fmt: skip
+    elif abs(half_frames - round(half_frames)) > 1e-6:
+        warnings.append(
+            f"trial.probe.blink_hz: {probe.blink_hz:g} Hz at refresh_hz {d.refresh_hz:g} is "
+            f"{half_frames:.2f} frames on and as many off; frames are whole, so the halves "
+            f"alternate between {math.floor(half_frames)} and {math.ceil(half_frames)} frames "
+            f"(a whole number of frames: e.g. {d.refresh_hz / (2 * max(1, round(half_frames))):g} Hz)"
+        )
+    lo, hi = PLAUSIBLE_VIEWING_CM
+    if not lo <= d.viewing_distance_cm <= hi:
+        warnings.append(
+            f"display.viewing_distance_cm: {d.viewing_distance_cm:g} cm is outside the "
+            f"{lo:g} to {hi:g} cm a display is viewed from; was it given in another unit "
+            "(metres, millimetres)?"
+        )
+    pitch_mm = 10.0 * d.size_cm[0] / d.resolution_px[0]
+    lo, hi = PLAUSIBLE_PIXEL_MM
+    if not lo <= pitch_mm <= hi:
+        warnings.append(
+            f"display.size_cm: {d.size_cm[0]:g} x {d.size_cm[1]:g} cm over "
+            f"{d.resolution_px[0]} x {d.resolution_px[1]} px is {pitch_mm:.3g} mm a pixel, "
+            f"outside the {lo:g} to {hi:g} mm of displays; was it given in another unit "
+            "(metres, millimetres)?"
+        )
+    return warnings
 
 
 #: Poses a cycle at which a moving probe's facing is checked (or every held pose).
