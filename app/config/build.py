@@ -438,11 +438,12 @@ def _check_display_timing_and_size(model: Any, add: Any) -> list[str]:
             f"half the display's refresh_hz ({d.refresh_hz / 2:g} Hz at {d.refresh_hz:g} Hz); "
             "the display would show another rate")  # fmt: skip
     elif abs(half_frames - round(half_frames)) > 1e-6:
+        whole = d.refresh_hz / (2 * round(half_frames))
         warnings.append(
             f"trial.probe.blink_hz: {probe.blink_hz:g} Hz at refresh_hz {d.refresh_hz:g} is "
             f"{half_frames:.2f} frames on and as many off; frames are whole, so the halves "
             f"alternate between {math.floor(half_frames)} and {math.ceil(half_frames)} frames "
-            f"(a whole number of frames: e.g. {d.refresh_hz / (2 * max(1, round(half_frames))):g} Hz)"
+            f"(a whole number of frames: e.g. {whole:g} Hz)"
         )
     lo, hi = PLAUSIBLE_VIEWING_CM
     if not lo <= d.viewing_distance_cm <= hi:
