@@ -21,6 +21,7 @@ versions). Only complete rows are exported: a session whose file ends in a torn 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import re
 import shutil
@@ -31,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from quadprobe.session.recording import Layout, RecordingError, read_on_disk
+from quadprobe.session.verify import SessionFileError, check_session_file
 
 #: BIDS's version this exporter writes to.
 BIDS_VERSION = "1.10.0"
@@ -58,6 +60,8 @@ class SessionFile:
     session: str
     task: str
     torn: bool
+    #: what the readers' checks said of it (being written, never ended, no sidecar)
+    checked: tuple[str, ...] = ()
 
 
 def _read(path: Path) -> SessionFile:
@@ -69,18 +73,27 @@ def _read(path: Path) -> SessionFile:
         raise BidsError(f"{path}: not a quadprobe session file ({exc})") from None
     if on_disk.layout is None:
         raise BidsError(f"{path}: not a quadprobe session file (its header is not a layout's)")
-    complete = {line for line, _ in on_disk.records}
-    with path.open(newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header = next(reader)
-        rows = [row for line, row in enumerate(reader, start=2) if line in complete]
+    checked: list[str] = []
+    if on_disk.records:  # the rows a resume would take, or the file refused as it would be
+        try:
+            said = check_session_file(path).notes
+        except SessionFileError as exc:
+            raise BidsError(str(exc)) from None
+        checked = [n for n in said if "incomplete row" not in n and "no sidecar" not in n]
+    try:  # the header and the complete rows only: a torn tail may be no CSV at all
+        text = path.read_bytes()[: on_disk.keep_bytes].decode("utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BidsError(f"{path}: cannot read: {exc}") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader)
+    rows = list(reader)
     if not rows:
         raise BidsError(f"{path}: no complete trial to export")
     first = on_disk.records[0][1]
     sidecar = path.with_suffix(".json")
     return SessionFile(path, sidecar if sidecar.is_file() else None, on_disk.layout, header,
                        rows, first.participant, str(first.session), first.experiment,
-                       len(on_disk.tail) > 0)  # fmt: skip
+                       len(on_disk.tail) > 0, tuple(checked))  # fmt: skip
 
 
 #: Units by the end of a column's name.
@@ -247,6 +260,7 @@ def export_bids(csv_paths: Sequence[Path], out: Path) -> Exported:
                 notes.append(f"{s.csv.name}: {what} {value!r} is labelled {label!r} in BIDS names")
         if s.torn:
             notes.append(f"{s.csv.name}: its torn last row (a crash during a write) is left out")
+        notes += s.checked
     out = Path(out)
     description = out / "dataset_description.json"
     if out.exists() and any(out.iterdir()) and not description.is_file():

@@ -39,6 +39,7 @@ from quadprobe.analysis.report import _fmt, _safe
 from quadprobe.analysis.trials import AnalysisError, register_sessions
 from quadprobe.markdown import markdown_table
 from quadprobe.session.recording import LAYOUTS, TASK_LAYOUTS, RecordingError, read_on_disk
+from quadprobe.session.verify import SessionFileError, check_session_file
 from quadprobe.stimuli.curvature import CATEGORIES
 
 FloatArray = NDArray[np.float64]
@@ -81,9 +82,12 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
             disk = read_on_disk(path)
         except RecordingError as exc:
             raise AnalysisError(str(exc)) from None
-        if disk.tail:
-            notes.append(f"{path}: line {disk.tail_line} is an incomplete row (a write cut "
-                         "short): left out")  # fmt: skip
+        if disk.records:  # the rows a resume would take, or the file refused as it would be
+            try:
+                checked = check_session_file(path)
+            except SessionFileError as exc:
+                raise AnalysisError(str(exc)) from None
+            notes += checked.notes
         if not disk.records:
             cut = (
                 " (its header is cut short: the session ended as it began)"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -79,6 +80,34 @@ def register_sessions(
         sessions[ident] = path
 
 
+def _session_rows(path: Path, notes: list[str] | None) -> bytes:
+    """Return the bytes of a trial CSV that the analysis reads: of a quadprobe session file, its
+    header and the rows a resume would accept (`quadprobe.session.verify`, which refuses a file
+    with rows that do not belong); of another CSV with the required columns (written by hand,
+    or by an older quadprobe), all of it, with a note that its rows were not checked so."""
+    from quadprobe.session.recording import LAYOUTS
+    from quadprobe.session.verify import SessionFileError, check_session_file
+
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise AnalysisError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if not any(data.startswith(lay.header) for lay in LAYOUTS):
+        if notes is not None:
+            notes.append(
+                f"{path}: not a session file of this quadprobe's layouts (its header differs): "
+                "its rows are read as a table, without the checks a resume makes"
+            )
+        return data
+    try:
+        checked = check_session_file(path)
+    except SessionFileError as exc:
+        raise AnalysisError(str(exc)) from None
+    if notes is not None:
+        notes += checked.notes
+    return data[: checked.complete_bytes]
+
+
 def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.DataFrame:
     """Return the trials of one or more session CSVs, with a `source` column naming the file.
 
@@ -103,7 +132,8 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
             continue
         seen.append(path)
         try:
-            df = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""])
+            data = _session_rows(path, notes)
+            df = pd.read_csv(io.BytesIO(data), dtype=str, keep_default_na=False, na_values=[""])
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
             raise AnalysisError(f"{path}: not a CSV file: {exc}") from None
         missing = [c for c in REQUIRED if c not in df.columns]

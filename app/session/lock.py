@@ -36,6 +36,33 @@ def lock_path_of(csv_path: Path) -> Path:
     return csv_path.with_name(csv_path.name + ".lock")
 
 
+def holder_of(csv_path: Path) -> str | None:
+    """Return who holds a session's lock now (as the lock file names them), or None.
+
+    Asks by taking a shared lock without waiting and letting it go at once; a session that
+    starts in that instant is refused as busy and says so, and loses nothing."""
+    path = lock_path_of(csv_path)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError:
+        return None  # no lock file (or a link planted there): nobody holds the session
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                try:
+                    owner = json.loads(os.pread(fd, 4096, 0).decode("utf-8"))
+                    return f"process {owner['pid']} on {owner['host']}, since {owner['since_utc']}"
+                except (OSError, ValueError, KeyError, TypeError):
+                    return "another process"
+            return None
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
 class SessionLock:
     """An exclusive lock on one session; use as a context manager or call `release`."""
 

@@ -424,7 +424,10 @@ def format_row(record: RecordBase) -> str:
 
 def parse_row(line: str, layout: Layout = MONOCULAR) -> RecordBase:
     """Return the record of one CSV line (without its newline), or raise ValueError saying why."""
-    rows = list(csv.reader(io.StringIO(line)))
+    try:
+        rows = list(csv.reader(io.StringIO(line)))
+    except csv.Error as exc:  # a cell over the field limit (128 KiB), a NUL byte
+        raise ValueError(f"not a CSV row ({exc})") from None
     if len(rows) != 1:
         raise ValueError("not one CSV row")
     row = rows[0]
@@ -549,6 +552,18 @@ class Repair:
         }
 
 
+def save_torn_tail(path: Path, on_disk: OnDisk) -> Path:
+    """Save the bytes of a torn row beside the session file (a new file, made exclusively)."""
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%fZ")
+    saved = path.with_name(f"{path.name}.torn-line{on_disk.tail_line}-{stamp}")
+    with saved.open("xb") as f:
+        f.write(on_disk.tail)
+        f.flush()
+        os.fsync(f.fileno())
+    _fsync_dir(path.parent)
+    return saved
+
+
 def repair(path: Path, on_disk: OnDisk) -> Repair | None:
     """Remove a torn tail (saved beside the file first) or add a missing newline."""
     if not on_disk.tail and not on_disk.newline_missing:
@@ -556,13 +571,7 @@ def repair(path: Path, on_disk: OnDisk) -> Repair | None:
     saved: Path | None = None
     try:
         if on_disk.tail:
-            stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%fZ")
-            saved = path.with_name(f"{path.name}.torn-line{on_disk.tail_line}-{stamp}")
-            with saved.open("xb") as f:
-                f.write(on_disk.tail)
-                f.flush()
-                os.fsync(f.fileno())
-            _fsync_dir(path.parent)
+            saved = save_torn_tail(path, on_disk)
         with path.open("r+b") as f:
             if on_disk.tail:
                 f.truncate(on_disk.keep_bytes)
@@ -631,6 +640,8 @@ class TrialWriter:
         self._write_bytes = write
         self.completed: list[CompletedTrial] = []
         self._fd: int | None = None
+        #: a torn first row's bytes, saved beside the file before it was started anew
+        self.set_aside: Repair | None = None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             if on_disk is not None:
@@ -639,12 +650,16 @@ class TrialWriter:
                 self._size = os.fstat(self._fd).st_size
                 return
             if path.exists():
-                if read_on_disk(path).has_trials:
+                before = read_on_disk(path)
+                if before.has_trials:
                     raise RecordingError(
                         f"{path} already exists: this participant and session have data. "
                         "Use --resume to continue it, or another --session number; "
                         "nothing was changed."
                     )
+                if before.layout is not None and before.tail:  # a first row cut short: its
+                    saved = save_torn_tail(path, before)  # bytes kept, as a resume keeps them
+                    self.set_aside = Repair(len(before.tail), before.tail_line, saved, False)
                 self._fd = os.open(path, os.O_WRONLY | os.O_TRUNC)
             else:
                 self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)

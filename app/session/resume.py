@@ -98,6 +98,41 @@ def _truth_differs(
     for name, (have, now) in pairs.items():
         if not math.isclose(have, now, rel_tol=TRUTH_RTOL, abs_tol=TRUTH_RTOL):
             return f"{name} {have!r} on disk, {now!r} now"
+    return _angles_differ(record, p)
+
+
+def _angles_differ(record: TrialRecord, p: Any) -> str | None:
+    """Return how a gauge row's angles differ from what its normals give (None: they agree):
+    the true slant and tilt (both conventions) from the engine's point, and the setting's and
+    the angular error from the row's own response normal."""
+    from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
+
+    resp = (record.response_normal_x, record.response_normal_y, record.response_normal_z)
+    rv = slant_tilt_view(resp, p.line_of_sight)
+    ra = slant_tilt_axis(resp)
+    error = float(angle_between_deg(p.normal, resp))
+    angles = {
+        "true_slant_deg": (record.true_slant_deg, p.slant_deg, False),
+        "true_tilt_deg": (record.true_tilt_deg, p.tilt_deg, True),
+        "true_slant_axis_deg": (record.true_slant_axis_deg, p.slant_axis_deg, False),
+        "true_tilt_axis_deg": (record.true_tilt_axis_deg, p.tilt_axis_deg, True),
+        "response_slant_deg": (record.response_slant_deg, float(rv[0]), False),
+        "response_tilt_deg": (record.response_tilt_deg, float(rv[1]), True),
+        "response_slant_axis_deg": (record.response_slant_axis_deg, float(ra[0]), False),
+        "response_tilt_axis_deg": (record.response_tilt_axis_deg, float(ra[1]), True),
+        "angular_error_deg": (record.angular_error_deg, error, False),
+    }
+    for name, (have, now, tilt) in angles.items():
+        undefined = math.isnan(now)  # a tilt where the slant is 0: an empty cell
+        if have is None or undefined:
+            if (have is None) != undefined:
+                return f"{name} {have!r} on disk, {None if undefined else now!r} now"
+            continue
+        gap = abs(have - now)
+        if tilt:  # 0 and 360 are one tilt
+            gap = min(gap, 360.0 - gap)
+        if gap > TRUTH_RTOL * max(1.0, abs(now)):
+            return f"{name} {have!r} on disk, {now!r} now"
     return None
 
 

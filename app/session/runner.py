@@ -53,14 +53,8 @@ from quadprobe.session.recording import (
     write_sidecar,
 )
 from quadprobe.session.resume import StartState, prepare_start, session_layout
-from quadprobe.session.schedule import (
-    ProbeRef,
-    Trial,
-    build_schedule,
-    pair_refs,
-    session_seed,
-)
-from quadprobe.session.slant2afc import slant_refs
+from quadprobe.session.schedule import Trial
+from quadprobe.session.verify import schedule_of
 
 
 class SessionSetupError(RuntimeError):
@@ -129,17 +123,7 @@ def plan_session(
         raise SessionSetupError(
             f"{source}: the experiment has no probes, so a session has no trials"
         )
-    seed = session_seed(exp.seed, participant, session)
-    d = exp.design
-    refs = [ProbeRef(r.spec.id, r.spec.scene) for r in resolved]
-    if d.task == "depth_pairs":  # the trials are ordered pairs of a scene's probes
-        refs = pair_refs(refs, sample=d.pairs_sample, seed=exp.seed)
-    if d.slant is not None:  # the trials are the procedures' and the catch trials
-        refs = slant_refs(d.slant)
-    trials = build_schedule(
-        refs, repetitions=d.repetitions,
-        order=d.order, practice_trials=d.practice_trials, break_every=d.break_every, seed=seed,
-    )  # fmt: skip
+    seed, trials = schedule_of(exp, resolved, participant, session)
     directory = Path(out_dir) if out_dir else Path(exp.output_dir)
     try:
         path = session_csv_path(directory, exp.name, participant, session)
@@ -163,7 +147,8 @@ def open_writer(plan: SessionPlan, state: StartState) -> tuple[TrialWriter, Repa
     """Create the session CSV, or repair and reopen the one being resumed."""
     layout = session_layout(plan.exp)
     if state.kind == "start":
-        return TrialWriter(plan.csv_path, layout=layout), None
+        writer = TrialWriter(plan.csv_path, layout=layout)
+        return writer, writer.set_aside
     assert state.on_disk is not None
     fixed = repair(plan.csv_path, state.on_disk)
     on_disk = read_on_disk(plan.csv_path) if fixed is not None else state.on_disk

@@ -209,6 +209,26 @@ def run_task_trial(session: Session, trial: Trial) -> RecordBase:
     raise ValueError(f"no trial for task {task!r}")
 
 
+def _slant_draws(record: SlantTrialRecord, exp: Experiment) -> dict[str, Any]:
+    """Return what a slant_2afc trial drew from its seed (the session's and the trial index):
+    which interval shows the comparison, and a catch trial's difference."""
+    import numpy as np
+
+    from quadprobe.session.schedule import session_seed
+    from quadprobe.session.slant2afc import domain
+
+    sp = exp.design.slant
+    assert sp is not None
+    seed = session_seed(exp.seed, record.participant, record.session)
+    rng = np.random.default_rng([seed, record.trial_index, 0x51A7])  # as the trial draws them
+    out: dict[str, Any] = {}
+    if record.catch:
+        d = domain(sp.min_deg, sp.max_deg, sp.step_deg)
+        out["difference_deg"] = float(d[-1] if rng.uniform() < 0.5 else d[0])
+    out["comparison_first"] = bool(rng.uniform() < 0.5)
+    return out
+
+
 def task_truth_differs(
     record: RecordBase, probes: dict[str, ResolvedProbe], exp: Experiment
 ) -> str | None:
@@ -236,9 +256,22 @@ def task_truth_differs(
         if (record.scene_id, record.difference_deg) not in sp.comparisons:
             return f"difference_deg {record.difference_deg!r} is not one of the design's"
         now = {"standard_slant_deg": patch.slant_deg, "standard_tilt_deg": patch.tilt_deg,
-               "comparison_slant_deg": patch.slant_deg + record.difference_deg}  # fmt: skip
+               "comparison_slant_deg": patch.slant_deg + record.difference_deg,
+               **_slant_draws(record, exp)}  # fmt: skip
     else:
         raise TypeError(f"not a task row: {type(record).__name__}")
+    # the cells the row itself determines
+    if isinstance(record, ShapeTrialRecord):
+        now["correct"] = record.response_category == now["true_category"]
+    elif isinstance(record, DepthPairTrialRecord):
+        truth = now["true_closer"]
+        now["correct"] = None if truth is None else record.response_closer == truth
+    elif isinstance(record, SlantTrialRecord):
+        first = bool(now["comparison_first"])
+        chose = (record.response_interval == 1) == first
+        now["chose_comparison"] = chose
+        d = record.difference_deg
+        now["correct"] = None if d == 0.0 else chose == (d > 0)
     for name, value in now.items():
         have = getattr(record, name)
         if isinstance(value, str) or value is None or isinstance(have, str) or have is None:
