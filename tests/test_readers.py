@@ -264,3 +264,32 @@ def test_a_header_and_one_torn_row_keeps_the_torn_bytes_when_the_session_starts_
     (saved,) = session.parent.glob(f"{session.name}.torn-line2-*")
     assert saved.read_bytes() == torn
     assert len(_lines(session)) == 15  # the session ran from its first trial
+
+
+# --- 5. another experiment given --------------------------------------------------------------
+
+
+def test_analyze_refuses_an_experiment_file_the_sessions_were_not_recorded_with(
+    session: Path, tmp_path: Path
+) -> None:
+    """grid.yaml's needle maps were drawn over a demo session, and its missing scenes dropped."""
+    code, _, err = run("analyze", str(session), "--out", str(tmp_path / "a"), "--experiment",
+                       str(ROOT / "experiments" / "grid.yaml"))  # fmt: skip
+    assert code == 2 and "--experiment" in err, err
+    assert "but the sessions were recorded with" in err and not (tmp_path / "a").exists()
+    code, _, err = run("analyze", str(session), "--out", str(tmp_path / "b"), "--experiment",
+                       str(DEMO))  # fmt: skip
+    assert code == 0, err
+
+
+# --- 4. experiments kept apart ----------------------------------------------------------------
+
+
+def test_sessions_of_different_experiments_are_not_pooled(tmp_path: Path) -> None:
+    """grid.yaml and stereo.yaml both have a scene `egg` (other surfaces): pooled, one summary
+    row mixed them and reconstruction.csv listed `R,egg` twice."""
+    grid = _session(tmp_path / "g", participant="R", exp=ROOT / "experiments" / "grid.yaml")
+    stereo = _session(tmp_path / "s", participant="R2", exp=ROOT / "experiments" / "stereo.yaml")
+    code, _, err = run("analyze", str(grid), str(stereo), "--out", str(tmp_path / "a"))
+    assert code == 2 and "are of 2 different experiments (grid (trial inputs " in err, err
+    assert grid.name in err and stereo.name in err and not (tmp_path / "a").exists()

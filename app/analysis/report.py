@@ -93,6 +93,27 @@ def _analyze_tasks(
                           task=kinds[0], lines=tuple(lines))  # fmt: skip
 
 
+def _check_given(experiment: Path, recorded: set[str]) -> None:
+    """Refuse an --experiment file that is not the one the sessions were recorded with (by the
+    sha256 every row carries): its geometry and scenes would be another stimulus's."""
+    import hashlib
+
+    try:
+        sha = hashlib.sha256(experiment.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise AnalysisError(
+            f"--experiment {experiment}: cannot read: {exc.strerror or exc}"
+        ) from None
+    other = sorted(recorded - {sha})
+    if other:
+        raise AnalysisError(
+            f"--experiment {experiment} has sha256 {sha[:12]}, but the sessions were recorded "
+            f"with {', '.join(o[:12] for o in other)}: its scenes and geometry are not theirs. "
+            "Give the file they were recorded with, or leave --experiment out to use the "
+            "experiment each session's sidecar holds"
+        )
+
+
 def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) -> AnalysisResult:
     """Analyse trial CSVs into `out`; return the files written, the notes and the tables."""
     from quadprobe.analysis.tasks import task_of
@@ -102,6 +123,8 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
         return _analyze_tasks(paths, tasks, out, experiment)
     notes: list[str] = []
     trials = trial_errors(load_trials(paths, notes))
+    if experiment is not None:
+        _check_given(experiment, {str(sha) for sha in trials["config_sha256"].unique()})
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     # the experiment of each configuration hash (display geometry, masks, images)

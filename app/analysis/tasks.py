@@ -36,7 +36,12 @@ from numpy.typing import NDArray
 
 from quadprobe.analysis.plots import _pyplot
 from quadprobe.analysis.report import _fmt, _safe
-from quadprobe.analysis.trials import AnalysisError, register_sessions
+from quadprobe.analysis.trials import (
+    AnalysisError,
+    refuse_mixed_studies,
+    register_sessions,
+    study_of,
+)
 from quadprobe.markdown import markdown_table
 from quadprobe.session.recording import LAYOUTS, TASK_LAYOUTS, RecordingError, read_on_disk
 from quadprobe.session.verify import SessionFileError, check_session_file
@@ -71,6 +76,7 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
     frames = []
     seen: list[Path] = []
     sessions: dict[tuple[str, str, str], Path] = {}
+    studies: dict[str, list[Path]] = {}
     for path in paths:
         if not path.is_file():
             raise AnalysisError(f"{path}: no such file")
@@ -88,6 +94,9 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
             except SessionFileError as exc:
                 raise AnalysisError(str(exc)) from None
             notes += checked.notes
+            first = disk.records[0][1]
+            study = study_of(first.experiment, checked.sidecar, first.config_sha256)
+            studies.setdefault(study, []).append(path)
         if not disk.records:
             cut = (
                 " (its header is cut short: the session ended as it began)"
@@ -99,6 +108,7 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
         register_sessions(df, path, sessions)
         df["source"] = str(path)
         frames.append(df)
+    refuse_mixed_studies(studies)
     out = pd.concat(frames, ignore_index=True)
     if out["practice"].all():
         raise AnalysisError("every trial is a practice trial; nothing to analyse")

@@ -80,7 +80,33 @@ def register_sessions(
         sessions[ident] = path
 
 
-def _session_rows(path: Path, notes: list[str] | None) -> bytes:
+def study_of(experiment: str, sidecar: dict[str, object] | None, sha: str) -> str:
+    """Return what makes sessions one study's: the experiment's name and what its trials
+    depend on (the sidecar's trial inputs, so that an edit of comments or layout is the same
+    study), or its configuration's sha256 where no sidecar says."""
+    import hashlib
+    import json
+
+    inputs = sidecar.get("trial_inputs") if sidecar is not None else None
+    if isinstance(inputs, dict):
+        digest = hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
+        return f"{experiment} (trial inputs {digest[:12]})"
+    return f"{experiment} (configuration {sha[:12]})"
+
+
+def refuse_mixed_studies(studies: dict[str, list[Path]]) -> None:
+    """Refuse sessions of different studies in one analysis: their scene and probe ids may be
+    the same while their surfaces differ (grid.yaml's and stereo.yaml's `egg`)."""
+    if len(studies) > 1:
+        listed = "; ".join(f"{k}: {', '.join(p.name for p in v)}" for k, v in studies.items())
+        raise AnalysisError(
+            f"these sessions are of {len(studies)} different experiments ({listed}); their "
+            "scenes and probes would be pooled by id. Analyse each experiment's sessions on "
+            "their own"
+        )
+
+
+def _session_rows(path: Path, notes: list[str] | None) -> tuple[bytes, dict[str, object] | None]:
     """Return the bytes of a trial CSV that the analysis reads: of a quadprobe session file, its
     header and the rows a resume would accept (`quadprobe.session.verify`, which refuses a file
     with rows that do not belong); of another CSV with the required columns (written by hand,
@@ -98,14 +124,14 @@ def _session_rows(path: Path, notes: list[str] | None) -> bytes:
                 f"{path}: not a session file of this quadprobe's layouts (its header differs): "
                 "its rows are read as a table, without the checks a resume makes"
             )
-        return data
+        return data, None
     try:
         checked = check_session_file(path)
     except SessionFileError as exc:
         raise AnalysisError(str(exc)) from None
     if notes is not None:
         notes += checked.notes
-    return data[: checked.complete_bytes]
+    return data[: checked.complete_bytes], checked.sidecar
 
 
 def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.DataFrame:
@@ -120,6 +146,7 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
     frames = []
     seen: list[Path] = []
     sessions: dict[tuple[str, str, str], Path] = {}
+    studies: dict[str, list[Path]] = {}
     for path in paths:
         if path.is_dir():
             raise AnalysisError(f"{path}: is a folder, not a trial CSV")
@@ -132,7 +159,7 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
             continue
         seen.append(path)
         try:
-            data = _session_rows(path, notes)
+            data, sidecar = _session_rows(path, notes)
             df = pd.read_csv(io.BytesIO(data), dtype=str, keep_default_na=False, na_values=[""])
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
             raise AnalysisError(f"{path}: not a CSV file: {exc}") from None
@@ -145,12 +172,17 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
             raise AnalysisError(f"{path}: holds no trials (only its header)")
         _check_cells(df, path)
         register_sessions(df, path, sessions)
+        name = str(df["experiment"].iloc[0]) if "experiment" in df.columns else "?"
+        studies.setdefault(study_of(name, sidecar, str(df["config_sha256"].iloc[0])), []).append(
+            path
+        )
         # the checked columns are converted; ids, hashes and times stay text; the rest are numbers
         done = {*_IDS, *_NUMERIC, "practice", "config_sha256", "experiment", "timestamp_utc"}
         for col in (c for c in df.columns if c not in done):
             df[col] = pd.to_numeric(df[col], errors="coerce")
         df["source"] = str(path)
         frames.append(df)
+    refuse_mixed_studies(studies)
     out = pd.concat(frames, ignore_index=True)
     if not (~out["practice"]).any():
         raise AnalysisError(
