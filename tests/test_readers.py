@@ -233,8 +233,11 @@ def test_a_damaged_line_before_the_last_is_refused_with_its_number(
     lines = _lines(session)
     lines.insert(5, b"P01," + b"y" * 200_000)
     session.write_bytes(b"\n".join(lines) + b"\n")
-    for code, err in (_analyze(session, tmp_path / "a")[:2], _export(session, tmp_path / "b")):
-        assert code == 2 and "line 6 is not a valid trial row (not a CSV row" in err, err
+    code, err, _ = _analyze(session, tmp_path / "a")
+    assert code == 2 and f"{session.name}:6: session: 'yyyyyyyyy" in err, err[:300]
+    assert "... (200000 characters) is not a finite number" in err and len(err) < 400, err[:300]
+    code, err = _export(session, tmp_path / "b")
+    assert code == 2 and "line 6 is not a valid trial row (not a CSV row" in err, err[:300]
 
 
 @pytest.mark.parametrize(

@@ -199,20 +199,28 @@ def test_records_and_models_agree_on_mutated_examples() -> None:
     assert seen["both"] > 500 and seen["models only"] > 10 and seen["neither"] > 2000, seen
 
 
-@pytest.mark.parametrize(
-    ("edit", "value"),
-    [
-        (("probes", 0, "allow_shadow"), 1),
-        (("schema_version",), 1.0),
-        (("scenes", 0, "light", "cast_shadows"), "on"),
-        (("probes", 0, "allow_shadow"), "true"),
-    ],
-)
+@pytest.mark.parametrize(("edit", "value"), [(("schema_version",), 1.0)])
 def test_the_models_lax_forms_become_records(edit: tuple[Any, ...], value: Any) -> None:
-    """Forms the records leave to the models (lax booleans, 1.0 for the literal 1): the
-    models' canonical values become records, as the file would have given them."""
+    """A form the records leave to the models (1.0 for the literal 1): the models' canonical
+    value becomes a record, as the file would have given it."""
     data = yaml.safe_load((Path(__file__).parent.parent / "experiments" / "demo.yaml").read_text())
     _at(data, edit[:-1])[edit[-1]] = value
     with pytest.raises(RecordError):
         records.ExperimentModel.from_raw(copy.deepcopy(data))
     assert _outcome(data) == "models only"
+
+
+@pytest.mark.parametrize(
+    ("edit", "value"),
+    [
+        (("probes", 0, "allow_shadow"), 1),
+        (("scenes", 0, "light", "cast_shadows"), "on"),
+        (("probes", 0, "allow_shadow"), "true"),
+    ],
+)
+def test_flags_are_true_or_false_in_both(edit: tuple[Any, ...], value: Any) -> None:
+    """The shadow flags took 1, "on" and "true" in the models; like every flag, they are
+    strict booleans in both now."""
+    data = yaml.safe_load((Path(__file__).parent.parent / "experiments" / "demo.yaml").read_text())
+    _at(data, edit[:-1])[edit[-1]] = value
+    assert _outcome(data) == "neither"

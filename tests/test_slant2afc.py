@@ -198,9 +198,12 @@ def test_a_resumed_session_continues_each_procedure_exactly(tmp_path) -> None:
     code, _, err = run("simulate", str(path), "--participant", "W1", "--out-dir",
                        str(tmp_path / "b"), "--no-draw", "--resume")  # fmt: skip
     assert code != 0 and f":{row + 1}: procedure 'slant" in err, err  # slants disagree
-    # the slant columns edited to agree: the procedure's replay still finds it
+    # the slant columns and the row's own `correct` edited to agree: the procedure's replay
+    # still finds it
     c = header.index("comparison_slant_deg")
     edited[c] = repr(float(cells[c]) + step)
+    d, chose = float(edited[k]), cells[header.index("chose_comparison")] == "true"
+    edited[header.index("correct")] = "" if d == 0 else str(chose == (d > 0)).lower()
     lines[row] = ",".join(edited) + "\n"
     broken.csv_path.write_text("".join(lines[:-2]))
     before = broken.csv_path.read_bytes()

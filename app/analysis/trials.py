@@ -35,6 +35,12 @@ _NUMERIC = tuple(c for c in REQUIRED if c not in ("participant", "scene_id", "pr
 _IDS = {"participant": PARTICIPANT_PATTERN, "scene_id": SAFE_ID, "probe_id": ROW_ID}
 
 
+def _shown(value: object, limit: int = 40) -> str:
+    """Return a cell for a message: its repr, cut to `limit` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(str(value))} characters)"
+
+
 def _check_cells(df: pd.DataFrame, path: Path) -> None:
     """Raise AnalysisError naming the first cell that is not what its column holds."""
     for col in _NUMERIC:
@@ -44,7 +50,7 @@ def _check_cells(df: pd.DataFrame, path: Path) -> None:
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
             raise AnalysisError(
-                f"{path}:{i + 2}: {col}: {df[col].iloc[i]!r} is not a finite number"
+                f"{path}:{i + 2}: {col}: {_shown(df[col].iloc[i])} is not a finite number"
             )
         df[col] = values
     practice = df["practice"].astype(str).str.lower()
@@ -52,7 +58,7 @@ def _check_cells(df: pd.DataFrame, path: Path) -> None:
     if bad.any():
         i = int(np.flatnonzero(bad.to_numpy())[0])
         raise AnalysisError(
-            f"{path}:{i + 2}: practice: {df['practice'].iloc[i]!r} is not true or false"
+            f"{path}:{i + 2}: practice: {_shown(df['practice'].iloc[i])} is not true or false"
         )
     df["practice"] = practice.eq("true")
     for col, pattern in _IDS.items():
@@ -60,7 +66,7 @@ def _check_cells(df: pd.DataFrame, path: Path) -> None:
         if not ok.all():
             i = int(np.flatnonzero(~ok.to_numpy())[0])
             raise AnalysisError(
-                f"{path}:{i + 2}: {col}: {df[col].iloc[i]!r} is not an id quadprobe writes "
+                f"{path}:{i + 2}: {col}: {_shown(df[col].iloc[i])} is not an id quadprobe writes "
                 "(letters, digits, '_', '.', '-', starting with a letter or digit)"
             )
 
@@ -106,32 +112,37 @@ def refuse_mixed_studies(studies: dict[str, list[Path]]) -> None:
         )
 
 
-def _session_rows(path: Path, notes: list[str] | None) -> tuple[bytes, dict[str, object] | None]:
-    """Return the bytes of a trial CSV that the analysis reads: of a quadprobe session file, its
-    header and the rows a resume would accept (`quadprobe.session.verify`, which refuses a file
-    with rows that do not belong); of another CSV with the required columns (written by hand,
-    or by an older quadprobe), all of it, with a note that its rows were not checked so."""
-    from quadprobe.session.recording import LAYOUTS
-    from quadprobe.session.verify import SessionFileError, check_session_file
+def _complete_part(path: Path) -> tuple[bytes, bool]:
+    """Return the bytes of a trial CSV the analysis parses, and whether it is a session file of
+    this quadprobe's layouts: of such a file, the header and the complete rows (a torn last row
+    left out, as a resume removes it); of another CSV with the required columns (written by
+    hand, or by an older quadprobe), or a damaged one, all of it."""
+    from quadprobe.session.recording import LAYOUTS, RecordingError, read_on_disk
 
     try:
         data = path.read_bytes()
     except OSError as exc:
         raise AnalysisError(f"{path}: cannot read: {exc.strerror or exc}") from None
     if not any(data.startswith(lay.header) for lay in LAYOUTS):
-        if notes is not None:
-            notes.append(
-                f"{path}: not a session file of this quadprobe's layouts (its header differs): "
-                "its rows are read as a table, without the checks a resume makes"
-            )
-        return data, None
+        return data, False
+    try:
+        return data[: read_on_disk(path).keep_bytes], True
+    except RecordingError:  # damage before the last row: the cell checks, or the rows', name it
+        return data, True
+
+
+def _verified(path: Path, notes: list[str] | None) -> dict[str, object] | None:
+    """Check a session file's rows as a resume would (`quadprobe.session.verify`, which refuses
+    a file with rows that do not belong); return its sidecar."""
+    from quadprobe.session.verify import SessionFileError, check_session_file
+
     try:
         checked = check_session_file(path)
     except SessionFileError as exc:
         raise AnalysisError(str(exc)) from None
     if notes is not None:
         notes += checked.notes
-    return data[: checked.complete_bytes], checked.sidecar
+    return checked.sidecar
 
 
 def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.DataFrame:
@@ -159,7 +170,7 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
             continue
         seen.append(path)
         try:
-            data, sidecar = _session_rows(path, notes)
+            data, layout = _complete_part(path)
             df = pd.read_csv(io.BytesIO(data), dtype=str, keep_default_na=False, na_values=[""])
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
             raise AnalysisError(f"{path}: not a CSV file: {exc}") from None
@@ -171,6 +182,14 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
         if df.empty:
             raise AnalysisError(f"{path}: holds no trials (only its header)")
         _check_cells(df, path)
+        sidecar = None
+        if layout:
+            sidecar = _verified(path, notes)
+        elif notes is not None:
+            notes.append(
+                f"{path}: not a session file of this quadprobe's layouts (its header differs): "
+                "its rows are read as a table, without the checks a resume makes"
+            )
         register_sessions(df, path, sessions)
         name = str(df["experiment"].iloc[0]) if "experiment" in df.columns else "?"
         studies.setdefault(study_of(name, sidecar, str(df["config_sha256"].iloc[0])), []).append(
