@@ -77,7 +77,8 @@ test-latest: $(UV)
 	rm -rf $(LATEST)
 	$(UV) venv --quiet --python $(PYTHON) $(LATEST)
 	$(UV) pip install --quiet --refresh --python $(LATEST)/bin/python -e '.[test]'
-	$(UV) pip list --python $(LATEST)/bin/python > $(LATEST)/versions.txt
+	$(UV) pip list --quiet --python $(LATEST)/bin/python > $(LATEST)/versions.txt
+	$(LATEST)/bin/python tools/lock_drift.py
 	QUADPROBE_UNLOCKED_ENV=1 $(MAKE) --no-print-directory VENV=$(LATEST) VENV_READY= lint typecheck pytest
 	@echo "test-latest: passed with the versions in $(LATEST)/versions.txt"
 
