@@ -24,13 +24,13 @@ import csv
 import io
 import json
 import re
-import shutil
 import typing
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from quadprobe.nofollow import copy_file, make_folders, write_file
 from quadprobe.session.recording import Layout, RecordingError, read_on_disk
 from quadprobe.session.verify import SessionFileError, check_session_file
 
@@ -217,7 +217,7 @@ def _provenance(sidecar: dict[str, Any]) -> dict[str, Any]:
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    path.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    write_file(path, (json.dumps(data, indent=2) + "\n").encode("utf-8"))
 
 
 @dataclass(frozen=True)
@@ -277,18 +277,17 @@ def export_bids(csv_paths: Sequence[Path], out: Path) -> Exported:
     })  # fmt: skip
     files.append(description)
     readme = out / "README"
-    readme.write_text(
-        "Gauge-figure settings on computer-rendered quadric surfaces, recorded by quadprobe.\n\n"
-        "Each beh.tsv has one row per completed trial; its beh.json describes every column.\n"
-        "Coordinates are screen pixels in the eye frame (origin at the eye, x right, y up, z\n"
-        "into the screen); slant and tilt are given in two conventions (view and axis).\n"
-        "sourcedata/ holds each session's CSV and JSON sidecar as recorded.\n",
-        encoding="utf-8",
-    )
+    write_file(readme, (
+        b"Gauge-figure settings on computer-rendered quadric surfaces, recorded by quadprobe.\n\n"
+        b"Each beh.tsv has one row per completed trial; its beh.json describes every column.\n"
+        b"Coordinates are screen pixels in the eye frame (origin at the eye, x right, y up, z\n"
+        b"into the screen); slant and tilt are given in two conventions (view and axis).\n"
+        b"sourcedata/ holds each session's CSV and JSON sidecar as recorded.\n"
+    ))  # fmt: skip
     files.append(readme)
     participants = sorted({bids_label(s.participant) for s in sessions})
     ptsv = out / "participants.tsv"
-    ptsv.write_text("participant_id\n" + "".join(f"sub-{p}\n" for p in participants))
+    write_file(ptsv, ("participant_id\n" + "".join(f"sub-{p}\n" for p in participants)).encode())
     pjson = out / "participants.json"
     label = "participant label (quadprobe's participant id, letters and digits)"
     _write_json(pjson, {"participant_id": {"Description": label}})
@@ -296,13 +295,14 @@ def export_bids(csv_paths: Sequence[Path], out: Path) -> Exported:
     for s in sessions:
         sub, ses, task = bids_label(s.participant), bids_label(s.session), bids_label(s.task)
         folder = out / f"sub-{sub}" / f"ses-{ses}" / "beh"
-        folder.mkdir(parents=True, exist_ok=True)
+        make_folders(out, folder)
         stem = f"sub-{sub}_ses-{ses}_task-{task}_beh"
         tsv = folder / f"{stem}.tsv"
-        with tsv.open("w", encoding="utf-8", newline="") as f:
-            w = csv.writer(f, delimiter="\t", lineterminator="\n")
-            w.writerow(s.header)
-            w.writerows([cell if cell != "" else "n/a" for cell in row] for row in s.rows)
+        table = io.StringIO(newline="")
+        w = csv.writer(table, delimiter="\t", lineterminator="\n")
+        w.writerow(s.header)
+        w.writerows([cell if cell != "" else "n/a" for cell in row] for row in s.rows)
+        write_file(tsv, table.getvalue().encode("utf-8"))
         sidecar = json.loads(s.sidecar.read_text()) if s.sidecar is not None else {}
         meta: dict[str, Any] = {
             "TaskName": s.task,
@@ -325,8 +325,8 @@ def export_bids(csv_paths: Sequence[Path], out: Path) -> Exported:
         _write_json(bjson, meta)
         files += [tsv, bjson]
         source = out / "sourcedata" / f"sub-{sub}" / f"ses-{ses}"
-        source.mkdir(parents=True, exist_ok=True)
+        make_folders(out, source)
         for original in (s.csv, s.sidecar):
             if original is not None:
-                files.append(Path(shutil.copy2(original, source / original.name)))
+                files.append(copy_file(original, source / original.name))
     return Exported(out, files, notes)

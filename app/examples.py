@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-import shutil
+import os
 from importlib import resources
 from pathlib import Path
+
+from quadprobe.nofollow import copy_file
 
 #: Where the installed examples are (experiments/ of the source).
 EXAMPLES_DIR = Path(str(resources.files("quadprobe.experiments")))
@@ -31,13 +33,13 @@ def example_path(name: str) -> Path:
 def copy_examples(dest: Path) -> list[Path]:
     """Copy every bundled example into `dest` (created); refuse to overwrite any file there."""
     sources = example_files()
-    clash = [dest / p.name for p in sources if (dest / p.name).exists()]
+    clash = [dest / p.name for p in sources if os.path.lexists(dest / p.name)]  # links too
     if clash:
         names = ", ".join(str(p) for p in clash)
         raise ExamplesError(f"{names} already exist(s); nothing was copied (choose another folder)")
     try:
         dest.mkdir(parents=True, exist_ok=True)
-        return [Path(shutil.copy2(p, dest / p.name)) for p in sources]
+        return [copy_file(p, dest / p.name, new=True) for p in sources]
     except OSError as exc:
         raise ExamplesError(
             f"cannot copy the examples into {dest}: {exc.strerror or exc}"

@@ -24,6 +24,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
 
+from quadprobe.nofollow import open_fd
 from quadprobe.session.recording import RecordingError
 
 
@@ -81,7 +82,7 @@ class SessionLock:
             ) from None
         for _ in range(100):  # each retry means a holder released the lock just then
             try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+                fd = open_fd(self.path, os.O_RDWR | os.O_CREAT)
             except OSError as exc:
                 raise RecordingError(
                     f"cannot lock the session {self.csv_path}: {exc.strerror or exc} "

@@ -44,6 +44,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from quadprobe.ids import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
+from quadprobe.nofollow import open_fd
 
 #: Signals that wait while a row is written (they would otherwise cut the count of safe rows).
 _DEFERRED_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
@@ -572,7 +573,7 @@ def repair(path: Path, on_disk: OnDisk) -> Repair | None:
     try:
         if on_disk.tail:
             saved = save_torn_tail(path, on_disk)
-        with path.open("r+b") as f:
+        with os.fdopen(open_fd(path, os.O_RDWR), "r+b") as f:
             if on_disk.tail:
                 f.truncate(on_disk.keep_bytes)
             else:
@@ -646,7 +647,7 @@ class TrialWriter:
             path.parent.mkdir(parents=True, exist_ok=True)
             if on_disk is not None:
                 self.completed = [CompletedTrial.of(r) for _, r in on_disk.records]
-                self._fd = os.open(path, os.O_WRONLY | os.O_APPEND)
+                self._fd = open_fd(path, os.O_WRONLY | os.O_APPEND)
                 self._size = os.fstat(self._fd).st_size
                 return
             if path.exists():
@@ -660,7 +661,7 @@ class TrialWriter:
                 if before.layout is not None and before.tail:  # a first row cut short: its
                     saved = save_torn_tail(path, before)  # bytes kept, as a resume keeps them
                     self.set_aside = Repair(len(before.tail), before.tail_line, saved, False)
-                self._fd = os.open(path, os.O_WRONLY | os.O_TRUNC)
+                self._fd = open_fd(path, os.O_WRONLY | os.O_TRUNC)
             else:
                 self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
             self._size = 0
@@ -765,10 +766,10 @@ class FrameLog:
                         f.write(data[keep:])
                         f.flush()
                         os.fsync(f.fileno())
-                    with path.open("r+b") as f:
+                    with os.fdopen(open_fd(path, os.O_RDWR), "r+b") as f:
                         f.truncate(keep)
                         os.fsync(f.fileno())
-                self._fd = os.open(path, os.O_WRONLY | os.O_APPEND)
+                self._fd = open_fd(path, os.O_WRONLY | os.O_APPEND)
             else:
                 self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
                 _write_all(self._fd, header)
@@ -849,7 +850,9 @@ def write_sidecar(path: Path, data: dict[str, Any]) -> None:
     """Write the session's JSON sidecar atomically (a temporary file renamed over the old one)."""
     tmp = path.with_name(path.name + ".tmp")
     try:
-        with tmp.open("w", encoding="utf-8") as f:
+        tmp.unlink(missing_ok=True)  # a crash's leftover, or a planted link (itself removed)
+        fd = open_fd(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL)
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
             json.dump(data, f, indent=2, sort_keys=True, default=str)
             f.write("\n")
             f.flush()
