@@ -505,8 +505,15 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 second_screen=args.second_screen, pace_hz=args.pace_hz, marks=Marks.of(exp.trial),
             )  # fmt: skip
         except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
+            why = str(exc)
+            if type(exc).__name__ == "NoSuchDisplayException":  # pyglet's, naming no display
+                shown = os.environ.get("DISPLAY")
+                why = (f"no X display can be reached (DISPLAY is {shown!r}); run on the lab "
+                       "display's desktop, or set DISPLAY to its display (often :0)"
+                       if shown else "DISPLAY is not set, so there is no X display to open; "
+                       "run on the lab display's desktop, or set DISPLAY (often :0)")  # fmt: skip
             raise UsageError(
-                f"cannot open the session window: {exc}; nothing was written"
+                f"cannot open the session window: {why}; nothing was written"
             ) from None
         measured, configured = window.refresh_hz, exp.display.refresh_hz
         if abs(measured / configured - 1) > 0.05:

@@ -129,7 +129,7 @@ def test_orientation_probe_that_faces_away_is_named(tmp_path: Path) -> None:
     [
         ("scenes: [unclosed", "not valid YAML"),
         ("- just\n- a list\n", "must be a YAML mapping"),
-        ("", "must be a YAML mapping"),
+        ("", "the file is empty (or holds only comments)"),
     ],
 )
 def test_non_experiment_text(tmp_path: Path, content: str, message: str) -> None:

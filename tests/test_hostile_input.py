@@ -162,8 +162,9 @@ HOSTILE = {
     "cyclic mapping alias": ("a: &a {b: *a}\n", "a cycle"),
     "tens of megabytes": (DEMO.read_text() + "# " + "x" * 30_000_000 + "\n", f"an experiment file is at most {MAX_FILE_BYTES} bytes"),
     "not UTF-8": (None, "cannot read"),
-    "a YAML list": ("- 1\n- 2\n", "must be a YAML mapping"),
-    "an empty file": ("", "must be a YAML mapping"),
+    "a YAML list": ("- 1\n- 2\n", "must be a YAML mapping (key: value), not a list"),
+    "an empty file": ("", "the file is empty (or holds only comments)"),
+    "only comments": ("# nothing yet\n", "the file is empty (or holds only comments)"),
     "an unknown tag": ("a: !!python/object:os.system {}\n", "not valid YAML"),
     "a bad timestamp": ("a: 2026-13-45\n", "not valid YAML"),
 }  # fmt: skip

@@ -100,3 +100,41 @@ def test_examples_copy_refuses_a_dangling_link(tmp_path: Path) -> None:
     code, _, err = run("examples", "--copy", str(dest))
     assert code == 2 and "demo.yaml already exist(s); nothing was copied" in err, err
     assert not target.exists() and list(dest.iterdir()) == [dest / "demo.yaml"]
+
+
+# --- small things an experimenter sees (issue 29, item 18) ------------------------------------
+
+
+def test_a_missing_display_is_named_not_none(tmp_path: Path) -> None:
+    """`Cannot connect to "None"` was all a wrong or missing DISPLAY gave."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    for display, said in ((None, "DISPLAY is not set"), (":77", "(DISPLAY is ':77')")):
+        env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+        if display is not None:
+            env["DISPLAY"] = display
+        proc = subprocess.run(
+            [sys.executable, "-m", "quadprobe", "run", str(DEMO), "--participant", "P01",
+             "--windowed", "--out-dir", str(tmp_path / "data")],
+            env={**env, "PYTHONPATH": str(root)}, capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert proc.returncode == 2 and said in proc.stderr, proc.stderr
+        assert '"None"' not in proc.stderr
+        data = tmp_path / "data"  # the session's folder may be made (its lock), but holds nothing
+        assert not data.exists() or not any(data.iterdir())
+
+
+def test_the_demos_task_outputs_and_a_built_wheel_are_ignored_by_git() -> None:
+    import shutil
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    if shutil.which("git") is None or not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+    names = ["demo-shapes/report.md", "demo-pairs/x.csv", "demo-slant/a.png",
+             "quadprobe-0.1.0-py3-none-any.whl"]  # fmt: skip
+    proc = subprocess.run(["git", "-C", str(root), "check-ignore", *names],
+                          capture_output=True, text=True)  # fmt: skip
+    assert proc.stdout.split() == names, proc.stdout

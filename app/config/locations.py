@@ -87,12 +87,15 @@ def read_yaml(text: str, fname: str) -> tuple[Any, _Lines]:
         data, node = load_text(text, fname)
     except YamlInputError as exc:
         raise ConfigError(exc.problems) from None
+    if data is None:
+        raise ConfigError([f"{fname}: the file is empty (or holds only comments); an experiment "
+                           "file is a YAML mapping (key: value): start from `quadprobe examples "
+                           "--copy DIR`"])  # fmt: skip
     if not isinstance(data, dict):
+        kind = {"list": "a list", "str": "a single text", "int": "a number", "float": "a number",
+                "bool": "true or false"}.get(type(data).__name__, type(data).__name__)  # fmt: skip
         raise ConfigError(
-            [
-                f"{fname}: an experiment file must be a YAML mapping (key: value), "
-                f"not {type(data).__name__}"
-            ]
+            [f"{fname}: an experiment file must be a YAML mapping (key: value), not {kind}"]
         )
     return data, _Lines(node)
 
