@@ -1,6 +1,6 @@
 """`quadprobe bench --quick`: its outputs, and what its numbers must show (issue 5).
 
-The quick run takes about a minute on two CPUs with llvmpipe; it runs once per module.
+The quick accuracy run took 61 s on two CPUs with llvmpipe; it runs once per module.
 Timings are not asserted (shared machines are noisy); errors are, because they are exact
 properties of the methods.
 """
