@@ -117,3 +117,22 @@ def test_the_wheel_works_on_its_own_from_any_folder(wheel: Path, tmp_path: Path)
     assert r.returncode == 0, r.stderr[-2000:]
     assert (work / "demo-output" / "analysis" / "report.md").is_file()
     assert (work / "demo-output" / "data" / "sub-SIM01_ses-1_task-grid.csv").is_file()
+
+
+def test_the_readme_counts_and_names_every_bundled_example() -> None:
+    """It said seven examples when there were ten."""
+    text = (ROOT / "README.md").read_text()
+    m = re.search(r"`experiments/` holds (\w+) examples: (.*?)\n\n", text, flags=re.S)
+    assert m is not None
+    numbers = {"seven": 7, "eight": 8, "nine": 9, "ten": 10, "eleven": 11, "twelve": 12}
+    bundled = sorted(p.name for p in (ROOT / "experiments").glob("*.yaml"))
+    assert numbers[m.group(1)] == len(bundled)
+    assert all(f"`{name}`" in m.group(2) for name in bundled), bundled
+
+
+def test_every_preview_command_in_the_readme_names_its_output_folder() -> None:
+    """`quadprobe preview experiments/contours.yaml` fails without --out."""
+    text = (ROOT / "README.md").read_text()
+    commands = re.findall(r"quadprobe preview [^`\n]*", text)
+    assert commands
+    assert all("--out" in c for c in commands), [c for c in commands if "--out" not in c]
