@@ -15,7 +15,7 @@ import gc
 import math
 import time
 from array import array
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Literal, Protocol, cast
@@ -191,6 +191,8 @@ class Session:
         # wall-clock times (time.time()) of this start's first frame and first stimulus frame
         self.first_frame_wall: float | None = None
         self.first_stimulus_wall: float | None = None
+        #: called with each row once it is on disk (the console's progress and dropped frames)
+        self.on_recorded: Callable[[RecordBase], None] | None = None
 
     # -- frames and input ------------------------------------------------------------------
 
@@ -526,7 +528,10 @@ class Session:
                     continue
                 if trial.break_before and recorded > 0:
                     self._wait_for_space(BREAK_TEXT)
-                self.writer.append(self._timed_trial(trial))
+                row = self._timed_trial(trial)
+                self.writer.append(row)
+                if self.on_recorded is not None:
+                    self.on_recorded(row)
                 self._trial_index = None
                 recorded += 1
                 if self.frame_log is not None:

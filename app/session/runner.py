@@ -21,6 +21,7 @@ import platform
 import signal
 import sys
 import threading
+import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -321,7 +322,7 @@ def run_session(
                 notify(f"note: {fixed.describe(plan.csv_path)}")
             info = start_sidecar(plan, state, writer, fixed, window, extra)
             write_sidecar(plan.sidecar_path, info)
-            return _run_and_record(plan, window, writer, info, started)
+            return _run_and_record(plan, window, writer, info, started, notify)
         finally:
             writer.close()
     finally:
@@ -363,12 +364,75 @@ def _startup(session: Session, started: float | None) -> dict[str, Any]:
     return out
 
 
+#: The console reports progress at most this often (s), and at each block's end.
+REPORT_EVERY_S = 10.0
+#: A trial that drops more frames than this is named on the console as it ends.
+WARN_DROPPED = 3
+
+
+class ConsoleReport:
+    """What the console says while a session runs: trials done of all, the time left, each
+    block's and the session's dropped frames, and a warning for a trial that drops more than
+    `WARN_DROPPED` frames."""
+
+    def __init__(
+        self, trials: Sequence[Trial], done: int, notify: Callable[[str], None],
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:  # fmt: skip
+        self.total = len(trials)
+        self.done = done
+        self.notify = notify
+        self.clock = clock
+        self.start = clock()
+        self.start_done = done
+        self.last_report: float | None = None
+        self.dropped = 0
+        self.block_dropped = 0
+        self.last_in_block = {}  # block -> the index of its last trial in the schedule
+        for t in trials:
+            self.last_in_block[t.block] = t.index
+
+    def __call__(self, row: Any) -> None:
+        self.done += 1
+        dropped = int(getattr(row, "frames_dropped", 0) or 0)
+        self.dropped += dropped
+        self.block_dropped += dropped
+        if dropped > WARN_DROPPED:
+            self.notify(f"warning: trial {row.trial_index} dropped {dropped} frames (later than "
+                        "1.5 refresh intervals); the row records it")  # fmt: skip
+        now = self.clock()
+        end_of_block = self.last_in_block.get(row.block) == row.trial_index
+        due = self.last_report is None or now - self.last_report >= REPORT_EVERY_S
+        if due or end_of_block or self.done == self.total:
+            self.last_report = now
+            elapsed = now - self.start
+            made = self.done - self.start_done
+            left = (self.total - self.done) * elapsed / made if made else 0.0
+            line = (f"trials {self.done}/{self.total} ({100 * self.done / self.total:.0f} %), "
+                    f"{elapsed:.0f} s, about {_duration(left)} left; "
+                    f"{self.dropped} frame(s) dropped")  # fmt: skip
+            if end_of_block:
+                what = "practice" if row.block == 0 else f"block {row.block}"
+                line += f"; {what} done, {self.block_dropped} dropped in it"
+                self.block_dropped = 0
+            self.notify(line)
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
 def _run_and_record(
     plan: SessionPlan,
     window: SessionWindow,
     writer: TrialWriter,
     info: dict[str, Any],
     started: float | None,
+    notify: Callable[[str], None] | None = None,
 ) -> SessionOutcome:
     st = plan.exp.display.stereo
     frame_log = None
@@ -377,6 +441,8 @@ def _run_and_record(
         session=plan.session, config_sha256=info["config_sha256"], seed=plan.seed,
     )  # fmt: skip
     before = len(writer.completed)
+    if notify is not None:
+        session.on_recorded = ConsoleReport(plan.trials, before, notify)
     status: str
     message = ""
     try:
