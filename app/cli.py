@@ -515,6 +515,8 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             raise UsageError(
                 f"cannot open the session window: {why}; nothing was written"
             ) from None
+        for warning in window.warnings:
+            print(f"warning: {warning}", file=err)
         measured, configured = window.refresh_hz, exp.display.refresh_hz
         if abs(measured / configured - 1) > 0.05:
             print(

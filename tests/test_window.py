@@ -547,3 +547,31 @@ def test_a_slant_2afc_session_answered_on_a_real_window(xserver, tmp_path) -> No
     rows = read_session(csv_path)
     assert [r.response_interval for r in rows] == [1, 2, 2, 1]
     assert [r.procedure_trial for r in rows] == [0, 1, 2, 3]
+
+
+def test_a_windowed_session_larger_than_the_screen_is_warned_of(xserver, tmp_path: Path) -> None:
+    """`--windowed` (which the resolution-mismatch error recommends) opened a 2560 x 1440 window
+    on a 1920 x 1080 screen without a word."""
+    text = (ROOT / "experiments" / "demo.yaml").read_text()
+    text = text.replace("resolution_px: [1920, 1080]", "resolution_px: [2560, 1440]").replace(
+        "size_cm: [52.7, 29.6]", "size_cm: [70.27, 39.47]"
+    )
+    text = text.replace("[960, 540]", "[1280, 720]").replace("[880, 460]", "[1200, 640]")
+    exp_path = tmp_path / "big.yaml"
+    exp_path.write_text(text)
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quadprobe", "run", str(exp_path), "--participant", "X09",
+         "--windowed", "--out-dir", str(tmp_path / "data")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert proc.stderr is not None
+        line = proc.stderr.readline()  # the window is open when its warning is written
+    finally:
+        proc.kill()
+        proc.communicate()
+    assert line.startswith(
+        "warning: the window is 2560 x 1440 px, larger than screen 0 (1920 x 1080): part of "
+        "the stimulus is off the screen"
+    ), line

@@ -835,6 +835,20 @@ class PygletWindow:
         size = (camera.width, camera.height)
         mode = stereo.mode if stereo is not None else None
         self.stereo_mode = mode
+        #: what the console should say of the window before the session starts
+        self.warnings: list[str] = []
+        if windowed:
+            shown = screens[screen]
+            across = size[0] * (2 if mode == "two_windows" else 1)
+            if across > shown.width or size[1] > shown.height:
+                what = ("the two windows side by side are" if mode == "two_windows"
+                        else "the window is")  # fmt: skip
+                self.warnings.append(
+                    f"{what} {across} x {size[1]} px, larger than screen {screen} "
+                    f"({shown.width} x {shown.height}): part of the stimulus is off the screen. "
+                    "A windowed session is a test run; for one that fits, give a "
+                    "display.resolution_px within the screen"
+                )
         self.first: Eye = stereo.first if stereo is not None else "left"
         self.last_eye: Eye | None = None
         self.last_refresh: int | None = None
