@@ -19,6 +19,61 @@ from quadprobe.session.gauge import Marks
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.gl.program import versioned
 
+#: A text page's block of lines keeps inside this share of the view's width and height.
+TEXT_FILL = 0.9
+#: Line spacing of a text page (px) and its smallest letters (px).
+TEXT_SPACING = 10
+MIN_TEXT_PX = 8
+
+
+def _wrapped(text: str, font: ImageFont.FreeTypeFont | ImageFont.ImageFont, width: float) -> str:
+    """Return `text` with each of its lines broken between words to fit `width` px."""
+    measure = ImageDraw.Draw(Image.new("L", (1, 1)))
+    out = []
+    for paragraph in text.split("\n"):
+        line = ""
+        for word in paragraph.split(" "):
+            candidate = f"{line} {word}" if line else word
+            if line and measure.textlength(candidate, font=font) > width:
+                out.append(line)
+                line = word
+            else:
+                line = candidate
+        out.append(line)
+    return "\n".join(out)
+
+
+def fit_text(
+    text: str, size: tuple[int, int]
+) -> tuple[ImageFont.FreeTypeFont | ImageFont.ImageFont, str]:
+    """Return the font and the line breaks of a text page in a view of `size` px: letters a
+    fortieth of the height (16 px at least), the lines broken between words to fit, and the
+    letters made smaller only where the block still does not fit (a side-by-side eye's half
+    width, a small window)."""
+    w, h = size
+    measure = ImageDraw.Draw(Image.new("L", (1, 1)))
+    px = max(16, h // 40)
+    while True:
+        font = ImageFont.load_default(size=px)
+        lines = _wrapped(text, font, TEXT_FILL * w)
+        box = measure.multiline_textbbox((0, 0), lines, font=font, spacing=TEXT_SPACING)
+        fits = box[0] >= 0 and box[2] <= TEXT_FILL * w and box[3] <= TEXT_FILL * h
+        if fits or px <= MIN_TEXT_PX:
+            return font, lines
+        px -= 1
+
+
+def text_page(text: str, size: tuple[int, int], background: int, foreground: int) -> Image.Image:
+    """Return a text page as an 8-bit image of `size` px: the block of lines centred."""
+    w, h = size
+    font, lines = fit_text(text, size)
+    img = Image.new("L", (w, h), background)
+    draw = ImageDraw.Draw(img)
+    box = draw.multiline_textbbox((0, 0), lines, font=font, spacing=TEXT_SPACING)
+    draw.multiline_text(((w - box[2]) / 2, (h - box[3]) / 2), lines, fill=foreground,
+                        font=font, spacing=TEXT_SPACING)  # fmt: skip
+    return img
+
 
 class Overlay:
     """Draws probe dots, gauge figures and text screens on a moderngl framebuffer."""
@@ -142,13 +197,7 @@ class Overlay:
         if tex is None:
             w, h = self.size
             bg, fg = round(self.code(background) * 255), round(self.code(foreground) * 255)
-            img = Image.new("L", (w, h), bg)
-            draw = ImageDraw.Draw(img)
-            font = ImageFont.load_default(size=max(16, h // 40))
-            box = draw.multiline_textbbox((0, 0), text, font=font, spacing=10)
-            draw.multiline_text(
-                ((w - box[2]) / 2, (h - box[3]) / 2), text, fill=fg, font=font, spacing=10
-            )
+            img = text_page(text, (w, h), bg, fg)
             tex = self.ctx.texture((w, h), 1, img.tobytes())
             self._texts[text] = tex
         self._touch(0.0, 0.0, float(self.size[0]), float(self.size[1]))
