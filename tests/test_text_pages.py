@@ -85,3 +85,21 @@ def test_the_session_window_shows_each_page_whole_in_each_eyes_half(
             assert x0 > 0.04 * hw and x1 < 0.96 * hw, (page[:20], x0, x1, hw)
             assert y0 > 0.04 * hh and y1 < 0.96 * hh, (page[:20], y0, y1, hh)
     context.release()
+
+
+@pytest.mark.parametrize("display", DISPLAYS, ids=[f"{w}x{h}" for w, h in DISPLAYS])
+def test_the_task_questions_fit_every_supported_display(display: tuple[int, int]) -> None:
+    """The tasks are shown monocular (validation refuses them on a stereo display): their
+    questions, drawn at the bottom in a box, keep inside the screen, with room for the box."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    from quadprobe.session.slant2afc import PROMPT
+    from quadprobe.session.tasks import PAIR_PROMPT, SHAPE_PROMPT
+
+    w, h = display
+    size = max(14, h // 40)  # `Overlay.label_size_px`
+    font = ImageFont.load_default(size=size)
+    measure = ImageDraw.Draw(Image.new("L", (1, 1)))
+    for prompt in (PROMPT, PAIR_PROMPT, SHAPE_PROMPT):
+        box = measure.textbbox((0, 0), prompt, font=font)
+        assert box[2] - box[0] + 2 * max(3, size // 4) <= TEXT_FILL * w, (prompt, w)
