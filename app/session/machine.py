@@ -16,7 +16,7 @@ import math
 import time
 from array import array
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from typing import Literal, Protocol, cast
 
@@ -108,6 +108,9 @@ class FrameSpec:
     prompt: str | None = None
     second_probe_id: str | None = None  # a depth pair's point B (`probe_id` is A)
     slants_deg: tuple[float, float] | None = None  # slant_2afc: the two intervals' patches
+    # the trial a gauge or response screen asks about: a simulated observer draws its noise
+    # from it and the seed, so that a resumed simulation answers as an uninterrupted one
+    trial_index: int | None = None
 
 
 class SessionWindow(Protocol):
@@ -170,6 +173,7 @@ class Session:
         #: every frame and the eye it showed (frame-sequential stereo), flushed after each trial
         self.frame_log = frame_log
         self._trial_index: int | None = None
+        self._stamped: tuple[FrameSpec, FrameSpec] | None = None  # a screen, and it with its trial
         self.layout = session_layout(exp)
         self.probes = {p.spec.id: p for p in probes}
         self.trials = trials
@@ -203,6 +207,10 @@ class Session:
         return self._last_flip + 1.0 / self.window.refresh_hz
 
     def _flip(self, frame: FrameSpec) -> float:
+        if frame.phase in ("gauge", "response") and frame.trial_index is None:
+            if self._stamped is None or self._stamped[0] is not frame:  # one copy a screen: a
+                self._stamped = (frame, replace(frame, trial_index=self._trial_index))  # screen
+            frame = self._stamped[1]  # shown again is the same object to its observer
         t = self.window.draw(frame)
         if self.first_stimulus_wall is None:
             now = time.time()

@@ -79,7 +79,13 @@ class SimulatedObserver:
             raise ValueError("the slant gain must be a positive number")
         self.kappa = kappa_for_spread(noise_deg)
         self.slant_gain = slant_gain
+        self.seed = seed
         self.rng = np.random.default_rng(seed)
+
+    def begin_trial(self, index: int) -> None:
+        """Draw this trial's noise from the seed and the trial index alone (not from the trials
+        before it), so that a resumed session answers each trial as an uninterrupted one."""
+        self.rng = np.random.default_rng([self.seed, index])
 
     def perceive(self, normal: NDArray[np.float64], point: NDArray[np.float64]) -> GaugeSetting:
         """Return the gauge setting this observer would make for a true normal at a point
@@ -130,6 +136,8 @@ class ObserverDriver:
             return []
         if self._target is None:
             normal, point = self.truths[frame.probe_id]
+            if frame.trial_index is not None:
+                self.observer.begin_trial(frame.trial_index)
             self._target = self.observer.perceive(normal, point)
             qx, qy = frame.gauge_setting.disc
             tx, ty = self._target.disc
@@ -166,7 +174,12 @@ class TaskObserver:
         self.shape_noise = shape_noise
         self.slant_jnd_deg = slant_jnd_deg
         self.lapse = lapse
+        self.seed = seed
         self.rng = np.random.default_rng(seed)
+
+    def begin_trial(self, index: int) -> None:
+        """Draw this trial's noise from the seed and the trial index alone (`SimulatedObserver`)."""
+        self.rng = np.random.default_rng([self.seed, index])
 
     def more_slanted(self, first_deg: float, second_deg: float) -> int:
         """Return 1 or 2: the interval whose patch this observer sees as more slanted. Each
@@ -218,6 +231,8 @@ class TaskDriver:
         if frame.phase != "response" or frame.probe_id is None or frame is self._answered:
             return []
         self._answered = frame  # one answer a screen (a trial's screen is one object)
+        if frame.trial_index is not None:
+            self.observer.begin_trial(frame.trial_index)
         if frame.slants_deg is not None:
             return [Key(str(self.observer.more_slanted(*frame.slants_deg)))]
         if frame.second_probe_id is not None:
