@@ -139,7 +139,8 @@ def run_preview(
         st = exp.display.stereo
         views = len(exp.scenes) * (1 if st is None else 2)
         views += sum(scene.animated for scene in exp.scenes.values())  # their motion previews
-        views += len(exp.scenes) if st is None else 0  # the gauge over each scene
+        probed = {r.spec.scene for r in resolved}  # a gauge preview of each probed scene
+        views += len(probed) if st is None else 0
         bar = Progress(views, progress, label="preview")
         reports: list[SceneReport] = []
         images: dict[str, Image.Image] = {}
@@ -179,9 +180,9 @@ def run_preview(
         if st is None:
             for scene_id in exp.scenes:
                 probes = [r for r in resolved if r.spec.scene == scene_id]
-                if probes:
+                if probes:  # a scene without probes (slant_2afc's comparisons) has no gauge
                     write_gauge_preview(exp, context.ctx, scene_id, probes, out_dir)
-                bar.step(f"{scene_id}: {scene_id}_gauges.png")
+                    bar.step(f"{scene_id}: {scene_id}_gauges.png")
         contact_sheet(images).save(out_dir / "contact_sheet.png")
         with (out_dir / "probes.csv").open("w", encoding="utf-8", newline="") as f:
             write_probes_csv(resolved, f, exp)

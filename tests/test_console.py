@@ -97,3 +97,45 @@ def test_the_console_report_is_paced_and_warns_of_a_trial_that_drops_frames() ->
         "trials 100/100 (100 %), 99 s, about 0 s left; 5 frame(s) dropped; block 2 done, "
         "0 dropped in it"
     )
+
+
+@pytest.mark.gl
+def test_preview_names_only_the_gauge_images_it_writes(tmp_path: Path) -> None:
+    """A slant_2afc preview printed a `..._gauges.png` line for each of its 34 scenes, and
+    wrote none (its scenes have no probes)."""
+    root = Path(__file__).resolve().parent.parent
+    text = (root / "experiments" / "slant.yaml").read_text()
+    old = "min_deg: -12, max_deg: 12, step_deg: 1.5"
+    assert old in text
+    path = tmp_path / "slant.yaml"  # 2 standards and 4 comparisons each: 10 scenes
+    path.write_text(text.replace(old, "min_deg: -6, max_deg: 6, step_deg: 3"))
+    code, _, err = run("preview", str(path), "--out", str(tmp_path / "p"))
+    assert code == 0, err
+    assert "_gauges.png" not in err and not list((tmp_path / "p").glob("*_gauges.png"))
+    assert err.splitlines()[-1].startswith("preview 10/10 ")
+    code, _, err = run("preview", str(DEMO), "--out", str(tmp_path / "d"))
+    assert code == 0, err
+    named = sorted(ln.split(": ")[-1].split(" ")[0] for ln in err.splitlines() if "_gauges" in ln)
+    assert named == ["egg_gauges.png", "saddle_gauges.png"]
+    assert all((tmp_path / "d" / n).is_file() for n in named)
+
+
+def test_the_session_clock_is_said_for_run_and_simulate(tmp_path: Path) -> None:
+    """`stimulus_onset_s` was documented as the session clock, but counts from the machine's
+    start in `run` and from the session's in `simulate`."""
+    import json
+
+    from quadprobe.session.recording import read_session
+
+    root = Path(__file__).resolve().parent.parent
+    schema = json.loads((root / "data_schema" / "trial.schema.json").read_text())
+    for column in ("stimulus_onset_s", "response_s"):
+        said = schema["properties"][column]["description"]
+        assert (
+            "in `run` the computer's monotonic clock" in said and "in `simulate` a virtual" in said
+        )
+    code, err = _simulate(tmp_path / "data")
+    assert code == 0, err
+    (csv_path,) = (tmp_path / "data").glob("*.csv")
+    rows = read_session(csv_path)
+    assert 0 < rows[0].stimulus_onset_s < 60  # the virtual clock: seconds into the session

@@ -56,6 +56,13 @@ TIMESTAMP_PATTERN = r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}\+00:00$"
 _FULL = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
 
+#: What the session's times count from: only differences within one session mean anything.
+SESSION_CLOCK = (
+    "s on the session's clock: in `run` the computer's monotonic clock (on Linux, seconds since "
+    "it started), in `simulate` a virtual clock from 0 at the start"
+)
+
+
 class RecordingError(RuntimeError):
     """Session data cannot be written or resumed; the message says what is safe on disk."""
 
@@ -111,8 +118,10 @@ class TrialRecord(ProbeRecord):
     gauge_initial_slant_deg: float = Field(description="view convention")
     gauge_initial_tilt_deg: float | None = Field(description="view convention")
     rt_s: float = Field(ge=0, description="from the gauge's appearance to the confirming key")
-    stimulus_onset_s: float = Field(description="session clock, at the first frame of the stimulus")
-    response_s: float = Field(description="session clock, at the confirming key")
+    stimulus_onset_s: float = Field(
+        description=f"{SESSION_CLOCK}, at the first frame of the stimulus"
+    )
+    response_s: float = Field(description=f"{SESSION_CLOCK}, at the confirming key")
     frames_dropped: int = Field(ge=0, description="frames later than 1.5 refresh intervals")
     timestamp_utc: str = Field(
         pattern=TIMESTAMP_PATTERN, description="ISO 8601 (UTC, milliseconds), when the row was made"
@@ -192,8 +201,10 @@ class _Timing(BaseModel):
     """How the response went, and when the row was made (`timestamp_utc` stays last)."""
 
     rt_s: float = Field(ge=0, description="from the response screen's first frame to the key")
-    stimulus_onset_s: float = Field(description="session clock, at the first frame of the stimulus")
-    response_s: float = Field(description="session clock, at the response key")
+    stimulus_onset_s: float = Field(
+        description=f"{SESSION_CLOCK}, at the first frame of the stimulus"
+    )
+    response_s: float = Field(description=f"{SESSION_CLOCK}, at the response key")
     frames_dropped: int = Field(ge=0, description="frames later than 1.5 refresh intervals")
     timestamp_utc: str = Field(
         pattern=TIMESTAMP_PATTERN, description="ISO 8601 (UTC, milliseconds), when the row was made"
