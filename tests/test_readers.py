@@ -296,3 +296,15 @@ def test_sessions_of_different_experiments_are_not_pooled(tmp_path: Path) -> Non
     code, _, err = run("analyze", str(grid), str(stereo), "--out", str(tmp_path / "a"))
     assert code == 2 and "are of 2 different experiments (grid (trial inputs " in err, err
     assert grid.name in err and stereo.name in err and not (tmp_path / "a").exists()
+
+
+def test_a_session_without_its_sidecar_joins_its_experiments_others(
+    session: Path, tmp_path: Path
+) -> None:
+    """Without a sidecar a session is known by its configuration's sha256 alone; with another
+    session of the same sha256 that has one, it is the same study, not another experiment."""
+    other = _session(tmp_path / "other", participant="P02")
+    other.with_suffix(".json").unlink()
+    code, _, err = run("analyze", str(session), str(other), "--out", str(tmp_path / "a"))
+    assert code == 0 and "different experiments" not in err, err
+    assert f"{other.name}: no sidecar" in err

@@ -38,6 +38,7 @@ from quadprobe.analysis.plots import _pyplot
 from quadprobe.analysis.report import _fmt, _safe
 from quadprobe.analysis.trials import (
     AnalysisError,
+    Study,
     refuse_mixed_studies,
     register_sessions,
     study_of,
@@ -76,7 +77,7 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
     frames = []
     seen: list[Path] = []
     sessions: dict[tuple[str, str, str], Path] = {}
-    studies: dict[str, list[Path]] = {}
+    studies: list[tuple[Path, Study]] = []
     for path in paths:
         if not path.is_file():
             raise AnalysisError(f"{path}: no such file")
@@ -96,7 +97,7 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
             notes += checked.notes
             first = disk.records[0][1]
             study = study_of(first.experiment, checked.sidecar, first.config_sha256)
-            studies.setdefault(study, []).append(path)
+            studies.append((path, study))
         if not disk.records:
             cut = (
                 " (its header is cut short: the session ended as it began)"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -86,27 +87,43 @@ def register_sessions(
         sessions[ident] = path
 
 
-def study_of(experiment: str, sidecar: dict[str, object] | None, sha: str) -> str:
-    """Return what makes sessions one study's: the experiment's name and what its trials
-    depend on (the sidecar's trial inputs, so that an edit of comments or layout is the same
-    study), or its configuration's sha256 where no sidecar says."""
+@dataclass(frozen=True)
+class Study:
+    """What makes sessions one study's: the experiment's name and what its trials depend on
+    (a digest of the sidecar's trial inputs, so that an edit of comments or layout is the same
+    study; None without a sidecar), and the configuration's sha256 the rows carry."""
+
+    experiment: str
+    inputs: str | None
+    sha: str
+
+
+def study_of(experiment: str, sidecar: dict[str, object] | None, sha: str) -> Study:
     import hashlib
     import json
 
     inputs = sidecar.get("trial_inputs") if sidecar is not None else None
+    digest = None
     if isinstance(inputs, dict):
         digest = hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
-        return f"{experiment} (trial inputs {digest[:12]})"
-    return f"{experiment} (configuration {sha[:12]})"
+    return Study(experiment, digest, sha)
 
 
-def refuse_mixed_studies(studies: dict[str, list[Path]]) -> None:
+def refuse_mixed_studies(found: list[tuple[Path, Study]]) -> None:
     """Refuse sessions of different studies in one analysis: their scene and probe ids may be
-    the same while their surfaces differ (grid.yaml's and stereo.yaml's `egg`)."""
-    if len(studies) > 1:
-        listed = "; ".join(f"{k}: {', '.join(p.name for p in v)}" for k, v in studies.items())
+    the same while their surfaces differ (grid.yaml's and stereo.yaml's `egg`). A session
+    without a sidecar belongs to the study of a session with one and the same sha256."""
+    known = {s.sha: s.inputs for _, s in found if s.inputs is not None}
+    groups: dict[str, list[Path]] = {}
+    for path, s in found:
+        inputs = s.inputs if s.inputs is not None else known.get(s.sha)
+        key = (f"{s.experiment} (trial inputs {inputs[:12]})" if inputs is not None
+               else f"{s.experiment} (configuration {s.sha[:12]})")  # fmt: skip
+        groups.setdefault(key, []).append(path)
+    if len(groups) > 1:
+        listed = "; ".join(f"{k}: {', '.join(p.name for p in v)}" for k, v in groups.items())
         raise AnalysisError(
-            f"these sessions are of {len(studies)} different experiments ({listed}); their "
+            f"these sessions are of {len(groups)} different experiments ({listed}); their "
             "scenes and probes would be pooled by id. Analyse each experiment's sessions on "
             "their own"
         )
@@ -157,7 +174,7 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
     frames = []
     seen: list[Path] = []
     sessions: dict[tuple[str, str, str], Path] = {}
-    studies: dict[str, list[Path]] = {}
+    studies: list[tuple[Path, Study]] = []
     for path in paths:
         if path.is_dir():
             raise AnalysisError(f"{path}: is a folder, not a trial CSV")
@@ -192,9 +209,7 @@ def load_trials(paths: Sequence[Path], notes: list[str] | None = None) -> pd.Dat
             )
         register_sessions(df, path, sessions)
         name = str(df["experiment"].iloc[0]) if "experiment" in df.columns else "?"
-        studies.setdefault(study_of(name, sidecar, str(df["config_sha256"].iloc[0])), []).append(
-            path
-        )
+        studies.append((path, study_of(name, sidecar, str(df["config_sha256"].iloc[0]))))
         # the checked columns are converted; ids, hashes and times stay text; the rest are numbers
         done = {*_IDS, *_NUMERIC, "practice", "config_sha256", "experiment", "timestamp_utc"}
         for col in (c for c in df.columns if c not in done):
