@@ -56,7 +56,8 @@ class StartState:
     notes: list[str] = field(default_factory=list)
 
 
-def _listed(problems: Sequence[str]) -> list[str]:
+def listed(problems: Sequence[str]) -> list[str]:
+    """Return problems as indented lines, the first `MAX_LISTED`, then how many more."""
     shown = [f"  {p}" for p in problems[:MAX_LISTED]]
     if len(problems) > MAX_LISTED:
         shown.append(f"  ... and {len(problems) - MAX_LISTED} more")
@@ -274,7 +275,7 @@ def prepare_start(
                 "\n".join([
                     f"cannot resume {csv_path}: the experiment has changed since the session "
                     "started, in what its trials depend on:",
-                    *_listed(changes),
+                    *listed(changes),
                     "  Nothing was changed. Restore the experiment file the session started "
                     f"with (its text is the \"config\" entry of {sidecar_path.name}), or start "
                     "a new --session.",
@@ -310,7 +311,7 @@ def prepare_start(
             "\n".join([
                 f"cannot resume {csv_path}: {len(problems)} row(s) do not belong to this "
                 "session as the experiment defines it now:",
-                *_listed(problems),
+                *listed(problems),
                 "  Nothing was changed. Restore the file or the experiment from a backup, or "
                 "start a new --session.",
             ])

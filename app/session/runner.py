@@ -388,9 +388,8 @@ class ConsoleReport:
         self.last_report: float | None = None
         self.dropped = 0
         self.block_dropped = 0
-        self.last_in_block = {}  # block -> the index of its last trial in the schedule
-        for t in trials:
-            self.last_in_block[t.block] = t.index
+        #: block -> the index of its last trial in the schedule
+        self.last_in_block = {t.block: t.index for t in trials}
 
     def __call__(self, row: Any) -> None:
         self.done += 1

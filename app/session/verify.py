@@ -35,10 +35,8 @@ from quadprobe.session.recording import (
     read_on_disk,
     read_sidecar,
 )
+from quadprobe.session.resume import check_rows, listed
 from quadprobe.session.schedule import Trial
-
-#: Problems listed before "and N more".
-MAX_LISTED = 12
 
 
 class SessionFileError(ValueError):
@@ -52,17 +50,7 @@ class CheckedSession:
     path: Path
     on_disk: OnDisk
     sidecar: dict[str, Any] | None
-    experiment: Experiment | None
     notes: list[str] = field(default_factory=list)
-
-    @property
-    def records(self) -> list[RecordBase]:
-        return [r for _, r in self.on_disk.records]
-
-    @property
-    def complete_bytes(self) -> int:
-        """The length of the header and the complete rows (what a reader may parse)."""
-        return self.on_disk.keep_bytes
 
 
 def schedule_of(
@@ -84,13 +72,6 @@ def schedule_of(
         break_every=d.break_every, seed=seed,
     )  # fmt: skip
     return seed, trials
-
-
-def _listed(problems: list[str]) -> list[str]:
-    shown = [f"  {p}" for p in problems[:MAX_LISTED]]
-    if len(problems) > MAX_LISTED:
-        shown.append(f"  ... and {len(problems) - MAX_LISTED} more")
-    return shown
 
 
 def _recorded_experiment(
@@ -115,7 +96,7 @@ def _recorded_experiment(
     try:
         return build_experiment_text(text, source=side, base_dir=folder)
     except ConfigError as exc:
-        lines = [f"{side}: the session's experiment no longer builds:", *_listed(exc.problems)]
+        lines = [f"{side}: the session's experiment no longer builds:", *listed(exc.problems)]
         raise SessionFileError("\n".join(lines)) from None
 
 
@@ -147,7 +128,6 @@ def check_session_file(path: Path) -> CheckedSession:
             "running elsewhere): read as it is on disk"
         )
     first = on_disk.records[0][1]
-    exp: Experiment | None = None
     if sidecar is None:
         notes.append(
             f"{path.name}: no sidecar {path.with_suffix('.json').name}, so the schedule and the "
@@ -157,8 +137,6 @@ def check_session_file(path: Path) -> CheckedSession:
     else:
         exp, resolved = _recorded_experiment(path, sidecar, first.config_sha256)
         _, trials = schedule_of(exp, resolved, first.participant, first.session)
-        from quadprobe.session.resume import check_rows
-
         problems = check_rows(
             path, on_disk, experiment=first.experiment, participant=first.participant,
             session=first.session, session_sha256=first.config_sha256, trials=trials,
@@ -170,11 +148,11 @@ def check_session_file(path: Path) -> CheckedSession:
                 f"{path}: {len(problems)} row(s) do not belong to the session its first row "
                 f"names (participant {first.participant}, session {first.session}), so a "
                 "resume would refuse the file, and so do the readers:",
-                *_listed(problems),
+                *listed(problems),
                 "  Restore the file from a backup, or remove the rows named.",
             ])
         )  # fmt: skip
-    return CheckedSession(path, on_disk, sidecar, exp, notes)
+    return CheckedSession(path, on_disk, sidecar, notes)
 
 
 def _one_session(path: Path, on_disk: OnDisk, first: RecordBase) -> list[str]:
