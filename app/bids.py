@@ -16,6 +16,11 @@ experiment file, the stimulus presentation software, and the sidecar's provenanc
 experiment file's sha256, the display, every start of the session with its machine and
 versions). Only complete rows are exported: a session whose file ends in a torn row is read as
 `read_on_disk` reads it, the torn tail left out (and said so).
+
+Into a folder that holds a BIDS dataset already, the sessions are added and nothing the
+dataset holds is lost (app/bids_dataset.py: a lab's dataset_description keys, README and
+participants.tsv columns stay; a label that names another participant, or a session file that
+would be replaced by another session's, is refused before anything is written).
 """
 
 from __future__ import annotations
@@ -24,13 +29,27 @@ import csv
 import io
 import json
 import re
+import shutil
 import typing
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from quadprobe.nofollow import copy_file, make_folders, write_file
+from quadprobe.bids_dataset import (
+    DatasetError,
+    DatasetMeta,
+    check_replace,
+    identity,
+    merged_description,
+    merged_participants,
+    merged_participants_json,
+    open_dataset,
+    read_json,
+    recorded_participants,
+    tsv_bytes,
+)
+from quadprobe.nofollow import make_folders, refuse_links, replace_file
 from quadprobe.session.recording import Layout, RecordingError, read_on_disk
 from quadprobe.session.verify import SessionFileError, check_session_file
 
@@ -216,10 +235,6 @@ def _provenance(sidecar: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    write_file(path, (json.dumps(data, indent=2) + "\n").encode("utf-8"))
-
-
 @dataclass(frozen=True)
 class Exported:
     """What an export wrote."""
@@ -229,27 +244,37 @@ class Exported:
     notes: list[str]
 
 
-def export_bids(csv_paths: Sequence[Path], out: Path) -> Exported:
-    """Write the sessions as a BIDS dataset under `out` (module docstring).
+def export_bids(csv_paths: Sequence[Path], out: Path, meta: DatasetMeta | None = None) -> Exported:
+    """Write the sessions as a BIDS dataset under `out`, or add them to the dataset there
+    (module docstring; app/bids_dataset.py for the merge), with the lab's metadata `meta`.
 
     Raises
     ------
     BidsError
-        For a file that is not a session, two sessions with the same BIDS names, or an
-        existing non-empty `out` that is not a dataset this exporter wrote.
+        For a file that is not a session, two sessions with the same BIDS names, a label that
+        names another participant, a session file of the dataset that this export would
+        replace by another's or a shorter one, or an existing non-empty `out` that is not a
+        BIDS dataset. Nothing is written then.
     """
     from quadprobe import __version__
 
     sessions = [_read(Path(p)) for p in csv_paths]
     if not sessions:
         raise BidsError("give at least one session CSV")
+    meta = meta or DatasetMeta()
     notes: list[str] = []
     seen: dict[tuple[str, str, str], Path] = {}
+    ids: dict[str, SessionFile] = {}
     for s in sessions:
         key = (bids_label(s.participant), bids_label(s.session), bids_label(s.task))
         if not all(key):
             raise BidsError(f"{s.csv}: a participant, session or experiment name has no letter "
                             "or digit to make a BIDS label of")  # fmt: skip
+        other = ids.setdefault(key[0], s)
+        if other.participant != s.participant:
+            raise BidsError(f"{s.csv} (participant {s.participant!r}) and {other.csv} "
+                            f"(participant {other.participant!r}) would both be sub-{key[0]}: "
+                            "give one of them another participant id")  # fmt: skip
         if key in seen:
             raise BidsError(f"{s.csv} and {seen[key]} are the same BIDS session "
                             f"sub-{key[0]}_ses-{key[1]}_task-{key[2]}")  # fmt: skip
@@ -262,71 +287,150 @@ def export_bids(csv_paths: Sequence[Path], out: Path) -> Exported:
             notes.append(f"{s.csv.name}: its torn last row (a crash during a write) is left out")
         notes += s.checked
     out = Path(out)
-    description = out / "dataset_description.json"
-    if out.exists() and any(out.iterdir()) and not description.is_file():
-        raise BidsError(f"{out}: exists and is not a BIDS dataset; give an empty or new folder")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        plan, merge_notes = _plan(sessions, out, meta, __version__)
+    except DatasetError as exc:
+        raise BidsError(str(exc)) from None
+    notes += merge_notes
     files: list[Path] = []
-    tasks = sorted({s.task for s in sessions})
-    _write_json(description, {
-        "Name": f"quadprobe sessions: {', '.join(tasks)}",
-        "BIDSVersion": BIDS_VERSION,
-        "DatasetType": "raw",
-        "GeneratedBy": [{"Name": "quadprobe", "Version": __version__,
-                         "Description": "quadprobe export-bids"}],
-    })  # fmt: skip
-    files.append(description)
-    readme = out / "README"
-    write_file(readme, (
-        b"Gauge-figure settings on computer-rendered quadric surfaces, recorded by quadprobe.\n\n"
-        b"Each beh.tsv has one row per completed trial; its beh.json describes every column.\n"
-        b"Coordinates are screen pixels in the eye frame (origin at the eye, x right, y up, z\n"
-        b"into the screen); slant and tilt are given in two conventions (view and axis).\n"
-        b"sourcedata/ holds each session's CSV and JSON sidecar as recorded.\n"
-    ))  # fmt: skip
-    files.append(readme)
-    participants = sorted({bids_label(s.participant) for s in sessions})
-    ptsv = out / "participants.tsv"
-    write_file(ptsv, ("participant_id\n" + "".join(f"sub-{p}\n" for p in participants)).encode())
-    pjson = out / "participants.json"
-    label = "participant label (quadprobe's participant id, letters and digits)"
-    _write_json(pjson, {"participant_id": {"Description": label}})
-    files += [ptsv, pjson]
+    out.mkdir(parents=True, exist_ok=True)
+    for path, content in plan:  # every check made: write
+        make_folders(out, path.parent)
+        if isinstance(content, Path):
+            replace_file(path, content.read_bytes())
+            shutil.copystat(content, path, follow_symlinks=False)
+        else:
+            replace_file(path, content)
+        files.append(path)
+    return Exported(out, files, notes)
+
+
+_README = (
+    b"Gauge-figure settings on computer-rendered quadric surfaces, recorded by quadprobe.\n\n"
+    b"Each beh.tsv has one row per completed trial; its beh.json describes every column.\n"
+    b"Coordinates are screen pixels in the eye frame (origin at the eye, x right, y up, z\n"
+    b"into the screen); slant and tilt are given in two conventions (view and axis).\n"
+    b"sourcedata/ holds each session's CSV and JSON sidecar as recorded.\n"
+)
+
+
+def _json_bytes(data: dict[str, Any]) -> bytes:
+    return (json.dumps(data, indent=2) + "\n").encode("utf-8")
+
+
+def _plan(sessions: list[SessionFile], out: Path, meta: DatasetMeta,
+          version: str) -> tuple[list[tuple[Path, bytes | Path]], list[str]]:  # fmt: skip
+    """Return every file to write (its bytes, or the file to copy) and the notes; check
+    everything first (DatasetError, LinkRefusedError), so that a refusal writes nothing."""
+    dataset = open_dataset(out)
+    plan: list[tuple[Path, bytes | Path]] = []
+    notes: list[str] = []
+    for s in sessions:
+        label = bids_label(s.participant)
+        for pid, where in recorded_participants(out, label).items():
+            if pid != s.participant:
+                raise DatasetError(
+                    f"{out}/sub-{label} is participant {pid!r} (as {where.name} records); "
+                    f"{s.csv.name}'s participant {s.participant!r} would be filed as the same "
+                    f"sub-{label}: give it another participant id: nothing was written"
+                )
     for s in sessions:
         sub, ses, task = bids_label(s.participant), bids_label(s.session), bids_label(s.task)
         folder = out / f"sub-{sub}" / f"ses-{ses}" / "beh"
-        make_folders(out, folder)
         stem = f"sub-{sub}_ses-{ses}_task-{task}_beh"
-        tsv = folder / f"{stem}.tsv"
-        table = io.StringIO(newline="")
-        w = csv.writer(table, delimiter="\t", lineterminator="\n")
-        w.writerow(s.header)
-        w.writerows([cell if cell != "" else "n/a" for cell in row] for row in s.rows)
-        write_file(tsv, table.getvalue().encode("utf-8"))
+        tsv, bjson = folder / f"{stem}.tsv", folder / f"{stem}.json"
+        for path in (tsv, bjson):
+            refuse_links(out, path)
+        table = tsv_bytes([s.header, *([c if c != "" else "n/a" for c in r] for r in s.rows)])
+        said = check_replace(tsv, table, s.header, [c if c != "" else "n/a" for c in s.rows[0]])
+        if said:
+            notes.append(said)
         sidecar = json.loads(s.sidecar.read_text()) if s.sidecar is not None else {}
-        meta: dict[str, Any] = {
-            "TaskName": s.task,
-            "TaskDescription": _task_description(sidecar.get("config", ""))
-            or f"quadprobe experiment {s.task!r}",
-            "Instructions": "Set the gauge figure so that it looks like a circle painted on the "
-            "surface at the blinking probe, its stick standing out along the surface's normal; "
-            "drag with the mouse or use the arrow keys, confirm with Space or Enter.",
-            "StimulusPresentation": {"SoftwareName": "quadprobe", "SoftwareVersion": __version__},
-            **column_descriptions(s.layout),
-        }
-        if sidecar:
-            meta["StimulusDescription"] = {
-                "ExperimentFile": sidecar.get("config", ""),
-                "Provenance": _provenance(sidecar),
-            }
-        else:
+        kept = {}  # what a lab added to the _beh.json of this session
+        if said and bjson.is_file():
+            written = _meta(s, sidecar, meta, version)
+            kept = {k: v for k, v in read_json(bjson).items() if k not in written}
+        plan += [(tsv, table), (bjson, _json_bytes({**kept, **_meta(s, sidecar, meta, version)}))]
+        if not sidecar:
             notes.append(f"{s.csv.name}: no sidecar beside it; its provenance is not exported")
-        bjson = folder / f"{stem}.json"
-        _write_json(bjson, meta)
-        files += [tsv, bjson]
         source = out / "sourcedata" / f"sub-{sub}" / f"ses-{ses}"
-        make_folders(out, source)
         for original in (s.csv, s.sidecar):
             if original is not None:
-                files.append(copy_file(original, source / original.name))
-    return Exported(out, files, notes)
+                dest = source / original.name
+                refuse_links(out, dest)
+                _check_source(dest, original, s)
+                plan.append((dest, original))
+    description, changed = merged_description(
+        dataset, sorted({s.task for s in sessions}), meta, version, BIDS_VERSION
+    )
+    notes += changed
+    plan.append((out / "dataset_description.json", _json_bytes(description)))
+    if not dataset.has_readme:
+        plan.append((out / "README", _README))
+    labels = sorted({bids_label(s.participant) for s in sessions})
+    participants, gained = merged_participants(dataset, labels)
+    if participants is not None:
+        plan.append((out / "participants.tsv", participants))
+    pjson = merged_participants_json(dataset)
+    if pjson is not None:
+        plan.append((out / "participants.json", _json_bytes(pjson)))
+    if dataset.existed:
+        have = len(dataset.participants or [[]]) - 1
+        new = ", ".join(gained) or "none"
+        notes.append(f"{out}: added to the existing dataset (its {have} participant(s) and its "
+                     f"own files kept; new participant(s): {new})")  # fmt: skip
+    for path, _ in plan:
+        refuse_links(out, path)
+    return plan, notes
+
+
+def _meta(s: SessionFile, sidecar: dict[str, Any], meta: DatasetMeta,
+          version: str) -> dict[str, Any]:  # fmt: skip
+    """Return a session's `_beh.json`."""
+    out: dict[str, Any] = {
+        "TaskName": s.task,
+        "TaskDescription": _task_description(sidecar.get("config", ""))
+        or f"quadprobe experiment {s.task!r}",
+        "Instructions": "Set the gauge figure so that it looks like a circle painted on the "
+        "surface at the blinking probe, its stick standing out along the surface's normal; "
+        "drag with the mouse or use the arrow keys, confirm with Space or Enter.",
+        **meta.institution,
+        "StimulusPresentation": {"SoftwareName": "quadprobe", "SoftwareVersion": version},
+        **column_descriptions(s.layout),
+    }
+    if sidecar:
+        out["StimulusDescription"] = {
+            "ExperimentFile": sidecar.get("config", ""),
+            "Provenance": _provenance(sidecar),
+        }
+    return out
+
+
+def _check_source(dest: Path, original: Path, s: SessionFile) -> None:
+    """Refuse to replace a file of sourcedata/ that is another session's, or more of this one."""
+    if not dest.is_file():
+        return
+    old = dest.read_bytes()
+    if old == original.read_bytes():
+        return
+    if original.suffix == ".csv":
+        complete = old[: old.rfind(b"\n") + 1]
+        rows = list(csv.reader(io.StringIO(complete.decode("utf-8", "replace"), newline="")))
+        same = len(rows) > 1 and identity(rows[0], rows[1]) == identity(s.header, s.rows[0])
+        if same and original.read_bytes().startswith(complete):
+            return
+        why = "another session's file, or more of this session than the file given"
+    else:
+        try:
+            data = json.loads(old)
+            mine = json.loads(original.read_bytes())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            data, mine = None, {}
+        keys = ("participant", "session", "config_sha256")
+        if isinstance(data, dict) and all(data.get(k) == mine.get(k) for k in keys):
+            return
+        why = "another session's sidecar"
+    raise DatasetError(
+        f"{dest}: is there and is {why}; move it, or export into another folder: "
+        "nothing was written"
+    )

@@ -572,10 +572,18 @@ def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 def cmd_export_bids(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.bids import BidsError, export_bids
+    from quadprobe.bids_dataset import DatasetError, DatasetMeta, check_meta, read_meta_file
 
     try:
-        done = export_bids([Path(p) for p in args.csv], Path(args.out))
-    except BidsError as exc:
+        meta = read_meta_file(Path(args.dataset_meta)) if args.dataset_meta else DatasetMeta()
+        given = {"Name": args.dataset_name, "Authors": args.author, "License": args.license,
+                 "InstitutionName": args.institution,
+                 "InstitutionAddress": args.institution_address,
+                 "InstitutionalDepartmentName": args.department}  # fmt: skip
+        given = {k: v for k, v in given.items() if v is not None}
+        meta = meta.updated(check_meta(given, "options"))
+        done = export_bids([Path(p) for p in args.csv], Path(args.out), meta)
+    except (BidsError, DatasetError) as exc:
         raise UsageError(str(exc)) from None
     except OSError as exc:
         raise UsageError(f"{args.out}: cannot write: {exc.strerror or exc}") from None
@@ -951,7 +959,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("export-bids", help="write sessions as a BIDS dataset (behavioural data)")
     p.add_argument("csv", nargs="+", metavar="CSV", help="session CSVs (sidecars beside them)")
-    p.add_argument("--out", required=True, metavar="DIR", help="the dataset's folder")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="the dataset's folder: new, empty, or a dataset to add to")  # fmt: skip
+    p.add_argument("--dataset-meta", metavar="FILE.yaml", default=None,
+                   help="the dataset's own metadata: a YAML or JSON mapping of BIDS keys "
+                   "(Name, Authors, License, Acknowledgements, HowToAcknowledge, Funding, "
+                   "EthicsApprovals, ReferencesAndLinks, DatasetDOI, InstitutionName, "
+                   "InstitutionAddress, InstitutionalDepartmentName)")  # fmt: skip
+    p.add_argument("--author", action="append", default=None, metavar="NAME",
+                   help="an author of the dataset (repeat for each; sets Authors)")  # fmt: skip
+    p.add_argument("--license", default=None, metavar="ID", help="the dataset's licence (CC0)")
+    p.add_argument("--dataset-name", default=None, metavar="TEXT", help="the dataset's Name")
+    p.add_argument("--institution", default=None, metavar="NAME",
+                   help="InstitutionName of every _beh.json written")  # fmt: skip
+    p.add_argument("--institution-address", default=None, metavar="TEXT",
+                   help="InstitutionAddress of every _beh.json written")  # fmt: skip
+    p.add_argument("--department", default=None, metavar="NAME",
+                   help="InstitutionalDepartmentName of every _beh.json written")  # fmt: skip
     p.set_defaults(func=cmd_export_bids)
 
     p = sub.add_parser("demo", help="validate, preview, simulate and analyze the grid demo")

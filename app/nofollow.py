@@ -67,3 +67,35 @@ def make_folders(root: Path, folder: Path) -> None:
         if current.is_symlink():
             raise _refused(current)
         current.mkdir(exist_ok=True)
+
+
+def refuse_links(root: Path, path: Path) -> None:
+    """Raise LinkRefusedError if `path` or a folder between `root` and it is a link."""
+    current = root
+    for part in path.relative_to(root).parts:
+        current = current / part
+        if current.is_symlink():
+            raise _refused(current)
+
+
+def replace_file(path: Path, data: bytes) -> None:
+    """Write `data` beside `path` (a new file, never through a link), then rename it into place.
+
+    A failure (a full disk) leaves the old file at `path` whole and no temporary file behind; a
+    link at `path` is refused, not replaced.
+    """
+    if path.is_symlink():
+        raise _refused(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    fd = open_fd(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL)
+    try:
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view) :]
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
