@@ -466,7 +466,8 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
                 stereo=exp.display.stereo, marks=Marks.of(exp.trial),
             )  # fmt: skip
-        return HeadlessWindow(plan.exp.display.refresh_hz, source=source, composer=composer)
+        return HeadlessWindow(plan.exp.display.refresh_hz, source=source, composer=composer,
+                              stereo=plan.exp.display.stereo)  # fmt: skip
 
     def describe(plan: SessionPlan) -> dict[str, object]:
         observer: dict[str, object] = {"kind": "simulated", "seed": args.seed}

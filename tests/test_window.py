@@ -440,6 +440,49 @@ def test_the_probe_moves_with_the_surface_on_a_real_window(xserver, tmp_path: Pa
         assert any(v >= 250 for v in seen[k]) and any(v < 245 for v in seen[k]), (k, seen[k])
 
 
+def test_escape_then_q_while_the_probe_blinks_quits_a_motion_session(xserver, tmp_path) -> None:
+    """Escape pressed while a moving probe blinks (no input is read then), Q 0.7 s later: both
+    reach the session in one batch at the gauge's first frame; the pause sees the Q and the
+    session ends as quit (the Q was once lost: the pause read only new input)."""
+    import json
+
+    text = _three_trial_experiment(tmp_path).read_text().replace(
+        "        texture: {kind: none}\n",
+        "        texture: {kind: none}\n        motion: {axis: y, waveform: triangle, "
+        "amplitude_deg: 20, period_s: 1.2, phase_deg: 90, frames_per_cycle: 2}\n", 1,
+    ).replace("duration_s: 0.6}", "duration_s: 3.0}")  # fmt: skip
+    exp_path = tmp_path / "moving.yaml"
+    exp_path.write_text(text)
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    data = tmp_path / "data"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quadprobe", "run", str(exp_path), "--participant", "X09",
+         "--windowed", "--out-dir", str(data)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    sidecar = data / "sub-X09_ses-1_task-demo.json"
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not sidecar.exists():
+            time.sleep(0.05)
+        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
+        _xdotool(xserver, "windowfocus", "--sync", win)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # the instructions
+        time.sleep(0.8)  # the blank, then the blinking probe of a moving egg (3 s)
+        _xdotool(xserver, "key", "Escape")
+        time.sleep(0.7)
+        _xdotool(xserver, "key", "q")
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-2000:]
+    assert json.loads(sidecar.read_text())["status"] == "quit", stdout
+    assert "session ended by the observer: 0 trial(s) recorded now" in stdout
+
+
 def test_moving_frames_paced_at_60_hz_on_a_real_window() -> None:
     """The egg rocking for 300 frames at 1920 x 1080 on the lab window under Xvfb (no vsync), its
     swaps paced at 60 Hz: every stimulus frame is rendered live and counted, and the pacing

@@ -170,7 +170,7 @@ class Session:
         frame_log: FrameLog | None = None,
     ) -> None:
         self.exp = exp
-        #: every frame and the eye it showed (frame-sequential stereo), flushed after each trial
+        #: every frame and the eye it showed (frame-sequential stereo), flushed before each row
         self.frame_log = frame_log
         self._trial_index: int | None = None
         self._stamped: tuple[FrameSpec, FrameSpec] | None = None  # a screen, and it with its trial
@@ -197,6 +197,8 @@ class Session:
         self.first_stimulus_wall: float | None = None
         #: called with each row once it is on disk (the console's progress and dropped frames)
         self.on_recorded: Callable[[RecordBase], None] | None = None
+        #: input a screen left unread when it ended, for the next (`events`, `hand_on`)
+        self._pending: list[Event] = []
 
     # -- frames and input ------------------------------------------------------------------
 
@@ -247,24 +249,45 @@ class Session:
             self.window.prepare(scene_id, dot_seeds, time_s)
         self._preparing = True
 
+    def events(self) -> list[Event]:
+        """Return the input not yet handled: what a screen left when it ended, then the
+        window's new input.
+
+        Keys arrive in batches (all since the last frame; during the probe's blink, which reads
+        none, all since the stimulus began). A screen that ends inside a batch (a response, a
+        Space, an Escape that opens the pause) hands the rest on with `hand_on`, so that each
+        key is handled, in order, by the screen current when its turn comes: Escape then Q in
+        one batch pauses, then quits.
+        """
+        out, self._pending = [*self._pending, *self.window.events()], []
+        return out
+
+    def hand_on(self, rest: list[Event]) -> None:
+        """Give the events after the one that ended a screen to whatever screen comes next."""
+        self._pending = [*rest, *self._pending]
+
     def _wait_for_space(self, text: str, *, paused: bool = False) -> None:
         """Show a text page until Space or Enter; Escape pauses (quits when paused); Q quits."""
         while True:
             self._flip(FrameSpec(text=text, phase="text"))
-            for ev in self.window.events():
+            batch = self.events()
+            for i, ev in enumerate(batch):
                 if not isinstance(ev, Key):
                     continue
                 if ev.name == "close":
                     raise ObserverQuitError(interrupted=True)
                 if ev.name in ("space", "enter"):
+                    self.hand_on(batch[i + 1 :])
                     return
                 if ev.name == "q" or (ev.name == "escape" and paused):
                     raise ObserverQuitError
                 if ev.name == "escape":
-                    self._pause()
+                    self.pause(batch[i + 1 :])
                     break  # back on this page after the pause
 
-    def _pause(self) -> None:
+    def pause(self, rest: list[Event]) -> None:
+        """Show the pause page; `rest`, the input after the Escape, is read there first."""
+        self.hand_on(rest)
         self._wait_for_space(PAUSE_TEXT, paused=True)
 
     # -- one trial -------------------------------------------------------------------------
@@ -399,16 +422,19 @@ class Session:
             note_render()
             shown += 1
             gauge_shown = t if gauge_shown is None else gauge_shown
-            for ev in self.window.events():
+            batch = self.events()
+            for i, ev in enumerate(batch):
                 if isinstance(ev, Drag):
                     setting = setting.drag(ev.dx, ev.dy)
                 elif ev.name in ("left", "right", "up", "down"):
                     setting = setting.key(ev.name, fine=ev.shift)
                 elif ev.name in ("space", "enter"):
                     response_time = ev.time if ev.time is not None else t
+                    self.hand_on(batch[i + 1 :])
                     break
                 elif ev.name == "escape":
-                    self._pause()
+                    self.pause(batch[i + 1 :])
+                    break  # the rest went to the pause; what it left comes next frame
                 elif ev.name == "close":
                     raise ObserverQuitError(interrupted=True)
         assert gauge_shown is not None
@@ -537,13 +563,13 @@ class Session:
                 if trial.break_before and recorded > 0:
                     self._wait_for_space(BREAK_TEXT)
                 row = self._timed_trial(trial)
+                if self.frame_log is not None:  # before the row: a recorded trial has its frames
+                    self.frame_log.flush()
                 self.writer.append(row)
                 if self.on_recorded is not None:
                     self.on_recorded(row)
                 self._trial_index = None
                 recorded += 1
-                if self.frame_log is not None:
-                    self.frame_log.flush()  # after the row: a trial's frames follow its row
             self._wait_for_space(END_TEXT)
             status: Literal["completed", "quit", "interrupted"] = "completed"
             reason = ""

@@ -747,11 +747,18 @@ class FrameLog:
     """A session's log of every frame and the eye it showed (frame-sequential stereo).
 
     Frames are collected in memory and appended to the file with `flush`, which the session
-    calls after each trial's row is durable and when it ends: the log is written the way rows
-    are (whole lines, fsynced, signals held), and a write it cannot make stops the session
-    with the same errors as a row's. A resume appends to the log; bytes after its last
-    complete line (a write cut by a crash) are saved beside it, as a CSV's torn tail is, and
-    removed first.
+    calls before each trial's row is written and when it ends: a trial whose row is on disk
+    has its frames on disk too, whenever the process dies. (A kill between the two leaves the
+    frames of a trial without a row; the resume shows that trial again, so a recorded trial's
+    frames are those of the last start that logged it.) The log is written the way rows are
+    (whole lines, fsynced, signals held), and a write it cannot make stops the session with the
+    same errors as a row's; after one, nothing more is appended from this start.
+
+    A resume appends to the log; bytes after its last complete line (a write cut by a crash)
+    are saved beside it, as a CSV's torn tail is, and removed first. Its starts are numbered on
+    from the log's own last one, with or without a sidecar. A log that is no more than a header
+    cut short (a full disk when it was made) holds no frame and is written again; a log this
+    start could not make is removed, not left to be refused by the next.
     """
 
     def __init__(self, path: Path, start: int) -> None:
@@ -760,8 +767,14 @@ class FrameLog:
         self._lines: list[str] = []
         self._fd: int | None = None
         self.written = 0  # frames on disk from this start
+        self.failed = False  # a write failed: the log ends at its last durable line
+        #: the trials that the log held frames of when it was opened
+        self.logged_trials: set[int] = set()
         header = ("\t".join(FRAME_COLUMNS) + "\n").encode("ascii")
+        made = False
         try:
+            if path.exists() and header.startswith(path.read_bytes()):
+                path.unlink()  # empty, or a header cut short: no frame to keep
             if path.exists():
                 data = path.read_bytes()
                 keep = data.rfind(b"\n") + 1
@@ -770,6 +783,7 @@ class FrameLog:
                         f"{path}: line 1 is not the header of a quadprobe frame log; nothing "
                         "was changed"
                     )
+                self._read_starts(data[len(header) : keep])
                 if keep < len(data):
                     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S%fZ")
                     saved = path.with_name(f"{path.name}.torn-{stamp}")
@@ -782,12 +796,33 @@ class FrameLog:
                         os.fsync(f.fileno())
                 self._fd = open_fd(path, os.O_WRONLY | os.O_APPEND)
             else:
-                self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+                self._fd = open_fd(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL)
+                made = True
                 _write_all(self._fd, header)
                 os.fsync(self._fd)
                 _fsync_dir(path.parent)
         except OSError as exc:
-            raise RecordingError(f"cannot open {path}: {exc.strerror or exc}") from None
+            self.close()
+            if made:  # a header cut short would refuse every later start
+                with suppress(OSError):
+                    path.unlink()
+            full = exc.errno in _FULL
+            raise (DiskFullError if full else RecordingError)(
+                f"cannot open {path}: {exc.strerror or exc}"
+            ) from None
+
+    def _read_starts(self, lines: bytes) -> None:
+        """Number this start on from the log's last, and note the trials it logged."""
+        last = 0
+        for line in lines.split(b"\n"):
+            cells = line.split(b"\t")
+            if len(cells) != len(FRAME_COLUMNS):
+                continue
+            if cells[0].isdigit():
+                last = max(last, int(cells[0]))
+            if cells[3].isdigit():
+                self.logged_trials.add(int(cells[3]))
+        self.start = max(self.start, last + 1)
 
     def add(
         self,
@@ -807,7 +842,7 @@ class FrameLog:
 
     def flush(self) -> None:
         """Append the frames collected so far to the file, durably."""
-        if not self._lines or self._fd is None:
+        if not self._lines or self._fd is None or self.failed:
             return
         data = "".join(self._lines).encode("ascii")
         size = os.fstat(self._fd).st_size
@@ -818,6 +853,7 @@ class FrameLog:
         except OSError as exc:
             with contextlib.suppress(OSError):
                 os.ftruncate(self._fd, size)
+            self.failed = True
             full = exc.errno in _FULL
             raise (DiskFullError if full else RecordingError)(
                 f"cannot write the frame log {self.path}: {exc.strerror or exc}. The session "

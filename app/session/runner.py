@@ -449,6 +449,16 @@ def _run_and_record(
             # which eye each frame showed: opened before the first frame, appended on resume
             frame_log = FrameLog(frame_log_path(plan.csv_path), start=len(info["starts"]))
             session.frame_log = frame_log
+            info["starts"][-1]["frame_log_start"] = frame_log.start
+            missing = sorted({r.trial_index for r in writer.completed} - frame_log.logged_trials)
+            if missing:  # lost by an older version (frames after the row) or by an edit
+                info["starts"][-1]["frame_log_missing_trials"] = missing
+                if notify is not None:
+                    more = " ..." if len(missing) > 20 else ""
+                    listed = ", ".join(map(str, missing[:20])) + more
+                    notify(f"warning: the frame log has no frames of recorded trial(s) {listed}; "
+                           "their rows are kept; which eye their frames showed is not "
+                           "known")  # fmt: skip
         with _signals_interrupt():
             result = session.run()
         status, message = result.status, result.reason

@@ -92,14 +92,17 @@ def _respond(session: Session, frame: FrameSpec, keys: dict[str, str]) -> tuple[
     while True:
         t = session._flip(frame)
         shown = t if shown is None else shown
-        for ev in session.window.events():
+        batch = session.events()
+        for i, ev in enumerate(batch):
             if not isinstance(ev, Key):
                 continue
             if ev.name in keys:
+                session.hand_on(batch[i + 1 :])
                 return keys[ev.name], shown, ev.time if ev.time is not None else t
             if ev.name == "escape":
-                session._pause()
-            elif ev.name == "close":
+                session.pause(batch[i + 1 :])
+                break  # the rest went to the pause; what it left comes next frame
+            if ev.name == "close":
                 raise ObserverQuitError(interrupted=True)
 
 

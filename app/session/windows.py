@@ -671,7 +671,8 @@ class HeadlessWindow:
     Given a `FrameComposer` (on a headless EGL or OSMesa context) it draws every frame off
     screen, exactly as the lab window would; without one it only keeps the clock. Each frame
     takes one refresh, so in frame-sequential stereo frame n shows `eye_of_refresh(n)`
-    (`last_eye` says which); with two windows each eye has its own off-screen target.
+    (`last_eye` says which, drawn or not: without a composer, `stereo` gives the mode); with
+    two windows each eye has its own off-screen target.
     """
 
     def __init__(
@@ -680,13 +681,14 @@ class HeadlessWindow:
         *,
         source: Callable[[FrameSpec], list[Event]] | None = None,
         composer: FrameComposer | None = None,
+        stereo: StereoSpec | None = None,
     ) -> None:
         self.refresh_hz = refresh_hz
         self.clock = VirtualClock()
         self.source = source
         self.queue: list[Event] = []
         self.composer = composer
-        st = composer.stereo if composer is not None else None
+        st = composer.stereo if composer is not None else stereo
         self.stereo_mode = st.mode if st is not None else None
         self.first: Eye = st.first if st is not None else "left"
         #: the eye the last frame showed (frame-sequential stereo), else None (both or mono)
