@@ -130,7 +130,7 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 kinds.append(q.kind)
         seen = ", orthographic" if scene.projection == "orthographic" else ""
         if slant is not None:
-            from quadprobe.session.slant2afc import patch_of
+            from quadprobe.stimuli.patches import patch_of
 
             patch = patch_of(scene.surfaces[slant.surface].quadric)
             seen += f"; standard patch: slant {patch.slant_deg:.2f}, tilt {patch.tilt_deg:.2f}"

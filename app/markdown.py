@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 
@@ -16,3 +17,15 @@ def markdown_table(
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join(rule) + "|"]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return [*lines, ""]
+
+
+def cell_text(x: object) -> str:
+    """Return a table cell's text: a float to 3 significant digits ("-" for NaN)."""
+    if isinstance(x, float):
+        return "-" if math.isnan(x) else f"{x:.3g}"
+    return str(x)
+
+
+def file_safe(name: str) -> str:
+    """Return a name fit for a file name: letters, digits, '-', '_' and '.' kept, '_' else."""
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)

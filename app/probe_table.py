@@ -6,13 +6,9 @@ import csv
 from collections.abc import Sequence
 from typing import TextIO
 
-import numpy as np
-from numpy.typing import NDArray
-
 from quadprobe.config import Experiment, ResolvedProbe
-from quadprobe.session.recording import SHADOW_COLUMNS, STEREO_COLUMNS
+from quadprobe.session.recording import SHADOW_COLUMNS, STEREO_COLUMNS, stereo_values
 from quadprobe.stimuli.curvature import category_of, curvedness, principal_curvatures, shape_index
-from quadprobe.stimuli.stereo import disparity
 
 PROBE_COLUMNS = (
     "probe_id", "scene_id", "pixel_x", "pixel_y", "point_x", "point_y", "point_z",
@@ -23,18 +19,6 @@ PROBE_COLUMNS = (
 SHAPE_COLUMNS = ("k1_per_px", "k2_per_px", "shape_index", "curvedness_per_px", "shape_category")
 
 __all__ = ["PROBE_COLUMNS", "SHAPE_COLUMNS", "STEREO_COLUMNS", "stereo_values", "write_probes_csv"]
-
-
-def stereo_values(exp: Experiment, point: NDArray[np.float64]) -> dict[str, float]:
-    """Return `STEREO_COLUMNS` for a point of a stereo experiment: each eye's image of it on
-    that eye's screen and the disparities (`quadprobe.stimuli.stereo`: right minus left;
-    positive = uncrossed, behind the screen). The probes table and the trial CSV share it."""
-    stereo = exp.display.stereo
-    if stereo is None:
-        raise ValueError(f"experiment {exp.name!r} has no stereo display")
-    d = disparity(point, exp.view_camera, stereo.half_px)
-    values = (*d.left_xy, *d.right_xy, d.x_px, d.y_px, d.x_arcmin, d.y_arcmin)
-    return dict(zip(STEREO_COLUMNS, (float(v) for v in values), strict=True))
 
 
 def write_probes_csv(

@@ -199,7 +199,7 @@ class Quadric:
 # --------------------------------------------------------------------------------------------
 
 
-def _cos_sin_deg(angle: float) -> tuple[float, float]:
+def cos_sin_deg(angle: float) -> tuple[float, float]:
     """Return cos and sin of an angle in degrees, exact at multiples of 30 and 45 degrees.
 
     Rotating a cylinder by 90 degrees should give an axis with exact zero components, not
@@ -230,7 +230,7 @@ def _cos_sin_deg(angle: float) -> tuple[float, float]:
 
 def axis_rotation(axis: str, angle_deg: float) -> FloatArray:
     """Return the 3x3 rotation about an eye-frame axis (docs/design.md section 3's Rx, Ry, Rz)."""
-    c, s = _cos_sin_deg(angle_deg)
+    c, s = cos_sin_deg(angle_deg)
     if axis == "x":
         return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
     if axis == "y":

@@ -39,7 +39,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from quadprobe.stimuli.geometry import GeometryError, Quadric, _cos_sin_deg, axis_rotation
+from quadprobe.stimuli.geometry import GeometryError, Quadric, axis_rotation, cos_sin_deg
 
 FloatArray = NDArray[np.float64]
 
@@ -54,7 +54,7 @@ def rotation_about(axis: FloatArray, angle_deg: float) -> FloatArray:
     for k, name in enumerate("xyz"):
         if a[k] == 1.0 and a[(k + 1) % 3] == 0.0 and a[(k + 2) % 3] == 0.0:
             return axis_rotation(name, angle_deg)
-    c, s = _cos_sin_deg(angle_deg)
+    c, s = cos_sin_deg(angle_deg)
     x, y, z = (float(v) for v in a)
     cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     out: FloatArray = c * np.eye(3) + s * cross + (1.0 - c) * np.outer(a, a)

@@ -25,8 +25,8 @@ from quadprobe.config import models, records
 from quadprobe.config.accept import Record, RecordError
 from quadprobe.config.build import record_of
 from quadprobe.config.generate import RECORDS, records_source
+from quadprobe.config.identity import trial_fingerprint
 from quadprobe.examples import example_files
-from quadprobe.session.identity import trial_fingerprint
 
 
 def _given(obj: Any) -> Any:

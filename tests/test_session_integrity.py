@@ -412,7 +412,7 @@ def _plan_and_state(tmp_path: Path):
     return plan, decide_start(plan, resume=False)
 
 
-def _describe(plan) -> dict[str, object]:
+def describe_error(plan) -> dict[str, object]:
     return {"window": "test"}
 
 
@@ -435,7 +435,7 @@ def test_a_closed_window_is_recorded_as_interrupted(tmp_path: Path) -> None:
         return driver(frame)
 
     outcome = run_session(
-        plan, state, lambda p: HeadlessWindow(60.0, source=source), _describe, notify=print
+        plan, state, lambda p: HeadlessWindow(60.0, source=source), describe_error, notify=print
     )
     assert outcome.status == "interrupted" and outcome.message == "window closed"
     assert outcome.on_disk == 3 and outcome.exit_code == 0
@@ -458,7 +458,7 @@ def test_an_internal_failure_is_recorded_with_its_message(tmp_path: Path) -> Non
                 raise RuntimeError("the renderer lost its context")
 
     window = Failing(60.0, source=ObserverDriver(SimulatedObserver(), truths))
-    outcome = run_session(plan, state, lambda p: window, _describe, notify=print)
+    outcome = run_session(plan, state, lambda p: window, describe_error, notify=print)
     assert outcome.status == "failed" and outcome.exit_code == 1
     assert "RuntimeError: the renderer lost its context" in outcome.message
     assert outcome.on_disk == 4 and "4 of 14 trial(s) are safe" in outcome.summary()
@@ -490,7 +490,7 @@ def test_a_full_disk_stops_with_one_line_and_whole_rows(tmp_path: Path) -> None:
 
     window = HeadlessWindow(60.0, source=ObserverDriver(SimulatedObserver(), truths))
     outcome = run_session(
-        plan, state, lambda p: window, _describe, notify=print, writer_factory=writer_factory
+        plan, state, lambda p: window, describe_error, notify=print, writer_factory=writer_factory
     )
     assert outcome.status == "disk_full" and outcome.exit_code == 2
     assert outcome.on_disk == 5 and "5 of 14 trial(s) are safe" in outcome.summary()

@@ -11,9 +11,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from quadprobe import psychometric as pm
 from quadprobe.config import build_experiment
-from quadprobe.session import slant2afc as sa
 from quadprobe.session.recording import SLANT_2AFC, read_session
+from quadprobe.stimuli import patches
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session
 
@@ -39,20 +40,20 @@ def test_a_comparison_is_the_patch_turned_about_its_centre_keeping_its_tilt() ->
     exp, _ = build_experiment(SLANT, resolve=False)
     for standard in ("slant30", "slant50"):
         q = exp.scenes[standard].surfaces[0].quadric
-        patch = sa.patch_of(q)
+        patch = patches.patch_of(q)
         # hand-derived: the planes are made with slant 30 about x and 50 about y through
         # (0, 0, 2400), so at the centre the view slant is exactly that
         assert patch.slant_deg == pytest.approx(float(standard[5:]), abs=1e-9)
         assert np.allclose(patch.centre, [0, 0, 2400], atol=1e-9)
         for delta in (-12.0, -1.5, 1.5, 7.5, 12.0):
             other = exp.scenes[exp.design.slant.comparisons[(standard, delta)]]
-            p = sa.patch_of(other.surfaces[0].quadric)
+            p = patches.patch_of(other.surfaces[0].quadric)
             assert p.slant_deg == pytest.approx(patch.slant_deg + delta, abs=1e-9)
             assert p.tilt_deg == pytest.approx(patch.tilt_deg, abs=1e-9)
             assert np.allclose(p.centre, patch.centre, atol=1e-9)
             assert other.surfaces[0].quadric.clip is not None
             assert np.array_equal(other.surfaces[0].quadric.clip.lo, q.clip.lo)
-    assert list(sa.domain(-12, 12, 1.5)) == [-12 + 1.5 * k for k in range(17)]
+    assert list(pm.domain(-12, 12, 1.5)) == [-12 + 1.5 * k for k in range(17)]
 
 
 @pytest.mark.parametrize(
@@ -84,14 +85,14 @@ def test_the_fit_recovers_a_known_function_within_its_standard_errors() -> None:
     and the Hessian is by finite differences)."""
     rng = np.random.default_rng(11)
     d = np.repeat(np.linspace(-9, 9, 13), 460)
-    p = sa.probability(d, 1.0, 3.0, 0.04)
+    p = pm.probability(d, 1.0, 3.0, 0.04)
     y = rng.uniform(size=d.size) < p
-    fit = sa.fit_psychometric(d, y)
+    fit = pm.fit_psychometric(d, y)
     assert abs(fit.pse_deg - 1.0) < 4 * fit.pse_se_deg
-    assert abs(fit.jnd_deg - sa.JND_PER_SIGMA * 3.0) < 4 * fit.jnd_se_deg
+    assert abs(fit.jnd_deg - pm.JND_PER_SIGMA * 3.0) < 4 * fit.jnd_se_deg
     assert abs(fit.lapse - 0.04) < 4 * fit.lapse_se
-    info = sa.fisher_per_trial(d, 1.0, 3.0, 0.04, with_lapse=True).sum(axis=0)
-    predicted = sa.JND_PER_SIGMA * math.sqrt(np.linalg.inv(info)[1, 1])
+    info = pm.fisher_per_trial(d, 1.0, 3.0, 0.04, with_lapse=True).sum(axis=0)
+    predicted = pm.JND_PER_SIGMA * math.sqrt(np.linalg.inv(info)[1, 1])
     assert fit.jnd_se_deg == pytest.approx(predicted, rel=0.15)
     assert fit.lapse_se == pytest.approx(math.sqrt(np.linalg.inv(info)[2, 2]), rel=0.15)
 
@@ -241,7 +242,7 @@ def test_the_fitted_jnd_is_within_a_quarter_of_the_observers_in_most_runs() -> N
     The distribution and the trials the Fisher information says that precision needs are
     printed (pytest -s)."""
     spec = SimpleNamespace(min_deg=-12.0, max_deg=12.0, step_deg=1.5)
-    r = sa.simulate_runs(runs=40, trials=150, jnd_deg=2.5, spec=spec, seed=2026)
+    r = pm.simulate_runs(runs=40, trials=150, jnd_deg=2.5, spec=spec, seed=2026)
     print(
         f"\nJND within 25 %: {r.within:.1%} of {len(r.fitted_jnd_deg)} runs; fitted / true "
         f"percentiles {r.percentiles()}; trials needed for 80 % within 25 % (Fisher): "

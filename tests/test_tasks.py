@@ -13,9 +13,10 @@ import pandas as pd
 import pytest
 
 from quadprobe.config import build_experiment
+from quadprobe.config.domain import pair_count
 from quadprobe.config.models import TASKS, DesignModel
 from quadprobe.session.recording import DEPTH_PAIRS, SHAPE_INDEX, read_session
-from quadprobe.session.schedule import ProbeRef, pair_count, pair_refs
+from quadprobe.session.schedule import ProbeRef, pair_refs
 from quadprobe.stimuli.curvature import category_of
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session

@@ -19,7 +19,7 @@ from quadprobe.stimuli.reference import GBuffer
 FloatArray = NDArray[np.float64]
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,7 +30,7 @@ def _pyplot() -> Any:
 
 def plot_slant(trials: pd.DataFrame, path: Path) -> None:
     """Set against true slant, one panel per scene, with the identity and the fitted line."""
-    plt = _pyplot()
+    plt = pyplot()
     main = trials[~trials["practice"]]
     scenes = sorted(main["scene_id"].unique())
     fig, axes = plt.subplots(1, len(scenes), figsize=(4.2 * len(scenes), 4.0), squeeze=False)
@@ -58,7 +58,7 @@ def plot_slant(trials: pd.DataFrame, path: Path) -> None:
 
 def plot_tilt_polar(trials: pd.DataFrame, path: Path) -> None:
     """Tilt errors as a polar histogram (10-degree bins), one panel per scene."""
-    plt = _pyplot()
+    plt = pyplot()
     main = trials[~trials["practice"]]
     scenes = sorted(main["scene_id"].unique())
     fig, axes = plt.subplots(1, len(scenes), figsize=(4.0 * len(scenes), 4.2), squeeze=False,
@@ -97,7 +97,7 @@ def plot_needles(
     radius_px: float = 18.0,
 ) -> None:
     """Each probe's true gauge figure and mean setting, drawn over the stimulus, side by side."""
-    plt = _pyplot()
+    plt = pyplot()
     main = trials[(~trials["practice"]) & (trials["scene_id"] == scene_id)]
     per = main.groupby("probe_id")
     img = per[["probe_x_px", "probe_y_px"]].first().to_numpy(np.float64)
@@ -132,7 +132,7 @@ def plot_needles(
 
 def plot_reconstruction(rec: Reconstruction, path: Path) -> None:
     """True and perceived relief, the consistency map, and perceived against true depth."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.tri import Triangulation
 
     tri = Triangulation(rec.image_xy[:, 0], rec.image_xy[:, 1], rec.triangles)

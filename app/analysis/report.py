@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -23,25 +21,15 @@ from quadprobe.analysis.sources import experiment_of, surface_mask_test
 from quadprobe.analysis.summaries import summarise, trial_errors
 from quadprobe.analysis.trials import AnalysisError, load_trials
 from quadprobe.config import Experiment, build_experiment
-from quadprobe.markdown import markdown_table
+from quadprobe.markdown import cell_text, file_safe, markdown_table
 from quadprobe.stimuli.cache import RENDERS
 
 FloatArray = NDArray[np.float64]
 
 
-def _fmt(x: Any) -> str:
-    if isinstance(x, float):
-        return "-" if math.isnan(x) else f"{x:.3g}"
-    return str(x)
-
-
 def _md_table(df: pd.DataFrame, cols: list[str]) -> list[str]:
-    rows = [[_fmt(r[c]) for c in cols] for _, r in df.iterrows()]
+    rows = [[cell_text(r[c]) for c in cols] for _, r in df.iterrows()]
     return markdown_table(cols, rows, left_columns=len(cols))
-
-
-def _safe(name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
 
 
 @dataclass(frozen=True)
@@ -156,7 +144,7 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
         exp = experiments.get(str(sha))
         if exp is None or str(scene_id) not in exp.scenes:
             continue
-        path = out / f"needles_{_safe(str(scene_id))}.png"
+        path = out / f"needles_{file_safe(str(scene_id))}.png"
         g_ref = RENDERS.reference(exp.scenes[str(scene_id)], exp.view_camera)
         plot_needles(trials[trials["config_sha256"] == sha], exp, str(scene_id), g_ref, path)
         written.append(path)
@@ -172,7 +160,9 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
                              "no reconstruction")  # fmt: skip
                 continue
             recs.append(rec)
-            path = out / f"reconstruction_{_safe(str(participant))}_{_safe(str(scene_id))}.png"
+            path = (
+                out / f"reconstruction_{file_safe(str(participant))}_{file_safe(str(scene_id))}.png"
+            )
             plot_reconstruction(rec, path)
             written.append(path)
     recon = pd.DataFrame([reconstruction_row(r) for r in recs], columns=RECON_COLUMNS)

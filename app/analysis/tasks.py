@@ -34,8 +34,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from quadprobe.analysis.plots import _pyplot
-from quadprobe.analysis.report import _fmt, _safe
+from quadprobe.analysis.plots import pyplot
 from quadprobe.analysis.trials import (
     AnalysisError,
     Study,
@@ -43,7 +42,7 @@ from quadprobe.analysis.trials import (
     register_sessions,
     study_of,
 )
-from quadprobe.markdown import markdown_table
+from quadprobe.markdown import cell_text, file_safe, markdown_table
 from quadprobe.session.recording import LAYOUTS, TASK_LAYOUTS, RecordingError, read_on_disk
 from quadprobe.session.verify import SessionFileError, check_session_file
 from quadprobe.stimuli.curvature import CATEGORIES
@@ -117,7 +116,7 @@ def load_task_trials(paths: Sequence[Path], notes: list[str]) -> pd.DataFrame:
 
 
 def _table(df: pd.DataFrame, cols: list[str]) -> list[str]:
-    return markdown_table(cols, [[_fmt(r[c]) for c in cols] for _, r in df.iterrows()],
+    return markdown_table(cols, [[cell_text(r[c]) for c in cols] for _, r in df.iterrows()],
                           left_columns=1)  # fmt: skip
 
 
@@ -143,7 +142,7 @@ def cohen_kappa(table: pd.DataFrame) -> float:
 
 def plot_confusion(table: pd.DataFrame, title: str, path: Path) -> None:
     """The confusion matrix, rows normalised (shade), counts written in each cell."""
-    plt = _pyplot()
+    plt = pyplot()
     m = table.to_numpy(np.float64)
     rows = m.sum(axis=1, keepdims=True)
     p = np.divide(m, rows, out=np.zeros_like(m), where=rows > 0)
@@ -189,7 +188,7 @@ def analyze_shapes(
             n = int(table.loc[c].sum())
             row[f"hit_rate_{c}"] = float(table.loc[c, c] / n) if n else math.nan
         rows.append(row)
-        path = out / f"confusion_{_safe(str(participant))}.png"
+        path = out / f"confusion_{file_safe(str(participant))}.png"
         plot_confusion(table, f"{participant}: {len(g)} trials, "
                        f"{row['proportion_correct']:.0%} correct", path)  # fmt: skip
         files.append(path)
@@ -290,7 +289,7 @@ def pair_scales(g: pd.DataFrame) -> tuple[pd.DataFrame, FloatArray]:
 
 def plot_depth(points: pd.DataFrame, title: str, path: Path) -> None:
     """The choices' scales against true depth, and the gauge depth where there is one."""
-    plt = _pyplot()
+    plt = pyplot()
     gauge = "gauge_depth_px" in points and points["gauge_depth_px"].notna().any()
     fig, axes = plt.subplots(1, 2 if gauge else 1, figsize=(10 if gauge else 5.2, 4.4),
                              squeeze=False)  # fmt: skip
@@ -419,7 +418,7 @@ def analyze_depth_pairs(
         points.insert(0, "scene_id", scene_id)
         points.insert(0, "participant", participant)
         scales.append(points)
-        path = out / f"depth_{_safe(str(participant))}_{_safe(str(scene_id))}.png"
+        path = out / f"depth_{file_safe(str(participant))}_{file_safe(str(scene_id))}.png"
         plot_depth(points, f"{participant}, {scene_id}: tau {row['kendall_tau_true']:.3f}, "
                    f"{row['intransitive_triads']} circular triads", path)  # fmt: skip
         files.append(path)
@@ -453,9 +452,9 @@ def analyze_depth_pairs(
 def plot_psychometric(g: pd.DataFrame, fit: Any, title: str, path: Path) -> None:
     """The proportion of comparison choices at each difference (area: trials there), the
     fitted function, the PSE and the JND."""
-    from quadprobe.session.slant2afc import probability
+    from quadprobe.psychometric import probability
 
-    plt = _pyplot()
+    plt = pyplot()
     per = g.groupby("difference_deg")["chose_comparison"].agg(["mean", "size"]).reset_index()
     fig, ax = plt.subplots(figsize=(6.0, 4.4))
     ax.scatter(per["difference_deg"], per["mean"], s=12 + 8 * per["size"], alpha=0.6,
@@ -481,7 +480,7 @@ def analyze_slant(
 ) -> tuple[list[Path], list[str]]:
     """Write the slant_2afc analysis: per participant and standard, the psychometric function
     fitted by maximum likelihood to every main trial (procedures and catch trials alike)."""
-    from quadprobe.session.slant2afc import fit_psychometric
+    from quadprobe.psychometric import fit_psychometric
 
     files: list[Path] = []
     lines: list[str] = []
@@ -504,7 +503,7 @@ def analyze_slant(
             "procedures_pse_deg": "; ".join(f"{v:.3g}" for v in last["posterior_pse_deg"]),
         }  # fmt: skip
         rows.append(row)
-        path = out / f"psychometric_{_safe(str(participant))}_{_safe(str(scene_id))}.png"
+        path = out / f"psychometric_{file_safe(str(participant))}_{file_safe(str(scene_id))}.png"
         plot_psychometric(
             g,
             fit,

@@ -152,7 +152,7 @@ def yardstick_source(base: str, name: str) -> str:
 def _measure(rounds: int, draws: int, names: list[str] | None = None) -> dict[str, list[float]]:
     """In this process: the draw times (ms) of the named shaders (all by default, the floor
     always), in alternation."""
-    from quadprobe.benchmarks.motion import _scenes
+    from quadprobe.benchmarks.moving_scenes import moving_scenes
     from quadprobe.config import build_experiment
     from quadprobe.examples import example_path
     from quadprobe.stimuli.camera import Camera
@@ -162,7 +162,7 @@ def _measure(rounds: int, draws: int, names: list[str] | None = None) -> dict[st
 
     exp, _ = build_experiment(example_path("demo.yaml"), resolve=False)
     camera = Camera(1920, 1080, exp.camera.z_p)
-    scene = _scenes(1.0, exp.scenes["egg"])["screen-filling"].at(0.25)
+    scene = moving_scenes(1.0, exp.scenes["egg"])["screen-filling"].at(0.25)
     base = shader_source("quadric.frag")
     wanted = ([KERNEL, KERNEL_FRAGMENT, TEXTBOOK, *YARDSTICKS, LEAN_FRAGMENT, *VARIANTS]
               if names is None else names)  # fmt: skip

@@ -28,13 +28,13 @@ from __future__ import annotations
 
 import statistics
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from quadprobe.benchmarks.kernel import LEAN, yardstick_source
 from quadprobe.benchmarks.machine import cpu_model
+from quadprobe.benchmarks.moving_scenes import moving_scenes
 from quadprobe.config import build_experiment
 from quadprobe.examples import example_path
 from quadprobe.markdown import markdown_table
@@ -42,35 +42,15 @@ from quadprobe.session.gauge import GaugeSetting, normal_outline
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.windows import FrameComposer
 from quadprobe.stimuli.camera import Camera
-from quadprobe.stimuli.geometry import make_surface
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.precision import choose_precision
 from quadprobe.stimuli.gl.program import shader_source
 from quadprobe.stimuli.gl.renderer import COMPUTE_FROM_RAYS, GLRenderer
-from quadprobe.stimuli.motion import Motion
-from quadprobe.stimuli.scene import Scene, SceneSurface
 
 #: Refresh rates whose frame budgets the table checks.
 BUDGETS_HZ = (60, 120, 144)
 #: Resolutions of the same display (52.7 cm wide at 57 cm): 1280 x 720 and 1920 x 1080.
 SIZES = ((1280, 720), (1920, 1080))
-
-
-def _scenes(scale: float, egg: Scene) -> dict[str, Scene]:
-    """The two moving scenes at a resolution `scale` times 1920 px wide."""
-    z = 2400.0 * scale
-    rock = Motion((0.0, 1.0, 0.0), (0.0, 0.0, z), "sine", 20.0, 2.0)
-    pose = [("z", 30.0), ("x", 10.0)]
-    egg_q = make_surface("ellipsoid", semi_axes=[240.0 * scale, 180.0 * scale, 150.0 * scale],
-                         rotate_deg=pose, translate=[0.0, 0.0, z])  # fmt: skip
-    big = make_surface("ellipsoid", semi_axes=[1400.0 * scale, 900.0 * scale, 700.0 * scale],
-                       rotate_deg=[("z", 30.0), ("x", 10.0)], translate=[0.0, 0.0, z])  # fmt: skip
-    surface = egg.surfaces[0]
-    return {
-        "egg": replace(egg, surfaces=(replace(surface, quadric=egg_q, motion=rock),)),
-        "screen-filling": replace(egg, id="big",
-                                  surfaces=(SceneSurface(big, surface.material, motion=rock),)),
-    }  # fmt: skip
 
 
 def run(out: Path, *, frames: int = 1000) -> str:
@@ -88,7 +68,7 @@ def run(out: Path, *, frames: int = 1000) -> str:
         for w, h in SIZES:
             scale = w / 1920.0
             camera = Camera(w, h, exp.camera.z_p * scale)
-            for name, scene in _scenes(scale, exp.scenes["egg"]).items():
+            for name, scene in moving_scenes(scale, exp.scenes["egg"]).items():
                 n = frames if (name, w) == ("egg", 1920) else max(20, frames // 5)
                 with ctx:
                     fbo = ctx.simple_framebuffer((w, h), components=4)

@@ -2,7 +2,7 @@
 
 For observers with JNDs of 1.5, 2.5 and 4 degrees (no lapse), runs of 150 trials of one QUEST+
 procedure over experiments/slant.yaml's domain (-12 to 12 degrees by 1.5), each run's choices
-fitted by maximum likelihood (`quadprobe.session.slant2afc`): the distribution of fitted over
+fitted by maximum likelihood (`quadprobe.psychometric`): the distribution of fitted over
 true JND, the share of runs within 25 %, and the trials that the expected Fisher information of
 the differences the procedures placed says a JND within 25 % in 80 % of runs needs (lapse
 known). Writes slant.md and slant_jnd.png (the distributions).
@@ -22,7 +22,7 @@ from quadprobe.config import build_experiment
 from quadprobe.examples import example_path
 from quadprobe.markdown import markdown_table
 from quadprobe.progress import Progress
-from quadprobe.session.slant2afc import simulate_runs
+from quadprobe.psychometric import simulate_runs
 
 #: (observer JND in degrees, runs at full size)
 OBSERVERS = ((1.5, 100), (2.5, 200), (4.0, 100))

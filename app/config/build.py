@@ -26,9 +26,11 @@ from quadprobe.config.domain import (
     SlantSpec,
     StereoSpec,
     TrialSpec,
+    pair_count,
 )
+from quadprobe.config.identity import trial_fingerprint
 from quadprobe.config.limits import MAX_DISPLAY_PX, MAX_PROBES, MAX_SESSION_S, MAX_TRIALS
-from quadprobe.config.locations import Loc, _describe, _format_path, _Lines, read_yaml
+from quadprobe.config.locations import Lines, Loc, describe_error, format_path, read_yaml
 from quadprobe.config.records import (
     AnaglyphModel,
     ContourMatchModel,
@@ -46,8 +48,6 @@ from quadprobe.config.records import (
 )
 from quadprobe.config.yaml_input import YamlInputError, read_text
 from quadprobe.errors import ConfigError
-from quadprobe.session.identity import trial_fingerprint
-from quadprobe.session.schedule import pair_count
 from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera, CameraError
 from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
@@ -83,7 +83,7 @@ def read_experiment_text(path: Path) -> str:
         raise ConfigError(exc.problems) from None
 
 
-def parse_experiment_text(text: str, fname: str) -> tuple[ExperimentModel, _Lines]:
+def parse_experiment_text(text: str, fname: str) -> tuple[ExperimentModel, Lines]:
     """Return the validated record of an experiment's text, or raise ConfigError.
 
     The records take a valid file without pydantic (`quadprobe.config.accept`); what they do
@@ -114,7 +114,7 @@ def parse_experiment_text(text: str, fname: str) -> tuple[ExperimentModel, _Line
             if in_union and clean in deeper:
                 continue
             where = f"{fname}:{line}" if line is not None else fname
-            problems.append(f"{where}: {_format_path(clean)}: {_describe(details)}")
+            problems.append(f"{where}: {format_path(clean)}: {describe_error(details)}")
         raise ConfigError(problems) from None
     return record_of(model), lines
 
@@ -131,7 +131,7 @@ def record_of(model: Any) -> ExperimentModel:
         ) from None
 
 
-def parse_experiment(path: Path) -> tuple[ExperimentModel, _Lines]:
+def parse_experiment(path: Path) -> tuple[ExperimentModel, Lines]:
     """Return the validated model of an experiment file, or raise ConfigError."""
     return parse_experiment_text(read_experiment_text(path), str(path))
 
@@ -244,7 +244,7 @@ def build_experiment_text(
     def add(loc: Loc, msg: str) -> None:
         clean, line = lines.resolve(loc)
         where = f"{fname}:{line}" if line is not None else fname
-        problems.append(f"{where}: {_format_path(clean)}: {msg}")
+        problems.append(f"{where}: {format_path(clean)}: {msg}")
 
     d = model.display
     area = d.resolution_px[0] * d.resolution_px[1]
@@ -648,7 +648,7 @@ def _check_slant(
 ) -> None:
     """Refuse standards slant_2afc cannot turn: no planar patch, or a slant that some
     difference would take below 0 or to 89 degrees and beyond."""
-    from quadprobe.session.slant2afc import SlantTaskError, patch_of, variant_id
+    from quadprobe.stimuli.patches import PatchError, patch_of, variant_id
 
     sp = model.design.slant_2afc or Slant2afcModel()
     loc: Loc = ("design", "slant_2afc")
@@ -665,7 +665,7 @@ def _check_slant(
             continue
         try:
             patch = patch_of(scene.surfaces[sp.surface].quadric)
-        except SlantTaskError as exc:
+        except PatchError as exc:
             add((*loc, "surface"), f"scene {sid!r}, surface {sp.surface}: {exc}")
             continue
         if patch.slant_deg + sp.min_deg < 0.5 or patch.slant_deg + sp.max_deg > 89.0:
@@ -687,7 +687,8 @@ def _slant_spec(
     model: ExperimentModel, scenes: dict[str, Scene]
 ) -> tuple[SlantSpec, dict[str, Scene]]:
     """Return slant_2afc's procedures and the scenes with every comparison added."""
-    from quadprobe.session.slant2afc import comparison_scene, domain
+    from quadprobe.psychometric import domain
+    from quadprobe.stimuli.patches import comparison_scene
 
     sp = model.design.slant_2afc or Slant2afcModel()
     out = dict(scenes)

@@ -9,7 +9,6 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from quadprobe.session.schedule import Order
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.probes import ProbePoint
@@ -123,6 +122,16 @@ class SlantSpec:
     comparisons: dict[tuple[str, float], str] = field(default_factory=dict, compare=False)
 
 
+#: The orders a schedule can give its trials (`quadprobe.session.schedule`).
+Order = Literal["random", "sequential", "blocked_by_scene"]
+
+
+def pair_count(n_probes: int, sample: int | None) -> int:
+    """Return the number of pairs of a scene with `n_probes` probes (each shown in both orders)."""
+    pairs = n_probes * (n_probes - 1) // 2
+    return pairs if sample is None else min(sample, pairs)
+
+
 @dataclass(frozen=True)
 class DesignSpec:
     """How trials are scheduled (`quadprobe.session.schedule`)."""
@@ -180,7 +189,7 @@ class Experiment:
     """A validated experiment as plain objects.
 
     `fingerprint` is what the experiment's trials depend on, as flat key paths
-    (`quadprobe.session.identity`): a resumed session must find it unchanged.
+    (`quadprobe.config.identity`): a resumed session must find it unchanged.
     """
 
     name: str

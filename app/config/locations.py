@@ -20,14 +20,14 @@ from quadprobe.stimuli.geometry import SURFACE_TYPES
 Loc = tuple[str | int, ...]
 
 
-def _format_path(loc: Loc) -> str:
+def format_path(loc: Loc) -> str:
     out = ""
     for part in loc:
         out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
     return out or "(top level)"
 
 
-class _Lines:
+class Lines:
     """Line numbers of the YAML nodes, by key path."""
 
     def __init__(self, root: yaml.Node | None) -> None:
@@ -81,7 +81,7 @@ class _Lines:
 _TAGS = {*SURFACE_TYPES, "general", "sRGB", "BT.1886", "gamma", "lut", "pixel", "normal"}
 
 
-def read_yaml(text: str, fname: str) -> tuple[Any, _Lines]:
+def read_yaml(text: str, fname: str) -> tuple[Any, Lines]:
     """Return the parsed YAML of a text and its line map, or raise ConfigError."""
     try:
         data, node = load_text(text, fname)
@@ -97,10 +97,10 @@ def read_yaml(text: str, fname: str) -> tuple[Any, _Lines]:
         raise ConfigError(
             [f"{fname}: an experiment file must be a YAML mapping (key: value), not {kind}"]
         )
-    return data, _Lines(node)
+    return data, Lines(node)
 
 
-def _describe(err: dict[str, Any]) -> str:
+def describe_error(err: dict[str, Any]) -> str:
     msg = str(err["msg"])
     if err["type"] == "extra_forbidden":
         return "unknown key"

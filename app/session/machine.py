@@ -23,7 +23,6 @@ from typing import Literal, Protocol, cast
 import numpy as np
 
 from quadprobe.config import Experiment, ResolvedProbe
-from quadprobe.probe_table import stereo_values
 from quadprobe.session.gauge import GaugeSetting, gauge_outline, normal_outline
 from quadprobe.session.recording import (
     MOTION_COLUMNS,
@@ -33,6 +32,7 @@ from quadprobe.session.recording import (
     RecordBase,
     TrialRecord,
     TrialWriter,
+    stereo_values,
 )
 from quadprobe.session.resume import session_layout
 from quadprobe.session.schedule import Trial

@@ -186,7 +186,7 @@ class TaskObserver:
         slant is perceived with Gaussian noise of sd JND / (sqrt(2) Phi^-1(0.75)), so that a
         difference of one JND is chosen right 75 % of the time; with probability `lapse` the
         answer is a coin toss."""
-        from quadprobe.session.slant2afc import JND_PER_SIGMA
+        from quadprobe.psychometric import JND_PER_SIGMA
 
         if self.lapse > 0 and self.rng.uniform() < self.lapse:
             return 1 if self.rng.uniform() < 0.5 else 2

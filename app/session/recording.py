@@ -39,12 +39,18 @@ from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
+import numpy as np
+from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from quadprobe.ids import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
 from quadprobe.nofollow import open_fd
+from quadprobe.stimuli.stereo import disparity
+
+if TYPE_CHECKING:
+    from quadprobe.config import Experiment
 
 #: Signals that wait while a row is written (they would otherwise cut the count of safe rows).
 _DEFERRED_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
@@ -303,6 +309,20 @@ class SlantTrialRecord(RecordBase, _Timing):
 STEREO_COLUMNS: tuple[str, ...] = tuple(
     c for c in StereoTrialRecord.model_fields if c not in TrialRecord.model_fields
 )
+
+
+def stereo_values(exp: Experiment, point: NDArray[np.float64]) -> dict[str, float]:
+    """Return `STEREO_COLUMNS` for a point of a stereo experiment: each eye's image of it on
+    that eye's screen and the disparities (`quadprobe.stimuli.stereo`: right minus left;
+    positive = uncrossed, behind the screen). The probes table and the trial CSV share it."""
+    stereo = exp.display.stereo
+    if stereo is None:
+        raise ValueError(f"experiment {exp.name!r} has no stereo display")
+    d = disparity(point, exp.view_camera, stereo.half_px)
+    values = (*d.left_xy, *d.right_xy, d.x_px, d.y_px, d.x_arcmin, d.y_arcmin)
+    return dict(zip(STEREO_COLUMNS, (float(v) for v in values), strict=True))
+
+
 #: The columns a session with moving scenes adds.
 MOTION_COLUMNS: tuple[str, ...] = tuple(_MotionColumns.model_fields)
 #: The columns a session whose scenes cast shadows adds.

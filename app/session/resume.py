@@ -5,7 +5,7 @@ only if every row on disk belongs to this session: its experiment, participant, 
 configuration hash; a trial index inside the schedule, recorded once, with the schedule's
 block, practice flag, scene and probe; and the truth columns that the engine computes now for
 that probe. The experiment itself must not have changed in anything its trials depend on (see
-`quadprobe.session.identity`). Every refusal says what differs, where (line numbers), and
+`quadprobe.config.identity`). Every refusal says what differs, where (line numbers), and
 what to do.
 """
 
@@ -18,8 +18,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from quadprobe.config import Experiment, ResolvedProbe
-from quadprobe.probe_table import stereo_values
-from quadprobe.session.identity import fingerprint_changes
+from quadprobe.config.identity import fingerprint_changes
 from quadprobe.session.recording import (
     MONOCULAR,
     TASK_LAYOUTS,
@@ -32,6 +31,7 @@ from quadprobe.session.recording import (
     layout_for,
     read_on_disk,
     read_sidecar,
+    stereo_values,
 )
 from quadprobe.session.schedule import Trial
 

@@ -83,7 +83,7 @@ class SessionPlan:
 
     @property
     def fingerprint(self) -> dict[str, Any]:
-        """What the session's trials depend on (`quadprobe.session.identity`)."""
+        """What the session's trials depend on (`quadprobe.config.identity`)."""
         return self.exp.fingerprint
 
     @property

@@ -21,11 +21,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
-Order = Literal["random", "sequential", "blocked_by_scene"]
+from quadprobe.config.domain import Order
 
 
 @dataclass(frozen=True)
@@ -58,12 +57,6 @@ def pair_refs(probes: Sequence[ProbeRef], *, sample: int | None, seed: int) -> l
             out.append(ProbeRef(a.probe_id, scene, b.probe_id))
             out.append(ProbeRef(b.probe_id, scene, a.probe_id))
     return out
-
-
-def pair_count(n_probes: int, sample: int | None) -> int:
-    """Return the number of pairs of a scene with `n_probes` probes (each shown in both orders)."""
-    pairs = n_probes * (n_probes - 1) // 2
-    return pairs if sample is None else min(sample, pairs)
 
 
 @dataclass(frozen=True)

@@ -85,7 +85,7 @@ def _present(session: Session, trial: Trial, marks: list[FrameSpec]) -> float:
     return onset
 
 
-def _respond(session: Session, frame: FrameSpec, keys: dict[str, str]) -> tuple[str, float, float]:
+def respond(session: Session, frame: FrameSpec, keys: dict[str, str]) -> tuple[str, float, float]:
     """Show the response screen until one of `keys`; return its value, the screen's first
     frame and the key's time."""
     shown: float | None = None
@@ -106,7 +106,7 @@ def _respond(session: Session, frame: FrameSpec, keys: dict[str, str]) -> tuple[
                 raise ObserverQuitError(interrupted=True)
 
 
-def _base(session: Session, trial: Trial) -> dict[str, Any]:
+def record_base(session: Session, trial: Trial) -> dict[str, Any]:
     return {
         "participant": session.participant, "session": session.session,
         "experiment": session.exp.name, "config_sha256": session.sha,
@@ -115,7 +115,7 @@ def _base(session: Session, trial: Trial) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def _timing(shown: float, onset: float, response: float, dropped: int) -> dict[str, Any]:
+def timing_cells(shown: float, onset: float, response: float, dropped: int) -> dict[str, Any]:
     return {"rt_s": max(0.0, response - shown), "stimulus_onset_s": onset,
             "response_s": response, "frames_dropped": dropped,
             "timestamp_utc": datetime.now(UTC).isoformat(timespec="milliseconds")}  # fmt: skip
@@ -141,19 +141,19 @@ def _shape_trial(session: Session, trial: Trial) -> ShapeTrialRecord:
                      probe_id=trial.probe_id, probe_point=where, phase="stimulus")  # fmt: skip
     dropped = session.dropped
     onset = _present(session, trial, [replace(mark, probe_xy=xy), mark])
-    answer, shown, response = _respond(
+    answer, shown, response = respond(
         session, replace(mark, probe_xy=xy, phase="response", prompt=SHAPE_PROMPT), SHAPE_KEYS
     )
     truth = shape_truth(session.exp, probe)
     tilt = float(p.tilt_deg)
     return ShapeTrialRecord(
-        **_base(session, trial), probe_id=trial.probe_id, probe_x_px=xy[0], probe_y_px=xy[1],
+        **record_base(session, trial), probe_id=trial.probe_id, probe_x_px=xy[0], probe_y_px=xy[1],
         true_point_x_px=where[0], true_point_y_px=where[1], true_point_z_px=where[2],
         true_normal_x=float(p.normal[0]), true_normal_y=float(p.normal[1]),
         true_normal_z=float(p.normal[2]), true_slant_deg=float(p.slant_deg),
         true_tilt_deg=None if math.isnan(tilt) else tilt, **truth,
         response_category=answer, correct=answer == truth["true_category"],
-        **_timing(shown, onset, response, session.dropped - dropped),
+        **timing_cells(shown, onset, response, session.dropped - dropped),
     )  # fmt: skip
 
 
@@ -183,7 +183,7 @@ def _pair_trial(session: Session, trial: Trial) -> DepthPairTrialRecord:
                      labels=labels, phase="stimulus")  # fmt: skip
     dropped = session.dropped
     onset = _present(session, trial, [replace(mark, probe_xy=xy) for xy in (xa, xb)])
-    answer, shown, response = _respond(
+    answer, shown, response = respond(
         session,
         replace(mark, probe_xy=xa, extra_probes=(xb,), phase="response", prompt=PAIR_PROMPT),
         PAIR_KEYS,
@@ -191,9 +191,9 @@ def _pair_trial(session: Session, trial: Trial) -> DepthPairTrialRecord:
     truth = pair_truth(a, b)
     closer = truth["true_closer"]
     return DepthPairTrialRecord(
-        **_base(session, trial), probe_a_id=trial.probe_id, probe_b_id=trial.second_probe_id,
+        **record_base(session, trial), probe_a_id=trial.probe_id, probe_b_id=trial.second_probe_id,
         **truth, response_closer=answer, correct=None if closer is None else answer == closer,
-        **_timing(shown, onset, response, session.dropped - dropped),
+        **timing_cells(shown, onset, response, session.dropped - dropped),
     )  # fmt: skip
 
 
@@ -217,8 +217,8 @@ def _slant_draws(record: SlantTrialRecord, exp: Experiment) -> dict[str, Any]:
     which interval shows the comparison, and a catch trial's difference."""
     import numpy as np
 
+    from quadprobe.psychometric import domain
     from quadprobe.session.schedule import session_seed
-    from quadprobe.session.slant2afc import domain
 
     sp = exp.design.slant
     assert sp is not None
@@ -251,7 +251,7 @@ def task_truth_differs(
     elif isinstance(record, DepthPairTrialRecord):
         now = pair_truth(probes[record.probe_a_id], probes[record.probe_b_id])
     elif isinstance(record, SlantTrialRecord):
-        from quadprobe.session.slant2afc import patch_of
+        from quadprobe.stimuli.patches import patch_of
 
         sp = exp.design.slant
         assert sp is not None
