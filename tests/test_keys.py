@@ -10,7 +10,6 @@ import pytest
 
 from quadprobe.session.machine import PAUSE_TEXT, Key, Session
 from quadprobe.session.recording import TrialWriter, read_session
-from quadprobe.session.resume import session_layout
 from quadprobe.session.runner import plan_session
 from quadprobe.session.windows import HeadlessWindow
 from tests.cli_run import DEMO
@@ -31,10 +30,10 @@ def _run(plan, source) -> tuple[object, HeadlessWindow]:
 
     window = HeadlessWindow(60.0, source=bounded)
     window.keep_frames = True
-    with TrialWriter(plan.csv_path, layout=session_layout(plan.exp)) as writer:
+    with TrialWriter(plan.csv_path, layout=plan.task.layout(plan.exp)) as writer:
         result = Session(plan.exp, plan.probes, plan.trials, window, writer,
                          participant=plan.participant, session=plan.session,
-                         config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+                         config_sha256=plan.config_sha256, seed=plan.seed, task=plan.task).run()  # fmt: skip
     return result, window
 
 

@@ -1,5 +1,5 @@
-"""The layers hold: no module imports from a layer above its own, and no private name is
-imported across modules (tools/architecture.py states the layers and counts every import
+"""The layers hold: no import circle, no module imports from a layer above its own, and no
+private name is imported across modules (tools/architecture.py states the layers and counts every import
 statement, lazy ones included)."""
 
 from __future__ import annotations
@@ -20,6 +20,10 @@ def test_every_part_of_the_package_has_a_layer() -> None:
     g = architecture.graph()
     for name in g.files:
         architecture.layer_of(name)  # a KeyError names a part the layers do not place
+
+
+def test_no_import_circle() -> None:
+    assert architecture.circles(architecture.graph()) == []
 
 
 def test_no_module_imports_from_a_layer_above_its_own() -> None:

@@ -50,7 +50,7 @@ def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(
     window.keep_frames = True
     with TrialWriter(plan.csv_path, layout=MOTION) as writer:
         Session(plan.exp, plan.probes, plan.trials, window, writer, participant="M01", session=1,
-                config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+                config_sha256=plan.config_sha256, seed=plan.seed, task=plan.task).run()  # fmt: skip
     probes = {r.spec.id: r for r in plan.probes}
     egg = plan.exp.scenes["egg"]
     motion = egg.surfaces[0].motion

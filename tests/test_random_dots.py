@@ -319,7 +319,7 @@ def test_a_session_asks_for_the_pattern_of_each_trial_or_frame(tmp_path, resampl
     window.keep_frames = True
     with TrialWriter(plan.csv_path) as writer:
         Session(plan.exp, plan.probes, plan.trials, window, writer, participant="R01", session=1,
-                config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+                config_sha256=plan.config_sha256, seed=plan.seed, task=plan.task).run()  # fmt: skip
     saddle = plan.exp.scenes["saddle"]
     by_trial: dict[int, list] = {}
     trial, previous = -1, None

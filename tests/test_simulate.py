@@ -409,7 +409,7 @@ def test_breaks_pause_and_quit_keep_every_completed_trial(tmp_path: Path) -> Non
     window.keep_frames = True
     with TrialWriter(plan.csv_path) as writer:
         result = Session(plan.exp, plan.probes, plan.trials, window, writer, participant="Q01", session=1,
-                         config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+                         config_sha256=plan.config_sha256, seed=plan.seed, task=plan.task).run()  # fmt: skip
     assert result.status == "quit" and result.recorded == 2
     rows = read_session(plan.csv_path)
     assert [r.trial_index for r in rows] == [0, 1]
@@ -419,10 +419,11 @@ def test_breaks_pause_and_quit_keep_every_completed_trial(tmp_path: Path) -> Non
 
 def test_escape_and_q_work_on_every_text_screen(tmp_path: Path) -> None:
     """At the instructions Escape pauses and Q quits (closing the window sends both)."""
-    from quadprobe.session.machine import INSTRUCTIONS, PAUSE_TEXT, Key, Session
+    from quadprobe.session.machine import PAUSE_TEXT, Key, Session
     from quadprobe.session.recording import TrialWriter
     from quadprobe.session.runner import plan_session
     from quadprobe.session.windows import HeadlessWindow
+    from quadprobe.tasks.gauge import INSTRUCTIONS
 
     plan = plan_session(DEMO, participant="Q02", session=1, out_dir=str(tmp_path))
 
@@ -436,7 +437,7 @@ def test_escape_and_q_work_on_every_text_screen(tmp_path: Path) -> None:
     window = HeadlessWindow(60.0, source=source)
     with TrialWriter(plan.csv_path) as writer:
         result = Session(plan.exp, plan.probes, plan.trials, window, writer, participant="Q02", session=1,
-                         config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+                         config_sha256=plan.config_sha256, seed=plan.seed, task=plan.task).run()  # fmt: skip
     assert result.status == "quit" and result.recorded == 0
     assert read_session(plan.csv_path) == []
 
@@ -478,7 +479,7 @@ def test_a_slow_preparation_is_no_dropped_frame_but_a_late_stimulus_frame_is(
     window = SlowWindow(60.0, source=driver)
     with TrialWriter(plan.csv_path) as writer:
         session = Session(plan.exp, plan.probes, plan.trials, window, writer, participant="G01",
-                          session=1, config_sha256=plan.config_sha256, seed=plan.seed)  # fmt: skip
+                          session=1, config_sha256=plan.config_sha256, seed=plan.seed, task=plan.task)  # fmt: skip
         result = session.run()
     assert result.status == "completed"
     rows = read_session(plan.csv_path)

@@ -144,7 +144,7 @@ def _session(plan, source, writer):
 
     return Session(plan.exp, plan.probes, plan.trials, HeadlessWindow(60.0, source=source),
                    writer, participant=plan.participant, session=plan.session,
-                   config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+                   config_sha256=plan.config_sha256, seed=plan.seed, task=plan.task).run()  # fmt: skip
 
 
 def test_a_resumed_session_continues_each_procedure_exactly(tmp_path) -> None:

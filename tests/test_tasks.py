@@ -283,13 +283,12 @@ def test_a_quit_task_session_resumes_and_an_edited_truth_is_refused(tmp_path) ->
     from quadprobe.session.machine import PAUSE_TEXT, Key, Session
     from quadprobe.session.observer import TaskDriver, TaskObserver, task_truths
     from quadprobe.session.recording import TrialWriter, layout_for
-    from quadprobe.session.resume import session_layout
     from quadprobe.session.runner import plan_session
     from quadprobe.session.windows import HeadlessWindow
 
     path = small_pairs(tmp_path)
     plan = plan_session(path, participant="R1", session=1, out_dir=str(tmp_path / "d"))
-    assert session_layout(plan.exp) is DEPTH_PAIRS is not layout_for(stereo=False, motion=False)
+    assert plan.task.layout(plan.exp) is DEPTH_PAIRS is not layout_for(stereo=False, motion=False)
     driver = TaskDriver(TaskObserver(), task_truths(plan.exp, plan.probes))
     answered = {"n": 0}
 
@@ -305,7 +304,7 @@ def test_a_quit_task_session_resumes_and_an_edited_truth_is_refused(tmp_path) ->
     window = HeadlessWindow(60.0, source=source)
     with TrialWriter(plan.csv_path, layout=DEPTH_PAIRS) as writer:
         result = Session(plan.exp, plan.probes, plan.trials, window, writer, participant="R1",
-                         session=1, config_sha256=plan.config_sha256, seed=plan.seed).run()  # fmt: skip
+                         session=1, config_sha256=plan.config_sha256, seed=plan.seed, task=plan.task).run()  # fmt: skip
     assert result.status == "quit" and result.recorded == 4
     code, _out, err = run("simulate", str(path), "--participant", "R1", "--out-dir",
                          str(tmp_path / "d"), "--no-draw", "--resume")  # fmt: skip
@@ -336,9 +335,10 @@ def test_the_response_screens_draw_their_labels_and_question() -> None:
     """A depth pair's response screen: both dots, a label box beside each, the question at the
     bottom; a shape screen: the dot and the five keys at the bottom."""
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.tasks import PAIR_PROMPT, SHAPE_PROMPT
     from quadprobe.session.windows import FrameComposer, HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
+    from quadprobe.tasks.depth_pairs import PROMPT as PAIR_PROMPT
+    from quadprobe.tasks.shape_index import PROMPT as SHAPE_PROMPT
 
     exp, _ = build_experiment(PAIRS, resolve=False)
     context = headless_context()

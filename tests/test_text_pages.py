@@ -9,15 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadprobe.session.machine import BREAK_TEXT, END_TEXT, INSTRUCTIONS, PAUSE_TEXT
+from quadprobe.session.machine import BREAK_TEXT, END_TEXT, PAUSE_TEXT
 from quadprobe.session.overlay import TEXT_FILL, fit_text, text_page
-from quadprobe.session.slant2afc import INSTRUCTIONS as SLANT_INSTRUCTIONS
-from quadprobe.session.tasks import TASK_INSTRUCTIONS
+from quadprobe.tasks import TASKS
 from tests.cli_run import DEMO, with_stereo
 
-PAGES = {"instructions": INSTRUCTIONS, "break": BREAK_TEXT, "pause": PAUSE_TEXT, "end": END_TEXT,
-         "slant_2afc": SLANT_INSTRUCTIONS,
-         **{f"{task} instructions": text for task, text in TASK_INSTRUCTIONS.items()}}  # fmt: skip
+INSTRUCTIONS = TASKS["gauge"].instructions
+PAGES = {"break": BREAK_TEXT, "pause": PAUSE_TEXT, "end": END_TEXT,
+         **{f"{name} instructions": task.instructions for name, task in TASKS.items()}}  # fmt: skip
 #: each eye's view of a display of these sizes: the whole screen (monocular, anaglyph,
 #: interleaved, frame-sequential, two windows), half its width (side by side), half its
 #: height (top and bottom)
@@ -93,8 +92,9 @@ def test_the_task_questions_fit_every_supported_display(display: tuple[int, int]
     questions, drawn at the bottom in a box, keep inside the screen, with room for the box."""
     from PIL import Image, ImageDraw, ImageFont
 
-    from quadprobe.session.slant2afc import PROMPT
-    from quadprobe.session.tasks import PAIR_PROMPT, SHAPE_PROMPT
+    from quadprobe.tasks.depth_pairs import PROMPT as PAIR_PROMPT
+    from quadprobe.tasks.shape_index import PROMPT as SHAPE_PROMPT
+    from quadprobe.tasks.slant_2afc import PROMPT
 
     w, h = display
     size = max(14, h // 40)  # `Overlay.label_size_px`

@@ -8,15 +8,20 @@ Every import statement counts, at module level or inside a function (a lazy impo
 dependency: it is how most circles hide). Modules are named as installed (`quadprobe.*`: app/
 is `quadprobe`, stimuli/ is `quadprobe.stimuli`).
 
-The layers, lowest first; a module may import its own layer and those below:
+The layers, lowest first; a module may import its own layer and those below (a module's
+layer is that of the longest name below that starts it):
 
     0  quadprobe.stimuli, and the pure helpers (errors, ids, nofollow, progress, markdown,
        psychometric, examples, the package root, whose API names load lazily)
     1  quadprobe.config
-    2  quadprobe.session
-    3  quadprobe.analysis, bids, bids_dataset, probe_table, preview, schemas, api
-    4  quadprobe.benchmarks
-    5  quadprobe.cli, quadprobe.__main__
+    2  quadprobe.session: the core (the machine, recording, the resume's checks, the schedule,
+       the windows, and `session.task`, the interface every task implements)
+    3  quadprobe.tasks: one module per task, and the registry
+    4  quadprobe.session.runner, session.verify, session.observer: what puts a session
+       together from its task, and reads it back
+    5  quadprobe.analysis, bids, bids_dataset, probe_table, preview, schemas, api
+    6  quadprobe.benchmarks
+    7  quadprobe.cli, quadprobe.__main__
 """
 
 from __future__ import annotations
@@ -30,16 +35,18 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: The layer of each top-level part (the name after `quadprobe.`; "" is the package root).
+#: The layer of each part (its name after `quadprobe.`; "" is the package root).
 LAYERS = {
     "": 0, "stimuli": 0, "errors": 0, "ids": 0, "nofollow": 0, "progress": 0, "markdown": 0,
-    "psychometric": 0, "examples": 0, "py": 0,
+    "psychometric": 0, "examples": 0,
     "config": 1,
     "session": 2,
-    "analysis": 3, "bids": 3, "bids_dataset": 3, "probe_table": 3, "preview": 3, "schemas": 3,
-    "api": 3,
-    "benchmarks": 4,
-    "cli": 5, "__main__": 5,
+    "tasks": 3,
+    "session.runner": 4, "session.verify": 4, "session.observer": 4,
+    "analysis": 5, "bids": 5, "bids_dataset": 5, "probe_table": 5, "preview": 5, "schemas": 5,
+    "api": 5,
+    "benchmarks": 6,
+    "cli": 7, "__main__": 7,
 }  # fmt: skip
 #: The root's lazy API (PEP 562 `__getattr__`): a facade over the layers, not a dependency.
 FACADE = {("quadprobe", "quadprobe.api"), ("quadprobe", "quadprobe.errors")}
@@ -138,8 +145,13 @@ def circles(g: Graph) -> list[list[str]]:
 
 def layer_of(name: str) -> int:
     """Return a module's layer (module docstring); KeyError names a part with none."""
-    part = name.split(".")[1] if "." in name else ""
-    return LAYERS[part]
+    parts = name.split(".")[1:]
+    for n in range(len(parts), 0, -1):
+        if ".".join(parts[:n]) in LAYERS:
+            return LAYERS[".".join(parts[:n])]
+    if not parts:
+        return LAYERS[""]
+    raise KeyError(name)
 
 
 def upward(g: Graph) -> list[tuple[str, str]]:

@@ -1,4 +1,4 @@
-"""Analysis of the tasks other than the gauge (`quadprobe.session.tasks`).
+"""Analysis of the tasks other than the gauge (`quadprobe.tasks`).
 
 shape_index: the confusion matrix of true against chosen category per participant (main
 trials), the proportion correct, each category's hit rate and Cohen's kappa; a plot of each

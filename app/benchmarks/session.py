@@ -32,6 +32,7 @@ from quadprobe.session.schedule import ProbeRef, build_schedule
 from quadprobe.session.windows import HeadlessWindow
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.tasks import task_of
 
 
 def rss_mb() -> float:
@@ -106,7 +107,7 @@ def run(out: Path, *, n_trials: int = 2000) -> str:
     writer = Watch(csv_path)
     t0 = time.perf_counter()
     Session(exp, resolved, trials, window, writer, participant="BENCH", session=1,
-            config_sha256="0" * 64, seed=1).run()  # fmt: skip
+            config_sha256="0" * 64, seed=1, task=task_of(exp.design.task)).run()  # fmt: skip
     elapsed = time.perf_counter() - t0
     writer.close()
     tracemalloc.stop()

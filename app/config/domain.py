@@ -105,7 +105,7 @@ class DisplaySettings:
 
 @dataclass(frozen=True)
 class SlantSpec:
-    """slant_2afc's procedures (`quadprobe.session.slant2afc`): each standard scene's patch,
+    """slant_2afc's procedures (`quadprobe.tasks.slant_2afc`): each standard scene's patch,
     the differences, and each standard's comparison scenes by difference."""
 
     surface: int
@@ -140,7 +140,7 @@ class DesignSpec:
     order: Order
     practice_trials: int
     break_every: int
-    #: what the observer does (`quadprobe.session.tasks`)
+    #: what the observer does (`quadprobe.tasks`)
     task: str = "gauge"
     #: depth_pairs: pairs drawn per scene (None: every pair)
     pairs_sample: int | None = None

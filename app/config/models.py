@@ -485,7 +485,7 @@ Probe = Annotated[
 ]
 
 
-#: The tasks a session can ask of the observer (`quadprobe.session.tasks`).
+#: The tasks a session can ask of the observer (`quadprobe.tasks`).
 TASKS = ("gauge", "depth_pairs", "shape_index", "slant_2afc")
 
 
@@ -500,7 +500,7 @@ class PairsModel(_Strict):
 
 class Slant2afcModel(_Strict):
     """Adaptive slant discrimination: each scene is a standard, its planar patch turned by the
-    differences that interleaved QUEST+ procedures choose (`quadprobe.session.slant2afc`)."""
+    differences that interleaved QUEST+ procedures choose (`quadprobe.tasks.slant_2afc`)."""
 
     surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] = Field(
         default=0, description="the index of each scene's patch: a plane clipped in x and y"

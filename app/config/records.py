@@ -526,7 +526,7 @@ class LikeProbeModel(Record):
 
 class Slant2afcModel(Record):
     """Adaptive slant discrimination: each scene is a standard, its planar patch turned by the
-    differences that interleaved QUEST+ procedures choose (`quadprobe.session.slant2afc`)."""
+    differences that interleaved QUEST+ procedures choose (`quadprobe.tasks.slant_2afc`)."""
 
     __slots__ = ('surface', 'min_deg', 'max_deg', 'step_deg', 'procedures', 'trials_per_procedure', 'catch_trials', 'interval_s', 'gap_s',)
     surface: int

@@ -12,42 +12,22 @@ Escape again, or Q, quits with every completed trial on disk.
 from __future__ import annotations
 
 import gc
-import math
 import time
 from array import array
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from datetime import UTC, datetime
-from typing import Literal, Protocol, cast
+from typing import Literal, Protocol
 
 import numpy as np
 
 from quadprobe.config import Experiment, ResolvedProbe
-from quadprobe.session.gauge import GaugeSetting, gauge_outline, normal_outline
-from quadprobe.session.recording import (
-    MOTION_COLUMNS,
-    SHADOW_COLUMNS,
-    STEREO_COLUMNS,
-    FrameLog,
-    RecordBase,
-    TrialRecord,
-    TrialWriter,
-    stereo_values,
-)
-from quadprobe.session.resume import session_layout
+from quadprobe.session.gauge import GaugeSetting
+from quadprobe.session.recording import FrameLog, Layout, RecordBase, TrialWriter
 from quadprobe.session.schedule import Trial
-from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
-from quadprobe.stimuli.scene import dot_seeds, resample_kind
 
 #: A frame later than this many refresh intervals after the previous one counts as dropped.
 DROPPED_FRAME_FACTOR = 1.5
 
-INSTRUCTIONS = (
-    "Each trial shows a surface with a blinking dot. Then a gauge appears at the dot: set it so\n"
-    "its disc lies flat on the surface and its stick points straight out of it.\n"
-    "Drag the mouse or use the arrow keys (Shift: fine steps); Space or Enter confirms.\n"
-    "Escape pauses. Press Space to begin."
-)
 BREAK_TEXT = "Take a break. Press Space to continue."
 PAUSE_TEXT = "Paused. Space continues; Escape or Q ends the session (completed trials are saved)."
 END_TEXT = "Thank you: the session is complete. Press Space to close."
@@ -101,7 +81,7 @@ class FrameSpec:
     # predicted flip), and the gauge's normal as drawn (the setting turned with the surface)
     time_s: float | None = None
     gauge_normal: tuple[float, float, float] | None = None
-    # the tasks other than the gauge (`quadprobe.session.tasks`): more probe dots, a label
+    # the tasks other than the gauge (`quadprobe.tasks`): more probe dots, a label
     # beside a dot (its text and the dot's image position), a line of text at the bottom
     extra_probes: tuple[tuple[float, float], ...] = ()
     labels: tuple[tuple[str, float, float], ...] = ()
@@ -130,6 +110,20 @@ class SessionWindow(Protocol):
 
     def events(self) -> list[Event]:
         """Return the input since the last call."""
+
+
+class TrialTask(Protocol):
+    """What the session needs of its task (`quadprobe.session.task.Task` gives it)."""
+
+    @property
+    def instructions(self) -> str:
+        """The instructions page."""
+
+    def layout(self, exp: Experiment) -> Layout:
+        """Return the columns of the experiment's session files."""
+
+    def run_trial(self, session: Session, trial: Trial) -> RecordBase:
+        """Run one trial through the session's public interface; return its record."""
 
 
 @dataclass
@@ -167,14 +161,17 @@ class Session:
         session: int,
         config_sha256: str,
         seed: int,
+        task: TrialTask,
         frame_log: FrameLog | None = None,
     ) -> None:
         self.exp = exp
+        #: what a trial asks (`quadprobe.tasks`): its instructions, its trial, its columns
+        self.task = task
         #: every frame and the eye it showed (frame-sequential stereo), flushed before each row
         self.frame_log = frame_log
         self._trial_index: int | None = None
         self._stamped: tuple[FrameSpec, FrameSpec] | None = None  # a screen, and it with its trial
-        self.layout = session_layout(exp)
+        self.layout = task.layout(exp)
         self.probes = {p.spec.id: p for p in probes}
         self.trials = trials
         self.window = window
@@ -202,13 +199,13 @@ class Session:
 
     # -- frames and input ------------------------------------------------------------------
 
-    def _next_flip(self) -> float:
+    def next_flip(self) -> float:
         """Return when the next frame is predicted to appear: a refresh after the last."""
         if self._last_flip is None:
             return 0.0
         return self._last_flip + 1.0 / self.window.refresh_hz
 
-    def _flip(self, frame: FrameSpec) -> float:
+    def flip(self, frame: FrameSpec) -> float:
         if frame.phase in ("gauge", "response") and frame.trial_index is None:
             if self._stamped is None or self._stamped[0] is not frame:  # one copy a screen: a
                 self._stamped = (frame, replace(frame, trial_index=self._trial_index))  # screen
@@ -269,7 +266,7 @@ class Session:
     def _wait_for_space(self, text: str, *, paused: bool = False) -> None:
         """Show a text page until Space or Enter; Escape pauses (quits when paused); Q quits."""
         while True:
-            self._flip(FrameSpec(text=text, phase="text"))
+            self.flip(FrameSpec(text=text, phase="text"))
             batch = self.events()
             for i, ev in enumerate(batch):
                 if not isinstance(ev, Key):
@@ -292,244 +289,18 @@ class Session:
 
     # -- one trial -------------------------------------------------------------------------
 
-    def _frames(self, seconds: float) -> int:
+    def frames_for(self, seconds: float) -> int:
         return max(0, round(seconds * self.window.refresh_hz))
 
-    def _initial_setting(self, trial: Trial) -> GaugeSetting:
-        g = self.exp.trial.gauge
-        if g.initial == "fixed":
-            return GaugeSetting(g.initial_slant_deg, g.initial_tilt_deg)
-        rng = np.random.default_rng([self.seed, trial.index])
-        return GaugeSetting(float(rng.uniform(10.0, 70.0)), float(rng.uniform(0.0, 360.0)))
-
     def run_trial(self, trial: Trial) -> RecordBase:
-        """Run one trial and return its record (not yet written)."""
-        if self.exp.design.task != "gauge":
-            from quadprobe.session.tasks import run_task_trial
-
-            self._trial_index = trial.index
-            return run_task_trial(self, trial)
-        return self._gauge_trial(trial)
-
-    def _gauge_trial(self, trial: Trial) -> TrialRecord:
-        cfg = self.exp.trial
+        """Run one trial of the session's task and return its record (not yet written)."""
         self._trial_index = trial.index
-        probe = self.probes[trial.probe_id]
-        point = probe.point.point
-        xy = probe.point.image_xy
-        where = (float(point[0]), float(point[1]), float(point[2]))
-        scene = self.exp.scenes[trial.scene_id]
-        per_frame = resample_kind(scene) == "frame"
-        shown = 0  # frames of this trial's scene so far: a per-frame pattern's number
-        # a moving scene: every frame at the pose of its predicted flip, the probe a point of
-        # its surface carried along, the gauge turned with it
-        moving = scene.animated  # drawn at every frame: it moves, or its dots age
-        motion = scene.surfaces[probe.point.surface].motion
-        camera = scene.camera_of(self.exp.view_camera)
-        sight = camera.sight(point)  # the view convention's line of sight at the probe
-        onset_at: float | None = None  # the first stimulus frame's predicted flip
-        worst_ms: float | None = None
-
-        def seeds() -> tuple[int, ...] | None:
-            return dot_seeds(scene, self.seed, trial.index, shown if per_frame else 0)
-
-        def motion_time() -> float | None:
-            if not moving:
-                return None
-            if onset_at is None:
-                return 0.0
-            return max(0.0, self._next_flip() - onset_at)
-
-        def placed(tau: float | None) -> tuple[tuple[float, float, float], tuple[float, float]]:
-            if motion is None or tau is None:
-                return where, xy
-            p = motion.move_points(point, tau)
-            img = camera.project(p)
-            return (float(p[0]), float(p[1]), float(p[2])), (float(img[0]), float(img[1]))
-
-        def note_render() -> None:
-            nonlocal worst_ms
-            ms = getattr(self.window, "last_render_ms", None)
-            if moving and ms is not None:
-                worst_ms = ms if worst_ms is None else max(worst_ms, ms)
-                self.render_times.append(ms)
-
-        first = seeds()
-        # before onset: the frames below only draw it (a moving scene: its first pose)
-        if first is None and not moving:
-            self.prepare(trial.scene_id)
-        else:
-            self.prepare(trial.scene_id, first, 0.0 if moving else None)
-        dropped_before = self.dropped
-        for _ in range(self._frames(cfg.blank_s)):
-            self._flip(FrameSpec(phase="blank"))
-        # stimulus with the blinking probe: on and off phases counted in frames
-        half = max(1, round(self.window.refresh_hz / (2.0 * cfg.probe.blink_hz)))
-        onset = None
-        for k in range(max(1, self._frames(cfg.probe.duration_s))):
-            on = (k // half) % 2 == 0
-            if moving and onset_at is None:
-                onset_at = self._next_flip()
-            tau = motion_time()
-            at, image_xy = placed(tau)
-            t = self._flip(
-                FrameSpec(
-                    scene_id=trial.scene_id,
-                    probe_xy=image_xy if on else None,
-                    probe_radius_px=cfg.probe.radius_px,
-                    phase="stimulus",
-                    probe_id=trial.probe_id,
-                    probe_point=at,
-                    dot_seeds=seeds(),
-                    time_s=tau,
-                )
-            )
-            note_render()
-            shown += 1
-            onset = t if onset is None else onset
-        assert onset is not None
-        initial = self._initial_setting(trial)
-        setting = initial
-        gauge_shown = None
-        response_time = None
-        while response_time is None:
-            tau = motion_time()
-            at, _ = placed(tau)
-            gauge_normal = None
-            if motion is not None and tau is not None:  # the setting, turned with the surface
-                n = motion.move_vectors(setting.normal(sight), tau)
-                gauge_normal = (float(n[0]), float(n[1]), float(n[2]))
-                circle, stick = normal_outline(n, np.array(at), camera, cfg.gauge.radius_px,
-                                               stick_length=cfg.gauge.stick_length)  # fmt: skip
-            else:
-                circle, stick = gauge_outline(setting, point, camera, cfg.gauge.radius_px,
-                                              stick_length=cfg.gauge.stick_length)  # fmt: skip
-            t = self._flip(
-                FrameSpec(
-                    scene_id=trial.scene_id,
-                    gauge_circle=circle,
-                    gauge_stick=stick,
-                    phase="gauge",
-                    probe_id=trial.probe_id,
-                    gauge_setting=setting,
-                    probe_point=at,
-                    gauge_radius_px=cfg.gauge.radius_px,
-                    dot_seeds=seeds(),
-                    time_s=tau,
-                    gauge_normal=gauge_normal,
-                )
-            )
-            note_render()
-            shown += 1
-            gauge_shown = t if gauge_shown is None else gauge_shown
-            batch = self.events()
-            for i, ev in enumerate(batch):
-                if isinstance(ev, Drag):
-                    setting = setting.drag(ev.dx, ev.dy)
-                elif ev.name in ("left", "right", "up", "down"):
-                    setting = setting.key(ev.name, fine=ev.shift)
-                elif ev.name in ("space", "enter"):
-                    response_time = ev.time if ev.time is not None else t
-                    self.hand_on(batch[i + 1 :])
-                    break
-                elif ev.name == "escape":
-                    self.pause(batch[i + 1 :])
-                    break  # the rest went to the pause; what it left comes next frame
-                elif ev.name == "close":
-                    raise ObserverQuitError(interrupted=True)
-        assert gauge_shown is not None
-        return self._record(
-            trial,
-            probe,
-            initial,
-            setting,
-            onset,
-            gauge_shown,
-            response_time,
-            self.dropped - dropped_before,
-            shown,
-            worst_ms,
-        )
-
-    def _record(
-        self,
-        trial: Trial,
-        probe: ResolvedProbe,
-        initial: GaugeSetting,
-        setting: GaugeSetting,
-        onset: float,
-        gauge_shown: float,
-        response: float,
-        dropped: int,
-        frames_shown: int = 0,
-        worst_frame_ms: float | None = None,
-    ) -> TrialRecord:
-        p = probe.point
-        n_true = np.asarray(p.normal)
-        n_resp = setting.normal(p.line_of_sight)
-        sv, tv = slant_tilt_view(n_resp, p.line_of_sight)
-        sa, ta = slant_tilt_axis(n_resp)
-        error = float(angle_between_deg(n_true, n_resp))
-
-        def opt(v: float) -> float | None:
-            return None if math.isnan(v) else float(v)
-
-        extra: dict[str, float | int | None] = {}
-        if self.layout.has(STEREO_COLUMNS):
-            extra.update(stereo_values(self.exp, p.point))
-        if self.layout.has(SHADOW_COLUMNS):
-            extra.update(probe_in_shadow=p.in_shadow, probe_light_angle_deg=p.light_angle_deg)
-        if self.layout.has(MOTION_COLUMNS):
-            extra.update(frames_shown=frames_shown, worst_frame_ms=worst_frame_ms)
-        record = cast(type[TrialRecord], self.layout.record)  # a gauge layout's
-        return record(
-            **extra,
-            participant=self.participant,
-            session=self.session,
-            experiment=self.exp.name,
-            config_sha256=self.sha,
-            trial_index=trial.index,
-            block=trial.block,
-            practice=trial.practice,
-            scene_id=trial.scene_id,
-            probe_id=trial.probe_id,
-            probe_x_px=p.image_xy[0],
-            probe_y_px=p.image_xy[1],
-            true_point_x_px=float(p.point[0]),
-            true_point_y_px=float(p.point[1]),
-            true_point_z_px=float(p.point[2]),
-            true_normal_x=float(n_true[0]),
-            true_normal_y=float(n_true[1]),
-            true_normal_z=float(n_true[2]),
-            true_slant_deg=p.slant_deg,
-            true_tilt_deg=opt(p.tilt_deg),
-            true_slant_axis_deg=p.slant_axis_deg,
-            true_tilt_axis_deg=opt(p.tilt_axis_deg),
-            response_normal_x=float(n_resp[0]),
-            response_normal_y=float(n_resp[1]),
-            response_normal_z=float(n_resp[2]),
-            response_slant_deg=float(sv),
-            response_tilt_deg=opt(float(tv)),
-            response_slant_axis_deg=float(sa),
-            response_tilt_axis_deg=opt(float(ta)),
-            angular_error_deg=error,
-            gauge_initial_slant_deg=initial.slant_deg,
-            gauge_initial_tilt_deg=initial.tilt_deg if initial.slant_deg > 0 else None,
-            rt_s=max(0.0, response - gauge_shown),
-            stimulus_onset_s=onset,
-            response_s=response,
-            frames_dropped=dropped,
-            timestamp_utc=datetime.now(UTC).isoformat(timespec="milliseconds"),
-        )
+        return self.task.run_trial(self, trial)
 
     # -- the whole session -----------------------------------------------------------------
 
     def _instructions(self) -> str:
-        if self.exp.design.task == "gauge":
-            return INSTRUCTIONS
-        from quadprobe.session.tasks import TASK_INSTRUCTIONS
-
-        return TASK_INSTRUCTIONS[self.exp.design.task]
+        return self.task.instructions
 
     def _timed_trial(self, trial: Trial) -> RecordBase:
         """Run one trial with Python's cyclic garbage collector held off: a collection

@@ -216,7 +216,7 @@ class TaskObserver:
 
 class TaskDriver:
     """Turns a `TaskObserver` into key presses: Space on text screens, and on a response
-    screen's first frame the answer key (`quadprobe.session.tasks`)."""
+    screen's first frame the answer key (`quadprobe.tasks`)."""
 
     def __init__(self, observer: TaskObserver, truths: dict[str, tuple[float, float]]) -> None:
         self.observer = observer
@@ -224,7 +224,8 @@ class TaskDriver:
         self._answered: FrameSpec | None = None  # the response screen answered last
 
     def __call__(self, frame: FrameSpec) -> list[Event]:
-        from quadprobe.session.tasks import PAIR_KEYS, SHAPE_KEYS
+        from quadprobe.tasks.depth_pairs import KEYS as PAIR_KEYS
+        from quadprobe.tasks.shape_index import KEYS as SHAPE_KEYS
 
         if frame.phase == "text":
             return [Key("space")]
@@ -245,7 +246,7 @@ class TaskDriver:
 
 def task_truths(exp: Any, resolved: Iterable[Any]) -> dict[str, tuple[float, float]]:
     """Return what a `TaskDriver` needs of resolved probes: by id, (depth z, shape index)."""
-    from quadprobe.session.tasks import shape_truth
+    from quadprobe.tasks.shape_index import shape_truth
 
     return {r.spec.id: (float(r.point.point[2]), float(shape_truth(exp, r)["shape_index"]))
             for r in resolved}  # fmt: skip

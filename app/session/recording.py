@@ -16,7 +16,7 @@ degrees; a tilt is empty (null) where the slant is 0 and no tilt exists. Ids in 
 
 The tasks other than the gauge write their own layouts (`SHAPE_INDEX`, `DEPTH_PAIRS`): rows
 that begin with `RecordBase` and end with the timing columns and `timestamp_utc`
-(`quadprobe.session.tasks`).
+(`quadprobe.tasks`).
 
 File names follow BIDS's entities: ``sub-<participant>_ses-<session>_task-<experiment>.csv``.
 A participant id has no ``_`` and a session is a number, so every (experiment, participant,

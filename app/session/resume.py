@@ -3,15 +3,16 @@
 Called with the session's lock held and before anything is written. A resume continues a file
 only if every row on disk belongs to this session: its experiment, participant, session and
 configuration hash; a trial index inside the schedule, recorded once, with the schedule's
-block, practice flag, scene and probe; and the truth columns that the engine computes now for
-that probe. The experiment itself must not have changed in anything its trials depend on (see
+block, practice flag, scene and probe (the task's unit of the schedule); and the truth
+columns that the engine computes now for that probe, with the cells the row itself determines
+(the task's `truth_differs`), and a procedure that learns across trials replayed to the rows.
+The experiment itself must not have changed in anything its trials depend on (see
 `quadprobe.config.identity`). Every refusal says what differs, where (line numbers), and
 what to do.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,27 +22,16 @@ from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.config.identity import fingerprint_changes
 from quadprobe.session.recording import (
     MONOCULAR,
-    TASK_LAYOUTS,
-    DepthPairTrialRecord,
-    Layout,
     OnDisk,
     RecordingError,
-    SlantTrialRecord,
-    TrialRecord,
-    layout_for,
     read_on_disk,
     read_sidecar,
-    stereo_values,
 )
 from quadprobe.session.schedule import Trial
+from quadprobe.session.task import Task
 
 #: Problems listed before "and N more".
 MAX_LISTED = 12
-#: Truth columns on disk and recomputed now agree to this relative (and absolute, in px or unit
-#: normal components) tolerance. The float64 reference reproduces them bit for bit on one
-#: machine; another CPU or library build may differ in the last few bits (1e-13 relative), and
-#: any change that matters to an observer is many orders larger.
-TRUTH_RTOL = 1e-9
 
 
 @dataclass
@@ -64,79 +54,6 @@ def listed(problems: Sequence[str]) -> list[str]:
     return shown
 
 
-def session_layout(exp: Experiment) -> Layout:
-    """Return the columns of this experiment's session files: stereo columns on a stereo
-    display, motion columns when a scene moves (`quadprobe.session.recording.layout_for`)."""
-    if exp.design.task != "gauge":
-        return TASK_LAYOUTS[exp.design.task]
-    moving = any(scene.animated for scene in exp.scenes.values())
-    shadows = any(scene.light.cast_shadows for scene in exp.scenes.values())
-    return layout_for(stereo=exp.display.stereo is not None, motion=moving, shadows=shadows)
-
-
-def _truth_differs(
-    record: TrialRecord, probe: ResolvedProbe, exp: Experiment | None = None
-) -> str | None:
-    p = probe.point
-    pairs = {
-        "probe_x_px": (record.probe_x_px, p.image_xy[0]),
-        "probe_y_px": (record.probe_y_px, p.image_xy[1]),
-        "true_point_x_px": (record.true_point_x_px, float(p.point[0])),
-        "true_point_y_px": (record.true_point_y_px, float(p.point[1])),
-        "true_point_z_px": (record.true_point_z_px, float(p.point[2])),
-        "true_normal_x": (record.true_normal_x, float(p.normal[0])),
-        "true_normal_y": (record.true_normal_y, float(p.normal[1])),
-        "true_normal_z": (record.true_normal_z, float(p.normal[2])),
-    }
-    if exp is not None and exp.display.stereo is not None:
-        pairs.update({c: (getattr(record, c), v) for c, v in stereo_values(exp, p.point).items()})
-    shadow = getattr(record, "probe_in_shadow", None)
-    if shadow is not None:
-        if shadow != p.in_shadow:
-            return f"probe_in_shadow {shadow!r} on disk, {p.in_shadow!r} now"
-        angle = float(record.model_dump()["probe_light_angle_deg"])
-        pairs["probe_light_angle_deg"] = (angle, p.light_angle_deg)
-    for name, (have, now) in pairs.items():
-        if not math.isclose(have, now, rel_tol=TRUTH_RTOL, abs_tol=TRUTH_RTOL):
-            return f"{name} {have!r} on disk, {now!r} now"
-    return _angles_differ(record, p)
-
-
-def _angles_differ(record: TrialRecord, p: Any) -> str | None:
-    """Return how a gauge row's angles differ from what its normals give (None: they agree):
-    the true slant and tilt (both conventions) from the engine's point, and the setting's and
-    the angular error from the row's own response normal."""
-    from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
-
-    resp = (record.response_normal_x, record.response_normal_y, record.response_normal_z)
-    rv = slant_tilt_view(resp, p.line_of_sight)
-    ra = slant_tilt_axis(resp)
-    error = float(angle_between_deg(p.normal, resp))
-    angles = {
-        "true_slant_deg": (record.true_slant_deg, p.slant_deg, False),
-        "true_tilt_deg": (record.true_tilt_deg, p.tilt_deg, True),
-        "true_slant_axis_deg": (record.true_slant_axis_deg, p.slant_axis_deg, False),
-        "true_tilt_axis_deg": (record.true_tilt_axis_deg, p.tilt_axis_deg, True),
-        "response_slant_deg": (record.response_slant_deg, float(rv[0]), False),
-        "response_tilt_deg": (record.response_tilt_deg, float(rv[1]), True),
-        "response_slant_axis_deg": (record.response_slant_axis_deg, float(ra[0]), False),
-        "response_tilt_axis_deg": (record.response_tilt_axis_deg, float(ra[1]), True),
-        "angular_error_deg": (record.angular_error_deg, error, False),
-    }
-    for name, (have, now, tilt) in angles.items():
-        undefined = math.isnan(now)  # a tilt where the slant is 0: an empty cell
-        if have is None or undefined:
-            if (have is None) != undefined:
-                return f"{name} {have!r} on disk, {None if undefined else now!r} now"
-            continue
-        gap = abs(have - now)
-        if tilt:  # 0 and 360 are one tilt
-            gap = min(gap, 360.0 - gap)
-        if gap > TRUTH_RTOL * max(1.0, abs(now)):
-            return f"{name} {have!r} on disk, {now!r} now"
-    return None
-
-
 def check_rows(
     path: Path,
     on_disk: OnDisk,
@@ -147,6 +64,7 @@ def check_rows(
     session_sha256: str,
     trials: Sequence[Trial],
     probes: Sequence[ResolvedProbe],
+    task: Task,
     exp: Experiment | None = None,
 ) -> list[str]:
     """Return one line per row on disk that does not belong to this session (empty: all do).
@@ -178,45 +96,19 @@ def check_rows(
             continue
         first_line[r.trial_index] = line
         t = trials[r.trial_index]
-        planned: tuple[object, ...] = (t.block, t.practice, t.scene_id, t.probe_id)
-        have: tuple[object, ...]
-        what = "(block, practice, scene, probe)"
-        if isinstance(r, DepthPairTrialRecord):
-            planned += (t.second_probe_id,)
-            have = (r.block, r.practice, r.scene_id, r.probe_a_id, r.probe_b_id)
-            what = "(block, practice, scene, probe A, probe B)"
-        elif isinstance(r, SlantTrialRecord):
-            have = (r.block, r.practice, r.scene_id, r.procedure_id)
-            what = "(block, practice, scene, procedure)"
-        else:
-            have = (r.block, r.practice, r.scene_id, getattr(r, "probe_id", None))
+        have, planned = task.unit(r), task.planned(t)
         if have != planned:
             problems.append(
-                f"{where}: trial {r.trial_index} is {what} {have} "
+                f"{where}: trial {r.trial_index} is {task.unit_columns} {have} "
                 f"on disk but {planned} in this session's schedule"
             )
             continue
-        if isinstance(r, TrialRecord):
-            diff = _truth_differs(r, by_probe[r.probe_id], exp)
-        elif exp is not None:
-            from quadprobe.session.tasks import task_truth_differs  # it imports the session
-
-            diff = task_truth_differs(r, by_probe, exp)
-        else:
-            diff = None
-        if diff is not None and isinstance(r, DepthPairTrialRecord):
-            problems.append(f"{where}: pair ({r.probe_a_id!r}, {r.probe_b_id!r}): {diff}")
-            continue
+        diff = task.truth_differs(r, by_probe, exp)
         if diff is not None:
-            unit = (f"procedure {r.procedure_id!r}" if isinstance(r, SlantTrialRecord)
-                    else f"probe {getattr(r, 'probe_id', None)!r}")  # fmt: skip
-            problems.append(f"{where}: {unit}: {diff}")
-    if exp is not None and exp.design.slant is not None and not problems:
-        from quadprobe.session.slant2afc import SlantState  # the procedures, replayed
-
-        state = SlantState(exp.design.slant, exp.scenes)
+            problems.append(f"{where}: {task.where(r)}: {diff}")
+    if exp is not None and not problems:  # a procedure that learns across trials, replayed
         problems += [f"{path.name}:{p.removeprefix('line ')}"
-                     for p in state.replay(on_disk.records)]  # fmt: skip
+                     for p in task.replay(exp, on_disk.records)]  # fmt: skip
     return problems
 
 
@@ -233,6 +125,7 @@ def prepare_start(
     fingerprint: dict[str, Any],
     trials: Sequence[Trial],
     probes: Sequence[ResolvedProbe],
+    task: Task,
     exp: Experiment | None = None,
 ) -> StartState:
     """Return how the session starts, or raise RecordingError saying why it cannot.
@@ -241,7 +134,7 @@ def prepare_start(
     check; without it the session is monocular."""
     sidecar = read_sidecar(sidecar_path)
     on_disk = read_on_disk(csv_path) if csv_path.exists() else None
-    layout = session_layout(exp) if exp is not None else MONOCULAR
+    layout = task.layout(exp) if exp is not None else MONOCULAR
     if on_disk is None or not on_disk.has_trials:
         if resume and on_disk is None:
             raise RecordingError(f"{csv_path} does not exist: there is no session to resume")
@@ -304,7 +197,7 @@ def prepare_start(
             )
     problems = check_rows(
         csv_path, on_disk, experiment=experiment, participant=participant, session=session,
-        session_sha256=session_sha, trials=trials, probes=probes, exp=exp,
+        session_sha256=session_sha, trials=trials, probes=probes, task=task, exp=exp,
     )  # fmt: skip
     if problems:
         raise RecordingError(

@@ -53,9 +53,11 @@ from quadprobe.session.recording import (
     session_csv_path,
     write_sidecar,
 )
-from quadprobe.session.resume import StartState, prepare_start, session_layout
+from quadprobe.session.resume import StartState, prepare_start
 from quadprobe.session.schedule import Trial
+from quadprobe.session.task import Task
 from quadprobe.session.verify import schedule_of
+from quadprobe.tasks import task_of
 
 
 class SessionSetupError(RuntimeError):
@@ -80,6 +82,11 @@ class SessionPlan:
     config_text: str
     seed: int
     csv_path: Path
+
+    @property
+    def task(self) -> Task:
+        """What the session's trials ask (`quadprobe.tasks`)."""
+        return task_of(self.exp.design.task)
 
     @property
     def fingerprint(self) -> dict[str, Any]:
@@ -120,7 +127,7 @@ def plan_session(
     # translation, so a CRLF file hashes to its own sha256)
     text = read_experiment_text(source)
     exp, resolved = build_experiment_text(text, source=source, base_dir=source.parent)
-    if not resolved and exp.design.task != "slant_2afc":  # its trials need no probe
+    if not resolved and task_of(exp.design.task).needs_probes:
         raise SessionSetupError(
             f"{source}: the experiment has no probes, so a session has no trials"
         )
@@ -140,13 +147,14 @@ def decide_start(plan: SessionPlan, *, resume: bool) -> StartState:
         csv_path=plan.csv_path, sidecar_path=plan.sidecar_path, resume=resume,
         experiment=plan.exp.name, participant=plan.participant, session=plan.session,
         config_sha256=plan.config_sha256, config_text=plan.config_text,
-        fingerprint=plan.fingerprint, trials=plan.trials, probes=plan.probes, exp=plan.exp,
+        fingerprint=plan.fingerprint, trials=plan.trials, probes=plan.probes, task=plan.task,
+        exp=plan.exp,
     )  # fmt: skip
 
 
 def open_writer(plan: SessionPlan, state: StartState) -> tuple[TrialWriter, Repair | None]:
     """Create the session CSV, or repair and reopen the one being resumed."""
-    layout = session_layout(plan.exp)
+    layout = plan.task.layout(plan.exp)
     if state.kind == "start":
         writer = TrialWriter(plan.csv_path, layout=layout)
         return writer, writer.set_aside
@@ -438,6 +446,7 @@ def _run_and_record(
     session = Session(
         plan.exp, plan.probes, plan.trials, window, writer, participant=plan.participant,
         session=plan.session, config_sha256=info["config_sha256"], seed=plan.seed,
+        task=plan.task,
     )  # fmt: skip
     before = len(writer.completed)
     if notify is not None:

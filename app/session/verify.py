@@ -37,6 +37,7 @@ from quadprobe.session.recording import (
 )
 from quadprobe.session.resume import check_rows, listed
 from quadprobe.session.schedule import Trial
+from quadprobe.tasks import task_of
 
 
 class SessionFileError(ValueError):
@@ -57,16 +58,11 @@ def schedule_of(
     exp: Experiment, resolved: list[ResolvedProbe], participant: str, session: int
 ) -> tuple[int, tuple[Trial, ...]]:
     """Return (seed, trials) of one participant's session of an experiment, as `run` plans it."""
-    from quadprobe.session.schedule import ProbeRef, build_schedule, pair_refs, session_seed
-    from quadprobe.session.slant2afc import slant_refs
+    from quadprobe.session.schedule import ProbeRef, build_schedule, session_seed
 
     seed = session_seed(exp.seed, participant, session)
     d = exp.design
-    refs = [ProbeRef(r.spec.id, r.spec.scene) for r in resolved]
-    if d.task == "depth_pairs":  # the trials are ordered pairs of a scene's probes
-        refs = pair_refs(refs, sample=d.pairs_sample, seed=exp.seed)
-    if d.slant is not None:  # the trials are the procedures' and the catch trials
-        refs = slant_refs(d.slant)
+    refs = task_of(d.task).refs(exp, [ProbeRef(r.spec.id, r.spec.scene) for r in resolved])
     trials = build_schedule(
         refs, repetitions=d.repetitions, order=d.order, practice_trials=d.practice_trials,
         break_every=d.break_every, seed=seed,
@@ -140,7 +136,7 @@ def check_session_file(path: Path) -> CheckedSession:
         problems = check_rows(
             path, on_disk, experiment=first.experiment, participant=first.participant,
             session=first.session, session_sha256=first.config_sha256, trials=trials,
-            probes=resolved, exp=exp,
+            probes=resolved, task=task_of(exp.design.task), exp=exp,
         )  # fmt: skip
     if problems:
         raise SessionFileError(

@@ -29,10 +29,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadprobe.psychometric import Procedure, grids
+from quadprobe.psychometric import Procedure, domain, grids
+from quadprobe.session.machine import FrameSpec
+from quadprobe.session.recording import SLANT_2AFC, Layout, SlantTrialRecord, read_on_disk
+from quadprobe.session.schedule import ProbeRef, session_seed
+from quadprobe.session.task import Task, cells_differ, record_base, respond, timing_cells
 from quadprobe.stimuli.patches import patch_of
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from quadprobe.config import Experiment, ResolvedProbe
+    from quadprobe.session.machine import Session
+    from quadprobe.session.schedule import Trial
     from quadprobe.stimuli.scene import Scene
 
 #: Keys of the answer: the interval that looked more slanted.
@@ -57,8 +66,6 @@ def catch_id(standard: str) -> str:
 def slant_refs(spec: Any) -> list[Any]:
     """Return the schedule's units of a slant_2afc session: per standard, each procedure's
     trials and the catch trials (the schedule interleaves them)."""
-    from quadprobe.session.schedule import ProbeRef
-
     out = []
     for standard in spec.standards:
         for k in range(1, spec.procedures + 1):
@@ -116,8 +123,6 @@ class SlantState:
 def state_of(session: Any) -> SlantState:
     """Return a session's procedures: made at its first trial and replayed from the rows
     already in its file (checked by the resume before the window opened)."""
-    from quadprobe.session.recording import read_on_disk
-
     state: SlantState | None = getattr(session, "slant_state", None)
     if state is None:
         state = SlantState(session.exp.design.slant, session.exp.scenes)
@@ -128,13 +133,10 @@ def state_of(session: Any) -> SlantState:
     return state
 
 
-def slant_trial(session: Any, trial: Any) -> Any:
+def slant_trial(session: Session, trial: Trial) -> SlantTrialRecord:
     """Run one slant_2afc trial (module docstring) and return its record."""
-    from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.recording import SlantTrialRecord
-    from quadprobe.session.tasks import record_base, respond, timing_cells
-
     spec = session.exp.design.slant
+    assert spec is not None
     state = state_of(session)
     rng = np.random.default_rng([session.seed, trial.index, 0x51A7])
     catch = trial.practice or trial.probe_id == catch_id(trial.scene_id)
@@ -155,15 +157,15 @@ def slant_trial(session: Any, trial: Any) -> Any:
     session.prepare(second)
     dropped = session.dropped
     cfg = session.exp.trial
-    for _ in range(session._frames(cfg.blank_s)):
-        session._flip(FrameSpec(phase="blank"))
+    for _ in range(session.frames_for(cfg.blank_s)):
+        session.flip(FrameSpec(phase="blank"))
     onset = None
     for scene_id, gap in ((first, True), (second, False)):
-        for _ in range(max(1, session._frames(spec.interval_s))):
-            t = session._flip(FrameSpec(scene_id=scene_id, phase="stimulus"))
+        for _ in range(max(1, session.frames_for(spec.interval_s))):
+            t = session.flip(FrameSpec(scene_id=scene_id, phase="stimulus"))
             onset = t if onset is None else onset
-        for _ in range(session._frames(spec.gap_s) if gap else 0):
-            session._flip(FrameSpec(phase="blank"))
+        for _ in range(session.frames_for(spec.gap_s) if gap else 0):
+            session.flip(FrameSpec(phase="blank"))
     assert onset is not None
     answer, shown, response = respond(
         session, FrameSpec(phase="response", prompt=PROMPT, probe_id=trial.probe_id,
@@ -184,3 +186,71 @@ def slant_trial(session: Any, trial: Any) -> Any:
         posterior_sigma_deg=sigma,
         **timing_cells(shown, onset, response, session.dropped - dropped),
     )  # fmt: skip
+
+
+def slant_draws(record: SlantTrialRecord, exp: Experiment) -> dict[str, Any]:
+    """Return what a slant_2afc trial drew from its seed (the session's and the trial index):
+    which interval shows the comparison, and a catch trial's difference."""
+    sp = exp.design.slant
+    assert sp is not None
+    seed = session_seed(exp.seed, record.participant, record.session)
+    rng = np.random.default_rng([seed, record.trial_index, 0x51A7])  # as the trial draws them
+    out: dict[str, Any] = {}
+    if record.catch:
+        d = domain(sp.min_deg, sp.max_deg, sp.step_deg)
+        out["difference_deg"] = float(d[-1] if rng.uniform() < 0.5 else d[0])
+    out["comparison_first"] = bool(rng.uniform() < 0.5)
+    return out
+
+
+class Slant2afc(Task):
+    """Two-interval slant discrimination with QUEST+ (module docstring)."""
+
+    name = "slant_2afc"
+    instructions = INSTRUCTIONS
+    unit_columns = "(block, practice, scene, procedure)"
+    needs_probes = False  # the trials are the procedures' and the catch trials
+
+    def layout(self, exp: Experiment) -> Layout:
+        return SLANT_2AFC
+
+    def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
+        """Per standard, each procedure's trials and the catch trials (no probe needed)."""
+        assert exp.design.slant is not None
+        return slant_refs(exp.design.slant)
+
+    def unit(self, record: Any) -> tuple[object, ...]:
+        return (record.block, record.practice, record.scene_id, record.procedure_id)
+
+    def where(self, record: Any) -> str:
+        return f"procedure {record.procedure_id!r}"
+
+    def run_trial(self, session: Session, trial: Trial) -> SlantTrialRecord:
+        return slant_trial(session, trial)
+
+    def truth_differs(
+        self, record: Any, probes: dict[str, ResolvedProbe], exp: Experiment | None
+    ) -> str | None:
+        if exp is None:
+            return None
+        sp = exp.design.slant
+        assert sp is not None
+        patch = patch_of(exp.scenes[record.scene_id].surfaces[sp.surface].quadric)
+        if (record.scene_id, record.difference_deg) not in sp.comparisons:
+            return f"difference_deg {record.difference_deg!r} is not one of the design's"
+        now = {"standard_slant_deg": patch.slant_deg, "standard_tilt_deg": patch.tilt_deg,
+               "comparison_slant_deg": patch.slant_deg + record.difference_deg,
+               **slant_draws(record, exp)}  # fmt: skip
+        first = bool(now["comparison_first"])
+        chose = (record.response_interval == 1) == first
+        now["chose_comparison"] = chose
+        d = record.difference_deg
+        now["correct"] = None if d == 0.0 else chose == (d > 0)
+        return cells_differ(record, now)
+
+    def replay(self, exp: Experiment, records: Sequence[tuple[int, Any]]) -> list[str]:
+        assert exp.design.slant is not None
+        return SlantState(exp.design.slant, exp.scenes).replay(records)
+
+
+TASK = Slant2afc()

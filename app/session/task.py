@@ -1,0 +1,148 @@
+"""What the session asks of a task, and the pieces the keyed-response tasks share.
+
+The session machine runs any task through `Task`: the text of its instructions page, one trial
+(`run_trial`, through the session's public interface: `flip`, `frames_for`, `next_flip`,
+`prepare`, `events`, `hand_on`, `pause`, `dropped`), and what a resume checks of a row on
+disk: which unit of the schedule it is (`unit`), whether its truth is the engine's now
+(`truth_differs`), and whether a procedure that learns across trials replays to it (`replay`).
+The tasks themselves are `quadprobe.tasks`, one module each, found by name in its registry;
+the session core never imports them (the runner passes the task in).
+"""
+
+from __future__ import annotations
+
+import math
+from datetime import UTC, datetime
+from typing import TYPE_CHECKING, Any, ClassVar
+
+from quadprobe.session.machine import FrameSpec, Key, ObserverQuitError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from quadprobe.config import Experiment, ResolvedProbe
+    from quadprobe.session.machine import Session
+    from quadprobe.session.recording import Layout, RecordBase
+    from quadprobe.session.schedule import ProbeRef, Trial
+
+#: Truth columns on disk and recomputed now agree to this relative (and absolute, in px or unit
+#: normal components) tolerance. The float64 reference reproduces them bit for bit on one
+#: machine; another CPU or library build may differ in the last few bits (1e-13 relative), and
+#: any change that matters to an observer is many orders larger.
+TRUTH_RTOL = 1e-9
+
+
+class Task:
+    """A task: one subclass per module of `quadprobe.tasks` (module docstring)."""
+
+    #: the value of `design.task` that chooses it
+    name: ClassVar[str]
+    #: the instructions page
+    instructions: ClassVar[str]
+    #: how the resume names a row's unit of the schedule, and what the row holds of it
+    unit_columns: ClassVar[str] = "(block, practice, scene, probe)"
+    #: whether its trials are the experiment's probes (an experiment without one has none)
+    needs_probes: ClassVar[bool] = True
+
+    def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
+        """Return the units the schedule orders: by default one per probe."""
+        return refs
+
+    def layout(self, exp: Experiment) -> Layout:
+        """Return the columns of this experiment's session files."""
+        raise NotImplementedError
+
+    def run_trial(self, session: Session, trial: Trial) -> RecordBase:
+        """Run one trial and return its record (not yet written)."""
+        raise NotImplementedError
+
+    def unit(self, record: Any) -> tuple[object, ...]:
+        """Return the schedule's unit a row holds: (block, practice, scene, probe)."""
+        return (record.block, record.practice, record.scene_id, record.probe_id)
+
+    def planned(self, trial: Trial) -> tuple[object, ...]:
+        """Return the schedule's unit of a trial, as `unit` gives a row's."""
+        return (trial.block, trial.practice, trial.scene_id, trial.probe_id)
+
+    def where(self, record: Any) -> str:
+        """Return how a problem names the row's unit."""
+        return f"probe {record.probe_id!r}"
+
+    def truth_differs(
+        self, record: Any, probes: dict[str, ResolvedProbe], exp: Experiment | None
+    ) -> str | None:
+        """Return how a row's truth and derived cells differ from what the engine and the row
+        give now (None: they agree); without the experiment, nothing is checked."""
+        return None
+
+    def replay(self, exp: Experiment, records: Sequence[tuple[int, Any]]) -> list[str]:
+        """Return one line per row that a procedure learning across trials does not replay to
+        (`line N: ...`); a task without one has none."""
+        return []
+
+
+def present(session: Session, trial: Trial, marks: list[FrameSpec]) -> float:
+    """Show the blank, then the stimulus frames cycling through `marks` at the blink rate;
+    return the stimulus onset (session clock)."""
+    cfg = session.exp.trial
+    session.prepare(trial.scene_id)
+    for _ in range(session.frames_for(cfg.blank_s)):
+        session.flip(FrameSpec(phase="blank"))
+    half = max(1, round(session.window.refresh_hz / (2.0 * cfg.probe.blink_hz)))
+    onset: float | None = None
+    for k in range(max(1, session.frames_for(cfg.probe.duration_s))):
+        t = session.flip(marks[(k // half) % len(marks)])
+        onset = t if onset is None else onset
+    assert onset is not None
+    return onset
+
+
+def respond(session: Session, frame: FrameSpec, keys: dict[str, str]) -> tuple[str, float, float]:
+    """Show the response screen until one of `keys`; return its value, the screen's first
+    frame and the key's time."""
+    shown: float | None = None
+    while True:
+        t = session.flip(frame)
+        shown = t if shown is None else shown
+        batch = session.events()
+        for i, ev in enumerate(batch):
+            if not isinstance(ev, Key):
+                continue
+            if ev.name in keys:
+                session.hand_on(batch[i + 1 :])
+                return keys[ev.name], shown, ev.time if ev.time is not None else t
+            if ev.name == "escape":
+                session.pause(batch[i + 1 :])
+                break  # the rest went to the pause; what it left comes next frame
+            if ev.name == "close":
+                raise ObserverQuitError(interrupted=True)
+
+
+def record_base(session: Session, trial: Trial) -> dict[str, Any]:
+    """Return the identity and schedule cells every row begins with."""
+    return {
+        "participant": session.participant, "session": session.session,
+        "experiment": session.exp.name, "config_sha256": session.sha,
+        "trial_index": trial.index, "block": trial.block, "practice": trial.practice,
+        "scene_id": trial.scene_id,
+    }  # fmt: skip
+
+
+def timing_cells(shown: float, onset: float, response: float, dropped: int) -> dict[str, Any]:
+    """Return the timing cells every row ends with (the timestamp last)."""
+    return {"rt_s": max(0.0, response - shown), "stimulus_onset_s": onset,
+            "response_s": response, "frames_dropped": dropped,
+            "timestamp_utc": datetime.now(UTC).isoformat(timespec="milliseconds")}  # fmt: skip
+
+
+def cells_differ(record: Any, now: dict[str, Any]) -> str | None:
+    """Return the first cell of a row that differs from its value now (texts, booleans and
+    empty cells exactly, numbers to `TRUTH_RTOL`), or None."""
+    for name, value in now.items():
+        have = getattr(record, name)
+        if isinstance(value, str) or value is None or isinstance(have, str) or have is None:
+            if have != value:
+                return f"{name} {have!r} on disk, {value!r} now"
+        elif not math.isclose(have, float(value), rel_tol=TRUTH_RTOL, abs_tol=TRUTH_RTOL):
+            return f"{name} {have!r} on disk, {float(value)!r} now"
+    return None

@@ -1,0 +1,114 @@
+"""depth_pairs: of two points of a surface, A and B, the observer says which is closer.
+
+A still, monocular scene: a blank screen, then the stimulus with the two dots blinking in turn
+(A first) for `trial.probe.duration_s`, then the response screen (both dots steady, labelled,
+the question at the bottom) until a key: 1 or A, 2 or B. The trials are the ordered pairs of
+each scene's probes (`quadprobe.session.schedule.pair_refs`, sampled with `design.pairs`).
+Depth is the eye-frame z; a pair closer than `TIE_PX` has no true answer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+from quadprobe.session.machine import FrameSpec
+from quadprobe.session.recording import DEPTH_PAIRS, DepthPairTrialRecord, Layout
+from quadprobe.session.schedule import ProbeRef, pair_refs
+from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
+
+if TYPE_CHECKING:
+    from quadprobe.config import Experiment, ResolvedProbe
+    from quadprobe.session.machine import Session
+    from quadprobe.session.schedule import Trial
+
+#: Keys of the answer: the closer point.
+KEYS = {"1": "a", "a": "a", "2": "b", "b": "b"}
+PROMPT = "Which point is closer to you?   1 or A: A     2 or B: B"
+INSTRUCTIONS = (
+    "Each trial shows a surface with two dots, A and B, blinking in turn. Then both stay\n"
+    "and you say which of the two points of the surface is closer to you:\n"
+    "1 or A for A, 2 or B for B. Answer even when you are unsure.\n"
+    "Escape pauses. Press Space to begin."
+)
+#: Depths closer than this (px) give a pair no true answer.
+TIE_PX = 1e-9
+
+
+def pair_truth(a: ResolvedProbe, b: ResolvedProbe) -> dict[str, Any]:
+    """Return the truth columns of a depth pair (A, B): points, depth difference, closer."""
+    pa, pb = a.point.point, b.point.point
+    diff = float(pb[2]) - float(pa[2])
+    closer = None if abs(diff) <= TIE_PX else ("a" if diff > 0 else "b")
+    return {
+        "a_x_px": float(a.point.image_xy[0]), "a_y_px": float(a.point.image_xy[1]),
+        "b_x_px": float(b.point.image_xy[0]), "b_y_px": float(b.point.image_xy[1]),
+        "a_point_x_px": float(pa[0]), "a_point_y_px": float(pa[1]), "a_point_z_px": float(pa[2]),
+        "b_point_x_px": float(pb[0]), "b_point_y_px": float(pb[1]), "b_point_z_px": float(pb[2]),
+        "depth_difference_px": diff, "true_closer": closer,
+    }  # fmt: skip
+
+
+class DepthPairs(Task):
+    """Which of two points is closer (module docstring)."""
+
+    name = "depth_pairs"
+    instructions = INSTRUCTIONS
+    unit_columns = "(block, practice, scene, probe A, probe B)"
+
+    def layout(self, exp: Experiment) -> Layout:
+        return DEPTH_PAIRS
+
+    def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
+        """The ordered pairs of each scene's probes (sampled as `design.pairs` says)."""
+        return pair_refs(refs, sample=exp.design.pairs_sample, seed=exp.seed)
+
+    def unit(self, record: Any) -> tuple[object, ...]:
+        return (record.block, record.practice, record.scene_id, record.probe_a_id,
+                record.probe_b_id)  # fmt: skip
+
+    def planned(self, trial: Trial) -> tuple[object, ...]:
+        return (trial.block, trial.practice, trial.scene_id, trial.probe_id,
+                trial.second_probe_id)  # fmt: skip
+
+    def where(self, record: Any) -> str:
+        return f"pair ({record.probe_a_id!r}, {record.probe_b_id!r})"
+
+    def run_trial(self, session: Session, trial: Trial) -> DepthPairTrialRecord:
+        cfg = session.exp.trial
+        assert trial.second_probe_id is not None
+        a, b = session.probes[trial.probe_id], session.probes[trial.second_probe_id]
+        xa = (float(a.point.image_xy[0]), float(a.point.image_xy[1]))
+        xb = (float(b.point.image_xy[0]), float(b.point.image_xy[1]))
+        labels = (("A", *xa), ("B", *xb))
+        mark = FrameSpec(scene_id=trial.scene_id, probe_radius_px=cfg.probe.radius_px,
+                         probe_id=trial.probe_id, second_probe_id=trial.second_probe_id,
+                         labels=labels, phase="stimulus")  # fmt: skip
+        dropped = session.dropped
+        onset = present(session, trial, [replace(mark, probe_xy=xy) for xy in (xa, xb)])
+        answer, shown, response = respond(
+            session,
+            replace(mark, probe_xy=xa, extra_probes=(xb,), phase="response", prompt=PROMPT),
+            KEYS,
+        )
+        truth = pair_truth(a, b)
+        closer = truth["true_closer"]
+        return DepthPairTrialRecord(
+            **record_base(session, trial), probe_a_id=trial.probe_id,
+            probe_b_id=trial.second_probe_id, **truth, response_closer=answer,
+            correct=None if closer is None else answer == closer,
+            **timing_cells(shown, onset, response, session.dropped - dropped),
+        )  # fmt: skip
+
+    def truth_differs(
+        self, record: Any, probes: dict[str, ResolvedProbe], exp: Experiment | None
+    ) -> str | None:
+        if exp is None:
+            return None
+        now = pair_truth(probes[record.probe_a_id], probes[record.probe_b_id])
+        truth = now["true_closer"]
+        now["correct"] = None if truth is None else record.response_closer == truth
+        return cells_differ(record, now)
+
+
+TASK = DepthPairs()

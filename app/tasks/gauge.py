@@ -1,0 +1,355 @@
+"""The gauge figure (Koenderink, van Doorn and Kappers 1992): the observer sets a disc and its
+stick so that they look painted on the surface at the blinking probe.
+
+A trial is a blank screen, the stimulus with the probe blinking for `trial.probe.duration_s`,
+then the gauge at the probe until Space or Enter; the mouse drags it and the arrow keys turn it
+(Shift: fine steps). A moving scene is drawn at every frame at the pose of the frame's
+predicted flip: the probe is a point of its surface carried along, the gauge turned with it.
+The row holds the engine's truth at the probe (its point and visible-side normal, slant and
+tilt in both conventions; each eye's image on a stereo display; shadow and motion columns
+where the scenes have them) beside the setting and its angular error.
+"""
+
+from __future__ import annotations
+
+import math
+from datetime import UTC, datetime
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+
+from quadprobe.session.gauge import GaugeSetting, gauge_outline, normal_outline
+from quadprobe.session.machine import Drag, FrameSpec, ObserverQuitError
+from quadprobe.session.recording import (
+    MOTION_COLUMNS,
+    SHADOW_COLUMNS,
+    STEREO_COLUMNS,
+    Layout,
+    TrialRecord,
+    layout_for,
+    stereo_values,
+)
+from quadprobe.session.task import TRUTH_RTOL, Task
+from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
+from quadprobe.stimuli.scene import dot_seeds, resample_kind
+
+if TYPE_CHECKING:
+    from quadprobe.config import Experiment, ResolvedProbe
+    from quadprobe.session.machine import Session
+    from quadprobe.session.schedule import Trial
+
+INSTRUCTIONS = (
+    "Each trial shows a surface with a blinking dot. Then a gauge appears at the dot: set it so\n"
+    "its disc lies flat on the surface and its stick points straight out of it.\n"
+    "Drag the mouse or use the arrow keys (Shift: fine steps); Space or Enter confirms.\n"
+    "Escape pauses. Press Space to begin."
+)
+
+
+def initial_setting(session: Session, trial: Trial) -> GaugeSetting:
+    g = session.exp.trial.gauge
+    if g.initial == "fixed":
+        return GaugeSetting(g.initial_slant_deg, g.initial_tilt_deg)
+    rng = np.random.default_rng([session.seed, trial.index])
+    return GaugeSetting(float(rng.uniform(10.0, 70.0)), float(rng.uniform(0.0, 360.0)))
+
+
+def gauge_trial(session: Session, trial: Trial) -> TrialRecord:
+    cfg = session.exp.trial
+    probe = session.probes[trial.probe_id]
+    point = probe.point.point
+    xy = probe.point.image_xy
+    where = (float(point[0]), float(point[1]), float(point[2]))
+    scene = session.exp.scenes[trial.scene_id]
+    per_frame = resample_kind(scene) == "frame"
+    shown = 0  # frames of this trial's scene so far: a per-frame pattern's number
+    # a moving scene: every frame at the pose of its predicted flip, the probe a point of
+    # its surface carried along, the gauge turned with it
+    moving = scene.animated  # drawn at every frame: it moves, or its dots age
+    motion = scene.surfaces[probe.point.surface].motion
+    camera = scene.camera_of(session.exp.view_camera)
+    sight = camera.sight(point)  # the view convention's line of sight at the probe
+    onset_at: float | None = None  # the first stimulus frame's predicted flip
+    worst_ms: float | None = None
+
+    def seeds() -> tuple[int, ...] | None:
+        return dot_seeds(scene, session.seed, trial.index, shown if per_frame else 0)
+
+    def motion_time() -> float | None:
+        if not moving:
+            return None
+        if onset_at is None:
+            return 0.0
+        return max(0.0, session.next_flip() - onset_at)
+
+    def placed(tau: float | None) -> tuple[tuple[float, float, float], tuple[float, float]]:
+        if motion is None or tau is None:
+            return where, xy
+        p = motion.move_points(point, tau)
+        img = camera.project(p)
+        return (float(p[0]), float(p[1]), float(p[2])), (float(img[0]), float(img[1]))
+
+    def note_render() -> None:
+        nonlocal worst_ms
+        ms = getattr(session.window, "last_render_ms", None)
+        if moving and ms is not None:
+            worst_ms = ms if worst_ms is None else max(worst_ms, ms)
+            session.render_times.append(ms)
+
+    first = seeds()
+    # before onset: the frames below only draw it (a moving scene: its first pose)
+    if first is None and not moving:
+        session.prepare(trial.scene_id)
+    else:
+        session.prepare(trial.scene_id, first, 0.0 if moving else None)
+    dropped_before = session.dropped
+    for _ in range(session.frames_for(cfg.blank_s)):
+        session.flip(FrameSpec(phase="blank"))
+    # stimulus with the blinking probe: on and off phases counted in frames
+    half = max(1, round(session.window.refresh_hz / (2.0 * cfg.probe.blink_hz)))
+    onset = None
+    for k in range(max(1, session.frames_for(cfg.probe.duration_s))):
+        on = (k // half) % 2 == 0
+        if moving and onset_at is None:
+            onset_at = session.next_flip()
+        tau = motion_time()
+        at, image_xy = placed(tau)
+        t = session.flip(
+            FrameSpec(
+                scene_id=trial.scene_id,
+                probe_xy=image_xy if on else None,
+                probe_radius_px=cfg.probe.radius_px,
+                phase="stimulus",
+                probe_id=trial.probe_id,
+                probe_point=at,
+                dot_seeds=seeds(),
+                time_s=tau,
+            )
+        )
+        note_render()
+        shown += 1
+        onset = t if onset is None else onset
+    assert onset is not None
+    initial = initial_setting(session, trial)
+    setting = initial
+    gauge_shown = None
+    response_time = None
+    while response_time is None:
+        tau = motion_time()
+        at, _ = placed(tau)
+        gauge_normal = None
+        if motion is not None and tau is not None:  # the setting, turned with the surface
+            n = motion.move_vectors(setting.normal(sight), tau)
+            gauge_normal = (float(n[0]), float(n[1]), float(n[2]))
+            circle, stick = normal_outline(n, np.array(at), camera, cfg.gauge.radius_px,
+                                           stick_length=cfg.gauge.stick_length)  # fmt: skip
+        else:
+            circle, stick = gauge_outline(setting, point, camera, cfg.gauge.radius_px,
+                                          stick_length=cfg.gauge.stick_length)  # fmt: skip
+        t = session.flip(
+            FrameSpec(
+                scene_id=trial.scene_id,
+                gauge_circle=circle,
+                gauge_stick=stick,
+                phase="gauge",
+                probe_id=trial.probe_id,
+                gauge_setting=setting,
+                probe_point=at,
+                gauge_radius_px=cfg.gauge.radius_px,
+                dot_seeds=seeds(),
+                time_s=tau,
+                gauge_normal=gauge_normal,
+            )
+        )
+        note_render()
+        shown += 1
+        gauge_shown = t if gauge_shown is None else gauge_shown
+        batch = session.events()
+        for i, ev in enumerate(batch):
+            if isinstance(ev, Drag):
+                setting = setting.drag(ev.dx, ev.dy)
+            elif ev.name in ("left", "right", "up", "down"):
+                setting = setting.key(ev.name, fine=ev.shift)
+            elif ev.name in ("space", "enter"):
+                response_time = ev.time if ev.time is not None else t
+                session.hand_on(batch[i + 1 :])
+                break
+            elif ev.name == "escape":
+                session.pause(batch[i + 1 :])
+                break  # the rest went to the pause; what it left comes next frame
+            elif ev.name == "close":
+                raise ObserverQuitError(interrupted=True)
+    assert gauge_shown is not None
+    return gauge_record(
+        session,
+        trial,
+        probe,
+        initial,
+        setting,
+        onset,
+        gauge_shown,
+        response_time,
+        session.dropped - dropped_before,
+        shown,
+        worst_ms,
+    )
+
+
+def gauge_record(
+    session: Session,
+    trial: Trial,
+    probe: ResolvedProbe,
+    initial: GaugeSetting,
+    setting: GaugeSetting,
+    onset: float,
+    gauge_shown: float,
+    response: float,
+    dropped: int,
+    frames_shown: int = 0,
+    worst_frame_ms: float | None = None,
+) -> TrialRecord:
+    p = probe.point
+    n_true = np.asarray(p.normal)
+    n_resp = setting.normal(p.line_of_sight)
+    sv, tv = slant_tilt_view(n_resp, p.line_of_sight)
+    sa, ta = slant_tilt_axis(n_resp)
+    error = float(angle_between_deg(n_true, n_resp))
+
+    def opt(v: float) -> float | None:
+        return None if math.isnan(v) else float(v)
+
+    extra: dict[str, float | int | None] = {}
+    if session.layout.has(STEREO_COLUMNS):
+        extra.update(stereo_values(session.exp, p.point))
+    if session.layout.has(SHADOW_COLUMNS):
+        extra.update(probe_in_shadow=p.in_shadow, probe_light_angle_deg=p.light_angle_deg)
+    if session.layout.has(MOTION_COLUMNS):
+        extra.update(frames_shown=frames_shown, worst_frame_ms=worst_frame_ms)
+    record = cast(type[TrialRecord], session.layout.record)  # a gauge layout's
+    return record(
+        **extra,
+        participant=session.participant,
+        session=session.session,
+        experiment=session.exp.name,
+        config_sha256=session.sha,
+        trial_index=trial.index,
+        block=trial.block,
+        practice=trial.practice,
+        scene_id=trial.scene_id,
+        probe_id=trial.probe_id,
+        probe_x_px=p.image_xy[0],
+        probe_y_px=p.image_xy[1],
+        true_point_x_px=float(p.point[0]),
+        true_point_y_px=float(p.point[1]),
+        true_point_z_px=float(p.point[2]),
+        true_normal_x=float(n_true[0]),
+        true_normal_y=float(n_true[1]),
+        true_normal_z=float(n_true[2]),
+        true_slant_deg=p.slant_deg,
+        true_tilt_deg=opt(p.tilt_deg),
+        true_slant_axis_deg=p.slant_axis_deg,
+        true_tilt_axis_deg=opt(p.tilt_axis_deg),
+        response_normal_x=float(n_resp[0]),
+        response_normal_y=float(n_resp[1]),
+        response_normal_z=float(n_resp[2]),
+        response_slant_deg=float(sv),
+        response_tilt_deg=opt(float(tv)),
+        response_slant_axis_deg=float(sa),
+        response_tilt_axis_deg=opt(float(ta)),
+        angular_error_deg=error,
+        gauge_initial_slant_deg=initial.slant_deg,
+        gauge_initial_tilt_deg=initial.tilt_deg if initial.slant_deg > 0 else None,
+        rt_s=max(0.0, response - gauge_shown),
+        stimulus_onset_s=onset,
+        response_s=response,
+        frames_dropped=dropped,
+        timestamp_utc=datetime.now(UTC).isoformat(timespec="milliseconds"),
+    )
+
+
+def truth_differs(
+    record: TrialRecord, probe: ResolvedProbe, exp: Experiment | None = None
+) -> str | None:
+    p = probe.point
+    pairs = {
+        "probe_x_px": (record.probe_x_px, p.image_xy[0]),
+        "probe_y_px": (record.probe_y_px, p.image_xy[1]),
+        "true_point_x_px": (record.true_point_x_px, float(p.point[0])),
+        "true_point_y_px": (record.true_point_y_px, float(p.point[1])),
+        "true_point_z_px": (record.true_point_z_px, float(p.point[2])),
+        "true_normal_x": (record.true_normal_x, float(p.normal[0])),
+        "true_normal_y": (record.true_normal_y, float(p.normal[1])),
+        "true_normal_z": (record.true_normal_z, float(p.normal[2])),
+    }
+    if exp is not None and exp.display.stereo is not None:
+        pairs.update({c: (getattr(record, c), v) for c, v in stereo_values(exp, p.point).items()})
+    shadow = getattr(record, "probe_in_shadow", None)
+    if shadow is not None:
+        if shadow != p.in_shadow:
+            return f"probe_in_shadow {shadow!r} on disk, {p.in_shadow!r} now"
+        angle = float(record.model_dump()["probe_light_angle_deg"])
+        pairs["probe_light_angle_deg"] = (angle, p.light_angle_deg)
+    for name, (have, now) in pairs.items():
+        if not math.isclose(have, now, rel_tol=TRUTH_RTOL, abs_tol=TRUTH_RTOL):
+            return f"{name} {have!r} on disk, {now!r} now"
+    return angles_differ(record, p)
+
+
+def angles_differ(record: TrialRecord, p: Any) -> str | None:
+    """Return how a gauge row's angles differ from what its normals give (None: they agree):
+    the true slant and tilt (both conventions) from the engine's point, and the setting's and
+    the angular error from the row's own response normal."""
+    from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
+
+    resp = (record.response_normal_x, record.response_normal_y, record.response_normal_z)
+    rv = slant_tilt_view(resp, p.line_of_sight)
+    ra = slant_tilt_axis(resp)
+    error = float(angle_between_deg(p.normal, resp))
+    angles = {
+        "true_slant_deg": (record.true_slant_deg, p.slant_deg, False),
+        "true_tilt_deg": (record.true_tilt_deg, p.tilt_deg, True),
+        "true_slant_axis_deg": (record.true_slant_axis_deg, p.slant_axis_deg, False),
+        "true_tilt_axis_deg": (record.true_tilt_axis_deg, p.tilt_axis_deg, True),
+        "response_slant_deg": (record.response_slant_deg, float(rv[0]), False),
+        "response_tilt_deg": (record.response_tilt_deg, float(rv[1]), True),
+        "response_slant_axis_deg": (record.response_slant_axis_deg, float(ra[0]), False),
+        "response_tilt_axis_deg": (record.response_tilt_axis_deg, float(ra[1]), True),
+        "angular_error_deg": (record.angular_error_deg, error, False),
+    }
+    for name, (have, now, tilt) in angles.items():
+        undefined = math.isnan(now)  # a tilt where the slant is 0: an empty cell
+        if have is None or undefined:
+            if (have is None) != undefined:
+                return f"{name} {have!r} on disk, {None if undefined else now!r} now"
+            continue
+        gap = abs(have - now)
+        if tilt:  # 0 and 360 are one tilt
+            gap = min(gap, 360.0 - gap)
+        if gap > TRUTH_RTOL * max(1.0, abs(now)):
+            return f"{name} {have!r} on disk, {now!r} now"
+    return None
+
+
+class Gauge(Task):
+    """The gauge figure (module docstring)."""
+
+    name = "gauge"
+    instructions = INSTRUCTIONS
+
+    def layout(self, exp: Experiment) -> Layout:
+        """Stereo columns on a stereo display, motion columns when a scene moves, shadow
+        columns when a scene casts shadows (`quadprobe.session.recording.layout_for`)."""
+        moving = any(scene.animated for scene in exp.scenes.values())
+        shadows = any(scene.light.cast_shadows for scene in exp.scenes.values())
+        return layout_for(stereo=exp.display.stereo is not None, motion=moving, shadows=shadows)
+
+    def run_trial(self, session: Session, trial: Trial) -> TrialRecord:
+        return gauge_trial(session, trial)
+
+    def truth_differs(
+        self, record: Any, probes: dict[str, ResolvedProbe], exp: Experiment | None
+    ) -> str | None:
+        return truth_differs(record, probes[record.probe_id], exp)
+
+
+TASK = Gauge()

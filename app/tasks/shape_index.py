@@ -1,0 +1,103 @@
+"""shape_index: the observer names the shape of the surface at the dot, cup to cap.
+
+A still, monocular scene: a blank screen, then the stimulus with the dot blinking for
+`trial.probe.duration_s`, then the response screen (the dot steady, the question at the bottom)
+until a key: 1 cup, 2 rut, 3 saddle, 4 ridge, 5 cap. The response time counts from that
+screen's first frame. The row holds the engine's principal curvatures at the point, its shape
+index and curvedness and their category (`quadprobe.stimuli.curvature`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+from quadprobe.session.machine import FrameSpec
+from quadprobe.session.recording import SHAPE_INDEX, Layout, ShapeTrialRecord
+from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
+from quadprobe.stimuli.curvature import (
+    CATEGORIES,
+    category_of,
+    curvedness,
+    principal_curvatures,
+    shape_index,
+)
+
+if TYPE_CHECKING:
+    from quadprobe.config import Experiment, ResolvedProbe
+    from quadprobe.session.machine import Session
+    from quadprobe.session.schedule import Trial
+
+#: Keys of the shape categories, cup to cap.
+KEYS = {str(k + 1): c for k, c in enumerate(CATEGORIES)}
+PROMPT = "   ".join(f"{k} {c}" for k, c in KEYS.items())
+INSTRUCTIONS = (
+    "Each trial shows a surface with a blinking dot. Then the dot stays and you say what\n"
+    "shape the surface has there:\n"
+    "1 cup (hollow)   2 rut (a trough)   3 saddle   4 ridge   5 cap (a dome)\n"
+    "Escape pauses. Press Space to begin."
+)
+
+
+def shape_truth(exp: Experiment, probe: ResolvedProbe) -> dict[str, Any]:
+    """Return the shape columns of a probe: k1, k2, shape index, curvedness, category."""
+    p = probe.point
+    q = exp.scenes[probe.spec.scene].surfaces[p.surface].quadric
+    k1, k2 = principal_curvatures(q, p.point, p.normal)
+    s = shape_index(k1, k2)
+    return {"k1_per_px": k1, "k2_per_px": k2, "shape_index": s,
+            "curvedness_per_px": curvedness(k1, k2), "true_category": category_of(s)}  # fmt: skip
+
+
+class ShapeIndex(Task):
+    """The shape category at a probe (module docstring)."""
+
+    name = "shape_index"
+    instructions = INSTRUCTIONS
+
+    def layout(self, exp: Experiment) -> Layout:
+        return SHAPE_INDEX
+
+    def run_trial(self, session: Session, trial: Trial) -> ShapeTrialRecord:
+        cfg = session.exp.trial
+        probe = session.probes[trial.probe_id]
+        p = probe.point
+        xy = (float(p.image_xy[0]), float(p.image_xy[1]))
+        where = (float(p.point[0]), float(p.point[1]), float(p.point[2]))
+        mark = FrameSpec(scene_id=trial.scene_id, probe_radius_px=cfg.probe.radius_px,
+                         probe_id=trial.probe_id, probe_point=where, phase="stimulus")  # fmt: skip
+        dropped = session.dropped
+        onset = present(session, trial, [replace(mark, probe_xy=xy), mark])
+        answer, shown, response = respond(
+            session, replace(mark, probe_xy=xy, phase="response", prompt=PROMPT), KEYS
+        )
+        truth = shape_truth(session.exp, probe)
+        tilt = float(p.tilt_deg)
+        return ShapeTrialRecord(
+            **record_base(session, trial), probe_id=trial.probe_id, probe_x_px=xy[0],
+            probe_y_px=xy[1], true_point_x_px=where[0], true_point_y_px=where[1],
+            true_point_z_px=where[2], true_normal_x=float(p.normal[0]),
+            true_normal_y=float(p.normal[1]), true_normal_z=float(p.normal[2]),
+            true_slant_deg=float(p.slant_deg), true_tilt_deg=None if math.isnan(tilt) else tilt,
+            **truth, response_category=answer, correct=answer == truth["true_category"],
+            **timing_cells(shown, onset, response, session.dropped - dropped),
+        )  # fmt: skip
+
+    def truth_differs(
+        self, record: Any, probes: dict[str, ResolvedProbe], exp: Experiment | None
+    ) -> str | None:
+        if exp is None:
+            return None
+        r = probes[record.probe_id]
+        p = r.point
+        now = {"probe_x_px": p.image_xy[0], "probe_y_px": p.image_xy[1],
+               "true_point_x_px": p.point[0], "true_point_y_px": p.point[1],
+               "true_point_z_px": p.point[2], "true_normal_x": p.normal[0],
+               "true_normal_y": p.normal[1], "true_normal_z": p.normal[2],
+               **shape_truth(exp, r)}  # fmt: skip
+        now["correct"] = record.response_category == now["true_category"]
+        return cells_differ(record, now)
+
+
+TASK = ShapeIndex()
