@@ -600,10 +600,10 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.config import parse_experiment
     from quadprobe.examples import example_path
     from quadprobe.session.recording import session_csv_path
+    from quadprobe.tasks import task_of
 
-    example = {"gauge": "grid.yaml", "depth_pairs": "depth_pairs.yaml",
-               "shape_index": "shapes.yaml", "slant_2afc": "slant.yaml"}[args.task]  # fmt: skip
-    exp_path = Path(args.experiment) if args.experiment else example_path(example)
+    task = task_of(args.task)
+    exp_path = Path(args.experiment) if args.experiment else example_path(task.demo_example)
     if not exp_path.is_file():
         raise UsageError(f"--experiment {exp_path}: no such file")
     base = Path(args.out)
@@ -614,12 +614,8 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     participant = "SIM01"
     data = base / "data"
     csv_path = session_csv_path(data, model.name, participant, 1)
-    observer = {
-        "gauge": ["--noise-deg", str(args.noise_deg), "--slant-gain", str(args.slant_gain)],
-        "depth_pairs": ["--depth-noise-px", str(args.depth_noise_px)],
-        "shape_index": ["--shape-noise", str(args.shape_noise)],
-        "slant_2afc": ["--slant-jnd-deg", str(args.slant_jnd_deg), "--lapse", str(args.lapse)],
-    }[args.task]
+    observer = [cell for name in task.demo_options
+                for cell in (f"--{name.replace('_', '-')}", str(getattr(args, name)))]  # fmt: skip
     steps = [
         ["validate", str(exp_path)],
         ["preview", str(exp_path), "--out", str(base / "preview")],
@@ -648,11 +644,7 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         if code != 0:
             return code
     print(f"\ndemo: report {base / 'analysis' / 'report.md'}", file=out)
-    plots = {"gauge": "slant, tilt error, needle maps, reconstructions",
-             "depth_pairs": "scales of closeness against the true and the gauge depth",
-             "shape_index": "confusion matrices",
-             "slant_2afc": "psychometric functions"}[args.task]  # fmt: skip
-    print(f"      plots   {base / 'analysis'}/*.png ({plots})", file=out)
+    print(f"      plots   {base / 'analysis'}/*.png ({task.demo_plots})", file=out)
     print(f"      preview {base / 'preview' / 'report.md'}", file=out)
     print(f"      data    {csv_path} (+ .json sidecar)", file=out)
     return 0

@@ -63,9 +63,13 @@ def small_pairs(tmp_path: Path, *more: tuple[str, str]) -> Path:
 
 def test_the_task_names_agree_everywhere() -> None:
     from quadprobe.cli import TASKS as CLI_TASKS
+    from quadprobe.tasks import TASKS as REGISTRY
 
     literal = typing.get_args(DesignModel.model_fields["task"].annotation)
-    assert literal == TASKS == CLI_TASKS
+    assert literal == TASKS == CLI_TASKS == tuple(REGISTRY)
+    for name, task in REGISTRY.items():  # each task's demo runs one of the bundled examples
+        assert task.name == name
+        assert (ROOT / "experiments" / task.demo_example).is_file(), name
 
 
 @pytest.mark.parametrize(

@@ -43,6 +43,11 @@ class Task:
     unit_columns: ClassVar[str] = "(block, practice, scene, probe)"
     #: whether its trials are the experiment's probes (an experiment without one has none)
     needs_probes: ClassVar[bool] = True
+    #: `quadprobe demo --task NAME`: the bundled example it runs, the simulated observer's
+    #: options it passes on (`simulate`'s, by their argument names), and what its plots show
+    demo_example: ClassVar[str]
+    demo_options: ClassVar[tuple[str, ...]] = ()
+    demo_plots: ClassVar[str]
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
         """Return the units the schedule orders: by default one per probe."""

@@ -54,6 +54,9 @@ class DepthPairs(Task):
 
     name = "depth_pairs"
     instructions = INSTRUCTIONS
+    demo_example = "depth_pairs.yaml"
+    demo_options = ("depth_noise_px",)
+    demo_plots = "scales of closeness against the true and the gauge depth"
     unit_columns = "(block, practice, scene, probe A, probe B)"
 
     def layout(self, exp: Experiment) -> Layout:

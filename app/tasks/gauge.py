@@ -335,6 +335,9 @@ class Gauge(Task):
 
     name = "gauge"
     instructions = INSTRUCTIONS
+    demo_example = "grid.yaml"
+    demo_options = ("noise_deg", "slant_gain")
+    demo_plots = "slant, tilt error, needle maps, reconstructions"
 
     def layout(self, exp: Experiment) -> Layout:
         """Stereo columns on a stereo display, motion columns when a scene moves, shadow

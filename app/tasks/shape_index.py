@@ -55,6 +55,9 @@ class ShapeIndex(Task):
 
     name = "shape_index"
     instructions = INSTRUCTIONS
+    demo_example = "shapes.yaml"
+    demo_options = ("shape_noise",)
+    demo_plots = "confusion matrices"
 
     def layout(self, exp: Experiment) -> Layout:
         return SHAPE_INDEX

@@ -208,6 +208,9 @@ class Slant2afc(Task):
 
     name = "slant_2afc"
     instructions = INSTRUCTIONS
+    demo_example = "slant.yaml"
+    demo_options = ("slant_jnd_deg", "lapse")
+    demo_plots = "psychometric functions"
     unit_columns = "(block, practice, scene, procedure)"
     needs_probes = False  # the trials are the procedures' and the catch trials
 
