@@ -50,7 +50,8 @@ from quadprobe.bids_dataset import (
     tsv_bytes,
 )
 from quadprobe.nofollow import make_folders, refuse_links, replace_file
-from quadprobe.session.recording import Layout, RecordingError, read_on_disk
+from quadprobe.session.recording import RecordingError, read_on_disk
+from quadprobe.session.records import Layout
 from quadprobe.session.verify import SessionFileError, check_session_file
 
 #: BIDS's version this exporter writes to.

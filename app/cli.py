@@ -452,7 +452,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             raise UsageError(str(exc)) from None
         composer = None
         if not args.no_draw:
-            from quadprobe.session.windows import FrameComposer
+            from quadprobe.session.compositor import FrameComposer
             from quadprobe.stimuli.gl.context import ContextError, headless_context
 
             try:

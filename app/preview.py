@@ -204,9 +204,9 @@ def write_gauge_preview(
     gauge drawn by the session's own overlay with the experiment's marks (`trial.probe`,
     `trial.gauge`), at `GAUGE_PREVIEW_SETTINGS` on up to four probes spread over the scene
     (its true setting on a fifth), cropped to the probes' neighbourhood."""
+    from quadprobe.session.compositor import FrameComposer
     from quadprobe.session.gauge import GaugeSetting, Marks, gauge_outline
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer
 
     scene = exp.scenes[scene_id]
     camera = scene.camera_of(exp.camera)

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from typing import TextIO
 
 from quadprobe.config import Experiment, ResolvedProbe
-from quadprobe.session.recording import SHADOW_COLUMNS, STEREO_COLUMNS, stereo_values
+from quadprobe.session.records import SHADOW_COLUMNS, STEREO_COLUMNS, stereo_values
 from quadprobe.stimuli.curvature import category_of, curvedness, principal_curvatures, shape_index
 
 PROBE_COLUMNS = (

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from quadprobe.config.models import ExperimentModel
-from quadprobe.session.recording import LAYOUTS, MONOCULAR, STEREO, Layout, TrialRecord
+from quadprobe.session.records import LAYOUTS, MONOCULAR, STEREO, Layout, TrialRecord
 
 #: The schemas as installed (package data `quadprobe.data_schema`: data_schema/ of the source).
 SCHEMA_DIR = Path(str(resources.files("quadprobe.data_schema")))

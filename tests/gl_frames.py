@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from quadprobe.config import Experiment
-from quadprobe.session.windows import FrameComposer, HeadlessWindow
+from quadprobe.session.compositor import FrameComposer
+from quadprobe.session.windows import HeadlessWindow
 from quadprobe.stimuli.gl.precision import choose_precision
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.scene import Scene

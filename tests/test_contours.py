@@ -161,7 +161,8 @@ def test_contours_yaml_grids_fall_on_the_same_pixels_and_are_simulated_and_analy
     from pathlib import Path
 
     from quadprobe.config import build_experiment
-    from quadprobe.session.recording import SHADOW, read_on_disk
+    from quadprobe.session.recording import read_on_disk
+    from quadprobe.session.records import SHADOW
     from tests.cli_run import run
     from tests.session_schema import assert_valid_session
 

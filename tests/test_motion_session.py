@@ -39,7 +39,8 @@ def test_each_frame_is_the_pose_of_its_flip_with_the_probe_carried_along(
     the optical axis, and the records' two slant conventions agree."""
     from quadprobe.session.machine import Session
     from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
-    from quadprobe.session.recording import MOTION, TrialWriter, read_session
+    from quadprobe.session.recording import TrialWriter, read_session
+    from quadprobe.session.records import MOTION
     from quadprobe.session.runner import plan_session
     from quadprobe.session.windows import HeadlessWindow
 
@@ -160,7 +161,8 @@ def test_settling_the_clear_before_the_timed_draw_leaves_the_image_as_it_is(tmp_
 
 
 def test_a_simulated_session_of_a_moving_scene_records_its_frames_and_resumes(tmp_path) -> None:
-    from quadprobe.session.recording import MOTION, read_on_disk
+    from quadprobe.session.recording import read_on_disk
+    from quadprobe.session.records import MOTION
     from tests.session_schema import assert_valid_session
 
     path = _moving_demo(tmp_path)

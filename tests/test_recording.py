@@ -13,13 +13,7 @@ from pydantic import ValidationError
 
 from quadprobe.schemas import SCHEMA_DIR, render, stereo_trial_schema, trial_schema
 from quadprobe.session.recording import (
-    COLUMNS,
-    MONOCULAR,
-    STEREO,
-    STEREO_COLUMNS,
     RecordingError,
-    StereoTrialRecord,
-    TrialRecord,
     TrialWriter,
     format_row,
     read_on_disk,
@@ -27,6 +21,14 @@ from quadprobe.session.recording import (
     repair,
     session_csv_path,
     write_sidecar,
+)
+from quadprobe.session.records import (
+    COLUMNS,
+    MONOCULAR,
+    STEREO,
+    STEREO_COLUMNS,
+    StereoTrialRecord,
+    TrialRecord,
 )
 from tests.session_schema import assert_valid_session
 

@@ -21,13 +21,13 @@ from hypothesis import strategies as st
 from quadprobe.ids import PARTICIPANT_PATTERN, SAFE_ID
 from quadprobe.session.lock import SessionBusyError, SessionLock, lock_path_of
 from quadprobe.session.recording import (
-    COLUMNS,
     RecordingError,
     TrialWriter,
     read_on_disk,
     read_session,
     session_csv_path,
 )
+from quadprobe.session.records import COLUMNS
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session
 

@@ -168,7 +168,7 @@ def test_kill_minus_9_then_resume_records_every_trial_once(tmp_path: Path) -> No
 
 def _demo_composer(exp):
     """Return a headless context and a frame composer of the demo (no dithering)."""
-    from quadprobe.session.windows import FrameComposer
+    from quadprobe.session.compositor import FrameComposer
     from quadprobe.stimuli.gl.context import headless_context
 
     context = headless_context()
@@ -215,9 +215,10 @@ def test_the_headless_window_draws_the_probe_and_the_gauge() -> None:
 def test_the_marks_are_drawn_as_configured_with_an_outline_of_their_own() -> None:
     """A gauge's line at its luminance's code, flanked by its outline's; without the outline,
     the stimulus shows beside the line; a dot's ring likewise; the stick's length follows."""
+    from quadprobe.session.compositor import FrameComposer
     from quadprobe.session.gauge import GaugeSetting, Marks, gauge_outline
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.session.windows import HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
 
     exp, resolved = build_experiment(DEMO)
@@ -334,8 +335,9 @@ def test_the_window_shows_the_image_the_stimulus_qa_checked(tmp_path: Path) -> N
     """The QA's image is the one drawn (uploaded, not rendered again), dithered as configured;
     without a QA the window renders it with the same settings, to the same pixels."""
     from quadprobe.preview import stimulus_qa
+    from quadprobe.session.compositor import FrameComposer
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.session.windows import HeadlessWindow
     from quadprobe.stimuli.cache import RENDERS
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.gl.renderer import GLRenderer

@@ -13,7 +13,8 @@ import pytest
 
 from quadprobe import psychometric as pm
 from quadprobe.config import build_experiment
-from quadprobe.session.recording import SLANT_2AFC, read_session
+from quadprobe.session.recording import read_session
+from quadprobe.session.records import SLANT_2AFC
 from quadprobe.stimuli import patches
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session

@@ -599,7 +599,8 @@ def test_preview_shows_each_eye_and_the_display_frame(tmp_path) -> None:
 
 
 def _stereo_window(exp):
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.session.compositor import FrameComposer
+    from quadprobe.session.windows import HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
 
     context = headless_context()
@@ -656,7 +657,7 @@ def test_the_session_window_composes_the_eyes_as_compose_does(
 
 
 def test_the_session_window_has_a_composition_for_every_composed_mode() -> None:
-    from quadprobe.session.windows import SESSION_STEREO_MODES
+    from quadprobe.session.compositor import SESSION_STEREO_MODES
     from quadprobe.stimuli.stereo import COMPOSED_MODES
 
     assert set(SESSION_STEREO_MODES) == set(COMPOSED_MODES)
@@ -752,9 +753,9 @@ def test_a_moving_stereo_frame_drawn_in_place_equals_the_composition_of_the_eyes
     from dataclasses import replace
 
     from quadprobe.config import build_experiment
+    from quadprobe.session.compositor import FrameComposer
     from quadprobe.session.gauge import GaugeSetting
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.motion import Motion
     from quadprobe.stimuli.scene import Texture
@@ -834,9 +835,9 @@ def test_new_random_dots_reach_every_stereo_frame_that_shows_them(tmp_path, ster
     from dataclasses import replace
 
     from quadprobe.config import build_experiment
+    from quadprobe.session.compositor import FrameComposer
     from quadprobe.session.gauge import GaugeSetting
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.scene import Texture
     from quadprobe.stimuli.stereo import compose
@@ -1073,7 +1074,8 @@ def test_a_stereo_sessions_rows_carry_each_eyes_image_and_resume_after_a_torn_wr
     import csv
 
     from quadprobe.config import build_experiment
-    from quadprobe.session.recording import STEREO, read_on_disk
+    from quadprobe.session.recording import read_on_disk
+    from quadprobe.session.records import STEREO
     from tests.cli_run import run
     from tests.session_schema import assert_valid_session
 

@@ -15,7 +15,8 @@ import pytest
 from quadprobe.config import build_experiment
 from quadprobe.config.domain import pair_count
 from quadprobe.config.models import TASKS, DesignModel
-from quadprobe.session.recording import DEPTH_PAIRS, SHAPE_INDEX, read_session
+from quadprobe.session.recording import read_session
+from quadprobe.session.records import DEPTH_PAIRS, SHAPE_INDEX
 from quadprobe.session.schedule import ProbeRef, pair_refs
 from quadprobe.stimuli.curvature import category_of
 from tests.cli_run import run
@@ -286,7 +287,8 @@ def test_shape_and_gauge_sessions_are_not_analysed_together(tmp_path) -> None:
 def test_a_quit_task_session_resumes_and_an_edited_truth_is_refused(tmp_path) -> None:
     from quadprobe.session.machine import PAUSE_TEXT, Key, Session
     from quadprobe.session.observer import TaskDriver, TaskObserver, task_truths
-    from quadprobe.session.recording import TrialWriter, layout_for
+    from quadprobe.session.recording import TrialWriter
+    from quadprobe.session.records import layout_for
     from quadprobe.session.runner import plan_session
     from quadprobe.session.windows import HeadlessWindow
 
@@ -338,8 +340,9 @@ def test_a_quit_task_session_resumes_and_an_edited_truth_is_refused(tmp_path) ->
 def test_the_response_screens_draw_their_labels_and_question() -> None:
     """A depth pair's response screen: both dots, a label box beside each, the question at the
     bottom; a shape screen: the dot and the five keys at the bottom."""
+    from quadprobe.session.compositor import FrameComposer
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.session.windows import HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.tasks.depth_pairs import PROMPT as PAIR_PROMPT
     from quadprobe.tasks.shape_index import PROMPT as SHAPE_PROMPT

@@ -59,8 +59,9 @@ def test_the_session_window_shows_each_page_whole_in_each_eyes_half(
     """The composed display frame of a text page: in each eye's half, the words keep off its
     edges (drawn centred in the 1920 px screen they were cut at both sides of each 960 px half)."""
     from quadprobe.config import build_experiment
+    from quadprobe.session.compositor import FrameComposer
     from quadprobe.session.machine import FrameSpec
-    from quadprobe.session.windows import FrameComposer, HeadlessWindow
+    from quadprobe.session.windows import HeadlessWindow
     from quadprobe.stimuli.gl.context import headless_context
 
     path = tmp_path / "stereo.yaml"

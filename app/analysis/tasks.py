@@ -43,7 +43,8 @@ from quadprobe.analysis.trials import (
     study_of,
 )
 from quadprobe.markdown import cell_text, file_safe, markdown_table
-from quadprobe.session.recording import LAYOUTS, TASK_LAYOUTS, RecordingError, read_on_disk
+from quadprobe.session.recording import RecordingError, read_on_disk
+from quadprobe.session.records import LAYOUTS, TASK_LAYOUTS
 from quadprobe.session.verify import SessionFileError, check_session_file
 from quadprobe.stimuli.curvature import CATEGORIES
 

@@ -134,7 +134,8 @@ def _complete_part(path: Path) -> tuple[bytes, bool]:
     this quadprobe's layouts: of such a file, the header and the complete rows (a torn last row
     left out, as a resume removes it); of another CSV with the required columns (written by
     hand, or by an older quadprobe), or a damaged one, all of it."""
-    from quadprobe.session.recording import LAYOUTS, RecordingError, read_on_disk
+    from quadprobe.session.recording import RecordingError, read_on_disk
+    from quadprobe.session.records import LAYOUTS
 
     try:
         data = path.read_bytes()

@@ -129,11 +129,8 @@ def run_paced_session(frames: int = 1000, stereo: str | None = None) -> PacedRun
                     proc.communicate()
             if proc.returncode != 0:
                 return f"not measured: the session failed ({stderr.strip()[-300:]})"
-            from quadprobe.session.recording import (
-                MotionTrialRecord,
-                StereoMotionTrialRecord,
-                read_session,
-            )
+            from quadprobe.session.recording import read_session
+            from quadprobe.session.records import MotionTrialRecord, StereoMotionTrialRecord
 
             (row,) = read_session(csv_path)
             assert isinstance(row, MotionTrialRecord | StereoMotionTrialRecord)

@@ -38,9 +38,9 @@ from quadprobe.benchmarks.moving_scenes import moving_scenes
 from quadprobe.config import build_experiment
 from quadprobe.examples import example_path
 from quadprobe.markdown import markdown_table
+from quadprobe.session.compositor import FrameComposer
 from quadprobe.session.gauge import GaugeSetting, normal_outline
 from quadprobe.session.machine import FrameSpec
-from quadprobe.session.windows import FrameComposer
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.precision import choose_precision

@@ -26,9 +26,9 @@ from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.config import build_experiment
 from quadprobe.examples import example_path
 from quadprobe.markdown import markdown_table
+from quadprobe.session.compositor import SESSION_STEREO_MODES, FrameComposer
 from quadprobe.session.gauge import GaugeSetting, normal_outline
 from quadprobe.session.machine import FrameSpec
-from quadprobe.session.windows import SESSION_STEREO_MODES, FrameComposer
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.motion import Motion
 from quadprobe.stimuli.scene import Texture

@@ -22,7 +22,8 @@ import numpy as np
 
 from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.session.gauge import GaugeSetting
-from quadprobe.session.recording import FrameLog, Layout, RecordBase, TrialWriter
+from quadprobe.session.recording import FrameLog, TrialWriter
+from quadprobe.session.records import Layout, RecordBase
 from quadprobe.session.schedule import Trial
 
 #: A frame later than this many refresh intervals after the previous one counts as dropped.

@@ -20,13 +20,8 @@ from typing import Any, Literal
 
 from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.config.identity import fingerprint_changes
-from quadprobe.session.recording import (
-    MONOCULAR,
-    OnDisk,
-    RecordingError,
-    read_on_disk,
-    read_sidecar,
-)
+from quadprobe.session.recording import OnDisk, RecordingError, read_on_disk, read_sidecar
+from quadprobe.session.records import MONOCULAR
 from quadprobe.session.schedule import Trial
 from quadprobe.session.task import Task
 

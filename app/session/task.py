@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 
     from quadprobe.config import Experiment, ResolvedProbe
     from quadprobe.session.machine import Session
-    from quadprobe.session.recording import Layout, RecordBase
+    from quadprobe.session.records import Layout, RecordBase
     from quadprobe.session.schedule import ProbeRef, Trial
 
 #: Truth columns on disk and recomputed now agree to this relative (and absolute, in px or unit

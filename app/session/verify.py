@@ -28,13 +28,8 @@ from typing import Any
 
 from quadprobe.config import ConfigError, Experiment, ResolvedProbe, build_experiment_text
 from quadprobe.session.lock import holder_of
-from quadprobe.session.recording import (
-    OnDisk,
-    RecordBase,
-    RecordingError,
-    read_on_disk,
-    read_sidecar,
-)
+from quadprobe.session.recording import OnDisk, RecordingError, read_on_disk, read_sidecar
+from quadprobe.session.records import RecordBase
 from quadprobe.session.resume import check_rows, listed
 from quadprobe.session.schedule import Trial
 from quadprobe.tasks import task_of

@@ -13,7 +13,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from quadprobe.session.machine import FrameSpec
-from quadprobe.session.recording import DEPTH_PAIRS, DepthPairTrialRecord, Layout
+from quadprobe.session.records import DEPTH_PAIRS, DepthPairTrialRecord, Layout
 from quadprobe.session.schedule import ProbeRef, pair_refs
 from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
 

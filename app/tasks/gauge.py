@@ -20,7 +20,7 @@ import numpy as np
 
 from quadprobe.session.gauge import GaugeSetting, gauge_outline, normal_outline
 from quadprobe.session.machine import Drag, FrameSpec, ObserverQuitError
-from quadprobe.session.recording import (
+from quadprobe.session.records import (
     MOTION_COLUMNS,
     SHADOW_COLUMNS,
     STEREO_COLUMNS,

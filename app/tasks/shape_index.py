@@ -14,7 +14,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from quadprobe.session.machine import FrameSpec
-from quadprobe.session.recording import SHAPE_INDEX, Layout, ShapeTrialRecord
+from quadprobe.session.records import SHAPE_INDEX, Layout, ShapeTrialRecord
 from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
 from quadprobe.stimuli.curvature import (
     CATEGORIES,

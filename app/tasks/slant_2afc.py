@@ -31,7 +31,8 @@ import numpy as np
 
 from quadprobe.psychometric import Procedure, domain, grids
 from quadprobe.session.machine import FrameSpec
-from quadprobe.session.recording import SLANT_2AFC, Layout, SlantTrialRecord, read_on_disk
+from quadprobe.session.recording import read_on_disk
+from quadprobe.session.records import SLANT_2AFC, Layout, SlantTrialRecord
 from quadprobe.session.schedule import ProbeRef, session_seed
 from quadprobe.session.task import Task, cells_differ, record_base, respond, timing_cells
 from quadprobe.stimuli.patches import patch_of
