@@ -251,7 +251,7 @@ def test_the_lean_textbook_yardstick_draws_the_textbook_image() -> None:
     import numpy as np
 
     from quadprobe.benchmarks.kernel import LEAN, yardstick_source
-    from quadprobe.benchmarks.motion import _scenes
+    from quadprobe.benchmarks.moving_scenes import moving_scenes
     from quadprobe.config import build_experiment
     from quadprobe.examples import example_path
     from quadprobe.stimuli.camera import Camera
@@ -266,7 +266,7 @@ def test_the_lean_textbook_yardstick_draws_the_textbook_image() -> None:
     try:
         textbook = GLRenderer(context.ctx)
         lean = GLRenderer(context.ctx, yardstick_source(shader_source("quadric.frag"), LEAN))
-        for name, scene in _scenes(scale, exp.scenes["egg"]).items():
+        for name, scene in moving_scenes(scale, exp.scenes["egg"]).items():
             pose = scene.at(0.25)
             a, b = (r.image(pose, camera, exp.encoding, method="textbook").codes.astype(int)
                     for r in (textbook, lean))  # fmt: skip
