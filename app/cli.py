@@ -423,31 +423,13 @@ def _headless_qa(exp: Experiment) -> dict[str, object] | str:
 
 def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.session.gauge import Marks
-    from quadprobe.session.machine import Event, FrameSpec
-    from quadprobe.session.observer import (
-        ObserverDriver,
-        SimulatedObserver,
-        TaskDriver,
-        TaskObserver,
-        task_truths,
-        truths_of,
-    )
     from quadprobe.session.windows import HeadlessWindow
 
     def make_window(plan: SessionPlan) -> HeadlessWindow:
         seed = args.seed if args.seed is not None else plan.seed
-        source: Callable[[FrameSpec], list[Event]]
+        options = {name: getattr(args, name) for name in plan.task.observer_options}
         try:
-            if plan.exp.design.task == "gauge":
-                observer = SimulatedObserver(noise_deg=args.noise_deg,
-                                             slant_gain=args.slant_gain, seed=seed)  # fmt: skip
-                source = ObserverDriver(observer, truths_of(plan.probes))
-            else:
-                answers = TaskObserver(depth_noise_px=args.depth_noise_px,
-                                       shape_noise=args.shape_noise,
-                                       slant_jnd_deg=args.slant_jnd_deg, lapse=args.lapse,
-                                       seed=seed)  # fmt: skip
-                source = TaskDriver(answers, task_truths(plan.exp, plan.probes))
+            source = plan.task.simulated_source(plan.exp, plan.probes, options, seed)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         composer = None
@@ -471,15 +453,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     def describe(plan: SessionPlan) -> dict[str, object]:
         observer: dict[str, object] = {"kind": "simulated", "seed": args.seed}
-        if plan.exp.design.task == "gauge":
-            observer.update(noise_deg=args.noise_deg, slant_gain=args.slant_gain)
-        else:
-            observer.update(
-                depth_noise_px=args.depth_noise_px,
-                shape_noise=args.shape_noise,
-                slant_jnd_deg=args.slant_jnd_deg,
-                lapse=args.lapse,
-            )
+        observer.update({name: getattr(args, name) for name in plan.task.observer_options})
         window = "headless, virtual clock, " + (
             "not drawing" if args.no_draw else "drawn off screen"
         )

@@ -8,7 +8,7 @@ from typing import TextIO
 
 from quadprobe.config import Experiment, ResolvedProbe
 from quadprobe.session.records import SHADOW_COLUMNS, STEREO_COLUMNS, stereo_values
-from quadprobe.stimuli.curvature import category_of, curvedness, principal_curvatures, shape_index
+from quadprobe.stimuli.curvature import shape_at
 
 PROBE_COLUMNS = (
     "probe_id", "scene_id", "pixel_x", "pixel_y", "point_x", "point_y", "point_z",
@@ -56,7 +56,7 @@ def _shape(exp: Experiment | None, r: ResolvedProbe) -> list[object]:
     """Return the shape columns of a probe (empty cells without the experiment's scenes)."""
     if exp is None:
         return [""] * len(SHAPE_COLUMNS)
-    q = exp.scenes[r.spec.scene].surfaces[r.point.surface].quadric
-    k1, k2 = principal_curvatures(q, r.point.point, r.point.normal)
-    s = shape_index(k1, k2)
-    return [repr(k1), repr(k2), repr(s), repr(curvedness(k1, k2)), category_of(s)]
+    at = shape_at(exp.scenes[r.spec.scene].surfaces[r.point.surface].quadric, r.point.point,
+                  r.point.normal)  # fmt: skip
+    return [repr(at.k1_per_px), repr(at.k2_per_px), repr(at.shape_index),
+            repr(at.curvedness_per_px), at.category]  # fmt: skip

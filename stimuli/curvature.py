@@ -17,6 +17,7 @@ of those values: cup below -0.75, rut to -0.25, saddle to 0.25, ridge to 0.75, c
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -68,3 +69,22 @@ def category_of(s: float) -> str:
     if abs(s) <= 0.75:
         return "ridge" if s > 0 else "rut"
     return "cap" if s > 0 else "cup"
+
+
+@dataclass(frozen=True)
+class ShapeAt:
+    """The shape of a surface at a point: its principal curvatures (k1 >= k2, 1/px), shape
+    index, curvedness (1/px) and category."""
+
+    k1_per_px: float
+    k2_per_px: float
+    shape_index: float
+    curvedness_per_px: float
+    category: str
+
+
+def shape_at(q: Quadric, point: FloatArray, normal: FloatArray) -> ShapeAt:
+    """Return the shape of quadric q at a point with its visible-side unit normal."""
+    k1, k2 = principal_curvatures(q, point, normal)
+    s = shape_index(k1, k2)
+    return ShapeAt(k1, k2, s, curvedness(k1, k2), category_of(s))

@@ -19,6 +19,7 @@ from quadprobe.stimuli.curvature import (
     CATEGORIES,
     category_of,
     principal_curvatures,
+    shape_at,
     shape_index,
 )
 from quadprobe.stimuli.geometry import make_surface
@@ -41,6 +42,19 @@ def test_a_sphere_seen_from_outside_is_a_cap_of_curvature_one_over_r() -> None:
     assert k1 == pytest.approx(1 / 200, rel=REL) and k2 == pytest.approx(1 / 200, rel=REL)
     assert shape_index(k1, k2) == pytest.approx(1.0, abs=1e-15)
     assert category_of(shape_index(k1, k2)) == "cap"
+
+
+def test_the_shape_at_a_point_of_a_cylinder_by_hand() -> None:
+    """A cylinder of radius 120 facing the eye: k1 = 1/120, k2 = 0, so the shape index is
+    (2/pi) atan2(1/120, 1/120) = 0.5 (a ridge) and the curvedness sqrt((1/120)^2 / 2)."""
+    q = make_surface("elliptic_cylinder", semi_axes=[120.0, 120.0], rotate_deg=[("x", 90.0)],
+                     translate=[0.0, 0.0, 2400.0], clip={"w": (-200.0, 200.0)})  # fmt: skip
+    x, n = at(q, [0.0, -120.0, 0.0])
+    shape = shape_at(q, x, n)
+    assert shape.k1_per_px == pytest.approx(1 / 120, rel=REL) and abs(shape.k2_per_px) < 1e-15
+    assert shape.shape_index == pytest.approx(0.5, abs=1e-12)
+    assert shape.curvedness_per_px == pytest.approx(1 / (120 * math.sqrt(2)), rel=REL)
+    assert shape.category == "ridge"
 
 
 def test_a_sphere_seen_from_inside_is_a_cup() -> None:

@@ -100,7 +100,7 @@ def test_escape_then_q_in_one_batch_at_a_task_answer_quits(tmp_path) -> None:
 
     plan = plan_session(ROOT / "experiments" / "depth_pairs.yaml", participant="K4", session=1,
                         out_dir=str(tmp_path))  # fmt: skip
-    driver = TaskDriver(TaskObserver(seed=1), task_truths(plan.exp, plan.probes))
+    driver = TaskDriver(TaskObserver(seed=1), task_truths(plan.exp, plan.probes), plan.task.keys)
     answers = {"n": 0}
 
     def source(frame):

@@ -295,7 +295,7 @@ def test_a_quit_task_session_resumes_and_an_edited_truth_is_refused(tmp_path) ->
     path = small_pairs(tmp_path)
     plan = plan_session(path, participant="R1", session=1, out_dir=str(tmp_path / "d"))
     assert plan.task.layout(plan.exp) is DEPTH_PAIRS is not layout_for(stereo=False, motion=False)
-    driver = TaskDriver(TaskObserver(), task_truths(plan.exp, plan.probes))
+    driver = TaskDriver(TaskObserver(), task_truths(plan.exp, plan.probes), plan.task.keys)
     answered = {"n": 0}
 
     def source(frame):

@@ -17,8 +17,8 @@ layer is that of the longest name below that starts it):
     2  quadprobe.session: the core (the machine, recording, the resume's checks, the schedule,
        the windows, and `session.task`, the interface every task implements)
     3  quadprobe.tasks: one module per task, and the registry
-    4  quadprobe.session.runner, session.verify, session.observer: what puts a session
-       together from its task, and reads it back
+    4  quadprobe.session.runner, session.verify: what puts a session together from its
+       task, and reads it back
     5  quadprobe.analysis, bids, bids_dataset, probe_table, preview, schemas, api
     6  quadprobe.benchmarks
     7  quadprobe.cli, quadprobe.__main__
@@ -42,7 +42,7 @@ LAYERS = {
     "config": 1,
     "session": 2,
     "tasks": 3,
-    "session.runner": 4, "session.verify": 4, "session.observer": 4,
+    "session.runner": 4, "session.verify": 4,
     "analysis": 5, "bids": 5, "bids_dataset": 5, "probe_table": 5, "preview": 5, "schemas": 5,
     "api": 5,
     "benchmarks": 6,

@@ -216,17 +216,20 @@ class TaskObserver:
 
 class TaskDriver:
     """Turns a `TaskObserver` into key presses: Space on text screens, and on a response
-    screen's first frame the answer key (`quadprobe.tasks`)."""
+    screen's first frame the answer's key: the first key of `keys` (the task's, answer by key)
+    that gives it (`quadprobe.tasks`)."""
 
-    def __init__(self, observer: TaskObserver, truths: dict[str, tuple[float, float]]) -> None:
+    def __init__(self, observer: TaskObserver, truths: dict[str, tuple[float, float]],
+                 keys: dict[str, Any]) -> None:  # fmt: skip
         self.observer = observer
         self.truths = truths  # probe id -> (depth z px, shape index): `task_truths`
+        self.keys = keys
         self._answered: FrameSpec | None = None  # the response screen answered last
 
-    def __call__(self, frame: FrameSpec) -> list[Event]:
-        from quadprobe.tasks.depth_pairs import KEYS as PAIR_KEYS
-        from quadprobe.tasks.shape_index import KEYS as SHAPE_KEYS
+    def _key(self, answer: object) -> Key:
+        return Key(next(k for k, v in self.keys.items() if v == answer))
 
+    def __call__(self, frame: FrameSpec) -> list[Event]:
         if frame.phase == "text":
             return [Key("space")]
         if frame.phase != "response" or frame.probe_id is None or frame is self._answered:
@@ -235,18 +238,20 @@ class TaskDriver:
         if frame.trial_index is not None:
             self.observer.begin_trial(frame.trial_index)
         if frame.slants_deg is not None:
-            return [Key(str(self.observer.more_slanted(*frame.slants_deg)))]
+            return [self._key(self.observer.more_slanted(*frame.slants_deg))]
         if frame.second_probe_id is not None:
             choice = self.observer.closer(self.truths[frame.probe_id][0],
                                           self.truths[frame.second_probe_id][0])  # fmt: skip
-            return [Key(next(k for k, v in PAIR_KEYS.items() if v == choice))]
-        category = self.observer.category(self.truths[frame.probe_id][1])
-        return [Key(next(k for k, v in SHAPE_KEYS.items() if v == category))]
+            return [self._key(choice)]
+        return [self._key(self.observer.category(self.truths[frame.probe_id][1]))]
 
 
 def task_truths(exp: Any, resolved: Iterable[Any]) -> dict[str, tuple[float, float]]:
     """Return what a `TaskDriver` needs of resolved probes: by id, (depth z, shape index)."""
-    from quadprobe.tasks.shape_index import shape_truth
+    from quadprobe.stimuli.curvature import shape_at
 
-    return {r.spec.id: (float(r.point.point[2]), float(shape_truth(exp, r)["shape_index"]))
-            for r in resolved}  # fmt: skip
+    def shape_index(r: Any) -> float:
+        q = exp.scenes[r.spec.scene].surfaces[r.point.surface].quadric
+        return shape_at(q, r.point.point, r.point.normal).shape_index
+
+    return {r.spec.id: (float(r.point.point[2]), float(shape_index(r))) for r in resolved}

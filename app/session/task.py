@@ -15,10 +15,11 @@ import math
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any, ClassVar
 
-from quadprobe.session.machine import FrameSpec, Key, ObserverQuitError
+from quadprobe.session.machine import Event, FrameSpec, Key, ObserverQuitError
+from quadprobe.session.observer import TaskDriver, TaskObserver, task_truths
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
     from quadprobe.config import Experiment, ResolvedProbe
     from quadprobe.session.machine import Session
@@ -39,6 +40,8 @@ class Task:
     name: ClassVar[str]
     #: the instructions page
     instructions: ClassVar[str]
+    #: the response keys and the answer each gives (the simulated observer presses them)
+    keys: ClassVar[dict[str, Any]] = {}
     #: how the resume names a row's unit of the schedule, and what the row holds of it
     unit_columns: ClassVar[str] = "(block, practice, scene, probe)"
     #: whether its trials are the experiment's probes (an experiment without one has none)
@@ -48,10 +51,25 @@ class Task:
     demo_example: ClassVar[str]
     demo_options: ClassVar[tuple[str, ...]] = ()
     demo_plots: ClassVar[str]
+    #: the simulated observer's parameters (`simulate`'s options, by their argument names,
+    #: in the order the sidecar records them)
+    observer_options: ClassVar[tuple[str, ...]] = (
+        "depth_noise_px", "shape_noise", "slant_jnd_deg", "lapse",
+    )  # fmt: skip
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
         """Return the units the schedule orders: by default one per probe."""
         return refs
+
+    def simulated_source(
+        self, exp: Experiment, probes: Sequence[ResolvedProbe], options: dict[str, float],
+        seed: int,
+    ) -> Callable[[FrameSpec], list[Event]]:  # fmt: skip
+        """Return the simulated observer's input for a session (`quadprobe simulate`): by
+        default a `TaskObserver` answering with this task's keys. Raises ValueError for a
+        parameter out of range."""
+        answers = TaskObserver(**options, seed=seed)
+        return TaskDriver(answers, task_truths(exp, probes), self.keys)
 
     def layout(self, exp: Experiment) -> Layout:
         """Return the columns of this experiment's session files."""

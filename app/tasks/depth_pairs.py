@@ -54,6 +54,7 @@ class DepthPairs(Task):
 
     name = "depth_pairs"
     instructions = INSTRUCTIONS
+    keys = KEYS
     demo_example = "depth_pairs.yaml"
     demo_options = ("depth_noise_px",)
     demo_plots = "scales of closeness against the true and the gauge depth"

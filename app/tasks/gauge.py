@@ -19,7 +19,8 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 
 from quadprobe.session.gauge import GaugeSetting, gauge_outline, normal_outline
-from quadprobe.session.machine import Drag, FrameSpec, ObserverQuitError
+from quadprobe.session.machine import Drag, Event, FrameSpec, ObserverQuitError
+from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
 from quadprobe.session.records import (
     MOTION_COLUMNS,
     SHADOW_COLUMNS,
@@ -34,6 +35,8 @@ from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, sl
 from quadprobe.stimuli.scene import dot_seeds, resample_kind
 
 if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
     from quadprobe.config import Experiment, ResolvedProbe
     from quadprobe.session.machine import Session
     from quadprobe.session.schedule import Trial
@@ -338,6 +341,16 @@ class Gauge(Task):
     demo_example = "grid.yaml"
     demo_options = ("noise_deg", "slant_gain")
     demo_plots = "slant, tilt error, needle maps, reconstructions"
+
+    observer_options = ("noise_deg", "slant_gain")
+
+    def simulated_source(
+        self, exp: Experiment, probes: Sequence[ResolvedProbe], options: dict[str, float],
+        seed: int,
+    ) -> Callable[[FrameSpec], list[Event]]:  # fmt: skip
+        """A `SimulatedObserver` setting the gauge from the true normal (its gain and noise)."""
+        observer = SimulatedObserver(**options, seed=seed)
+        return ObserverDriver(observer, truths_of(probes))
 
     def layout(self, exp: Experiment) -> Layout:
         """Stereo columns on a stereo display, motion columns when a scene moves, shadow

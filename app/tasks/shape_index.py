@@ -16,13 +16,7 @@ from typing import TYPE_CHECKING, Any
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.records import SHAPE_INDEX, Layout, ShapeTrialRecord
 from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
-from quadprobe.stimuli.curvature import (
-    CATEGORIES,
-    category_of,
-    curvedness,
-    principal_curvatures,
-    shape_index,
-)
+from quadprobe.stimuli.curvature import CATEGORIES, shape_at
 
 if TYPE_CHECKING:
     from quadprobe.config import Experiment, ResolvedProbe
@@ -43,11 +37,9 @@ INSTRUCTIONS = (
 def shape_truth(exp: Experiment, probe: ResolvedProbe) -> dict[str, Any]:
     """Return the shape columns of a probe: k1, k2, shape index, curvedness, category."""
     p = probe.point
-    q = exp.scenes[probe.spec.scene].surfaces[p.surface].quadric
-    k1, k2 = principal_curvatures(q, p.point, p.normal)
-    s = shape_index(k1, k2)
-    return {"k1_per_px": k1, "k2_per_px": k2, "shape_index": s,
-            "curvedness_per_px": curvedness(k1, k2), "true_category": category_of(s)}  # fmt: skip
+    at = shape_at(exp.scenes[probe.spec.scene].surfaces[p.surface].quadric, p.point, p.normal)
+    return {"k1_per_px": at.k1_per_px, "k2_per_px": at.k2_per_px, "shape_index": at.shape_index,
+            "curvedness_per_px": at.curvedness_per_px, "true_category": at.category}  # fmt: skip
 
 
 class ShapeIndex(Task):
@@ -55,6 +47,7 @@ class ShapeIndex(Task):
 
     name = "shape_index"
     instructions = INSTRUCTIONS
+    keys = KEYS
     demo_example = "shapes.yaml"
     demo_options = ("shape_noise",)
     demo_plots = "confusion matrices"

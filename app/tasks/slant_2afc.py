@@ -209,6 +209,7 @@ class Slant2afc(Task):
 
     name = "slant_2afc"
     instructions = INSTRUCTIONS
+    keys = KEYS
     demo_example = "slant.yaml"
     demo_options = ("slant_jnd_deg", "lapse")
     demo_plots = "psychometric functions"
