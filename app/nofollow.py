@@ -43,7 +43,11 @@ def write_file(path: Path, data: bytes, *, new: bool = False) -> None:
     """Write `data` to `path`, replacing a regular file's contents (or, with `new`, only
     creating one); never through a link."""
     flags = os.O_WRONLY | os.O_CREAT | (os.O_EXCL if new else os.O_TRUNC)
-    fd = open_fd(path, flags)
+    _write_and_close(open_fd(path, flags), data)
+
+
+def _write_and_close(fd: int, data: bytes) -> None:
+    """Write all of `data` to an open file, then close it (also when a write fails)."""
     try:
         view = memoryview(data)
         while view:
@@ -89,12 +93,7 @@ def replace_file(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     fd = open_fd(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL)
     try:
-        try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view) :]
-        finally:
-            os.close(fd)
+        _write_and_close(fd, data)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)

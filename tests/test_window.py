@@ -412,18 +412,25 @@ def test_a_session_that_requires_quad_buffers_refuses_a_display_without_them(
     assert not list((tmp_path / "data").glob("*.csv"))
 
 
-def test_the_probe_moves_with_the_surface_on_a_real_window(xserver, tmp_path: Path) -> None:
-    """Two-frame apparent motion (the egg turned -20 and +20 degrees, each held 0.6 s): the
-    probe shows at both of its images, where the motion carries its point."""
-    from quadprobe.session.recording import read_session
-
+def _moving_experiment(tmp_path: Path) -> Path:
+    """The three-trial experiment with two-frame apparent motion: the egg turned -20 and +20
+    degrees, each held 0.6 s, its probe blinking for 3 s."""
     text = _three_trial_experiment(tmp_path).read_text().replace(
         "        texture: {kind: none}\n",
         "        texture: {kind: none}\n        motion: {axis: y, waveform: triangle, "
         "amplitude_deg: 20, period_s: 1.2, phase_deg: 90, frames_per_cycle: 2}\n", 1,
     ).replace("duration_s: 0.6}", "duration_s: 3.0}")  # fmt: skip
-    exp_path = tmp_path / "moving.yaml"
-    exp_path.write_text(text)
+    path = tmp_path / "moving.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_the_probe_moves_with_the_surface_on_a_real_window(xserver, tmp_path: Path) -> None:
+    """Two-frame apparent motion (the egg turned -20 and +20 degrees, each held 0.6 s): the
+    probe shows at both of its images, where the motion carries its point."""
+    from quadprobe.session.recording import read_session
+
+    exp_path = _moving_experiment(tmp_path)
     exp, resolved = build_experiment(exp_path)
     centre = next(r for r in resolved if r.spec.id == "centre").point.point
     motion = exp.scenes["egg"].surfaces[0].motion
@@ -446,13 +453,7 @@ def test_escape_then_q_while_the_probe_blinks_quits_a_motion_session(xserver, tm
     session ends as quit (the Q was once lost: the pause read only new input)."""
     import json
 
-    text = _three_trial_experiment(tmp_path).read_text().replace(
-        "        texture: {kind: none}\n",
-        "        texture: {kind: none}\n        motion: {axis: y, waveform: triangle, "
-        "amplitude_deg: 20, period_s: 1.2, phase_deg: 90, frames_per_cycle: 2}\n", 1,
-    ).replace("duration_s: 0.6}", "duration_s: 3.0}")  # fmt: skip
-    exp_path = tmp_path / "moving.yaml"
-    exp_path.write_text(text)
+    exp_path = _moving_experiment(tmp_path)
     env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
     data = tmp_path / "data"
     proc = subprocess.Popen(

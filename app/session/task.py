@@ -40,6 +40,8 @@ class Task:
     name: ClassVar[str]
     #: the instructions page
     instructions: ClassVar[str]
+    #: the columns of its session files, where they do not depend on the experiment
+    record_layout: ClassVar[Layout | None] = None
     #: the response keys and the answer each gives (the simulated observer presses them)
     keys: ClassVar[dict[str, Any]] = {}
     #: how the resume names a row's unit of the schedule, and what the row holds of it
@@ -72,8 +74,11 @@ class Task:
         return TaskDriver(answers, task_truths(exp, probes), self.keys)
 
     def layout(self, exp: Experiment) -> Layout:
-        """Return the columns of this experiment's session files."""
-        raise NotImplementedError
+        """Return the columns of this experiment's session files: by default the task's one
+        layout (`record_layout`)."""
+        if self.record_layout is None:
+            raise NotImplementedError(f"{self.name}: no record layout")
+        return self.record_layout
 
     def run_trial(self, session: Session, trial: Trial) -> RecordBase:
         """Run one trial and return its record (not yet written)."""

@@ -13,7 +13,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from quadprobe.session.machine import FrameSpec
-from quadprobe.session.records import DEPTH_PAIRS, DepthPairTrialRecord, Layout
+from quadprobe.session.records import DEPTH_PAIRS, DepthPairTrialRecord
 from quadprobe.session.schedule import ProbeRef, pair_refs
 from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
 
@@ -55,13 +55,11 @@ class DepthPairs(Task):
     name = "depth_pairs"
     instructions = INSTRUCTIONS
     keys = KEYS
+    record_layout = DEPTH_PAIRS
     demo_example = "depth_pairs.yaml"
     demo_options = ("depth_noise_px",)
     demo_plots = "scales of closeness against the true and the gauge depth"
     unit_columns = "(block, practice, scene, probe A, probe B)"
-
-    def layout(self, exp: Experiment) -> Layout:
-        return DEPTH_PAIRS
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
         """The ordered pairs of each scene's probes (sampled as `design.pairs` says)."""

@@ -14,7 +14,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from quadprobe.session.machine import FrameSpec
-from quadprobe.session.records import SHAPE_INDEX, Layout, ShapeTrialRecord
+from quadprobe.session.records import SHAPE_INDEX, ShapeTrialRecord
 from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
 from quadprobe.stimuli.curvature import CATEGORIES, shape_at
 
@@ -48,12 +48,10 @@ class ShapeIndex(Task):
     name = "shape_index"
     instructions = INSTRUCTIONS
     keys = KEYS
+    record_layout = SHAPE_INDEX
     demo_example = "shapes.yaml"
     demo_options = ("shape_noise",)
     demo_plots = "confusion matrices"
-
-    def layout(self, exp: Experiment) -> Layout:
-        return SHAPE_INDEX
 
     def run_trial(self, session: Session, trial: Trial) -> ShapeTrialRecord:
         cfg = session.exp.trial

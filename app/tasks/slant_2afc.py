@@ -32,7 +32,7 @@ import numpy as np
 from quadprobe.psychometric import Procedure, domain, grids
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.recording import read_on_disk
-from quadprobe.session.records import SLANT_2AFC, Layout, SlantTrialRecord
+from quadprobe.session.records import SLANT_2AFC, SlantTrialRecord
 from quadprobe.session.schedule import ProbeRef, session_seed
 from quadprobe.session.task import Task, cells_differ, record_base, respond, timing_cells
 from quadprobe.stimuli.patches import patch_of
@@ -210,14 +210,12 @@ class Slant2afc(Task):
     name = "slant_2afc"
     instructions = INSTRUCTIONS
     keys = KEYS
+    record_layout = SLANT_2AFC
     demo_example = "slant.yaml"
     demo_options = ("slant_jnd_deg", "lapse")
     demo_plots = "psychometric functions"
     unit_columns = "(block, practice, scene, procedure)"
     needs_probes = False  # the trials are the procedures' and the catch trials
-
-    def layout(self, exp: Experiment) -> Layout:
-        return SLANT_2AFC
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
         """Per standard, each procedure's trials and the catch trials (no probe needed)."""
