@@ -136,3 +136,24 @@ def test_every_preview_command_in_the_readme_names_its_output_folder() -> None:
     commands = re.findall(r"quadprobe preview [^`\n]*", text)
     assert commands
     assert all("--out" in c for c in commands), [c for c in commands if "--out" not in c]
+
+
+def test_every_package_of_the_tree_is_in_the_wheel() -> None:
+    """Each folder of app/ and stimuli/ with an __init__.py is a package pyproject.toml lists
+    (a package left out is missing from the wheel while an editable install still finds it)."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])  # fmt: skip
+    found = {"quadprobe"}
+    for base, prefix in ((ROOT / "app", "quadprobe"), (ROOT / "stimuli", "quadprobe.stimuli")):
+        for init in base.rglob("__init__.py"):
+            parts = init.parent.relative_to(base).parts
+            if (
+                parts
+                and "__pycache__" not in parts
+                and not (base.name == "app" and parts[0] == "stimuli")
+            ):
+                found.add(".".join((prefix, *parts)))
+    found.add("quadprobe.stimuli")
+    assert found <= listed, sorted(found - listed)
