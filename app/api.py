@@ -23,10 +23,12 @@ from numpy.typing import NDArray
 
 from quadprobe.config import Experiment, ResolvedProbe, build_experiment, resolve_probes
 from quadprobe.examples import example_path
+from quadprobe.stimuli.gbuffer import GBuffer
+from quadprobe.stimuli.prepare import Precision
 from quadprobe.stimuli.probes import ProbeError
-from quadprobe.stimuli.reference import GBuffer, Precision, render_gbuffer
 from quadprobe.stimuli.scene import with_dot_seeds
 from quadprobe.stimuli.stereo import Eye, eye_view
+from quadprobe.stimuli.tracer import render_gbuffer
 
 Backend = Literal["numpy", "glsl"]
 

@@ -33,7 +33,8 @@ if TYPE_CHECKING:
     from quadprobe.session.machine import SessionWindow
     from quadprobe.session.runner import SessionPlan
     from quadprobe.stimuli.camera import Camera
-    from quadprobe.stimuli.reference import GBuffer, Precision
+    from quadprobe.stimuli.gbuffer import GBuffer
+    from quadprobe.stimuli.prepare import Precision
     from quadprobe.stimuli.scene import Scene
 
 
@@ -192,7 +193,7 @@ def _render_view(
     """Render one view (the monocular one, or one eye's) with the chosen backend."""
     import numpy as np
 
-    from quadprobe.stimuli.reference import render_gbuffer
+    from quadprobe.stimuli.tracer import render_gbuffer
 
     if args.backend == "glsl":
         return _render_glsl(args, exp, scene, camera, precision, gbuffer or not args.png)

@@ -23,8 +23,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadprobe.stimuli.camera import Camera
-from quadprobe.stimuli.reference import GBuffer, Precision, render_gbuffer
+from quadprobe.stimuli.gbuffer import GBuffer
+from quadprobe.stimuli.prepare import Precision
 from quadprobe.stimuli.scene import Scene
+from quadprobe.stimuli.tracer import render_gbuffer
 
 #: What one process keeps at most: a 1920 x 1080 reference G-buffer is about 270 MB when a
 #: surface fills the screen, so this holds a few full-screen scenes or many small ones.

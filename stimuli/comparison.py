@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from quadprobe.stimuli.gbuffer import GBuffer
 from quadprobe.stimuli.orientation import angle_between_deg
-from quadprobe.stimuli.reference import GBuffer, union_bounds
+from quadprobe.stimuli.tracer import union_bounds
 
 FloatArray = NDArray[np.float64]
 

@@ -21,10 +21,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.gbuffer import GBuffer
 from quadprobe.stimuli.geometry import Quadric
 from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from quadprobe.stimuli.reference import GBuffer, SceneTracer
 from quadprobe.stimuli.shading import light_towards
+from quadprobe.stimuli.tracer import SceneTracer
 
 FloatArray = NDArray[np.float64]
 

@@ -40,8 +40,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.gbuffer import GBuffer, ViewGeometry
 from quadprobe.stimuli.geometry import Clip, Quadric
-from quadprobe.stimuli.reference import GBuffer, ViewGeometry
 from quadprobe.stimuli.scene import Scene
 
 FloatArray = NDArray[np.float64]
@@ -353,7 +353,7 @@ def unseen_by_an_eye(
     faces away from that eye (`normal` is the side the cyclopean eye sees), or when another
     surface, or another part of the same one, is nearer along that eye's ray.
     """
-    from quadprobe.stimuli.reference import SceneTracer
+    from quadprobe.stimuli.tracer import SceneTracer
 
     p = np.asarray(point, dtype=np.float64)
     out = []

@@ -11,8 +11,8 @@ from quadprobe.stimuli.cache import RenderCache, content_key
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.geometry import make_surface
-from quadprobe.stimuli.reference import render_gbuffer
 from quadprobe.stimuli.scene import Light, Scene, SceneSurface
+from quadprobe.stimuli.tracer import render_gbuffer
 
 CAM = Camera(160, 120, 300.0)
 

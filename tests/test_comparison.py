@@ -8,8 +8,8 @@ from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.comparison import array_errors, gbuffer_errors, normal_errors_deg
 from quadprobe.stimuli.geometry import make_surface
 from quadprobe.stimuli.orientation import angle_between_deg
-from quadprobe.stimuli.reference import render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import render_gbuffer
 
 CAM = Camera(200, 150, 400.0)
 

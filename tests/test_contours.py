@@ -25,8 +25,8 @@ from quadprobe.stimuli.contours import (
     outline_conic,
 )
 from quadprobe.stimuli.geometry import GeometryError, make_surface
-from quadprobe.stimuli.reference import render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import render_gbuffer
 
 EDGE_PX = 1e-3
 ORTHO = LAB.with_projection("orthographic")

@@ -22,7 +22,7 @@ from quadprobe.stimuli.geometry import make_general, make_surface
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.program import Features, ProgramCache
 from quadprobe.stimuli.gl.renderer import COMPUTE_FROM_RAYS, DISPLAY_PIXELS, WORKGROUP, GLRenderer
-from quadprobe.stimuli.reference import prepare_surface
+from quadprobe.stimuli.prepare import prepare_surface
 from quadprobe.stimuli.scene import Light, Material, Scene, SceneSurface, Texture
 
 pytestmark = pytest.mark.gl

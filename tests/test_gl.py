@@ -16,6 +16,7 @@ import pytest
 from quadprobe.benchmarks.cases import ALL_CASES, LAB, STIFF_CASES, TYPE_CASES, Case
 from quadprobe.stimuli.colour import LUT_SIZE, DisplayEncoding
 from quadprobe.stimuli.comparison import compared_pixels, normal_errors_deg
+from quadprobe.stimuli.gbuffer import GBuffer
 from quadprobe.stimuli.gl.context import ContextError, headless_context
 from quadprobe.stimuli.gl.precision import choose_precision, fp32_normal_error_bound_deg
 from quadprobe.stimuli.gl.program import (
@@ -27,8 +28,8 @@ from quadprobe.stimuli.gl.program import (
 )
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.orientation import angle_between_deg
-from quadprobe.stimuli.reference import GBuffer, render_gbuffer
 from quadprobe.stimuli.scene import Material, Scene, SceneSurface, Texture
+from quadprobe.stimuli.tracer import render_gbuffer
 
 pytestmark = pytest.mark.gl
 

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import make_surface
 from quadprobe.stimuli.probes import ProbeError, far_from_edges, grid_pixels
-from quadprobe.stimuli.reference import render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import render_gbuffer
 
 CAM = Camera(640, 480, 1000.0)
 

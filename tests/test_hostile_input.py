@@ -484,7 +484,7 @@ def test_a_scene_with_the_most_surfaces_renders(tmp_path: Path, precision: str) 
     from quadprobe.config import MAX_SURFACES, build_experiment
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.gl.renderer import GLRenderer
-    from quadprobe.stimuli.reference import render_gbuffer
+    from quadprobe.stimuli.tracer import render_gbuffer
 
     doc = copy.deepcopy(BASE)
     doc["scenes"][0]["surfaces"] = [

@@ -17,8 +17,8 @@ from quadprobe.benchmarks.mesh import (
 from quadprobe.stimuli.geometry import make_surface
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.renderer import GLRenderer
-from quadprobe.stimuli.reference import render_gbuffer
 from quadprobe.stimuli.scene import Material, Scene, SceneSurface, Texture
+from quadprobe.stimuli.tracer import render_gbuffer
 
 EGG = make_surface(
     "ellipsoid",

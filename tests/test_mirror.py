@@ -18,7 +18,7 @@ SHADER = ROOT / "stimuli" / "shaders" / "quadric.frag"
 # the eye frame (normal_to_eye); NumPy shades in the eye frame: the same numbers but for rounding.
 # The vector towards a light at each hit (light_towards) is two lines inline in GLSL's trace.
 GLSL_ONLY = {"mul_A", "to_local", "to_eye", "local_coordinates", "normal_to_eye"}
-NUMPY_ONLY = {"_matvec", "_dot", "_local", "light_direction", "light_towards"}
+NUMPY_ONLY = {"light_direction", "light_towards"}
 
 
 def glsl_functions(start: str, end: str) -> list[str]:

@@ -15,8 +15,8 @@ import pytest
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import GeometryError, axis_rotation, make_surface
 from quadprobe.stimuli.motion import Motion, moved, rotation_about, unit_axis
-from quadprobe.stimuli.reference import render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import render_gbuffer
 
 
 def test_angles_follow_the_written_definitions() -> None:

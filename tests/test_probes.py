@@ -16,8 +16,8 @@ from quadprobe.stimuli.probes import (
     resolve_pixel,
     tangent_scale_squared,
 )
-from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import SceneTracer, render_gbuffer
 from quadprobe.stimuli.truth import angle_deg
 
 #: Issue 2: every orientation probe's point has the requested visible normal within 1e-8 deg.

@@ -24,8 +24,8 @@ from hypothesis import strategies as st
 from quadprobe.stimuli import truth
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import GeometryError, make_surface
-from quadprobe.stimuli.reference import render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import render_gbuffer
 from quadprobe.stimuli.truth import truth_surface_from_spec
 
 CAM = Camera(240, 180, 2000.0)

@@ -86,8 +86,8 @@ def test_coverage_is_uniform_by_area_at_every_slant() -> None:
     60-70 degree slant (the image compresses the slanted part; the surface fraction is not)."""
     from quadprobe.stimuli.camera import Camera
     from quadprobe.stimuli.geometry import make_surface
-    from quadprobe.stimuli.reference import render_gbuffer
     from quadprobe.stimuli.scene import Light, Scene, SceneSurface
+    from quadprobe.stimuli.tracer import render_gbuffer
 
     cam = Camera(1200, 1200, 2000.0)
     tex = Texture("random_dots", size_px=12.0, contrast=1.0, dot_radius_px=4.0, seed=3)
@@ -190,8 +190,8 @@ def test_the_glsl_kernel_draws_the_same_dots(precision: str, lifetime: float | N
     from quadprobe.stimuli.geometry import make_surface
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.gl.renderer import GLRenderer
-    from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
     from quadprobe.stimuli.scene import Light, Scene, SceneSurface
+    from quadprobe.stimuli.tracer import SceneTracer, render_gbuffer
 
     cam = Camera(640, 480, 1000.0)
     tex = Texture("random_dots", size_px=9.0, contrast=0.7, dot_radius_px=3.0, seed=11,

@@ -25,8 +25,8 @@ from quadprobe.benchmarks.cases import (
 )
 from quadprobe.stimuli import truth
 from quadprobe.stimuli.orientation import slant_tilt_axis, slant_tilt_view
-from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import SceneTracer, render_gbuffer
 
 NORMAL_TOL_DEG = 1e-6
 T_REL_TOL = 1e-9
@@ -165,7 +165,7 @@ def test_screen_bounds_contain_every_hit_and_are_tight_for_ellipsoids(case: Case
     Exact up to the one-pixel margin: each side lies within 2 px of the outermost hit pixel,
     for surfaces at least a pixel thick (a 0.4 px needle's tip falls between pixel centres).
     """
-    from quadprobe.stimuli.reference import screen_bounds
+    from quadprobe.stimuli.prepare import screen_bounds
 
     q = case.quadric()
     bounds = screen_bounds(q, case.camera)

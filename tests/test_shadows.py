@@ -20,9 +20,9 @@ import pytest
 from quadprobe.benchmarks.cases import LAB
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import Quadric, make_general, make_surface
-from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
 from quadprobe.stimuli.scene import Light, Scene, SceneSurface
 from quadprobe.stimuli.shading import light_towards
+from quadprobe.stimuli.tracer import SceneTracer, render_gbuffer
 
 START = 1e-6
 #: Image distance (px) within which a pixel counts as on a shadow's edge.

@@ -22,7 +22,6 @@ from quadprobe.stimuli import truth
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.comparison import normal_errors_deg
 from quadprobe.stimuli.geometry import Clip, make_general
-from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
 from quadprobe.stimuli.stereo import (
     EYES,
@@ -33,6 +32,7 @@ from quadprobe.stimuli.stereo import (
     half_interocular_px,
     translated,
 )
+from quadprobe.stimuli.tracer import SceneTracer, render_gbuffer
 
 NORMAL_TOL_DEG = 1e-6
 T_REL_TOL = 1e-9

@@ -14,7 +14,7 @@ from quadprobe.analysis.reconstruction import Reconstruction
 from quadprobe.analysis.summaries import circular_mean_deg, circular_sd_deg, group_stats
 from quadprobe.config import Experiment
 from quadprobe.session.gauge import normal_outline
-from quadprobe.stimuli.reference import GBuffer
+from quadprobe.stimuli.gbuffer import GBuffer
 
 FloatArray = NDArray[np.float64]
 

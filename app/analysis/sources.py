@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadprobe.config import ConfigError, Experiment, build_experiment, build_experiment_text
-from quadprobe.stimuli.reference import GBuffer
+from quadprobe.stimuli.gbuffer import GBuffer
 
 FloatArray = NDArray[np.float64]
 

@@ -9,9 +9,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.gbuffer import GBuffer
 from quadprobe.stimuli.geometry import Quadric, make_general, make_surface
-from quadprobe.stimuli.reference import GBuffer, render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import render_gbuffer
 from quadprobe.stimuli.truth import TruthSurface, truth_surface_from_spec
 
 #: The lab display of the demo: 1920 x 1080 on 52.7 x 29.6 cm at 57 cm (z_p = 2076.66 px).

@@ -13,8 +13,8 @@ from quadprobe.benchmarks.catalogue import EDGE_PX
 from quadprobe.stimuli import truth
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.comparison import GBufferErrors, array_errors, summarise_errors
+from quadprobe.stimuli.gbuffer import GBuffer
 from quadprobe.stimuli.orientation import angle_between_deg
-from quadprobe.stimuli.reference import GBuffer
 
 
 @dataclass

@@ -12,11 +12,13 @@ from quadprobe.benchmarks.catalogue import Method
 from quadprobe.benchmarks.mesh import MeshDrawing, tessellate
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.gbuffer import GBuffer
 from quadprobe.stimuli.gl.context import GLContext
 from quadprobe.stimuli.gl.precision import choose_precision
 from quadprobe.stimuli.gl.renderer import GLRenderer
-from quadprobe.stimuli.reference import GBuffer, Precision, render_gbuffer
+from quadprobe.stimuli.prepare import Precision
 from quadprobe.stimuli.scene import Scene
+from quadprobe.stimuli.tracer import render_gbuffer
 
 
 def median_ms(run: Callable[[], float], repeat: int, warmup: int = 1) -> tuple[float, float]:

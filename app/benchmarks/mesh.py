@@ -26,9 +26,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quadprobe.stimuli.camera import Camera
+from quadprobe.stimuli.gbuffer import GBuffer, ViewGeometry
 from quadprobe.stimuli.geometry import Quadric
 from quadprobe.stimuli.gl.program import shader_source, specialise
-from quadprobe.stimuli.reference import GBuffer, ViewGeometry
 from quadprobe.stimuli.scene import Scene
 from quadprobe.stimuli.shading import light_direction
 

@@ -23,8 +23,9 @@ import numpy as np
 from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.geometry import make_surface
-from quadprobe.stimuli.reference import Precision, render_gbuffer
+from quadprobe.stimuli.prepare import Precision
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import render_gbuffer
 
 CAMERA = Camera.from_display((1920, 1080), (52.7, 29.6), 57.0)
 SCENES = {

@@ -165,7 +165,7 @@ def _readback_rows(repeat: int) -> list[list[str]]:
     from quadprobe.stimuli.gl.context import headless_context
     from quadprobe.stimuli.gl.precision import choose_precision
     from quadprobe.stimuli.gl.renderer import GLRenderer
-    from quadprobe.stimuli.reference import render_gbuffer
+    from quadprobe.stimuli.tracer import render_gbuffer
 
     exp, _ = build_experiment(example_path("grid.yaml"), resolve=False)
     context = headless_context()

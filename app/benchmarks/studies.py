@@ -28,8 +28,8 @@ from quadprobe.benchmarks.mesh import MeshError
 from quadprobe.progress import Progress
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.comparison import GBufferErrors
-from quadprobe.stimuli.reference import SceneTracer, render_gbuffer
 from quadprobe.stimuli.scene import Scene, SceneSurface
+from quadprobe.stimuli.tracer import SceneTracer, render_gbuffer
 
 
 def _row(

@@ -56,6 +56,7 @@ from quadprobe.stimuli.curvature import principal_curvatures, shape_index
 from quadprobe.stimuli.geometry import GeometryError, Quadric, make_general, make_surface
 from quadprobe.stimuli.motion import Motion, unit_axis
 from quadprobe.stimuli.orientation import normal_from_slant_tilt_axis
+from quadprobe.stimuli.prepare import screen_bounds
 from quadprobe.stimuli.probes import (
     ProbeError,
     ProbePoint,
@@ -64,7 +65,6 @@ from quadprobe.stimuli.probes import (
     resolve_normal,
     resolve_pixel,
 )
-from quadprobe.stimuli.reference import SceneTracer, screen_bounds, union_bounds
 from quadprobe.stimuli.scene import Light, Material, Scene, SceneSurface, Texture
 from quadprobe.stimuli.stereo import (
     COMFORT_LIMIT_ARCMIN,
@@ -73,6 +73,7 @@ from quadprobe.stimuli.stereo import (
     horizontal_disparity_arcmin,
     unseen_by_an_eye,
 )
+from quadprobe.stimuli.tracer import SceneTracer, union_bounds
 
 
 def read_experiment_text(path: Path) -> str:

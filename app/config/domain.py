@@ -12,9 +12,9 @@ from numpy.typing import NDArray
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.probes import ProbePoint
-from quadprobe.stimuli.reference import SceneTracer
 from quadprobe.stimuli.scene import Scene
 from quadprobe.stimuli.stereo import Eye, StereoMode, anaglyph, compose, eye_screen
+from quadprobe.stimuli.tracer import SceneTracer
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from quadprobe.stimuli.colour import DisplayEncoding
 from quadprobe.stimuli.gl.precision import choose_precision, choose_precision_moving
 from quadprobe.stimuli.gl.program import GLSL_VERSION, shader_source, versioned
 from quadprobe.stimuli.gl.renderer import GLRenderer
-from quadprobe.stimuli.reference import Precision
+from quadprobe.stimuli.prepare import Precision
 from quadprobe.stimuli.scene import Scene, resample_kind, with_dot_seeds
 from quadprobe.stimuli.stereo import (
     EYES,

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from quadprobe.stimuli.camera import Camera
-from quadprobe.stimuli.reference import Precision, prepare_surface
+from quadprobe.stimuli.prepare import Precision, prepare_surface
 from quadprobe.stimuli.scene import Scene
 
 FP32_UNIT_ROUNDOFF = 2.0**-24

@@ -1,6 +1,6 @@
 """The GLSL renderer: a scene's specialised program drawn over the rectangle it can cover.
 
-Uniforms come from `quadprobe.stimuli.reference.prepare_surface`, the same float64 preparation
+Uniforms come from `quadprobe.stimuli.prepare.prepare_surface`, the same float64 preparation
 the NumPy kernel uses, so the two kernels differ only in the per-pixel arithmetic. Two outputs:
 
 * the G-buffer: exact bits of t, the surface index and the normal in unsigned-integer targets
@@ -31,19 +31,14 @@ from numpy.typing import NDArray
 
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.gbuffer import GBuffer, ViewGeometry
 from quadprobe.stimuli.gl.program import Features, ProgramCache, scene_features, versioned
 from quadprobe.stimuli.gl.uniforms import BY_NAME as UNIFORMS_BY_NAME
-from quadprobe.stimuli.reference import (
-    GBuffer,
-    Precision,
-    PreparedSurface,
-    ViewGeometry,
-    prepare_surface,
-    textbook_matrix,
-    union_bounds,
-)
+from quadprobe.stimuli.prepare import Precision, PreparedSurface, prepare_surface
+from quadprobe.stimuli.reference import textbook_matrix
 from quadprobe.stimuli.scene import Scene
 from quadprobe.stimuli.shading import light_direction
+from quadprobe.stimuli.tracer import union_bounds
 
 GLMethod = Literal["robust", "textbook"]
 DisplayPath = Literal["auto", "compute", "fragment"]
