@@ -528,21 +528,9 @@ def cmd_analyze(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise UsageError(f"{out_dir}: cannot write: {exc.strerror or exc}") from None
     for note in result.notes:
         print(f"note: {note}", file=err)
-    if result.task != "gauge":
-        for line in result.lines:
-            print(line, file=out)
-        print(f"wrote {len(result.files)} files in {out_dir}/: report.md, summary.csv and the "
-              "plots", file=out)  # fmt: skip
-        return 0
-    recon = result.reconstruction
-    for _, r in recon.iterrows():
-        print(
-            f"{r['participant']}, {r['scene_id']}: {r['n_probes']} probes, depth slope "
-            f"{r['slope']:.3f} (R2 {r['r2']:.3f}), affine R2 {r['affine_r2']:.3f}",
-            file=out,
-        )
-    print(f"wrote {len(result.files)} files in {out_dir}/: report.md, summary.csv, "
-          "reconstruction.csv and the plots", file=out)  # fmt: skip
+    for line in result.lines:
+        print(line, file=out)
+    print(f"wrote {len(result.files)} files in {out_dir}/: {result.outputs}", file=out)
     return 0
 
 
@@ -598,12 +586,15 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
          *observer],
     ]  # fmt: skip
     analysed = [csv_path]
-    if args.task == "depth_pairs" and not args.experiment:
-        # the same egg set with the gauge, so the analysis compares the two tasks' depths
-        grid = example_path("grid.yaml")
-        analysed.append(session_csv_path(data, parse_experiment(grid)[0].name, participant, 1))
-        steps.append(["simulate", str(grid), "--participant", participant, "--out-dir", str(data),
-                      "--noise-deg", str(args.noise_deg), "--slant-gain", str(args.slant_gain),
+    if task.demo_compared_with is not None and not args.experiment:
+        # a gauge session of the same scenes, which the task's analysis compares with
+        other = example_path(task.demo_compared_with)
+        analysed.append(session_csv_path(data, parse_experiment(other)[0].name, participant, 1))
+        gauge = task_of("gauge")
+        steps.append(["simulate", str(other), "--participant", participant, "--out-dir",
+                      str(data), *(cell for name in gauge.demo_options
+                                   for cell in (f"--{name.replace('_', '-')}",
+                                                str(getattr(args, name)))),
                       "--no-draw"])  # fmt: skip
     steps.append(["analyze", *map(str, analysed), "--out", str(base / "analysis")])
     # a fresh simulated session each time: the demo owns its output folder

@@ -41,7 +41,9 @@ class AnalysisResult:
     summary: pd.DataFrame
     reconstruction: pd.DataFrame
     task: str = "gauge"
-    lines: tuple[str, ...] = ()  # what the console shows of a task's results
+    lines: tuple[str, ...] = ()  # what the console shows of the results
+    #: the files it names on the console
+    outputs: str = "report.md, summary.csv and the plots"
 
 
 def _analyze_tasks(
@@ -171,7 +173,14 @@ def analyze(paths: Sequence[Path], out: Path, experiment: Path | None = None) ->
     report = _report(trials, summary, recon, written, notes, out)
     (out / "report.md").write_text(report + "\n", encoding="utf-8")
     written.append(out / "report.md")
-    return AnalysisResult(files=written, notes=notes, summary=summary, reconstruction=recon)
+    lines = tuple(
+        f"{r['participant']}, {r['scene_id']}: {r['n_probes']} probes, depth slope "
+        f"{r['slope']:.3f} (R2 {r['r2']:.3f}), affine R2 {r['affine_r2']:.3f}"
+        for _, r in recon.iterrows()
+    )
+    named = "report.md, summary.csv, reconstruction.csv and the plots"
+    return AnalysisResult(files=written, notes=notes, summary=summary, reconstruction=recon,
+                          lines=lines, outputs=named)  # fmt: skip
 
 
 def _report(

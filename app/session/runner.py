@@ -202,12 +202,8 @@ class SessionOutcome:
         }[self.status]
         safe = f"{self.on_disk} of {self.scheduled} trial(s) are safe in {self.csv_path}"
         tail = ""
-        if self.status == "completed" and self.task == "gauge":
-            tail = (f"; mean angular error {self.mean_error_deg:.3g} deg over "
-                    f"{self.main_trials} main trials")  # fmt: skip
-        elif self.status == "completed":
-            tail = (f"; {self.proportion_correct:.1%} correct over {self.answered} main "
-                    "trials with a true answer")  # fmt: skip
+        if self.status == "completed":
+            tail = task_of(self.task).completed_summary(self)
         elif self.on_disk < self.scheduled:
             tail = "; continue with --resume"
         lines = [f"{ended}: {self.recorded} trial(s) recorded now; {safe}{tail}; "

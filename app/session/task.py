@@ -53,6 +53,9 @@ class Task:
     demo_example: ClassVar[str]
     demo_options: ClassVar[tuple[str, ...]] = ()
     demo_plots: ClassVar[str]
+    #: a bundled gauge experiment of the same scenes that the demo also simulates, for the
+    #: task's analysis to compare with (None: none)
+    demo_compared_with: ClassVar[str | None] = None
     #: the simulated observer's parameters (`simulate`'s options, by their argument names,
     #: in the order the sidecar records them)
     observer_options: ClassVar[tuple[str, ...]] = (
@@ -72,6 +75,12 @@ class Task:
         parameter out of range."""
         answers = TaskObserver(**options, seed=seed)
         return TaskDriver(answers, task_truths(exp, probes), self.keys)
+
+    def completed_summary(self, outcome: Any) -> str:
+        """Return what the console adds to a completed session's line (`SessionOutcome`): by
+        default the share of correct answers among the main trials with a true answer."""
+        return (f"; {outcome.proportion_correct:.1%} correct over {outcome.answered} main "
+                "trials with a true answer")  # fmt: skip
 
     def layout(self, exp: Experiment) -> Layout:
         """Return the columns of this experiment's session files: by default the task's one

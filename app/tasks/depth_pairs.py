@@ -59,6 +59,7 @@ class DepthPairs(Task):
     demo_example = "depth_pairs.yaml"
     demo_options = ("depth_noise_px",)
     demo_plots = "scales of closeness against the true and the gauge depth"
+    demo_compared_with = "grid.yaml"  # the same egg set with the gauge
     unit_columns = "(block, practice, scene, probe A, probe B)"
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:

@@ -344,6 +344,11 @@ class Gauge(Task):
 
     observer_options = ("noise_deg", "slant_gain")
 
+    def completed_summary(self, outcome: Any) -> str:
+        """The mean angular error of the main trials."""
+        return (f"; mean angular error {outcome.mean_error_deg:.3g} deg over "
+                f"{outcome.main_trials} main trials")  # fmt: skip
+
     def simulated_source(
         self, exp: Experiment, probes: Sequence[ResolvedProbe], options: dict[str, float],
         seed: int,
