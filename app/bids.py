@@ -347,11 +347,11 @@ def _plan(sessions: list[SessionFile], out: Path, meta: DatasetMeta,
         if said:
             notes.append(said)
         sidecar = json.loads(s.sidecar.read_text()) if s.sidecar is not None else {}
+        mine = _meta(s, sidecar, meta, version)
         kept = {}  # what a lab added to the _beh.json of this session
         if said and bjson.is_file():
-            written = _meta(s, sidecar, meta, version)
-            kept = {k: v for k, v in read_json(bjson).items() if k not in written}
-        plan += [(tsv, table), (bjson, _json_bytes({**kept, **_meta(s, sidecar, meta, version)}))]
+            kept = {k: v for k, v in read_json(bjson).items() if k not in mine}
+        plan += [(tsv, table), (bjson, _json_bytes({**kept, **mine}))]
         if not sidecar:
             notes.append(f"{s.csv.name}: no sidecar beside it; its provenance is not exported")
         source = out / "sourcedata" / f"sub-{sub}" / f"ses-{ses}"
@@ -411,20 +411,20 @@ def _check_source(dest: Path, original: Path, s: SessionFile) -> None:
     """Refuse to replace a file of sourcedata/ that is another session's, or more of this one."""
     if not dest.is_file():
         return
-    old = dest.read_bytes()
-    if old == original.read_bytes():
+    old, new = dest.read_bytes(), original.read_bytes()
+    if old == new:
         return
     if original.suffix == ".csv":
         complete = old[: old.rfind(b"\n") + 1]
         rows = list(csv.reader(io.StringIO(complete.decode("utf-8", "replace"), newline="")))
         same = len(rows) > 1 and identity(rows[0], rows[1]) == identity(s.header, s.rows[0])
-        if same and original.read_bytes().startswith(complete):
+        if same and new.startswith(complete):
             return
         why = "another session's file, or more of this session than the file given"
     else:
         try:
             data = json.loads(old)
-            mine = json.loads(original.read_bytes())
+            mine = json.loads(new)
         except (json.JSONDecodeError, UnicodeDecodeError):
             data, mine = None, {}
         keys = ("participant", "session", "config_sha256")

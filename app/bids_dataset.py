@@ -241,11 +241,9 @@ def check_replace(tsv: Path, new: bytes, header: Sequence[str], row: Sequence[st
     Returns None where no file is there, else a note (unchanged, or how many trials it gains);
     raises DatasetError where the file is another session's, or holds rows the new one lacks.
     """
-    if not tsv.exists() and not tsv.is_symlink():
+    if not tsv.is_file():  # a link there is refused before (`nofollow.refuse_links`)
         return None
-    if tsv.is_symlink():
-        return None  # the writer refuses it, naming the link
-    old = read_tsv(tsv)
+    old = read_tsv(tsv, limit=2)
     mine = identity(header, row)
     theirs = identity(old[0], old[1]) if len(old) > 1 else None
     if theirs is None:

@@ -300,9 +300,6 @@ class Session:
 
     # -- the whole session -----------------------------------------------------------------
 
-    def _instructions(self) -> str:
-        return self.task.instructions
-
     def _timed_trial(self, trial: Trial) -> RecordBase:
         """Run one trial with Python's cyclic garbage collector held off: a collection
         between two frames could make a frame late. It runs again, and catches up, as soon as
@@ -328,7 +325,7 @@ class Session:
         done = {r.trial_index for r in self.writer.completed}
         recorded = 0
         try:
-            self._wait_for_space(self._instructions())
+            self._wait_for_space(self.task.instructions)
             for trial in self.trials:
                 if trial.index in done:
                     continue

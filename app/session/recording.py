@@ -445,17 +445,17 @@ class FrameLog:
         self.start = start
         self._lines: list[str] = []
         self._fd: int | None = None
-        self.written = 0  # frames on disk from this start
         self.failed = False  # a write failed: the log ends at its last durable line
         #: the trials that the log held frames of when it was opened
         self.logged_trials: set[int] = set()
         header = ("\t".join(FRAME_COLUMNS) + "\n").encode("ascii")
         made = False
         try:
-            if path.exists() and header.startswith(path.read_bytes()):
+            data = path.read_bytes() if path.exists() else None
+            if data is not None and header.startswith(data):
                 path.unlink()  # empty, or a header cut short: no frame to keep
-            if path.exists():
-                data = path.read_bytes()
+                data = None
+            if data is not None:
                 keep = data.rfind(b"\n") + 1
                 if not data.startswith(header):
                     raise RecordingError(
@@ -538,7 +538,6 @@ class FrameLog:
                 f"cannot write the frame log {self.path}: {exc.strerror or exc}. The session "
                 "stops here; its completed trials are safe in the CSV"
             ) from None
-        self.written += len(self._lines)
         self._lines.clear()
 
     def close(self) -> None:

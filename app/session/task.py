@@ -12,11 +12,11 @@ the session core never imports them (the runner passes the task in).
 from __future__ import annotations
 
 import math
-from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from quadprobe.session.machine import Event, FrameSpec, Key, ObserverQuitError
 from quadprobe.session.observer import TaskDriver, TaskObserver, task_truths
+from quadprobe.session.recording import utc_timestamp
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -169,7 +169,7 @@ def timing_cells(shown: float, onset: float, response: float, dropped: int) -> d
     """Return the timing cells every row ends with (the timestamp last)."""
     return {"rt_s": max(0.0, response - shown), "stimulus_onset_s": onset,
             "response_s": response, "frames_dropped": dropped,
-            "timestamp_utc": datetime.now(UTC).isoformat(timespec="milliseconds")}  # fmt: skip
+            "timestamp_utc": utc_timestamp()}  # fmt: skip
 
 
 def cells_differ(record: Any, now: dict[str, Any]) -> str | None:

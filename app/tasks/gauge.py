@@ -13,7 +13,6 @@ where the scenes have them) beside the setting and its angular error.
 from __future__ import annotations
 
 import math
-from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -30,7 +29,7 @@ from quadprobe.session.records import (
     layout_for,
     stereo_values,
 )
-from quadprobe.session.task import TRUTH_RTOL, Task
+from quadprobe.session.task import TRUTH_RTOL, Task, record_base, timing_cells
 from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
 from quadprobe.stimuli.scene import dot_seeds, resample_kind
 
@@ -231,14 +230,7 @@ def gauge_record(
     record = cast(type[TrialRecord], session.layout.record)  # a gauge layout's
     return record(
         **extra,
-        participant=session.participant,
-        session=session.session,
-        experiment=session.exp.name,
-        config_sha256=session.sha,
-        trial_index=trial.index,
-        block=trial.block,
-        practice=trial.practice,
-        scene_id=trial.scene_id,
+        **record_base(session, trial),
         probe_id=trial.probe_id,
         probe_x_px=p.image_xy[0],
         probe_y_px=p.image_xy[1],
@@ -262,11 +254,7 @@ def gauge_record(
         angular_error_deg=error,
         gauge_initial_slant_deg=initial.slant_deg,
         gauge_initial_tilt_deg=initial.tilt_deg if initial.slant_deg > 0 else None,
-        rt_s=max(0.0, response - gauge_shown),
-        stimulus_onset_s=onset,
-        response_s=response,
-        frames_dropped=dropped,
-        timestamp_utc=datetime.now(UTC).isoformat(timespec="milliseconds"),
+        **timing_cells(gauge_shown, onset, response, dropped),
     )
 
 
