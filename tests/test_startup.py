@@ -42,19 +42,11 @@ def test_help_imports_no_heavy_library() -> None:
     assert "quadprobe.cli" in loaded  # the check ran the command line
 
 
-def test_validate_imports_no_plotting_table_gl_or_schema_library() -> None:
-    """A valid file is taken by the generated records; pydantic is not imported."""
+def test_validate_imports_no_plotting_table_or_gl_library() -> None:
+    """The pydantic models validate; plotting, tables, colour science and GL stay unloaded."""
     loaded = {m.split(".")[0] for m in _modules_after("validate", str(DEMO))}
-    assert {"numpy", "yaml", "quadprobe"} <= loaded  # what validation uses
-    assert not loaded & {"matplotlib", "pandas", "colour", "moderngl", "pyglet", "pydantic"}
-
-
-def test_validate_of_a_wrong_file_asks_the_models(tmp_path: Path) -> None:
-    """A file the records do not take goes to the pydantic models, which list its problems."""
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(DEMO.read_text().replace("name: demo", "name: -demo"))
-    loaded = {m.split(".")[0] for m in _modules_after("validate", str(bad))}
-    assert "pydantic" in loaded
+    assert {"numpy", "yaml", "pydantic", "quadprobe"} <= loaded  # what validation uses
+    assert not loaded & {"matplotlib", "pandas", "colour", "moderngl", "pyglet"}
 
 
 def test_a_closed_pipe_ends_the_command_quietly() -> None:

@@ -3,15 +3,14 @@ from `simulate` to the first trial, and the GLSL G-buffer's read-back against th
 
 1. Commands, each in a fresh process `repeat` times, interleaved (a change in the machine's load
    hits every command alike), after one untimed run each (so Python's bytecode cache exists, as
-   for an installed package): `python -c "import numpy"`, NumPy and PyYAML imported (the
-   libraries validating a valid file needs: the floor under its time), the same with one
-   pydantic model built (what a valid file no longer pays: `quadprobe.config.accept`), `quadprobe
-   --help`, `quadprobe validate` of the demo and of a wrong copy of it (whose problems the
-   pydantic models list), a one-image `quadprobe render --backend glsl --png` of the demo's
-   egg, and POV-Ray rendering the same ellipsoid at the same resolution
-   (when `povray` is installed; `quadprobe.benchmarks.povray` writes its scene, and the outlines
-   are compared pixel by pixel). Medians; ratios to importing NumPy (target: at most 2 for
-   --help and validate) and of the render to POV-Ray's (target: at most 1).
+   for an installed package): `python -c "import numpy"`, NumPy, PyYAML and pydantic imported
+   (the libraries validating a file needs: the floor under its time), `quadprobe --help`,
+   `quadprobe validate` of the demo and of a wrong copy of it (both through the pydantic
+   models), a one-image `quadprobe render --backend glsl --png` of the demo's egg, and POV-Ray
+   rendering the same ellipsoid at the same resolution (when `povray` is installed;
+   `quadprobe.benchmarks.povray` writes its scene, and the outlines are compared pixel by
+   pixel). Medians; ratios to importing NumPy (targets: at most 1 for --help, at most 4 for
+   validate) and of the render to POV-Ray's (target: at most 1).
 2. Time to the first trial: `quadprobe simulate grid.yaml` in fresh processes, from starting the
    process to its first stimulus frame (the sidecar's `startup.first_stimulus_utc`).
 3. In one process: per scene of grid.yaml, the NumPy reference G-buffer against the GLSL
@@ -55,17 +54,11 @@ def _quadprobe(*args: str) -> list[str]:
     return [sys.executable, "-m", "quadprobe", *args]
 
 
-#: The libraries `validate` of a valid file cannot do without: the floor under its time.
-LIBRARIES = "python: import numpy, yaml"
-#: The same with pydantic and one model built (its internals load with the first model): what
-#: validating with the models alone would cost before the models themselves.
-WITH_PYDANTIC = "python: import numpy, yaml and build one pydantic model"
-ONE_MODEL = (
-    "import numpy, yaml\nfrom pydantic import BaseModel, ConfigDict\n"
-    "class M(BaseModel):\n    model_config = ConfigDict(extra='forbid', frozen=True)\n"
-    "    x: float = 0.0\n"
-    "M.model_validate({'x': 1.0})\n"
-)
+#: The libraries `validate` cannot do without: the floor under its time.
+LIBRARIES = "python: import numpy, yaml, pydantic"
+#: Targets, as ratios to importing NumPy.
+HELP_TARGET = 1.0
+VALIDATE_TARGET = 4.0
 
 
 #: The demo with one wrong value: `validate` exits 2 listing it, through the pydantic models.
@@ -85,8 +78,7 @@ def _commands(work: Path, povray_argv: list[str] | None) -> dict[str, list[str]]
     demo = str(example_path("demo.yaml"))
     commands = {
         'python -c "import numpy"': [sys.executable, "-c", "import numpy"],
-        LIBRARIES: [sys.executable, "-c", "import numpy, yaml"],
-        WITH_PYDANTIC: [sys.executable, "-c", ONE_MODEL],
+        LIBRARIES: [sys.executable, "-c", "import numpy, yaml, pydantic"],
         "quadprobe --help": _quadprobe("--help"),
         "quadprobe validate demo.yaml": _quadprobe("validate", demo),
         WRONG: _quadprobe("validate", str(_wrong_demo(work))),
@@ -219,11 +211,13 @@ def run(out: Path, *, repeat: int = 5) -> str:
         "",
         *markdown_table(["command", "median ms", "min ms", "ratio to numpy"], rows),
         "",
-        f"`validate` of a valid file needs NumPy and PyYAML ({med[LIBRARIES] / base:.2f} times "
-        f"NumPy's import): the generated records take the file without pydantic, whose import "
-        f"with one model built would take it to {med[WITH_PYDANTIC] / base:.2f} before the "
-        f"schema's own models. A wrong file goes to the pydantic models, which list its "
-        f"problems ({med[WRONG] / base:.2f}).",
+        f"`quadprobe --help` takes {med['quadprobe --help'] / base:.2f} times NumPy's import "
+        f"(target: at most {HELP_TARGET:g}); `validate` of the demo takes "
+        f"{med['quadprobe validate demo.yaml'] / base:.2f} (target: at most "
+        f"{VALIDATE_TARGET:g}), of which the libraries it needs (NumPy, PyYAML, pydantic) take "
+        f"{med[LIBRARIES] / base:.2f}; the rest is quadprobe's own modules, the models' schema "
+        f"built and the file read and checked. A wrong file's problems are listed in "
+        f"{med[WRONG] / base:.2f}.",
         pov_line,
     ]
     pov_name = "povray, the same ellipsoid (1920 x 1080)"

@@ -1,10 +1,9 @@
-"""The experiment file: YAML -> validated records (the boundary) -> plain domain objects.
+"""The experiment file: YAML -> validated models (the boundary) -> plain domain objects.
 
 Validation happens once, here; the engine in `stimuli/` and the runner after `build_experiment`
 see only the domain objects (`quadprobe.config.domain`). Modules: `yaml_input` (reading
-YAML safely), `models` (the schema: pydantic models), `records` (generated from the models by
-`generate`: what a valid file becomes, checked without pydantic, see `accept`), `rules` (the
-schema's checks across fields, shared by both), `limits` (the bounds), `locations` (file, line
+YAML safely), `models` (the schema: pydantic models, the one validator), `rules` (the models'
+checks across fields), `limits` (the bounds), `locations` (file, line
 and key path of a problem), `build` (the checks beyond the schema, grids, probes), `domain`
 (the plain objects).
 """

@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
-from quadprobe.config.accept import RecordError
 from quadprobe.config.domain import (
     AnaglyphSpec,
     DesignSpec,
@@ -31,7 +31,7 @@ from quadprobe.config.domain import (
 from quadprobe.config.identity import trial_fingerprint
 from quadprobe.config.limits import MAX_DISPLAY_PX, MAX_PROBES, MAX_SESSION_S, MAX_TRIALS
 from quadprobe.config.locations import Lines, Loc, describe_error, format_path, read_yaml
-from quadprobe.config.records import (
+from quadprobe.config.models import (
     AnaglyphModel,
     ContourMatchModel,
     ExperimentModel,
@@ -85,22 +85,11 @@ def read_experiment_text(path: Path) -> str:
 
 
 def parse_experiment_text(text: str, fname: str) -> tuple[ExperimentModel, Lines]:
-    """Return the validated record of an experiment's text, or raise ConfigError.
-
-    The records take a valid file without pydantic (`quadprobe.config.accept`); what they do
-    not take, the pydantic models validate, listing every problem.
-    """
+    """Return the validated model of an experiment's text, or raise ConfigError listing every
+    problem, each with its file, line and key path."""
     data, lines = read_yaml(text, fname)
     try:
-        return ExperimentModel.from_raw(data), lines
-    except RecordError:
-        pass
-    from pydantic import ValidationError
-
-    from quadprobe.config import models
-
-    try:
-        model = models.ExperimentModel.model_validate(data)
+        return ExperimentModel.model_validate(data), lines
     except ValidationError as exc:
         found = []
         for err in exc.errors():
@@ -117,19 +106,6 @@ def parse_experiment_text(text: str, fname: str) -> tuple[ExperimentModel, Lines
             where = f"{fname}:{line}" if line is not None else fname
             problems.append(f"{where}: {format_path(clean)}: {describe_error(details)}")
         raise ConfigError(problems) from None
-    return record_of(model), lines
-
-
-def record_of(model: Any) -> ExperimentModel:
-    """Return the record of an experiment the pydantic models validated: the models' values,
-    in the canonical form the records take, with the same keys given."""
-    try:
-        return ExperimentModel.from_raw(model.model_dump(exclude_unset=True))
-    except RecordError as exc:
-        raise RuntimeError(
-            f"quadprobe's records do not take what its models validated ({exc}): "
-            "regenerate them with `python -m quadprobe.config.generate`"
-        ) from None
 
 
 def parse_experiment(path: Path) -> tuple[ExperimentModel, Lines]:

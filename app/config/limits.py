@@ -1,7 +1,7 @@
 """The schema's bounds: far beyond any study, they keep every computation finite.
 
-`quadprobe.config.models` and the generated records use them; they live apart so that reading
-them imports no schema library.
+`quadprobe.config.models` and the checks in `quadprobe.config.build` use them; they live apart so
+that reading them imports no schema library.
 """
 
 # Every number is strict (`true` is not 1) and finite (no .nan or .inf). The bounds are far

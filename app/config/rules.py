@@ -1,11 +1,7 @@
-"""The schema's checks that one field's bounds cannot say, in plain Python.
-
-The pydantic models (`quadprobe.config.models`) and the generated records
-(`quadprobe.config.records`) both call these, so that the two accept the same files. A check
-reads its object's attributes and ``model_fields_set`` (which both kinds of object have) and
-raises ValueError. A ``before`` rule takes a field's raw value and returns the value to validate.
-Each rule is named after the validator that calls it in the models, less its leading ``_``
-(`quadprobe.config.generate` relies on that).
+"""The schema's checks that one field's bounds cannot say, in plain Python: each is called by
+the validator of the same name (less its leading ``_``) in `quadprobe.config.models`. A check reads
+its model's attributes and ``model_fields_set`` and raises ValueError; a ``before`` rule takes a
+field's raw value and returns the value to validate.
 """
 
 from __future__ import annotations
