@@ -53,6 +53,7 @@ from quadprobe.nofollow import make_folders, refuse_links, replace_file
 from quadprobe.session.recording import RecordingError, read_on_disk
 from quadprobe.session.records import Layout
 from quadprobe.session.verify import SessionFileError, check_session_file
+from quadprobe.tasks import LAYOUTS
 
 #: BIDS's version this exporter writes to.
 BIDS_VERSION = "1.10.0"
@@ -88,7 +89,7 @@ def _read(path: Path) -> SessionFile:
     if not path.is_file():
         raise BidsError(f"{path}: no such file")
     try:
-        on_disk = read_on_disk(path)
+        on_disk = read_on_disk(path, LAYOUTS)
     except RecordingError as exc:
         raise BidsError(f"{path}: not a quadprobe session file ({exc})") from None
     if on_disk.layout is None:

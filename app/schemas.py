@@ -9,7 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from quadprobe.config.models import ExperimentModel
-from quadprobe.session.records import LAYOUTS, MONOCULAR, STEREO, Layout, TrialRecord
+from quadprobe.session.records import MONOCULAR, STEREO, Layout
+from quadprobe.tasks import LAYOUTS
 
 #: The schemas as installed (package data `quadprobe.data_schema`: data_schema/ of the source).
 SCHEMA_DIR = Path(str(resources.files("quadprobe.data_schema")))
@@ -23,8 +24,8 @@ def experiment_schema() -> dict[str, Any]:
 
 
 def trial_schema() -> dict[str, Any]:
-    """Return the JSON Schema of one session-CSV row (typed), generated from `TrialRecord`."""
-    schema = TrialRecord.model_json_schema()
+    """Return the JSON Schema of one row of a gauge session's CSV (`MONOCULAR` layout)."""
+    schema = _ordered(MONOCULAR)
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["description"] = (
         "One row of a quadprobe session CSV, columns in the order of 'properties'. "
@@ -33,12 +34,21 @@ def trial_schema() -> dict[str, Any]:
     return schema
 
 
-def layout_schema(layout: Layout) -> dict[str, Any]:
-    """Return the JSON Schema of one row of a session CSV in another layout (stereo, motion),
-    its properties in column order."""
+def _ordered(layout: Layout) -> dict[str, Any]:
+    """The record type's schema, its properties in column order, its `required` list in the
+    layout's `schema_order`."""
     schema = layout.record.model_json_schema()
     props = schema["properties"]
     schema["properties"] = {c: props[c] for c in layout.columns}
+    required = set(schema["required"])
+    schema["required"] = [c for c in layout.schema_order if c in required]
+    return schema
+
+
+def layout_schema(layout: Layout) -> dict[str, Any]:
+    """Return the JSON Schema of one row of a session CSV in another layout (stereo, motion),
+    its properties in column order."""
+    schema = _ordered(layout)
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["description"] = (
         f"One row of a quadprobe session CSV in the {layout.name} layout, columns in the order "

@@ -1,7 +1,7 @@
 """Checks that a session CSV written by a test follows its schema in data_schema/.
 
 A monocular session's file follows trial.schema.json, the other layouts trial-<layout>.schema.json
-(stereo, motion, stereo-motion); the header says which (`quadprobe.session.records.LAYOUTS`).
+(stereo, motion, stereo-motion); the header says which (`quadprobe.tasks.LAYOUTS`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ import jsonschema
 
 from quadprobe.schemas import SCHEMA_DIR, schema_file
 from quadprobe.session.recording import read_on_disk
-from quadprobe.session.records import LAYOUTS, MONOCULAR
+from quadprobe.session.records import MONOCULAR
+from quadprobe.tasks import LAYOUTS
 
 SCHEMA_OF = {lay.name: schema_file(lay) for lay in LAYOUTS}
 

@@ -14,8 +14,8 @@ import pytest
 from quadprobe import psychometric as pm
 from quadprobe.config import build_experiment
 from quadprobe.session.recording import read_session
-from quadprobe.session.records import SLANT_2AFC
 from quadprobe.stimuli import patches
+from quadprobe.tasks.slant_2afc import SLANT_2AFC
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session
 

@@ -16,9 +16,10 @@ from quadprobe.config import build_experiment
 from quadprobe.config.domain import pair_count
 from quadprobe.config.models import TASKS, DesignModel
 from quadprobe.session.recording import read_session
-from quadprobe.session.records import DEPTH_PAIRS, SHAPE_INDEX
 from quadprobe.session.schedule import ProbeRef, pair_refs
 from quadprobe.stimuli.curvature import category_of
+from quadprobe.tasks.depth_pairs import DEPTH_PAIRS
+from quadprobe.tasks.shape_index import SHAPE_INDEX
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session
 

@@ -44,9 +44,9 @@ from quadprobe.analysis.trials import (
 )
 from quadprobe.markdown import cell_text, file_safe, markdown_table
 from quadprobe.session.recording import RecordingError, read_on_disk
-from quadprobe.session.records import LAYOUTS, TASK_LAYOUTS
 from quadprobe.session.verify import SessionFileError, check_session_file
 from quadprobe.stimuli.curvature import CATEGORIES
+from quadprobe.tasks import TASKS
 
 FloatArray = NDArray[np.float64]
 
@@ -62,12 +62,11 @@ def task_of(path: Path) -> str:
             head = f.readline()
     except OSError as exc:
         raise AnalysisError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    for lay in LAYOUTS:
-        if head == lay.header:
-            return lay.name if lay.name in TASK_LAYOUTS else "gauge"
-    for name, lay in TASK_LAYOUTS.items():  # a header cut short while the file was made
-        if head and not head.endswith(b"\n") and lay.header.startswith(head):
-            return name
+    cut = bool(head) and not head.endswith(b"\n")  # a header cut short while the file was made
+    for task in TASKS.values():
+        for lay in task.layouts:
+            if head == lay.header or (cut and lay.header.startswith(head)):
+                return task.name
     return "gauge"  # not a quadprobe file at all: the gauge reader says what is missing
 
 

@@ -135,7 +135,7 @@ def _complete_part(path: Path) -> tuple[bytes, bool]:
     left out, as a resume removes it); of another CSV with the required columns (written by
     hand, or by an older quadprobe), or a damaged one, all of it."""
     from quadprobe.session.recording import RecordingError, read_on_disk
-    from quadprobe.session.records import LAYOUTS
+    from quadprobe.tasks import LAYOUTS
 
     try:
         data = path.read_bytes()

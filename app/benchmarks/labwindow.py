@@ -130,10 +130,11 @@ def run_paced_session(frames: int = 1000, stereo: str | None = None) -> PacedRun
             if proc.returncode != 0:
                 return f"not measured: the session failed ({stderr.strip()[-300:]})"
             from quadprobe.session.recording import read_session
-            from quadprobe.session.records import MotionTrialRecord, StereoMotionTrialRecord
+            from quadprobe.session.records import MOTION_GROUP, layout_of
 
-            (row,) = read_session(csv_path)
-            assert isinstance(row, MotionTrialRecord | StereoMotionTrialRecord)
+            (record,) = read_session(csv_path)
+            assert layout_of(record).has(MOTION_GROUP)
+            row: Any = record
             entry = json.loads(csv_path.with_suffix(".json").read_text())["starts"][-1]
             return PacedRun(
                 frames_shown=row.frames_shown, frames_dropped=row.frames_dropped,

@@ -7,7 +7,7 @@ the last complete, valid row: a write cut by a crash); only that tail is removed
 saved beside the CSV first. A complete last row that lost only its newline is kept.
 
 The rows and their layouts are `quadprobe.session.records`; a file's header says which layout
-it has.
+it has, among the layouts composed (`quadprobe.tasks` composes every task's).
 
 File names follow BIDS's entities: ``sub-<participant>_ses-<session>_task-<experiment>.csv``.
 A participant id has no ``_`` and a session is a number, so every (experiment, participant,
@@ -25,27 +25,18 @@ import math
 import os
 import re
 import signal
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from pydantic import ValidationError
 
 from quadprobe.ids import PARTICIPANT_PATTERN
 from quadprobe.nofollow import open_fd
-from quadprobe.session.records import (
-    LAYOUTS,
-    MONOCULAR,
-    Layout,
-    RecordBase,
-    layout_of,
-)
-
-if TYPE_CHECKING:
-    pass
+from quadprobe.session.records import MONOCULAR, Layout, RecordBase, known_layouts, layout_of
 
 #: Signals that wait while a row is written (they would otherwise cut the count of safe rows).
 _DEFERRED_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
@@ -166,8 +157,11 @@ class OnDisk:
         return bool(self.records)
 
 
-def read_on_disk(path: Path) -> OnDisk:
+def read_on_disk(path: Path, layouts: Sequence[Layout] | None = None) -> OnDisk:
     """Return what a session CSV holds, or raise RecordingError for a file that is not one.
+
+    Its header is looked up among `layouts` (default: every layout composed so far; a reader
+    above the tasks passes `quadprobe.tasks.LAYOUTS`, every task's).
 
     An empty file, or a header cut short (a crash while creating the file), holds no trials.
     A line before the last that is not a valid row is not a torn write but damage or an edit:
@@ -177,9 +171,10 @@ def read_on_disk(path: Path) -> OnDisk:
         data = path.read_bytes()
     except OSError as exc:
         raise RecordingError(f"cannot read {path}: {exc.strerror or exc}") from None
-    layout = next((lay for lay in LAYOUTS if data.startswith(lay.header)), None)
+    layouts = known_layouts() if layouts is None else layouts
+    layout = next((lay for lay in layouts if data.startswith(lay.header)), None)
     if layout is None:
-        if any(len(data) < len(lay.header) and lay.header.startswith(data) for lay in LAYOUTS):
+        if any(len(data) < len(lay.header) and lay.header.startswith(data) for lay in layouts):
             # cut while being created
             return OnDisk([], 0, data, 1, newline_missing=False, layout=None)
         raise RecordingError(

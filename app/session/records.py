@@ -1,28 +1,39 @@
-"""The rows of a session file: one record type per layout, and the layouts.
+"""The rows of a session file, composed from column groups, and the layouts they make.
 
-The columns of a gauge session are the fields of `TrialRecord`, in order;
-`data_schema/trial.schema.json` is generated from it. A stereo session's file has the layout
-`STEREO`: the same columns with each eye's image of the probe and its disparities
-(`STEREO_COLUMNS`) before `timestamp_utc`, which stays last so that a row cut anywhere cannot
-pass as complete (`data_schema/trial-stereo.schema.json`); moving scenes add `MOTION_COLUMNS`,
-cast shadows `SHADOW_COLUMNS`, the same way. A file's header says which layout it has. Angles
-are degrees; a tilt is empty (null) where the slant is 0 and no tilt exists. Ids in the data
-follow `SAFE_ID`, so no cell can start a spreadsheet formula.
+A row's columns come in groups, each defined once with its types, bounds and descriptions:
 
-The tasks other than the gauge write their own layouts (`SHAPE_INDEX`, `DEPTH_PAIRS`,
-`SLANT_2AFC`): rows that begin with `RecordBase` and end with the timing columns and
-`timestamp_utc` (`quadprobe.tasks`). Reading and writing the rows is
-`quadprobe.session.recording`.
+=========  ===========================================================================
+base       whose trial it is and where in the session (every row of every task)
+probe      the probe's image position and the engine's truth there (tasks that probe)
+task       the task's own columns: `GAUGE` here; each other task's in its module of
+           `quadprobe.tasks`
+timing     the response time, the stimulus onset, the response, frames dropped
+stereo     each eye's image of the probe and its disparities (a stereo display)
+motion     how the frames of a moving scene went (any scene moves)
+shadow     the probe point's light (any scene casts shadows)
+stamp      `timestamp_utc`, always last: a row cut anywhere cannot pass as complete
+=========  ===========================================================================
+
+`compose` joins the groups of a session in that order into a `Layout`: its columns, its
+header and the pydantic record type of its rows (`data_schema/trial*.schema.json` are
+generated from them). A file's header says which layout it has; the sidecar names its groups.
+Every layout composed is known to the reader (`known_layouts`): the gauge's eight here (stereo,
+motion and shadow, each present or not), each other task's where its module composes it.
+Angles are degrees; a tilt is empty (null) where the slant is 0 and no tilt exists. Ids in the
+data follow `SAFE_ID`, so no cell can start a spreadsheet formula. Reading and writing the rows
+is `quadprobe.session.recording`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+import copy
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, create_model
 
 from quadprobe.ids import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
 from quadprobe.stimuli.stereo import disparity
@@ -40,8 +51,32 @@ SESSION_CLOCK = (
 )
 
 
+class Columns(BaseModel):
+    """The fields of one column group, in column order (not a row by itself)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+@dataclass(frozen=True, eq=False)
+class ColumnGroup:
+    """A group of columns: its name and the model that holds its fields.
+
+    `describes` rewords other groups' columns in the layouts that hold this group (the gauge's
+    response time runs from the gauge's appearance, another task's from its response screen).
+    """
+
+    name: str
+    fields: type[BaseModel]
+    describes: Mapping[str, str] = field(default_factory=dict)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return tuple(self.fields.model_fields)
+
+
 class RecordBase(BaseModel):
-    """What every row of every task begins with: whose trial it is, and where in the session."""
+    """What every row of every task begins with: whose trial it is, and where in the session
+    (the base group). Every layout's record type is a subclass."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
@@ -55,7 +90,7 @@ class RecordBase(BaseModel):
     scene_id: str = Field(pattern=SAFE_ID)
 
 
-class ProbeRecord(RecordBase):
+class _Probe(Columns):
     """A row about one probe: its image position and the engine's truth there."""
 
     probe_id: str = Field(pattern=ROW_ID)
@@ -71,8 +106,8 @@ class ProbeRecord(RecordBase):
     true_tilt_deg: float | None
 
 
-class TrialRecord(ProbeRecord):
-    """One completed trial: a row of the session CSV (fields in column order)."""
+class _Gauge(Columns):
+    """The gauge's setting against the truth (the gauge task's own columns)."""
 
     true_slant_axis_deg: float
     true_tilt_axis_deg: float | None
@@ -86,23 +121,23 @@ class TrialRecord(ProbeRecord):
     angular_error_deg: float = Field(ge=0, le=180)
     gauge_initial_slant_deg: float = Field(description="view convention")
     gauge_initial_tilt_deg: float | None = Field(description="view convention")
-    rt_s: float = Field(ge=0, description="from the gauge's appearance to the confirming key")
+
+
+class _Timing(Columns):
+    """How the response went."""
+
+    rt_s: float = Field(ge=0, description="from the response screen's first frame to the key")
     stimulus_onset_s: float = Field(
         description=f"{SESSION_CLOCK}, at the first frame of the stimulus"
     )
-    response_s: float = Field(description=f"{SESSION_CLOCK}, at the confirming key")
+    response_s: float = Field(description=f"{SESSION_CLOCK}, at the response key")
     frames_dropped: int = Field(ge=0, description="frames later than 1.5 refresh intervals")
-    timestamp_utc: str = Field(
-        pattern=TIMESTAMP_PATTERN, description="ISO 8601 (UTC, milliseconds), when the row was made"
-    )
 
 
-class StereoTrialRecord(TrialRecord):
-    """One completed trial of a stereo session: `TrialRecord` and each eye's image of the probe.
-
-    Images are on each eye's screen (image pixels, x right, y down; `quadprobe.stimuli.stereo`);
-    disparities are right minus left: a positive horizontal one is uncrossed (behind the screen).
-    """
+class _Stereo(Columns):
+    """Each eye's image of the probe: on each eye's screen (image pixels, x right, y down;
+    `quadprobe.stimuli.stereo`); disparities are right minus left: a positive horizontal one is
+    uncrossed (behind the screen)."""
 
     left_x_px: float = Field(description="the probe point's image on the left eye's screen")
     left_y_px: float
@@ -114,7 +149,7 @@ class StereoTrialRecord(TrialRecord):
     disparity_y_arcmin: float = Field(description="vertical disparity (arcmin)")
 
 
-class _MotionColumns(BaseModel):
+class _Motion(Columns):
     """What a session with moving scenes adds to each trial: how its frames went."""
 
     frames_shown: int = Field(ge=0, description="frames of the stimulus and the gauge")
@@ -125,15 +160,7 @@ class _MotionColumns(BaseModel):
     )
 
 
-class MotionTrialRecord(TrialRecord, _MotionColumns):
-    """One completed trial of a session with moving scenes."""
-
-
-class StereoMotionTrialRecord(StereoTrialRecord, _MotionColumns):
-    """One completed trial of a stereo session with moving scenes."""
-
-
-class _ShadowColumns(BaseModel):
+class _Shadow(Columns):
     """What a session whose scenes cast shadows adds to each trial: the probe point's light."""
 
     probe_in_shadow: bool = Field(
@@ -147,131 +174,40 @@ class _ShadowColumns(BaseModel):
     )  # fmt: skip
 
 
-class ShadowTrialRecord(TrialRecord, _ShadowColumns):
-    """One completed trial of a session whose scenes cast shadows."""
+class _Stamp(Columns):
+    """When the row was made: the last column of every row."""
 
-
-class StereoShadowTrialRecord(StereoTrialRecord, _ShadowColumns):
-    """One completed trial of a stereo session whose scenes cast shadows."""
-
-
-class MotionShadowTrialRecord(MotionTrialRecord, _ShadowColumns):
-    """One completed trial of a session with moving scenes that cast shadows."""
-
-
-class StereoMotionShadowTrialRecord(StereoMotionTrialRecord, _ShadowColumns):
-    """One completed trial of a stereo session with moving scenes that cast shadows."""
-
-
-Category = Literal["cup", "rut", "saddle", "ridge", "cap"]
-
-
-class _Timing(BaseModel):
-    """How the response went, and when the row was made (`timestamp_utc` stays last)."""
-
-    rt_s: float = Field(ge=0, description="from the response screen's first frame to the key")
-    stimulus_onset_s: float = Field(
-        description=f"{SESSION_CLOCK}, at the first frame of the stimulus"
-    )
-    response_s: float = Field(description=f"{SESSION_CLOCK}, at the response key")
-    frames_dropped: int = Field(ge=0, description="frames later than 1.5 refresh intervals")
     timestamp_utc: str = Field(
         pattern=TIMESTAMP_PATTERN, description="ISO 8601 (UTC, milliseconds), when the row was made"
     )
 
 
-class ShapeTrialRecord(ProbeRecord, _Timing):
-    """One trial of the shape_index task: the shape category chosen for the surface at the
-    probe, and the engine's exact curvatures there (`quadprobe.stimuli.curvature`)."""
-
-    k1_per_px: float = Field(
-        description="the larger principal curvature, signed by the side "
-        "the eye sees: positive bending away from the eye (1/px)"
-    )
-    k2_per_px: float = Field(description="the smaller principal curvature (1/px)")
-    shape_index: float = Field(
-        ge=-1.0,
-        le=1.0,
-        description="(2/pi) atan2(k1 + k2, k1 - k2): 1 cap, 0.5 ridge, 0 saddle, -0.5 rut, -1 cup",
-    )
-    curvedness_per_px: float = Field(ge=0.0, description="sqrt((k1^2 + k2^2) / 2) (1/px)")
-    true_category: Category = Field(description="the category of the true shape index")
-    response_category: Category = Field(description="the category the observer chose")
-    correct: bool = Field(description="response_category is true_category")
-
-
-class DepthPairTrialRecord(RecordBase, _Timing):
-    """One trial of the depth_pairs task: which of two points of a scene looked closer.
-
-    Depth is the point's z in the eye frame (px, along the optical axis from the eye's plane);
-    the closer point is the one of smaller depth."""
-
-    probe_a_id: str = Field(pattern=ROW_ID, description="the point labelled A (blinks first)")
-    probe_b_id: str = Field(pattern=ROW_ID, description="the point labelled B")
-    a_x_px: float = Field(description="image x of A; the screen's left edge is 0")
-    a_y_px: float = Field(description="image y of A; the screen's top edge is 0")
-    b_x_px: float
-    b_y_px: float
-    a_point_x_px: float = Field(description="A's surface point, eye frame (px)")
-    a_point_y_px: float
-    a_point_z_px: float = Field(description="A's depth (px)")
-    b_point_x_px: float
-    b_point_y_px: float
-    b_point_z_px: float = Field(description="B's depth (px)")
-    depth_difference_px: float = Field(
-        description="B's depth minus A's: positive where A is closer"
-    )
-    true_closer: Literal["a", "b"] | None = Field(
-        description="the closer point; empty where both are at one depth (to 1e-9 px)"
-    )
-    response_closer: Literal["a", "b"] = Field(description="the point the observer chose")
-    correct: bool | None = Field(
-        description="response_closer is true_closer (empty: no true answer)"
-    )
-
-
-class SlantTrialRecord(RecordBase, _Timing):
-    """One trial of the slant_2afc task: the standard and a comparison patch, one after the
-    other; which looked more slanted. `scene_id` is the standard's scene; slants and tilts are
-    the patches' at their centres (view convention)."""
-
-    procedure_id: str = Field(
-        pattern=ROW_ID,
-        description="<standard>.q<k>: the k-th QUEST+ "
-        "procedure of the standard; <standard>.catch: a catch trial",
-    )
-    procedure_trial: int | None = Field(
-        ge=0, description="the trial's place in its procedure, from 0 (empty: catch or practice)"
-    )
-    catch: bool = Field(
-        description="a catch or practice trial: the largest difference, of "
-        "random sign, informing no procedure"
-    )
-    standard_slant_deg: float = Field(ge=0.0, lt=90.0)
-    standard_tilt_deg: float
-    difference_deg: float = Field(description="the comparison's slant minus the standard's")
-    comparison_slant_deg: float = Field(ge=0.0, lt=90.0)
-    comparison_first: bool = Field(description="the comparison was shown in the first interval")
-    response_interval: int = Field(
-        ge=1, le=2, description="the interval (1 or 2) chosen as more slanted"
-    )
-    chose_comparison: bool = Field(description="the comparison was chosen as more slanted")
-    correct: bool | None = Field(
-        description="the more slanted patch was chosen (empty: equal slants)"
-    )
-    posterior_pse_deg: float | None = Field(
-        description="the procedure's posterior mean of the point of subjective equality after "
-        "this trial (empty: catch or practice)"
-    )
-    posterior_sigma_deg: float | None = Field(
-        gt=0.0, description="the procedure's posterior mean of sigma (the JND is 0.674 sigma)"
-    )
-
+PROBE = ColumnGroup("probe", _Probe)
+GAUGE = ColumnGroup(
+    "gauge",
+    _Gauge,
+    describes={
+        "rt_s": "from the gauge's appearance to the confirming key",
+        "response_s": f"{SESSION_CLOCK}, at the confirming key",
+    },
+)
+TIMING = ColumnGroup("timing", _Timing)
+STEREO_GROUP = ColumnGroup("stereo", _Stereo)
+MOTION_GROUP = ColumnGroup("motion", _Motion)
+SHADOW_GROUP = ColumnGroup("shadow", _Shadow)
+STAMP = ColumnGroup("stamp", _Stamp)
+#: The groups every row holds around its task's, and the order of all groups in a row.
+BASE = ColumnGroup("base", RecordBase)
+ORDER = ("base", "probe", "task", "timing", "stereo", "motion", "shadow", "stamp")
+#: Where each group stands in a row (a task's own group stands at "task").
+_PLACE = {name: k for k, name in enumerate(ORDER)}
 
 #: The columns a stereo session adds (the same names as the probes table's).
-STEREO_COLUMNS: tuple[str, ...] = tuple(
-    c for c in StereoTrialRecord.model_fields if c not in TrialRecord.model_fields
-)
+STEREO_COLUMNS = STEREO_GROUP.columns
+#: The columns a session with moving scenes adds.
+MOTION_COLUMNS = MOTION_GROUP.columns
+#: The columns a session whose scenes cast shadows adds.
+SHADOW_COLUMNS = SHADOW_GROUP.columns
 
 
 def stereo_values(exp: Experiment, point: NDArray[np.float64]) -> dict[str, float]:
@@ -286,80 +222,165 @@ def stereo_values(exp: Experiment, point: NDArray[np.float64]) -> dict[str, floa
     return dict(zip(STEREO_COLUMNS, (float(v) for v in values), strict=True))
 
 
-#: The columns a session with moving scenes adds.
-MOTION_COLUMNS: tuple[str, ...] = tuple(_MotionColumns.model_fields)
-#: The columns a session whose scenes cast shadows adds.
-SHADOW_COLUMNS: tuple[str, ...] = tuple(_ShadowColumns.model_fields)
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Layout:
-    """The columns of a session file, and the record type of its rows."""
+    """The columns of a session file: its groups, in `ORDER`, and the record type of its rows.
+
+    `schema_order` is the order of the `required` list in the layout's JSON Schema (default:
+    the columns'); the layouts older than the groups keep the order their record classes had,
+    so that their published schemas stay as they were. JSON Schema gives that order no meaning.
+    """
 
     name: str
+    groups: tuple[ColumnGroup, ...]
     record: type[RecordBase]
-    columns: tuple[str, ...]
+    schema_order: tuple[str, ...]
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return tuple(c for g in self.groups for c in g.columns)
+
+    @property
+    def group_names(self) -> tuple[str, ...]:
+        """The groups, as the sidecar names them."""
+        return tuple(g.name for g in self.groups)
 
     @property
     def header(self) -> bytes:
         return (",".join(self.columns) + "\n").encode("ascii")
 
-    def has(self, columns: tuple[str, ...]) -> bool:
-        """Whether this layout holds these columns (`STEREO_COLUMNS`, `MOTION_COLUMNS`,
-        `SHADOW_COLUMNS`)."""
-        return set(columns) <= set(self.columns)
+    def row(self, **cells: Any) -> RecordBase:
+        """Return a row of this layout, validated (pydantic's ValidationError otherwise)."""
+        return self.record(**cells)
+
+    def has(self, group: ColumnGroup) -> bool:
+        """Whether this layout holds a group (`STEREO_GROUP`, `MOTION_GROUP`, ...)."""
+        return group in self.groups
 
 
-COLUMNS: tuple[str, ...] = tuple(TrialRecord.model_fields)
-HEADER = (",".join(COLUMNS) + "\n").encode("ascii")
-MONOCULAR = Layout("monocular", TrialRecord, COLUMNS)
-STEREO = Layout("stereo", StereoTrialRecord, (*COLUMNS[:-1], *STEREO_COLUMNS, COLUMNS[-1]))
-MOTION = Layout("motion", MotionTrialRecord, (*COLUMNS[:-1], *MOTION_COLUMNS, COLUMNS[-1]))
-STEREO_MOTION = Layout(
-    "stereo-motion",
-    StereoMotionTrialRecord,
-    (*COLUMNS[:-1], *STEREO_COLUMNS, *MOTION_COLUMNS, COLUMNS[-1]),
-)
+#: Every layout composed, by name: what the reader knows (`known_layouts`).
+_KNOWN: dict[str, Layout] = {}
 
 
-def _with_shadows(layout: Layout, record: type[TrialRecord]) -> Layout:
-    name = "shadow" if layout is MONOCULAR else f"{layout.name}-shadow"
-    return Layout(name, record, (*layout.columns[:-1], *SHADOW_COLUMNS, layout.columns[-1]))
+def compose(
+    name: str,
+    task: ColumnGroup,
+    *,
+    record_name: str,
+    doc: str,
+    probe: bool = True,
+    stereo: bool = False,
+    motion: bool = False,
+    shadow: bool = False,
+    schema_order: tuple[str, ...] | None = None,
+) -> Layout:
+    """Return the layout of a task's rows with these groups, in `ORDER`, and make it known to
+    the reader. Composing the same layout again returns the same object; another layout of
+    the same name or header is refused (ValueError).
+
+    `record_name` and `doc` name and describe the record type (its JSON Schema's title and
+    description); `schema_order` lists group names in the order of the schema's `required`
+    list (default: the columns').
+    """
+    groups = [BASE, task, TIMING, STAMP]
+    for wanted, group in ((probe, PROBE), (stereo, STEREO_GROUP), (motion, MOTION_GROUP),
+                          (shadow, SHADOW_GROUP)):  # fmt: skip
+        if wanted:
+            groups.append(group)
+    groups.sort(key=lambda g: _PLACE.get(g.name, _PLACE["task"]))
+    known = _KNOWN.get(name)
+    if known is not None:
+        if known.groups != tuple(groups) or known.record.__name__ != record_name:
+            raise ValueError(f"layout {name!r} is composed already, of other groups")
+        return known
+    by_name = {g.name: g for g in groups}
+    order = schema_order or tuple(by_name)
+    if sorted(order) != sorted(by_name):
+        raise ValueError(f"layout {name!r}: schema_order {order} is not {tuple(by_name)}")
+    described = {c: d for g in groups for c, d in g.describes.items()}
+    fields: dict[str, Any] = {}
+    for group in groups[1:]:  # the base group is the record type's base class
+        for column, info in group.fields.model_fields.items():
+            if column in described:
+                info = copy.copy(info)
+                info.description = described[column]
+            fields[column] = (info.annotation, info)
+    record = create_model(record_name, __base__=RecordBase, __doc__=doc,
+                          __module__=__name__, **fields)  # fmt: skip
+    schema = tuple(c for n in order for c in by_name[n].columns)
+    layout = Layout(name, tuple(groups), record, schema)
+    if any(k.header == layout.header for k in _KNOWN.values()):
+        raise ValueError(f"layout {name!r} has the header of another layout")
+    _KNOWN[name] = layout
+    return layout
 
 
-SHADOW = _with_shadows(MONOCULAR, ShadowTrialRecord)
-STEREO_SHADOW = _with_shadows(STEREO, StereoShadowTrialRecord)
-MOTION_SHADOW = _with_shadows(MOTION, MotionShadowTrialRecord)
-STEREO_MOTION_SHADOW = _with_shadows(STEREO_MOTION, StereoMotionShadowTrialRecord)
-
-
-def _task_layout(name: str, record: type[RecordBase]) -> Layout:
-    timing = tuple(_Timing.model_fields)
-    own = tuple(c for c in record.model_fields if c not in timing)
-    return Layout(name, record, (*own, *timing))
-
-
-#: The tasks other than the gauge, one layout each (monocular, still scenes).
-SHAPE_INDEX = _task_layout("shape_index", ShapeTrialRecord)
-DEPTH_PAIRS = _task_layout("depth_pairs", DepthPairTrialRecord)
-SLANT_2AFC = _task_layout("slant_2afc", SlantTrialRecord)
-TASK_LAYOUTS = {"shape_index": SHAPE_INDEX, "depth_pairs": DEPTH_PAIRS, "slant_2afc": SLANT_2AFC}
-LAYOUTS = (MONOCULAR, STEREO, MOTION, STEREO_MOTION, SHADOW, STEREO_SHADOW, MOTION_SHADOW,
-           STEREO_MOTION_SHADOW, SHAPE_INDEX, DEPTH_PAIRS, SLANT_2AFC)  # fmt: skip
+def known_layouts() -> tuple[Layout, ...]:
+    """Every layout composed so far: the gauge's, and each task's whose module is imported
+    (`quadprobe.tasks` imports them all)."""
+    return tuple(_KNOWN.values())
 
 
 def layout_of(record: RecordBase) -> Layout:
     """Return the layout a record is written in."""
-    return next(lay for lay in LAYOUTS if type(record) is lay.record)
+    return next(lay for lay in _KNOWN.values() if type(record) is lay.record)
+
+
+_STEREO_DOC = (
+    "One completed trial of a stereo session: `TrialRecord` and each eye's image of the probe."
+    """
+
+Images are on each eye's screen (image pixels, x right, y down; `quadprobe.stimuli.stereo`);
+disparities are right minus left: a positive horizontal one is uncrossed (behind the screen).
+"""
+)
+
+
+def _gauge(stereo: bool, motion: bool, shadow: bool) -> Layout:
+    """The gauge's layout with these groups; its record type keeps the name and description
+    its class had before the groups, its schema the order of that class's fields (mixins
+    first: shadow, motion; stereo, a subclass, last)."""
+    if stereo and not (motion or shadow):
+        doc = _STEREO_DOC
+    elif not (stereo or motion or shadow):
+        doc = "One completed trial: a row of the session CSV (fields in column order)."
+    else:
+        doc = ("One completed trial of a " + ("stereo " if stereo else "") + "session"
+               + (" with moving scenes" if motion else "")
+               + ((" that cast shadows" if motion else " whose scenes cast shadows")
+                  if shadow else "") + ".")  # fmt: skip
+    parts = [p for p, on in (("stereo", stereo), ("motion", motion), ("shadow", shadow)) if on]
+    order = tuple(n for n, on in (("shadow", shadow), ("motion", motion)) if on)
+    order += ("base", "probe", "gauge", "timing", "stamp") + (("stereo",) if stereo else ())
+    return compose("-".join(parts) or "monocular", GAUGE, stereo=stereo, motion=motion,
+                   shadow=shadow, schema_order=order, doc=doc,
+                   record_name="".join(p.title() for p in parts) + "TrialRecord")  # fmt: skip
+
+
+MONOCULAR = _gauge(False, False, False)
+STEREO = _gauge(True, False, False)
+MOTION = _gauge(False, True, False)
+STEREO_MOTION = _gauge(True, True, False)
+SHADOW = _gauge(False, False, True)
+STEREO_SHADOW = _gauge(True, False, True)
+MOTION_SHADOW = _gauge(False, True, True)
+STEREO_MOTION_SHADOW = _gauge(True, True, True)
+#: The gauge's layouts.
+GAUGE_LAYOUTS = (MONOCULAR, STEREO, MOTION, STEREO_MOTION, SHADOW, STEREO_SHADOW, MOTION_SHADOW,
+                 STEREO_MOTION_SHADOW)  # fmt: skip
+COLUMNS = MONOCULAR.columns
+HEADER = MONOCULAR.header
+#: The gauge's record types, by their layouts.
+TrialRecord = MONOCULAR.record
+StereoTrialRecord = STEREO.record
+MotionTrialRecord = MOTION.record
+StereoMotionTrialRecord = STEREO_MOTION.record
 
 
 def layout_for(*, stereo: bool, motion: bool, shadows: bool = False) -> Layout:
-    """Return the layout of a session: stereo columns for a stereo display, motion columns when
-    any scene moves, shadow columns when any scene casts shadows (in that order, before
-    timestamp_utc)."""
-    base = {(False, False): MONOCULAR, (True, False): STEREO, (False, True): MOTION,
-            (True, True): STEREO_MOTION}[(stereo, motion)]  # fmt: skip
-    if not shadows:
-        return base
-    return next(lay for lay in LAYOUTS if lay.name == ("shadow" if base is MONOCULAR
-                                                       else f"{base.name}-shadow"))  # fmt: skip
+    """Return the layout of a gauge session: stereo columns for a stereo display, motion
+    columns when any scene moves, shadow columns when any scene casts shadows."""
+    return _gauge(stereo, motion, shadows)
+
+
+Category = Literal["cup", "rut", "saddle", "ridge", "cap"]

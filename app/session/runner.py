@@ -269,6 +269,8 @@ def start_sidecar(
         "trial_inputs": old.get("trial_inputs", plan.fingerprint) if resumed else plan.fingerprint,
         "display": plan.exp.display.record,
         "refresh_hz_configured": plan.exp.display.refresh_hz,
+        "task": plan.task.name,
+        "layout": {"name": writer.layout.name, "groups": list(writer.layout.group_names)},
         "trials_scheduled": len(plan.trials),
         "trials_on_disk": len(writer.completed),
         "status": "running",

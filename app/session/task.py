@@ -89,6 +89,11 @@ class Task:
             raise NotImplementedError(f"{self.name}: no record layout")
         return self.record_layout
 
+    @property
+    def layouts(self) -> tuple[Layout, ...]:
+        """Every layout this task's session files can have: by default its one."""
+        return () if self.record_layout is None else (self.record_layout,)
+
     def run_trial(self, session: Session, trial: Trial) -> RecordBase:
         """Run one trial and return its record (not yet written)."""
         raise NotImplementedError

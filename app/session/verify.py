@@ -32,7 +32,7 @@ from quadprobe.session.recording import OnDisk, RecordingError, read_on_disk, re
 from quadprobe.session.records import RecordBase
 from quadprobe.session.resume import check_rows, listed
 from quadprobe.session.schedule import Trial
-from quadprobe.tasks import task_of
+from quadprobe.tasks import LAYOUTS, task_of
 
 
 class SessionFileError(ValueError):
@@ -98,7 +98,7 @@ def check_session_file(path: Path) -> CheckedSession:
     if not path.is_file():
         raise SessionFileError(f"{path}: no such file")
     try:
-        on_disk = read_on_disk(path)
+        on_disk = read_on_disk(path, LAYOUTS)
         sidecar = read_sidecar(path.with_suffix(".json"))
     except RecordingError as exc:
         raise SessionFileError(str(exc)) from None

@@ -8,6 +8,7 @@ look a task up with `task_of(exp.design.task)`; the session core never imports a
 
 from __future__ import annotations
 
+from quadprobe.session.records import Layout
 from quadprobe.session.task import Task
 from quadprobe.tasks import depth_pairs, gauge, shape_index, slant_2afc
 
@@ -22,3 +23,7 @@ def task_of(name: str) -> Task:
         return TASKS[name]
     except KeyError:
         raise ValueError(f"no task {name!r}; the tasks are {', '.join(TASKS)}") from None
+
+
+#: Every layout of every task's session files: what the readers know (the gauge's first).
+LAYOUTS: tuple[Layout, ...] = tuple(lay for t in TASKS.values() for lay in t.layouts)

@@ -10,10 +10,13 @@ Depth is the eye-frame z; a pair closer than `TIE_PX` has no true answer.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
+from pydantic import Field
+
+from quadprobe.ids import ROW_ID
 from quadprobe.session.machine import FrameSpec
-from quadprobe.session.records import DEPTH_PAIRS, DepthPairTrialRecord
+from quadprobe.session.records import ColumnGroup, Columns, RecordBase, compose
 from quadprobe.session.schedule import ProbeRef, pair_refs
 from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
 
@@ -49,6 +52,43 @@ def pair_truth(a: ResolvedProbe, b: ResolvedProbe) -> dict[str, Any]:
     }  # fmt: skip
 
 
+class DepthPairColumns(Columns):
+    """One trial of the depth_pairs task: which of two points of a scene looked closer.
+
+    Depth is the point's z in the eye frame (px, along the optical axis from the eye's plane);
+    the closer point is the one of smaller depth."""
+
+    probe_a_id: str = Field(pattern=ROW_ID, description="the point labelled A (blinks first)")
+    probe_b_id: str = Field(pattern=ROW_ID, description="the point labelled B")
+    a_x_px: float = Field(description="image x of A; the screen's left edge is 0")
+    a_y_px: float = Field(description="image y of A; the screen's top edge is 0")
+    b_x_px: float
+    b_y_px: float
+    a_point_x_px: float = Field(description="A's surface point, eye frame (px)")
+    a_point_y_px: float
+    a_point_z_px: float = Field(description="A's depth (px)")
+    b_point_x_px: float
+    b_point_y_px: float
+    b_point_z_px: float = Field(description="B's depth (px)")
+    depth_difference_px: float = Field(
+        description="B's depth minus A's: positive where A is closer"
+    )
+    true_closer: Literal["a", "b"] | None = Field(
+        description="the closer point; empty where both are at one depth (to 1e-9 px)"
+    )
+    response_closer: Literal["a", "b"] = Field(description="the point the observer chose")
+    correct: bool | None = Field(
+        description="response_closer is true_closer (empty: no true answer)"
+    )
+
+
+#: The rows of a depth_pairs session: no probe group (two points, each its own columns).
+DEPTH_PAIRS = compose("depth_pairs", ColumnGroup("depth_pairs", DepthPairColumns), probe=False,
+                      record_name="DepthPairTrialRecord", doc=DepthPairColumns.__doc__ or "",
+                      schema_order=("timing", "stamp", "base", "depth_pairs"))  # fmt: skip
+DepthPairTrialRecord = DEPTH_PAIRS.record
+
+
 class DepthPairs(Task):
     """Which of two points is closer (module docstring)."""
 
@@ -77,7 +117,7 @@ class DepthPairs(Task):
     def where(self, record: Any) -> str:
         return f"pair ({record.probe_a_id!r}, {record.probe_b_id!r})"
 
-    def run_trial(self, session: Session, trial: Trial) -> DepthPairTrialRecord:
+    def run_trial(self, session: Session, trial: Trial) -> RecordBase:
         cfg = session.exp.trial
         assert trial.second_probe_id is not None
         a, b = session.probes[trial.probe_id], session.probes[trial.second_probe_id]
@@ -96,7 +136,7 @@ class DepthPairs(Task):
         )
         truth = pair_truth(a, b)
         closer = truth["true_closer"]
-        return DepthPairTrialRecord(
+        return DEPTH_PAIRS.row(
             **record_base(session, trial), probe_a_id=trial.probe_id,
             probe_b_id=trial.second_probe_id, **truth, response_closer=answer,
             correct=None if closer is None else answer == closer,

@@ -13,7 +13,7 @@ where the scenes have them) beside the setting and its angular error.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,11 +21,12 @@ from quadprobe.session.gauge import GaugeSetting, gauge_outline, normal_outline
 from quadprobe.session.machine import Drag, Event, FrameSpec, ObserverQuitError
 from quadprobe.session.observer import ObserverDriver, SimulatedObserver, truths_of
 from quadprobe.session.records import (
-    MOTION_COLUMNS,
-    SHADOW_COLUMNS,
-    STEREO_COLUMNS,
+    GAUGE_LAYOUTS,
+    MOTION_GROUP,
+    SHADOW_GROUP,
+    STEREO_GROUP,
     Layout,
-    TrialRecord,
+    RecordBase,
     layout_for,
     stereo_values,
 )
@@ -56,7 +57,7 @@ def initial_setting(session: Session, trial: Trial) -> GaugeSetting:
     return GaugeSetting(float(rng.uniform(10.0, 70.0)), float(rng.uniform(0.0, 360.0)))
 
 
-def gauge_trial(session: Session, trial: Trial) -> TrialRecord:
+def gauge_trial(session: Session, trial: Trial) -> RecordBase:
     cfg = session.exp.trial
     probe = session.probes[trial.probe_id]
     point = probe.point.point
@@ -209,7 +210,7 @@ def gauge_record(
     dropped: int,
     frames_shown: int = 0,
     worst_frame_ms: float | None = None,
-) -> TrialRecord:
+) -> RecordBase:
     p = probe.point
     n_true = np.asarray(p.normal)
     n_resp = setting.normal(p.line_of_sight)
@@ -221,14 +222,13 @@ def gauge_record(
         return None if math.isnan(v) else float(v)
 
     extra: dict[str, float | int | None] = {}
-    if session.layout.has(STEREO_COLUMNS):
+    if session.layout.has(STEREO_GROUP):
         extra.update(stereo_values(session.exp, p.point))
-    if session.layout.has(SHADOW_COLUMNS):
+    if session.layout.has(SHADOW_GROUP):
         extra.update(probe_in_shadow=p.in_shadow, probe_light_angle_deg=p.light_angle_deg)
-    if session.layout.has(MOTION_COLUMNS):
+    if session.layout.has(MOTION_GROUP):
         extra.update(frames_shown=frames_shown, worst_frame_ms=worst_frame_ms)
-    record = cast(type[TrialRecord], session.layout.record)  # a gauge layout's
-    return record(
+    return session.layout.row(
         **extra,
         **record_base(session, trial),
         probe_id=trial.probe_id,
@@ -258,9 +258,7 @@ def gauge_record(
     )
 
 
-def truth_differs(
-    record: TrialRecord, probe: ResolvedProbe, exp: Experiment | None = None
-) -> str | None:
+def truth_differs(record: Any, probe: ResolvedProbe, exp: Experiment | None = None) -> str | None:
     p = probe.point
     pairs = {
         "probe_x_px": (record.probe_x_px, p.image_xy[0]),
@@ -286,7 +284,7 @@ def truth_differs(
     return angles_differ(record, p)
 
 
-def angles_differ(record: TrialRecord, p: Any) -> str | None:
+def angles_differ(record: Any, p: Any) -> str | None:
     """Return how a gauge row's angles differ from what its normals give (None: they agree):
     the true slant and tilt (both conventions) from the engine's point, and the setting's and
     the angular error from the row's own response normal."""
@@ -352,7 +350,11 @@ class Gauge(Task):
         shadows = any(scene.light.cast_shadows for scene in exp.scenes.values())
         return layout_for(stereo=exp.display.stereo is not None, motion=moving, shadows=shadows)
 
-    def run_trial(self, session: Session, trial: Trial) -> TrialRecord:
+    @property
+    def layouts(self) -> tuple[Layout, ...]:
+        return GAUGE_LAYOUTS
+
+    def run_trial(self, session: Session, trial: Trial) -> RecordBase:
         return gauge_trial(session, trial)
 
     def truth_differs(

@@ -13,8 +13,10 @@ import math
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
+from pydantic import Field
+
 from quadprobe.session.machine import FrameSpec
-from quadprobe.session.records import SHAPE_INDEX, ShapeTrialRecord
+from quadprobe.session.records import Category, ColumnGroup, Columns, RecordBase, compose
 from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
 from quadprobe.stimuli.curvature import CATEGORIES, shape_at
 
@@ -42,6 +44,34 @@ def shape_truth(exp: Experiment, probe: ResolvedProbe) -> dict[str, Any]:
             "curvedness_per_px": at.curvedness_per_px, "true_category": at.category}  # fmt: skip
 
 
+class ShapeColumns(Columns):
+    """One trial of the shape_index task: the shape category chosen for the surface at the
+    probe, and the engine's exact curvatures there (`quadprobe.stimuli.curvature`)."""
+
+    k1_per_px: float = Field(
+        description="the larger principal curvature, signed by the side "
+        "the eye sees: positive bending away from the eye (1/px)"
+    )
+    k2_per_px: float = Field(description="the smaller principal curvature (1/px)")
+    shape_index: float = Field(
+        ge=-1.0,
+        le=1.0,
+        description="(2/pi) atan2(k1 + k2, k1 - k2): 1 cap, 0.5 ridge, 0 saddle, -0.5 rut, -1 cup",
+    )
+    curvedness_per_px: float = Field(ge=0.0, description="sqrt((k1^2 + k2^2) / 2) (1/px)")
+    true_category: Category = Field(description="the category of the true shape index")
+    response_category: Category = Field(description="the category the observer chose")
+    correct: bool = Field(description="response_category is true_category")
+
+
+#: The rows of a shape_index session (the timing group first in its schema's `required` list,
+#: as before the groups).
+SHAPE_INDEX = compose("shape_index", ColumnGroup("shape_index", ShapeColumns),
+                      record_name="ShapeTrialRecord", doc=ShapeColumns.__doc__ or "",
+                      schema_order=("timing", "stamp", "base", "probe", "shape_index"))  # fmt: skip
+ShapeTrialRecord = SHAPE_INDEX.record
+
+
 class ShapeIndex(Task):
     """The shape category at a probe (module docstring)."""
 
@@ -53,7 +83,7 @@ class ShapeIndex(Task):
     demo_options = ("shape_noise",)
     demo_plots = "confusion matrices"
 
-    def run_trial(self, session: Session, trial: Trial) -> ShapeTrialRecord:
+    def run_trial(self, session: Session, trial: Trial) -> RecordBase:
         cfg = session.exp.trial
         probe = session.probes[trial.probe_id]
         p = probe.point
@@ -68,7 +98,7 @@ class ShapeIndex(Task):
         )
         truth = shape_truth(session.exp, probe)
         tilt = float(p.tilt_deg)
-        return ShapeTrialRecord(
+        return SHAPE_INDEX.row(
             **record_base(session, trial), probe_id=trial.probe_id, probe_x_px=xy[0],
             probe_y_px=xy[1], true_point_x_px=where[0], true_point_y_px=where[1],
             true_point_z_px=where[2], true_normal_x=float(p.normal[0]),

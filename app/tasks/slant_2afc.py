@@ -28,11 +28,13 @@ import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from pydantic import Field
 
+from quadprobe.ids import ROW_ID
 from quadprobe.psychometric import Procedure, domain, grids
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.recording import read_on_disk
-from quadprobe.session.records import SLANT_2AFC, SlantTrialRecord
+from quadprobe.session.records import ColumnGroup, Columns, RecordBase, compose
 from quadprobe.session.schedule import ProbeRef, session_seed
 from quadprobe.session.task import Task, cells_differ, record_base, respond, timing_cells
 from quadprobe.stimuli.patches import patch_of
@@ -134,7 +136,7 @@ def state_of(session: Any) -> SlantState:
     return state
 
 
-def slant_trial(session: Session, trial: Trial) -> SlantTrialRecord:
+def slant_trial(session: Session, trial: Trial) -> RecordBase:
     """Run one slant_2afc trial (module docstring) and return its record."""
     spec = session.exp.design.slant
     assert spec is not None
@@ -178,7 +180,7 @@ def slant_trial(session: Session, trial: Trial) -> SlantTrialRecord:
     if proc is not None:
         proc.update(delta, chose)
         pse, sigma = proc.estimate()
-    return SlantTrialRecord(
+    return SLANT_2AFC.row(
         **record_base(session, trial), procedure_id=trial.probe_id, procedure_trial=k, catch=catch,
         standard_slant_deg=standard, standard_tilt_deg=patch.tilt_deg, difference_deg=delta,
         comparison_slant_deg=comparison, comparison_first=comparison_first,
@@ -189,7 +191,7 @@ def slant_trial(session: Session, trial: Trial) -> SlantTrialRecord:
     )  # fmt: skip
 
 
-def slant_draws(record: SlantTrialRecord, exp: Experiment) -> dict[str, Any]:
+def slant_draws(record: Any, exp: Experiment) -> dict[str, Any]:
     """Return what a slant_2afc trial drew from its seed (the session's and the trial index):
     which interval shows the comparison, and a catch trial's difference."""
     sp = exp.design.slant
@@ -202,6 +204,51 @@ def slant_draws(record: SlantTrialRecord, exp: Experiment) -> dict[str, Any]:
         out["difference_deg"] = float(d[-1] if rng.uniform() < 0.5 else d[0])
     out["comparison_first"] = bool(rng.uniform() < 0.5)
     return out
+
+
+class SlantColumns(Columns):
+    """One trial of the slant_2afc task: the standard and a comparison patch, one after the
+    other; which looked more slanted. `scene_id` is the standard's scene; slants and tilts are
+    the patches' at their centres (view convention)."""
+
+    procedure_id: str = Field(
+        pattern=ROW_ID,
+        description="<standard>.q<k>: the k-th QUEST+ "
+        "procedure of the standard; <standard>.catch: a catch trial",
+    )
+    procedure_trial: int | None = Field(
+        ge=0, description="the trial's place in its procedure, from 0 (empty: catch or practice)"
+    )
+    catch: bool = Field(
+        description="a catch or practice trial: the largest difference, of "
+        "random sign, informing no procedure"
+    )
+    standard_slant_deg: float = Field(ge=0.0, lt=90.0)
+    standard_tilt_deg: float
+    difference_deg: float = Field(description="the comparison's slant minus the standard's")
+    comparison_slant_deg: float = Field(ge=0.0, lt=90.0)
+    comparison_first: bool = Field(description="the comparison was shown in the first interval")
+    response_interval: int = Field(
+        ge=1, le=2, description="the interval (1 or 2) chosen as more slanted"
+    )
+    chose_comparison: bool = Field(description="the comparison was chosen as more slanted")
+    correct: bool | None = Field(
+        description="the more slanted patch was chosen (empty: equal slants)"
+    )
+    posterior_pse_deg: float | None = Field(
+        description="the procedure's posterior mean of the point of subjective equality after "
+        "this trial (empty: catch or practice)"
+    )
+    posterior_sigma_deg: float | None = Field(
+        gt=0.0, description="the procedure's posterior mean of sigma (the JND is 0.674 sigma)"
+    )
+
+
+#: The rows of a slant_2afc session: no probe group (the patches' centres are the truth).
+SLANT_2AFC = compose("slant_2afc", ColumnGroup("slant_2afc", SlantColumns), probe=False,
+                     record_name="SlantTrialRecord", doc=SlantColumns.__doc__ or "",
+                     schema_order=("timing", "stamp", "base", "slant_2afc"))  # fmt: skip
+SlantTrialRecord = SLANT_2AFC.record
 
 
 class Slant2afc(Task):
@@ -228,7 +275,7 @@ class Slant2afc(Task):
     def where(self, record: Any) -> str:
         return f"procedure {record.procedure_id!r}"
 
-    def run_trial(self, session: Session, trial: Trial) -> SlantTrialRecord:
+    def run_trial(self, session: Session, trial: Trial) -> RecordBase:
         return slant_trial(session, trial)
 
     def truth_differs(
