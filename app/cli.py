@@ -20,9 +20,6 @@ from typing import TYPE_CHECKING, TextIO
 from quadprobe import __version__
 from quadprobe.errors import ConfigError
 
-#: The values of design.task (`quadprobe.config.models.TASKS`; here so --help stays light).
-TASKS = ("gauge", "depth_pairs", "shape_index", "slant_2afc")
-
 # Each command imports what it uses when it runs, so `quadprobe --help` and a bad argument
 # cost no more than the interpreter's start (tests/test_startup.py lists what --help loads).
 if TYPE_CHECKING:
@@ -82,6 +79,7 @@ def _grid_note(exp: Experiment) -> str:
 
 def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.config import build_experiment
+    from quadprobe.tasks import task_of
 
     exp, resolved = build_experiment(Path(args.experiment))
     print(
@@ -104,14 +102,10 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         )
     for warning in exp.warnings:
         print(f"  warning: {warning}", file=out)
-    slant = exp.design.slant
-    comparisons = set(slant.comparisons.values()) - set(slant.standards) if slant else set()
-    if slant is not None:
-        print(f"  slant_2afc: {len(slant.standards)} standard(s), each with "
-              f"{len(slant.comparisons) // len(slant.standards) - 1} comparison scenes "
-              f"(differences {slant.min_deg:g} to {slant.max_deg:g} by {slant.step_deg:g} deg), "
-              f"{slant.procedures} QUEST+ procedure(s) of {slant.trials_per_procedure} trials "
-              f"and {slant.catch_trials} catch trials each", file=out)  # fmt: skip
+    task = task_of(exp.design.task)
+    for line in task.describe(exp):
+        print(f"  {line}", file=out)
+    comparisons = task.added_scenes(exp)
     for scene in exp.scenes.values():
         if scene.id in comparisons:
             continue
@@ -130,11 +124,7 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             else:
                 kinds.append(q.kind)
         seen = ", orthographic" if scene.projection == "orthographic" else ""
-        if slant is not None:
-            from quadprobe.stimuli.patches import patch_of
-
-            patch = patch_of(scene.surfaces[slant.surface].quadric)
-            seen += f"; standard patch: slant {patch.slant_deg:.2f}, tilt {patch.tilt_deg:.2f}"
+        seen += task.describe_scene(exp, scene.id)
         print(f"  scene {scene.id}: {'; '.join(kinds)}{seen}", file=out)
     for r in resolved:
         p = r.point
@@ -565,7 +555,10 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.session.recording import session_csv_path
     from quadprobe.tasks import task_of
 
-    task = task_of(args.task)
+    try:
+        task = task_of(args.task)
+    except ValueError as exc:
+        raise UsageError(f"--task: {exc}") from None
     exp_path = Path(args.experiment) if args.experiment else example_path(task.demo_example)
     if not exp_path.is_file():
         raise UsageError(f"--experiment {exp_path}: no such file")
@@ -943,9 +936,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="instead of experiments/grid.yaml")  # fmt: skip
     p.add_argument(
         "--task",
-        choices=TASKS,
         default="gauge",
-        help="the task's example: gauge (grid.yaml), depth_pairs, shape_index",
+        metavar="TASK",
+        help="the task whose bundled example runs (default gauge: grid.yaml); a value of "
+        "design.task (an unknown one is refused with the list)",
     )
     p.add_argument(
         "--depth-noise-px",

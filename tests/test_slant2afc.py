@@ -15,7 +15,7 @@ from quadprobe import psychometric as pm
 from quadprobe.config import build_experiment
 from quadprobe.session.recording import read_session
 from quadprobe.stimuli import patches
-from quadprobe.tasks.slant_2afc import SLANT_2AFC
+from quadprobe.tasks.slant_2afc import SLANT_2AFC, spec_of
 from tests.cli_run import run
 from tests.session_schema import assert_valid_session
 
@@ -47,7 +47,7 @@ def test_a_comparison_is_the_patch_turned_about_its_centre_keeping_its_tilt() ->
         assert patch.slant_deg == pytest.approx(float(standard[5:]), abs=1e-9)
         assert np.allclose(patch.centre, [0, 0, 2400], atol=1e-9)
         for delta in (-12.0, -1.5, 1.5, 7.5, 12.0):
-            other = exp.scenes[exp.design.slant.comparisons[(standard, delta)]]
+            other = exp.scenes[spec_of(exp).comparisons[(standard, delta)]]
             p = patches.patch_of(other.surfaces[0].quadric)
             assert p.slant_deg == pytest.approx(patch.slant_deg + delta, abs=1e-9)
             assert p.tilt_deg == pytest.approx(patch.tilt_deg, abs=1e-9)

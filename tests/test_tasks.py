@@ -64,11 +64,14 @@ def small_pairs(tmp_path: Path, *more: tuple[str, str]) -> Path:
 
 
 def test_the_task_names_agree_everywhere() -> None:
-    from quadprobe.cli import TASKS as CLI_TASKS
+    """The schema's choices of design.task are the registry's, and the demo refuses others
+    with the list."""
     from quadprobe.tasks import TASKS as REGISTRY
 
     literal = typing.get_args(DesignModel.model_fields["task"].annotation)
-    assert literal == TASKS == CLI_TASKS == tuple(REGISTRY)
+    assert literal == TASKS == tuple(REGISTRY)
+    code, _, err = run("demo", "--task", "gauge_figure")
+    assert code == 2 and "no task 'gauge_figure'; the tasks are gauge, depth_pairs" in err
     for name, task in REGISTRY.items():  # each task's demo runs one of the bundled examples
         assert task.name == name
         assert (ROOT / "experiments" / task.demo_example).is_file(), name
@@ -78,7 +81,7 @@ def test_the_task_names_agree_everywhere() -> None:
     ("edit", "message"),
     [
         (("design: {task: depth_pairs,", "design: {task: gauge, pairs: {sample: 2},"),
-         "pairs are the depth_pairs task's"),
+         "this section is the depth_pairs task's"),
         (("design: {task: depth_pairs,", "design: {task: shape_index,"), "no shape category"),
         (("light: {slant_deg: 30, tilt_deg: 135, ambient: 0.1, intensity: 0.9}",
           "light: {slant_deg: 30, tilt_deg: 135, ambient: 0.1, intensity: 0.9, cast_shadows: true}"),

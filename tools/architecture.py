@@ -13,15 +13,19 @@ layer is that of the longest name below that starts it):
 
     0  quadprobe.stimuli, and the pure helpers (errors, ids, nofollow, progress, markdown,
        psychometric, examples, the package root, whose API names load lazily)
-    1  quadprobe.config
+    1  quadprobe.config: the domain objects, the value types and base of the schema's
+       sections (fields), the bounds, rules, YAML input, locations, the session identity; the
+       package's own names from `config.build` load lazily
     2  quadprobe.session: the core (the machine, recording, the resume's checks, the schedule,
        the windows, and `session.task`, the interface every task implements)
     3  quadprobe.tasks: one module per task, and the registry
-    4  quadprobe.session.runner, session.verify: what puts a session together from its
+    4  quadprobe.config.models, config.build: the schema and the build, which ask every task
+       for its section and checks
+    5  quadprobe.session.runner, session.verify: what puts a session together from its
        task, and reads it back
-    5  quadprobe.analysis, bids, bids_dataset, probe_table, preview, schemas, api
-    6  quadprobe.benchmarks
-    7  quadprobe.cli, quadprobe.__main__
+    6  quadprobe.analysis, bids, bids_dataset, probe_table, preview, schemas, api
+    7  quadprobe.benchmarks
+    8  quadprobe.cli, quadprobe.__main__
 """
 
 from __future__ import annotations
@@ -42,14 +46,17 @@ LAYERS = {
     "config": 1,
     "session": 2,
     "tasks": 3,
-    "session.runner": 4, "session.verify": 4,
-    "analysis": 5, "bids": 5, "bids_dataset": 5, "probe_table": 5, "preview": 5, "schemas": 5,
-    "api": 5,
-    "benchmarks": 6,
-    "cli": 7, "__main__": 7,
+    "config.models": 4, "config.build": 4,
+    "session.runner": 5, "session.verify": 5,
+    "analysis": 6, "bids": 6, "bids_dataset": 6, "probe_table": 6, "preview": 6, "schemas": 6,
+    "api": 6,
+    "benchmarks": 7,
+    "cli": 8, "__main__": 8,
 }  # fmt: skip
-#: The root's lazy API (PEP 562 `__getattr__`): a facade over the layers, not a dependency.
-FACADE = {("quadprobe", "quadprobe.api"), ("quadprobe", "quadprobe.errors")}
+#: Lazy names (PEP 562 `__getattr__`): the root's API and the configuration package's build,
+#: a facade over the layers, not a dependency.
+FACADE = {("quadprobe", "quadprobe.api"), ("quadprobe", "quadprobe.errors"),
+          ("quadprobe.config", "quadprobe.config.build")}  # fmt: skip
 
 
 def modules(root: Path = ROOT) -> dict[str, Path]:

@@ -23,6 +23,7 @@ from quadprobe.examples import example_path
 from quadprobe.markdown import markdown_table
 from quadprobe.progress import Progress
 from quadprobe.psychometric import simulate_runs
+from quadprobe.tasks.slant_2afc import spec_of
 
 #: (observer JND in degrees, runs at full size)
 OBSERVERS = ((1.5, 100), (2.5, 200), (4.0, 100))
@@ -32,8 +33,7 @@ TRIALS = 150
 def run(out: Path, *, quick: bool = False) -> str:
     """Run the study; write out/slant.md and out/slant_jnd.png and return the Markdown."""
     exp, _ = build_experiment(example_path("slant.yaml"), resolve=False)
-    spec = exp.design.slant
-    assert spec is not None
+    spec = spec_of(exp)
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for k, (jnd, runs) in enumerate(OBSERVERS):

@@ -8,14 +8,10 @@ and key path of a problem), `build` (the checks beyond the schema, grids, probes
 (the plain objects).
 """
 
-from quadprobe.config.build import (
-    build_experiment,
-    build_experiment_text,
-    parse_experiment,
-    read_experiment_text,
-    resolve_probe,
-    resolve_probes,
-)
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 from quadprobe.config.domain import (
     DesignSpec,
     DisplaySettings,
@@ -40,6 +36,31 @@ from quadprobe.config.limits import (
     POSITION_PX,
 )
 from quadprobe.errors import ConfigError
+
+if TYPE_CHECKING:
+    from quadprobe.config.build import (
+        build_experiment,
+        build_experiment_text,
+        parse_experiment,
+        read_experiment_text,
+        resolve_probe,
+        resolve_probes,
+    )
+
+#: What `quadprobe.config.build` gives, loaded on first use: the build assembles the schema
+#: from every task's section (`quadprobe.tasks`), which the session core below it imports, so
+#: importing a part of the configuration must not load it.
+_BUILD = {"build_experiment", "build_experiment_text", "parse_experiment", "read_experiment_text",
+          "resolve_probe", "resolve_probes"}  # fmt: skip
+
+
+def __getattr__(name: str) -> Any:
+    if name in _BUILD:
+        from quadprobe.config import build
+
+        return getattr(build, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ANGLE_DEG",

@@ -5,8 +5,6 @@ grids expanded, probes resolved. Every problem names the file, the line and the 
 from __future__ import annotations
 
 import math
-import re
-from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -23,10 +21,8 @@ from quadprobe.config.domain import (
     ProbeMarkSpec,
     ProbeSpec,
     ResolvedProbe,
-    SlantSpec,
     StereoSpec,
     TrialSpec,
-    pair_count,
 )
 from quadprobe.config.identity import trial_fingerprint
 from quadprobe.config.limits import MAX_DISPLAY_PX, MAX_PROBES, MAX_SESSION_S, MAX_TRIALS
@@ -42,7 +38,6 @@ from quadprobe.config.models import (
     LutCalibration,
     MotionModel,
     PixelProbeModel,
-    Slant2afcModel,
     SphereModel,
     TextureModel,
 )
@@ -52,7 +47,6 @@ from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera, CameraError
 from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 from quadprobe.stimuli.contours import Relief, contour_matched
-from quadprobe.stimuli.curvature import principal_curvatures, shape_index
 from quadprobe.stimuli.geometry import GeometryError, Quadric, make_general, make_surface
 from quadprobe.stimuli.motion import Motion, unit_axis
 from quadprobe.stimuli.orientation import normal_from_slant_tilt_axis
@@ -74,6 +68,7 @@ from quadprobe.stimuli.stereo import (
     unseen_by_an_eye,
 )
 from quadprobe.stimuli.tracer import SceneTracer, union_bounds
+from quadprobe.tasks import TASKS, task_of
 
 
 def read_experiment_text(path: Path) -> str:
@@ -355,6 +350,7 @@ def build_experiment_text(
                     allow_shadow=pm.allow_shadow,
                 )
             )
+    task = task_of(model.design.task)
     _check_task(model, scenes, specs, add)
     display_warnings = _check_display_timing_and_size(model, add)
     if not problems:
@@ -376,10 +372,9 @@ def build_experiment_text(
                     f"only; {point.light_angle_deg:.1f} deg from the light): move it, or give "
                     "allow_shadow: true")  # fmt: skip
                 continue
-            if model.design.task == "shape_index" and math.isnan(shape_at(exp, spec, point)):
-                add(("probes", index[spec.grid or spec.id]),
-                    f"probe {spec.id!r}: the surface is flat there, so it has no shape category "
-                    "(design.task shape_index): probe a curved surface")  # fmt: skip
+            refused = task.check_point(exp, spec, point)
+            if refused is not None:
+                add(("probes", index[spec.grid or spec.id]), f"probe {spec.id!r}: {refused}")
                 continue
             resolved.append(ResolvedProbe(spec, point))
         if stereo is not None:
@@ -561,11 +556,9 @@ def _experiment(
     display = DisplaySettings(d.refresh_hz, d.background_luminance, d.dither, stereo,
                               record=d.model_dump(mode="json"))  # fmt: skip
     md = model.design
-    slant = None
-    if md.task == "slant_2afc":
-        slant, scenes = _slant_spec(model, scenes)
+    task_spec, scenes = task_of(md.task).task_spec(model, scenes)
     design = DesignSpec(md.repetitions, md.order, md.practice_trials, md.break_every, md.task,
-                        md.pairs.sample if md.pairs is not None else None, slant)  # fmt: skip
+                        task_spec)  # fmt: skip
     p = t.probe
     probe = ProbeMarkSpec(p.blink_hz, p.radius_px, p.luminance, p.duration_s, p.outline_px,
                           p.outline_luminance)  # fmt: skip
@@ -581,121 +574,30 @@ def _experiment(
     )  # fmt: skip
 
 
-def shape_at(exp: Experiment, spec: ProbeSpec, point: ProbePoint) -> float:
-    """Return the shape index at a probe's point (NaN where the surface is flat there)."""
-    q = exp.scenes[spec.scene].surfaces[point.surface].quadric
-    return shape_index(*principal_curvatures(q, point.point, point.normal))
-
-
 def _check_task(
     model: ExperimentModel, scenes: dict[str, Scene], specs: list[ProbeSpec], add: Any
 ) -> None:
-    """Refuse what a task cannot show: the tasks other than the gauge draw a monocular, still,
-    unshadowed stimulus; depth_pairs needs two probes in a scene and pairs to draw."""
+    """Refuse another task's section, and what the task cannot show (`Task.shows`: the tasks
+    other than the gauge draw a monocular, still, unshadowed stimulus); then the task's own
+    checks (`Task.check`)."""
     d = model.design
+    task = task_of(d.task)
+    for other in TASKS.values():
+        sec = other.section
+        if other is not task and sec is not None and getattr(d, sec.key) is not None:
+            add(("design", sec.key), f"this section is the {other.name} task's; this task is "
+                                     f"{d.task}")  # fmt: skip
     loc: Loc = ("design", "task")
-    if d.pairs is not None and d.task != "depth_pairs":
-        add(("design", "pairs"), f"pairs are the depth_pairs task's; this task is {d.task}")
-    if d.slant_2afc is not None and d.task != "slant_2afc":
-        add(("design", "slant_2afc"), f"this section is the slant_2afc task's; this task is "
-                                      f"{d.task}")  # fmt: skip
-    if d.task == "gauge":
-        return
-    if model.display.stereo is not None:
+    if model.display.stereo is not None and "stereo" not in task.shows:
         add(loc, f"task {d.task} is shown monocular: remove display.stereo, or use the gauge")
     for sid, scene in scenes.items():
-        if scene.animated:
+        if scene.animated and "motion" not in task.shows:
             add(loc, f"task {d.task} shows still scenes; scene {sid!r} moves or its dots are "
                      "resampled")  # fmt: skip
-        if scene.light.cast_shadows:
+        if scene.light.cast_shadows and "shadows" not in task.shows:
             add(loc, f"task {d.task} records no shadow columns; scene {sid!r} casts shadows "
                      "(light.cast_shadows): the gauge task records them")  # fmt: skip
-    if d.task == "slant_2afc":
-        _check_slant(model, scenes, specs, add)
-    if d.task == "depth_pairs":
-        counts = Counter(s.scene for s in specs)
-        for sid, n in counts.items():
-            if n < 2:
-                add(loc, f"depth_pairs compares two points of one scene; scene {sid!r} has "
-                         f"{n} probe")  # fmt: skip
-
-
-def _check_slant(
-    model: ExperimentModel, scenes: dict[str, Scene], specs: list[ProbeSpec], add: Any
-) -> None:
-    """Refuse standards slant_2afc cannot turn: no planar patch, or a slant that some
-    difference would take below 0 or to 89 degrees and beyond."""
-    from quadprobe.stimuli.patches import PatchError, patch_of, variant_id
-
-    sp = model.design.slant_2afc or Slant2afcModel()
-    loc: Loc = ("design", "slant_2afc")
-    if specs:
-        add(("probes",), "slant_2afc compares whole patches: its trials have no probes; "
-                         "remove them")  # fmt: skip
-    if sp.step_deg > sp.max_deg - sp.min_deg:
-        add((*loc, "step_deg"), f"step_deg {sp.step_deg:g} is wider than the domain "
-                                f"[{sp.min_deg:g}, {sp.max_deg:g}]")  # fmt: skip
-    for sid, scene in scenes.items():
-        if sp.surface >= len(scene.surfaces):
-            add((*loc, "surface"), f"scene {sid!r} has {len(scene.surfaces)} surface(s); "
-                                   f"index {sp.surface} is out of range")  # fmt: skip
-            continue
-        try:
-            patch = patch_of(scene.surfaces[sp.surface].quadric)
-        except PatchError as exc:
-            add((*loc, "surface"), f"scene {sid!r}, surface {sp.surface}: {exc}")
-            continue
-        if patch.slant_deg + sp.min_deg < 0.5 or patch.slant_deg + sp.max_deg > 89.0:
-            add(
-                (*loc,),
-                f"scene {sid!r}: its patch's slant is {patch.slant_deg:.2f} deg, so "
-                f"the differences {sp.min_deg:g} to {sp.max_deg:g} would reach "
-                f"{patch.slant_deg + sp.min_deg:.2f} to "
-                f"{patch.slant_deg + sp.max_deg:.2f}; keep them within 0.5 to 89",
-            )
-        reserved = re.compile(re.escape(variant_id(sid, 0.0)[: -len("p0.00")]) + r"[pm]\d+\.\d\d")
-        clash = [o for o in scenes if reserved.fullmatch(o)]
-        if clash:
-            add(("scenes",), f"scene id {clash[0]!r} is reserved for the comparisons of "
-                             f"scene {sid!r} (slant_2afc): rename it")  # fmt: skip
-
-
-def _slant_spec(
-    model: ExperimentModel, scenes: dict[str, Scene]
-) -> tuple[SlantSpec, dict[str, Scene]]:
-    """Return slant_2afc's procedures and the scenes with every comparison added."""
-    from quadprobe.psychometric import domain
-    from quadprobe.stimuli.patches import comparison_scene
-
-    sp = model.design.slant_2afc or Slant2afcModel()
-    out = dict(scenes)
-    comparisons: dict[tuple[str, float], str] = {}
-    for sid, scene in scenes.items():
-        for delta in domain(sp.min_deg, sp.max_deg, sp.step_deg):
-            if delta == 0.0:
-                comparisons[(sid, 0.0)] = sid
-                continue
-            c = comparison_scene(scene, sp.surface, float(delta))
-            out[c.id] = c
-            comparisons[(sid, float(delta))] = c.id
-    spec = SlantSpec(sp.surface, sp.min_deg, sp.max_deg, sp.step_deg, sp.procedures,
-                     sp.trials_per_procedure, sp.catch_trials, sp.interval_s, sp.gap_s,
-                     tuple(scenes), comparisons)  # fmt: skip
-    return spec, out
-
-
-def _units(model: ExperimentModel, specs: list[ProbeSpec]) -> tuple[int, str]:
-    """Return how many trials one repetition has, and what they are (probes or ordered pairs)."""
-    d = model.design
-    if d.task == "slant_2afc":
-        sp = d.slant_2afc or Slant2afcModel()
-        per = sp.procedures * sp.trials_per_procedure + sp.catch_trials
-        return len(model.scenes) * per, "procedure and catch trials"
-    if d.task != "depth_pairs":
-        return len(specs), "probes"
-    counts = Counter(s.scene for s in specs)
-    sample = d.pairs.sample if d.pairs is not None else None
-    return sum(2 * pair_count(n, sample) for n in counts.values()), "ordered pairs"
+    task.check(model, scenes, specs, add)
 
 
 def _check_session_size(model: ExperimentModel, specs: list[ProbeSpec], add: Any) -> None:
@@ -705,7 +607,7 @@ def _check_session_size(model: ExperimentModel, specs: list[ProbeSpec], add: Any
         add(("probes",), f"{n_probes} probes (grids expanded); at most {MAX_PROBES}")
         return
     d, t = model.design, model.trial
-    units, what = _units(model, specs)
+    units, what = task_of(d.task).units(model, specs)
     trials = d.practice_trials + d.repetitions * units
     if trials > MAX_TRIALS:
         add(("design", "repetitions"),

@@ -103,25 +103,6 @@ class DisplaySettings:
     record: dict[str, Any] = field(default_factory=dict, compare=False)
 
 
-@dataclass(frozen=True)
-class SlantSpec:
-    """slant_2afc's procedures (`quadprobe.tasks.slant_2afc`): each standard scene's patch,
-    the differences, and each standard's comparison scenes by difference."""
-
-    surface: int
-    min_deg: float
-    max_deg: float
-    step_deg: float
-    procedures: int
-    trials_per_procedure: int
-    catch_trials: int
-    interval_s: float
-    gap_s: float
-    standards: tuple[str, ...] = ()
-    #: (standard scene id, difference) -> the comparison scene's id (the standard at 0)
-    comparisons: dict[tuple[str, float], str] = field(default_factory=dict, compare=False)
-
-
 #: The orders a schedule can give its trials (`quadprobe.session.schedule`).
 Order = Literal["random", "sequential", "blocked_by_scene"]
 
@@ -142,10 +123,9 @@ class DesignSpec:
     break_every: int
     #: what the observer does (`quadprobe.tasks`)
     task: str = "gauge"
-    #: depth_pairs: pairs drawn per scene (None: every pair)
-    pairs_sample: int | None = None
-    #: slant_2afc: the procedures and the comparison scenes
-    slant: SlantSpec | None = None
+    #: the settings the task built from its section (`quadprobe.tasks`: depth_pairs, the
+    #: pairs drawn per scene; slant_2afc, its procedures and comparison scenes); None: none
+    task_spec: Any = None
 
 
 @dataclass(frozen=True)

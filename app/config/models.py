@@ -7,82 +7,65 @@ experiment.schema.json`` is generated from `ExperimentModel` (``python -m quadpr
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, cast
 
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Discriminator,
     Field,
-    Strict,
     Tag,
+    create_model,
     field_validator,
     model_validator,
 )
 
 from quadprobe.config import rules
+from quadprobe.config.fields import (
+    Angle,
+    Count,
+    Finite,
+    Flag,
+    Id,
+    Length,
+    MarkSize,
+    OutlineWidth,
+    Position,
+    Real,
+    Seconds,
+    StrictModel,
+    Unit,
+)
 from quadprobe.config.limits import (
-    ANGLE_DEG,
-    LENGTH_PX,
-    MAX_PHASE_S,
     MAX_PROBES,
     MAX_SCENES,
     MAX_SIDE_PX,
     MAX_SURFACES,
     MAX_TRIALS,
-    POSITION_PX,
 )
-from quadprobe.ids import SAFE_ID
-
-# --- numbers: finite, never a boolean, within bounds no real study reaches (limits) -------
-
-#: A strict finite float (an int is accepted; a bool, a string, .nan or .inf are not).
-Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]
-#: A strict integer (not a bool, not 2.0).
-Count = Annotated[int, Strict()]
-
-
-Unit = Annotated[Finite, Field(ge=0.0, le=1.0)]
-Real = Finite
-Length = Annotated[Finite, Field(ge=LENGTH_PX[0], le=LENGTH_PX[1])]
-Position = Annotated[Finite, Field(ge=-POSITION_PX, le=POSITION_PX)]
-Angle = Annotated[Finite, Field(ge=-ANGLE_DEG, le=ANGLE_DEG)]
-Seconds = Annotated[Finite, Field(ge=0.0, le=MAX_PHASE_S)]
-MarkSize = Annotated[Finite, Field(gt=0.0, le=1e4)]
-#: The width (px) of a mark's outline on each side; 0: none.
-OutlineWidth = Annotated[Finite, Field(ge=0.0, le=20.0)]
-Flag = Annotated[bool, Strict()]
-#: Ids reach file names and CSV cells: a letter or digit first, so none reads as a formula.
-Id = Annotated[str, Field(pattern=SAFE_ID)]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
+from quadprobe.tasks import TASKS as _REGISTRY
 
 # --- display ------------------------------------------------------------------------------
 
 
-class SRGBCalibration(_Strict):
+class SRGBCalibration(StrictModel):
     """The display follows the sRGB transfer function (IEC 61966-2-1)."""
 
     eotf: Literal["sRGB"]
 
 
-class BT1886Calibration(_Strict):
+class BT1886Calibration(StrictModel):
     """The display follows ITU-R BT.1886 (a 2.4 power law for a zero black level)."""
 
     eotf: Literal["BT.1886"]
 
 
-class GammaCalibration(_Strict):
+class GammaCalibration(StrictModel):
     """The display's luminance is code value ** gamma (normalised)."""
 
     eotf: Literal["gamma"]
     gamma: Annotated[Finite, Field(ge=0.1, le=10.0)] = 2.2
 
 
-class LutCalibration(_Strict):
+class LutCalibration(StrictModel):
     """A measured table: CSV of code value (0-255) and luminance in cd/m^2, monotonic."""
 
     eotf: Literal["lut"]
@@ -95,7 +78,7 @@ Calibration = Annotated[
 ]
 
 
-class ChannelCalibrationModel(_Strict):
+class ChannelCalibrationModel(StrictModel):
     """Per colour channel, how its code values map to luminance (default: the display's)."""
 
     red: Calibration | None = None
@@ -103,7 +86,7 @@ class ChannelCalibrationModel(_Strict):
     blue: Calibration | None = None
 
 
-class AnaglyphModel(_Strict):
+class AnaglyphModel(StrictModel):
     """A colour anaglyph: the left eye's image in red, the right eye's in the glasses' other
     colour; each channel's relative luminance scaled by its gain, then encoded through that
     channel's calibration."""
@@ -115,7 +98,7 @@ class AnaglyphModel(_Strict):
     calibration: ChannelCalibrationModel = ChannelCalibrationModel()
 
 
-class StereoModel(_Strict):
+class StereoModel(StrictModel):
     """Binocular presentation: how the two eye images share the display, and the eyes' spacing."""
 
     mode: Literal[
@@ -142,7 +125,7 @@ class StereoModel(_Strict):
         return self
 
 
-class DisplayModel(_Strict):
+class DisplayModel(StrictModel):
     """The lab display and where the observer's eye is."""
 
     resolution_px: tuple[
@@ -166,7 +149,7 @@ class DisplayModel(_Strict):
 # --- scenes -------------------------------------------------------------------------------
 
 
-class LightModel(_Strict):
+class LightModel(StrictModel):
     """A distant light (direction towards it by slant/tilt, axis convention) or a point light
     (position_px), ambient and intensity, and whether it casts shadows."""
 
@@ -194,7 +177,7 @@ class LightModel(_Strict):
         return self
 
 
-class MaterialModel(_Strict):
+class MaterialModel(StrictModel):
     """Lambertian albedo plus an optional Blinn-Phong highlight."""
 
     albedo: Unit = 0.8
@@ -202,7 +185,7 @@ class MaterialModel(_Strict):
     shininess: Annotated[Finite, Field(gt=0.0, le=1e4)] = 20.0
 
 
-class TextureModel(_Strict):
+class TextureModel(StrictModel):
     """A solid texture in the surface's local frame (none, checker, dots or random dots)."""
 
     kind: Literal["none", "checker", "dots", "random_dots"] = "none"
@@ -235,7 +218,7 @@ Slab = tuple[Position, Position]
 Rotation = tuple[Literal["x", "y", "z"], Angle]
 
 
-class MotionModel(_Strict):
+class MotionModel(StrictModel):
     """A surface (or a whole scene) turning over time: quadprobe.stimuli.motion defines it."""
 
     axis: Literal["x", "y", "z"] | tuple[Position, Position, Position] = Field(
@@ -262,7 +245,7 @@ class MotionModel(_Strict):
         return self
 
 
-class _NamedSurface(_Strict):
+class _NamedSurface(StrictModel):
     rotate_deg: Annotated[list[Rotation], Field(max_length=64)] = Field(
         default_factory=list, description="applied in order"
     )
@@ -302,7 +285,7 @@ class ParabolicCylinderModel(_NamedSurface):
     depth_scale_px: Length
 
 
-class Coefficients(_Strict):
+class Coefficients(StrictModel):
     """The ten coefficients of Eq. 1 in the eye frame (px units; any common scale)."""
 
     a11: Real
@@ -317,7 +300,7 @@ class Coefficients(_Strict):
     a44: Real
 
 
-class GeneralModel(_Strict):
+class GeneralModel(StrictModel):
     type: Literal["general"]
     coefficients: Coefficients
     material: MaterialModel = MaterialModel()
@@ -327,7 +310,7 @@ class GeneralModel(_Strict):
     )
 
 
-class ContourMatchModel(_Strict):
+class ContourMatchModel(StrictModel):
     """A relative of another surface with exactly its outline from the eye (its occluding
     contour): that surface's relief scaled and sheared about its centre along the lines of
     sight (quadprobe.stimuli.contours), resolved into a general quadric."""
@@ -365,7 +348,7 @@ Surface = Annotated[
 ]
 
 
-class SceneModel(_Strict):
+class SceneModel(StrictModel):
     id: Id
     light: LightModel = LightModel()
     antialias: Annotated[Count, Field(ge=1, le=8)] = 1
@@ -394,14 +377,14 @@ class SceneModel(_Strict):
 # --- probes, design, trial, output --------------------------------------------------------
 
 
-class NormalSpec(_Strict):
+class NormalSpec(StrictModel):
     """A visible-side normal by slant and tilt in the axis convention (degrees)."""
 
     slant_deg: Annotated[Finite, Field(ge=0.0, lt=90.0)]
     tilt_deg: Angle
 
 
-class PixelProbeModel(_Strict):
+class PixelProbeModel(StrictModel):
     id: Id
     scene: Id
     pixel: tuple[
@@ -414,7 +397,7 @@ class PixelProbeModel(_Strict):
     )
 
 
-class NormalProbeModel(_Strict):
+class NormalProbeModel(StrictModel):
     id: Id
     scene: Id
     normal: NormalSpec
@@ -429,7 +412,7 @@ class NormalProbeModel(_Strict):
     )
 
 
-class GridSpec(_Strict):
+class GridSpec(StrictModel):
     """A lattice of pixel probes over the visible surface."""
 
     spacing_px: Annotated[
@@ -441,7 +424,7 @@ class GridSpec(_Strict):
     pattern: Literal["square", "hex"] = "hex"
 
 
-class GridProbeModel(_Strict):
+class GridProbeModel(StrictModel):
     id: Id
     scene: Id
     grid: GridSpec
@@ -455,7 +438,7 @@ class GridProbeModel(_Strict):
     )
 
 
-class LikeProbeModel(_Strict):
+class LikeProbeModel(StrictModel):
     """The point of this scene on the line of sight of another probe's point: two stimuli
     probed at the same image position (a contour-matched relative, another shading)."""
 
@@ -485,58 +468,10 @@ Probe = Annotated[
 ]
 
 
-#: The tasks a session can ask of the observer (`quadprobe.tasks`).
-TASKS = ("gauge", "depth_pairs", "shape_index", "slant_2afc")
+class _Design(StrictModel):
+    # How trials are scheduled: the fields every task's design holds (`DesignModel` puts the
+    # task and each task's section before them). No docstring: the schema's design has none.
 
-
-class PairsModel(_Strict):
-    """Which pairs of a scene's probes a depth_pairs session shows, each in both orders."""
-
-    sample: Annotated[Count, Field(ge=1, le=MAX_TRIALS)] | None = Field(
-        default=None, description="pairs drawn per scene, the same for every participant (from "
-        "the experiment's seed); default: every pair of the scene's probes",
-    )  # fmt: skip
-
-
-class Slant2afcModel(_Strict):
-    """Adaptive slant discrimination: each scene is a standard, its planar patch turned by the
-    differences that interleaved QUEST+ procedures choose (`quadprobe.tasks.slant_2afc`)."""
-
-    surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] = Field(
-        default=0, description="the index of each scene's patch: a plane clipped in x and y"
-    )
-    min_deg: Annotated[Finite, Field(ge=-45.0, le=0.0)] = Field(
-        default=-12.0, description="the least slant difference, comparison minus standard"
-    )
-    max_deg: Annotated[Finite, Field(ge=0.0, le=45.0)] = Field(
-        default=12.0, description="the greatest slant difference"
-    )
-    step_deg: Annotated[Finite, Field(ge=0.05, le=45.0)] = Field(
-        default=1.5, description="the step of the differences between min_deg and max_deg"
-    )
-    procedures: Annotated[Count, Field(ge=1, le=16)] = Field(
-        default=2, description="interleaved QUEST+ procedures per standard"
-    )
-    trials_per_procedure: Annotated[Count, Field(ge=1, le=MAX_TRIALS)] = 40
-    catch_trials: Annotated[Count, Field(ge=0, le=MAX_TRIALS)] = Field(
-        default=4, description="per standard: the largest difference, of random sign"
-    )
-    interval_s: Seconds = Field(default=1.0, description="how long each patch is shown")
-    gap_s: Seconds = Field(default=0.5, description="the blank between the two patches")
-
-
-class DesignModel(_Strict):
-    task: Literal["gauge", "depth_pairs", "shape_index", "slant_2afc"] = Field(
-        default="gauge", description="gauge: set the gauge figure; depth_pairs: which of two "
-        "points is closer; shape_index: the shape category at the probe; slant_2afc: which "
-        "of two patches is more slanted",
-    )  # fmt: skip
-    slant_2afc: Slant2afcModel | None = Field(
-        default=None, description="slant_2afc only: the procedures (default: their defaults)"
-    )
-    pairs: PairsModel | None = Field(
-        default=None, description="depth_pairs only: the pairs shown (default: all pairs)"
-    )
     repetitions: Annotated[Count, Field(ge=1, le=10_000)] = 1
     order: Literal["random", "sequential", "blocked_by_scene"] = "random"
     practice_trials: Annotated[Count, Field(ge=0, le=10_000)] = 0
@@ -545,7 +480,40 @@ class DesignModel(_Strict):
     )
 
 
-class ProbeMarkModel(_Strict):
+#: The tasks a session can ask of the observer, by `design.task` (`quadprobe.tasks`).
+TASKS = tuple(_REGISTRY)
+
+
+def _design_model() -> type[_Design]:
+    """Return the design section's model: `task`, one of the registry's, then each task's own
+    section (`design.<key>`, None where absent), then the fields every task shares (`_Design`,
+    which the type checker sees)."""
+    fields: dict[str, Any] = {
+        "task": (Literal[TASKS], Field(default="gauge", description="; ".join(
+            f"{t.name}: {t.summary}" for t in _REGISTRY.values()))),
+    }  # fmt: skip
+    for t in _REGISTRY.values():
+        if t.section is not None:
+            fields[t.section.key] = (
+                t.section.model | None,
+                Field(default=None, description=t.section.description),
+            )
+    for name, info in _Design.model_fields.items():
+        fields[name] = (info.annotation, info)
+    design = create_model("DesignModel", __base__=StrictModel, __module__=__name__, **fields)
+    return cast(type[_Design], design)
+
+
+if TYPE_CHECKING:
+
+    class DesignModel(_Design):
+        task: str = "gauge"  # and each task's section, read by name (`Task.section_of`)
+
+else:
+    DesignModel = _design_model()
+
+
+class ProbeMarkModel(StrictModel):
     """The blinking probe that marks the point to judge."""
 
     blink_hz: Annotated[Finite, Field(gt=0.0, le=500.0)] = 2.0
@@ -561,7 +529,7 @@ class ProbeMarkModel(_Strict):
     outline_luminance: Unit = Field(default=0.0, description="relative luminance of the ring")
 
 
-class GaugeModel(_Strict):
+class GaugeModel(StrictModel):
     """The gauge figure the observer sets: a circle with a stick along its normal."""
 
     radius_px: MarkSize = 30.0
@@ -585,7 +553,7 @@ class GaugeModel(_Strict):
     initial_tilt_deg: Angle = 90.0
 
 
-class TrialModel(_Strict):
+class TrialModel(StrictModel):
     """What happens in each trial: a blank, the stimulus with the blinking probe, the gauge."""
 
     blank_s: Seconds = Field(default=0.5, description="blank screen first")
@@ -593,11 +561,11 @@ class TrialModel(_Strict):
     gauge: GaugeModel = GaugeModel()
 
 
-class OutputModel(_Strict):
+class OutputModel(StrictModel):
     dir: Annotated[str, Field(min_length=1, max_length=4096, pattern=r"^[^\x00]*$")] = "data"
 
 
-class ExperimentModel(_Strict):
+class ExperimentModel(StrictModel):
     """A quadprobe experiment: display, scenes, probes and design (schema_version 1)."""
 
     schema_version: Literal[1]

@@ -20,7 +20,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from quadprobe.config import Experiment, ResolvedProbe
+from quadprobe.config.domain import Experiment, ResolvedProbe
 from quadprobe.session.gauge import GaugeSetting
 from quadprobe.session.recording import FrameLog, TrialWriter
 from quadprobe.session.records import Layout, RecordBase

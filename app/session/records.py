@@ -39,7 +39,7 @@ from quadprobe.ids import PARTICIPANT_PATTERN, ROW_ID, SAFE_ID
 from quadprobe.stimuli.stereo import disparity
 
 if TYPE_CHECKING:
-    from quadprobe.config import Experiment
+    from quadprobe.config.domain import Experiment
 
 #: `timestamp_utc` as written (milliseconds, UTC): a row cut inside it cannot pass as complete.
 TIMESTAMP_PATTERN = r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}\+00:00$"

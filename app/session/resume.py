@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from quadprobe.config import Experiment, ResolvedProbe
+from quadprobe.config.domain import Experiment, ResolvedProbe
 from quadprobe.config.identity import fingerprint_changes
 from quadprobe.session.recording import OnDisk, RecordingError, read_on_disk, read_sidecar
 from quadprobe.session.records import MONOCULAR

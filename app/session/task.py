@@ -5,13 +5,19 @@ The session machine runs any task through `Task`: the text of its instructions p
 `prepare`, `events`, `hand_on`, `pause`, `dropped`), and what a resume checks of a row on
 disk: which unit of the schedule it is (`unit`), whether its truth is the engine's now
 (`truth_differs`), and whether a procedure that learns across trials replays to it (`replay`).
-The tasks themselves are `quadprobe.tasks`, one module each, found by name in its registry;
-the session core never imports them (the runner passes the task in).
+A task also says what it asks of the experiment file: its name and summary (the choices of
+`design.task`), its section (`design.<key>`, a model of `quadprobe.config.fields`), what it can
+show beyond a monocular, still, unshadowed scene (`shows`), its checks of a file (`check`,
+`check_point`), the settings it builds from its section (`task_spec`) and how many trials a
+repetition holds (`units`); `quadprobe.config.models` and `quadprobe.config.build` ask each
+task for these. The tasks themselves are `quadprobe.tasks`, one module each, found by name in
+its registry; the session core never imports them (the runner passes the task in).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from quadprobe.session.machine import Event, FrameSpec, Key, ObserverQuitError
@@ -21,10 +27,15 @@ from quadprobe.session.recording import utc_timestamp
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
-    from quadprobe.config import Experiment, ResolvedProbe
+    from pydantic import BaseModel
+
+    from quadprobe.config.domain import Experiment, ProbeSpec, ResolvedProbe
+    from quadprobe.config.locations import Loc
     from quadprobe.session.machine import Session
     from quadprobe.session.records import Layout, RecordBase
     from quadprobe.session.schedule import ProbeRef, Trial
+    from quadprobe.stimuli.probes import ProbePoint
+    from quadprobe.stimuli.scene import Scene
 
 #: Truth columns on disk and recomputed now agree to this relative (and absolute, in px or unit
 #: normal components) tolerance. The float64 reference reproduces them bit for bit on one
@@ -33,11 +44,31 @@ if TYPE_CHECKING:
 TRUTH_RTOL = 1e-9
 
 
+@dataclass(frozen=True)
+class Section:
+    """A task's section of the experiment file: `design.<key>`, validated by `model` (absent:
+    None, and the task takes the model's defaults)."""
+
+    key: str
+    model: type[BaseModel]
+    description: str
+
+
+#: What a task may show beyond a monocular, still, unshadowed scene (`Task.shows`).
+SHOWS = ("stereo", "motion", "shadows")
+
+
 class Task:
     """A task: one subclass per module of `quadprobe.tasks` (module docstring)."""
 
     #: the value of `design.task` that chooses it
     name: ClassVar[str]
+    #: what it asks of the observer, in a few words (the schema's description of design.task)
+    summary: ClassVar[str]
+    #: its section of the experiment file, if it has one
+    section: ClassVar[Section | None] = None
+    #: what it can show of `SHOWS`; a file asking for more is refused
+    shows: ClassVar[frozenset[str]] = frozenset()
     #: the instructions page
     instructions: ClassVar[str]
     #: the columns of its session files, where they do not depend on the experiment
@@ -61,6 +92,46 @@ class Task:
     observer_options: ClassVar[tuple[str, ...]] = (
         "depth_noise_px", "shape_noise", "slant_jnd_deg", "lapse",
     )  # fmt: skip
+
+    def check(
+        self, model: Any, scenes: dict[str, Scene], specs: Sequence[ProbeSpec],
+        add: Callable[[Loc, str], None],
+    ) -> None:  # fmt: skip
+        """Report (`add(key path, message)`) what this task cannot run of a validated file
+        (`model`, its scenes and probe specs); by default nothing."""
+
+    def check_point(self, exp: Experiment, spec: ProbeSpec, point: ProbePoint) -> str | None:
+        """Return why this task cannot ask about a probe's resolved point (None: it can)."""
+        return None
+
+    def task_spec(self, model: Any, scenes: dict[str, Scene]) -> tuple[Any, dict[str, Scene]]:
+        """Return the settings the task builds from its section (`DesignSpec.task_spec`) and
+        the scenes with any it adds; by default none, and the scenes as they are."""
+        return None, scenes
+
+    def units(self, model: Any, specs: Sequence[ProbeSpec]) -> tuple[int, str]:
+        """Return how many trials one repetition holds, and what they are: by default one per
+        probe."""
+        return len(specs), "probes"
+
+    def describe(self, exp: Experiment) -> list[str]:
+        """Return what `quadprobe validate` says of the task's settings (default: nothing)."""
+        return []
+
+    def describe_scene(self, exp: Experiment, scene_id: str) -> str:
+        """Return what `quadprobe validate` adds to a scene's line (default: nothing)."""
+        return ""
+
+    def added_scenes(self, exp: Experiment) -> set[str]:
+        """Return the ids of the scenes the task added to the file's (`task_spec`)."""
+        return set()
+
+    def section_of(self, model: Any) -> Any:
+        """Return this task's section of a validated file: as given, or the model's defaults."""
+        if self.section is None:
+            return None
+        given = getattr(model.design, self.section.key)
+        return given if given is not None else self.section.model()
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
         """Return the units the schedule orders: by default one per probe."""

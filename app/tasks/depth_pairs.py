@@ -9,21 +9,37 @@ Depth is the eye-frame z; a pair closer than `TIE_PX` has no true answer.
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field
 
+from quadprobe.config.domain import pair_count
+from quadprobe.config.fields import Count, StrictModel
+from quadprobe.config.limits import MAX_TRIALS
 from quadprobe.ids import ROW_ID
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.records import ColumnGroup, Columns, RecordBase, compose
 from quadprobe.session.schedule import ProbeRef, pair_refs
-from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
+from quadprobe.session.task import (
+    Section,
+    Task,
+    cells_differ,
+    present,
+    record_base,
+    respond,
+    timing_cells,
+)
 
 if TYPE_CHECKING:
-    from quadprobe.config import Experiment, ResolvedProbe
+    from collections.abc import Callable, Sequence
+
+    from quadprobe.config.domain import Experiment, ProbeSpec, ResolvedProbe
+    from quadprobe.config.locations import Loc
     from quadprobe.session.machine import Session
     from quadprobe.session.schedule import Trial
+    from quadprobe.stimuli.scene import Scene
 
 #: Keys of the answer: the closer point.
 KEYS = {"1": "a", "a": "a", "2": "b", "b": "b"}
@@ -36,6 +52,15 @@ INSTRUCTIONS = (
 )
 #: Depths closer than this (px) give a pair no true answer.
 TIE_PX = 1e-9
+
+
+class PairsModel(StrictModel):
+    """Which pairs of a scene's probes a depth_pairs session shows, each in both orders."""
+
+    sample: Annotated[Count, Field(ge=1, le=MAX_TRIALS)] | None = Field(
+        default=None, description="pairs drawn per scene, the same for every participant (from "
+        "the experiment's seed); default: every pair of the scene's probes",
+    )  # fmt: skip
 
 
 def pair_truth(a: ResolvedProbe, b: ResolvedProbe) -> dict[str, Any]:
@@ -101,10 +126,31 @@ class DepthPairs(Task):
     demo_plots = "scales of closeness against the true and the gauge depth"
     demo_compared_with = "grid.yaml"  # the same egg set with the gauge
     unit_columns = "(block, practice, scene, probe A, probe B)"
+    summary = "which of two points is closer"
+    section = Section("pairs", PairsModel, "depth_pairs only: the pairs shown (default: all pairs)")
+
+    def check(
+        self, model: Any, scenes: dict[str, Scene], specs: Sequence[ProbeSpec],
+        add: Callable[[Loc, str], None],
+    ) -> None:  # fmt: skip
+        """A scene with fewer than two probes has no pair."""
+        for sid, n in Counter(s.scene for s in specs).items():
+            if n < 2:
+                add(("design", "task"), f"depth_pairs compares two points of one scene; scene "
+                                        f"{sid!r} has {n} probe")  # fmt: skip
+
+    def task_spec(self, model: Any, scenes: dict[str, Scene]) -> tuple[Any, dict[str, Scene]]:
+        """The pairs drawn per scene (None: every pair)."""
+        return self.section_of(model).sample, scenes
+
+    def units(self, model: Any, specs: Sequence[ProbeSpec]) -> tuple[int, str]:
+        sample = self.section_of(model).sample
+        counts = Counter(s.scene for s in specs)
+        return sum(2 * pair_count(n, sample) for n in counts.values()), "ordered pairs"
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
         """The ordered pairs of each scene's probes (sampled as `design.pairs` says)."""
-        return pair_refs(refs, sample=exp.design.pairs_sample, seed=exp.seed)
+        return pair_refs(refs, sample=exp.design.task_spec, seed=exp.seed)
 
     def unit(self, record: Any) -> tuple[object, ...]:
         return (record.block, record.practice, record.scene_id, record.probe_a_id,

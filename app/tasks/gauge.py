@@ -30,14 +30,14 @@ from quadprobe.session.records import (
     layout_for,
     stereo_values,
 )
-from quadprobe.session.task import TRUTH_RTOL, Task, record_base, timing_cells
+from quadprobe.session.task import SHOWS, TRUTH_RTOL, Task, record_base, timing_cells
 from quadprobe.stimuli.orientation import angle_between_deg, slant_tilt_axis, slant_tilt_view
 from quadprobe.stimuli.scene import dot_seeds, resample_kind
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
-    from quadprobe.config import Experiment, ResolvedProbe
+    from quadprobe.config.domain import Experiment, ResolvedProbe
     from quadprobe.session.machine import Session
     from quadprobe.session.schedule import Trial
 
@@ -323,6 +323,8 @@ class Gauge(Task):
     """The gauge figure (module docstring)."""
 
     name = "gauge"
+    summary = "set the gauge figure"
+    shows = frozenset(SHOWS)  # stereo, moving and shadowed scenes: their column groups
     instructions = INSTRUCTIONS
     demo_example = "grid.yaml"
     demo_options = ("noise_deg", "slant_gain")

@@ -21,9 +21,10 @@ from quadprobe.session.task import Task, cells_differ, present, record_base, res
 from quadprobe.stimuli.curvature import CATEGORIES, shape_at
 
 if TYPE_CHECKING:
-    from quadprobe.config import Experiment, ResolvedProbe
+    from quadprobe.config.domain import Experiment, ProbeSpec, ResolvedProbe
     from quadprobe.session.machine import Session
     from quadprobe.session.schedule import Trial
+    from quadprobe.stimuli.probes import ProbePoint
 
 #: Keys of the shape categories, cup to cap.
 KEYS = {str(k + 1): c for k, c in enumerate(CATEGORIES)}
@@ -76,12 +77,21 @@ class ShapeIndex(Task):
     """The shape category at a probe (module docstring)."""
 
     name = "shape_index"
+    summary = "the shape category at the probe"
     instructions = INSTRUCTIONS
     keys = KEYS
     record_layout = SHAPE_INDEX
     demo_example = "shapes.yaml"
     demo_options = ("shape_noise",)
     demo_plots = "confusion matrices"
+
+    def check_point(self, exp: Experiment, spec: ProbeSpec, point: ProbePoint) -> str | None:
+        """A flat point has no shape index, so no category."""
+        q = exp.scenes[spec.scene].surfaces[point.surface].quadric
+        if math.isnan(shape_at(q, point.point, point.normal).shape_index):
+            return ("the surface is flat there, so it has no shape category (design.task "
+                    "shape_index): probe a curved surface")  # fmt: skip
+        return None
 
     def run_trial(self, session: Session, trial: Trial) -> RecordBase:
         cfg = session.exp.trial

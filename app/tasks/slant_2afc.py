@@ -25,24 +25,29 @@ then continues exactly where it stopped.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+import re
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 from pydantic import Field
 
+from quadprobe.config.fields import Count, Finite, Seconds, StrictModel
+from quadprobe.config.limits import MAX_SURFACES, MAX_TRIALS
 from quadprobe.ids import ROW_ID
 from quadprobe.psychometric import Procedure, domain, grids
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.recording import read_on_disk
 from quadprobe.session.records import ColumnGroup, Columns, RecordBase, compose
 from quadprobe.session.schedule import ProbeRef, session_seed
-from quadprobe.session.task import Task, cells_differ, record_base, respond, timing_cells
-from quadprobe.stimuli.patches import patch_of
+from quadprobe.session.task import Section, Task, cells_differ, record_base, respond, timing_cells
+from quadprobe.stimuli.patches import PatchError, comparison_scene, patch_of, variant_id
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
-    from quadprobe.config import Experiment, ResolvedProbe
+    from quadprobe.config.domain import Experiment, ProbeSpec, ResolvedProbe
+    from quadprobe.config.locations import Loc
     from quadprobe.session.machine import Session
     from quadprobe.session.schedule import Trial
     from quadprobe.stimuli.scene import Scene
@@ -55,6 +60,98 @@ INSTRUCTIONS = (
     "slanted (turned further away from facing you): 1 for the first, 2 for the second.\n"
     "Answer even when you are unsure. Escape pauses. Press Space to begin."
 )
+
+
+class Slant2afcModel(StrictModel):
+    """Adaptive slant discrimination: each scene is a standard, its planar patch turned by the
+    differences that interleaved QUEST+ procedures choose (`quadprobe.tasks.slant_2afc`)."""
+
+    surface: Annotated[Count, Field(ge=0, le=MAX_SURFACES)] = Field(
+        default=0, description="the index of each scene's patch: a plane clipped in x and y"
+    )
+    min_deg: Annotated[Finite, Field(ge=-45.0, le=0.0)] = Field(
+        default=-12.0, description="the least slant difference, comparison minus standard"
+    )
+    max_deg: Annotated[Finite, Field(ge=0.0, le=45.0)] = Field(
+        default=12.0, description="the greatest slant difference"
+    )
+    step_deg: Annotated[Finite, Field(ge=0.05, le=45.0)] = Field(
+        default=1.5, description="the step of the differences between min_deg and max_deg"
+    )
+    procedures: Annotated[Count, Field(ge=1, le=16)] = Field(
+        default=2, description="interleaved QUEST+ procedures per standard"
+    )
+    trials_per_procedure: Annotated[Count, Field(ge=1, le=MAX_TRIALS)] = 40
+    catch_trials: Annotated[Count, Field(ge=0, le=MAX_TRIALS)] = Field(
+        default=4, description="per standard: the largest difference, of random sign"
+    )
+    interval_s: Seconds = Field(default=1.0, description="how long each patch is shown")
+    gap_s: Seconds = Field(default=0.5, description="the blank between the two patches")
+
+
+@dataclass(frozen=True)
+class SlantSpec:
+    """slant_2afc's procedures (`quadprobe.tasks.slant_2afc`): each standard scene's patch,
+    the differences, and each standard's comparison scenes by difference."""
+
+    surface: int
+    min_deg: float
+    max_deg: float
+    step_deg: float
+    procedures: int
+    trials_per_procedure: int
+    catch_trials: int
+    interval_s: float
+    gap_s: float
+    standards: tuple[str, ...] = ()
+    #: (standard scene id, difference) -> the comparison scene's id (the standard at 0)
+    comparisons: dict[tuple[str, float], str] = field(default_factory=dict, compare=False)
+
+
+def check_slant(
+    sp: Slant2afcModel, scenes: dict[str, Scene], specs: Sequence[ProbeSpec],
+    add: Callable[[Loc, str], None],
+) -> None:  # fmt: skip
+    """Refuse standards slant_2afc cannot turn: no planar patch, or a slant that some
+    difference would take below 0 or to 89 degrees and beyond."""
+    loc: Loc = ("design", "slant_2afc")
+    if specs:
+        add(("probes",), "slant_2afc compares whole patches: its trials have no probes; "
+                         "remove them")  # fmt: skip
+    if sp.step_deg > sp.max_deg - sp.min_deg:
+        add((*loc, "step_deg"), f"step_deg {sp.step_deg:g} is wider than the domain "
+                                f"[{sp.min_deg:g}, {sp.max_deg:g}]")  # fmt: skip
+    for sid, scene in scenes.items():
+        if sp.surface >= len(scene.surfaces):
+            add((*loc, "surface"), f"scene {sid!r} has {len(scene.surfaces)} surface(s); "
+                                   f"index {sp.surface} is out of range")  # fmt: skip
+            continue
+        try:
+            patch = patch_of(scene.surfaces[sp.surface].quadric)
+        except PatchError as exc:
+            add((*loc, "surface"), f"scene {sid!r}, surface {sp.surface}: {exc}")
+            continue
+        if patch.slant_deg + sp.min_deg < 0.5 or patch.slant_deg + sp.max_deg > 89.0:
+            add(
+                (*loc,),
+                f"scene {sid!r}: its patch's slant is {patch.slant_deg:.2f} deg, so "
+                f"the differences {sp.min_deg:g} to {sp.max_deg:g} would reach "
+                f"{patch.slant_deg + sp.min_deg:.2f} to "
+                f"{patch.slant_deg + sp.max_deg:.2f}; keep them within 0.5 to 89",
+            )
+        reserved = re.compile(re.escape(variant_id(sid, 0.0)[: -len("p0.00")]) + r"[pm]\d+\.\d\d")
+        clash = [o for o in scenes if reserved.fullmatch(o)]
+        if clash:
+            add(("scenes",), f"scene id {clash[0]!r} is reserved for the comparisons of "
+                             f"scene {sid!r} (slant_2afc): rename it")  # fmt: skip
+
+
+def spec_of(exp: Experiment) -> SlantSpec:
+    """Return a slant_2afc experiment's procedures (its `design.task_spec`)."""
+    spec = exp.design.task_spec
+    if not isinstance(spec, SlantSpec):
+        raise ValueError(f"experiment {exp.name!r} is not a slant_2afc experiment")
+    return spec
 
 
 def procedure_id(standard: str, k: int) -> str:
@@ -128,7 +225,7 @@ def state_of(session: Any) -> SlantState:
     already in its file (checked by the resume before the window opened)."""
     state: SlantState | None = getattr(session, "slant_state", None)
     if state is None:
-        state = SlantState(session.exp.design.slant, session.exp.scenes)
+        state = SlantState(spec_of(session.exp), session.exp.scenes)
         path = session.writer.path
         if path.exists():
             state.replay(read_on_disk(path).records)
@@ -138,8 +235,7 @@ def state_of(session: Any) -> SlantState:
 
 def slant_trial(session: Session, trial: Trial) -> RecordBase:
     """Run one slant_2afc trial (module docstring) and return its record."""
-    spec = session.exp.design.slant
-    assert spec is not None
+    spec = spec_of(session.exp)
     state = state_of(session)
     rng = np.random.default_rng([session.seed, trial.index, 0x51A7])
     catch = trial.practice or trial.probe_id == catch_id(trial.scene_id)
@@ -194,8 +290,7 @@ def slant_trial(session: Session, trial: Trial) -> RecordBase:
 def slant_draws(record: Any, exp: Experiment) -> dict[str, Any]:
     """Return what a slant_2afc trial drew from its seed (the session's and the trial index):
     which interval shows the comparison, and a catch trial's difference."""
-    sp = exp.design.slant
-    assert sp is not None
+    sp = spec_of(exp)
     seed = session_seed(exp.seed, record.participant, record.session)
     rng = np.random.default_rng([seed, record.trial_index, 0x51A7])  # as the trial draws them
     out: dict[str, Any] = {}
@@ -263,11 +358,58 @@ class Slant2afc(Task):
     demo_plots = "psychometric functions"
     unit_columns = "(block, practice, scene, procedure)"
     needs_probes = False  # the trials are the procedures' and the catch trials
+    summary = "which of two patches is more slanted"
+    section = Section("slant_2afc", Slant2afcModel,
+                      "slant_2afc only: the procedures (default: their defaults)")  # fmt: skip
+
+    def check(
+        self, model: Any, scenes: dict[str, Scene], specs: Sequence[ProbeSpec],
+        add: Callable[[Loc, str], None],
+    ) -> None:  # fmt: skip
+        check_slant(self.section_of(model), scenes, specs, add)
+
+    def task_spec(self, model: Any, scenes: dict[str, Scene]) -> tuple[Any, dict[str, Scene]]:
+        """The procedures, and the scenes with every comparison added."""
+        sp: Slant2afcModel = self.section_of(model)
+        out = dict(scenes)
+        comparisons: dict[tuple[str, float], str] = {}
+        for sid, scene in scenes.items():
+            for delta in domain(sp.min_deg, sp.max_deg, sp.step_deg):
+                if delta == 0.0:
+                    comparisons[(sid, 0.0)] = sid
+                    continue
+                c = comparison_scene(scene, sp.surface, float(delta))
+                out[c.id] = c
+                comparisons[(sid, float(delta))] = c.id
+        spec = SlantSpec(sp.surface, sp.min_deg, sp.max_deg, sp.step_deg, sp.procedures,
+                         sp.trials_per_procedure, sp.catch_trials, sp.interval_s, sp.gap_s,
+                         tuple(scenes), comparisons)  # fmt: skip
+        return spec, out
+
+    def units(self, model: Any, specs: Sequence[ProbeSpec]) -> tuple[int, str]:
+        sp: Slant2afcModel = self.section_of(model)
+        per = sp.procedures * sp.trials_per_procedure + sp.catch_trials
+        return len(model.scenes) * per, "procedure and catch trials"
+
+    def describe(self, exp: Experiment) -> list[str]:
+        sp = spec_of(exp)
+        return [f"slant_2afc: {len(sp.standards)} standard(s), each with "
+                f"{len(sp.comparisons) // len(sp.standards) - 1} comparison scenes "
+                f"(differences {sp.min_deg:g} to {sp.max_deg:g} by {sp.step_deg:g} deg), "
+                f"{sp.procedures} QUEST+ procedure(s) of {sp.trials_per_procedure} trials "
+                f"and {sp.catch_trials} catch trials each"]  # fmt: skip
+
+    def describe_scene(self, exp: Experiment, scene_id: str) -> str:
+        patch = patch_of(exp.scenes[scene_id].surfaces[spec_of(exp).surface].quadric)
+        return f"; standard patch: slant {patch.slant_deg:.2f}, tilt {patch.tilt_deg:.2f}"
+
+    def added_scenes(self, exp: Experiment) -> set[str]:
+        sp = spec_of(exp)
+        return set(sp.comparisons.values()) - set(sp.standards)
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
         """Per standard, each procedure's trials and the catch trials (no probe needed)."""
-        assert exp.design.slant is not None
-        return slant_refs(exp.design.slant)
+        return slant_refs(spec_of(exp))
 
     def unit(self, record: Any) -> tuple[object, ...]:
         return (record.block, record.practice, record.scene_id, record.procedure_id)
@@ -283,8 +425,7 @@ class Slant2afc(Task):
     ) -> str | None:
         if exp is None:
             return None
-        sp = exp.design.slant
-        assert sp is not None
+        sp = spec_of(exp)
         patch = patch_of(exp.scenes[record.scene_id].surfaces[sp.surface].quadric)
         if (record.scene_id, record.difference_deg) not in sp.comparisons:
             return f"difference_deg {record.difference_deg!r} is not one of the design's"
@@ -299,8 +440,7 @@ class Slant2afc(Task):
         return cells_differ(record, now)
 
     def replay(self, exp: Experiment, records: Sequence[tuple[int, Any]]) -> list[str]:
-        assert exp.design.slant is not None
-        return SlantState(exp.design.slant, exp.scenes).replay(records)
+        return SlantState(spec_of(exp), exp.scenes).replay(records)
 
 
 TASK = Slant2afc()
