@@ -183,7 +183,7 @@ def test_a_noisy_shape_observer_and_its_confusion_matrix(tmp_path) -> None:
 
 
 def test_cohen_kappa_by_hand() -> None:
-    from quadprobe.analysis.tasks import cohen_kappa
+    from quadprobe.tasks.shape_index import cohen_kappa
 
     # two categories: 20 and 15 agreements, 5 and 10 disagreements (n = 50):
     # po = 0.7, pe = (25 * 30 + 25 * 20) / 2500 = 0.5, kappa = 0.4
@@ -192,7 +192,7 @@ def test_cohen_kappa_by_hand() -> None:
 
 
 def test_triads_and_scales_by_hand() -> None:
-    from quadprobe.analysis.tasks import bradley_terry, circular_triads, thurstone_scale
+    from quadprobe.tasks.depth_pairs import bradley_terry, circular_triads, thurstone_scale
 
     cycle = np.array([[0, 2, 0], [0, 0, 2], [2, 0, 0]], dtype=float)  # a > b > c > a
     assert circular_triads(cycle) == 1

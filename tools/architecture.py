@@ -12,7 +12,7 @@ The layers, lowest first; a module may import its own layer and those below (a m
 layer is that of the longest name below that starts it):
 
     0  quadprobe.stimuli, and the pure helpers (errors, ids, nofollow, progress, markdown,
-       psychometric, examples, the package root, whose API names load lazily)
+       reports, psychometric, examples, the package root, whose API names load lazily)
     1  quadprobe.config: the domain objects, the value types and base of the schema's
        sections (fields), the bounds, rules, YAML input, locations, the session identity; the
        package's own names from `config.build` load lazily
@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: The layer of each part (its name after `quadprobe.`; "" is the package root).
 LAYERS = {
     "": 0, "stimuli": 0, "errors": 0, "ids": 0, "nofollow": 0, "progress": 0, "markdown": 0,
-    "psychometric": 0, "examples": 0,
+    "psychometric": 0, "examples": 0, "reports": 0,
     "config": 1,
     "session": 2,
     "tasks": 3,

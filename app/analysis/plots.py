@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -13,19 +12,11 @@ from numpy.typing import NDArray
 from quadprobe.analysis.reconstruction import Reconstruction
 from quadprobe.analysis.summaries import circular_mean_deg, circular_sd_deg, group_stats
 from quadprobe.config import Experiment
+from quadprobe.reports import pyplot
 from quadprobe.session.gauge import normal_outline
 from quadprobe.stimuli.gbuffer import GBuffer
 
 FloatArray = NDArray[np.float64]
-
-
-def pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def plot_slant(trials: pd.DataFrame, path: Path) -> None:

@@ -49,38 +49,32 @@ class AnalysisResult:
 def _analyze_tasks(
     paths: Sequence[Path], tasks: list[str], out: Path, experiment: Path | None
 ) -> AnalysisResult:
-    """Analyse shape_index sessions, or depth_pairs sessions with any gauge sessions given
-    to compare with (`quadprobe.analysis.tasks`)."""
-    from quadprobe.analysis.tasks import (
-        analyze_depth_pairs,
-        analyze_shapes,
-        analyze_slant,
-        load_task_trials,
-    )
+    """Analyse the sessions of one task other than the gauge, through the task's own analysis
+    (`Task.analyze`), with any gauge sessions given beside them where the task compares with
+    the gauge (`Task.compared_with_gauge`)."""
+    from quadprobe.analysis.tasks import TaskContext, load_task_trials
+    from quadprobe.tasks import TASKS
 
     kinds = sorted(set(tasks) - {"gauge"})
-    if len(kinds) > 1 or (kinds != ["depth_pairs"] and "gauge" in tasks):
+    task = TASKS[kinds[0]]
+    if len(kinds) > 1 or ("gauge" in tasks and not task.compared_with_gauge):
+        takes = [t.name for t in TASKS.values() if t.compared_with_gauge]
         raise AnalysisError(
             f"these CSVs hold sessions of the tasks {', '.join(sorted(set(tasks)))}: analyse "
-            "each task's sessions on their own (depth_pairs sessions may come with gauge "
-            "sessions of the same scenes, to compare with)"
+            f"each task's sessions on their own ({' and '.join(takes)} sessions may come with "
+            "gauge sessions of the same scenes, to compare with)"
         )
     notes: list[str] = []
     if experiment is not None:
         notes.append("--experiment is not needed by the task analyses: the rows hold the truth")
-    own = [p for p, t in zip(paths, tasks, strict=True) if t == kinds[0]]
-    gauge = [p for p, t in zip(paths, tasks, strict=True) if t == "gauge"]
+    own = [p for p, t in zip(paths, tasks, strict=True) if t == task.name]
+    gauge = [p for p, t in zip(paths, tasks, strict=True) if t not in kinds]
     trials = load_task_trials(own, notes)
     out.mkdir(parents=True, exist_ok=True)
-    if kinds[0] == "shape_index":
-        files, lines = analyze_shapes(trials, out, notes)
-    elif kinds[0] == "slant_2afc":
-        files, lines = analyze_slant(trials, out, notes)
-    else:
-        files, lines = analyze_depth_pairs(trials, gauge, out, notes)
+    files, lines = task.analyze(trials, out, TaskContext(gauge, notes))
     summary = pd.read_csv(out / "summary.csv")
     return AnalysisResult(files, notes, summary, pd.DataFrame(columns=RECON_COLUMNS),
-                          task=kinds[0], lines=tuple(lines))  # fmt: skip
+                          task=task.name, lines=tuple(lines))  # fmt: skip
 
 
 def _check_given(experiment: Path, recorded: set[str]) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 from quadprobe.session.machine import Event, FrameSpec, Key, ObserverQuitError
 from quadprobe.session.observer import TaskDriver, TaskObserver, task_truths
@@ -26,7 +26,11 @@ from quadprobe.session.recording import utc_timestamp
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
+    from pathlib import Path
 
+    import numpy as np
+    import pandas as pd
+    from numpy.typing import NDArray
     from pydantic import BaseModel
 
     from quadprobe.config.domain import Experiment, ProbeSpec, ResolvedProbe
@@ -52,6 +56,20 @@ class Section:
     key: str
     model: type[BaseModel]
     description: str
+
+
+class AnalysisContext(Protocol):
+    """What `quadprobe analyze` gives a task's analysis (`Task.analyze`) besides its rows."""
+
+    #: notes for the report and the console (append to them)
+    notes: list[str]
+
+    def gauge_depths(
+        self, participant: str, scene_id: str, source: str, sha256: str, xy: NDArray[np.float64]
+    ) -> NDArray[np.float64] | None:
+        """Return the depth (px) that gauge sessions of the same participant and scene give at
+        these image points (the reconstruction, affine-corrected; NaN outside its probes), or
+        None where no gauge session of that scene was given (a note says why)."""
 
 
 #: What a task may show beyond a monocular, still, unshadowed scene (`Task.shows`).
@@ -132,6 +150,16 @@ class Task:
             return None
         given = getattr(model.design, self.section.key)
         return given if given is not None else self.section.model()
+
+    #: whether `quadprobe analyze` takes gauge sessions beside this task's, to compare with
+    compared_with_gauge: ClassVar[bool] = False
+
+    def analyze(
+        self, trials: pd.DataFrame, out: Path, context: AnalysisContext
+    ) -> tuple[list[Path], list[str]]:
+        """Write the analysis of this task's sessions (`trials`: their rows, validated, with a
+        `source` column) into `out`; return the files written and the console's lines."""
+        raise NotImplementedError(f"task {self.name} has no analysis")
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
         """Return the units the schedule orders: by default one per probe."""

@@ -9,20 +9,27 @@ Depth is the eye-frame z; a pair closer than `TIE_PX` has no true answer.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
+import numpy as np
+from numpy.typing import NDArray
 from pydantic import Field
 
 from quadprobe.config.domain import pair_count
 from quadprobe.config.fields import Count, StrictModel
 from quadprobe.config.limits import MAX_TRIALS
 from quadprobe.ids import ROW_ID
+from quadprobe.markdown import file_safe
+from quadprobe.reports import frame_table, pyplot
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.records import ColumnGroup, Columns, RecordBase, compose
 from quadprobe.session.schedule import ProbeRef, pair_refs
 from quadprobe.session.task import (
+    AnalysisContext,
     Section,
     Task,
     cells_differ,
@@ -34,6 +41,8 @@ from quadprobe.session.task import (
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
+
+    import pandas as pd
 
     from quadprobe.config.domain import Experiment, ProbeSpec, ResolvedProbe
     from quadprobe.config.locations import Loc
@@ -50,6 +59,8 @@ INSTRUCTIONS = (
     "1 or A for A, 2 or B for B. Answer even when you are unsure.\n"
     "Escape pauses. Press Space to begin."
 )
+FloatArray = NDArray[np.float64]
+
 #: Depths closer than this (px) give a pair no true answer.
 TIE_PX = 1e-9
 
@@ -114,6 +125,181 @@ DEPTH_PAIRS = compose("depth_pairs", ColumnGroup("depth_pairs", DepthPairColumns
 DepthPairTrialRecord = DEPTH_PAIRS.record
 
 
+#: The L2 penalty of the Bradley-Terry fit (in units of the log-strength squared): enough to
+#: keep a perfectly separated observer's scale finite, small against the data of any real pair.
+BT_ALPHA = 0.01
+
+
+def circular_triads(wins: FloatArray) -> int:
+    """Return the number of circular triads (i > j > k > i) of the strict majorities in a
+    matrix of win counts (wins[i, j]: times i beat j)."""
+    w = (wins > wins.T).astype(np.int64)
+    return int(np.trace(w @ w @ w)) // 3  # each triad is counted once from each corner
+
+
+def thurstone_scale(wins: FloatArray) -> FloatArray:
+    """Return Thurstone's case V scale (mean 0) by least squares on the compared pairs."""
+    from scipy.stats import norm
+
+    n = wins.shape[0]
+    rows, rhs = [], []
+    for i in range(n):
+        for j in range(i + 1, n):
+            total = wins[i, j] + wins[j, i]
+            if total == 0:
+                continue
+            p = min(max(wins[i, j] / total, 1.0 / (2 * total)), 1.0 - 1.0 / (2 * total))
+            r = np.zeros(n)
+            r[i], r[j] = 1.0, -1.0
+            rows.append(r)
+            rhs.append(float(norm.ppf(p)))
+    rows.append(np.ones(n))  # mean 0
+    rhs.append(0.0)
+    s, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
+    out: FloatArray = s
+    return out
+
+
+def bradley_terry(wins: FloatArray) -> FloatArray:
+    """Return the Bradley-Terry log-strengths (mean 0) of a win matrix (`choix`)."""
+    import choix
+
+    data = [(i, j) for i in range(wins.shape[0]) for j in range(wins.shape[0])
+            for _ in range(int(wins[i, j]))]  # fmt: skip
+    s = np.asarray(choix.ilsr_pairwise(wins.shape[0], data, alpha=BT_ALPHA), dtype=np.float64)
+    out: FloatArray = s - s.mean()
+    return out
+
+
+def _kendall(a: FloatArray, b: FloatArray) -> float:
+    from scipy.stats import kendalltau
+
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 3:
+        return math.nan
+    return float(kendalltau(a[ok], b[ok]).statistic)
+
+
+def pair_scales(g: pd.DataFrame) -> tuple[pd.DataFrame, FloatArray]:
+    """Return each point of one participant's scene (id, image xy, true depth, wins, scales),
+    and the win matrix, from its main trials."""
+    import pandas as pd
+
+    a = g[["probe_a_id", "a_x_px", "a_y_px", "a_point_z_px"]].set_axis(
+        ["id", "x", "y", "z"], axis=1
+    )
+    b = g[["probe_b_id", "b_x_px", "b_y_px", "b_point_z_px"]].set_axis(
+        ["id", "x", "y", "z"], axis=1
+    )
+    points = pd.concat([a, b]).drop_duplicates("id").sort_values("id").reset_index(drop=True)
+    index = {pid: k for k, pid in enumerate(points["id"])}
+    wins = np.zeros((len(points), len(points)))
+    for ra, rb, choice in zip(g["probe_a_id"], g["probe_b_id"], g["response_closer"], strict=True):
+        i, j = index[ra], index[rb]
+        if choice == "a":
+            wins[i, j] += 1
+        else:
+            wins[j, i] += 1
+    points["wins"] = wins.sum(axis=1)
+    points["bt_scale"] = bradley_terry(wins)
+    points["thurstone_scale"] = thurstone_scale(wins)
+    return points, wins
+
+
+def plot_depth(points: pd.DataFrame, title: str, path: Path) -> None:
+    """The choices' scales against true depth, and the gauge depth where there is one."""
+    plt = pyplot()
+    gauge = "gauge_depth_px" in points and points["gauge_depth_px"].notna().any()
+    fig, axes = plt.subplots(1, 2 if gauge else 1, figsize=(10 if gauge else 5.2, 4.4),
+                             squeeze=False)  # fmt: skip
+    ax = axes[0, 0]
+    ax.scatter(points["z"], points["bt_scale"], s=22, label="Bradley-Terry")
+    ax.scatter(points["z"], points["thurstone_scale"], s=16, marker="x", label="Thurstone V")
+    ax.set_xlabel("true depth z (px)")
+    ax.set_ylabel("closeness scale from the choices")
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=10)
+    if gauge:
+        ax = axes[0, 1]
+        ax.scatter(points["z"], points["gauge_depth_px"], s=22, color="tab:green")
+        ax.set_xlabel("true depth z (px)")
+        ax.set_ylabel("gauge reconstruction, affine-corrected (px)")
+        ax.set_title("the same points from the gauge settings", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def analyze_depth_pairs(
+    trials: pd.DataFrame, out: Path, context: AnalysisContext
+) -> tuple[list[Path], list[str]]:
+    """Write the depth_pairs analysis; return the files and the console lines (gauge sessions
+    given beside it are compared through `context.gauge_depths`)."""
+    import pandas as pd
+
+    notes = context.notes
+    files: list[Path] = []
+    lines: list[str] = []
+    trials.drop(columns=["source"]).to_csv(out / "trials.csv", index=False)
+    files.append(out / "trials.csv")
+    main = trials[~trials["practice"]]
+    rows, scales = [], []
+    report = ["# quadprobe analysis: depth pairs", ""]
+    for (participant, scene_id), g in main.groupby(["participant", "scene_id"], sort=True):
+        points, wins = pair_scales(g)
+        closeness = -points["z"].to_numpy(np.float64)
+        bt = points["bt_scale"].to_numpy(np.float64)
+        th = points["thurstone_scale"].to_numpy(np.float64)
+        true_order = list(points["id"].iloc[np.argsort(closeness, kind="stable")])
+        order = list(points["id"].iloc[np.argsort(bt, kind="stable")])
+        row: dict[str, Any] = {
+            "participant": participant, "scene_id": scene_id, "n_points": len(points),
+            "n_trials": len(g), "proportion_correct": float(g["correct"].dropna().mean()),
+            "kendall_tau_true": _kendall(bt, closeness), "order_exact": order == true_order,
+            "intransitive_triads": circular_triads(wins),
+            "thurstone_r_true": float(np.corrcoef(th, points["z"])[0, 1]) if len(points) > 2
+            else math.nan,
+            "kendall_tau_gauge": math.nan, "gauge_kendall_tau_true": math.nan,
+        }  # fmt: skip
+        gz = context.gauge_depths(str(participant), str(scene_id), str(g["source"].iloc[0]),
+                                  str(g["config_sha256"].iloc[0]),
+                                  points[["x", "y"]].to_numpy(np.float64))  # fmt: skip
+        if gz is not None:
+            points["gauge_depth_px"] = gz
+            row["kendall_tau_gauge"] = _kendall(bt, -gz)
+            row["gauge_kendall_tau_true"] = _kendall(-gz, closeness)
+        rows.append(row)
+        points.insert(0, "scene_id", scene_id)
+        points.insert(0, "participant", participant)
+        scales.append(points)
+        path = out / f"depth_{file_safe(str(participant))}_{file_safe(str(scene_id))}.png"
+        plot_depth(points, f"{participant}, {scene_id}: tau {row['kendall_tau_true']:.3f}, "
+                   f"{row['intransitive_triads']} circular triads", path)  # fmt: skip
+        files.append(path)
+        lines.append(
+            f"{participant}, {scene_id}: {len(points)} points, {len(g)} choices, "
+            f"{row['proportion_correct']:.1%} correct, Kendall tau {row['kendall_tau_true']:.3f}"
+            f" with the true depth (order {'exact' if row['order_exact'] else 'not exact'}), "
+            f"{row['intransitive_triads']} circular triads"
+            + (f"; tau with the gauge {row['kendall_tau_gauge']:.3f}"
+               if not math.isnan(row["kendall_tau_gauge"]) else "")
+        )  # fmt: skip
+        report += [f"## {participant}, {scene_id}", "", f"![depth]({path.name})", ""]
+    summary = pd.DataFrame(rows)
+    summary.to_csv(out / "summary.csv", index=False, float_format="%.6g")
+    pd.concat(scales).to_csv(out / "depth_scales.csv", index=False, float_format="%.6g")
+    files += [out / "summary.csv", out / "depth_scales.csv"]
+    intro = (
+        "Main trials only. Depth is the eye-frame z; closeness is -z. The scales are the "
+        "Bradley-Terry log-strengths and Thurstone case V values of being chosen as closer."
+    )
+    report[2:2] = [intro, "", *frame_table(summary, list(summary.columns)), ""]
+    report += [f"- note: {n}" for n in notes]
+    (out / "report.md").write_text("\n".join(report) + "\n", encoding="utf-8")
+    files.append(out / "report.md")
+    return files, lines
+
+
 class DepthPairs(Task):
     """Which of two points is closer (module docstring)."""
 
@@ -147,6 +333,13 @@ class DepthPairs(Task):
         sample = self.section_of(model).sample
         counts = Counter(s.scene for s in specs)
         return sum(2 * pair_count(n, sample) for n in counts.values()), "ordered pairs"
+
+    compared_with_gauge = True
+
+    def analyze(
+        self, trials: pd.DataFrame, out: Path, context: AnalysisContext
+    ) -> tuple[list[Path], list[str]]:
+        return analyze_depth_pairs(trials, out, context)
 
     def refs(self, exp: Experiment, refs: list[ProbeRef]) -> list[ProbeRef]:
         """The ordered pairs of each scene's probes (sampled as `design.pairs` says)."""

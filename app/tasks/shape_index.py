@@ -11,16 +11,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from pydantic import Field
 
+from quadprobe.markdown import file_safe
+from quadprobe.reports import frame_table, pyplot
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.records import Category, ColumnGroup, Columns, RecordBase, compose
-from quadprobe.session.task import Task, cells_differ, present, record_base, respond, timing_cells
+from quadprobe.session.task import (
+    AnalysisContext,
+    Task,
+    cells_differ,
+    present,
+    record_base,
+    respond,
+    timing_cells,
+)
 from quadprobe.stimuli.curvature import CATEGORIES, shape_at
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from quadprobe.config.domain import Experiment, ProbeSpec, ResolvedProbe
     from quadprobe.session.machine import Session
     from quadprobe.session.schedule import Trial
@@ -73,6 +87,97 @@ SHAPE_INDEX = compose("shape_index", ColumnGroup("shape_index", ShapeColumns),
 ShapeTrialRecord = SHAPE_INDEX.record
 
 
+def confusion(main: pd.DataFrame) -> pd.DataFrame:
+    """Return the confusion counts of main trials: rows true category, columns chosen."""
+    import pandas as pd
+
+    table = pd.crosstab(main["true_category"], main["response_category"])
+    return table.reindex(index=list(CATEGORIES), columns=list(CATEGORIES), fill_value=0)
+
+
+def cohen_kappa(table: pd.DataFrame) -> float:
+    """Return Cohen's kappa of a square confusion table (NaN where chance agreement is 1)."""
+    m = table.to_numpy(np.float64)
+    n = m.sum()
+    if n == 0:
+        return math.nan
+    po = np.trace(m) / n
+    pe = float((m.sum(axis=1) @ m.sum(axis=0)) / n**2)
+    return math.nan if pe >= 1.0 else float((po - pe) / (1.0 - pe))
+
+
+def plot_confusion(table: pd.DataFrame, title: str, path: Path) -> None:
+    """The confusion matrix, rows normalised (shade), counts written in each cell."""
+    plt = pyplot()
+    m = table.to_numpy(np.float64)
+    rows = m.sum(axis=1, keepdims=True)
+    p = np.divide(m, rows, out=np.zeros_like(m), where=rows > 0)
+    fig, ax = plt.subplots(figsize=(5.2, 4.6))
+    im = ax.imshow(p, cmap="Blues", vmin=0.0, vmax=1.0)
+    for i in range(m.shape[0]):
+        for j in range(m.shape[1]):
+            if rows[i, 0] > 0:
+                ax.text(j, i, f"{int(m[i, j])}", ha="center", va="center",
+                        color="white" if p[i, j] > 0.6 else "black", fontsize=10)  # fmt: skip
+    ax.set_xticks(range(len(CATEGORIES)), CATEGORIES)
+    ax.set_yticks(range(len(CATEGORIES)), CATEGORIES)
+    ax.set_xlabel("chosen category")
+    ax.set_ylabel("true category (engine)")
+    ax.set_title(title)
+    fig.colorbar(im, ax=ax, label="proportion of the row")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def analyze_shapes(
+    trials: pd.DataFrame, out: Path, notes: list[str]
+) -> tuple[list[Path], list[str]]:
+    """Write the shape_index analysis; return the files and the console lines."""
+    import pandas as pd
+
+    files: list[Path] = []
+    lines: list[str] = []
+    main = trials[~trials["practice"]]
+    trials.drop(columns=["source"]).to_csv(out / "trials.csv", index=False)
+    files.append(out / "trials.csv")
+    rows, long = [], []
+    report = ["# quadprobe analysis: shape categories", ""]
+    for participant, g in main.groupby("participant", sort=True):
+        table = confusion(g)
+        for t in CATEGORIES:
+            for c in CATEGORIES:
+                long.append({"participant": participant, "true_category": t,
+                             "response_category": c, "count": int(table.loc[t, c])})  # fmt: skip
+        row: dict[str, Any] = {"participant": participant, "n_trials": len(g),
+                               "proportion_correct": float(g["correct"].mean()),
+                               "cohen_kappa": cohen_kappa(table)}  # fmt: skip
+        for c in CATEGORIES:
+            n = int(table.loc[c].sum())
+            row[f"hit_rate_{c}"] = float(table.loc[c, c] / n) if n else math.nan
+        rows.append(row)
+        path = out / f"confusion_{file_safe(str(participant))}.png"
+        plot_confusion(table, f"{participant}: {len(g)} trials, "
+                       f"{row['proportion_correct']:.0%} correct", path)  # fmt: skip
+        files.append(path)
+        lines.append(f"{participant}: {len(g)} trials, {row['proportion_correct']:.1%} correct, "
+                     f"kappa {row['cohen_kappa']:.3f}")  # fmt: skip
+        named = table.reset_index().rename(columns={"true_category": "true \\ chosen"})
+        report += [f"## {participant}", "", f"![confusion]({path.name})", "",
+                   *frame_table(named, ["true \\ chosen", *CATEGORIES]), ""]  # fmt: skip
+    summary = pd.DataFrame(rows)
+    summary.to_csv(out / "summary.csv", index=False, float_format="%.6g")
+    pd.DataFrame(long).to_csv(out / "confusion.csv", index=False)
+    files += [out / "summary.csv", out / "confusion.csv"]
+    report[2:2] = ["Main trials only. Rows: the engine's category of the true shape index at the "
+                   "probe; columns: the observer's choice.", "",
+                   *frame_table(summary, list(summary.columns)), ""]  # fmt: skip
+    report += [f"- note: {n}" for n in notes]
+    (out / "report.md").write_text("\n".join(report) + "\n", encoding="utf-8")
+    files.append(out / "report.md")
+    return files, lines
+
+
 class ShapeIndex(Task):
     """The shape category at a probe (module docstring)."""
 
@@ -92,6 +197,11 @@ class ShapeIndex(Task):
             return ("the surface is flat there, so it has no shape category (design.task "
                     "shape_index): probe a curved surface")  # fmt: skip
         return None
+
+    def analyze(
+        self, trials: pd.DataFrame, out: Path, context: AnalysisContext
+    ) -> tuple[list[Path], list[str]]:
+        return analyze_shapes(trials, out, context.notes)
 
     def run_trial(self, session: Session, trial: Trial) -> RecordBase:
         cfg = session.exp.trial

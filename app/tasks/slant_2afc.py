@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
@@ -35,16 +36,28 @@ from pydantic import Field
 from quadprobe.config.fields import Count, Finite, Seconds, StrictModel
 from quadprobe.config.limits import MAX_SURFACES, MAX_TRIALS
 from quadprobe.ids import ROW_ID
+from quadprobe.markdown import file_safe
 from quadprobe.psychometric import Procedure, domain, grids
+from quadprobe.reports import frame_table, pyplot
 from quadprobe.session.machine import FrameSpec
 from quadprobe.session.recording import read_on_disk
 from quadprobe.session.records import ColumnGroup, Columns, RecordBase, compose
 from quadprobe.session.schedule import ProbeRef, session_seed
-from quadprobe.session.task import Section, Task, cells_differ, record_base, respond, timing_cells
+from quadprobe.session.task import (
+    AnalysisContext,
+    Section,
+    Task,
+    cells_differ,
+    record_base,
+    respond,
+    timing_cells,
+)
 from quadprobe.stimuli.patches import PatchError, comparison_scene, patch_of, variant_id
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
+
+    import pandas as pd
 
     from quadprobe.config.domain import Experiment, ProbeSpec, ResolvedProbe
     from quadprobe.config.locations import Loc
@@ -346,6 +359,90 @@ SLANT_2AFC = compose("slant_2afc", ColumnGroup("slant_2afc", SlantColumns), prob
 SlantTrialRecord = SLANT_2AFC.record
 
 
+def plot_psychometric(g: pd.DataFrame, fit: Any, title: str, path: Path) -> None:
+    """The proportion of comparison choices at each difference (area: trials there), the
+    fitted function, the PSE and the JND."""
+    from quadprobe.psychometric import probability
+
+    plt = pyplot()
+    per = g.groupby("difference_deg")["chose_comparison"].agg(["mean", "size"]).reset_index()
+    fig, ax = plt.subplots(figsize=(6.0, 4.4))
+    ax.scatter(per["difference_deg"], per["mean"], s=12 + 8 * per["size"], alpha=0.6,
+               label="choices (area: trials)")  # fmt: skip
+    x = np.linspace(float(g["difference_deg"].min()), float(g["difference_deg"].max()), 300)
+    ax.plot(x, probability(x, fit.pse_deg, fit.sigma_deg, fit.lapse), color="black",
+            label=f"fit: PSE {fit.pse_deg:.2f} +- {fit.pse_se_deg:.2f}, JND {fit.jnd_deg:.2f} "
+            f"+- {fit.jnd_se_deg:.2f} deg, lapse {fit.lapse:.3f}")  # fmt: skip
+    ax.axvline(fit.pse_deg, color="grey", lw=0.8)
+    ax.axvspan(fit.pse_deg, fit.pse_deg + fit.jnd_deg, color="grey", alpha=0.15)
+    ax.set_xlabel("comparison slant minus standard slant (deg)")
+    ax.set_ylabel("P(comparison judged more slanted)")
+    ax.set_ylim(-0.03, 1.03)
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def analyze_slant(
+    trials: pd.DataFrame, out: Path, notes: list[str]
+) -> tuple[list[Path], list[str]]:
+    """Write the slant_2afc analysis: per participant and standard, the psychometric function
+    fitted by maximum likelihood to every main trial (procedures and catch trials alike)."""
+    import pandas as pd
+
+    from quadprobe.psychometric import fit_psychometric
+
+    files: list[Path] = []
+    lines: list[str] = []
+    trials.drop(columns=["source"]).to_csv(out / "trials.csv", index=False)
+    files.append(out / "trials.csv")
+    main = trials[~trials["practice"]]
+    rows = []
+    report = ["# quadprobe analysis: slant discrimination", ""]
+    for (participant, scene_id), g in main.groupby(["participant", "scene_id"], sort=True):
+        fit = fit_psychometric(g["difference_deg"].to_numpy(np.float64),
+                               g["chose_comparison"].to_numpy(bool))  # fmt: skip
+        catch = g[g["catch"]]
+        last = g[~g["catch"]].sort_values("trial_index").groupby("procedure_id").last()
+        row = {
+            "participant": participant, "scene_id": scene_id,
+            "standard_slant_deg": float(g["standard_slant_deg"].iloc[0]), "n_trials": len(g),
+            "pse_deg": fit.pse_deg, "pse_se_deg": fit.pse_se_deg, "jnd_deg": fit.jnd_deg,
+            "jnd_se_deg": fit.jnd_se_deg, "lapse": fit.lapse, "lapse_se": fit.lapse_se,
+            "catch_correct": float(catch["correct"].mean()) if len(catch) else math.nan,
+            "procedures_pse_deg": "; ".join(f"{v:.3g}" for v in last["posterior_pse_deg"]),
+        }  # fmt: skip
+        rows.append(row)
+        path = out / f"psychometric_{file_safe(str(participant))}_{file_safe(str(scene_id))}.png"
+        plot_psychometric(
+            g,
+            fit,
+            f"{participant}, {scene_id} (standard "
+            f"{row['standard_slant_deg']:.1f} deg): {len(g)} trials",
+            path,
+        )
+        files.append(path)
+        lines.append(f"{participant}, {scene_id}: PSE {fit.pse_deg:.2f} +- {fit.pse_se_deg:.2f} "
+                     f"deg, JND {fit.jnd_deg:.2f} +- {fit.jnd_se_deg:.2f} deg, lapse "
+                     f"{fit.lapse:.3f} ({len(g)} trials)")  # fmt: skip
+        report += [f"## {participant}, {scene_id}", "", f"![psychometric]({path.name})", ""]
+    summary = pd.DataFrame(rows)
+    summary.to_csv(out / "summary.csv", index=False, float_format="%.6g")
+    files.append(out / "summary.csv")
+    intro = (
+        "Main trials only. P(comparison judged more slanted) = lapse/2 + (1 - lapse) "
+        "Phi((d - PSE) / sigma), fitted by maximum likelihood; JND = 0.674 sigma (from 50 % "
+        "to 75 %); +- one standard error from the observed Fisher information."
+    )
+    report[2:2] = [intro, "", *frame_table(summary, list(summary.columns)), ""]
+    report += [f"- note: {n}" for n in notes]
+    (out / "report.md").write_text("\n".join(report) + "\n", encoding="utf-8")
+    files.append(out / "report.md")
+    return files, lines
+
+
 class Slant2afc(Task):
     """Two-interval slant discrimination with QUEST+ (module docstring)."""
 
@@ -438,6 +535,11 @@ class Slant2afc(Task):
         d = record.difference_deg
         now["correct"] = None if d == 0.0 else chose == (d > 0)
         return cells_differ(record, now)
+
+    def analyze(
+        self, trials: pd.DataFrame, out: Path, context: AnalysisContext
+    ) -> tuple[list[Path], list[str]]:
+        return analyze_slant(trials, out, context.notes)
 
     def replay(self, exp: Experiment, records: Sequence[tuple[int, Any]]) -> list[str]:
         return SlantState(spec_of(exp), exp.scenes).replay(records)
