@@ -38,18 +38,24 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "experiments"
 BEFORE = json.loads((GOLDEN / "layouts.json").read_text())
 
 
-def test_the_layouts_are_those_before_the_groups() -> None:
-    assert sorted(lay.name for lay in LAYOUTS) == sorted(BEFORE)
+#: The layouts added since the groups: the fifth task's.
+ADDED = {"shape_setting"}
+
+
+def test_the_layouts_are_those_before_the_groups_and_the_fifth_tasks() -> None:
+    assert sorted(lay.name for lay in LAYOUTS) == sorted({*BEFORE, *ADDED})
 
 
 @pytest.mark.parametrize("layout", LAYOUTS, ids=lambda lay: lay.name)
 def test_a_layout_keeps_its_header_descriptions_and_schema(layout) -> None:
-    before = BEFORE[layout.name]
-    assert layout.header.decode("ascii") == before["header"]
-    assert column_descriptions(layout) == before["bids_columns"]
     text = render(trial_schema() if layout is MONOCULAR else layout_schema(layout))
     stored = (SCHEMA_DIR / schema_file(layout)).read_bytes()
     assert text.encode("utf-8") == stored  # the schema in data_schema/ is this layout's
+    if layout.name in ADDED:
+        return
+    before = BEFORE[layout.name]
+    assert layout.header.decode("ascii") == before["header"]
+    assert column_descriptions(layout) == before["bids_columns"]
     assert hashlib.sha256(stored).hexdigest() == before["schema_sha256"]  # and unchanged
 
 
@@ -67,7 +73,8 @@ def test_a_layout_joins_its_groups_in_the_one_order(layout) -> None:
 
 @pytest.mark.parametrize("example", sorted(p.name for p in EXAMPLES.glob("*.yaml")))
 def test_every_example_keeps_its_layout(example: str) -> None:
-    before = json.loads((GOLDEN / "examples.json").read_text())
+    before = {**json.loads((GOLDEN / "examples.json").read_text()),
+              "shape_setting.yaml": "shape_setting"}  # fmt: skip
     exp, _ = build_experiment(EXAMPLES / example, resolve=False)
     assert task_of(exp.design.task).layout(exp).name == before[example]
 

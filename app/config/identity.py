@@ -59,9 +59,8 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
     design = data.get("design") or {}
     if design.get("task") == "gauge":  # as before tasks existed
         del design["task"]
-    for key in ("pairs", "slant_2afc"):
-        if design.get(key, 0) is None:  # as before the tasks' options existed
-            del design[key]
+    for key in [k for k, v in design.items() if v is None]:  # a task's section not given:
+        del design[key]  # as before the tasks' sections existed (none of design's own is None)
     out: dict[str, Any] = {}
     scenes = data.pop("scenes")
     probes = data.pop("probes")

@@ -10,11 +10,19 @@ from __future__ import annotations
 
 from quadprobe.session.records import Layout
 from quadprobe.session.task import Task
-from quadprobe.tasks import depth_pairs, gauge, shape_index, slant_2afc
+from quadprobe.tasks import depth_pairs, gauge, shape_index, shape_setting, slant_2afc
 
 #: Every task by its `design.task` name, in the order the command line lists them.
-TASKS: dict[str, Task] = {t.name: t for t in (gauge.TASK, depth_pairs.TASK, shape_index.TASK,
-                                              slant_2afc.TASK)}  # fmt: skip
+TASKS: dict[str, Task] = {
+    t.name: t
+    for t in (
+        gauge.TASK,
+        depth_pairs.TASK,
+        shape_index.TASK,
+        slant_2afc.TASK,
+        shape_setting.TASK,
+    )
+}
 
 
 def task_of(name: str) -> Task:
