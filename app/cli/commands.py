@@ -1,38 +1,24 @@
-"""The ``quadprobe`` command line: wiring only (docs/design.md section 5).
-
-Exit codes: 0 success; 2 bad input (one line per problem, no traceback); 1 internal failure.
+"""The handlers of the ``quadprobe`` commands, one `cmd_<name>` each (wiring only: docs/design.md
+section 5). Each imports what it uses when it runs.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import io
 import json
-import math
 import os
-import sys
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
-
-from quadprobe import __version__
-from quadprobe.errors import ConfigError
 
 # Each command imports what it uses when it runs, so `quadprobe --help` and a bad argument
 # cost no more than the interpreter's start (tests/test_startup.py lists what --help loads).
 if TYPE_CHECKING:
-    import numpy as np
-    from numpy.typing import NDArray
-
     from quadprobe.config import Experiment
     from quadprobe.session.machine import SessionWindow
     from quadprobe.session.runner import SessionPlan
-    from quadprobe.stimuli.camera import Camera
-    from quadprobe.stimuli.gbuffer import GBuffer
     from quadprobe.stimuli.prepare import Precision
-    from quadprobe.stimuli.scene import Scene
 
 
 def _kernel_precision(value: str) -> Precision:
@@ -137,107 +123,12 @@ def cmd_validate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     return 0
 
 
-def _render_glsl(
-    args: argparse.Namespace, exp: Experiment, scene: Scene, camera: Camera, precision: str,
-    gbuffer: bool,
-) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str, Precision]:  # fmt: skip
-    from quadprobe.stimuli.gl.context import ContextError, headless_context
-    from quadprobe.stimuli.gl.precision import choose_precision
-    from quadprobe.stimuli.gl.renderer import GLRenderer
-
-    note = ""
-    if precision == "auto":
-        precision, bound = choose_precision(scene, camera)
-        note = f"; auto chose {precision} (predicted float32 normal error {bound:.2g} deg)"
-    kernel = _kernel_precision(precision)
-    try:
-        context = headless_context(args.context)
-    except ContextError as exc:
-        raise UsageError(str(exc)) from None
-    times: list[float] = []
-    gbuf = None
-    codes = None
-    try:
-        renderer = GLRenderer(context.ctx)
-        dither = exp.display.dither
-        for _ in range(args.repeat):
-            if gbuffer:
-                gbuf = renderer.gbuffer(scene, camera, precision=kernel)
-                times.append(gbuf.render_ms)
-            else:
-                frame = renderer.image(scene, camera, exp.encoding, precision=kernel, dither=dither)
-                times.append(frame.render_ms)
-        if args.png:
-            frame = renderer.image(scene, camera, exp.encoding, precision=kernel, dither=dither)
-            codes = frame.codes
-        note = f"{note}; {context.renderer} through {context.backend}"
-    finally:
-        context.release()
-    return times, gbuf, codes, note, kernel
-
-
-def _render_view(
-    args: argparse.Namespace, exp: Experiment, scene: Scene, camera: Camera, precision: str,
-    gbuffer: bool,
-) -> tuple[list[float], GBuffer | None, NDArray[np.uint8] | None, str, str]:  # fmt: skip
-    """Render one view (the monocular one, or one eye's) with the chosen backend."""
-    import numpy as np
-
-    from quadprobe.stimuli.tracer import render_gbuffer
-
-    if args.backend == "glsl":
-        return _render_glsl(args, exp, scene, camera, precision, gbuffer or not args.png)
-    times: list[float] = []
-    gbuf: GBuffer | None = None
-    for _ in range(args.repeat):
-        gbuf = render_gbuffer(scene, camera, precision=_kernel_precision(precision))
-        times.append(gbuf.render_ms)
-    assert gbuf is not None
-    codes = exp.encoding.to_8bit(gbuf.full("luminance").astype(np.float64)) if args.png else None
-    return times, gbuf, codes, "", precision
-
-
-def _composed_frame(
-    args: argparse.Namespace, exp: Experiment, scene: Scene, precision: str
-) -> tuple[list[float], NDArray[np.uint8], str, str]:
-    """Render both eyes of a stereo scene and compose the display frame (codes; RGB for an
-    anaglyph)."""
-    import numpy as np
-
-    from quadprobe.stimuli.stereo import EYES, ONE_EYE_AT_A_TIME, eye_view
-
-    st = exp.display.stereo
-    assert st is not None
-    if st.mode in ONE_EYE_AT_A_TIME:
-        raise UsageError(
-            f"--png: mode {st.mode} shows one eye at a time, so there is no single display "
-            "frame: give --eye left or --eye right"
-        )
-    screen = st.screen(exp.camera)
-    times: list[float] = []
-    images: list[NDArray[np.uint8]] = []
-    lums: list[NDArray[np.float64]] = []
-    note = chosen = ""
-    for eye in EYES:
-        view = eye_view(scene, screen, eye, st.half_px)
-        eye_times, gbuf, codes, note, chosen = _render_view(
-            args, exp, view.scene, view.camera, precision, gbuffer=st.mode == "anaglyph"
-        )
-        times += eye_times
-        if st.mode == "anaglyph":
-            assert gbuf is not None
-            lums.append(gbuf.full("luminance").astype(np.float64))
-        else:
-            assert codes is not None
-            images.append(codes)
-    frame = st.display_frame(exp.camera, exp.encoding, scene.background_luminance, images, lums)
-    return times, frame, note, chosen
-
-
 def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     import numpy as np
 
+    from quadprobe.api import RenderError, render_scene
     from quadprobe.config import build_experiment
+    from quadprobe.stimuli.gl.context import ContextError
 
     exp, _ = build_experiment(Path(args.experiment), resolve=False)
     if args.scene not in exp.scenes:
@@ -252,19 +143,8 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     st = exp.display.stereo
     if args.eye is not None and st is None:
         raise UsageError(f"--eye: {args.experiment} is monocular (its display has no stereo)")
-    scene = exp.scenes[args.scene]
-    what = ""
-    if args.time_s is not None:
-        if not scene.animated:
-            raise UsageError(
-                f"--time-s: scene {args.scene!r} does not change over time (no motion, no dot "
-                "lifetime)"
-            )
-        if not 0.0 <= args.time_s <= 1e6:
-            raise UsageError(f"--time-s {args.time_s:g}: give a time from 0 to 1000000 s")
-        scene = scene.at(args.time_s)
-        what = f", pose at {args.time_s:g} s"
-    codes: NDArray[np.uint8] | None
+    if args.time_s is not None and not 0.0 <= args.time_s <= 1e6:
+        raise UsageError(f"--time-s {args.time_s:g}: give a time from 0 to 1000000 s")
     if st is not None and args.eye is None:
         if args.gbuffer:
             raise UsageError("--gbuffer: a stereo scene has one G-buffer per eye: give --eye")
@@ -272,26 +152,21 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             raise UsageError(
                 "a stereo scene: give --eye left|right, or --png for the display frame"
             )
-        times, codes, note, precision = _composed_frame(args, exp, scene, precision)
-        gbuf: GBuffer | None = None
-        what += f", {st.mode} display frame of both eyes"
-    else:
-        camera = exp.camera
-        view = None
-        if st is not None:
-            from quadprobe.stimuli.stereo import eye_view
-
-            view = eye_view(scene, st.screen(exp.camera), args.eye, st.half_px)
-            scene, camera = view.scene, view.camera
-            what += f", {args.eye} eye"
-        times, gbuf, codes, note, precision = _render_view(
-            args, exp, scene, camera, precision, gbuffer=bool(args.gbuffer)
-        )
-        if view is not None and gbuf is not None:
-            gbuf = view.gbuffer_in_cyclopean_frame(gbuf)
+    try:
+        done = render_scene(exp, args.scene, backend=args.backend,
+                            precision=_kernel_precision(precision) if precision != "auto"
+                            else "auto", eye=args.eye, time_s=args.time_s,
+                            codes=bool(args.png), gbuffer=bool(args.gbuffer),
+                            repeat=args.repeat, context=args.context)  # fmt: skip
+    except RenderError as exc:  # "the eye": --eye left or --eye right
+        flag = {"time_s": "--time-s", "scene": "--scene"}.get(exc.about, "--png")
+        text = str(exc).replace("name the eye", "give --eye left or --eye right")
+        raise UsageError(f"{flag}: {text}") from None
+    except ContextError as exc:
+        raise UsageError(str(exc)) from None
+    gbuf = done.gbuffer
     if args.gbuffer:
-        assert gbuf is not None
-        assert gbuffer_path is not None
+        assert gbuf is not None and gbuffer_path is not None
         path = _open_for_writing(gbuffer_path)
         try:
             np.savez_compressed(path, **gbuf.arrays())  # type: ignore[arg-type]
@@ -300,35 +175,27 @@ def cmd_render(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if args.png:
         from PIL import Image
 
-        assert codes is not None
-        assert png_path is not None
+        codes = done.codes
+        assert codes is not None and png_path is not None
         path = _open_for_writing(png_path)
         try:
             Image.fromarray(codes, mode="RGB" if codes.ndim == 3 else "L").save(path)
         except OSError as exc:
             raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
     hit = int(gbuf.hit.sum()) if gbuf is not None else None
+    times = done.times_ms
     if args.repeat > 1:
         from statistics import median
 
-        row = {
-            "scene": args.scene,
-            "backend": args.backend,
-            "precision": precision,
-            "repeat": args.repeat,
-            "median_ms": round(median(times), 3),
-            "min_ms": round(min(times), 3),
-            "pixels_hit": hit,
-        }
+        row = {"scene": args.scene, "backend": args.backend, "precision": done.precision,
+               "repeat": args.repeat, "median_ms": round(median(times), 3),
+               "min_ms": round(min(times), 3), "pixels_hit": hit}  # fmt: skip
         print(json.dumps(row), file=out)
     else:
         hits = f"; {hit} pixels hit" if hit is not None else ""
         each = " + ".join(f"{t:.1f}" for t in times)
-        print(
-            f"rendered scene {args.scene} ({args.backend}, {precision}{what}) "
-            f"in {each} ms{hits}{note}",
-            file=out,
-        )
+        print(f"rendered scene {args.scene} ({args.backend}, {done.precision}{done.what}) "
+              f"in {each} ms{hits}{done.note}", file=out)  # fmt: skip
     return 0
 
 
@@ -599,7 +466,7 @@ def cmd_demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     quiet = io.StringIO()
     for step in steps:
         print(f"quadprobe {' '.join(step)}", file=err)
-        code = main(step, out=quiet if step[0] == "validate" else out, err=err)
+        code = int(args.run(step, out=quiet if step[0] == "validate" else out, err=err))
         if code != 0:
             return code
     print(f"\ndemo: report {base / 'analysis' / 'report.md'}", file=out)
@@ -717,329 +584,3 @@ def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
     print(f"wrote {len(resolved)} probe(s) to {path}", file=out)
     return 0
-
-
-def _finite(text: str) -> float:
-    """An argparse type: a finite number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
-def _bounded(lo: int, hi: int) -> Callable[[str], int]:
-    """An argparse type: an integer from lo to hi."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"{value} is not from {lo} to {hi}")
-        return value
-
-    return parse
-
-
-def _session_arguments(p: argparse.ArgumentParser) -> None:
-    """Add the arguments every session command takes."""
-    p.add_argument("experiment", metavar="EXP.yaml")
-    p.add_argument("--participant", required=True, metavar="ID")
-    p.add_argument("--session", type=_bounded(1, 999_999), default=1, metavar="N")
-    p.add_argument("--out-dir", default=None, metavar="DIR", help="instead of output.dir")
-    p.add_argument("--resume", action="store_true", help="continue an interrupted session")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """Return the argument parser of the ``quadprobe`` command."""
-    parser = argparse.ArgumentParser(
-        prog="quadprobe", description="Experiments on the perception of curved surfaces."
-    )
-    parser.add_argument("--version", action="version", version=f"quadprobe {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    p = sub.add_parser("validate", help="check an experiment file and resolve its probes")
-    p.add_argument("experiment", metavar="EXP.yaml")
-    p.set_defaults(func=cmd_validate)
-
-    p = sub.add_parser("render", help="render one scene's G-buffer and image")
-    p.add_argument("experiment", metavar="EXP.yaml")
-    p.add_argument("--scene", required=True, metavar="ID")
-    p.add_argument(
-        "--backend",
-        choices=["numpy", "glsl"],
-        default="numpy",
-        help="numpy: the float64 reference (default); glsl: the shader observers see",
-    )
-    p.add_argument(
-        "--precision",
-        choices=["fp64", "fp32", "auto"],
-        default=None,
-        help="default fp64 for numpy, auto for glsl (float32 where it holds 0.01 deg)",
-    )
-    p.add_argument(
-        "--context",
-        choices=["egl", "osmesa"],
-        default=None,
-        help="headless OpenGL for --backend glsl (default: EGL, else OSMesa)",
-    )
-    p.add_argument("--gbuffer", metavar="F.npz", help="write the G-buffer arrays")
-    p.add_argument("--png", metavar="F.png", help="write the image, encoded for the display")
-    p.add_argument(
-        "--eye",
-        choices=["left", "right"],
-        default=None,
-        help="a stereo experiment: that eye's view (its G-buffer in the cyclopean frame)",
-    )
-    p.add_argument(
-        "--time-s",
-        type=_finite,
-        default=None,
-        metavar="T",
-        help="a moving scene (or dots with a lifetime): its pose and its dots T seconds after "
-        "the motion starts (default: the reference pose, angle 0)",
-    )
-    p.add_argument(
-        "--repeat",
-        type=_bounded(1, 10_000),
-        default=1,
-        metavar="N",
-        help="render N times; print the median as JSON",
-    )
-    p.set_defaults(func=cmd_render)
-
-    p = sub.add_parser("probes", help="write the probe table (points, normals, slant and tilt)")
-    p.add_argument("experiment", metavar="EXP.yaml")
-    p.add_argument("--out", default="probes.csv", metavar="F.csv")
-    p.set_defaults(func=cmd_probes)
-
-    p = sub.add_parser("run", help="run a session on the lab display")
-    _session_arguments(p)
-    p.add_argument("--windowed", action="store_true", help="a window at the display's resolution")
-    p.add_argument(
-        "--screen", type=_bounded(0, 63), default=0, metavar="K", help="full screen on screen K"
-    )
-    p.add_argument(
-        "--second-screen", type=_bounded(0, 63), default=None, metavar="K",
-        help="two-window stereo: the other eye's window on screen K (default: --screen + 1)",
-    )  # fmt: skip
-    p.add_argument(
-        "--pace-hz", type=_finite, default=None, metavar="HZ",
-        help="a display without vsync (Xvfb, a remote desktop): swap at HZ ticks a second, "
-        "as vsync would; not for a lab display",
-    )  # fmt: skip
-    p.set_defaults(func=cmd_run)
-
-    p = sub.add_parser("simulate", help="run a whole session headless with a simulated observer")
-    _session_arguments(p)
-    p.add_argument(
-        "--noise-deg",
-        type=_finite,
-        default=0.0,
-        metavar="X",
-        help="angular spread of the von Mises-Fisher noise (default 0)",
-    )
-    p.add_argument(
-        "--slant-gain",
-        type=_finite,
-        default=1.0,
-        metavar="G",
-        help="perceived slant = G x true slant (default 1)",
-    )
-    p.add_argument(
-        "--depth-noise-px",
-        type=_finite,
-        default=0.0,
-        metavar="D",
-        help="depth_pairs: sd of each point's perceived depth, px (default 0)",
-    )
-    p.add_argument(
-        "--shape-noise",
-        type=_finite,
-        default=0.0,
-        metavar="S",
-        help="shape_index: sd of the perceived shape index (default 0)",
-    )
-    p.add_argument(
-        "--slant-jnd-deg",
-        type=_finite,
-        default=0.0,
-        metavar="J",
-        help="slant_2afc: the slant difference chosen right 75%% of the time (default 0)",
-    )
-    p.add_argument(
-        "--lapse",
-        type=_finite,
-        default=0.0,
-        metavar="L",
-        help="slant_2afc: the share of trials answered by a coin toss (default 0)",
-    )
-    p.add_argument(
-        "--seed",
-        type=_bounded(0, 2**63 - 1),
-        default=None,
-        metavar="S",
-        help="the observer's noise seed (default: the session's)",
-    )
-    p.add_argument(
-        "--no-draw",
-        action="store_true",
-        help="keep the session clock only: do not draw the frames off screen",
-    )
-    p.set_defaults(func=cmd_simulate)
-
-    p = sub.add_parser("preview", help="render every scene headless with its probes marked, and QA")
-    p.add_argument("experiment", metavar="EXP.yaml")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--context", choices=["egl", "osmesa"], default=None)
-    p.set_defaults(func=cmd_preview)
-
-    p = sub.add_parser("analyze", help="errors, summaries, plots and reconstructions of sessions")
-    p.add_argument("csv", nargs="+", metavar="CSV", help="session CSVs (sidecars beside them)")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument(
-        "--experiment",
-        metavar="EXP.yaml",
-        default=None,
-        help="the experiment of the sessions (default: from each CSV's .json sidecar)",
-    )
-    p.set_defaults(func=cmd_analyze)
-
-    p = sub.add_parser("export-bids", help="write sessions as a BIDS dataset (behavioural data)")
-    p.add_argument("csv", nargs="+", metavar="CSV", help="session CSVs (sidecars beside them)")
-    p.add_argument("--out", required=True, metavar="DIR",
-                   help="the dataset's folder: new, empty, or a dataset to add to")  # fmt: skip
-    p.add_argument("--dataset-meta", metavar="FILE.yaml", default=None,
-                   help="the dataset's own metadata: a YAML or JSON mapping of BIDS keys "
-                   "(Name, Authors, License, Acknowledgements, HowToAcknowledge, Funding, "
-                   "EthicsApprovals, ReferencesAndLinks, DatasetDOI, InstitutionName, "
-                   "InstitutionAddress, InstitutionalDepartmentName)")  # fmt: skip
-    p.add_argument("--author", action="append", default=None, metavar="NAME",
-                   help="an author of the dataset (repeat for each; sets Authors)")  # fmt: skip
-    p.add_argument("--license", default=None, metavar="ID", help="the dataset's licence (CC0)")
-    p.add_argument("--dataset-name", default=None, metavar="TEXT", help="the dataset's Name")
-    p.add_argument("--institution", default=None, metavar="NAME",
-                   help="InstitutionName of every _beh.json written")  # fmt: skip
-    p.add_argument("--institution-address", default=None, metavar="TEXT",
-                   help="InstitutionAddress of every _beh.json written")  # fmt: skip
-    p.add_argument("--department", default=None, metavar="NAME",
-                   help="InstitutionalDepartmentName of every _beh.json written")  # fmt: skip
-    p.set_defaults(func=cmd_export_bids)
-
-    p = sub.add_parser("demo", help="validate, preview, simulate and analyze the grid demo")
-    p.add_argument("--out", default="demo-output", metavar="DIR", help="default demo-output/")
-    p.add_argument("--experiment", default=None, metavar="EXP.yaml",
-                   help="instead of experiments/grid.yaml")  # fmt: skip
-    p.add_argument(
-        "--task",
-        default="gauge",
-        metavar="TASK",
-        help="the task whose bundled example runs (default gauge: grid.yaml); a value of "
-        "design.task (an unknown one is refused with the list)",
-    )
-    p.add_argument(
-        "--depth-noise-px",
-        type=_finite,
-        default=3.0,
-        metavar="D",
-        help="depth_pairs: the simulated observer's depth noise (default 3 px)",
-    )
-    p.add_argument(
-        "--shape-noise",
-        type=_finite,
-        default=0.15,
-        metavar="S",
-        help="shape_index: the simulated observer's shape-index noise (default 0.15)",
-    )
-    p.add_argument(
-        "--slant-jnd-deg",
-        type=_finite,
-        default=2.5,
-        metavar="J",
-        help="slant_2afc: the simulated observer's JND (default 2.5 deg)",
-    )
-    p.add_argument(
-        "--lapse",
-        type=_finite,
-        default=0.02,
-        metavar="L",
-        help="slant_2afc: the simulated observer's lapse rate (default 0.02)",
-    )
-    p.add_argument("--noise-deg", type=_finite, default=8.0, metavar="X",
-                   help="the simulated observer's spread (default 8)")  # fmt: skip
-    p.add_argument("--slant-gain", type=_finite, default=0.8, metavar="G",
-                   help="the simulated observer's slant gain (default 0.8)")  # fmt: skip
-    p.set_defaults(func=cmd_demo)
-
-    p = sub.add_parser("examples", help="list the bundled example experiments, or copy them")
-    p.add_argument("--copy", metavar="DIR", default=None, help="copy them into DIR to edit")
-    p.set_defaults(func=cmd_examples)
-
-    p = sub.add_parser("bench", help="error against run time of every method; stiff-case table")
-    p.add_argument("--out", default="bench-output", metavar="DIR", help="default bench-output/")
-    p.add_argument(
-        "--study",
-        choices=[*STUDIES, "all"],
-        default="accuracy",
-        help="accuracy: every method's error and time (default); reference: the NumPy "
-        "renderer's cost; session: frame, preparation and memory costs; validation: "
-        "validation at the input limits; startup: command start-up against importing NumPy "
-        "and POV-Ray; stereo: each stereo mode's frame against the monocular one; motion: "
-        "moving frames against the refresh budgets; kernel: what each step of the robust "
-        "kernel costs, one left out at a time; shadows: frames with and without cast "
-        "shadows; slant: the JND that slant_2afc's procedures measure in simulated runs; all: "
-        "each in turn",
-    )
-    p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
-    p.add_argument("--repeat", type=_bounded(1, 10_000), default=20, metavar="N",
-                   help="GLSL and mesh draws")  # fmt: skip
-    p.add_argument("--numpy-repeat", type=_bounded(1, 1_000), default=5, metavar="N",
-                   help="NumPy renders")  # fmt: skip
-    p.add_argument("--context", choices=["egl", "osmesa"], default=None)
-    p.add_argument(
-        "--update-readme",
-        metavar="README.md",
-        default=None,
-        help="replace the README's generated 'Accuracy and speed' tables with this run's",
-    )
-    p.set_defaults(func=cmd_bench)
-    return parser
-
-
-def main(
-    argv: Sequence[str] | None = None, out: TextIO | None = None, err: TextIO | None = None
-) -> int:
-    """Run the command line; returns the exit status."""
-    started = time.time()  # sessions record their time to the first stimulus from here
-    stdout = out if out is not None else sys.stdout
-    stderr = err if err is not None else sys.stderr
-    parser = build_parser()
-    try:
-        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-            args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse has printed its message
-        return int(exc.code) if isinstance(exc.code, int) else 2
-    args.started = started
-    try:
-        return int(args.func(args, stdout, stderr))
-    except ConfigError as exc:
-        for line in exc.problems:
-            print(line, file=stderr)
-        return 2
-    except UsageError as exc:
-        print(f"quadprobe {args.command}: {exc}", file=stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("quadprobe: interrupted", file=stderr)
-        return 130
-    except BrokenPipeError:
-        # the reader of our output went away (`quadprobe validate x.yaml | head`): say nothing
-        # more, and keep the interpreter's final flush from raising again
-        if stdout is sys.stdout:
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, sys.stdout.fileno())
-        return 141  # 128 + SIGPIPE, as a shell reports a process that a closed pipe stopped
