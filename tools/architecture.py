@@ -19,8 +19,8 @@ layer is that of the longest name below that starts it):
     2  quadprobe.session: the core (the machine, recording, the resume's checks, the schedule,
        the windows, and `session.task`, the interface every task implements)
     3  quadprobe.tasks: one module per task, and the registry
-    4  quadprobe.config.models, config.build: the schema and the build, which ask every task
-       for its section and checks
+    4  quadprobe.config.models, config.build, config.probes: the schema and the build, which
+       ask every task for its section and checks
     5  quadprobe.session.runner, session.verify: what puts a session together from its
        task, and reads it back
     6  quadprobe.analysis, bids, bids_dataset, probe_table, preview, schemas, api
@@ -46,7 +46,7 @@ LAYERS = {
     "config": 1,
     "session": 2,
     "tasks": 3,
-    "config.models": 4, "config.build": 4,
+    "config.models": 4, "config.build": 4, "config.probes": 4,
     "session.runner": 5, "session.verify": 5,
     "analysis": 6, "bids": 6, "bids_dataset": 6, "probe_table": 6, "preview": 6, "schemas": 6,
     "api": 6,
@@ -56,7 +56,8 @@ LAYERS = {
 #: Lazy names (PEP 562 `__getattr__`): the root's API and the configuration package's build,
 #: a facade over the layers, not a dependency.
 FACADE = {("quadprobe", "quadprobe.api"), ("quadprobe", "quadprobe.errors"),
-          ("quadprobe.config", "quadprobe.config.build")}  # fmt: skip
+          ("quadprobe.config", "quadprobe.config.build"),
+          ("quadprobe.config", "quadprobe.config.probes")}  # fmt: skip
 
 
 def modules(root: Path = ROOT) -> dict[str, Path]:

@@ -43,15 +43,14 @@ if TYPE_CHECKING:
         build_experiment_text,
         parse_experiment,
         read_experiment_text,
-        resolve_probe,
-        resolve_probes,
     )
+    from quadprobe.config.probes import resolve_probe, resolve_probes
 
-#: What `quadprobe.config.build` gives, loaded on first use: the build assembles the schema
-#: from every task's section (`quadprobe.tasks`), which the session core below it imports, so
-#: importing a part of the configuration must not load it.
-_BUILD = {"build_experiment", "build_experiment_text", "parse_experiment", "read_experiment_text",
-          "resolve_probe", "resolve_probes"}  # fmt: skip
+#: What `quadprobe.config.build` and `quadprobe.config.probes` give, loaded on first use: the
+#: build assembles the schema from every task's section (`quadprobe.tasks`), which the session
+#: core below it imports, so importing a part of the configuration must not load it.
+_BUILD = {"build_experiment", "build_experiment_text", "parse_experiment", "read_experiment_text"}
+_PROBES = {"resolve_probe", "resolve_probes"}
 
 
 def __getattr__(name: str) -> Any:
@@ -59,6 +58,10 @@ def __getattr__(name: str) -> Any:
         from quadprobe.config import build
 
         return getattr(build, name)
+    if name in _PROBES:
+        from quadprobe.config import probes
+
+        return getattr(probes, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
