@@ -117,46 +117,7 @@ class SceneTracer:
         px = np.asarray(px, dtype=dt)
         py = np.asarray(py, dtype=dt)
         n = px.shape[0]
-        best_t = np.empty(n, dtype=dt)
-        best_t.fill(np.inf)
-        best = np.empty(n, dtype=np.int64)
-        best.fill(-1)
-        per_surface: list[
-            tuple[int, NDArray[np.intp] | slice, SurfaceHits | tuple[FloatArray, Vec3]]
-        ] = []
-        for idx, prep in enumerate(self.prepared):
-            i_lo, i_hi, j_lo, j_hi = prep.bounds
-            sel: NDArray[np.intp] | slice
-            if (
-                rect is not None
-                and rect[0] >= i_lo
-                and rect[1] < i_hi
-                and rect[2] >= j_lo
-                and rect[3] < j_hi
-            ):
-                sel = slice(None)
-            elif rect is not None and (
-                rect[1] < i_lo or rect[0] >= i_hi or rect[3] < j_lo or rect[2] >= j_hi
-            ):
-                continue
-            else:
-                inside = (px >= i_lo) & (px < i_hi) & (py >= j_lo) & (py < j_hi)
-                if inside.all():
-                    sel = slice(None)
-                else:
-                    sel = np.flatnonzero(inside)
-                    if sel.size == 0:
-                        continue
-            t, hits = self._hits(idx, px[sel], py[sel])
-            with np.errstate(invalid="ignore"):
-                nearer = t < best_t[sel]
-            if isinstance(sel, slice):
-                best_t[nearer] = t[nearer]
-                best[nearer] = idx
-            else:
-                best_t[sel[nearer]] = t[nearer]
-                best[sel[nearer]] = idx
-            per_surface.append((idx, sel, hits))
+        best_t, best, per_surface = self._nearest(px, py, rect)
 
         cx, cy = self.camera.axis_px
         origin: Vec3 | None = None
@@ -211,8 +172,8 @@ class SceneTracer:
             direct: FloatArray | None = None
             if light.is_point or light.cast_shadows:
                 dd = take(direction, rows)
-                tt = best_t[rows]
-                x_eye = np.stack([tt * dd[i] for i in range(3)], axis=-1)
+                t_rows = best_t[rows]
+                x_eye = np.stack([t_rows * dd[i] for i in range(3)], axis=-1)
                 if origin is not None:
                     x_eye = x_eye + np.stack(take(origin, rows), axis=-1)
                 towards, direct = light_towards(light, x_eye)
@@ -245,6 +206,59 @@ class SceneTracer:
             origin=origin,
             shadowed=shadowed,
         )
+
+    def _nearest(
+        self, px: FloatArray, py: FloatArray, rect: tuple[float, float, float, float] | None
+    ) -> tuple[
+        FloatArray,
+        NDArray[np.int64],
+        list[tuple[int, NDArray[np.intp] | slice, SurfaceHits | tuple[FloatArray, Vec3]]],
+    ]:
+        """Return each ray's nearest hit distance and surface (inf and -1: none), and each
+        surface's hits over the rays its screen bounds hold (`trace`)."""
+        dt = self.dtype
+        n = px.shape[0]
+        best_t = np.empty(n, dtype=dt)
+        best_t.fill(np.inf)
+        best = np.empty(n, dtype=np.int64)
+        best.fill(-1)
+        per_surface: list[
+            tuple[int, NDArray[np.intp] | slice, SurfaceHits | tuple[FloatArray, Vec3]]
+        ] = []
+        for idx, prep in enumerate(self.prepared):
+            i_lo, i_hi, j_lo, j_hi = prep.bounds
+            sel: NDArray[np.intp] | slice
+            if (
+                rect is not None
+                and rect[0] >= i_lo
+                and rect[1] < i_hi
+                and rect[2] >= j_lo
+                and rect[3] < j_hi
+            ):
+                sel = slice(None)
+            elif rect is not None and (
+                rect[1] < i_lo or rect[0] >= i_hi or rect[3] < j_lo or rect[2] >= j_hi
+            ):
+                continue
+            else:
+                inside = (px >= i_lo) & (px < i_hi) & (py >= j_lo) & (py < j_hi)
+                if inside.all():
+                    sel = slice(None)
+                else:
+                    sel = np.flatnonzero(inside)
+                    if sel.size == 0:
+                        continue
+            t, hits = self._hits(idx, px[sel], py[sel])
+            with np.errstate(invalid="ignore"):
+                nearer = t < best_t[sel]
+            if isinstance(sel, slice):
+                best_t[nearer] = t[nearer]
+                best[nearer] = idx
+            else:
+                best_t[sel[nearer]] = t[nearer]
+                best[sel[nearer]] = idx
+            per_surface.append((idx, sel, hits))
+        return best_t, best, per_surface
 
     def _in_shadow(
         self,

@@ -188,6 +188,44 @@ class HeadlessWindow:
         return out
 
 
+def _windowed_warnings(
+    shown: Any, screen: int, size: tuple[int, int], mode: str | None
+) -> list[str]:
+    """Return the warning of a windowed session larger than its screen (none if it fits)."""
+    across = size[0] * (2 if mode == "two_windows" else 1)
+    if across <= shown.width and size[1] <= shown.height:
+        return []
+    what = "the two windows side by side are" if mode == "two_windows" else "the window is"
+    return [
+        f"{what} {across} x {size[1]} px, larger than screen {screen} "
+        f"({shown.width} x {shown.height}): part of the stimulus is off the screen. "
+        "A windowed session is a test run; for one that fits, give a "
+        "display.resolution_px within the screen"
+    ]
+
+
+def _second_screen(
+    mode: str | None, screen: int, second: int | None, windowed: bool, screens: int
+) -> int | None:
+    """Return the screen of two-window stereo's second window (default: the next one), or
+    raise RuntimeError for one the display lacks, the first's, or a second screen without
+    that mode."""
+    if mode != "two_windows":
+        if second is not None:
+            raise RuntimeError("--second-screen is for display.stereo mode two_windows only")
+        return None
+    second = screen + 1 if second is None else second
+    if not windowed and not 0 <= second < screens:
+        raise RuntimeError(
+            f"two-window stereo needs a second screen ({second}): this display "
+            f"has {screens} screen(s); give --second-screen, or --windowed for two "
+            "windows side by side"
+        )
+    if not windowed and second == screen:
+        raise RuntimeError("two-window stereo needs two different screens")
+    return second
+
+
 class PygletWindow:
     """The lab display: a pyglet window (full screen on a chosen screen, or windowed), vsync.
 
@@ -245,37 +283,14 @@ class PygletWindow:
         mode = stereo.mode if stereo is not None else None
         self.stereo_mode = mode
         #: what the console should say of the window before the session starts
-        self.warnings: list[str] = []
-        if windowed:
-            shown = screens[screen]
-            across = size[0] * (2 if mode == "two_windows" else 1)
-            if across > shown.width or size[1] > shown.height:
-                what = ("the two windows side by side are" if mode == "two_windows"
-                        else "the window is")  # fmt: skip
-                self.warnings.append(
-                    f"{what} {across} x {size[1]} px, larger than screen {screen} "
-                    f"({shown.width} x {shown.height}): part of the stimulus is off the screen. "
-                    "A windowed session is a test run; for one that fits, give a "
-                    "display.resolution_px within the screen"
-                )
+        self.warnings = _windowed_warnings(screens[screen], screen, size, mode) if windowed else []
         self.first: Eye = stereo.first if stereo is not None else "left"
         self.last_eye: Eye | None = None
         self.last_refresh: int | None = None
         self.last_render_ms: float | None = None
         self._t0: float | None = None
         self._last_flip: float | None = None
-        if mode == "two_windows":
-            second_screen = screen + 1 if second_screen is None else second_screen
-            if not windowed and not 0 <= second_screen < len(screens):
-                raise RuntimeError(
-                    f"two-window stereo needs a second screen ({second_screen}): this display "
-                    f"has {len(screens)} screen(s); give --second-screen, or --windowed for two "
-                    "windows side by side"
-                )
-            if not windowed and second_screen == screen:
-                raise RuntimeError("two-window stereo needs two different screens")
-        elif second_screen is not None:
-            raise RuntimeError("--second-screen is for display.stereo mode two_windows only")
+        second_screen = _second_screen(mode, screen, second_screen, windowed, len(screens))
 
         def open_window(k: int, on: int, caption: str, quad: bool = False) -> pyglet.window.Window:
             config = pyglet_config(stereo=quad)
@@ -350,11 +365,15 @@ class PygletWindow:
         self._queue: list[Event] = []
         for win, *_ in self.outputs:
             self._install_handlers(win)
-        # measure the refresh interval with frames like a trial's: a full-screen blit, then a swap
-        # (with vsync the swap sets the pace; without it, as under Xvfb, the frame's own work does)
+        self.refresh_hz = self._measure_refresh(size, measure_frames)
+
+    def _measure_refresh(self, size: tuple[int, int], frames: int) -> float:
+        """Return the refresh rate measured with frames like a trial's: a full-screen blit,
+        then a swap (with vsync the swap sets the pace; without it, as under Xvfb, the frame's
+        own work does); the median interval."""
         scratch = self.ctx.simple_framebuffer(size, components=4)
         stamps = []
-        for _ in range(max(2, measure_frames)):
+        for _ in range(max(2, frames)):
             self.ctx.copy_framebuffer(self.ctx.screen, scratch)
             self.ctx.screen.use()
             self._pace()
@@ -362,7 +381,7 @@ class PygletWindow:
             stamps.append(self._time())
         scratch.release()
         intervals = sorted(b - a for a, b in itertools.pairwise(stamps))
-        self.refresh_hz = 1.0 / intervals[len(intervals) // 2]
+        return 1.0 / intervals[len(intervals) // 2]
 
     def _pace(self) -> None:
         """With `pace_hz`, wait for the next tick before a swap: the frame appears at a tick,

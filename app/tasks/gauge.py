@@ -57,145 +57,142 @@ def initial_setting(session: Session, trial: Trial) -> GaugeSetting:
     return GaugeSetting(float(rng.uniform(10.0, 70.0)), float(rng.uniform(0.0, 360.0)))
 
 
-def gauge_trial(session: Session, trial: Trial) -> RecordBase:
-    cfg = session.exp.trial
-    probe = session.probes[trial.probe_id]
-    point = probe.point.point
-    xy = probe.point.image_xy
-    where = (float(point[0]), float(point[1]), float(point[2]))
-    scene = session.exp.scenes[trial.scene_id]
-    per_frame = resample_kind(scene) == "frame"
-    shown = 0  # frames of this trial's scene so far: a per-frame pattern's number
-    # a moving scene: every frame at the pose of its predicted flip, the probe a point of
-    # its surface carried along, the gauge turned with it
-    moving = scene.animated  # drawn at every frame: it moves, or its dots age
-    motion = scene.surfaces[probe.point.surface].motion
-    camera = scene.camera_of(session.exp.view_camera)
-    sight = camera.sight(point)  # the view convention's line of sight at the probe
-    onset_at: float | None = None  # the first stimulus frame's predicted flip
-    worst_ms: float | None = None
+class _GaugeTrial:
+    """One gauge trial's frames: the scene and probe it shows, and what it counted so far.
 
-    def seeds() -> tuple[int, ...] | None:
-        return dot_seeds(scene, session.seed, trial.index, shown if per_frame else 0)
+    A moving scene draws every frame at the pose of its predicted flip, the probe a point of
+    its surface carried along, the gauge turned with it; a scene whose dots are resampled per
+    frame numbers its patterns by the frames shown.
+    """
 
-    def motion_time() -> float | None:
-        if not moving:
+    def __init__(self, session: Session, trial: Trial) -> None:
+        self.session, self.trial = session, trial
+        self.cfg = session.exp.trial
+        self.probe = session.probes[trial.probe_id]
+        self.point = self.probe.point.point
+        self.xy = self.probe.point.image_xy
+        self.where = (float(self.point[0]), float(self.point[1]), float(self.point[2]))
+        self.scene = session.exp.scenes[trial.scene_id]
+        self.per_frame = resample_kind(self.scene) == "frame"
+        self.shown = 0  # frames of this trial's scene so far: a per-frame pattern's number
+        self.moving = self.scene.animated  # drawn at every frame: it moves, or its dots age
+        self.motion = self.scene.surfaces[self.probe.point.surface].motion
+        self.camera = self.scene.camera_of(session.exp.view_camera)
+        self.sight = self.camera.sight(self.point)  # the view convention's line of sight
+        self.onset_at: float | None = None  # the first stimulus frame's predicted flip
+        self.worst_ms: float | None = None
+        self.dropped_before = session.dropped
+
+    def seeds(self) -> tuple[int, ...] | None:
+        return dot_seeds(self.scene, self.session.seed, self.trial.index,
+                         self.shown if self.per_frame else 0)  # fmt: skip
+
+    def motion_time(self) -> float | None:
+        if not self.moving:
             return None
-        if onset_at is None:
+        if self.onset_at is None:
             return 0.0
-        return max(0.0, session.next_flip() - onset_at)
+        return max(0.0, self.session.next_flip() - self.onset_at)
 
-    def placed(tau: float | None) -> tuple[tuple[float, float, float], tuple[float, float]]:
-        if motion is None or tau is None:
-            return where, xy
-        p = motion.move_points(point, tau)
-        img = camera.project(p)
+    def placed(self, tau: float | None) -> tuple[tuple[float, float, float], tuple[float, float]]:
+        if self.motion is None or tau is None:
+            return self.where, self.xy
+        p = self.motion.move_points(self.point, tau)
+        img = self.camera.project(p)
         return (float(p[0]), float(p[1]), float(p[2])), (float(img[0]), float(img[1]))
 
-    def note_render() -> None:
-        nonlocal worst_ms
-        ms = getattr(session.window, "last_render_ms", None)
-        if moving and ms is not None:
-            worst_ms = ms if worst_ms is None else max(worst_ms, ms)
-            session.render_times.append(ms)
+    def flip(self, frame: FrameSpec) -> float:
+        """Show a frame of the scene; note a moving frame's render time."""
+        t = self.session.flip(frame)
+        ms = getattr(self.session.window, "last_render_ms", None)
+        if self.moving and ms is not None:
+            self.worst_ms = ms if self.worst_ms is None else max(self.worst_ms, ms)
+            self.session.render_times.append(ms)
+        self.shown += 1
+        return t
 
-    first = seeds()
-    # before onset: the frames below only draw it (a moving scene: its first pose)
-    if first is None and not moving:
-        session.prepare(trial.scene_id)
-    else:
-        session.prepare(trial.scene_id, first, 0.0 if moving else None)
-    dropped_before = session.dropped
-    for _ in range(session.frames_for(cfg.blank_s)):
-        session.flip(FrameSpec(phase="blank"))
-    # stimulus with the blinking probe: on and off phases counted in frames
-    half = max(1, round(session.window.refresh_hz / (2.0 * cfg.probe.blink_hz)))
-    onset = None
-    for k in range(max(1, session.frames_for(cfg.probe.duration_s))):
-        on = (k // half) % 2 == 0
-        if moving and onset_at is None:
-            onset_at = session.next_flip()
-        tau = motion_time()
-        at, image_xy = placed(tau)
-        t = session.flip(
-            FrameSpec(
-                scene_id=trial.scene_id,
-                probe_xy=image_xy if on else None,
-                probe_radius_px=cfg.probe.radius_px,
-                phase="stimulus",
-                probe_id=trial.probe_id,
-                probe_point=at,
-                dot_seeds=seeds(),
-                time_s=tau,
-            )
-        )
-        note_render()
-        shown += 1
-        onset = t if onset is None else onset
-    assert onset is not None
-    initial = initial_setting(session, trial)
-    setting = initial
-    gauge_shown = None
-    response_time = None
-    while response_time is None:
-        tau = motion_time()
-        at, _ = placed(tau)
+    def stimulus(self) -> float:
+        """Prepare the scene, show the blank and the stimulus with the blinking probe (on and
+        off phases counted in frames); return the onset."""
+        session, cfg, trial = self.session, self.cfg, self.trial
+        first = self.seeds()
+        # before onset: the frames below only draw it (a moving scene: its first pose)
+        if first is None and not self.moving:
+            session.prepare(trial.scene_id)
+        else:
+            session.prepare(trial.scene_id, first, 0.0 if self.moving else None)
+        self.dropped_before = session.dropped  # frames dropped from the blank on
+        for _ in range(session.frames_for(cfg.blank_s)):
+            session.flip(FrameSpec(phase="blank"))
+        half = max(1, round(session.window.refresh_hz / (2.0 * cfg.probe.blink_hz)))
+        onset = None
+        for k in range(max(1, session.frames_for(cfg.probe.duration_s))):
+            on = (k // half) % 2 == 0
+            if self.moving and self.onset_at is None:
+                self.onset_at = session.next_flip()
+            tau = self.motion_time()
+            at, image_xy = self.placed(tau)
+            t = self.flip(FrameSpec(scene_id=trial.scene_id, probe_xy=image_xy if on else None,
+                                    probe_radius_px=cfg.probe.radius_px, phase="stimulus",
+                                    probe_id=trial.probe_id, probe_point=at,
+                                    dot_seeds=self.seeds(), time_s=tau))  # fmt: skip
+            onset = t if onset is None else onset
+        assert onset is not None
+        return onset
+
+    def gauge_frame(self, setting: GaugeSetting) -> FrameSpec:
+        """The gauge at a setting (a moving scene: turned with the surface, at its pose)."""
+        cfg, trial = self.cfg, self.trial
+        tau = self.motion_time()
+        at, _ = self.placed(tau)
         gauge_normal = None
-        if motion is not None and tau is not None:  # the setting, turned with the surface
-            n = motion.move_vectors(setting.normal(sight), tau)
+        if self.motion is not None and tau is not None:  # the setting, turned with the surface
+            n = self.motion.move_vectors(setting.normal(self.sight), tau)
             gauge_normal = (float(n[0]), float(n[1]), float(n[2]))
-            circle, stick = normal_outline(n, np.array(at), camera, cfg.gauge.radius_px,
+            circle, stick = normal_outline(n, np.array(at), self.camera, cfg.gauge.radius_px,
                                            stick_length=cfg.gauge.stick_length)  # fmt: skip
         else:
-            circle, stick = gauge_outline(setting, point, camera, cfg.gauge.radius_px,
+            circle, stick = gauge_outline(setting, self.point, self.camera, cfg.gauge.radius_px,
                                           stick_length=cfg.gauge.stick_length)  # fmt: skip
-        t = session.flip(
-            FrameSpec(
-                scene_id=trial.scene_id,
-                gauge_circle=circle,
-                gauge_stick=stick,
-                phase="gauge",
-                probe_id=trial.probe_id,
-                gauge_setting=setting,
-                probe_point=at,
-                gauge_radius_px=cfg.gauge.radius_px,
-                dot_seeds=seeds(),
-                time_s=tau,
-                gauge_normal=gauge_normal,
-            )
-        )
-        note_render()
-        shown += 1
-        gauge_shown = t if gauge_shown is None else gauge_shown
-        batch = session.events()
-        for i, ev in enumerate(batch):
-            if isinstance(ev, Drag):
-                setting = setting.drag(ev.dx, ev.dy)
-            elif ev.name in ("left", "right", "up", "down"):
-                setting = setting.key(ev.name, fine=ev.shift)
-            elif ev.name in ("space", "enter"):
-                response_time = ev.time if ev.time is not None else t
-                session.hand_on(batch[i + 1 :])
-                break
-            elif ev.name == "escape":
-                session.pause(batch[i + 1 :])
-                break  # the rest went to the pause; what it left comes next frame
-            elif ev.name == "close":
-                raise ObserverQuitError(interrupted=True)
-    assert gauge_shown is not None
-    return gauge_record(
-        session,
-        trial,
-        probe,
-        initial,
-        setting,
-        onset,
-        gauge_shown,
-        response_time,
-        session.dropped - dropped_before,
-        shown,
-        worst_ms,
-    )
+        return FrameSpec(scene_id=trial.scene_id, gauge_circle=circle, gauge_stick=stick,
+                         phase="gauge", probe_id=trial.probe_id, gauge_setting=setting,
+                         probe_point=at, gauge_radius_px=cfg.gauge.radius_px,
+                         dot_seeds=self.seeds(), time_s=tau,
+                         gauge_normal=gauge_normal)  # fmt: skip
+
+    def set_gauge(self, setting: GaugeSetting) -> tuple[GaugeSetting, float, float]:
+        """Show the gauge until a setting is confirmed; return it, the gauge's first frame and
+        the confirming key's time."""
+        session = self.session
+        gauge_shown = None
+        while True:
+            t = self.flip(self.gauge_frame(setting))
+            gauge_shown = t if gauge_shown is None else gauge_shown
+            batch = session.events()
+            for i, ev in enumerate(batch):
+                if isinstance(ev, Drag):
+                    setting = setting.drag(ev.dx, ev.dy)
+                elif ev.name in ("left", "right", "up", "down"):
+                    setting = setting.key(ev.name, fine=ev.shift)
+                elif ev.name in ("space", "enter"):
+                    session.hand_on(batch[i + 1 :])
+                    return setting, gauge_shown, ev.time if ev.time is not None else t
+                elif ev.name == "escape":
+                    session.pause(batch[i + 1 :])
+                    break  # the rest went to the pause; what it left comes next frame
+                elif ev.name == "close":
+                    raise ObserverQuitError(interrupted=True)
+
+
+def gauge_trial(session: Session, trial: Trial) -> RecordBase:
+    """Run one gauge trial (module docstring) and return its record."""
+    run = _GaugeTrial(session, trial)
+    onset = run.stimulus()
+    initial = initial_setting(session, trial)
+    setting, gauge_shown, response_time = run.set_gauge(initial)
+    return gauge_record(session, trial, run.probe, initial, setting, onset, gauge_shown,
+                        response_time, session.dropped - run.dropped_before, run.shown,
+                        run.worst_ms)  # fmt: skip
 
 
 def gauge_record(
