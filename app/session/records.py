@@ -29,6 +29,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -224,7 +225,8 @@ def stereo_values(exp: Experiment, point: NDArray[np.float64]) -> dict[str, floa
 
 @dataclass(frozen=True, eq=False)
 class Layout:
-    """The columns of a session file: its groups, in `ORDER`, and the record type of its rows.
+    """The columns of a session file: its groups, in `ORDER`, and the record type of its rows
+    (a pydantic model composed from the groups' fields on first use: `record`).
 
     `schema_order` is the order of the `required` list in the layout's JSON Schema (default:
     the columns'); the layouts older than the groups keep the order their record classes had,
@@ -233,10 +235,25 @@ class Layout:
 
     name: str
     groups: tuple[ColumnGroup, ...]
-    record: type[RecordBase]
+    record_name: str
+    doc: str
     schema_order: tuple[str, ...]
 
-    @property
+    @cached_property
+    def record(self) -> type[RecordBase]:
+        """The record type of this layout's rows (its JSON Schema's title is `record_name`)."""
+        described = {c: d for g in self.groups for c, d in g.describes.items()}
+        fields: dict[str, Any] = {}
+        for group in self.groups[1:]:  # the base group is the record type's base class
+            for column, info in group.fields.model_fields.items():
+                if column in described:
+                    info = copy.copy(info)
+                    info.description = described[column]
+                fields[column] = (info.annotation, info)
+        return create_model(self.record_name, __base__=RecordBase, __doc__=self.doc,
+                            __module__=__name__, **fields)  # fmt: skip
+
+    @cached_property
     def columns(self) -> tuple[str, ...]:
         return tuple(c for g in self.groups for c in g.columns)
 
@@ -245,7 +262,7 @@ class Layout:
         """The groups, as the sidecar names them."""
         return tuple(g.name for g in self.groups)
 
-    @property
+    @cached_property
     def header(self) -> bytes:
         return (",".join(self.columns) + "\n").encode("ascii")
 
@@ -290,25 +307,15 @@ def compose(
     groups.sort(key=lambda g: _PLACE.get(g.name, _PLACE["task"]))
     known = _KNOWN.get(name)
     if known is not None:
-        if known.groups != tuple(groups) or known.record.__name__ != record_name:
+        if known.groups != tuple(groups) or known.record_name != record_name:
             raise ValueError(f"layout {name!r} is composed already, of other groups")
         return known
     by_name = {g.name: g for g in groups}
     order = schema_order or tuple(by_name)
     if sorted(order) != sorted(by_name):
         raise ValueError(f"layout {name!r}: schema_order {order} is not {tuple(by_name)}")
-    described = {c: d for g in groups for c, d in g.describes.items()}
-    fields: dict[str, Any] = {}
-    for group in groups[1:]:  # the base group is the record type's base class
-        for column, info in group.fields.model_fields.items():
-            if column in described:
-                info = copy.copy(info)
-                info.description = described[column]
-            fields[column] = (info.annotation, info)
-    record = create_model(record_name, __base__=RecordBase, __doc__=doc,
-                          __module__=__name__, **fields)  # fmt: skip
     schema = tuple(c for n in order for c in by_name[n].columns)
-    layout = Layout(name, tuple(groups), record, schema)
+    layout = Layout(name, tuple(groups), record_name, doc, schema)
     if any(k.header == layout.header for k in _KNOWN.values()):
         raise ValueError(f"layout {name!r} has the header of another layout")
     _KNOWN[name] = layout
@@ -323,7 +330,8 @@ def known_layouts() -> tuple[Layout, ...]:
 
 def layout_of(record: RecordBase) -> Layout:
     """Return the layout a record is written in."""
-    return next(lay for lay in _KNOWN.values() if type(record) is lay.record)
+    return next(lay for lay in _KNOWN.values() if lay.record_name == type(record).__name__
+                and type(record) is lay.record)  # fmt: skip
 
 
 _STEREO_DOC = (
@@ -370,11 +378,15 @@ GAUGE_LAYOUTS = (MONOCULAR, STEREO, MOTION, STEREO_MOTION, SHADOW, STEREO_SHADOW
                  STEREO_MOTION_SHADOW)  # fmt: skip
 COLUMNS = MONOCULAR.columns
 HEADER = MONOCULAR.header
-#: The gauge's record types, by their layouts.
-TrialRecord = MONOCULAR.record
-StereoTrialRecord = STEREO.record
-MotionTrialRecord = MOTION.record
-StereoMotionTrialRecord = STEREO_MOTION.record
+#: The gauge's record types by name, composed on first use (`Layout.record`).
+_RECORDS = {"TrialRecord": MONOCULAR, "StereoTrialRecord": STEREO,
+            "MotionTrialRecord": MOTION, "StereoMotionTrialRecord": STEREO_MOTION}  # fmt: skip
+
+
+def __getattr__(name: str) -> Any:
+    if name in _RECORDS:
+        return _RECORDS[name].record
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def layout_for(*, stereo: bool, motion: bool, shadows: bool = False) -> Layout:

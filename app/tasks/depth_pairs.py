@@ -122,7 +122,6 @@ class DepthPairColumns(Columns):
 DEPTH_PAIRS = compose("depth_pairs", ColumnGroup("depth_pairs", DepthPairColumns), probe=False,
                       record_name="DepthPairTrialRecord", doc=DepthPairColumns.__doc__ or "",
                       schema_order=("timing", "stamp", "base", "depth_pairs"))  # fmt: skip
-DepthPairTrialRecord = DEPTH_PAIRS.record
 
 
 #: The L2 penalty of the Bradley-Terry fit (in units of the log-strength squared): enough to

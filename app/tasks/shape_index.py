@@ -84,7 +84,6 @@ class ShapeColumns(Columns):
 SHAPE_INDEX = compose("shape_index", ColumnGroup("shape_index", ShapeColumns),
                       record_name="ShapeTrialRecord", doc=ShapeColumns.__doc__ or "",
                       schema_order=("timing", "stamp", "base", "probe", "shape_index"))  # fmt: skip
-ShapeTrialRecord = SHAPE_INDEX.record
 
 
 def confusion(main: pd.DataFrame) -> pd.DataFrame:

@@ -356,7 +356,6 @@ class SlantColumns(Columns):
 SLANT_2AFC = compose("slant_2afc", ColumnGroup("slant_2afc", SlantColumns), probe=False,
                      record_name="SlantTrialRecord", doc=SlantColumns.__doc__ or "",
                      schema_order=("timing", "stamp", "base", "slant_2afc"))  # fmt: skip
-SlantTrialRecord = SLANT_2AFC.record
 
 
 def plot_psychometric(g: pd.DataFrame, fit: Any, title: str, path: Path) -> None:
