@@ -619,3 +619,73 @@ def test_a_windowed_session_larger_than_the_screen_is_warned_of(xserver, tmp_pat
         "warning: the window is 2560 x 1440 px, larger than screen 0 (1920 x 1080): part of "
         "the stimulus is off the screen"
     ), line
+
+
+def test_the_shape_scale_on_a_real_window_takes_the_mouse_and_the_keys(xserver, tmp_path) -> None:
+    """shape_setting on a real window: a drag of the mouse moves the marker by its pixels over
+    the scale's width, Right by 0.05, Enter confirms. The start is the seed's, so the expected
+    setting is known; the key's step lands on the 0.01 grid, hence the tolerance of half that."""
+    from quadprobe.session.recording import read_session
+    from quadprobe.session.runner import plan_session
+    from quadprobe.tasks.shape_setting import Scale, start_value
+
+    text = (ROOT / "experiments" / "shape_setting.yaml").read_text()
+    text = text[: text.index("probes:")] + (
+        "probes:\n"
+        "  - {id: top, scene: egg, pixel: [960, 500]}\n"
+        "  - {id: side, scene: egg, pixel: [1040, 560]}\n"
+        "design: {task: shape_setting, order: sequential, practice_trials: 0}\n"
+        "trial:\n  blank_s: 0.1\n  probe: {blink_hz: 2.0, radius_px: 4, duration_s: 0.5}\n"
+        "output: {dir: data}\n"
+    )
+    exp_path = tmp_path / "scale.yaml"
+    exp_path.write_text(text)
+    plan = plan_session(exp_path, participant="X02", session=1, out_dir=str(tmp_path / "data"))
+    scale = Scale(plan.exp.camera.width, plan.exp.camera.height)
+    starts = [start_value(plan.seed, t.index) for t in plan.trials]
+    moves = [-115 if s > 0 else 115 for s in starts]  # towards the middle: no clipping
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "quadprobe", "run", str(exp_path), "--participant", "X02",
+         "--windowed", "--out-dir", str(tmp_path / "data")],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    csv_path = plan.csv_path
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not csv_path.with_suffix(".json").exists():
+            time.sleep(0.05)
+        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
+        _xdotool(xserver, "windowfocus", "--sync", win)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # instructions
+        for k, dx in enumerate(moves):
+            time.sleep(1.2)  # the blank and the blinking probe: then the scale
+            _xdotool(xserver, "mousemove", "--window", win, "800", "700")
+            _xdotool(xserver, "mousedown", "1")
+            _xdotool(xserver, "mousemove", "--window", win, str(800 + dx), "700")
+            _xdotool(xserver, "mouseup", "1")
+            _xdotool(xserver, "key", "Right")
+            time.sleep(0.3)
+            _xdotool(xserver, "key", "Return")
+            deadline = time.time() + 30
+            while time.time() < deadline and (
+                not csv_path.exists() or csv_path.read_bytes().count(b"\n") < k + 2
+            ):
+                time.sleep(0.05)
+        time.sleep(0.5)
+        _xdotool(xserver, "key", "space")  # end screen
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr[-2000:]
+    assert_valid_session(csv_path, "shape_setting")
+    rows = read_session(csv_path)
+    assert [r.probe_id for r in rows] == ["top", "side"]
+    for r, start, dx in zip(rows, starts, moves, strict=True):
+        assert r.initial_shape_index == start
+        want = start + dx * scale.per_px() + 0.05
+        assert r.response_shape_index == pytest.approx(want, abs=0.0051)
+        assert r.shape_index_error == pytest.approx(r.response_shape_index - r.shape_index)
