@@ -681,6 +681,7 @@ def test_the_shape_scale_on_a_real_window_takes_the_mouse_and_the_keys(xserver, 
             proc.kill()
             proc.communicate()
     assert proc.returncode == 0, stderr[-2000:]
+    assert "session completed" in stdout
     assert_valid_session(csv_path, "shape_setting")
     rows = read_session(csv_path)
     assert [r.probe_id for r in rows] == ["top", "side"]
