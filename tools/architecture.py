@@ -42,7 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: The layer of each part (its name after `quadprobe.`; "" is the package root).
 LAYERS = {
     "": 0, "stimuli": 0, "errors": 0, "ids": 0, "nofollow": 0, "progress": 0, "markdown": 0,
-    "psychometric": 0, "examples": 0, "reports": 0,
+    "psychometric": 0, "examples": 0, "reports": 0, "meters": 0,
     "config": 1,
     "session": 2,
     "tasks": 3,
