@@ -690,3 +690,32 @@ def test_the_shape_scale_on_a_real_window_takes_the_mouse_and_the_keys(xserver, 
         want = start + dx * scale.per_px() + 0.05
         assert r.response_shape_index == pytest.approx(want, abs=0.0051)
         assert r.shape_index_error == pytest.approx(r.response_shape_index - r.shape_index)
+
+
+def test_calibration_patches_on_a_real_window_are_the_codes_asked_for(xserver, tmp_path) -> None:
+    """The patch window, in a child process on Xvfb: the screen's pixels at the patch's centre
+    are its codes, those outside the background's."""
+    child = (
+        "import sys, time\n"
+        "from quadprobe.calibration.window import PatchWindow\n"
+        "w = PatchWindow(windowed=True, size=(640, 360), background=40)\n"
+        "w.show((200, 100, 17))\n"
+        "print('shown', flush=True)\n"
+        "sys.stdin.readline()\n"
+        "w.close()\n"
+    )
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", child], env=env, stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "shown"
+        win = _xdotool(xserver, "search", "--name", "quadprobe calibration").split()[0]
+        geometry = _xdotool(xserver, "getwindowgeometry", win)
+        x0, y0 = (int(v) for v in geometry.split("Position:")[1].split()[0].split(","))
+        centre = ImageGrab.grab(bbox=(x0 + 320, y0 + 180, x0 + 321, y0 + 181), xdisplay=xserver)
+        corner = ImageGrab.grab(bbox=(x0 + 10, y0 + 10, x0 + 11, y0 + 11), xdisplay=xserver)
+        assert centre.convert("RGB").getpixel((0, 0)) == (200, 100, 17)
+        assert corner.convert("RGB").getpixel((0, 0)) == (40, 40, 40)
+    finally:
+        proc.communicate(input="\n", timeout=30)
+    assert proc.returncode == 0, proc.stderr

@@ -12,8 +12,10 @@ The layers, lowest first; a module may import its own layer and those below (a m
 layer is that of the longest name below that starts it):
 
     0  quadprobe.stimuli, and the pure helpers (errors, ids, nofollow, progress, markdown,
-       reports, psychometric, examples, the package root, whose API names load lazily)
-    1  quadprobe.config: the domain objects, the value types and base of the schema's
+       reports, psychometric, examples, the package root, whose API names load lazily), and
+       quadprobe.meters (the meters' drivers and their emulator)
+    1  quadprobe.calibration (meters driven through a plan, the fits, the tables), and
+       quadprobe.config: the domain objects, the value types and base of the schema's
        sections (fields), the bounds, rules, YAML input, locations, the session identity; the
        package's own names from `config.build` load lazily
     2  quadprobe.session: the core (the machine, recording, the resume's checks, the schedule,
@@ -43,7 +45,7 @@ ROOT = Path(__file__).resolve().parent.parent
 LAYERS = {
     "": 0, "stimuli": 0, "errors": 0, "ids": 0, "nofollow": 0, "progress": 0, "markdown": 0,
     "psychometric": 0, "examples": 0, "reports": 0, "meters": 0,
-    "config": 1,
+    "config": 1, "calibration": 1,
     "session": 2,
     "tasks": 3,
     "config.models": 4, "config.build": 4, "config.probes": 4,

@@ -10,7 +10,7 @@ import json
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 # Each command imports what it uses when it runs, so `quadprobe --help` and a bad argument
 # cost no more than the interpreter's start (tests/test_startup.py lists what --help loads).
@@ -583,4 +583,60 @@ def cmd_probes(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     except OSError as exc:
         raise UsageError(f"{path}: cannot write: {exc.strerror}") from None
     print(f"wrote {len(resolved)} probe(s) to {path}", file=out)
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """Measure the display with a meter (or the emulator) and write its tables."""
+    from quadprobe.calibration.log import LogError
+    from quadprobe.calibration.run import EmulatedPatches, PatchDisplay, Settings, calibrate
+    from quadprobe.meters import Meter, MeterError, open_meter
+
+    settings = Settings(levels=args.levels, validation=args.validation,
+                        white_every=args.white_every, seed=args.seed, settle_s=args.settle_s,
+                        warmup_max_s=args.warmup_max_s)  # fmt: skip
+    closers: list[Any] = []
+    try:
+        meter: Meter
+        display: PatchDisplay
+        if args.simulate:
+            from quadprobe.meters.emulator import DisplayModel, EmulatedMeter
+            from quadprobe.meters.minolta import Minolta
+
+            model = DisplayModel(gamma=(args.simulate_gamma,) * 3, drift=args.simulate_drift,
+                                 noise_rel=0.002, noise_abs_cd_m2=0.002,
+                                 seed=args.seed)  # fmt: skip
+            emulator = EmulatedMeter(model)
+            closers.append(emulator)
+            meter, display = Minolta(emulator.port), EmulatedPatches(model)
+        else:
+            if args.meter is None:
+                raise UsageError("give --meter KIND (with --port), or --simulate")
+            import sys
+
+            meter = open_meter(args.meter, args.port, inp=sys.stdin, out=err)
+            from quadprobe.calibration.window import PatchWindow
+
+            display = PatchWindow(screen=args.screen, windowed=args.windowed,
+                                  background=args.background_code)  # fmt: skip
+            closers.append(display)
+        closers.append(meter)
+        outcome = calibrate(meter, display, Path(args.out), settings,
+                            say=lambda line: print(line, file=err, flush=True))  # fmt: skip
+    except (MeterError, LogError, RuntimeError) as exc:
+        raise UsageError(f"{exc} (the readings so far are kept in {args.out}; run the same "
+                         "command again to resume)") from None  # fmt: skip
+    finally:
+        for c in reversed(closers):
+            c.close()
+    for channel, fits in outcome.fits.items():
+        print(f"{channel}: {fits[0].model} (cross-validated relative RMS "
+              f"{fits[0].cv_rms_relative:.4f}) -> {Path(args.out) / (channel + '.csv')}",
+              file=out)  # fmt: skip
+    v = outcome.validation
+    print(f"validation: {v['levels']:.0f} held-out levels, RMS {v['rms_percent_of_max']:.3f} % "
+          f"of the maximum, max {v['max_percent_of_max']:.3f} %; record "
+          f"{Path(args.out) / 'calibration.json'}", file=out)  # fmt: skip
+    for note in outcome.notes:
+        print(f"note: {note}", file=out)
     return 0

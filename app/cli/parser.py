@@ -16,6 +16,7 @@ from quadprobe.cli.commands import (
     STUDIES,
     cmd_analyze,
     cmd_bench,
+    cmd_calibrate,
     cmd_demo,
     cmd_examples,
     cmd_export_bids,
@@ -342,6 +343,94 @@ def _add_bench(sub: Any) -> None:
     p.set_defaults(func=cmd_bench)
 
 
+def _add_calibrate(sub: Any) -> None:
+    """The `calibrate` command's arguments."""
+    p = sub.add_parser("calibrate", help="measure the display with a meter; write its tables")
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="the calibration's folder (readings, tables, record); again to resume",
+    )
+    p.add_argument(
+        "--meter",
+        choices=["ls100", "ls110", "cs100a", "colorcal", "manual"],
+        help="Konica Minolta LS-100/LS-110/CS-100A, CRS ColorCAL MKII, or typed",
+    )
+    p.add_argument("--port", metavar="PORT", help="the meter's serial port (/dev/ttyUSB0)")
+    p.add_argument(
+        "--simulate",
+        action="store_true",
+        help="an emulated display and LS-100 instead of the lab's",
+    )
+    p.add_argument(
+        "--simulate-gamma",
+        type=_finite,
+        default=2.2,
+        metavar="G",
+        help="--simulate: the display's gamma (default 2.2)",
+    )
+    p.add_argument(
+        "--simulate-drift",
+        type=_finite,
+        default=0.0,
+        metavar="D",
+        help="--simulate: warm-up, luminance short by D at switch-on (default 0)",
+    )
+    p.add_argument(
+        "--levels",
+        type=_bounded(17, 256),
+        default=17,
+        metavar="N",
+        help="codes per channel, 0 and 255 among them (default 17)",
+    )
+    p.add_argument(
+        "--validation",
+        type=_bounded(33, 256),
+        default=33,
+        metavar="N",
+        help="held-out gray levels measured through the table (default 33)",
+    )
+    p.add_argument(
+        "--white-every",
+        type=_bounded(1, 1000),
+        default=10,
+        metavar="K",
+        help="white measured again every K readings, for the drift (default 10)",
+    )
+    p.add_argument(
+        "--seed",
+        type=_bounded(0, 2**31 - 1),
+        default=0,
+        metavar="S",
+        help="the order of the measurements (default 0)",
+    )
+    p.add_argument(
+        "--settle-s",
+        type=_finite,
+        default=0.5,
+        metavar="T",
+        help="wait after a patch appears before it is measured (default 0.5 s)",
+    )
+    p.add_argument(
+        "--warmup-max-s",
+        type=_finite,
+        default=3600.0,
+        metavar="T",
+        help="the warm-up gate's limit (default 3600 s)",
+    )
+    p.add_argument("--screen", type=_bounded(0, 63), default=0, metavar="K")
+    p.add_argument("--windowed", action="store_true", help="a window (a test run)")
+    p.add_argument(
+        "--background-code",
+        type=_bounded(0, 255),
+        default=0,
+        metavar="C",
+        help="the code around the patch (default 0)",
+    )
+    p.set_defaults(func=cmd_calibrate)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``quadprobe`` command."""
     parser = argparse.ArgumentParser(
@@ -353,6 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_validate(sub)
     _add_render(sub)
     _add_probes(sub)
+    _add_calibrate(sub)
     _add_run(sub)
     _add_simulate(sub)
     _add_preview(sub)

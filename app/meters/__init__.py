@@ -10,36 +10,34 @@ a seeded physical model of a display, for the tests and `calibrate --simulate`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from quadprobe.meters.base import Meter, MeterError, Reading
 
-
-class MeterError(RuntimeError):
-    """A meter did not answer, or answered with an error; the message says which and why."""
-
-
-@dataclass(frozen=True)
-class Reading:
-    """One measurement: luminance (cd/m^2) and, from a colorimeter, CIE 1931 XYZ (Y is the
-    luminance)."""
-
-    luminance_cd_m2: float
-    xyz: tuple[float, float, float] | None = None
-
-
-class Meter(Protocol):
-    """What a calibration needs of a meter."""
-
-    #: the meter's make and model, and its serial number where it reports one
-    name: str
-    serial_number: str | None
-
-    def measure(self) -> Reading:
-        """Take one measurement of what the meter points at."""
-
-    def close(self) -> None:
-        """Release the port."""
+__all__ = ["KINDS", "Meter", "MeterError", "Reading", "open_meter"]
 
 
 #: The meters by the name `calibrate --meter` takes.
 KINDS = ("ls100", "cs100a", "colorcal", "manual")
+
+
+def open_meter(kind: str, port: str | None, *, inp: object = None, out: object = None) -> Meter:
+    """Return the meter of a kind (`KINDS`, ``ls110`` too) on a port; ``manual`` reads the
+    experimenter's readings from `inp` and asks on `out`. Raises MeterError."""
+    import sys
+
+    if kind == "manual":
+        from quadprobe.meters.manual import ManualEntry
+
+        return ManualEntry(inp or sys.stdin, out or sys.stderr)  # type: ignore[arg-type]
+    if port is None:
+        raise MeterError(f"the {kind} meter needs --port (a serial port: /dev/ttyUSB0, "
+                         "/dev/ttyACM0, COM3)")  # fmt: skip
+    if kind in ("ls100", "ls110", "cs100a"):
+        from quadprobe.meters.minolta import Minolta
+
+        model = {"ls100": "LS-100", "ls110": "LS-110", "cs100a": "CS-100A"}[kind]
+        return Minolta(port, model=model)
+    if kind == "colorcal":
+        from quadprobe.meters.colorcal import ColorCal
+
+        return ColorCal(port)
+    raise MeterError(f"no meter {kind!r}: the meters are {', '.join((*KINDS, 'ls110'))}")

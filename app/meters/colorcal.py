@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from quadprobe.meters import MeterError, Reading
+from quadprobe.meters.base import MeterError, Reading
 from quadprobe.meters.port import open_port, read_until
 
 

@@ -89,6 +89,10 @@ class DisplayModel:
             raise ValueError(f"levels {rgb}: each from 0 to 1")
         self.patch = (float(rgb[0]), float(rgb[1]), float(rgb[2]))
 
+    def wait(self, seconds: float) -> None:
+        """Let time pass on the model's own clock (the warm-up goes on)."""
+        self._t += max(0.0, seconds)
+
     def now(self) -> float:
         return float(self.clock()) if self.clock is not None else self._t
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import TextIO
 
-from quadprobe.meters import MeterError, Reading
+from quadprobe.meters.base import MeterError, Reading
 
 
 class ManualEntry:

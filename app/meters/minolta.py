@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from quadprobe.meters import MeterError, Reading
+from quadprobe.meters.base import MeterError, Reading
 from quadprobe.meters.port import open_port, read_until
 
 #: The meters' error replies (their manuals' table).

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from quadprobe.meters import MeterError
+from quadprobe.meters.base import MeterError
 
 
 def open_port(port: str, *, what: str, timeout_s: float, **settings: Any) -> Any:

@@ -1,0 +1,195 @@
+"""Display calibration on the emulator: the models against hand-made curves, the plan, the
+validation target on seeded displays, and readings that survive a kill."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadprobe.calibration.fit import fit_channel, fit_one
+from quadprobe.calibration.log import LogError
+from quadprobe.calibration.plan import CHANNELS, level_codes, plan
+from quadprobe.calibration.run import EmulatedPatches, Settings, calibrate
+from quadprobe.meters.emulator import DisplayModel, EmulatedMeter
+from quadprobe.meters.minolta import Minolta
+from quadprobe.stimuli.colour import load_lut
+
+ROOT = Path(__file__).resolve().parent.parent
+QUIET = Settings(settle_s=0.0)
+
+
+def _quiet(_: str) -> None:
+    pass
+
+
+# -- the models ----------------------------------------------------------------------------
+
+
+def test_each_gamma_form_recovers_its_own_curve() -> None:
+    """Noiseless samples of L = a + (b + kV)^gamma (a 0.3, b 0.02, k 4.1, gamma 2.4) at 17
+    levels: gamma_4 returns those parameters (least squares on exact data: to 1e-6) and
+    predicts every code to 1e-9 of the maximum."""
+    v = np.array(level_codes(17)) / 255
+    lum = 0.3 + (0.02 + 4.1 * v) ** 2.4
+    params, predict = fit_one("gamma_4", v, lum)
+    assert params["gamma"] == pytest.approx(2.4, abs=1e-6)
+    assert params["a"] == pytest.approx(0.3, abs=1e-6) and params["b"] == pytest.approx(
+        0.02, abs=1e-6
+    )
+    every = np.arange(256) / 255
+    np.testing.assert_allclose(
+        predict(every), 0.3 + (0.02 + 4.1 * every) ** 2.4, atol=1e-9 * lum.max()
+    )
+    g1 = 0.1 + (3.0 * v) ** 2.0
+    params1, _ = fit_one("gamma_1", v, g1)
+    assert params1["gamma"] == pytest.approx(2.0, abs=1e-6)
+
+
+def test_cross_validation_prefers_the_true_form_and_the_tables_rise() -> None:
+    v = np.array(level_codes(17)) / 255
+    lum = 0.3 + (0.02 + 4.1 * v) ** 2.4
+    fits = fit_channel(v, lum)
+    assert fits[0].model == "gamma_4" and fits[0].cv_rms_relative < 1e-6
+    rng = np.random.default_rng(0)
+    noisy = lum * (1 + 0.01 * rng.normal(size=lum.size))
+    for f in fit_channel(v, noisy):
+        table = f.table()
+        assert table.shape == (256,) and np.all(np.diff(table) > 0), f.model
+    with pytest.raises(ValueError, match="0 and 1"):
+        fit_channel(v[1:], lum[1:])
+
+
+def test_the_plan_measures_every_channel_at_its_levels_in_a_seeded_order() -> None:
+    steps = plan(17, white_every=10, seed=1)
+    for channel in CHANNELS:
+        codes = sorted(s.code for s in steps if s.kind == channel)
+        assert codes == level_codes(17) and codes[0] == 0 and codes[-1] == 255
+    assert steps[0].kind == steps[-1].kind == "white"
+    gaps = np.diff([i for i, s in enumerate(steps) if s.kind == "white"])
+    assert gaps.max() <= 11  # white again at least every 10 measurements
+    assert plan(17, seed=1) == steps and plan(17, seed=2) != steps
+
+
+# -- the whole calibration on emulated displays -------------------------------------------
+
+
+@pytest.mark.parametrize("gamma", [2.0, 2.2, 2.6])
+@pytest.mark.parametrize("kind", ["steady", "drifting, dithered 6-bit panel"])
+def test_a_calibration_validates_within_half_a_percent(tmp_path, gamma, kind) -> None:
+    """The target: RMS at most 0.5 % of the maximum on 33 held-out levels, each seeded display
+    model (meter noise 0.2 % + 0.002 cd/m^2; the drifting one 5 % short at switch-on)."""
+    drifting = kind != "steady"
+    model = DisplayModel(gamma=(gamma,) * 3, noise_rel=0.002, noise_abs_cd_m2=0.002,
+                         drift=0.05 if drifting else 0.0, dithering=drifting,
+                         dac_bits=6 if drifting else 8, seed=7)  # fmt: skip
+    with EmulatedMeter(model) as em:
+        meter = Minolta(em.port)
+        out = calibrate(meter, EmulatedPatches(model), tmp_path, QUIET, say=_quiet)
+        meter.close()
+    v = out.validation
+    assert v["levels"] == 33
+    assert v["rms_percent_of_max"] <= 0.5, v
+    record = json.loads((tmp_path / "calibration.json").read_text())
+    assert record["meter"]["name"] == "Konica Minolta LS-100"
+    for channel in CHANNELS:
+        enc = load_lut(tmp_path / f"{channel}.csv")  # what display.calibration reads
+        assert enc.eotf == "lut"
+        import hashlib
+
+        sha = hashlib.sha256((tmp_path / f"{channel}.csv").read_bytes()).hexdigest()
+        assert record["channels"][channel]["sha256"] == sha
+    # the validation's codes were held out of the fit
+    held = {int(line.split(",")[2]) for line in (tmp_path / "readings.csv").read_text().splitlines()
+            if ",validate," in line}  # fmt: skip
+    assert len(held) == 33 and not held & set(level_codes(17))
+    assert (tmp_path / "validation.png").stat().st_size > 5000
+
+
+def test_a_calibration_killed_while_measuring_loses_no_reading_and_resumes(tmp_path) -> None:
+    """The calibration runs in a child process, killed with SIGKILL once 30 readings are on
+    disk; the resume keeps every one of them byte for byte and measures each step once."""
+    out = tmp_path / "cal"
+    child = textwrap.dedent(f"""
+        from pathlib import Path
+        from quadprobe.calibration.run import EmulatedPatches, Settings, calibrate
+        from quadprobe.meters.emulator import DisplayModel, EmulatedMeter
+        from quadprobe.meters.minolta import Minolta
+
+        class Slow(Minolta):
+            def measure(self):
+                import time
+                time.sleep(0.02)
+                return super().measure()
+
+        model = DisplayModel(noise_rel=0.002, seed=3)
+        with EmulatedMeter(model) as em:
+            calibrate(Slow(em.port), EmulatedPatches(model), Path({str(out)!r}),
+                      Settings(settle_s=0.0), say=lambda s: None)
+    """)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", child], env={**os.environ, "PYTHONPATH": str(ROOT)}
+    )
+    readings = out / "readings.csv"
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        if readings.exists() and readings.read_bytes().count(b"\n") >= 4 + 30:
+            break
+        time.sleep(0.005)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    before = readings.read_bytes()
+    kept = before[: before.rfind(b"\n") + 1]  # the complete readings the kill left
+    assert kept.count(b"\n") >= 4 + 30
+    model = DisplayModel(noise_rel=0.002, seed=4)
+    with EmulatedMeter(model) as em:
+        meter = Minolta(em.port)
+        said: list[str] = []
+        calibrate(meter, EmulatedPatches(model), out, QUIET, say=said.append)
+        meter.close()
+    after = readings.read_bytes()
+    assert after.startswith(kept)  # nothing that was recorded changed
+    assert any(s.startswith("resuming:") for s in said)
+    rows = [line.split(",") for line in after.decode().splitlines()[4:]]
+    assert [int(r[0]) for r in rows] == list(range(len(rows)))
+    steps = plan(17, white_every=10, seed=0)
+    measured = [(r[1], int(r[2])) for r in rows if r[1] not in ("warmup", "validate", "vwhite")]
+    assert measured == [(s.kind, s.code) for s in steps]  # each step once, in order
+
+
+def test_a_readings_file_of_another_plan_is_refused(tmp_path) -> None:
+    model = DisplayModel()
+    with EmulatedMeter(model) as em:
+        meter = Minolta(em.port)
+        calibrate(meter, EmulatedPatches(model), tmp_path, Settings(levels=9, settle_s=0.0),
+                  say=_quiet)  # fmt: skip
+        with pytest.raises(LogError, match="another calibration"):
+            calibrate(meter, EmulatedPatches(model), tmp_path, QUIET, say=_quiet)
+        meter.close()
+
+
+def test_calibrate_simulate_on_the_command_line(tmp_path) -> None:
+    from tests.cli_run import run
+
+    code, out, err = run("calibrate", "--simulate", "--out", str(tmp_path / "c"),
+                         "--simulate-gamma", "2.4")  # fmt: skip
+    assert code == 0, err
+    assert "validation: 33 held-out levels" in out and "warm-up:" in err
+    assert (tmp_path / "c" / "gray.csv").is_file()
+    code, _, err = run("calibrate", "--out", str(tmp_path / "d"))
+    assert code == 2 and "give --meter KIND" in err
+    code, _, err = run("calibrate", "--out", str(tmp_path / "d"), "--meter", "ls100")
+    assert code == 2 and "needs --port" in err
+    code, _, err = run("calibrate", "--out", str(tmp_path / "d"), "--meter", "ls100", "--port",
+                       "/dev/quadprobe-none")  # fmt: skip
+    assert code == 2 and "cannot open port /dev/quadprobe-none" in err
+    code, _, err = run("calibrate", "--simulate", "--out", str(tmp_path / "c"), "--levels", "9")
+    assert code == 2  # fewer than 17 levels is refused by the parser
