@@ -193,3 +193,50 @@ def test_calibrate_simulate_on_the_command_line(tmp_path) -> None:
     assert code == 2 and "cannot open port /dev/quadprobe-none" in err
     code, _, err = run("calibrate", "--simulate", "--out", str(tmp_path / "c"), "--levels", "9")
     assert code == 2  # fewer than 17 levels is refused by the parser
+
+
+def test_an_experiment_names_its_calibration_record_and_sessions_carry_it(tmp_path) -> None:
+    """The table and the record of `calibrate --simulate` in an experiment: it validates, a
+    session's sidecar holds the record's sha256, date and meter; a record older than
+    max_age_days warns; a record of another table, or none at all with max_age_days, is
+    refused with its key path."""
+    import hashlib
+    from datetime import UTC, datetime, timedelta
+
+    from quadprobe.config import ConfigError, build_experiment
+    from tests.cli_run import DEMO, run
+
+    cal = tmp_path / "cal"
+    assert run("calibrate", "--simulate", "--out", str(cal))[0] == 0
+    text = DEMO.read_text()
+    assert "calibration: {eotf: sRGB}" in text
+    exp_path = tmp_path / "calibrated.yaml"
+
+    def write(calibration: str) -> None:
+        exp_path.write_text(text.replace("calibration: {eotf: sRGB}", calibration, 1)
+                            .replace("max_luminance_cd_m2: 100", "max_luminance_cd_m2: 90"))  # fmt: skip
+
+    write("calibration: {eotf: lut, lut_csv: cal/gray.csv, record: cal/calibration.json, "
+          "max_age_days: 30}")  # fmt: skip
+    exp, _ = build_experiment(exp_path, resolve=False)
+    ((key, rec),) = exp.display.calibration_records.items()
+    assert key == "display.calibration"
+    assert rec["sha256"] == hashlib.sha256((cal / "calibration.json").read_bytes()).hexdigest()
+    assert not [w for w in exp.warnings if "days old" in w]
+    code, _, err = run("simulate", str(exp_path), "--participant", "C1", "--out-dir",
+                       str(tmp_path / "d"), "--no-draw")  # fmt: skip
+    assert code == 0, err
+    (sidecar,) = (tmp_path / "d").glob("*.json")
+    assert json.loads(sidecar.read_text())["calibration_records"] == {key: rec}
+    record = json.loads((cal / "calibration.json").read_text())
+    record["calibrated_utc"] = (datetime.now(UTC) - timedelta(days=45)).isoformat()
+    (cal / "calibration.json").write_text(json.dumps(record))
+    exp, _ = build_experiment(exp_path, resolve=False)
+    assert any("45 days old, more than its max_age_days of 30" in w for w in exp.warnings)
+    (cal / "other.csv").write_text((cal / "gray.csv").read_text() + "# edited\n")
+    write("calibration: {eotf: lut, lut_csv: cal/other.csv, record: cal/calibration.json}")
+    with pytest.raises(ConfigError, match=r"display\.calibration\.record: .* is not the record"):
+        build_experiment(exp_path, resolve=False)
+    write("calibration: {eotf: lut, lut_csv: cal/gray.csv, max_age_days: 30}")
+    with pytest.raises(ConfigError, match="give record too"):
+        build_experiment(exp_path, resolve=False)

@@ -216,8 +216,12 @@ def build_experiment_text(
         _check_session_size(model, specs, add)
     if problems or camera is None or encoding is None:
         raise ConfigError(problems)
-    exp = _experiment(model, source, base_dir, camera, encoding, scenes, tuple(specs), stereo)
-    exp = replace(exp, warnings=exp.warnings + tuple(display_warnings))
+    records, record_warnings = _calibration_records(model, base_dir, add)
+    if problems:
+        raise ConfigError(problems)
+    exp = _experiment(model, source, base_dir, camera, encoding, scenes, tuple(specs), stereo,
+                      records)  # fmt: skip
+    exp = replace(exp, warnings=exp.warnings + tuple(display_warnings) + tuple(record_warnings))
     resolved: list[ResolvedProbe] = []
     if resolve:
         resolved = resolved_probes(model, exp, task, stereo, add)
@@ -465,15 +469,79 @@ def _stereo(
     return StereoSpec(st.mode, st.interocular_cm, half, st.first, anaglyph, st.quad_buffer)
 
 
+def _calibration_sections(display: dict[str, Any]) -> list[dict[str, Any]]:
+    """The display's calibration sections (as dumped): its own and each anaglyph channel's."""
+    out = [display.get("calibration") or {}]
+    anaglyph = (display.get("stereo") or {}).get("anaglyph") or {}
+    out += list((anaglyph.get("calibration") or {}).values())
+    return [c for c in out if isinstance(c, dict)]
+
+
+def _calibration_records(
+    model: ExperimentModel, base_dir: Path, add: Any
+) -> tuple[dict[str, Any], list[str]]:
+    """Return the records the display's tables name (by key path), and a warning for each one
+    older than its `max_age_days`; refuse a record that cannot be read or names another table."""
+    import hashlib
+    import json
+    from datetime import UTC, datetime
+
+    d = model.display
+    sections: list[tuple[Loc, Any]] = [(("display", "calibration"), d.calibration)]
+    if d.stereo is not None and d.stereo.anaglyph is not None:
+        for name in ("red", "green", "blue"):
+            sections.append((("display", "stereo", "anaglyph", "calibration", name),
+                             getattr(d.stereo.anaglyph.calibration, name)))  # fmt: skip
+    records: dict[str, Any] = {}
+    warnings: list[str] = []
+    for loc, cal in sections:
+        if not isinstance(cal, LutCalibration) or cal.record is None:
+            continue
+        path = (base_dir / cal.record).resolve()
+        try:
+            data = path.read_bytes()
+            rec = json.loads(data)
+            tables = {Path(v["table"]).name: v["sha256"] for v in rec["channels"].values()}
+            when = datetime.fromisoformat(rec["calibrated_utc"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            add((*loc, "record"), f"{path}: not a calibration record ({exc})")
+            continue
+        lut = (base_dir / cal.lut_csv).resolve()
+        try:
+            sha = hashlib.sha256(lut.read_bytes()).hexdigest()
+        except OSError:
+            continue  # the table's own check reports it
+        if tables.get(lut.name) != sha:
+            add((*loc, "record"), f"{path} is not the record of {lut} (it names "
+                                  f"{', '.join(sorted(tables)) or 'no table'} with other "
+                                  "contents): give the record its calibration wrote")  # fmt: skip
+            continue
+        age = (datetime.now(UTC) - when).total_seconds() / 86400.0
+        key = ".".join(str(p) for p in loc)
+        records[key] = {"record": str(path), "sha256": hashlib.sha256(data).hexdigest(),
+                        "calibrated_utc": rec["calibrated_utc"], "meter": rec.get("meter"),
+                        "validation": rec.get("validation")}  # fmt: skip
+        if cal.max_age_days is not None and age > cal.max_age_days:
+            warnings.append(f"{key}: the calibration is {age:.0f} days old, more than its "
+                            f"max_age_days of {cal.max_age_days}: calibrate the display "
+                            "again")  # fmt: skip
+    return records, warnings
+
+
 def _experiment(
     model: ExperimentModel, source: Path, base_dir: Path, camera: Camera,
     encoding: DisplayEncoding, scenes: dict[str, Scene], specs: tuple[ProbeSpec, ...],
-    stereo: StereoSpec | None,
+    stereo: StereoSpec | None, records: dict[str, Any],
 ) -> Experiment:  # fmt: skip
     """Return the plain experiment of a validated model: nothing after this reads the model."""
     d, t = model.display, model.trial
+    record = d.model_dump(mode="json")
+    for cal in _calibration_sections(record):  # as before calibration records existed
+        for key in ("record", "max_age_days"):
+            if cal.get(key, 0) is None:
+                del cal[key]
     display = DisplaySettings(d.refresh_hz, d.background_luminance, d.dither, stereo,
-                              record=d.model_dump(mode="json"))  # fmt: skip
+                              record=record, calibration_records=records)  # fmt: skip
     md = model.design
     task_spec, scenes = task_of(md.task).task_spec(model, scenes)
     design = DesignSpec(md.repetitions, md.order, md.practice_trials, md.break_every, md.task,

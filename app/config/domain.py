@@ -101,6 +101,9 @@ class DisplaySettings:
     stereo: StereoSpec | None = None
     #: the display section as validated, defaults included (recorded in each session's sidecar)
     record: dict[str, Any] = field(default_factory=dict, compare=False)
+    #: the calibration records the display's tables name, by key path: each record's file,
+    #: sha256, date and meter (recorded in each session's sidecar)
+    calibration_records: dict[str, Any] = field(default_factory=dict, compare=False)
 
 
 #: The orders a schedule can give its trials (`quadprobe.session.schedule`).

@@ -70,6 +70,19 @@ class LutCalibration(StrictModel):
 
     eotf: Literal["lut"]
     lut_csv: str = Field(description="path to the CSV, relative to the experiment file")
+    record: str | None = Field(
+        default=None, description="the calibration's record (calibration.json of `quadprobe "
+        "calibrate`), relative to the experiment file: it must name this table; its date, "
+        "meter and sha256 go in each session's sidecar",
+    )  # fmt: skip
+    max_age_days: Annotated[Count, Field(ge=1, le=36500)] | None = Field(
+        default=None, description="validate warns when the record is older than this"
+    )
+
+    @model_validator(mode="after")
+    def _age_needs_a_record(self) -> LutCalibration:
+        rules.age_needs_a_record(self)
+        return self
 
 
 Calibration = Annotated[

@@ -113,3 +113,9 @@ def version_is_a_number(value: Any) -> Any:
     if isinstance(value, bool):
         raise ValueError("schema_version is the number 1, not a boolean")
     return value
+
+
+def age_needs_a_record(cal: Any) -> None:
+    """A calibration's max_age_days is the age of its record: give the record too."""
+    if cal.max_age_days is not None and cal.record is None:
+        raise ValueError("max_age_days is the age of the calibration's record: give record too")

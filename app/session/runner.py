@@ -268,6 +268,11 @@ def start_sidecar(
         "config": state.config_text,
         "trial_inputs": old.get("trial_inputs", plan.fingerprint) if resumed else plan.fingerprint,
         "display": plan.exp.display.record,
+        **(
+            {"calibration_records": plan.exp.display.calibration_records}
+            if plan.exp.display.calibration_records
+            else {}
+        ),
         "refresh_hz_configured": plan.exp.display.refresh_hz,
         "task": plan.task.name,
         "layout": {"name": writer.layout.name, "groups": list(writer.layout.group_names)},
