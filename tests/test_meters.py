@@ -196,3 +196,46 @@ def test_manual_entry_asks_again_until_a_luminance_and_q_stops() -> None:
     assert "'twelve' is not a number" in out.getvalue() and "at least 0" in out.getvalue()
     with pytest.raises(MeterError, match="stopped"):
         meter.measure()
+
+
+# -- ArgyllCMS spotread ------------------------------------------------------------------------
+
+
+def _fake_spotread(tmp_path, body: str):
+    path = tmp_path / "spotread"
+    path.write_text("#!/bin/sh\n" + body)
+    path.chmod(0o755)
+    return str(path)
+
+
+def test_spotread_is_run_once_per_reading_and_its_result_line_parsed(tmp_path) -> None:
+    """A stand-in for spotread prints what spotread prints in emissive mode (its result line:
+    XYZ, then D50 Lab); the arguments it was given are checked."""
+    from quadprobe.meters.spotread import Spotread, parse_result
+
+    args = tmp_path / "args"
+    exe = _fake_spotread(tmp_path, f'echo "$@" >> {args}\n'
+                         'echo "Place instrument on spot to be measured"\n'
+                         'echo " Result is XYZ: 26.799524 28.406951 30.317612, D50 Lab: '
+                         '60.245047 -1.014627 -3.061203"\n')  # fmt: skip
+    meter = Spotread(2, executable=exe)
+    reading = meter.measure()
+    assert reading.luminance_cd_m2 == 28.406951
+    assert reading.xyz == (26.799524, 28.406951, 30.317612)
+    assert args.read_text().split() == ["-c", "2", "-e", "-O"]
+    assert parse_result("Result is XYZ: 95.047, 100.000, 108.883") == (95.047, 100.0, 108.883)
+    assert parse_result("Instrument not found") is None
+
+
+def test_spotread_failing_or_silent_or_absent_is_named(tmp_path) -> None:
+    from quadprobe.meters.spotread import Spotread
+
+    failing = Spotread(executable=_fake_spotread(tmp_path, 'echo "No instrument" >&2\nexit 1\n'))
+    with pytest.raises(MeterError, match="exited 1 without a reading: No instrument"):
+        failing.measure()
+    (tmp_path / "slow").mkdir()
+    slow = Spotread(executable=_fake_spotread(tmp_path / "slow", "sleep 5\n"), timeout_s=0.5)
+    with pytest.raises(MeterError, match=r"no reading within 0\.5 s"):
+        slow.measure()
+    with pytest.raises(MeterError, match="apt-get install argyll"):
+        Spotread(executable="quadprobe-no-spotread")

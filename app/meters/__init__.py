@@ -4,7 +4,8 @@ Every meter gives a `Reading` per `measure()` (luminance in cd/m^2; CIE XYZ wher
 measures colour) and raises `MeterError` with a message that names the meter, the port and what
 to do, never hangs: every read on a port has a time-out. The drivers speak each meter's serial
 dialect exactly (`minolta`: Konica Minolta LS-100, LS-110 and CS-100A; `colorcal`: CRS ColorCAL
-MKII); `manual` takes readings typed by the experimenter; `emulator` answers both dialects from
+MKII); `spotread` bridges to the meters ArgyllCMS knows; `manual` takes readings typed by the
+experimenter; `emulator` answers both dialects from
 a seeded physical model of a display, for the tests and `calibrate --simulate`.
 """
 
@@ -16,7 +17,7 @@ __all__ = ["KINDS", "Meter", "MeterError", "Reading", "open_meter"]
 
 
 #: The meters by the name `calibrate --meter` takes.
-KINDS = ("ls100", "cs100a", "colorcal", "manual")
+KINDS = ("ls100", "ls110", "cs100a", "colorcal", "spotread", "manual")
 
 
 def open_meter(kind: str, port: str | None, *, inp: object = None, out: object = None) -> Meter:
@@ -40,4 +41,10 @@ def open_meter(kind: str, port: str | None, *, inp: object = None, out: object =
         from quadprobe.meters.colorcal import ColorCal
 
         return ColorCal(port)
-    raise MeterError(f"no meter {kind!r}: the meters are {', '.join((*KINDS, 'ls110'))}")
+    if kind == "spotread":
+        from quadprobe.meters.spotread import Spotread
+
+        if not port.isdigit():
+            raise MeterError(f"--port {port}: spotread's instrument number (1, 2, ...)")
+        return Spotread(int(port))
+    raise MeterError(f"no meter {kind!r}: the meters are {', '.join(KINDS)}")
