@@ -49,7 +49,7 @@ LAYERS = {
     "session": 2,
     "tasks": 3,
     "config.models": 4, "config.build": 4, "config.probes": 4,
-    "session.runner": 5, "session.verify": 5,
+    "session.runner": 5, "session.verify": 5, "session.lightcheck": 5,
     "analysis": 6, "bids": 6, "bids_dataset": 6, "probe_table": 6, "preview": 6, "schemas": 6,
     "api": 6,
     "benchmarks": 7,

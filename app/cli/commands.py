@@ -640,3 +640,21 @@ def cmd_calibrate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     for note in outcome.notes:
         print(f"note: {note}", file=out)
     return 0
+
+
+def cmd_check_timing(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    """Flash the light sensor's patch; report the onset bias, spread and late frames."""
+    from quadprobe.config import build_experiment
+    from quadprobe.meters import MeterError
+    from quadprobe.session.lightcheck import run_check
+
+    exp, _ = build_experiment(Path(args.experiment), resolve=False)
+    try:
+        report = run_check(exp, port=args.port, simulate=args.simulate,
+                           drop_rate=args.simulate_drop_rate, flashes=args.flashes,
+                           windowed=args.windowed, screen=args.screen)  # fmt: skip
+    except (MeterError, RuntimeError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    for line in report.lines():
+        print(line, file=out)
+    return 0

@@ -17,6 +17,7 @@ from quadprobe.cli.commands import (
     cmd_analyze,
     cmd_bench,
     cmd_calibrate,
+    cmd_check_timing,
     cmd_demo,
     cmd_examples,
     cmd_export_bids,
@@ -431,6 +432,29 @@ def _add_calibrate(sub: Any) -> None:
     p.set_defaults(func=cmd_calibrate)
 
 
+def _add_check_timing(sub: Any) -> None:
+    """The `check-timing` command's arguments."""
+    p = sub.add_parser("check-timing", help="when the stimulus really appears: a light sensor")
+    p.add_argument("experiment", metavar="EXP.yaml", help="its display is checked")
+    p.add_argument("--port", metavar="PORT", help="the light sensor's serial port")
+    p.add_argument(
+        "--simulate",
+        action="store_true",
+        help="a headless window and an emulated sensor (6 ms latency)",
+    )
+    p.add_argument(
+        "--simulate-drop-rate",
+        type=_finite,
+        default=0.0,
+        metavar="R",
+        help="--simulate: the share of frames shown a refresh late (default 0)",
+    )
+    p.add_argument("--flashes", type=_bounded(2, 100_000), default=100, metavar="N")
+    p.add_argument("--windowed", action="store_true", help="a window (a test run)")
+    p.add_argument("--screen", type=_bounded(0, 63), default=0, metavar="K")
+    p.set_defaults(func=cmd_check_timing)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``quadprobe`` command."""
     parser = argparse.ArgumentParser(
@@ -443,6 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_render(sub)
     _add_probes(sub)
     _add_calibrate(sub)
+    _add_check_timing(sub)
     _add_run(sub)
     _add_simulate(sub)
     _add_preview(sub)

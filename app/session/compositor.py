@@ -363,6 +363,8 @@ class FrameComposer:
             c = self.overlay.code(self.background)
             target.clear(c, c, c, 1.0)
             self._task_text(frame)  # a question on the background (slant_2afc)
+            if frame.flash:  # a light-sensor check's patch (`quadprobe check-timing`)
+                self.overlay.flash(self.size)
 
     def _task_text(self, frame: FrameSpec) -> None:
         """Draw a frame's labels beside their marks and its prompt (the tasks' response
@@ -614,7 +616,7 @@ def frame_content(frame: FrameSpec) -> tuple[object, ...]:
     if frame.text is not None:
         return ("text", frame.text)
     if frame.scene_id is None:
-        return ("background", frame.prompt)
+        return ("background", frame.prompt, frame.flash)
     # a stereo window draws the gauge from its setting (or turned normal), at the probe's point
     return ("scene", frame.scene_id, frame.probe_xy, frame.probe_radius_px, circle, stick,
             frame.dot_seeds, frame.time_s, frame.probe_point, frame.extra_probes, frame.labels,

@@ -92,6 +92,9 @@ class FrameSpec:
     # the trial a gauge or response screen asks about: a simulated observer draws its noise
     # from it and the seed, so that a resumed simulation answers as an uninterrupted one
     trial_index: int | None = None
+    # a light-sensor check (`quadprobe check-timing`): the sensor's patch is lit, on a frame
+    # of the background
+    flash: bool = False
 
 
 class SessionWindow(Protocol):

@@ -158,6 +158,12 @@ class Overlay:
         vao.release()
         vbo.release()
 
+    def flash(self, size: tuple[int, int]) -> None:
+        """Draw the light-sensor patch: a disc of full luminance in the top-left corner, its
+        radius a twentieth of the screen's height (at least 20 px)."""
+        r = max(20.0, size[1] / 20.0)
+        self._shapes([(r, r, r, r, r, self.code(1.0))])
+
     def probe(
         self, xy: tuple[float, float], radius_px: float, luminance: float,
         marks: Marks | None = None,
