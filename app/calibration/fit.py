@@ -2,8 +2,10 @@
 chosen by cross-validation.
 
 Codes V are normalised (0..1). The gamma forms are PsychoPy's three (its `GammaCalculator`
-equations 1, 2 and 4), fitted by least squares in cd/m^2 with gamma bounded to 0.5..6 (wider
-than PsychoPy's 0.8..5, which a display can reach the edge of):
+equations 1, 2 and 4), fitted by least squares on relative errors (each residual over the
+measured luminance, floored at 1 % of the maximum: a meter's noise grows with the luminance,
+and an absolute fit would sacrifice the dim end to the bright one), with gamma bounded to
+0.5..6 (wider than PsychoPy's 0.8..5, which a display can reach the edge of):
 
     gamma_1:  L = a + (k V)^gamma
     gamma_2:  L = (a + k V)^gamma
@@ -92,7 +94,9 @@ def _gamma_fit(model: str, v: FloatArray, lum: FloatArray) -> tuple[dict[str, fl
         bounds = ([-span, 0.0, GAMMA_BOUNDS[0], 0.0], [hi_l, np.inf, GAMMA_BOUNDS[1], np.inf])
         names = ("a", "k", "gamma", "b")
     x0 = [min(max(x, lo), hi) for x, lo, hi in zip(x0, bounds[0], bounds[1], strict=True)]
-    res = least_squares(lambda p: curve(p, v) - lum, x0, bounds=bounds, x_scale="jac")
+    scale = np.maximum(lum, 0.01 * hi_l)  # relative errors, floored: the dim end counts too
+    res = least_squares(lambda p: (curve(p, v) - lum) / scale, x0, bounds=bounds,
+                        x_scale="jac")  # fmt: skip
     p = np.asarray(res.x, dtype=np.float64)
     return dict(zip(names, (float(x) for x in p), strict=True)), lambda x: curve(p, x)
 
