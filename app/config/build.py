@@ -24,7 +24,7 @@ from quadprobe.config.domain import (
     StereoSpec,
     TrialSpec,
 )
-from quadprobe.config.identity import trial_fingerprint
+from quadprobe.config.identity import calibration_sections, trial_fingerprint
 from quadprobe.config.limits import MAX_DISPLAY_PX, MAX_PROBES, MAX_SESSION_S, MAX_TRIALS
 from quadprobe.config.locations import Lines, Loc, describe_error, format_path, read_yaml
 from quadprobe.config.models import (
@@ -469,14 +469,6 @@ def _stereo(
     return StereoSpec(st.mode, st.interocular_cm, half, st.first, anaglyph, st.quad_buffer)
 
 
-def _calibration_sections(display: dict[str, Any]) -> list[dict[str, Any]]:
-    """The display's calibration sections (as dumped): its own and each anaglyph channel's."""
-    out = [display.get("calibration") or {}]
-    anaglyph = (display.get("stereo") or {}).get("anaglyph") or {}
-    out += list((anaglyph.get("calibration") or {}).values())
-    return [c for c in out if isinstance(c, dict)]
-
-
 def _calibration_records(
     model: ExperimentModel, base_dir: Path, add: Any
 ) -> tuple[dict[str, Any], list[str]]:
@@ -536,7 +528,7 @@ def _experiment(
     """Return the plain experiment of a validated model: nothing after this reads the model."""
     d, t = model.display, model.trial
     record = d.model_dump(mode="json")
-    for cal in _calibration_sections(record):  # as before calibration records existed
+    for cal in calibration_sections(record):  # as before calibration records existed
         for key in ("record", "max_age_days"):
             if cal.get(key, 0) is None:
                 del cal[key]

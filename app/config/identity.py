@@ -56,7 +56,7 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
         for key, mark_default in defaults.items():
             if held.get(key, _MISSING) == mark_default:
                 del held[key]
-    for cal in _calibrations(data.get("display") or {}):
+    for cal in calibration_sections(data.get("display") or {}):
         for key in ("record", "max_age_days"):  # as before calibration records existed; the
             if cal.get(key, 0) is None:  # record names a table, whose sha256 is an input
                 del cal[key]
@@ -134,8 +134,9 @@ def fingerprint_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     return lines
 
 
-def _calibrations(display: dict[str, Any]) -> list[dict[str, Any]]:
-    """The display's calibration sections: its own and each anaglyph channel's."""
+def calibration_sections(display: dict[str, Any]) -> list[dict[str, Any]]:
+    """The display's calibration sections (a dump of the display section): its own and each
+    anaglyph channel's."""
     out = [display.get("calibration") or {}]
     anaglyph = (display.get("stereo") or {}).get("anaglyph") or {}
     out += [c for c in (anaglyph.get("calibration") or {}).values() if isinstance(c, dict)]

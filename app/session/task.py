@@ -269,6 +269,20 @@ def record_base(session: Session, trial: Trial) -> dict[str, Any]:
     }  # fmt: skip
 
 
+def probe_cells(probe_id: str, point: Any) -> dict[str, Any]:
+    """Return the probe group's cells of a resolved probe's point (`ProbePoint`): its image
+    position and the engine's truth there (a tilt is empty where the slant is 0)."""
+    tilt = float(point.tilt_deg)
+    return {
+        "probe_id": probe_id, "probe_x_px": float(point.image_xy[0]),
+        "probe_y_px": float(point.image_xy[1]), "true_point_x_px": float(point.point[0]),
+        "true_point_y_px": float(point.point[1]), "true_point_z_px": float(point.point[2]),
+        "true_normal_x": float(point.normal[0]), "true_normal_y": float(point.normal[1]),
+        "true_normal_z": float(point.normal[2]), "true_slant_deg": float(point.slant_deg),
+        "true_tilt_deg": None if math.isnan(tilt) else tilt,
+    }  # fmt: skip
+
+
 def timing_cells(shown: float, onset: float, response: float, dropped: int) -> dict[str, Any]:
     """Return the timing cells every row ends with (the timestamp last)."""
     return {"rt_s": max(0.0, response - shown), "stimulus_onset_s": onset,

@@ -26,6 +26,7 @@ from quadprobe.session.task import (
     Task,
     cells_differ,
     present,
+    probe_cells,
     record_base,
     respond,
     timing_cells,
@@ -216,13 +217,8 @@ class ShapeIndex(Task):
             session, replace(mark, probe_xy=xy, phase="response", prompt=PROMPT), KEYS
         )
         truth = shape_truth(session.exp, probe)
-        tilt = float(p.tilt_deg)
         return SHAPE_INDEX.row(
-            **record_base(session, trial), probe_id=trial.probe_id, probe_x_px=xy[0],
-            probe_y_px=xy[1], true_point_x_px=where[0], true_point_y_px=where[1],
-            true_point_z_px=where[2], true_normal_x=float(p.normal[0]),
-            true_normal_y=float(p.normal[1]), true_normal_z=float(p.normal[2]),
-            true_slant_deg=float(p.slant_deg), true_tilt_deg=None if math.isnan(tilt) else tilt,
+            **record_base(session, trial), **probe_cells(trial.probe_id, p),
             **truth, response_category=answer, correct=answer == truth["true_category"],
             **timing_cells(shown, onset, response, session.dropped - dropped),
         )  # fmt: skip
@@ -234,11 +230,7 @@ class ShapeIndex(Task):
             return None
         r = probes[record.probe_id]
         p = r.point
-        now = {"probe_x_px": p.image_xy[0], "probe_y_px": p.image_xy[1],
-               "true_point_x_px": p.point[0], "true_point_y_px": p.point[1],
-               "true_point_z_px": p.point[2], "true_normal_x": p.normal[0],
-               "true_normal_y": p.normal[1], "true_normal_z": p.normal[2],
-               **shape_truth(exp, r)}  # fmt: skip
+        now = {**probe_cells(record.probe_id, p), **shape_truth(exp, r)}  # fmt: skip
         now["correct"] = record.response_category == now["true_category"]
         return cells_differ(record, now)
 

@@ -35,6 +35,7 @@ from quadprobe.session.task import (
     AnalysisContext,
     cells_differ,
     present,
+    probe_cells,
     record_base,
     timing_cells,
 )
@@ -346,13 +347,8 @@ class ShapeSetting(ShapeIndex):
                         trial_index=trial.index)  # fmt: skip
         value, shown, response = set_on_scale(session, frame, scale, start)
         truth = shape_truth(session.exp, probe)
-        tilt = float(p.tilt_deg)
         return SHAPE_SETTING.row(
-            **record_base(session, trial), probe_id=trial.probe_id, probe_x_px=xy[0],
-            probe_y_px=xy[1], true_point_x_px=where[0], true_point_y_px=where[1],
-            true_point_z_px=where[2], true_normal_x=float(p.normal[0]),
-            true_normal_y=float(p.normal[1]), true_normal_z=float(p.normal[2]),
-            true_slant_deg=float(p.slant_deg), true_tilt_deg=None if math.isnan(tilt) else tilt,
+            **record_base(session, trial), **probe_cells(trial.probe_id, p),
             **truth, initial_shape_index=start, response_shape_index=value,
             response_category=category_of(value), shape_index_error=value - truth["shape_index"],
             **timing_cells(shown, onset, response, session.dropped - dropped),
@@ -365,11 +361,7 @@ class ShapeSetting(ShapeIndex):
             return None
         r = probes[record.probe_id]
         p = r.point
-        now = {"probe_x_px": p.image_xy[0], "probe_y_px": p.image_xy[1],
-               "true_point_x_px": p.point[0], "true_point_y_px": p.point[1],
-               "true_point_z_px": p.point[2], "true_normal_x": p.normal[0],
-               "true_normal_y": p.normal[1], "true_normal_z": p.normal[2],
-               **shape_truth(exp, r),
+        now = {**probe_cells(record.probe_id, p), **shape_truth(exp, r),
                "initial_shape_index": start_value(
                    session_seed(exp.seed, record.participant, record.session),
                    record.trial_index),
