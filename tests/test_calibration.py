@@ -240,3 +240,22 @@ def test_an_experiment_names_its_calibration_record_and_sessions_carry_it(tmp_pa
     write("calibration: {eotf: lut, lut_csv: cal/gray.csv, max_age_days: 30}")
     with pytest.raises(ConfigError, match="give record too"):
         build_experiment(exp_path, resolve=False)
+
+
+def test_calibration_files_are_not_written_through_links_and_a_bad_out_is_named(tmp_path) -> None:
+    from tests.cli_run import run
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me\n")
+    out = tmp_path / "cal"
+    out.mkdir()
+    (out / "readings.csv").symlink_to(victim)
+    code, _, err = run("calibrate", "--simulate", "--out", str(out))
+    assert code == 2 and "symbolic link" in err
+    assert victim.read_text() == "keep me\n"
+    (out / "readings.csv").unlink()
+    (out / "gray.csv").symlink_to(victim)  # a table's place: replaced only by a file of its own
+    code, _, err = run("calibrate", "--simulate", "--out", str(out))
+    assert code == 2 and "link" in err and victim.read_text() == "keep me\n"
+    code, _, err = run("calibrate", "--simulate", "--out", str(victim))
+    assert code == 2 and len(err.strip().splitlines()) == 1

@@ -3,7 +3,8 @@ so that a calibration killed at any moment loses no reading and resumes at the n
 
 The file starts with comment lines naming the plan (its sizes and seed) and the meter; a
 resume refuses a file of another plan or meter, and a row that is not the plan's step at its
-place. A last line cut short by the kill is removed (it holds no complete reading).
+place. A last line cut short by the kill is removed (it holds no complete reading). The file
+is never written through a link.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import os
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+
+from quadprobe.nofollow import LinkRefusedError, open_fd
 
 COLUMNS = ("step", "kind", "code", "luminance_cd_m2", "X", "Y", "Z", "clock_s", "utc")
 
@@ -45,6 +48,9 @@ class ReadingLog:
         self.path, self.plan_id, self.meter = path, plan_id, meter
         self.rows: list[Logged] = []
         self.removed_tail = b""
+        if path.is_symlink():
+            raise LinkRefusedError(f"{path} is a symbolic link: the readings are not written "
+                                   "through one; remove it")  # fmt: skip
         if path.exists():
             self._read()
         else:
@@ -75,14 +81,16 @@ class ReadingLog:
             self.rows.append(Logged(step, kind, code, lum, xyz, clock))
         if tail:  # a reading cut short by the kill: removed
             self.removed_tail = tail
-            with self.path.open("r+b") as f:
-                f.truncate(len(data) - len(tail))
-                f.flush()
-                os.fsync(f.fileno())
+            fd = open_fd(self.path, os.O_WRONLY)
+            try:
+                os.ftruncate(fd, len(data) - len(tail))
+                os.fsync(fd)
+            finally:
+                os.close(fd)
 
     def _write(self, data: bytes, create: bool = False) -> None:
         flags = os.O_WRONLY | os.O_APPEND | (os.O_CREAT | os.O_EXCL if create else 0)
-        fd = os.open(self.path, flags, 0o644)
+        fd = open_fd(self.path, flags)
         try:
             os.write(fd, data)
             os.fsync(fd)

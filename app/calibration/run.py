@@ -11,6 +11,8 @@ What it writes into its folder:
   validation's figures, the tables' sha256), which an experiment's calibration refers to;
 - ``validation.png``: measured against predicted luminance, and the errors.
 
+Every file is written beside its place and renamed in, never through a link (`nofollow`).
+
 Drift: each reading is divided by white's luminance at its time (straight lines between the
 white readings around it) over the last white reading's, so every level is as the warmed-up
 display shows it. A reading below the meter's range is recorded as such; at code 0 it stands
@@ -20,6 +22,7 @@ for 0 cd/m^2 in the fit (a note says so), elsewhere it is left out.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 from collections.abc import Callable
@@ -34,6 +37,7 @@ from quadprobe.calibration.fit import Fit, fit_channel
 from quadprobe.calibration.log import Logged, ReadingLog
 from quadprobe.calibration.plan import CHANNELS, Step, level_codes, plan, validation_targets
 from quadprobe.meters.base import Meter, MeterError
+from quadprobe.nofollow import replace_file
 
 #: A validation level below this share of the maximum counts as the low end (delta-L/L).
 LOW_END = 0.1
@@ -131,7 +135,7 @@ def _table_file(path: Path, lum: np.ndarray, fit: Fit, meter: str) -> None:
     lines = [f"# quadprobe calibration: {path.stem}, model {fit.model} (cross-validated relative "
              f"RMS {fit.cv_rms_relative:.4g}), measured with {meter}", "# code,cd_m2"]  # fmt: skip
     lines += [f"{k},{v:.10g}" for k, v in enumerate(lum)]
-    path.write_text("\n".join(lines) + "\n", encoding="ascii")
+    replace_file(path, ("\n".join(lines) + "\n").encode("ascii"))
 
 
 def calibrate(meter: Meter, display: PatchDisplay, folder: Path, settings: Settings | None = None,
@@ -173,7 +177,7 @@ def calibrate(meter: Meter, display: PatchDisplay, folder: Path, settings: Setti
         _table_file(folder / f"{channel}.csv", tables[channel], fits[channel][0], meter_id)
     validation = _validate(meter, display, log, s, folder, tables["gray"], white_ref, say)
     record = _record(folder, meter, s, fits, drift, warm, validation, notes)
-    (folder / "calibration.json").write_text(json.dumps(record, indent=2) + "\n")
+    replace_file(folder / "calibration.json", (json.dumps(record, indent=2) + "\n").encode())
     return Outcome(folder, fits, validation, notes, record)
 
 
@@ -240,8 +244,10 @@ def _plot(path: Path, codes: list[int], predicted: np.ndarray, measured: np.ndar
     b.set_xlabel("code")
     b.set_ylabel("measured - predicted (% of the maximum)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=110)
     plt.close(fig)
+    replace_file(path, png.getvalue())
 
 
 def _record(

@@ -178,6 +178,18 @@ def analyze_shapes(
     return files, lines
 
 
+def blink_probe(session: Session, trial: Trial) -> tuple[FrameSpec, float]:
+    """Show a trial's blank and its probe blinking on the stimulus; return the stimulus frame
+    with the probe steady (for the response screen to build on) and the onset."""
+    p = session.probes[trial.probe_id].point
+    xy = (float(p.image_xy[0]), float(p.image_xy[1]))
+    where = (float(p.point[0]), float(p.point[1]), float(p.point[2]))
+    mark = FrameSpec(scene_id=trial.scene_id, probe_radius_px=session.exp.trial.probe.radius_px,
+                     probe_id=trial.probe_id, probe_point=where, phase="stimulus")  # fmt: skip
+    steady = replace(mark, probe_xy=xy)
+    return steady, present(session, trial, [steady, mark])
+
+
 class ShapeIndex(Task):
     """The shape category at a probe (module docstring)."""
 
@@ -204,17 +216,12 @@ class ShapeIndex(Task):
         return analyze_shapes(trials, out, context.notes)
 
     def run_trial(self, session: Session, trial: Trial) -> RecordBase:
-        cfg = session.exp.trial
         probe = session.probes[trial.probe_id]
         p = probe.point
-        xy = (float(p.image_xy[0]), float(p.image_xy[1]))
-        where = (float(p.point[0]), float(p.point[1]), float(p.point[2]))
-        mark = FrameSpec(scene_id=trial.scene_id, probe_radius_px=cfg.probe.radius_px,
-                         probe_id=trial.probe_id, probe_point=where, phase="stimulus")  # fmt: skip
         dropped = session.dropped
-        onset = present(session, trial, [replace(mark, probe_xy=xy), mark])
+        steady, onset = blink_probe(session, trial)
         answer, shown, response = respond(
-            session, replace(mark, probe_xy=xy, phase="response", prompt=PROMPT), KEYS
+            session, replace(steady, phase="response", prompt=PROMPT), KEYS
         )
         truth = shape_truth(session.exp, probe)
         return SHAPE_INDEX.row(

@@ -34,13 +34,12 @@ from quadprobe.session.schedule import session_seed
 from quadprobe.session.task import (
     AnalysisContext,
     cells_differ,
-    present,
     probe_cells,
     record_base,
     timing_cells,
 )
 from quadprobe.stimuli.curvature import CATEGORIES, category_of
-from quadprobe.tasks.shape_index import ShapeIndex, shape_truth
+from quadprobe.tasks.shape_index import ShapeIndex, blink_probe, shape_truth
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -332,18 +331,13 @@ class ShapeSetting(ShapeIndex):
         return analyze_settings(trials, out, context.notes)
 
     def run_trial(self, session: Session, trial: Trial) -> RecordBase:
-        cfg = session.exp.trial
         probe = session.probes[trial.probe_id]
         p = probe.point
-        xy = (float(p.image_xy[0]), float(p.image_xy[1]))
-        where = (float(p.point[0]), float(p.point[1]), float(p.point[2]))
-        mark = FrameSpec(scene_id=trial.scene_id, probe_radius_px=cfg.probe.radius_px,
-                         probe_id=trial.probe_id, probe_point=where, phase="stimulus")  # fmt: skip
         dropped = session.dropped
-        onset = present(session, trial, [replace(mark, probe_xy=xy), mark])
+        steady, onset = blink_probe(session, trial)
         scale = Scale(session.exp.camera.width, session.exp.camera.height)
         start = start_value(session.seed, trial.index)
-        frame = replace(mark, probe_xy=xy, phase="response", labels=scale.labels(),
+        frame = replace(steady, phase="response", labels=scale.labels(),
                         trial_index=trial.index)  # fmt: skip
         value, shown, response = set_on_scale(session, frame, scale, start)
         truth = shape_truth(session.exp, probe)
