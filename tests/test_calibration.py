@@ -193,6 +193,9 @@ def test_calibrate_simulate_on_the_command_line(tmp_path) -> None:
     assert code == 2 and "cannot open port /dev/quadprobe-none" in err
     code, _, err = run("calibrate", "--simulate", "--out", str(tmp_path / "c"), "--levels", "9")
     assert code == 2  # fewer than 17 levels is refused by the parser
+    for flag, value in (("--simulate-gamma", "9"), ("--simulate-drift", "1.5")):
+        code, _, err = run("calibrate", "--simulate", "--out", str(tmp_path / "e"), flag, value)
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
 
 
 def test_an_experiment_names_its_calibration_record_and_sessions_carry_it(tmp_path) -> None:

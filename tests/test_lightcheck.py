@@ -75,3 +75,15 @@ def test_the_flash_is_a_full_luminance_disc_in_the_top_left_corner() -> None:
     assert lit[54, 54] == 255 and lit[10, 54] == 255  # inside the disc
     assert lit[540, 960] == dark[540, 960] == dark[54, 54]  # the background
     assert lit[130, 130] == dark[130, 130]  # outside the disc
+
+
+def test_bad_check_timing_arguments_are_one_line_each() -> None:
+    from tests.cli_run import DEMO, run
+
+    for argv in (
+        ("--port", "/dev/quadprobe-none"),
+        (),
+        ("--simulate", "--simulate-drop-rate", "2"),
+    ):
+        code, _, err = run("check-timing", str(DEMO), *argv)
+        assert code == 2 and len(err.strip().splitlines()) == 1, err

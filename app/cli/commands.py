@@ -623,6 +623,8 @@ def cmd_calibrate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         closers.append(meter)
         outcome = calibrate(meter, display, Path(args.out), settings,
                             say=lambda line: print(line, file=err, flush=True))  # fmt: skip
+    except ValueError as exc:  # a simulated display the model does not take
+        raise UsageError(f"--simulate: {exc}") from None
     except (MeterError, LogError, RuntimeError, OSError) as exc:
         raise UsageError(f"{exc} (the readings so far are kept in {args.out}; run the same "
                          "command again to resume)") from None  # fmt: skip

@@ -76,6 +76,9 @@ class DisplayModel:
                 raise ValueError(f"gamma {g}: a display's is 2.0 to 2.6 (1 to 4 accepted)")
         if not 1 <= self.dac_bits <= 16:
             raise ValueError(f"dac_bits {self.dac_bits}: 1 to 16")
+        if not 0.0 <= self.drift < 1.0:
+            raise ValueError(f"drift {self.drift}: the share of luminance short at switch-on, "
+                             "from 0 to below 1")  # fmt: skip
         self._rng = np.random.default_rng(self.seed)
         total = sum(self.max_cd_m2)
         self._black = tuple(self.black_cd_m2 * m / total for m in self.max_cd_m2)

@@ -102,6 +102,8 @@ class EmulatedSensor:
     def __init__(self, clock: Callable[[], float], *, refresh_s: float = 1 / 60,
                  latency_s: float = 0.004, jitter_s: float = 0.0002, drop_rate: float = 0.0,
                  offset_s: float = 1234.5, seed: int = 0) -> None:  # fmt: skip
+        if not 0.0 <= drop_rate <= 1.0:
+            raise ValueError(f"drop rate {drop_rate}: a share of frames, from 0 to 1")
         self.clock, self.refresh_s = clock, refresh_s
         self.latency_s, self.jitter_s, self.drop_rate = latency_s, jitter_s, drop_rate
         self.offset_s = offset_s
