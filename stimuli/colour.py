@@ -53,6 +53,9 @@ class DisplayEncoding:
     table_relative: FloatArray | None = None
     #: the luminance is scaled by this before encoding (an anaglyph channel's gain)
     gain: float = 1.0
+    #: True: frames hold the drive value unrounded (float32), for an output formatter to round
+    #: at the output's depth (`quadprobe.stimuli.output`); False: 8-bit code values
+    drive: bool = False
 
     def encode(self, luminance: FloatArray) -> FloatArray:
         """Return normalised code values in [0, 1] that show the given relative luminance
@@ -80,7 +83,7 @@ class DisplayEncoding:
         table: tuple[bytes, ...] = ()
         if self.table_codes is not None and self.table_relative is not None:
             table = (self.table_codes.tobytes(), self.table_relative.tobytes())
-        return (self.eotf, self.gamma, self.gain, *table)
+        return (self.eotf, self.gamma, self.gain, self.drive, *table)
 
     def lut(self, size: int = LUT_SIZE) -> NDArray[np.float32]:
         """Return the 1D LUT of normalised code values at relative luminance u^4, u in [0, 1].
@@ -91,7 +94,7 @@ class DisplayEncoding:
         from the package's tables (colour-science's values, see the module's docstring). The
         returned array is read-only: it is shared.
         """
-        key = (*self.key(), size)
+        key = (self.eotf, self.gamma, self.gain, *self.key()[4:], size)
         table = _LUT_MEMO.get(key)
         if table is None:
             packaged = packaged_lut(self.eotf) if size == LUT_SIZE and self.gain == 1.0 else None
@@ -105,6 +108,21 @@ class DisplayEncoding:
         u = np.linspace(0.0, 1.0, size)
         return self.encode(u**4).astype(np.float32)
 
+    def shader_drive(self, luminance: FloatArray) -> NDArray[np.float32]:
+        """Return the drive values the GLSL kernel computes (float32, as it does): the LUT
+        interpolated at L^(1/4), before any rounding. NaN is taken as 0 here (the kernel's
+        shading never gives one)."""
+        table = self.lut()
+        n = table.size
+        lum = np.nan_to_num(np.asarray(luminance, dtype=np.float32), nan=0.0)
+        u = np.sqrt(np.sqrt(np.clip(lum, np.float32(0.0), np.float32(1.0))))
+        pos = u * np.float32(n - 1)
+        i0 = np.floor(pos).astype(np.int64)
+        i1 = np.minimum(i0 + 1, n - 1)
+        w = pos - i0.astype(np.float32)
+        out: NDArray[np.float32] = table[i0] * (np.float32(1.0) - w) + table[i1] * w
+        return out
+
     def shader_code(self, luminance: FloatArray, *, dither: bool = False) -> FloatArray:
         """Return the 8-bit code values the GLSL kernel writes, computed the same way in float32.
 
@@ -115,15 +133,15 @@ class DisplayEncoding:
             raise ValueError(
                 "the dithered code depends on the pixel position; mirror only undithered"
             )
-        table = self.lut()
-        n = table.size
-        u = np.sqrt(np.sqrt(np.clip(np.asarray(luminance, dtype=np.float32), 0.0, 1.0)))
-        pos = u * np.float32(n - 1)
-        i0 = np.floor(pos).astype(np.int64)
-        i1 = np.minimum(i0 + 1, n - 1)
-        w = pos - i0.astype(np.float32)
-        code = (table[i0] * (1 - w) + table[i1] * w) * np.float32(255.0)
+        code = self.shader_drive(luminance) * np.float32(255.0)
         return np.asarray(np.clip(np.floor(code + np.float32(0.5)), 0, 255), dtype=np.float64)
+
+    def shader_value(self, luminance: FloatArray) -> FloatArray:
+        """Return what the kernel writes to a frame for a luminance: the drive value with
+        `drive`, else the code value / 255 (how the overlays draw their grey levels)."""
+        if self.drive:
+            return np.asarray(self.shader_drive(luminance), dtype=np.float64)
+        return self.shader_code(luminance) / 255.0
 
 
 def packaged_lut(eotf: str, folder: Traversable | None = None) -> NDArray[np.float32] | None:

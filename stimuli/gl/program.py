@@ -34,6 +34,7 @@ DEFINES = (
     "AA",
     "OUTPUT_GBUFFER",
     "DITHER",
+    "DRIVE",
     "SHADOWS",
     "POINT_LIGHT",
     "ORTHO",
@@ -60,6 +61,8 @@ class Features:
     AA: int = 1
     OUTPUT_GBUFFER: bool = False
     DITHER: bool = False
+    #: the display image in drive values, for an output formatter (`stimuli.output`)
+    DRIVE: bool = False
     SHADOWS: bool = False
     POINT_LIGHT: bool = False
     ORTHO: bool = False
@@ -70,7 +73,9 @@ class Features:
     COMPUTE: int = 0
 
 
-def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = False) -> Features:
+def scene_features(
+    scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = False, drive: bool = False
+) -> Features:
     """Return the features a scene uses: surface count, rotation terms, clipping, textures,
     its projection..."""
     rotated = any(
@@ -98,7 +103,8 @@ def scene_features(scene: Scene, *, fp64: bool, gbuffer: bool, dither: bool = Fa
         SPECULAR=any(s.material.specular > 0 for s in scene.surfaces),
         AA=scene.antialias,
         OUTPUT_GBUFFER=gbuffer,
-        DITHER=dither and not gbuffer,
+        DITHER=dither and not gbuffer and not drive,
+        DRIVE=drive and not gbuffer,
         SHADOWS=scene.light.cast_shadows,
         POINT_LIGHT=scene.light.is_point,
         ORTHO=scene.projection == "orthographic",

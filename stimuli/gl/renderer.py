@@ -107,7 +107,7 @@ class GLRenderer:
         self.programs = ProgramCache(ctx, kernel)
         #: the compute shader's image, with a framebuffer to blit from, per target size
         self._display_targets: dict[
-            tuple[int, int], tuple[moderngl.Texture, moderngl.Framebuffer]
+            tuple[int, int, int], tuple[moderngl.Texture, moderngl.Framebuffer]
         ] = {}
         self._vao: dict[int, moderngl.VertexArray] = {}
         self._lut: dict[tuple[object, ...], moderngl.Texture] = {}
@@ -369,6 +369,27 @@ class GLRenderer:
                 scene, camera, encoding, precision, dither, fbo, all_features, method, cull
             )
 
+    def drive(
+        self, scene: Scene, camera: Camera, encoding: DisplayEncoding, *,
+        precision: Precision = "fp32",
+    ) -> NDArray[np.float32]:  # fmt: skip
+        """Return the display image of a scene in drive values (rows top first): what the
+        kernel's final step gives an output formatter, for an encoding with `drive` set."""
+        if not encoding.drive:
+            raise ValueError("GLRenderer.drive needs an encoding with drive=True")
+        with self.ctx:
+            camera = scene.camera_of(camera)
+            tex = self.ctx.texture((camera.width, camera.height), 4, dtype="f4")
+            fbo = self.ctx.framebuffer(color_attachments=[tex])
+            try:
+                self._render(scene, camera, encoding, precision, False, fbo, False, "robust", True)
+                raw = fbo.read(components=1, dtype="f4")
+            finally:
+                fbo.release()
+                tex.release()
+        img = np.frombuffer(raw, dtype=np.float32).reshape(camera.height, camera.width)
+        return np.ascontiguousarray(img[::-1])
+
     def floor_ms(self, scene: Scene, camera: Camera, fbo: moderngl.Framebuffer) -> float:
         """Return the milliseconds of a constant-colour shader over the rectangle `image`
         draws for this scene (`stimuli/shaders/floor.frag`): the renderer's floor, against
@@ -445,6 +466,8 @@ class GLRenderer:
         ms, features = self._render(
             scene, camera, encoding, precision, dither, fbo, all_features, method, cull, True
         )
+        if encoding.drive:
+            raise ValueError("a drive-value encoding's image is read with GLRenderer.drive")
         raw = fbo.read(components=1)
         codes = np.frombuffer(raw, dtype=np.uint8).reshape(camera.height, -1)[::-1, : camera.width]
         if own:
@@ -467,7 +490,8 @@ class GLRenderer:
     ) -> tuple[float, Features]:
         camera = scene.camera_of(camera)
         prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
-        features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither)
+        features = scene_features(scene, fp64=precision == "fp64", gbuffer=False, dither=dither,
+                                  drive=encoding.drive)  # fmt: skip
         window = union_bounds([p.bounds for p in prepared])
         if not cull:
             window = (0, camera.width, 0, camera.height)
@@ -506,13 +530,13 @@ class GLRenderer:
             return float("nan"), features  # queued with the rest of its frame: not timed
         fbo.use()
         fbo.scissor = (0, 0, camera.width, camera.height)
-        bg = float(encoding.shader_code(np.array([scene.background_luminance]))[0]) / 255.0
+        bg = float(encoding.shader_value(np.array([scene.background_luminance]))[0])
         fbo.clear(bg, bg, bg, 1.0)
         if settle:  # the clear done before the timed draw: the time is the kernel's alone
             self.ctx.finish()
         if features.COMPUTE:
             assert isinstance(prog, moderngl.ComputeShader)
-            return self._dispatch(prog, fbo, camera, window), features
+            return self._dispatch(prog, fbo, camera, window, encoding.drive), features
         return self._draw(prog, fbo, camera, window), features
 
     def _computes(self, window: tuple[int, int, int, int], antialias: int) -> bool:
@@ -523,10 +547,10 @@ class GLRenderer:
         return (i_hi - i_lo) * (j_hi - j_lo) * antialias**2 >= COMPUTE_FROM_RAYS
 
     def _dispatch(self, prog: moderngl.ComputeShader, fbo: moderngl.Framebuffer, camera: Camera,
-                  window: tuple[int, int, int, int]) -> float:  # fmt: skip
+                  window: tuple[int, int, int, int], drive: bool = False) -> float:  # fmt: skip
         """Compute the display image's pixels over `window` into an image the size of `fbo`,
         then blit that rectangle into `fbo`; return the milliseconds of both."""
-        target, source = self._display_target(fbo.size)
+        target, source = self._display_target(fbo.size, drive)
         i_lo, i_hi, j_lo, j_hi = window
         self._set(prog, "u_target", [1], "i4")
         target.bind_to_image(1, read=False, write=True)
@@ -550,19 +574,20 @@ class GLRenderer:
         return elapsed
 
     def _display_target(
-        self, size: tuple[int, int]
+        self, size: tuple[int, int], drive: bool = False
     ) -> tuple[moderngl.Texture, moderngl.Framebuffer]:
-        """Return the compute shader's RGBA8 image of a target size, with a framebuffer that
-        reads it, made once (one size at a time is kept)."""
-        held = self._display_targets.get(size)
+        """Return the compute shader's image of a target size (RGBA8, or float32 RGBA for
+        drive values), with a framebuffer that reads it, made once (one kind of target at a
+        time is kept)."""
+        held = self._display_targets.get((*size, int(drive)))
         if held is None:
             for tex, fb in self._display_targets.values():
                 fb.release()
                 tex.release()
             self._display_targets.clear()
-            tex = self.ctx.texture(size, 4)
+            tex = self.ctx.texture(size, 4, dtype="f4" if drive else "f1")
             held = (tex, self.ctx.framebuffer(color_attachments=[tex]))
-            self._display_targets[size] = held
+            self._display_targets[(*size, int(drive))] = held
         return held
 
 

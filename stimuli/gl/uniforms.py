@@ -97,7 +97,7 @@ UNIFORMS: tuple[Uniform, ...] = (
         "image2D",
         when="COMPUTE",
         note="the image unit of the display image's pixels",
-        qualifiers="layout(rgba8) writeonly",
+        qualifiers="layout(TARGET_FORMAT) writeonly",
     ),
 )
 

@@ -18,6 +18,9 @@
 //   AA              n: n x n rays per pixel for the luminance
 //   OUTPUT_GBUFFER  1: exact bits of t, the surface and the normal; 0: the display image
 //   DITHER          1: ordered dithering before 8-bit quantisation (display output)
+//   DRIVE           1: the display image holds the drive value unrounded (float32), for the
+//                   output formatter (stimuli/shaders/output_format.frag) to round at the
+//                   output's depth; 0: 8-bit code values
 //   SHADOWS         1: cast shadows (a shadow ray from each hit towards the light)
 //   POINT_LIGHT     1: a point light (its direction and falloff per hit), else a distant one
 //   ORTHO           1: orthographic camera: parallel rays o + t (0, 0, z_p), o on the eye's
@@ -54,6 +57,13 @@ const REAL ZERO = 0.0;
 const REAL ONE = 1.0;
 const REAL TWO = 2.0;
 const REAL SHIFT_ABOVE = 0.9375;
+#endif
+
+// the compute shader's image: float32 drive values or 8-bit code values
+#if DRIVE
+#define TARGET_FORMAT rgba32f
+#else
+#define TARGET_FORMAT rgba8
 #endif
 
 // @uniforms (declared in stimuli/gl/uniforms.py)
@@ -559,6 +569,9 @@ float encode_for_display(float lum, vec2 frag) {
     int i0 = int(floor(pos));
     float w = pos - float(i0);
     vec2 v = texelFetch(u_lut, ivec2(i0, 0), 0).rg;
+#if DRIVE
+    return v.x * (1.0 - w) + v.y * w;
+#endif
     float code = (v.x * (1.0 - w) + v.y * w) * 255.0;
 #if DITHER
     // 4 x 4 ordered (Bayer) dither: thresholds (m + 0.5) / 16 replace rounding
@@ -592,7 +605,7 @@ REAL supersampled_luminance(vec2 pix) {
 #endif
 
 #if !OUTPUT_GBUFFER
-// The display value (code / 255) of the image's pixel whose centre is frag (GL's window
+// The display value (code / 255, or the drive value) of the image's pixel whose centre is frag (GL's window
 // coordinates: rows from the bottom, as gl_FragCoord)
 float display_value(vec2 frag) {
     vec2 pix = vec2(frag.x, u_screen.y - frag.y);
