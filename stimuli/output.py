@@ -36,11 +36,13 @@ bytes (`device_levels`, for the emulated DAC), and the T-Lock line's encoder and
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
+
+from quadprobe.stimuli.colour import DisplayEncoding
 
 FloatArray = NDArray[np.float64]
 
@@ -159,6 +161,25 @@ class OutputFormat:
         return out
 
 
+def output_encoding(calibration: DisplayEncoding, fmt: OutputFormat) -> DisplayEncoding:
+    """The encoding the kernel's final step uses for an output: the calibration itself, giving
+    drive values, for every output beyond 8 bits but bits++, whose pixels are indices of a
+    CLUT linear in luminance (index i shows i / 255 of the maximum: `bits_clut` holds the
+    calibration, at 16 bits), so the kernel encodes luminance linearly."""
+    if not fmt.formatted:
+        return calibration
+    if fmt.mode == "bits++":
+        return DisplayEncoding("gamma", gamma=1.0, gain=calibration.gain, drive=True)
+    return replace(calibration, drive=True)
+
+
+def bits_clut(calibration: DisplayEncoding) -> NDArray[np.int64]:
+    """The bits++ CLUT: entry i is the 16-bit drive value (float64, rounded half up) that
+    shows relative luminance i / 255 through the calibration."""
+    drive = calibration.encode(np.arange(256) / 255.0)
+    return np.floor(np.clip(drive, 0.0, 1.0) * 65535.0 + 0.5).astype(np.int64)
+
+
 def top_level(mode: OutputMode, blue_to_red: int = TYPICAL_BLUE_TO_RED) -> int:
     """N of an output (its levels are 0..N)."""
     if mode in ("rgb8", "bits++"):
@@ -172,11 +193,12 @@ def top_level(mode: OutputMode, blue_to_red: int = TYPICAL_BLUE_TO_RED) -> int:
     return 65535
 
 
-def quantize(drive: FloatArray, n: int) -> NDArray[np.int64]:
+def quantize(drive: NDArray[np.floating] | FloatArray, n: int) -> NDArray[np.int64]:
     """q = floor(v n + 1/2) in float64 after clamping (NaN and negatives 0, 1 and above n)."""
     v = np.asarray(drive, dtype=np.float64)
     clean = np.where(np.isnan(v) | (v < 0.0), 0.0, np.minimum(v, 1.0))
-    return np.floor(clean * n + 0.5).astype(np.int64)
+    out: NDArray[np.int64] = np.floor(clean * n + 0.5).astype(np.int64)
+    return out
 
 
 def pack_level(q: NDArray[np.int64], mode: OutputMode, blue_to_red: int = TYPICAL_BLUE_TO_RED
@@ -255,7 +277,10 @@ def device_levels(rgb: NDArray[np.integer], fmt: OutputFormat, x0: int = 0,
     if kind == 1:
         return p / 1023.0
     if kind == 3:
-        return np.repeat(((p[..., 0] << 8) + p[..., 1])[..., None], 3, axis=-1) / 65535.0
+        mono: FloatArray = (
+            np.repeat(((p[..., 0] << 8) + p[..., 1])[..., None], 3, axis=-1) / 65535.0
+        )
+        return mono
     if kind == 4:
         start = (x0 + fmt.screen_x0) % 2
         hi, lo = p[:, start::2], p[:, start + 1 :: 2]
@@ -266,7 +291,8 @@ def device_levels(rgb: NDArray[np.integer], fmt: OutputFormat, x0: int = 0,
             raise OutputError("bits++ needs its CLUT to say what a pixel shows")
         c = np.asarray(clut, dtype=np.int64)
         c = np.repeat(c[:, None], 3, axis=1) if c.ndim == 1 else c
-        return np.stack([c[p[..., k], k] for k in range(3)], axis=-1) / 65535.0
+        entries: FloatArray = np.stack([c[p[..., k], k] for k in range(3)], axis=-1) / 65535.0
+        return entries
     r = fmt.blue_to_red
     mixed = (r * p[..., 2] + p[..., 0]) / (255.0 * (r + 1))
     return np.repeat(mixed[..., None], 3, axis=-1)
@@ -292,7 +318,8 @@ def decode_levels(rgb: NDArray[np.integer], fmt: OutputFormat, x0: int = 0) -> N
             lookup[b[0] * 4 + b[1] * 2 + b[2]] = s
         if np.any(boost > 1) or np.any(lookup[np.minimum(keys, 7)] < 0):
             raise OutputError("a pixel's channels are not a pseudo-grey step")
-        return 7 * base + lookup[keys]
+        steps: NDArray[np.int64] = 7 * base + lookup[keys]
+        return steps
     if kind == 3:
         if np.any(p[..., 2] != 0):
             raise OutputError("Mono++/M16 holds blue at 0 (an overlay index otherwise)")

@@ -11,6 +11,7 @@ are integer results of the same rule.
 from __future__ import annotations
 
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,6 +41,7 @@ from quadprobe.stimuli.output import (
 )
 from quadprobe.stimuli.scene import Scene, SceneSurface
 
+ROOT = Path(__file__).resolve().parent.parent
 FORMATTED = OUTPUT_MODES[1:]
 RAMP = (np.arange(65536, dtype=np.float64) / 65535.0).astype(np.float32).reshape(256, 256)
 
@@ -324,3 +326,100 @@ def test_kernel_drive_values_equal_their_numpy_mirror(ctx, display: str) -> None
     assert np.array_equal(decode_levels(got, fmt), quantize(enc.shader_drive(lum), 65535))
     with pytest.raises(ValueError, match="drive"):
         gl.image(scene, case.camera, enc)
+
+
+# -- sessions: the composer, the headless window, the experiment file ---------------------------
+
+
+def _demo(tmp_path, output: str) -> Path:
+    text = (ROOT / "experiments" / "demo.yaml").read_text()
+    text = text.replace("  background_luminance: 0.05\n",
+                        f"  background_luminance: 0.05\n  output: {output}\n")  # fmt: skip
+    path = tmp_path / "demo.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("mode", ["mono++", "rgb10", "bits++", "c48"])
+def test_session_frames_are_formatted_drive_values(ctx, tmp_path, mode: str) -> None:
+    """A session's frame on the headless window, decoded as the device reads it: the stimulus
+    is the kernel's drive values rounded at the output's depth (bits++: the linear index and
+    the calibration in the top row's CLUT), the probe dot its luminance's level, the text page
+    the background's."""
+    from quadprobe.config import build_experiment
+    from quadprobe.session.compositor import FrameComposer
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.session.windows import HeadlessWindow
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.output import bits_clut, output_encoding
+
+    extra = ", columns: average" if mode == "c48" else ""
+    exp, _ = build_experiment(_demo(tmp_path, f"{{mode: {mode}{extra}}}"), resolve=False)
+    fmt = exp.display.output
+    assert fmt.mode == mode and exp.display.record["output"]["mode"] == mode
+    composer = FrameComposer(ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
+                             background_luminance=0.05, probe_luminance=1.0, dither=False,
+                             output=fmt)  # fmt: skip
+    window = HeadlessWindow(60.0, composer=composer)
+    window.prepare("egg")
+    window.draw(FrameSpec(scene_id="egg", phase="stimulus", probe_xy=(960.0, 540.0),
+                          probe_radius_px=3.0))  # fmt: skip
+    rgb = window.read_rgb()
+    enc = output_encoding(exp.encoding, fmt)
+    scene = exp.scenes["egg"]
+    precision, _ = choose_precision(scene, exp.camera)
+    with ctx:
+        drive = GLRenderer(ctx).drive(scene, exp.camera, enc, precision=precision)
+    clut = bits_clut(exp.encoding) if mode == "bits++" else None
+    want = fmt.encode(drive, clut=clut)
+    away = np.ones(drive.shape, dtype=bool)
+    away[520:560, 940:980] = False  # the probe dot and its outline
+    if mode == "bits++":
+        away[0] = False
+        assert check_tlock_row(rgb[0], clut) == []
+    assert np.array_equal(rgb[away], want[away])
+    dot = quantize(enc.shader_drive(np.array([1.0])), fmt.levels)[0]
+    if fmt.kind == 4:
+        assert decode_levels(rgb[540:541, 960:962], fmt)[0, 0] == dot
+    else:
+        assert decode_levels(rgb[540:541, 960:961], fmt)[0, 0] == dot
+    window.draw(FrameSpec(phase="blank", text="A pause"))
+    page = window.read_rgb()
+    bg = quantize(enc.shader_drive(np.array([0.05])), fmt.levels)[0]
+    levels = decode_levels(page[1:, :] if mode == "bits++" else page, fmt)
+    assert np.mean(levels == bg) > 0.9  # the letters cover the rest
+
+
+def test_bad_outputs_are_refused_with_their_reason(tmp_path) -> None:
+    from quadprobe.config import build_experiment
+    from quadprobe.errors import ConfigError
+
+    cases = {
+        "{mode: videoswitcher}": "blue_to_red",
+        "{mode: mono++, blue_to_red: 128}": "blue_to_red applies to videoswitcher",
+        "{mode: mono++, columns: average}": "columns applies to color++",
+        "{mode: mono16}": "mode",
+        "{mode: videoswitcher, blue_to_red: 0}": "blue_to_red",
+    }
+    for output, message in cases.items():
+        with pytest.raises(ConfigError, match=message):
+            build_experiment(_demo(tmp_path, output), resolve=False)
+    dithered = _demo(tmp_path, "{mode: rgb10}")
+    dithered.write_text(
+        dithered.read_text().replace(
+            "  output: {mode: rgb10}\n", "  output: {mode: rgb10}\n  dither: true\n"
+        )
+    )
+    with pytest.raises(ConfigError, match="remove dither"):
+        build_experiment(dithered, resolve=False)
+
+
+def test_an_unset_output_leaves_the_session_identity_as_it_was(tmp_path) -> None:
+    """Experiments written before outputs existed keep their fingerprint and sidecar record."""
+    from quadprobe.config import build_experiment
+
+    plain, _ = build_experiment(ROOT / "experiments" / "demo.yaml", resolve=False)
+    assert "output" not in plain.display.record
+    assert not any(k.startswith("display.output") for k in plain.fingerprint)
+    mono, _ = build_experiment(_demo(tmp_path, "{mode: mono++}"), resolve=False)
+    assert mono.fingerprint["display.output.mode"] == "mono++"

@@ -27,10 +27,10 @@ pytestmark = pytest.mark.gl
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _start_xvfb(size: str):
+def _start_xvfb(size: str, depth: int = 24):
     """Start Xvfb on a free display number (the system package xvfb provides it)."""
     assert shutil.which("Xvfb"), "Xvfb is not installed: apt-get install xvfb (make test does)"
-    return start_xvfb(size, range(90, 140))
+    return start_xvfb(size, range(90, 140), depth=depth)
 
 
 @pytest.fixture(scope="module")
@@ -721,3 +721,124 @@ def test_calibration_patches_on_a_real_window_are_the_codes_asked_for(xserver, t
     finally:
         proc.communicate(input="\n", timeout=30)
     assert proc.returncode == 0, proc.stderr
+
+
+def _output_experiment(tmp_path: Path, output: str) -> Path:
+    text = (
+        (ROOT / "experiments" / "demo.yaml")
+        .read_text()
+        .replace(
+            "  background_luminance: 0.05\n", f"  background_luminance: 0.05\n  output: {output}\n"
+        )
+    )
+    path = tmp_path / "output.yaml"
+    path.write_text(text)
+    return path
+
+
+_OUTPUT_CHILD = (
+    "import sys\n"
+    "from pathlib import Path\n"
+    "import numpy as np\n"
+    "from quadprobe.config import build_experiment\n"
+    "from quadprobe.session.machine import FrameSpec\n"
+    "from quadprobe.session.windows import PygletWindow, colour_bits\n"
+    "from quadprobe.stimuli.gl.output import read_rgb\n"
+    "exp, _ = build_experiment(Path(sys.argv[1]), resolve=False)\n"
+    "d = exp.display\n"
+    "lab = PygletWindow(scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,\n"
+    "                   background_luminance=d.background_luminance, probe_luminance=1.0,\n"
+    "                   dither=False, windowed=True, output=d.output, measure_frames=2)\n"
+    "lab.prepare('egg')\n"
+    "frame = FrameSpec(scene_id='egg', phase='stimulus')\n"
+    "with lab.ctx:\n"
+    "    lab.composer.compose(frame, lab.ctx.screen)\n"
+    "    np.save(sys.argv[2], read_rgb(lab.ctx.screen, d.output))\n"
+    "    print('bits', colour_bits(lab.ctx)[0], flush=True)\n"
+    "lab.draw(frame)\n"
+    "print('shown', flush=True)\n"
+    "sys.stdin.readline()\n"
+    "lab.close()\n"
+)
+
+
+def _formatted_reference(exp) -> np.ndarray:
+    """The egg's frame as the output's formatter should write it: the kernel's drive values
+    (headless), through the NumPy reference encoder."""
+    from quadprobe.stimuli.gl.precision import choose_precision
+    from quadprobe.stimuli.output import output_encoding
+
+    fmt = exp.display.output
+    scene = exp.scenes["egg"]
+    precision, _ = choose_precision(scene, exp.camera)
+    context = open_context("egl")
+    try:
+        drive = GLRenderer(context.ctx).drive(scene, exp.camera,
+                                              output_encoding(exp.encoding, fmt),
+                                              precision=precision)  # fmt: skip
+    finally:
+        context.release()
+    return fmt.encode(drive)
+
+
+def test_a_mono_plus_plus_frame_on_a_real_window_is_what_the_device_reads(xserver,
+                                                                          tmp_path) -> None:  # fmt: skip
+    """display.output mono++ on the lab window: the pixels X scans out (grabbed from the X
+    server) are the reference encoder's bytes of the kernel's drive values, every one."""
+    exp_path = _output_experiment(tmp_path, "{mode: mono++}")
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", _OUTPUT_CHILD, str(exp_path),
+                             str(tmp_path / "back.npy")], env=env, stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().split() == ["bits", "8"], proc.stderr
+        assert proc.stdout.readline().strip() == "shown"
+        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
+        geometry = _xdotool(xserver, "getwindowgeometry", win)
+        x0, y0 = (int(v) for v in geometry.split("Position:")[1].split()[0].split(","))
+        grab = ImageGrab.grab(bbox=(x0, y0, x0 + 1920, y0 + 1080), xdisplay=xserver)
+        shown = np.asarray(grab.convert("RGB"), dtype=np.int64)
+    finally:
+        _, err = proc.communicate(input="\n", timeout=60)
+    assert proc.returncode == 0, err[-2000:]
+    exp, _ = build_experiment(exp_path, resolve=False)
+    want = _formatted_reference(exp)
+    assert np.array_equal(shown, want)
+    assert np.array_equal(np.load(tmp_path / "back.npy"), want)
+    assert len(np.unique(want[..., 1])) > 200  # the low byte is in use: beyond 8 bits
+
+
+def test_an_rgb10_frame_on_a_ten_bit_window(tmp_path) -> None:
+    """On an X server of depth 30 the window gets 10 bits per channel and its frame holds the
+    kernel's drive values rounded to 1023 levels; at depth 24 `run` refuses, saying why."""
+    proc30, display30 = _start_xvfb("1920x1080", depth=30)
+    try:
+        exp_path = _output_experiment(tmp_path, "{mode: rgb10}")
+        env = {**os.environ, "DISPLAY": display30, "PYTHONPATH": str(ROOT)}
+        child = subprocess.run([sys.executable, "-c", _OUTPUT_CHILD, str(exp_path),
+                                str(tmp_path / "back.npy")], env=env, input="\n",
+                               capture_output=True, text=True, timeout=180)  # fmt: skip
+    finally:
+        proc30.terminate()
+        proc30.wait(timeout=10)
+    assert child.returncode == 0, child.stderr[-2000:]
+    assert child.stdout.split()[:2] == ["bits", "10"]
+    exp, _ = build_experiment(exp_path, resolve=False)
+    got = np.load(tmp_path / "back.npy")
+    want = _formatted_reference(exp)
+    assert np.array_equal(got, want)
+    assert got.max() > 255  # levels only 10 bits can hold
+
+
+def test_rgb10_on_an_eight_bit_display_is_refused(xserver, tmp_path: Path) -> None:
+    exp_path = _output_experiment(tmp_path, "{mode: rgb10}")
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run(
+        [sys.executable, "-m", "quadprobe", "run", str(exp_path), "--participant", "X06",
+         "--windowed", "--out-dir", str(tmp_path / "data")],
+        env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "10 bits per colour channel" in proc.stderr and "depth 30" in proc.stderr
+    assert not list((tmp_path / "data").glob("*.csv"))

@@ -65,9 +65,11 @@ def xdotool(display: str, *args: str) -> str:
     return done.stdout
 
 
-def start_xvfb(size: str = "1920x1080", numbers: range = range(150, 250)) -> tuple[Any, str]:
-    """Start Xvfb with one screen of `size` on a free display number; return the process and
-    the display name (":N"), once its socket exists."""
+def start_xvfb(size: str = "1920x1080", numbers: range = range(150, 250),
+               depth: int = 24) -> tuple[Any, str]:  # fmt: skip
+    """Start Xvfb with one screen of `size` and colour `depth` (24; 30 for 10 bits a channel)
+    on a free display number; return the process and the display name (":N"), once its socket
+    exists."""
     binary = shutil.which("Xvfb")
     if not binary:
         raise RuntimeError("Xvfb is not installed (apt-get install xvfb)")
@@ -75,7 +77,7 @@ def start_xvfb(size: str = "1920x1080", numbers: range = range(150, 250)) -> tup
         n for n in numbers
         if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists()
     )  # fmt: skip
-    command = [binary, f":{number}", "-screen", "0", f"{size}x24", "-nolisten", "tcp"]
+    command = [binary, f":{number}", "-screen", "0", f"{size}x{depth}", "-nolisten", "tcp"]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     for _ in range(200):
         if Path(f"/tmp/.X11-unix/X{number}").exists():

@@ -304,7 +304,7 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 context.ctx, scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
                 background_luminance=exp.display.background_luminance,
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
-                stereo=exp.display.stereo, marks=Marks.of(exp.trial),
+                stereo=exp.display.stereo, marks=Marks.of(exp.trial), output=exp.display.output,
             )  # fmt: skip
         return HeadlessWindow(plan.exp.display.refresh_hz, source=source, composer=composer,
                               stereo=plan.exp.display.stereo)  # fmt: skip
@@ -336,6 +336,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 probe_luminance=exp.trial.probe.luminance, dither=exp.display.dither,
                 stereo=exp.display.stereo, windowed=args.windowed, screen=args.screen,
                 second_screen=args.second_screen, pace_hz=args.pace_hz, marks=Marks.of(exp.trial),
+                output=exp.display.output,
             )  # fmt: skip
         except Exception as exc:  # no display, no GL 4.5 context, wrong screen size
             why = str(exc)

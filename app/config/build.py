@@ -47,6 +47,7 @@ from quadprobe.stimuli.colour import CalibrationError, DisplayEncoding, load_lut
 from quadprobe.stimuli.contours import Relief, contour_matched
 from quadprobe.stimuli.geometry import GeometryError, Quadric, make_general, make_surface
 from quadprobe.stimuli.motion import Motion, unit_axis
+from quadprobe.stimuli.output import OutputFormat
 from quadprobe.stimuli.scene import Light, Material, Scene, SceneSurface, Texture
 from quadprobe.stimuli.stereo import (
     COMFORT_LIMIT_ARCMIN,
@@ -532,7 +533,13 @@ def _experiment(
         for key in ("record", "max_age_days"):
             if cal.get(key, 0) is None:
                 del cal[key]
-    display = DisplaySettings(d.refresh_hz, d.background_luminance, d.dither, stereo,
+    if record.get("output", 0) is None:  # as before outputs beyond 8 bits existed
+        del record["output"]
+    output = OutputFormat()
+    if d.output is not None:
+        o = d.output
+        output = OutputFormat(o.mode, columns=o.columns, blue_to_red=o.blue_to_red or 128)
+    display = DisplaySettings(d.refresh_hz, d.background_luminance, d.dither, stereo, output,
                               record=record, calibration_records=records)  # fmt: skip
     md = model.design
     task_spec, scenes = task_of(md.task).task_spec(model, scenes)

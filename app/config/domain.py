@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.output import OutputFormat
 from quadprobe.stimuli.probes import ProbePoint
 from quadprobe.stimuli.scene import Scene
 from quadprobe.stimuli.stereo import Eye, StereoMode, anaglyph, compose, eye_screen
@@ -99,6 +100,8 @@ class DisplaySettings:
     background_luminance: float
     dither: bool
     stereo: StereoSpec | None = None
+    #: how drive values reach the DAC (`quadprobe.stimuli.output`): rgb8 unless set
+    output: OutputFormat = field(default_factory=OutputFormat)
     #: the display section as validated, defaults included (recorded in each session's sidecar)
     record: dict[str, Any] = field(default_factory=dict, compare=False)
     #: the calibration records the display's tables name, by key path: each record's file,

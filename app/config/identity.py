@@ -47,6 +47,8 @@ def trial_fingerprint(model: Any, base_dir: Path) -> dict[str, Any]:
     data = model.model_dump(mode="json")
     for key in _NOT_TRIAL_INPUTS:
         data.pop(key, None)
+    if data.get("display", {}).get("output", 0) is None:  # as before outputs beyond 8 bits
+        del data["display"]["output"]
     if data.get("display", {}).get("stereo", 0) is None:  # monocular: as before stereo existed
         del data["display"]["stereo"]
     elif (data.get("display", {}).get("stereo") or {}).get("quad_buffer") == "auto":

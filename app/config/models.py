@@ -138,6 +138,35 @@ class StereoModel(StrictModel):
         return self
 
 
+class DisplayOutputModel(StrictModel):
+    """How drive values reach the display's DAC beyond 8 bits (`quadprobe.stimuli.output`)."""
+
+    mode: Literal[
+        "rgb8", "rgb10", "pseudo_gray", "mono++", "m16", "color++", "c48", "bits++",
+        "videoswitcher",
+    ] = Field(
+        description="rgb8: 8-bit grey (no formatting); rgb10: a 10-bit-per-channel framebuffer; "
+        "pseudo_gray: 1786 levels by bit-stealing on 8-bit RGB; mono++/m16: 16-bit grey in red "
+        "(high byte) and green (low byte), CRS Bits++/Bits# and VPixx; color++/c48: a pair of "
+        "columns per pixel, high bytes then low; bits++: 8-bit indices of a 16-bit CLUT sent in "
+        "the frame's top row; videoswitcher: blue and red mixed by the attenuator",
+    )  # fmt: skip
+    columns: Literal["subsample", "average"] = Field(
+        default="subsample",
+        description="color++/c48: a pair of columns shows its even column's drive value "
+        "(subsample) or the mean of the two (average)",
+    )
+    blue_to_red: Annotated[Count, Field(ge=1, le=255)] | None = Field(
+        default=None,
+        description="videoswitcher: the box's blue-to-red ratio, as measured for it (required)",
+    )
+
+    @model_validator(mode="after")
+    def _settings_of_the_mode(self) -> DisplayOutputModel:
+        rules.output_settings(self)
+        return self
+
+
 class DisplayModel(StrictModel):
     """The lab display and where the observer's eye is."""
 
@@ -157,6 +186,14 @@ class DisplayModel(StrictModel):
     background_luminance: Unit = 0.05
     dither: Flag = Field(default=False, description="ordered dithering before 8-bit quantisation")
     stereo: StereoModel | None = None
+    output: DisplayOutputModel | None = Field(
+        default=None, description="luminance beyond 8 bits: the output encoding (default rgb8)"
+    )
+
+    @model_validator(mode="after")
+    def _output_fits_the_display(self) -> DisplayModel:
+        rules.output_fits_the_display(self)
+        return self
 
 
 # --- scenes -------------------------------------------------------------------------------

@@ -19,6 +19,37 @@ def quad_buffer_is_frame_sequential(st: Any) -> None:
         raise ValueError(f"quad_buffer applies to mode frame_sequential, not {st.mode}")
 
 
+def output_settings(out: Any) -> None:
+    """display.output: each setting only with the mode it belongs to; the VideoSwitcher's
+    ratio given."""
+    if "columns" in out.model_fields_set and out.mode not in ("color++", "c48"):
+        raise ValueError(f"columns applies to color++ and c48, not {out.mode}")
+    if out.mode == "videoswitcher" and out.blue_to_red is None:
+        raise ValueError(
+            "videoswitcher needs blue_to_red: the box's blue-to-red ratio, measured for it "
+            "(see its manual; about 128)"
+        )
+    if out.blue_to_red is not None and out.mode != "videoswitcher":
+        raise ValueError(f"blue_to_red applies to videoswitcher, not {out.mode}")
+
+
+def output_fits_the_display(d: Any) -> None:
+    """display: an output beyond 8 bits has its own precision (no dither) and draws grey (no
+    anaglyph; color++/c48 pair the columns an interleaved_columns display gives the eyes)."""
+    mode = d.output.mode if d.output is not None else "rgb8"
+    if mode == "rgb8":
+        return
+    if d.dither:
+        raise ValueError(
+            f"dither rounds to 8 bits; output {mode} rounds at its own depth: remove dither"
+        )
+    stereo = d.stereo.mode if d.stereo is not None else None
+    if stereo == "anaglyph":
+        raise ValueError(f"an anaglyph's channels carry the eyes: it is drawn at rgb8, not {mode}")
+    if stereo == "interleaved_columns" and mode in ("color++", "c48"):
+        raise ValueError(f"{mode} pairs the columns that interleaved_columns gives the eyes")
+
+
 def point_or_distant(light: Any) -> None:
     """A point light has no direction; a falloff needs a point light."""
     if light.position_px is not None:

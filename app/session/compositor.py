@@ -18,9 +18,11 @@ from quadprobe.session.machine import FrameSpec
 from quadprobe.stimuli.cache import RENDERS
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.gl.output import OutputFormatter
 from quadprobe.stimuli.gl.precision import choose_precision, choose_precision_moving
 from quadprobe.stimuli.gl.program import GLSL_VERSION, shader_source, versioned
 from quadprobe.stimuli.gl.renderer import GLRenderer
+from quadprobe.stimuli.output import OutputFormat, bits_clut, output_encoding
 from quadprobe.stimuli.prepare import Precision
 from quadprobe.stimuli.scene import Scene, resample_kind, with_dot_seeds
 from quadprobe.stimuli.stereo import (
@@ -87,12 +89,23 @@ class FrameComposer:
         stereo: StereoSpec | None = None,
         eyes: tuple[Eye, ...] = EYES,
         marks: Marks | None = None,
+        output: OutputFormat | None = None,
     ) -> None:
         from quadprobe.session.overlay import Overlay
 
         self.ctx = ctx
         self.renderer = GLRenderer(ctx)
         self.size = (camera.width, camera.height)
+        #: the display's output: beyond 8 bits, frames are composed in drive values (the
+        #: stimuli, marks and pages alike) and formatted for it at the end of each frame
+        self.output = output if output is not None else OutputFormat()
+        self.formatter: OutputFormatter | None = None
+        #: the display's calibration (a bits++ CLUT's entries come from it)
+        self.calibration = encoding
+        if self.output.formatted:
+            if stereo is not None and stereo.anaglyph is not None:
+                raise ValueError("an anaglyph is drawn at 8 bits (output rgb8)")
+            encoding = output_encoding(encoding, self.output)
         self.scenes, self.camera, self.encoding = scenes, camera, encoding
         self.background = background_luminance
         self.probe_luminance = probe_luminance
@@ -110,6 +123,11 @@ class FrameComposer:
         self.source: dict[str, str] = {}
         with ctx:  # current while its programs are built, whichever context was used last
             self.overlay = Overlay(ctx, encoding, self.size)
+            if self.output.formatted:
+                self.formatter = OutputFormatter(ctx, self.output)
+                if self.output.mode == "bits++":
+                    self.formatter.set_clut(bits_clut(self.calibration))
+                self.drive = self._framebuffer(self.size)
             if stereo is not None:
                 if stereo.mode not in SESSION_MODES:
                     raise ValueError(f"a session window cannot draw stereo mode {stereo.mode}")
@@ -140,7 +158,7 @@ class FrameComposer:
                     self.units = [(EYES.index(e), encoding, "") for e in eyes]
                     self.channels = (1, 1, 1)
                 self.eye_overlays = [Overlay(ctx, enc, self.eye_size) for _, enc, _ in self.units]
-                self.eye_textures = [ctx.texture(self.eye_size, 4) for _ in self.units]
+                self.eye_textures = [self._texture(self.eye_size) for _ in self.units]
                 self.eye_fbos = [ctx.framebuffer(color_attachments=[t]) for t in self.eye_textures]
                 if stereo.mode in ONE_EYE_AT_A_TIME:
                     return  # each eye is drawn straight on its target: nothing to compose
@@ -171,7 +189,7 @@ class FrameComposer:
         encoding = self.encoding if encoding is None else encoding
         precision, _ = choose_precision(scene, camera)
         key = RENDERS.image_key(scene, camera, encoding, precision, self.dither)
-        codes = RENDERS.image(key)
+        codes = None if encoding.drive else RENDERS.image(key)  # the cache holds 8-bit codes
         size = (camera.width, camera.height)
         if codes is not None and codes.shape == (size[1], size[0]):
             rgba = np.empty((*codes.shape, 4), dtype=np.uint8)
@@ -180,7 +198,12 @@ class FrameComposer:
             texture = self.ctx.texture(size, 4, rgba.tobytes())
             self.source[label] = "checked image"
             return self.ctx.framebuffer(color_attachments=[texture])
-        fbo = self.ctx.simple_framebuffer(size, components=4)
+        fbo = self._framebuffer(size)
+        if encoding.drive:
+            self.render_ms[label] = self.renderer.draw_image(scene, camera, encoding, fbo,
+                                                             precision=precision)  # fmt: skip
+            self.source[label] = "rendered"
+            return fbo
         frame = self.renderer.image(scene, camera, encoding, precision=precision,
                                     dither=self.dither, fbo=fbo)  # fmt: skip
         RENDERS.put_image(key, frame.codes)
@@ -251,7 +274,7 @@ class FrameComposer:
             with self.ctx:
                 fbo = self.stimuli.get(label) if into is None else into
                 if fbo is None:
-                    fbo = self.ctx.simple_framebuffer((camera.width, camera.height), components=4)
+                    fbo = self._framebuffer((camera.width, camera.height))
                     self.stimuli[label] = fbo
                 self.render_ms[label] = self.renderer.draw_image(
                     view_scene, camera, encoding, fbo, precision=precision, dither=self.dither
@@ -299,7 +322,7 @@ class FrameComposer:
         (composed again only after they were drawn anew; one framebuffer per scene)."""
         fbo = self.composed.get(scene_id)
         if fbo is None:
-            fbo = self.ctx.framebuffer(color_attachments=[self.ctx.texture(self.size, 4)])
+            fbo = self._framebuffer(self.size)
             self.composed[scene_id] = fbo
         if scene_id not in self._fresh:
             for k in range(len(self.units)):
@@ -309,10 +332,28 @@ class FrameComposer:
         self._calm.add(scene_id)
         return fbo
 
+    def _texture(self, size: tuple[int, int]) -> moderngl.Texture:
+        """A colour target of the frame's kind: RGBA8 code values, or float32 drive values."""
+        return self.ctx.texture(size, 4, dtype="f4" if self.output.formatted else "f1")
+
+    def _framebuffer(self, size: tuple[int, int]) -> moderngl.Framebuffer:
+        return self.ctx.framebuffer(color_attachments=[self._texture(size)])
+
     def compose(
         self, frame: FrameSpec, target: moderngl.Framebuffer, eye: Eye | None = None
     ) -> None:
-        """Draw one frame on the target framebuffer (in a one-eye-at-a-time mode: that eye's)."""
+        """Draw one frame on the target framebuffer (in a one-eye-at-a-time mode: that eye's);
+        beyond 8 bits, composed in drive values and then formatted onto the target."""
+        if self.formatter is None:
+            self._compose_frame(frame, target, eye)
+            return
+        self._compose_frame(frame, self.drive, eye)
+        with self.ctx:
+            self.formatter.draw(self.drive.color_attachments[0], target)  # type: ignore[arg-type]
+
+    def _compose_frame(
+        self, frame: FrameSpec, target: moderngl.Framebuffer, eye: Eye | None
+    ) -> None:
         if frame.scene_id is not None and (frame.dot_seeds is not None or frame.time_s is not None):
             # a new pattern, or a new pose: a frame whose image is new at every frame (a moving
             # scene, dots drawn anew each frame) is drawn straight on the target, then its

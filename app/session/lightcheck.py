@@ -115,7 +115,7 @@ def run_check(
     lab = PygletWindow(scenes=exp.scenes, camera=exp.camera, encoding=exp.encoding,
                        background_luminance=exp.display.background_luminance,
                        probe_luminance=1.0, dither=exp.display.dither, windowed=windowed,
-                       screen=screen)  # fmt: skip
+                       screen=screen, output=exp.display.output)  # fmt: skip
     try:
         return check_timing(lab, sensor, flashes=flashes)
     finally:

@@ -122,10 +122,11 @@ class Overlay:
 
     def code(self, luminance: float) -> float:
         """Return the normalised code value of a relative luminance, through the display LUT
-        (each luminance once: the marks ask for the same few at every frame)."""
+        (each luminance once: the marks ask for the same few at every frame); with a
+        drive-value encoding, the drive value (an output formatter rounds it)."""
         code = self._codes.get(luminance)
         if code is None:
-            code = float(self.encoding.shader_code(np.array([luminance]))[0]) / 255.0
+            code = float(self.encoding.shader_value(np.array([luminance]))[0])
             self._codes[luminance] = code
         return code
 
@@ -202,14 +203,26 @@ class Overlay:
         tex = self._texts.get(text)
         if tex is None:
             w, h = self.size
-            bg, fg = round(self.code(background) * 255), round(self.code(foreground) * 255)
-            img = text_page(text, (w, h), bg, fg)
-            tex = self.ctx.texture((w, h), 1, img.tobytes())
+            if self.encoding.drive:
+                tex = self._grey_texture(text_page(text, (w, h), 0, 255), background, foreground)
+            else:
+                bg, fg = round(self.code(background) * 255), round(self.code(foreground) * 255)
+                img = text_page(text, (w, h), bg, fg)
+                tex = self.ctx.texture((w, h), 1, img.tobytes())
             self._texts[text] = tex
         self._touch(0.0, 0.0, float(self.size[0]), float(self.size[1]))
         tex.use(location=0)
         self.tex_prog["u_image"].value = 0  # type: ignore[union-attr]
         self.quad_vao.render(moderngl.TRIANGLE_STRIP)
+
+    def _grey_texture(self, mask: object, background: float, foreground: float
+                      ) -> moderngl.Texture:  # fmt: skip
+        """A float32 texture of drive values from a text mask (0: background, 255: the
+        letters, between: their anti-aliased edges, mixed in drive values)."""
+        m = np.asarray(mask, dtype=np.float32) / np.float32(255.0)
+        bg, fg = np.float32(self.code(background)), np.float32(self.code(foreground))
+        img = (bg + (fg - bg) * m).astype(np.float32)
+        return self.ctx.texture((img.shape[1], img.shape[0]), 1, img.tobytes(), dtype="f4")
 
     def label_size_px(self) -> int:
         """Return the height of a label's letters (px): a fortieth of the screen, at least 14."""
@@ -224,10 +237,14 @@ class Overlay:
             box = probe.textbbox((0, 0), text, font=font)
             pad = max(3, self.label_size_px() // 4)
             w, h = int(box[2] - box[0]) + 2 * pad, int(box[3] - box[1]) + 2 * pad
-            img = Image.new("L", (w, h), round(self.code(background) * 255))
-            ImageDraw.Draw(img).text((pad - box[0], pad - box[1]), text, font=font,
-                                     fill=round(self.code(foreground) * 255))  # fmt: skip
-            tex = self.ctx.texture((w, h), 1, img.tobytes())
+            drive = self.encoding.drive
+            img = Image.new("L", (w, h), 0 if drive else round(self.code(background) * 255))
+            fill = 255 if drive else round(self.code(foreground) * 255)
+            ImageDraw.Draw(img).text((pad - box[0], pad - box[1]), text, font=font, fill=fill)
+            if drive:
+                tex = self._grey_texture(np.asarray(img), background, foreground)
+            else:
+                tex = self.ctx.texture((w, h), 1, img.tobytes())
             self._labels[key] = tex
         return tex
 

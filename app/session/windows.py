@@ -16,6 +16,7 @@ import itertools
 import math
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from quadprobe.session.compositor import FrameComposer, frame_content
@@ -23,6 +24,8 @@ from quadprobe.session.gauge import Marks
 from quadprobe.session.machine import Event, FrameSpec
 from quadprobe.stimuli.camera import Camera
 from quadprobe.stimuli.colour import DisplayEncoding
+from quadprobe.stimuli.gl.output import output_framebuffer, read_rgb
+from quadprobe.stimuli.output import OutputFormat
 from quadprobe.stimuli.scene import Scene, resample_kind
 from quadprobe.stimuli.stereo import (
     EYES,
@@ -32,6 +35,8 @@ from quadprobe.stimuli.stereo import (
 
 if TYPE_CHECKING:
     import moderngl
+    import numpy as np
+    from numpy.typing import NDArray
 
     from quadprobe.config.domain import StereoSpec
 
@@ -112,16 +117,22 @@ class HeadlessWindow:
         if composer is not None:
             with composer.ctx:
                 if self.stereo_mode == "two_windows":
-                    self._targets = {e: composer.ctx.simple_framebuffer(composer.size, components=4)
-                                     for e in EYES}  # fmt: skip
+                    self._targets = {e: self._make_target(composer) for e in EYES}
                     self._target = self._targets[self.first]
                 else:
-                    self._target = composer.ctx.simple_framebuffer(composer.size, components=4)
+                    self._target = self._make_target(composer)
         self._frame = FrameSpec()
         self._drawn: tuple[object, ...] | None = None  # what the target holds now
         self.frames: list[FrameSpec] = []
         self.keep_frames = False
         self.composed = 0  # frames actually drawn (a frame equal to the last is not redrawn)
+
+    @staticmethod
+    def _make_target(composer: FrameComposer) -> moderngl.Framebuffer:
+        """The off-screen window: RGBA8, or as the output's window has (10 bits for rgb10)."""
+        if composer.output.formatted:
+            return output_framebuffer(composer.ctx, composer.output, composer.size)
+        return composer.ctx.simple_framebuffer(composer.size, components=4)
 
     def prepare(
         self, scene_id: str, dot_seeds: tuple[int, ...] | None = None, time_s: float | None = None
@@ -180,12 +191,56 @@ class HeadlessWindow:
         with self.composer.ctx:
             return bytes(target.read(components=1))
 
+    def read_rgb(self, eye: Eye | None = None) -> NDArray[np.int64]:
+        """Return the last drawn frame's (R, G, B), rows top first, as the output's device
+        reads them (0..1023 for rgb10); with two windows, the given eye's window's."""
+        assert self._target is not None and self.composer is not None
+        target = self._targets[eye] if eye is not None else self._target
+        with self.composer.ctx:
+            return read_rgb(target, self.composer.output)
+
     def events(self) -> list[Event]:
         """Return queued events, then whatever the source makes of the last frame."""
         out, self.queue = self.queue, []
         if self.source is not None:
             out += self.source(self._frame)
         return out
+
+
+#: Why a session that requires quad-buffered stereo cannot open its window.
+NO_QUAD_BUFFER = (
+    "display.stereo.quad_buffer is required, but this display's OpenGL offers no quad-buffered "
+    "stereo configuration (a workstation card and driver with stereo enabled); set "
+    "quad_buffer: auto to draw alternate frames"
+)
+
+#: Why an rgb10 output cannot open its window.
+NO_DEEP_FRAMEBUFFER = (
+    "display.output rgb10 needs a framebuffer of 10 bits per colour channel, and this display "
+    "offers none: run X at depth 30 (e.g. DefaultDepth 30 in xorg.conf, on a card and driver "
+    "that scan out 10 bits over DisplayPort or HDMI), or choose another output"
+)
+
+
+def _of_size(win: Any, on: int, size: tuple[int, int]) -> Any:
+    """The full-screen window, if its screen has the experiment's size (else closed, and why)."""
+    if (win.width, win.height) != size:
+        w, h = win.width, win.height
+        win.close()
+        raise RuntimeError(
+            f"screen {on} is {w} x {h} px but the experiment's display is "
+            f"{size[0]} x {size[1]}: set display.resolution_px, or use --windowed"
+        )
+    return win
+
+
+def colour_bits(ctx: moderngl.Context) -> tuple[int, int, int]:
+    """The bits of the window's red, green and blue channels, as GL reports them. (moderngl
+    asks of the window's framebuffer by attachment, which GL answers with its sizes and an
+    invalid-operation flag; the flag is read off here, or the window's close would raise it.)"""
+    bits = ctx.screen.bits or {}
+    _ = ctx.error
+    return (int(bits.get("red", 0)), int(bits.get("green", 0)), int(bits.get("blue", 0)))
 
 
 def _windowed_warnings(
@@ -264,6 +319,7 @@ class PygletWindow:
         measure_frames: int = 60,
         pace_hz: float | None = None,
         marks: Marks | None = None,
+        output: OutputFormat | None = None,
     ) -> None:
         import pyglet
 
@@ -292,8 +348,11 @@ class PygletWindow:
         self._last_flip: float | None = None
         second_screen = _second_screen(mode, screen, second_screen, windowed, len(screens))
 
+        self.output = output if output is not None else OutputFormat()
+        deep = self.output.framebuffer_bits == 10
+
         def open_window(k: int, on: int, caption: str, quad: bool = False) -> pyglet.window.Window:
-            config = pyglet_config(stereo=quad)
+            config = pyglet_config(stereo=quad, deep=deep)
             if windowed:
                 win = pyglet.window.Window(*size, config=config, vsync=True, caption=caption)
                 if k:
@@ -301,20 +360,13 @@ class PygletWindow:
                 return win
             win = pyglet.window.Window(fullscreen=True, screen=screens[on], config=config,
                                        vsync=True, caption=caption)  # fmt: skip
-            if (win.width, win.height) != size:
-                w, h = win.width, win.height
-                win.close()
-                raise RuntimeError(
-                    f"screen {on} is {w} x {h} px but the experiment's display is "
-                    f"{size[0]} x {size[1]}: set display.resolution_px, or use --windowed"
-                )
-            return win
+            return _of_size(win, on, size)
 
         def make_composer(ctx: moderngl.Context, eyes: tuple[Eye, ...] = EYES) -> FrameComposer:
             return FrameComposer(
                 ctx, scenes=scenes, camera=camera, encoding=encoding,
                 background_luminance=background_luminance, probe_luminance=probe_luminance,
-                dither=dither, stereo=stereo, eyes=eyes, marks=marks,
+                dither=dither, stereo=stereo, eyes=eyes, marks=marks, output=self.output,
             )  # fmt: skip
 
         caption = "quadprobe" if mode != "two_windows" else f"quadprobe {self.first} eye"
@@ -325,19 +377,24 @@ class PygletWindow:
                 self.quad_buffered = True
             except pyglet.window.NoSuchConfigException:
                 if stereo.quad_buffer == "required":
-                    raise RuntimeError(
-                        "display.stereo.quad_buffer is required, but this display's OpenGL "
-                        "offers no quad-buffered stereo configuration (a workstation card and "
-                        "driver with stereo enabled); set quad_buffer: auto to draw alternate "
-                        "frames"
-                    ) from None
+                    raise RuntimeError(NO_QUAD_BUFFER) from None
         if not self.quad_buffered:
-            self.window = open_window(0, screen, caption)
+            try:
+                self.window = open_window(0, screen, caption)
+            except pyglet.window.NoSuchConfigException:
+                if not deep:
+                    raise
+                raise RuntimeError(NO_DEEP_FRAMEBUFFER) from None
         #: how the eyes reach the observer (recorded in the sidecar), None when monocular
         self.stereo_output = stereo_output(mode, quad_buffered=self.quad_buffered)
         self.window.set_mouse_visible(False)
+        if windowed and self.output.kind == 4:  # color++/c48 pair the screen's columns
+            self.output = replace(self.output, screen_x0=int(self.window.get_location()[0]))
         self.context = open_context("window")
         self.ctx = self.context.ctx
+        if deep and min(colour_bits(self.ctx)) < 10:
+            self.window.close()
+            raise RuntimeError(NO_DEEP_FRAMEBUFFER)
         #: per window: (window, its context, its composer, the eye it shows or None)
         self.outputs: list[tuple[Any, moderngl.Context, FrameComposer, Eye | None]] = []
         if mode == "two_windows":
@@ -361,11 +418,17 @@ class PygletWindow:
             self.composer = make_composer(self.ctx)
             self.outputs.append((self.window, self.ctx, self.composer, None))
         if self.quad_buffered:  # each eye drawn off screen, then blitted to its back buffer
-            self._eye_targets = {e: self.ctx.simple_framebuffer(size, components=4) for e in EYES}
+            self._eye_targets = {e: self._eye_target(size) for e in EYES}
         self._queue: list[Event] = []
         for win, *_ in self.outputs:
             self._install_handlers(win)
         self.refresh_hz = self._measure_refresh(size, measure_frames)
+
+    def _eye_target(self, size: tuple[int, int]) -> moderngl.Framebuffer:
+        """An eye's off-screen frame (quad-buffered stereo), as deep as the output's window."""
+        if self.output.formatted:
+            return output_framebuffer(self.ctx, self.output, size)
+        return self.ctx.simple_framebuffer(size, components=4)
 
     def _measure_refresh(self, size: tuple[int, int], frames: int) -> float:
         """Return the refresh rate measured with frames like a trial's: a full-screen blit,

@@ -168,9 +168,10 @@ def window_context() -> GLContext:
     return GLContext(ctx, "window")
 
 
-def pyglet_config(*, stereo: bool = False) -> Any:
+def pyglet_config(*, stereo: bool = False, deep: bool = False) -> Any:
     """Return the pyglet GL configuration quadprobe's windows ask for: 4.5 core, double-buffered
-    (and quad-buffered, with left and right back buffers, for `stereo`)."""
+    (and quad-buffered, with left and right back buffers, for `stereo`; 10 bits per colour
+    channel, 2 of alpha, for `deep`: the rgb10 output)."""
     import pyglet
 
     # pyglet's annotations declare the base Config abstract; pyglet.gl.Config is the platform's
@@ -181,6 +182,7 @@ def pyglet_config(*, stereo: bool = False) -> Any:
         double_buffer=True,
         depth_size=0,
         stereo=stereo,
+        **({"red_size": 10, "green_size": 10, "blue_size": 10, "alpha_size": 2} if deep else {}),
     )
 
 

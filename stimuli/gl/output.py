@@ -41,7 +41,18 @@ def output_framebuffer(ctx: moderngl.Context, fmt: OutputFormat,
 
 def read_rgb(fbo: moderngl.Framebuffer, fmt: OutputFormat,
              viewport: tuple[int, int, int, int] | None = None) -> NDArray[np.int64]:  # fmt: skip
-    """The framebuffer's (R, G, B) as whole numbers (0..1023 for rgb10), rows top first."""
+    """The framebuffer's (R, G, B) as whole numbers (0..1023 for rgb10), rows top first. A
+    window's own framebuffer is first copied to one of its kind (GL reads the default
+    framebuffer only through its named buffers, which moderngl's read does not use)."""
+    if fbo.glo == 0:
+        ctx = fbo.ctx
+        copy = output_framebuffer(ctx, fmt, fbo.size)
+        try:
+            ctx.copy_framebuffer(copy, fbo)
+            return read_rgb(copy, fmt, viewport)
+        finally:
+            copy.color_attachments[0].release()
+            copy.release()
     vp = viewport if viewport is not None else (0, 0, *fbo.size)
     w, h = vp[2], vp[3]
     if fmt.framebuffer_bits == 10:
@@ -71,16 +82,14 @@ class OutputFormatter:
         )
         self.vao = ctx.vertex_array(self.prog, [])
         self._set("u_drive", 0)
-        if "u_screen_x0" in self.prog:
-            self._set("u_screen_x0", fmt.screen_x0)
-        if "u_blue_to_red" in self.prog:
-            self.prog["u_blue_to_red"].value = fmt.blue_to_red
+        self._set("u_screen_x0", fmt.screen_x0)
+        self._set("u_blue_to_red", fmt.blue_to_red)
         self.clut: moderngl.Texture | None = None
         self._clut_values: NDArray[np.int64] | None = None
 
     def _set(self, name: str, value: object) -> None:
-        if name in self.prog:
-            self.prog[name].value = value
+        if name in self.prog:  # a uniform the compiled mode does not use is not there
+            self.prog[name].value = value  # type: ignore[union-attr]
 
     def set_clut(self, clut: NDArray[np.integer]) -> None:
         """bits++: the CLUT (256 whole 16-bit entries, grey or per channel) each frame sends."""
@@ -117,5 +126,5 @@ class OutputFormatter:
         target.viewport = vp
         target.scissor = vp
         self.vao.render(moderngl.TRIANGLES, vertices=3)
-        target.scissor = None
+        target.scissor = (0, 0, *target.size)
         target.viewport = (0, 0, *target.size)
