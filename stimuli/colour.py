@@ -203,6 +203,9 @@ def write_packaged_luts(folder: Path) -> dict[str, object]:
 def load_lut(path: Path, max_luminance_cd_m2: float | None = None) -> DisplayEncoding:
     """Return the encoding of a measured table: CSV rows of code value, luminance in cd/m^2.
 
+    Code values are on the 8-bit scale, 0 to 255; fractions (a table written for an output
+    beyond 8 bits, `quadprobe calibrate --output`) are kept.
+
     Relative luminance L stands for L * `max_luminance_cd_m2` (default: the table's brightest
     entry); values below the display's black level get the lowest code.
 
@@ -224,12 +227,12 @@ def load_lut(path: Path, max_luminance_cd_m2: float | None = None) -> DisplayEnc
     code, cd = table[:, 0], table[:, 1]
     if not np.all(np.isfinite(table)):
         raise CalibrationError(f"{path}: every code value and luminance must be a finite number")
-    outside = code[(code < 0) | (code > 255) | (code != np.round(code))]
+    outside = code[(code < 0) | (code > 255)]
     if outside.size:
         raise CalibrationError(
-            f"{path}: code value {outside[0]:g} is not a whole number from 0 to 255: the table "
-            "gives 8-bit codes (a table measured on a 10-bit scale, 0-1023, must be given as "
-            "the 8-bit codes the display was driven with)"
+            f"{path}: code value {outside[0]:g} is not from 0 to 255: the table gives codes on "
+            "the 8-bit scale (a table measured on a 10-bit scale, 0-1023, must be given as "
+            "code / 1023 x 255; fractions are kept, for outputs beyond 8 bits)"
         )
     if np.unique(code).size != code.size:
         twice = code[np.flatnonzero(np.diff(np.sort(code)) == 0)[0]]

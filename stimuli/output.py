@@ -79,6 +79,15 @@ TLOCK_PIXELS = 8 + 4 + 2 * 256
 TYPICAL_BLUE_TO_RED = 128
 
 
+#: The DAC (bits) of each output's usual device: 8 per channel for pseudo-grey, 10 for a
+#: 10-bit panel, 14 for CRS's Bits#/Display++ (Mono++, Color++, Bits++), 16 for VPixx's (M16,
+#: C48) and for the VideoSwitcher's analogue mix (its resolution, counted at 16 bits).
+TYPICAL_DAC_BITS: dict[OutputMode, int] = {
+    "rgb8": 8, "pseudo_gray": 8, "rgb10": 10, "mono++": 14, "m16": 16, "color++": 14,
+    "c48": 16, "bits++": 14, "videoswitcher": 16,
+}  # fmt: skip
+
+
 class OutputError(ValueError):
     """An output's settings or a frame's bytes cannot be used."""
 
@@ -122,8 +131,8 @@ class OutputFormat:
     def framebuffer_bits(self) -> int:
         return 10 if self.mode == "rgb10" else 8
 
-    def encode(self, drive: FloatArray, x0: int = 0, clut: NDArray[np.integer] | None = None
-               ) -> NDArray[np.int64]:  # fmt: skip
+    def encode(self, drive: NDArray[np.floating] | FloatArray, x0: int = 0,
+               clut: NDArray[np.integer] | None = None) -> NDArray[np.int64]:  # fmt: skip
         """The reference formatter: the framebuffer's (R, G, B) of a drive image (rows top
         first, as the frame's own), drawn with its left column at window column `x0`.
 

@@ -262,3 +262,71 @@ def test_calibration_files_are_not_written_through_links_and_a_bad_out_is_named(
     assert code == 2 and "link" in err and victim.read_text() == "keep me\n"
     code, _, err = run("calibrate", "--simulate", "--out", str(victim))
     assert code == 2 and len(err.strip().splitlines()) == 1
+
+
+# -- through an output beyond 8 bits ------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("mode", "gamma", "drift"),
+                         [("mono++", 2.2, 0.0), ("mono++", 2.6, 0.05), ("m16", 2.0, 0.0),
+                          ("bits++", 2.2, 0.0), ("videoswitcher", 2.2, 0.05),
+                          ("pseudo_gray", 2.2, 0.0)])  # fmt: skip
+def test_a_calibration_through_a_deep_output_validates_at_its_depth(tmp_path, mode, gamma,
+                                                                    drift) -> None:  # fmt: skip
+    """Through the formatter onto the device's DAC (14-bit for CRS, 16-bit for VPixx and the
+    VideoSwitcher's mix, 8-bit channels for pseudo-grey): the gray ramp alone, a table at every
+    sixteenth of a code, and 33 held-out levels shown at the output's own depth, validated
+    within 0.5 % RMS of the maximum."""
+    from quadprobe.stimuli.output import TYPICAL_DAC_BITS, OutputFormat
+
+    fmt = OutputFormat(mode, blue_to_red=128)  # type: ignore[arg-type]
+    model = DisplayModel(gamma=(gamma,) * 3, noise_rel=0.002, noise_abs_cd_m2=0.002,
+                         drift=drift, dac_bits=TYPICAL_DAC_BITS[mode], seed=11)  # fmt: skip
+    settings = Settings(levels=17, validation=33, white_every=10, seed=3, settle_s=0.0,
+                        warmup_interval_s=30.0, output=fmt)  # fmt: skip
+    with EmulatedMeter(model) as em:
+        meter = Minolta(em.port)
+        out = calibrate(meter, EmulatedPatches(model, fmt), tmp_path, settings, say=_quiet)
+        meter.close()
+    v = out.validation
+    assert v["levels"] == 33 and v["rms_percent_of_max"] <= 0.5, v
+    n = 65535 if mode == "bits++" else fmt.levels
+    assert v["shown_at_levels"] == n + 1
+    assert set(out.fits) == {"gray"} and not (tmp_path / "red.csv").exists()
+    rows = [ln for ln in (tmp_path / "gray.csv").read_text().splitlines() if ln[0] != "#"]
+    assert len(rows) == 4081 and rows[1].startswith("0.0625,")
+    enc = load_lut(tmp_path / "gray.csv")
+    assert enc.table_codes is not None and enc.table_codes.size == 4081
+    held = [int(line.split(",")[2]) for line in (tmp_path / "readings.csv").read_text().splitlines()
+            if ",validate," in line]  # fmt: skip
+    assert len(set(held)) == 33 and max(held) <= n
+    # shown at the output's depth: levels that no 8-bit code gives (pseudo-grey: 6 in 7 are
+    # not whole codes, 16-bit outputs: 256 in 257)
+    assert sum(q * 255 % n != 0 for q in held) >= 25
+    header = (tmp_path / "readings.csv").read_text().splitlines()[1]
+    assert header.endswith(f"output={mode}")  # a resume through another output is refused
+
+
+def test_the_sixteenth_code_table_tracks_the_model_within_a_sixteen_bit_level() -> None:
+    """Why sixteenths, on the curve L = 0.002 + (1 - 0.002) (c/255)^2.2 and the encoder's linear
+    interpolation of its table: in the first step above black the inverse is a power law,
+    x^(1/2.2) of the step, which a straight line misses by max (x^(1/2.2) - x) = 0.2828 steps
+    (at x = (1/2.2)^(2.2/1.2) = 0.236): 72.67 levels of 16 bits at whole codes, 16 times less
+    at sixteenths. Above code 1 the error falls with the square of the step: under half a
+    16-bit level at sixteenths, over 20 levels at whole codes."""
+    black = 0.002
+    first = black + (1 - black) * (1 / 255) ** 2.2
+    spans = {"first step": np.linspace(black, first, 400001),
+             "above": np.linspace(first, 1.0, 400001)}  # fmt: skip
+    err: dict[tuple[str, int], float] = {}
+    for name, lum in spans.items():
+        exact = ((lum - black) / (1 - black)) ** (1 / 2.2)
+        for rows in (256, 4081):
+            c = np.linspace(0.0, 255.0, rows)
+            table = black + (1 - black) * (c / 255) ** 2.2
+            err[name, rows] = float(np.abs(np.interp(lum, table, c) / 255 - exact).max() * 65535)
+    x = (1 / 2.2) ** (2.2 / 1.2)
+    hand = (x ** (1 / 2.2) - x) * 65535 / 255
+    assert abs(err["first step", 256] - hand) < 0.01 and abs(hand - 72.67) < 0.01
+    assert abs(err["first step", 4081] - hand / 16) < 0.01
+    assert err["above", 4081] < 0.5 < 20 < err["above", 256]

@@ -221,9 +221,8 @@ def test_unwritable_output_is_a_clear_error(tmp_path: Path) -> None:
             "reaches 80 cd/m^2 at most, below the display's max_luminance_cd_m2 of 100",
         ),
         # a 10-bit meter's scale: the CPU path wrapped codes modulo 256, the shader clipped
-        ("0,0.5\n512,30\n1023,100\n", "code value 512 is not a whole number from 0 to 255"),
-        ("-1,0.5\n128,30\n255,100\n", "code value -1 is not a whole number from 0 to 255"),
-        ("0,0.5\n127.5,30\n255,100\n", "code value 127.5 is not a whole number"),
+        ("0,0.5\n512,30\n1023,100\n", "code value 512 is not from 0 to 255"),
+        ("-1,0.5\n128,30\n255,100\n", "code value -1 is not from 0 to 255"),
         ("0,0.5\n128,30\n128,31\n255,100\n", "code value 128 appears twice"),
         ("0,-0.5\n128,30\n255,100\n", "luminance -0.5 cd/m^2 is negative"),
         ("0,0.5\n128,nan\n255,100\n", "must be a finite number"),

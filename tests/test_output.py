@@ -423,3 +423,32 @@ def test_an_unset_output_leaves_the_session_identity_as_it_was(tmp_path) -> None
     assert not any(k.startswith("display.output") for k in plain.fingerprint)
     mono, _ = build_experiment(_demo(tmp_path, "{mode: mono++}"), resolve=False)
     assert mono.fingerprint["display.output.mode"] == "mono++"
+
+
+# -- check-output: the lab's own GL ---------------------------------------------------------
+
+
+def test_check_output_is_exact_headless_and_reports_a_gl_that_is_not(monkeypatch) -> None:
+    """`quadprobe check-output` on EGL: exact, exit 0. Negative control: the same check when
+    the read-back is dithered (+1 on a seeded 1% of bytes, as a driver's dithering does) finds
+    mismatches and exits 3."""
+    from tests.cli_run import run
+
+    code, out, err = run("check-output", str(ROOT / "experiments" / "demo.yaml"), "--output",
+                         "color++", "--context", "egl")  # fmt: skip
+    assert code == 0, err
+    assert "| ramp at (1, 0) | 131,072 | 0 |" in out and "color++: exact" in out
+    import quadprobe.stimuli.gl.output_check as oc
+
+    real = oc.read_rgb
+    rng = np.random.default_rng(5)
+
+    def dithered(fbo, fmt, viewport=None):
+        rgb = real(fbo, fmt, viewport)
+        return np.minimum(rgb + (rng.random(rgb.shape) < 0.01), 255)
+
+    monkeypatch.setattr(oc, "read_rgb", dithered)
+    code, out, err = run("check-output", str(ROOT / "experiments" / "demo.yaml"), "--output",
+                         "bits++", "--context", "egl")  # fmt: skip
+    assert code == 3 and "NOT exact" in err
+    assert "| T-Lock lines | 256 | 256 |" in out

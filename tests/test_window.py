@@ -842,3 +842,49 @@ def test_rgb10_on_an_eight_bit_display_is_refused(xserver, tmp_path: Path) -> No
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert "10 bits per colour channel" in proc.stderr and "depth 30" in proc.stderr
     assert not list((tmp_path / "data").glob("*.csv"))
+
+
+def test_check_output_on_the_lab_displays_gl(xserver) -> None:
+    """`check-output` with a window's context (the lab's GL, here Xvfb's): Mono++ exact on
+    every level; rgb10 on an 8-bit display refused, saying why."""
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    demo = str(ROOT / "experiments" / "demo.yaml")
+    done = subprocess.run([sys.executable, "-m", "quadprobe", "check-output", demo, "--output",
+                           "mono++"], env=env, capture_output=True, text=True, timeout=180)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "mono++: exact" in done.stdout and "| ramp at (1, 1) | 65,536 | 0 |" in done.stdout
+    deep = subprocess.run([sys.executable, "-m", "quadprobe", "check-output", demo, "--output",
+                           "rgb10"], env=env, capture_output=True, text=True, timeout=180)  # fmt: skip
+    assert deep.returncode == 2 and "depth 30" in deep.stderr
+
+
+def test_calibration_patches_through_mono_plus_plus_on_a_real_window(xserver, tmp_path) -> None:
+    """`calibrate --output mono++`'s patch window: the screen's pixel at the patch's centre
+    holds the level's high byte in red and low byte in green (blue 0), the background its own
+    level's: what a Bits# in Mono++ reads."""
+    child = (
+        "import sys\n"
+        "from quadprobe.calibration.window import PatchWindow\n"
+        "from quadprobe.stimuli.output import OutputFormat\n"
+        "w = PatchWindow(windowed=True, size=(640, 360), background=40,\n"
+        "                output=OutputFormat('mono++'))\n"
+        "w.show_drive(12345 / 65535)\n"
+        "print('shown', flush=True)\n"
+        "sys.stdin.readline()\n"
+        "w.close()\n"
+    )
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", child], env=env, stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "shown"
+        win = _xdotool(xserver, "search", "--name", "quadprobe calibration").split()[0]
+        geometry = _xdotool(xserver, "getwindowgeometry", win)
+        x0, y0 = (int(v) for v in geometry.split("Position:")[1].split()[0].split(","))
+        centre = ImageGrab.grab(bbox=(x0 + 320, y0 + 180, x0 + 321, y0 + 181), xdisplay=xserver)
+        corner = ImageGrab.grab(bbox=(x0 + 10, y0 + 10, x0 + 11, y0 + 11), xdisplay=xserver)
+        assert centre.convert("RGB").getpixel((0, 0)) == (12345 >> 8, 12345 & 255, 0)
+        assert corner.convert("RGB").getpixel((0, 0)) == (40, 40, 0)  # 40 x 257 = 10280
+    finally:
+        _, err = proc.communicate(input="\n", timeout=30)
+    assert proc.returncode == 0, err[-2000:]

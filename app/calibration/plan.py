@@ -40,12 +40,14 @@ def level_codes(levels: int) -> list[int]:
     return sorted({round(255 * k / (levels - 1)) for k in range(levels)})
 
 
-def plan(levels: int = 17, *, white_every: int = 10, seed: int = 0) -> list[Step]:
-    """Return the measurement steps (module docstring)."""
+def plan(levels: int = 17, *, white_every: int = 10, seed: int = 0,
+         channels: tuple[str, ...] = CHANNELS) -> list[Step]:  # fmt: skip
+    """Return the measurement steps (module docstring); `channels`: those measured (through an
+    output beyond 8 bits, gray alone)."""
     if white_every < 1:
         raise ValueError("white is measured again at least every step")
     rng = np.random.default_rng([seed, 0xCA1])
-    steps = [Step(kind, code) for kind in CHANNELS for code in level_codes(levels)]
+    steps = [Step(kind, code) for kind in channels for code in level_codes(levels)]
     order = rng.permutation(len(steps))
     out = [Step("white", 255)]
     for k, i in enumerate(order, start=1):

@@ -6,6 +6,9 @@ What it writes into its folder:
 - ``readings.csv``: every reading, as it arrived (`quadprobe.calibration.log`);
 - ``gray.csv``, ``red.csv``, ``green.csv``, ``blue.csv``: 256 rows of code and cd/m^2, the
   form `display.calibration` (``eotf: lut``) and an anaglyph's per-channel calibration read;
+  through an output beyond 8 bits (`Settings.output`), ``gray.csv`` alone (the formatter
+  draws grey), at every sixteenth of a code (4081 rows), and the validation shows its levels
+  at the output's depth;
 - ``calibration.json``: the record (when, the meter and its serial number, the plan, each
   channel's models with their cross-validated errors and the one chosen, the drift, the
   validation's figures, the tables' sha256), which an experiment's calibration refers to;
@@ -38,6 +41,7 @@ from quadprobe.calibration.log import Logged, ReadingLog
 from quadprobe.calibration.plan import CHANNELS, Step, level_codes, plan, validation_targets
 from quadprobe.meters.base import Meter, MeterError
 from quadprobe.nofollow import replace_file
+from quadprobe.stimuli.output import OutputFormat, device_levels, quantize
 
 #: A validation level below this share of the maximum counts as the low end (delta-L/L).
 LOW_END = 0.1
@@ -48,6 +52,10 @@ class PatchDisplay(Protocol):
 
     def show(self, rgb: tuple[int, int, int]) -> None:
         """Show the central patch at these 8-bit codes (and wait until it is on the screen)."""
+
+    def show_drive(self, drive: float) -> None:
+        """Show a grey patch at a drive value (0..1) at the output's depth (outputs beyond 8
+        bits only)."""
 
     def wait(self, seconds: float) -> None:
         """Let time pass (the display warms up, the patch settles)."""
@@ -70,10 +78,23 @@ class Settings:
     warmup_interval_s: float = 30.0
     warmup_tolerance: float = 0.002
     warmup_max_s: float = 3600.0
+    #: the display's output: beyond 8 bits, patches go through its formatter
+    output: OutputFormat = field(default_factory=OutputFormat)
 
     def plan_id(self) -> str:
+        through = f" output={self.output.mode}" if self.output.formatted else ""
         return (f"levels={self.levels} validation={self.validation} "
-                f"white_every={self.white_every} seed={self.seed}")  # fmt: skip
+                f"white_every={self.white_every} seed={self.seed}{through}")  # fmt: skip
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """What is measured: every channel, or (through a formatter, which draws grey) gray."""
+        return ("gray",) if self.output.formatted else CHANNELS
+
+    @property
+    def table_rows(self) -> int:
+        """Rows of a written table: every code, or every sixteenth of one beyond 8 bits."""
+        return 16 * 255 + 1 if self.output.formatted else 256
 
 
 @dataclass
@@ -88,10 +109,15 @@ class Outcome:
 
 
 def _measure(meter: Meter, display: PatchDisplay, log: ReadingLog, kind: str, code: int,
-             rgb: tuple[int, int, int], settle_s: float) -> Logged:  # fmt: skip
+             rgb: tuple[int, int, int], settle_s: float,
+             drive: float | None = None) -> Logged:  # fmt: skip
+    """Show a patch (its codes, or a grey drive value at the output's depth) and read it."""
     from quadprobe.meters.minolta import MeterRangeError
 
-    display.show(rgb)
+    if drive is None:
+        display.show(rgb)
+    else:
+        display.show_drive(drive)
     display.wait(settle_s)
     try:
         r = meter.measure()
@@ -134,7 +160,8 @@ def _drift_corrected(rows: list[Logged]) -> tuple[list[float], float]:
 def _table_file(path: Path, lum: np.ndarray, fit: Fit, meter: str) -> None:
     lines = [f"# quadprobe calibration: {path.stem}, model {fit.model} (cross-validated relative "
              f"RMS {fit.cv_rms_relative:.4g}), measured with {meter}", "# code,cd_m2"]  # fmt: skip
-    lines += [f"{k},{v:.10g}" for k, v in enumerate(lum)]
+    codes = np.linspace(0.0, 255.0, lum.size)  # whole codes, or sixteenths (exact in binary)
+    lines += [f"{c:g},{v:.10g}" for c, v in zip(codes, lum, strict=True)]
     replace_file(path, ("\n".join(lines) + "\n").encode("ascii"))
 
 
@@ -148,7 +175,7 @@ def calibrate(meter: Meter, display: PatchDisplay, folder: Path, settings: Setti
     notes: list[str] = []
     if log.removed_tail:
         notes.append(f"a reading cut short ({len(log.removed_tail)} bytes) was removed")
-    steps = plan(s.levels, white_every=s.white_every, seed=s.seed)
+    steps = plan(s.levels, white_every=s.white_every, seed=s.seed, channels=s.channels)
     done = [r for r in log.rows if r.kind not in ("warmup", "validate")]
     if log.rows:
         say(f"resuming: {len(done)} of {len(steps)} readings on disk")
@@ -162,7 +189,7 @@ def calibrate(meter: Meter, display: PatchDisplay, folder: Path, settings: Setti
     white_ref = next(r.luminance_cd_m2 for r in reversed(measured) if r.kind == "white")
     fits: dict[str, list[Fit]] = {}
     tables: dict[str, np.ndarray] = {}
-    for channel in CHANNELS:
+    for channel in s.channels:
         points: dict[int, float] = {}
         for r, lum in zip(measured, corrected, strict=True):
             if r.kind == channel:
@@ -173,7 +200,7 @@ def calibrate(meter: Meter, display: PatchDisplay, folder: Path, settings: Setti
                     points[r.code] = lum
         codes = sorted(points)
         fits[channel] = fit_channel([c / 255 for c in codes], [points[c] for c in codes])
-        tables[channel] = fits[channel][0].table()
+        tables[channel] = fits[channel][0].table(s.table_rows)
         _table_file(folder / f"{channel}.csv", tables[channel], fits[channel][0], meter_id)
     validation = _validate(meter, display, log, s, folder, tables["gray"], white_ref, say)
     record = _record(folder, meter, s, fits, drift, warm, validation, notes)
@@ -192,24 +219,34 @@ def _validate(
     encoding = load_lut(folder / "gray.csv")
     peak = float(table[-1])
     fitted = set(level_codes(s.levels))
-    codes: list[int] = []
+    deep = s.output.formatted
+    # the levels shown: 8-bit codes, or the output's own (a bits++ CLUT's 16-bit entries)
+    n = (65535 if s.output.mode == "bits++" else s.output.levels) if deep else 255
+    levels: list[int] = []
     for target in validation_targets(s.validation, float(table[0]) / peak * 1.01):
-        code = int(encoding.to_8bit(np.array([target]))[0])
-        while code in fitted or code in codes:  # held out: a code the fit did not see
-            code = code + 1 if code < 255 else code - 1
-        codes.append(code)
-    codes.sort()
-    plan_v = [Step("white", 255), *(Step("validate", c) for c in codes), Step("white", 255)]
+        if deep:  # the kernel's own final step, then the output's rounding
+            q = int(quantize(encoding.shader_drive(np.array([target])), n)[0])
+        else:
+            q = int(encoding.to_8bit(np.array([target]))[0])
+        # held out: a level the fit did not see (nor another target)
+        while (q * 255 % n == 0 and q * 255 // n in fitted) or q in levels:
+            q = q + 1 if q < n else q - 1
+        levels.append(q)
+    levels.sort()
+    plan_v = [Step("white", 255), *(Step("validate", q) for q in levels), Step("white", 255)]
     held = [r for r in log.rows if r.kind in ("validate", "vwhite")]  # a resume's, on disk
     for step in plan_v[len(held) :]:
+        at = step.code / n if deep and step.kind == "validate" else None
         _measure(meter, display, log, "validate" if step.kind == "validate" else "vwhite",
-                 step.code, step.rgb(), s.settle_s)  # fmt: skip
+                 step.code, step.rgb() if at is None else (0, 0, 0), s.settle_s,
+                 drive=at)  # fmt: skip
     rows = [r for r in log.rows if r.kind in ("validate", "vwhite")]
     lum = np.array([r.luminance_cd_m2 for r in rows])
     white = lum[[0, -1]]  # the drift across the validation, as the plan's last white saw it
     factor = np.interp(np.arange(len(rows)), [0, len(rows) - 1], white / white_ref)
     measured = (lum / factor)[1:-1]
-    predicted = table[np.array(codes)]
+    codes = [q * 255 / n for q in levels]  # on the 8-bit scale, fractions beyond 8 bits
+    predicted = np.interp(codes, np.linspace(0.0, 255.0, table.size), table)
     err = (measured - predicted) / peak * 100.0
     low = predicted < LOW_END * peak
     rel = np.abs(measured - predicted)[low] / predicted[low]
@@ -221,6 +258,8 @@ def _validate(
         "low_end_max_delta_l_over_l": float(rel.max()) if rel.size else math.nan,
         "low_end_rms_delta_l_over_l": float(np.sqrt(np.mean(rel**2))) if rel.size else math.nan,
     }
+    if deep:  # the levels the output has (the log's validation rows give each as one of them)
+        out["shown_at_levels"] = float(n + 1)
     say(f"validation on {len(codes)} held-out levels: RMS {out['rms_percent_of_max']:.3f} % of "
         f"the maximum, max {out['max_percent_of_max']:.3f} %; at the low end (below "
         f"{LOW_END:.0%}) delta-L/L at most {out['low_end_max_delta_l_over_l']:.4f}")  # fmt: skip
@@ -228,7 +267,7 @@ def _validate(
     return out
 
 
-def _plot(path: Path, codes: list[int], predicted: np.ndarray, measured: np.ndarray,
+def _plot(path: Path, codes: list[float], predicted: np.ndarray, measured: np.ndarray,
           peak: float) -> None:  # fmt: skip
     from quadprobe.reports import pyplot
 
@@ -281,13 +320,31 @@ def _record(
 
 class EmulatedPatches:
     """The emulated display (`quadprobe.meters.emulator.DisplayModel`) as a patch display:
-    codes shown at 8 bits, time on its own clock."""
+    codes shown at 8 bits, or through an output's formatter (the bytes read as the device
+    reads them, then the model's DAC), time on its own clock."""
 
-    def __init__(self, model: Any) -> None:
+    def __init__(self, model: Any, output: OutputFormat | None = None) -> None:
         self.model = model
+        self.output = output if output is not None else OutputFormat()
 
     def show(self, rgb: tuple[int, int, int]) -> None:
+        if self.output.formatted:
+            if len(set(rgb)) != 1:
+                raise ValueError("an output beyond 8 bits draws grey patches only")
+            self.show_drive(rgb[0] / 255.0)
+            return
         self.model.show(tuple(c / 255.0 for c in rgb))
+
+    def show_drive(self, drive: float) -> None:
+        fmt = self.output
+        patch = np.full((2, 2), drive, dtype=np.float32)
+        clut = None
+        if fmt.mode == "bits++":  # the patch's index 1 holds its level, at 16 bits
+            clut = np.arange(256) * 257
+            clut[1] = int(quantize(np.array([drive]), 65535)[0])
+            patch[:] = 1.0 / 255.0
+        levels = device_levels(fmt.encode(patch, clut=clut), fmt, clut=clut)
+        self.model.show(tuple(float(v) for v in levels[-1, 0]))
 
     def wait(self, seconds: float) -> None:
         self.model.wait(seconds)

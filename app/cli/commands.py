@@ -496,7 +496,7 @@ def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 #: The studies of `quadprobe bench`, in the order `--study all` runs them.
 STUDIES = ("accuracy", "reference", "session", "validation", "startup", "stereo", "motion",
-           "kernel", "shadows", "slant")  # fmt: skip
+           "kernel", "shadows", "slant", "output")  # fmt: skip
 
 
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -547,6 +547,10 @@ def _run_study(
         from quadprobe.benchmarks import startup
 
         return startup.run(out_dir, repeat=3 if args.quick else 5)
+    if study == "output":
+        from quadprobe.benchmarks import output
+
+        return output.run(out_dir, quick=args.quick)
     if study == "stereo":
         from quadprobe.benchmarks import stereo
 
@@ -592,10 +596,15 @@ def cmd_calibrate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     from quadprobe.calibration.log import LogError
     from quadprobe.calibration.run import EmulatedPatches, PatchDisplay, Settings, calibrate
     from quadprobe.meters import Meter, MeterError, open_meter
+    from quadprobe.stimuli.output import TYPICAL_DAC_BITS, OutputFormat
 
+    try:
+        output = OutputFormat(args.output, blue_to_red=args.blue_to_red)
+    except ValueError as exc:
+        raise UsageError(f"--output: {exc}") from None
     settings = Settings(levels=args.levels, validation=args.validation,
                         white_every=args.white_every, seed=args.seed, settle_s=args.settle_s,
-                        warmup_max_s=args.warmup_max_s)  # fmt: skip
+                        warmup_max_s=args.warmup_max_s, output=output)  # fmt: skip
     closers: list[Any] = []
     try:
         meter: Meter
@@ -605,11 +614,11 @@ def cmd_calibrate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             from quadprobe.meters.minolta import Minolta
 
             model = DisplayModel(gamma=(args.simulate_gamma,) * 3, drift=args.simulate_drift,
-                                 noise_rel=0.002, noise_abs_cd_m2=0.002,
-                                 seed=args.seed)  # fmt: skip
+                                 noise_rel=0.002, noise_abs_cd_m2=0.002, seed=args.seed,
+                                 dac_bits=TYPICAL_DAC_BITS[output.mode])  # fmt: skip
             emulator = EmulatedMeter(model)
             closers.append(emulator)
-            meter, display = Minolta(emulator.port), EmulatedPatches(model)
+            meter, display = Minolta(emulator.port), EmulatedPatches(model, output)
         else:
             if args.meter is None:
                 raise UsageError("give --meter KIND (with --port), or --simulate")
@@ -619,7 +628,7 @@ def cmd_calibrate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             from quadprobe.calibration.window import PatchWindow
 
             display = PatchWindow(screen=args.screen, windowed=args.windowed,
-                                  background=args.background_code)  # fmt: skip
+                                  background=args.background_code, output=output)  # fmt: skip
             closers.append(display)
         closers.append(meter)
         outcome = calibrate(meter, display, Path(args.out), settings,

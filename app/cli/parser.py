@@ -326,7 +326,8 @@ def _add_bench(sub: Any) -> None:
         "and POV-Ray; stereo: each stereo mode's frame against the monocular one; motion: "
         "moving frames against the refresh budgets; kernel: what each step of the robust "
         "kernel costs, one left out at a time; shadows: frames with and without cast "
-        "shadows; slant: the JND that slant_2afc's procedures measure in simulated runs; all: "
+        "shadows; slant: the JND that slant_2afc's procedures measure in simulated runs; output: "
+        "every output encoding checked on EGL and OSMesa, its levels and its cost; all: "
         "each in turn",
     )
     p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
@@ -378,6 +379,14 @@ def _add_calibrate(sub: Any) -> None:
         metavar="D",
         help="--simulate: warm-up, luminance short by D at switch-on (default 0)",
     )
+    p.add_argument(
+        "--output", metavar="MODE", default="rgb8",
+        help="measure through this output encoding (as display.output): rgb8 (default), rgb10, "
+        "pseudo_gray, mono++, m16, color++, c48, bits++ or videoswitcher; beyond 8 bits the "
+        "gray ramp alone, validated at the output's depth",
+    )  # fmt: skip
+    p.add_argument("--blue-to-red", type=_bounded(1, 255), default=128, metavar="R",
+                   help="--output videoswitcher: the box's ratio (default 128)")  # fmt: skip
     p.add_argument(
         "--levels",
         type=_bounded(17, 256),
@@ -455,6 +464,33 @@ def _add_check_timing(sub: Any) -> None:
     p.set_defaults(func=cmd_check_timing)
 
 
+def _add_check_output(sub: Any) -> None:
+    """The `check-output` command's arguments."""
+    p = sub.add_parser("check-output", help="every level of the output encoding, on this GL")
+    p.add_argument("experiment", metavar="EXP.yaml", help="its display.output is checked")
+    p.add_argument(
+        "--output", metavar="MODE", default=None,
+        help="check this output instead of the experiment's: rgb10, pseudo_gray, mono++, m16, "
+        "color++, c48, bits++ or videoswitcher",
+    )  # fmt: skip
+    p.add_argument("--blue-to-red", type=_bounded(1, 255), default=128, metavar="R",
+                   help="--output videoswitcher: the box's ratio (default 128)")  # fmt: skip
+    p.add_argument(
+        "--context",
+        choices=["window", "egl", "osmesa"],
+        default="window",
+        help="window: the lab display's GL (default); egl, osmesa: headless",
+    )
+    p.add_argument("--screen", type=_bounded(0, 63), default=0, metavar="K")
+    p.set_defaults(func=_check_output)
+
+
+def _check_output(args: argparse.Namespace, out: Any, err: Any) -> int:
+    from quadprobe.cli.checks import cmd_check_output
+
+    return cmd_check_output(args, out, err)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``quadprobe`` command."""
     parser = argparse.ArgumentParser(
@@ -468,6 +504,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_probes(sub)
     _add_calibrate(sub)
     _add_check_timing(sub)
+    _add_check_output(sub)
     _add_run(sub)
     _add_simulate(sub)
     _add_preview(sub)

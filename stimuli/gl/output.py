@@ -51,6 +51,7 @@ def read_rgb(fbo: moderngl.Framebuffer, fmt: OutputFormat,
             ctx.copy_framebuffer(copy, fbo)
             return read_rgb(copy, fmt, viewport)
         finally:
+            fbo.use()  # the window's framebuffer bound again, not the copy released here
             copy.color_attachments[0].release()
             copy.release()
     vp = viewport if viewport is not None else (0, 0, *fbo.size)
