@@ -6,6 +6,7 @@ the test process would disturb the headless contexts the other tests share.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -888,3 +889,45 @@ def test_calibration_patches_through_mono_plus_plus_on_a_real_window(xserver, tm
     finally:
         _, err = proc.communicate(input="\n", timeout=30)
     assert proc.returncode == 0, err[-2000:]
+
+
+@pytest.mark.parametrize("output", ["rgb8", "mono++"])
+def test_a_calibration_on_a_real_window_with_a_meter_watching_its_pixels(xserver, tmp_path,
+                                                                         output) -> None:  # fmt: skip
+    """`quadprobe calibrate --meter ls100` end to end on the lab path: the patch window on Xvfb
+    (a child process, as in the lab), the LS-100's dialect on a pseudo-terminal, and behind it
+    a display model whose meter reads the patch's pixels from the X server at each MES (Mono++:
+    decoded as a Bits# reads them, onto its 14-bit DAC). The validation holds 0.5 % RMS."""
+    from quadprobe.meters.emulator import DisplayModel, EmulatedMeter
+    from quadprobe.stimuli.output import TYPICAL_DAC_BITS, OutputFormat, device_levels
+
+    fmt = OutputFormat(output)  # type: ignore[arg-type]
+    where: dict[str, int] = {}
+
+    def grab() -> tuple[float, float, float]:
+        if "x0" not in where:
+            win = _xdotool(xserver, "search", "--name", "quadprobe calibration").split()[0]
+            geometry = _xdotool(xserver, "getwindowgeometry", win)
+            x0, y0 = (int(v) for v in geometry.split("Position:")[1].split()[0].split(","))
+            w, h = (int(v) for v in geometry.split("Geometry:")[1].split()[0].split("x"))
+            where.update(x=x0 + w // 2, y=y0 + h // 2)  # the patch's centre
+        x, y = where["x"], where["y"]
+        pixel = ImageGrab.grab(bbox=(x, y, x + 1, y + 1), xdisplay=xserver).convert("RGB")
+        levels = device_levels(np.array([[pixel.getpixel((0, 0))]]), fmt)
+        return tuple(float(v) for v in levels[0, 0])  # type: ignore[return-value]
+
+    model = DisplayModel(gamma=(2.2,) * 3, noise_rel=0.002, noise_abs_cd_m2=0.002,
+                         dac_bits=TYPICAL_DAC_BITS[fmt.mode], seed=5, watch=grab)  # fmt: skip
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    with EmulatedMeter(model) as meter:
+        done = subprocess.run(
+            [sys.executable, "-m", "quadprobe", "calibrate", "--meter", "ls100", "--port",
+             meter.port, "--out", str(tmp_path / "cal"), "--windowed", "--settle-s", "0",
+             "--warmup-max-s", "0", "--levels", "17", "--output", output],
+            env=env, capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    record = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    assert record["validation"]["levels"] == 33
+    assert record["validation"]["rms_percent_of_max"] <= 0.5, record["validation"]
+    assert sum(c.startswith("MES") for c in meter.commands) >= 33 + 17 + 2

@@ -68,6 +68,10 @@ class DisplayModel:
     #: seconds since switch-on; default: a clock that moves on by `integration_s` a reading
     clock: Callable[[], float] | None = None
     patch: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: a meter pointed at a real screen: called at each measurement for the levels (0..1 per
+    #: channel, as the DAC gets them) of the pixels under the meter, e.g. grabbed from the X
+    #: server showing the lab window; None: the patch `show` set
+    watch: Callable[[], tuple[float, float, float]] | None = None
     _t: float = field(default=0.0, repr=False)
 
     def __post_init__(self) -> None:
@@ -131,6 +135,8 @@ class DisplayModel:
     def measure(self) -> NDArray[np.float64] | None:
         """One reading of the patch (XYZ with the meter's noise), or None where its range is
         over; the model's own clock moves on by the integration time."""
+        if self.watch is not None:
+            self.show(self.watch())
         xyz = self.true_xyz()
         self._t += self.integration_s
         if xyz[1] < self.range_min_cd_m2:
