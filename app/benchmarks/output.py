@@ -9,8 +9,9 @@ through an emulated DAC, what the formatting pass costs, and the smallest lumina
    display model with the device's DAC (8 bits a channel for pseudo-grey, 10 for rgb10, 14 for
    CRS's Bits#, 16 for VPixx's; the VideoSwitcher's analogue mix counted at 16 bits): the
    distinct luminances.
-3. The formatting pass over a 1920 x 1080 frame against the 8-bit frame's blit, median ms,
-   side by side on one context.
+3. A session's frame through each output (the demo's egg with its blinking probe, 1920 x
+   1080, composed in drive values and formatted) against the same frame at rgb8, median ms,
+   measured in turn on one context.
 4. A plot: the luminance step of each output's next level, as a share of the luminance (dL/L),
    on a gamma-2.2 display of 100 cd/m^2 over its black.
 
@@ -52,33 +53,36 @@ def distinct_luminances(dac: np.ndarray, dac_bits: int) -> int:
     return len(lum)
 
 
-def _pass_ms(ctx: Any, fmt: OutputFormat, repeat: int) -> tuple[float, float]:
-    """Median ms of the formatting pass over a 1920 x 1080 frame, and of the 8-bit blit."""
-    from quadprobe.stimuli.gl.output import OutputFormatter, drive_texture, output_framebuffer
+def frame_ms(ctx: Any, fmt: OutputFormat, repeat: int) -> float:
+    """Median ms of a session's frame through this output: the demo's egg with its probe
+    blinking (the frames alternate, so each is composed anew) at 1920 x 1080, composed and
+    formatted onto a window-sized target, finished."""
+    from quadprobe.config import build_experiment
+    from quadprobe.examples import example_path
+    from quadprobe.session.compositor import FrameComposer
+    from quadprobe.session.machine import FrameSpec
+    from quadprobe.stimuli.gl.output import output_framebuffer
 
-    size = (1920, 1080)
+    exp, _ = build_experiment(example_path("demo.yaml"), resolve=False)
+    composer = FrameComposer(ctx, scenes={"egg": exp.scenes["egg"]}, camera=exp.camera,
+                             encoding=exp.encoding, background_luminance=0.05,
+                             probe_luminance=1.0, dither=False, output=fmt)  # fmt: skip
     with ctx:
-        drive = drive_texture(ctx, size)
-        target = output_framebuffer(ctx, fmt, size)
-        formatter = OutputFormatter(ctx, fmt)
-        if fmt.kind == 5:
-            formatter.set_clut(np.arange(256) * 257)
-        src = ctx.simple_framebuffer(size, components=4)
-        dst = ctx.simple_framebuffer(size, components=4)
-        formatted, blit = [], []
-        for _ in range(repeat):
+        target = output_framebuffer(ctx, fmt, composer.size)
+    composer.prepare("egg")
+    lit = FrameSpec(scene_id="egg", phase="stimulus", probe_xy=(960.0, 540.0), probe_radius_px=3.0)
+    frames = [lit, FrameSpec(scene_id="egg", phase="stimulus")]
+    times = []
+    for k in range(repeat + 2):
+        with ctx:
             ctx.finish()
             t = time.perf_counter()
-            formatter.draw(drive, target)
+            composer.compose(frames[k % 2], target)
             ctx.finish()
-            formatted.append((time.perf_counter() - t) * 1000.0)
-            t = time.perf_counter()
-            ctx.copy_framebuffer(dst, src)
-            ctx.finish()
-            blit.append((time.perf_counter() - t) * 1000.0)
-        for obj in (drive, target, src, dst, formatter.vao, formatter.prog):
-            obj.release()
-    return float(np.median(formatted)), float(np.median(blit))
+            times.append((time.perf_counter() - t) * 1000.0)
+    with ctx:
+        target.release()
+    return float(np.median(times[2:]))  # the first two compile and allocate
 
 
 def _steps_plot(path: Path) -> None:
@@ -132,6 +136,7 @@ def run(out: Path, *, quick: bool = False) -> str:
     out.mkdir(parents=True, exist_ok=True)
     modes = [m for m in OUTPUT_MODES if m != "rgb8"]
     rows: list[dict[str, Any]] = []
+    repeat = 6 if quick else 40
     progress = Progress(2 * len(modes), sys.stderr, label="output encoders")
     for backend in ("egl", "osmesa"):
         context = headless_context(backend)
@@ -148,8 +153,8 @@ def run(out: Path, *, quick: bool = False) -> str:
                     if found.ramp_rgb is not None:
                         dac = device_levels(found.ramp_rgb, fmt)
                         row["levels"] = distinct_luminances(dac, DEVICE_DAC[mode])
-                    row["pass_ms"], row["blit_ms"] = _pass_ms(context.ctx, fmt,
-                                                              5 if quick else 30)  # fmt: skip
+                    row["frame_ms"] = frame_ms(context.ctx, fmt, repeat)
+                    row["rgb8_frame_ms"] = frame_ms(context.ctx, OutputFormat(), repeat)
                 rows.append(row)
                 progress.step(f"{backend} {mode}")
         finally:
@@ -163,10 +168,10 @@ def run(out: Path, *, quick: bool = False) -> str:
     osm = {r["output"]: r for r in rows if r["backend"] == "osmesa"}
     table = [[m, f"{egl[m]['pixels']:,}", str(egl[m]["mismatches"]), str(osm[m]["mismatches"]),
               f"{egl[m]['levels']:,}" if "levels" in egl[m] else "256 of 16,384 a frame",
-              f"{DEVICE_DAC[m]}", f"{egl[m]['pass_ms']:.1f}", f"{egl[m]['blit_ms']:.1f}"]
+              f"{DEVICE_DAC[m]}", f"{egl[m]['frame_ms']:.1f}", f"{egl[m]['rgb8_frame_ms']:.1f}"]
              for m in modes]  # fmt: skip
     header = ["output", "pixels checked", "mismatches EGL", "mismatches OSMesa",
-              "distinct levels", "DAC bits", "pass ms", "8-bit blit ms"]  # fmt: skip
+              "distinct levels", "DAC bits", "frame ms", "rgb8 frame ms"]  # fmt: skip
     lines = [
         f"CPU {cpu_model()}; EGL: {rows[0]['renderer']}.",
         "",
@@ -175,9 +180,9 @@ def run(out: Path, *, quick: bool = False) -> str:
         "Pixels checked: the 65,536-level ramp at 4 window offsets and the NaN, negative and "
         "over-range values (bits++: its indices, the T-Lock lines of 256 CLUTs and the special "
         "values). Distinct levels: the ramp's bytes read as the device reads them, through the "
-        "emulated display with that DAC. Pass ms: the formatting pass over a 1920 x 1080 "
-        "frame, against the 8-bit frame's blit on the same context (median of "
-        f"{5 if quick else 30}).",
+        "emulated display with that DAC. Frame ms: a session's frame (the demo's egg, its "
+        "probe blinking, 1920 x 1080) composed and formatted, against the same frame at rgb8, "
+        f"measured in turn on the same context (median of {repeat}).",
         "",
         "![dL/L per output](output_steps.png)",
     ]
