@@ -13,7 +13,8 @@ layer is that of the longest name below that starts it):
 
     0  quadprobe.stimuli, and the pure helpers (errors, ids, nofollow, progress, markdown,
        reports, psychometric, examples, the package root, whose API names load lazily), and
-       quadprobe.meters (the meters' drivers and their emulator)
+       quadprobe.meters (the meters' drivers and their emulator), and quadprobe.web (the
+       page's scripts and the browser the tests drive)
     1  quadprobe.calibration (meters driven through a plan, the fits, the tables), and
        quadprobe.config: the domain objects, the value types and base of the schema's
        sections (fields), the bounds, rules, YAML input, locations, the session identity; the
@@ -44,7 +45,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: The layer of each part (its name after `quadprobe.`; "" is the package root).
 LAYERS = {
     "": 0, "stimuli": 0, "errors": 0, "ids": 0, "nofollow": 0, "progress": 0, "markdown": 0,
-    "psychometric": 0, "examples": 0, "reports": 0, "meters": 0,
+    "psychometric": 0, "examples": 0, "reports": 0, "meters": 0, "web": 0,
     "config": 1, "calibration": 1,
     "session": 2,
     "tasks": 3,

@@ -3,8 +3,9 @@
 # Installs them with apt-get when run as root on Debian/Ubuntu; otherwise prints the exact
 # command to run and carries on (the NumPy engine and its tests need none of them).
 set -u
-# povray: the independent renderer that `quadprobe bench --study startup` and a test compare with
-packages=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6 xvfb xdotool povray)
+# povray: the independent renderer that `quadprobe bench --study startup` and a test compare with;
+# chromium: the browser the online sessions' tests drive (Playwright with the system's browser)
+packages=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libosmesa6 xvfb xdotool povray chromium)
 python=${PYTHON:-python3}
 if ! command -v dpkg-query >/dev/null 2>&1; then
     echo "system-deps: not a Debian/Ubuntu system; install EGL, Mesa's DRI drivers and OSMesa yourself." >&2

@@ -22,8 +22,9 @@ or columns interleaved) keeps the fragment shader. `GLRenderer(ctx, display="com
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 import moderngl
 import numpy as np
@@ -131,80 +132,10 @@ class GLRenderer:
         self, prog: AnyProgram, scene: Scene, camera: Camera, prepared: list[PreparedSurface],
         precision: Precision,
     ) -> None:  # fmt: skip
-        real = "f8" if precision == "fp64" else "f4"
-        cx, cy = camera.axis_px
-        self._set(prog, "u_screen", [camera.width, camera.height], "f4")
-        self._set(prog, "u_camera", [cx, cy, camera.z_p], real)
-        self._set(prog, "u_bounds", [p.bounds for p in prepared], "f4")
-        self._set(prog, "u_to_local", [_colmajor(p.rotation.T) for p in prepared], real)
-        self._set(prog, "u_to_eye", [_colmajor(p.rotation) for p in prepared], real)
-        self._set(prog, "u_A", [_colmajor(p.A) for p in prepared], real)
-        self._set(prog, "u_h1", [p.h1 for p in prepared], real)
-        self._set(prog, "u_f1", [p.f1 for p in prepared], real)
-        self._set(prog, "u_t0", [p.t0 for p in prepared], real)
-        self._set(prog, "u_p0", [p.pixel0 for p in prepared], real)
-        self._set(prog, "u_e", [p.e_local for p in prepared], real)
-        self._set(prog, "u_u1", [p.u1 for p in prepared], real)
-        big = _NO_CLIP[precision]
-        lo = [
-            np.full(3, -big) if p.quadric.clip is None else np.maximum(p.quadric.clip.lo, -big)
-            for p in prepared
-        ]
-        hi = [
-            np.full(3, big) if p.quadric.clip is None else np.minimum(p.quadric.clip.hi, big)
-            for p in prepared
-        ]
-        if "u_tb_A" in prog:  # the textbook variant
-            self._upload_textbook(prog, prepared, real)
-        self._set(prog, "u_clip_matrix", [_colmajor(p.clip_matrix) for p in prepared], real)
-        self._set(prog, "u_clip_offset", [p.clip_offset for p in prepared], real)
-        self._set(prog, "u_clip_lo", lo, real)
-        self._set(prog, "u_clip_hi", hi, real)
-        light = scene.light
-        towards = light_direction(light)
-        self._set(prog, "u_light", towards, real)
-        self._set(prog, "u_light_local", [p.rotation.T @ towards for p in prepared], real)
-        self._set(prog, "u_x1", [p.x1 for p in prepared], real)
-        if light.position_px is not None:
-            pos = np.asarray(light.position_px, dtype=np.float64)
-            self._set(prog, "u_light_pos", pos, real)
-            self._set(prog, "u_light_pos_local", [p.rotation.T @ (pos - p.x1) for p in prepared],
-                      real)  # fmt: skip
-            ref = light.falloff_reference_px
-            self._set(prog, "u_falloff", [0.0 if ref is None else ref * ref], real)
-        self._set(prog, "u_ambient", [light.ambient], real)
-        self._set(prog, "u_intensity", [light.intensity], real)
-        self._set(prog, "u_background", [scene.background_luminance], "f4")
-        surfs = scene.surfaces
-        self._set(prog, "u_albedo", [s.material.albedo for s in surfs], real)
-        self._set(prog, "u_specular", [s.material.specular for s in surfs], real)
-        self._set(prog, "u_shininess", [s.material.shininess for s in surfs], "f4")
-        self._set(prog, "u_tex_kind", [_TEXTURE_KIND[s.texture.kind] for s in surfs], "i4")
-        self._set(prog, "u_tex_size", [s.texture.size_px for s in surfs], real)
-        self._set(prog, "u_tex_contrast", [s.texture.contrast for s in surfs], real)
-        self._set(prog, "u_dot_radius", [s.texture.dot_radius_px for s in surfs], real)
-        self._set(prog, "u_tex_seed", [s.texture.seed for s in surfs], "u4")
-        ticks = [s.texture.dot_ticks() for s in surfs]
-        self._set(prog, "u_tex_aging", [int(t is not None) for t in ticks], "i4")
-        self._set(prog, "u_tex_ticks", [t or 0 for t in ticks], "u4")
+        def put(name: str, values: object, dtype: str) -> None:
+            self._set(prog, name, values, dtype)
 
-    def _upload_textbook(
-        self, prog: AnyProgram, prepared: list[PreparedSurface], real: str
-    ) -> None:
-        """Upload the textbook method's eye-frame Q, as `intersect_textbook` scales it."""
-        Qs = [textbook_matrix(p.quadric) for p in prepared]
-        self._set(prog, "u_tb_A", [_colmajor(Q[:3, :3]) for Q in Qs], real)
-        self._set(prog, "u_tb_b", [Q[:3, 3] for Q in Qs], real)
-        self._set(prog, "u_tb_c", [Q[3, 3] for Q in Qs], real)
-        local = [p.quadric.rotation.T for p in prepared]
-        self._set(prog, "u_tb_local", [_colmajor(M) for M in local], real)
-        offsets = [-(M @ p.quadric.center) for M, p in zip(local, prepared, strict=True)]
-        self._set(prog, "u_tb_local_offset", offsets, real)
-        eye = [p.quadric.clip is not None and p.quadric.clip.frame == "eye" for p in prepared]
-        clip = [np.eye(3) if e else M for e, M in zip(eye, local, strict=True)]
-        clip_off = [np.zeros(3) if e else o for e, o in zip(eye, offsets, strict=True)]
-        self._set(prog, "u_tb_clip", [_colmajor(M) for M in clip], real)
-        self._set(prog, "u_tb_clip_offset", clip_off, real)
+        upload_uniforms(put, scene, camera, prepared, precision, textbook="u_tb_A" in prog)
 
     def _draw(self, prog: AnyProgram, fbo: moderngl.Framebuffer, camera: Camera,
               window: tuple[int, int, int, int], origin: tuple[int, int] = (0, 0),
@@ -589,6 +520,108 @@ class GLRenderer:
             held = (tex, self.ctx.framebuffer(color_attachments=[tex]))
             self._display_targets[(*size, int(drive))] = held
         return held
+
+
+def upload_uniforms(
+put: Callable[[str, object, str], None], scene: Scene, camera: Camera,
+prepared: list[PreparedSurface], precision: Precision, *, textbook: bool = False,
+) -> None:  # fmt: skip
+    """Give `put(name, values, dtype)` every uniform of the kernel for a scene: the one
+    preparation of the uniforms, for a moderngl program (`GLRenderer`) and for a WebGL2 page
+    (`uniform_values`)."""
+    real = "f8" if precision == "fp64" else "f4"
+    cx, cy = camera.axis_px
+    put("u_screen", [camera.width, camera.height], "f4")
+    put("u_camera", [cx, cy, camera.z_p], real)
+    put("u_bounds", [p.bounds for p in prepared], "f4")
+    put("u_to_local", [_colmajor(p.rotation.T) for p in prepared], real)
+    put("u_to_eye", [_colmajor(p.rotation) for p in prepared], real)
+    put("u_A", [_colmajor(p.A) for p in prepared], real)
+    put("u_h1", [p.h1 for p in prepared], real)
+    put("u_f1", [p.f1 for p in prepared], real)
+    put("u_t0", [p.t0 for p in prepared], real)
+    put("u_p0", [p.pixel0 for p in prepared], real)
+    put("u_e", [p.e_local for p in prepared], real)
+    put("u_u1", [p.u1 for p in prepared], real)
+    big = _NO_CLIP[precision]
+    lo = [
+        np.full(3, -big) if p.quadric.clip is None else np.maximum(p.quadric.clip.lo, -big)
+        for p in prepared
+    ]
+    hi = [
+        np.full(3, big) if p.quadric.clip is None else np.minimum(p.quadric.clip.hi, big)
+        for p in prepared
+    ]
+    if textbook:  # the textbook variant
+        _upload_textbook(put, prepared, real)
+    put("u_clip_matrix", [_colmajor(p.clip_matrix) for p in prepared], real)
+    put("u_clip_offset", [p.clip_offset for p in prepared], real)
+    put("u_clip_lo", lo, real)
+    put("u_clip_hi", hi, real)
+    light = scene.light
+    towards = light_direction(light)
+    put("u_light", towards, real)
+    put("u_light_local", [p.rotation.T @ towards for p in prepared], real)
+    put("u_x1", [p.x1 for p in prepared], real)
+    if light.position_px is not None:
+        pos = np.asarray(light.position_px, dtype=np.float64)
+        put("u_light_pos", pos, real)
+        put("u_light_pos_local", [p.rotation.T @ (pos - p.x1) for p in prepared],
+                  real)  # fmt: skip
+        ref = light.falloff_reference_px
+        put("u_falloff", [0.0 if ref is None else ref * ref], real)
+    put("u_ambient", [light.ambient], real)
+    put("u_intensity", [light.intensity], real)
+    put("u_background", [scene.background_luminance], "f4")
+    surfs = scene.surfaces
+    put("u_albedo", [s.material.albedo for s in surfs], real)
+    put("u_specular", [s.material.specular for s in surfs], real)
+    put("u_shininess", [s.material.shininess for s in surfs], "f4")
+    put("u_tex_kind", [_TEXTURE_KIND[s.texture.kind] for s in surfs], "i4")
+    put("u_tex_size", [s.texture.size_px for s in surfs], real)
+    put("u_tex_contrast", [s.texture.contrast for s in surfs], real)
+    put("u_dot_radius", [s.texture.dot_radius_px for s in surfs], real)
+    put("u_tex_seed", [s.texture.seed for s in surfs], "u4")
+    ticks = [s.texture.dot_ticks() for s in surfs]
+    put("u_tex_aging", [int(t is not None) for t in ticks], "i4")
+    put("u_tex_ticks", [t or 0 for t in ticks], "u4")
+
+
+def _upload_textbook(
+    put: Callable[[str, object, str], None], prepared: list[PreparedSurface], real: str
+) -> None:
+    """Upload the textbook method's eye-frame Q, as `intersect_textbook` scales it."""
+    Qs = [textbook_matrix(p.quadric) for p in prepared]
+    put("u_tb_A", [_colmajor(Q[:3, :3]) for Q in Qs], real)
+    put("u_tb_b", [Q[:3, 3] for Q in Qs], real)
+    put("u_tb_c", [Q[3, 3] for Q in Qs], real)
+    local = [p.quadric.rotation.T for p in prepared]
+    put("u_tb_local", [_colmajor(M) for M in local], real)
+    offsets = [-(M @ p.quadric.center) for M, p in zip(local, prepared, strict=True)]
+    put("u_tb_local_offset", offsets, real)
+    eye = [p.quadric.clip is not None and p.quadric.clip.frame == "eye" for p in prepared]
+    clip = [np.eye(3) if e else M for e, M in zip(eye, local, strict=True)]
+    clip_off = [np.zeros(3) if e else o for e, o in zip(eye, offsets, strict=True)]
+    put("u_tb_clip", [_colmajor(M) for M in clip], real)
+    put("u_tb_clip_offset", clip_off, real)
+
+
+def uniform_values(scene: Scene, camera: Camera,
+                   precision: Precision = "fp32") -> dict[str, NDArray[Any]]:  # fmt: skip
+    """Every uniform the kernel's upload sets for a scene, by name (flat arrays: matrices
+    column-major, per-surface values surface after surface), as a program receives them: what
+    a WebGL2 page sets (`quadprobe.stimuli.gl.webgl`). No GL context is needed."""
+    camera = scene.camera_of(camera)
+    prepared = [prepare_surface(s.quadric, camera) for s in scene.surfaces]
+    values: dict[str, NDArray[Any]] = {}
+
+    def put(name: str, v: object, dtype: str) -> None:
+        if name not in UNIFORMS_BY_NAME:
+            raise KeyError(f"{name!r} is not a uniform of the kernel (stimuli/gl/uniforms.py)")
+        values[name] = np.asarray(v, dtype=dtype).ravel()
+
+    upload_uniforms(put, scene, camera, prepared, precision)
+    return values
 
 
 def _doubles(lo: NDArray[np.uint32], hi: NDArray[np.uint32]) -> NDArray[np.float64]:
