@@ -25,9 +25,16 @@ def test_every_uniform_the_kernel_reads_is_in_the_table_and_every_entry_is_read(
     assert used == {u.name for u in UNIFORMS}
 
 
-def test_the_renderer_sets_exactly_the_table() -> None:
-    set_names = set(re.findall(r'_set\(prog, "(u_\w+)"', RENDERER))
-    assert set_names == {u.name for u in UNIFORMS}
+WEB = "".join(p.read_text() for p in sorted((ROOT / "app" / "web").glob("*.js")))
+
+
+def test_the_renderer_and_the_page_set_exactly_the_table() -> None:
+    """The engine's upload sets every uniform but the one a browser's page alone knows (its
+    measured scale); the page sets that one."""
+    set_names = set(re.findall(r'(?:_set\(prog, |put\()"(u_\w+)"', RENDERER))
+    page = set(re.findall(r'"(u_\w+)"', WEB))
+    assert set_names | page == {u.name for u in UNIFORMS}
+    assert page - set_names == {"u_scale"}
 
 
 def test_declarations_follow_the_table_under_their_conditions() -> None:

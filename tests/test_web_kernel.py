@@ -27,11 +27,12 @@ from quadprobe.stimuli.gl.webgl import (
 ROOT = Path(__file__).resolve().parent.parent
 KERNEL_JS = (ROOT / "app" / "web" / "kernel.js").read_text()
 
-CHECK = """([vert, frag, unis, w, h, samples]) => {
+CHECK = """([vert, frag, unis, w, h, samples, scale]) => {
     const gl = document.getElementById('c').getContext('webgl2');
     const K = window.QuadprobeKernel;
     const prog = K.program(gl, vert, frag);
     K.setUniforms(gl, prog, unis);
+    K.setScale(gl, prog, scale, w, h);
     const words = K.drawGBuffer(gl, prog, w, h);
     gl.deleteProgram(prog);
     return K.compareSamples(words, w, h, samples);
@@ -39,14 +40,19 @@ CHECK = """([vert, frag, unis, w, h, samples]) => {
 
 
 @pytest.fixture(scope="module")
-def page():
+def browser():
     from quadprobe.web.browser import chromium
 
-    with chromium() as browser:
-        p = browser.new_page()
-        p.set_content("<canvas id=c></canvas>")
-        p.add_script_tag(content=KERNEL_JS)
-        yield p
+    with chromium() as b:
+        yield b
+
+
+@pytest.fixture(scope="module")
+def page(browser):
+    p = browser.new_page()
+    p.set_content("<canvas id=c></canvas>")
+    p.add_script_tag(content=KERNEL_JS)
+    yield p
 
 
 def _scenes(drawable: bool):
@@ -82,11 +88,57 @@ def test_every_example_scene_in_the_browser_matches_the_engine(page, label, exp,
     got = page.evaluate(CHECK, [web_vertex_source(),
                                 web_fragment_source(web_features(scene, gbuffer=True)),
                                 web_uniforms(scene, camera), camera.width, camera.height,
-                                samples])  # fmt: skip
+                                samples, 1.0])  # fmt: skip
     assert got["samples"] == len(samples) >= 500, label
     assert got["wrong"] == 0, (label, got)
     assert got["depth"] <= DEPTH_TOLERANCE, (label, got)
     assert got["normal"] <= NORMAL_TOLERANCE_DEG, (label, got)
+
+
+@pytest.mark.parametrize("scale", [0.8, 1.37])
+@pytest.mark.parametrize(
+    "label", ["demo/egg", "demo/saddle", "shapes/column", "contours/sheared", "motion/rock8_ortho"]
+)
+def test_a_scaled_image_shows_the_designs_points(page, label, scale) -> None:
+    """Drawn `scale` times its size (a participant's screen and distance), each target pixel
+    shows the design's image point p / scale: the engine's float64 values there, within the
+    same tolerances (the perspective, and so every angle and truth, is the design's)."""
+    found = [(lb, e, sc) for lb, e, sc in SCENES if lb == label]
+    if not found:
+        pytest.fail(f"{label}: no such example scene (the examples changed?)")
+    _, exp, scene = found[0]
+    camera = scene.camera_of(exp.camera)
+    w, h = round(camera.width * scale), round(camera.height * scale)
+    samples = reference_samples(scene, camera, count=1500, scale=scale)
+    got = page.evaluate(CHECK, [web_vertex_source(),
+                                web_fragment_source(web_features(scene, gbuffer=True)),
+                                web_uniforms(scene, camera), w, h, samples, scale])  # fmt: skip
+    assert got["samples"] >= 500 and got["wrong"] == 0, (label, got)
+    assert got["depth"] <= DEPTH_TOLERANCE and got["normal"] <= NORMAL_TOLERANCE_DEG, got
+
+
+def test_the_participants_geometry_from_the_card_and_the_blind_spot(page) -> None:
+    """Hand-derived: a card drawn 323.5 CSS px wide at devicePixelRatio 2 is 647 device px over
+    85.60 mm, 7.5584 px/mm; a dot that vanished 140.0 device px from fixation at that density
+    is 18.523 mm off, so the eye is 18.523 / tan(13.5 deg) = 77.16 mm... for 5 such readings
+    of 1051, 1049, 1050, 1052, 1048 px the mean distance is 1050 / 7.5584 / tan(13.5 deg);
+    the demo's eye (z_p 2076.66 design px) is then drawn at that distance x density / z_p."""
+    import math
+
+    got = page.evaluate("""() => {
+        const K = window.QuadprobeKernel;
+        const ppmm = K.cardPixelsPerMm(323.5, 2);
+        const bs = K.blindSpotDistance([1051, 1049, 1050, 1052, 1048], ppmm);
+        return [ppmm, bs, K.stimulusScale(2076.66, ppmm, bs.distanceMm), K.CARD_MM];
+    }""")
+    ppmm = 647 / 85.6
+    distance = 1050 / ppmm / math.tan(math.radians(13.5))
+    assert abs(got[0] - ppmm) < 1e-12
+    assert abs(got[1]["distanceMm"] - distance) < 1e-9 and got[1]["n"] == 5
+    sd = math.sqrt(sum((v - 1050) ** 2 for v in (1051, 1049, 1050, 1052, 1048)) / 4)
+    assert abs(got[1]["sdMm"] - sd / ppmm / math.tan(math.radians(13.5))) < 1e-9
+    assert abs(got[2] - distance * ppmm / 2076.66) < 1e-12
+    assert got[3] == [85.6, 53.98]
 
 
 def test_the_browser_reports_highp_as_float32(page) -> None:
@@ -98,11 +150,9 @@ def test_the_browser_reports_highp_as_float32(page) -> None:
     assert got[1].startswith("WebGL 2.0")
 
 
-def test_a_browser_whose_highp_has_10_bits_is_refused() -> None:
+def test_a_browser_whose_highp_has_10_bits_is_refused(browser) -> None:
     """A page told (by a stand-in for the browser's answer) that highp has 10 mantissa bits, as
     mediump has on many phones: the kernel's check names the problem; the real answer passes."""
-    from quadprobe.web.browser import chromium
-
     fake = """
     const real = WebGL2RenderingContext.prototype.getShaderPrecisionFormat;
     WebGL2RenderingContext.prototype.getShaderPrecisionFormat = function (shader, kind) {
@@ -111,14 +161,13 @@ def test_a_browser_whose_highp_has_10_bits_is_refused() -> None:
     };"""
     ask = """() => window.QuadprobeKernel.browserProblems(
         document.getElementById('c').getContext('webgl2'))"""
-    with chromium() as browser:
-        honest = browser.new_page()
-        honest.set_content("<canvas id=c></canvas>")
-        honest.add_script_tag(content=KERNEL_JS)
-        assert honest.evaluate(ask) == []
-        told = browser.new_page()
-        told.set_content("<canvas id=c></canvas>")
-        told.evaluate(f"() => {{ {fake} }}")
-        told.add_script_tag(content=KERNEL_JS)
-        problems = told.evaluate(ask)
+    honest = browser.new_page()
+    honest.set_content("<canvas id=c></canvas>")
+    honest.add_script_tag(content=KERNEL_JS)
+    assert honest.evaluate(ask) == []
+    told = browser.new_page()
+    told.set_content("<canvas id=c></canvas>")
+    told.evaluate(f"() => {{ {fake} }}")
+    told.add_script_tag(content=KERNEL_JS)
+    problems = told.evaluate(ask)
     assert len(problems) == 1 and "10 mantissa bits" in problems[0] and "float32" in problems[0]

@@ -130,5 +130,43 @@
     return { depth, normal, wrong, samples: samples.length };
   }
 
-  root.QuadprobeKernel = { highpPrecision, browserProblems, program, setUniforms, drawGBuffer, compareSamples };
+  // Draw the design's image u_scale times its size: set after setUniforms (which sets the
+  // design's u_screen); width, height: the target's size in its pixels.
+  function setScale(gl, prog, scale, width, height) {
+    gl.useProgram(prog);
+    gl.uniform1f(gl.getUniformLocation(prog, "u_scale"), scale);
+    gl.uniform2f(gl.getUniformLocation(prog, "u_screen"), width, height);
+  }
+
+  // -- the participant's geometry ------------------------------------------------------------
+  // A bank card (ISO/IEC 7810 ID-1) is 85.60 x 53.98 mm; the blind spot lies 13.5 degrees
+  // from fixation, temporally (Li, Joo, Yeatman & Reinecke 2020, the "virtual chinrest").
+  const CARD_MM = [85.6, 53.98];
+  const BLIND_SPOT_DEG = 13.5;
+
+  // Device pixels per mm from the width (CSS px) of a rectangle sized to the card.
+  function cardPixelsPerMm(cardWidthCss, devicePixelRatio) {
+    return (cardWidthCss * devicePixelRatio) / CARD_MM[0];
+  }
+
+  // The viewing distance (mm) from the dot's offsets (device px) from fixation where it
+  // vanished, each a measurement: their mean over tan(13.5 deg), with the spread.
+  function blindSpotDistance(offsetsDevice, devicePxPerMm) {
+    const mm = offsetsDevice.map((o) => o / devicePxPerMm / Math.tan((BLIND_SPOT_DEG * Math.PI) / 180));
+    const mean = mm.reduce((a, b) => a + b, 0) / mm.length;
+    const sd = Math.sqrt(mm.reduce((a, b) => a + (b - mean) * (b - mean), 0) / Math.max(1, mm.length - 1));
+    return { distanceMm: mean, sdMm: sd, n: mm.length };
+  }
+
+  // The scale that makes the design's perspective exact for this eye: the design's camera has
+  // its eye z_p design pixels from the screen; this eye is distance * pixels-per-mm device
+  // pixels from it; the image drawn that many times larger is seen at the design's angles.
+  function stimulusScale(zpDesignPx, devicePxPerMm, distanceMm) {
+    return (distanceMm * devicePxPerMm) / zpDesignPx;
+  }
+
+  root.QuadprobeKernel = {
+    highpPrecision, browserProblems, program, setUniforms, setScale, drawGBuffer,
+    compareSamples, cardPixelsPerMm, blindSpotDistance, stimulusScale, CARD_MM, BLIND_SPOT_DEG,
+  };
 })(typeof window !== "undefined" ? window : globalThis);

@@ -40,6 +40,7 @@ DEFINES = (
     "ORTHO",
     "PLACED",
     "TEXTBOOK",
+    "SCALED",
     "COMPUTE",
 )
 
@@ -68,6 +69,8 @@ class Features:
     ORTHO: bool = False
     PLACED: bool = False
     TEXTBOOK: bool = False
+    #: the image drawn `u_scale` times its size (a browser's measured screen: webgl.py)
+    SCALED: bool = False
     #: 0: a fragment shader; n > 0: the display image by a compute shader, n pixels of a row
     #: per invocation (`stimuli.gl.renderer.DISPLAY_PIXELS`)
     COMPUTE: int = 0

@@ -38,7 +38,8 @@ class Uniform:
 
 
 UNIFORMS: tuple[Uniform, ...] = (
-    Uniform("u_screen", "vec2", note="W, H"),
+    Uniform("u_screen", "vec2", note="W, H (SCALED: the target's, in its pixels)"),
+    Uniform("u_scale", "float", when="SCALED", note="target pixels per design pixel"),
     Uniform("u_origin", "vec2", when="PLACED", note="the image's pixel (0, 0) on the target"),
     Uniform("u_interleave", "ivec2", when="PLACED", note="0 all, 1 rows, 2 columns; parity"),
     Uniform("u_camera", "VEC3", note="optical axis image point cx, cy, and z_p"),

@@ -10,6 +10,7 @@ GLSL type and array length the page needs to set it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, replace
 from typing import Any
 
@@ -36,9 +37,11 @@ ES_HEADER = (
 _ES_TYPES = {"REAL": "float", "VEC2": "vec2", "VEC3": "vec3", "MAT3": "mat3"}
 
 
-def web_features(scene: Scene, *, gbuffer: bool) -> Features:
-    """A scene's features for the browser: fp32, drawn by the fragment shader."""
-    return replace(scene_features(scene, fp64=False, gbuffer=gbuffer), COMPUTE=0, FP64=False)
+def web_features(scene: Scene, *, gbuffer: bool, scaled: bool = True) -> Features:
+    """A scene's features for the browser: fp32, drawn by the fragment shader, at the scale
+    the participant's measured screen and distance give (`SCALED`; False: the design's size)."""
+    features = scene_features(scene, fp64=False, gbuffer=gbuffer)
+    return replace(features, COMPUTE=0, FP64=False, SCALED=scaled)
 
 
 def web_fragment_source(features: Features) -> str:
@@ -84,28 +87,32 @@ NORMAL_TOLERANCE_DEG = 0.05
 SAMPLE_MAX_SLANT_DEG = 80.0
 
 
-def reference_samples(scene: Scene, camera: Camera, count: int = 2000,
-                      seed: int = 0) -> list[list[float]]:  # fmt: skip
+def reference_samples(scene: Scene, camera: Camera, count: int = 2000, seed: int = 0,
+                      scale: float = 1.0) -> list[list[float]]:  # fmt: skip
     """Pixels of the scene's screen rectangle with the engine's float64 values, for a page to
     compare its G-buffer with: [x, y, surface, t, nx, ny, nz] (surface -1: a miss, its other
     values 0). A pixel is taken only where its centre and its four corners see the same surface
     (or none), so that no sample lies on a silhouette where float32 and float64 may disagree,
-    and a hit only up to `SAMPLE_MAX_SLANT_DEG` from the line of sight."""
+    and a hit only up to `SAMPLE_MAX_SLANT_DEG` from the line of sight. With `scale` the pixels
+    are a target's drawn `scale` times the design's size: pixel (x, y) shows the design's image
+    point ((x + 1/2) / scale, (y + 1/2) / scale)."""
     import numpy as np
 
     from quadprobe.stimuli.orientation import slant_tilt_view
     from quadprobe.stimuli.tracer import SceneTracer, union_bounds
 
     tracer = SceneTracer(scene, camera)
-    i_lo, i_hi, j_lo, j_hi = union_bounds([p.bounds for p in tracer.prepared])
+    bounds = union_bounds([p.bounds for p in tracer.prepared])
+    i_lo, j_lo = (math.floor(bounds[k] * scale) for k in (0, 2))
+    i_hi, j_hi = (math.ceil(bounds[k] * scale) for k in (1, 3))
     rng = np.random.default_rng([seed, 0x3E6])
     n = 4 * count
     x = rng.integers(i_lo, max(i_lo + 1, i_hi), n)
     y = rng.integers(j_lo, max(j_lo + 1, j_hi), n)
-    centre = tracer.trace(x + 0.5, y + 0.5, shading=False)
+    centre = tracer.trace((x + 0.5) / scale, (y + 0.5) / scale, shading=False)
     same = np.ones(n, dtype=bool)
     for dx, dy in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)):
-        corner = tracer.trace(x + dx, y + dy, shading=False)
+        corner = tracer.trace((x + dx) / scale, (y + dy) / scale, shading=False)
         same &= corner.surface == centre.surface
     normal = np.stack(centre.normal, axis=-1).astype(np.float64)
     direction = np.stack(centre.direction, axis=-1).astype(np.float64)

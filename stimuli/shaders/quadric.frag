@@ -33,6 +33,10 @@
 //   TEXTBOOK        1: the textbook solve instead (error studies only): the eye-frame Q,
 //                   t = (-b -+ sqrt(b^2 - ac)) / a, no re-expansion, shift or stable roots;
 //                   mirrors intersect_textbook of stimuli/reference.py
+//   SCALED          1: the image is drawn u_scale times its size (a browser's screen, measured
+//                   by the participant): device pixel p (rows from the top of a u_screen
+//                   sized target) shows the design's image point p / u_scale, so the
+//                   perspective, every angle and the truths are the design's
 //   COMPUTE         n > 0: compiled as a compute shader for the display image (not with
 //                   OUTPUT_GBUFFER or PLACED): each invocation computes n neighbouring pixels
 //                   of a row, each exactly as the fragment shader would, and stores them in
@@ -586,13 +590,22 @@ float encode_for_display(float lum, vec2 frag) {
 }
 #endif
 
+// The design's image point of a target pixel position (rows from the top)
+vec2 design_point(vec2 p) {
+#if SCALED
+    return p / u_scale;
+#else
+    return p;
+#endif
+}
+
 #if AA > 1
-// The luminance of the pixel holding pix from AA x AA rays through it
+// The luminance of the pixel holding pix (target pixels) from AA x AA rays through it
 REAL supersampled_luminance(vec2 pix) {
     REAL acc = ZERO;
     for (int sy = 0; sy < AA; ++sy) {
         for (int sx = 0; sx < AA; ++sx) {
-            vec2 sub = floor(pix) + (vec2(sx, sy) + 0.5) / float(AA);
+            vec2 sub = design_point(floor(pix) + (vec2(sx, sy) + 0.5) / float(AA));
             REAL ts, ls;
             VEC3 ns;
             bool shadow_s;
@@ -615,7 +628,7 @@ float display_value(vec2 frag) {
     bool in_shadow = false;
     int best = -1;
 #if AA == 1
-    best = trace(pix, t, n, lum, in_shadow);
+    best = trace(design_point(pix), t, n, lum, in_shadow);
 #else
     lum = supersampled_luminance(pix);
 #endif
@@ -657,7 +670,7 @@ void main() {
     REAL lum = ZERO;
     bool in_shadow = false;
     // the pixel centre: the geometry, and the luminance without supersampling
-    int best = trace(pix, t, n, lum, in_shadow);
+    int best = trace(design_point(pix), t, n, lum, in_shadow);
 #if AA > 1
     // geometry from the pixel centre
     lum = supersampled_luminance(pix);
