@@ -52,7 +52,7 @@ LAYERS = {
     "config.models": 4, "config.build": 4, "config.probes": 4,
     "session.runner": 5, "session.verify": 5, "session.lightcheck": 5,
     "analysis": 6, "bids": 6, "bids_dataset": 6, "probe_table": 6, "preview": 6, "schemas": 6,
-    "api": 6,
+    "api": 6, "online": 6,
     "benchmarks": 7,
     "cli": 8, "__main__": 8,
 }  # fmt: skip

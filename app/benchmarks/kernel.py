@@ -77,7 +77,7 @@ VARIANTS: dict[str, Callable[[str], str]] = {
         "    return encode_for_display(float(lum), frag);", "    return float(lum);"
     ),
     "the whole trace (luminance from the pixel's x)": _without(
-        "    best = trace(pix, t, n, lum, in_shadow);", "    lum = pix.x * 0.001;"
+        "    best = trace(design_point(pix), t, n, lum, in_shadow);", "    lum = pix.x * 0.001;"
     ),
 }
 KERNEL = "robust float32 kernel"
@@ -93,7 +93,7 @@ CHAIN = "96 dependent multiply-adds, in place of the trace"
 CHAINS = "the same 96 in four independent chains, in place of the trace"
 
 #: The line of quadric.frag's main() that the yardsticks replace: the whole trace.
-TRACE_LINE = "    best = trace(pix, t, n, lum, in_shadow);"
+TRACE_LINE = "    best = trace(design_point(pix), t, n, lum, in_shadow);"
 
 #: A lean textbook shader: for one unclipped, untextured surface under a distant light seen
 #: from outside, the textbook's eye-frame Q (uniforms u_tb_*), the near root from the stable

@@ -285,7 +285,8 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     def make_window(plan: SessionPlan) -> HeadlessWindow:
         seed = args.seed if args.seed is not None else plan.seed
-        options = {name: getattr(args, name) for name in plan.task.observer_options}
+        options = {name: getattr(args, name) for name in plan.task.observer_options
+                   if getattr(args, name) is not None}  # fmt: skip
         try:
             source = plan.task.simulated_source(plan.exp, plan.probes, options, seed)
         except ValueError as exc:
@@ -311,7 +312,8 @@ def cmd_simulate(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
     def describe(plan: SessionPlan) -> dict[str, object]:
         observer: dict[str, object] = {"kind": "simulated", "seed": args.seed}
-        observer.update({name: getattr(args, name) for name in plan.task.observer_options})
+        observer.update({name: getattr(args, name) for name in plan.task.observer_options
+                         if getattr(args, name) is not None})  # fmt: skip
         window = "headless, virtual clock, " + (
             "not drawing" if args.no_draw else "drawn off screen"
         )

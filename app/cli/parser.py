@@ -168,6 +168,14 @@ def _add_simulate(sub: Any) -> None:
         help="perceived slant = G x true slant (default 1)",
     )
     p.add_argument(
+        "--pointer-scale",
+        type=_finite,
+        default=None,
+        metavar="S",
+        help="gauge: the observer's mouse moves in whole pixels of a screen drawn S times the "
+        "design's size, as an online participant's (default: exact drags)",
+    )
+    p.add_argument(
         "--depth-noise-px",
         type=_finite,
         default=0.0,
@@ -491,6 +499,34 @@ def _check_output(args: argparse.Namespace, out: Any, err: Any) -> int:
     return cmd_check_output(args, out, err)
 
 
+def _add_online(sub: Any) -> None:
+    """The `export-web` and `serve` commands' arguments."""
+    p = sub.add_parser("export-web", help="the experiment as a study for the browser")
+    p.add_argument("experiment", metavar="EXP.yaml")
+    p.add_argument("--out", required=True, metavar="DIR", help="the bundle's folder")
+    p.set_defaults(func=_online("cmd_export_web"))
+    p = sub.add_parser("serve", help="serve an exported study; record each participant's session")
+    p.add_argument("experiment", metavar="EXP.yaml", help="the experiment it was exported from")
+    p.add_argument("--bundle", required=True, metavar="DIR", help="export-web's folder")
+    p.add_argument("--participants", required=True, metavar="ID[,ID...]",
+                   help="one link each (kept in OUT_DIR/links.json)")  # fmt: skip
+    p.add_argument("--session", type=_bounded(1, 10_000), default=1, metavar="N")
+    p.add_argument("--out-dir", required=True, metavar="DIR", help="where the sessions go")
+    p.add_argument("--host", default="127.0.0.1", help="the address to listen on (default: this "
+                   "machine only)")  # fmt: skip
+    p.add_argument("--port", type=_bounded(1, 65535), default=8000)
+    p.set_defaults(func=_online("cmd_serve"))
+
+
+def _online(name: str) -> Callable[..., int]:
+    def run(args: argparse.Namespace, out: Any, err: Any) -> int:
+        from quadprobe.cli import online
+
+        return int(getattr(online, name)(args, out, err))
+
+    return run
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``quadprobe`` command."""
     parser = argparse.ArgumentParser(
@@ -505,6 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_calibrate(sub)
     _add_check_timing(sub)
     _add_check_output(sub)
+    _add_online(sub)
     _add_run(sub)
     _add_simulate(sub)
     _add_preview(sub)

@@ -122,10 +122,19 @@ class ObserverDriver:
         self,
         observer: SimulatedObserver,
         truths: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
+        *,
+        pointer_scale: float | None = None,
     ) -> None:
         self.observer = observer
         self.truths = truths  # probe id -> (true visible normal, line of sight: `truths_of`)
         self._target: GaugeSetting | None = None
+        #: an online participant's mouse: it moves in whole pixels of a screen drawn this many
+        #: times the design's size, so a drag is a whole number of those over the scale (as the
+        #: page reports it); None: the drag that reaches the setting exactly
+        if pointer_scale is not None and not (math.isfinite(pointer_scale) and
+                                              0.01 <= pointer_scale <= 100):  # fmt: skip
+            raise ValueError(f"pointer scale {pointer_scale}: from 0.01 to 100")
+        self.pointer_scale = pointer_scale
 
     def __call__(self, frame: FrameSpec) -> list[Event]:
         """Return the input this observer gives in answer to a frame."""
@@ -141,7 +150,11 @@ class ObserverDriver:
             self._target = self.observer.perceive(normal, point)
             qx, qy = frame.gauge_setting.disc
             tx, ty = self._target.disc
-            return [Drag((tx - qx) * DRAG_PX_PER_UNIT, -(ty - qy) * DRAG_PX_PER_UNIT)]
+            dx, dy = (tx - qx) * DRAG_PX_PER_UNIT, -(ty - qy) * DRAG_PX_PER_UNIT
+            if self.pointer_scale is not None:
+                s = self.pointer_scale
+                dx, dy = round(dx * s) / s, round(dy * s) / s
+            return [Drag(dx, dy)]
         self._target = None
         return [Key("space")]
 

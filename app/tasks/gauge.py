@@ -327,7 +327,7 @@ class Gauge(Task):
     demo_options = ("noise_deg", "slant_gain")
     demo_plots = "slant, tilt error, needle maps, reconstructions"
 
-    observer_options = ("noise_deg", "slant_gain")
+    observer_options = ("noise_deg", "slant_gain", "pointer_scale")
 
     def completed_summary(self, outcome: Any) -> str:
         """The mean angular error of the main trials."""
@@ -338,9 +338,12 @@ class Gauge(Task):
         self, exp: Experiment, probes: Sequence[ResolvedProbe], options: dict[str, float],
         seed: int,
     ) -> Callable[[FrameSpec], list[Event]]:  # fmt: skip
-        """A `SimulatedObserver` setting the gauge from the true normal (its gain and noise)."""
-        observer = SimulatedObserver(**options, seed=seed)
-        return ObserverDriver(observer, truths_of(probes))
+        """A `SimulatedObserver` setting the gauge from the true normal (its gain and noise;
+        with `pointer_scale`, its mouse moving in whole pixels of that screen)."""
+        given = dict(options)
+        pointer = given.pop("pointer_scale", None)
+        observer = SimulatedObserver(**given, seed=seed)
+        return ObserverDriver(observer, truths_of(probes), pointer_scale=pointer)
 
     def layout(self, exp: Experiment) -> Layout:
         """Stereo columns on a stereo display, motion columns when a scene moves, shadow

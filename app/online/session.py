@@ -1,0 +1,219 @@
+"""One participant's session run in a browser, recorded as a lab session is.
+
+`OnlineSession` holds what `quadprobe run` holds for a lab session: the session's lock (one
+writer), its plan (the experiment, the resolved probes, the schedule from the same seed), its
+CSV writer (fsync per trial, the torn-row rules, resume) and its sidecar. The browser reports
+each trial as it ends: the input the participant gave (the gauge's drags and keys) and the
+times; the engine replays the input from the trial's initial setting and builds the row with
+the task's own function, so every truth and response column is the engine's and the CSV reads
+as a lab session's (`analyze`, `export-bids` work on it unchanged).
+
+A trial is accepted once: a repeat (a send retried after its answer was lost) is acknowledged
+and ignored; a trial past the next one the schedule expects, or one the schedule does not hold,
+is refused, so the page sends the ones before it first.
+
+Tasks: the gauge (the others are refused at export, naming this limit).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from quadprobe.session.gauge import GaugeSetting
+from quadprobe.session.lock import SessionLock
+from quadprobe.session.machine import Session
+from quadprobe.session.recording import write_sidecar
+from quadprobe.session.runner import (
+    SessionSetupError,
+    decide_start,
+    open_writer,
+    plan_session,
+    session_path,
+    start_sidecar,
+)
+
+#: The tasks a browser runs.
+ONLINE_TASKS = ("gauge",)
+#: The most input events one trial may report (a participant's drags and keys).
+MAX_EVENTS = 100_000
+
+
+class TrialRefusedError(ValueError):
+    """A trial report the session does not take: why, for the page and the log."""
+
+
+@dataclass
+class BrowserWindow:
+    """The participant's browser as the session's display: what the page measured. It shows
+    frames itself, so the engine only records what it reports."""
+
+    refresh_hz: float
+    stereo_output: str | None = None
+
+    def prepare(self, scene_id: str, dot_seeds: object = None, time_s: object = None) -> None:
+        """The page prepares its stimuli itself (nothing to do here)."""
+
+    def draw(self, frame: object) -> float:
+        raise TypeError("a browser session's frames are drawn by the participant's page")
+
+    def events(self) -> list[Any]:
+        return []
+
+
+def _finite(payload: dict[str, Any], name: str, lo: float = 0.0, hi: float = 1e7) -> float:
+    value = payload.get(name)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise TrialRefusedError(f"{name}: a finite number is needed")
+    if not lo <= float(value) <= hi:
+        raise TrialRefusedError(f"{name} {value}: from {lo:g} to {hi:g}")
+    return float(value)
+
+
+def replay(initial: GaugeSetting, events: object) -> GaugeSetting:
+    """The gauge's setting after a trial's input, replayed by the engine: drags of (dx, dy)
+    design pixels and arrow keys, as the lab's gauge takes them (`GaugeSetting`)."""
+    if not isinstance(events, list) or len(events) > MAX_EVENTS:
+        raise TrialRefusedError(f"events: a list of at most {MAX_EVENTS} input events is needed")
+    setting = initial
+    for ev in events:
+        if not isinstance(ev, list) or not ev:
+            raise TrialRefusedError(
+                "an input event is a list: ['drag', dx, dy] or ['key', name, shift]"
+            )
+        kind = ev[0]
+        if kind == "drag" and len(ev) == 3 and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            and abs(v) <= 1e6 for v in ev[1:]
+        ):  # fmt: skip
+            setting = setting.drag(float(ev[1]), float(ev[2]))
+        elif kind == "key" and len(ev) == 3 and ev[1] in ("left", "right", "up", "down"):
+            setting = setting.key(str(ev[1]), fine=bool(ev[2]))
+        else:
+            raise TrialRefusedError(f"input event {ev!r}: not a drag or an arrow key")
+    return setting
+
+
+class OnlineSession:
+    """A browser session's recording (module docstring); `close` ends it."""
+
+    def __init__(self, source: Path, *, participant: str, session: int, out_dir: str | None,
+                 browser: dict[str, Any] | None = None) -> None:  # fmt: skip
+        self.lock = SessionLock(session_path(source, participant=participant, session=session,
+                                             out_dir=out_dir)).acquire()  # fmt: skip
+        try:
+            self.plan = plan_session(source, participant=participant, session=session,
+                                     out_dir=out_dir)  # fmt: skip
+            if self.plan.task.name not in ONLINE_TASKS:
+                raise SessionSetupError(f"task {self.plan.task.name}: a browser session runs "
+                                        f"{', '.join(ONLINE_TASKS)}")  # fmt: skip
+            # the first contact starts the session; any later one (a reload, another tab, the
+            # server restarted) resumes it
+            state = decide_start(self.plan, resume=self.plan.csv_path.exists())
+            self.writer, fixed = open_writer(self.plan, state)
+            info = browser or {}
+            refresh = float(info.get("refresh_hz", self.plan.exp.display.refresh_hz))
+            self.window = BrowserWindow(refresh)
+            self.info = start_sidecar(self.plan, state, self.writer, fixed, self.window,
+                                      {"window": "a participant's browser", **info})  # fmt: skip
+            write_sidecar(self.plan.sidecar_path, self.info)
+        except BaseException:
+            self.lock.release()
+            raise
+        p = self.plan
+        self.session = Session(p.exp, p.probes, p.trials, self.window, self.writer,
+                               participant=p.participant, session=p.session,
+                               config_sha256=self.info["config_sha256"], seed=p.seed,
+                               task=p.task)  # fmt: skip
+        self._mutex = threading.Lock()
+
+    @property
+    def next_index(self) -> int:
+        """The trial the schedule expects next: after every one on disk."""
+        return len(self.writer.completed)
+
+    def schedule(self) -> list[dict[str, Any]]:
+        """What the page shows of each trial: its scene and probe (the engine's image point and
+        eye-frame point, for the dot and the gauge), practice and breaks, the gauge's initial
+        setting; never a truth value it could compute from."""
+        from quadprobe.tasks.gauge import initial_setting
+
+        out = []
+        probes = self.session.probes
+        for trial in self.plan.trials:
+            point = probes[trial.probe_id].point
+            initial = initial_setting(self.session, trial)
+            out.append({
+                "index": trial.index, "scene_id": trial.scene_id, "probe_id": trial.probe_id,
+                "practice": trial.practice, "break_before": trial.break_before,
+                "probe_xy": [float(point.image_xy[0]), float(point.image_xy[1])],
+                "probe_point": [float(v) for v in point.point],
+                "initial": [initial.slant_deg, initial.tilt_deg],
+            })  # fmt: skip
+        return out
+
+    def record(self, payload: dict[str, Any]) -> str:
+        """Record one trial the page reports; return "recorded" or "duplicate" (already on
+        disk: acknowledged, not written again). Raises TrialRefusedError for a report the schedule
+        does not take."""
+        from quadprobe.tasks.gauge import gauge_record, initial_setting
+
+        index = payload.get("trial_index")
+        if isinstance(index, bool) or not isinstance(index, int):
+            raise TrialRefusedError("trial_index: a whole number is needed")
+        with self._mutex:
+            if not 0 <= index < len(self.plan.trials):
+                raise TrialRefusedError(
+                    f"trial {index}: the schedule has trials 0 to {len(self.plan.trials) - 1}"
+                )
+            if index < self.next_index:
+                return "duplicate"
+            if index > self.next_index:
+                raise TrialRefusedError(f"trial {index}: trial {self.next_index} comes first")
+            trial = self.plan.trials[index]
+            if payload.get("probe_id") != trial.probe_id:
+                raise TrialRefusedError(
+                    f"trial {index}: probe {payload.get('probe_id')!r} is not the schedule's "
+                    f"({trial.probe_id})"
+                )
+            onset = _finite(payload, "stimulus_onset_s")
+            shown = _finite(payload, "gauge_shown_s")
+            response = _finite(payload, "response_s")
+            dropped = int(_finite(payload, "frames_dropped", 0, 1e7))
+            initial = initial_setting(self.session, trial)
+            setting = replay(initial, payload.get("events"))
+            probe = self.session.probes[trial.probe_id]
+            row = gauge_record(self.session, trial, probe, initial, setting, onset, shown,
+                               response, dropped)  # fmt: skip
+            self.writer.append(row)
+            frames = payload.get("frames")
+            if isinstance(frames, dict):
+                self.info["starts"][-1].setdefault("trial_frames", {})[str(index)] = frames
+            self.info["trials_on_disk"] = self.next_index
+            write_sidecar(self.plan.sidecar_path, self.info)
+            return "recorded"
+
+    def note_browser(self, what: dict[str, Any]) -> None:
+        """Add what the page reports of itself (checks, geometry, a reload) to this start."""
+        with self._mutex:
+            entry = dict(what)
+            entry["received_utc"] = datetime.now(UTC).isoformat()
+            self.info["starts"][-1].setdefault("browser_reports", []).append(entry)
+            write_sidecar(self.plan.sidecar_path, self.info)
+
+    def close(self, status: str = "left") -> None:
+        """End the recording: the sidecar says how many trials are on disk."""
+        with self._mutex:
+            done = self.next_index == len(self.plan.trials)
+            entry = self.info["starts"][-1]
+            entry.update(status="completed" if done else status,
+                         ended_utc=datetime.now(UTC).isoformat(),
+                         trials_on_disk_at_end=self.next_index)  # fmt: skip
+            self.info.update(status="completed" if done else status, trials_on_disk=self.next_index)
+            write_sidecar(self.plan.sidecar_path, self.info)
+            self.writer.close()
+            self.lock.release()

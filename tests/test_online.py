@@ -1,0 +1,253 @@
+"""Online sessions end to end: `export-web`'s bundle served by `quadprobe serve`'s application
+(Starlette on uvicorn, on the loopback address), the page in headless Chromium driven by real
+key and mouse events (Playwright), and the server's CSV against `simulate` of the same
+participant and seed."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import socket
+import threading
+import time
+from pathlib import Path
+
+from quadprobe.online.bundle import export_bundle
+from quadprobe.online.server import Study, make_app, read_links
+from quadprobe.session.gauge import DRAG_PX_PER_UNIT, GaugeSetting
+from quadprobe.session.observer import SimulatedObserver, truths_of
+from tests.cli_run import run
+
+ROOT = Path(__file__).resolve().parent.parent
+DEMO = ROOT / "experiments" / "demo.yaml"
+#: Columns that hold times (the browser's clock, not the simulation's) and may differ.
+TIMES = {"rt_s", "stimulus_onset_s", "response_s", "frames_dropped", "timestamp_utc"}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Server:
+    """`quadprobe serve`'s application on uvicorn in a thread of the test."""
+
+    def __init__(self, bundle: Path, out_dir: Path, participants: list[str]) -> None:
+        import uvicorn
+
+        self.links = read_links(out_dir, participants, 1)
+        self.study = Study(bundle, DEMO, out_dir, self.links)
+        self.port = _free_port()
+        config = uvicorn.Config(make_app(self.study), host="127.0.0.1", port=self.port,
+                                log_level="warning")  # fmt: skip
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        for _ in range(200):
+            if self.server.started:
+                break
+            time.sleep(0.05)
+
+    def url(self, participant: str) -> str:
+        token = next(t for t, v in self.links.items() if v["participant"] == participant)
+        return f"http://127.0.0.1:{self.port}/p/{token}/"
+
+    def stop(self) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=30)
+
+
+def _participant(page, exp_probes, *, card_css: int, blind_css: float, noise: float,
+                 seed: int) -> dict:  # fmt: skip
+    """Take the page through the card, the blind spot, the instructions and every trial with
+    real keys and mouse moves, as a simulated observer (its noise and seed) would set the
+    gauge, its mouse moving in whole CSS pixels (devicePixelRatio 1)."""
+    page.wait_for_function("window.quadprobeState && window.quadprobeState.step === 'card'",
+                           timeout=120_000)  # fmt: skip
+    width = 320
+    while width - card_css >= 10:
+        page.keyboard.press("Shift+ArrowLeft")
+        width -= 10
+    while width > card_css:
+        page.keyboard.press("ArrowLeft")
+        width -= 1
+    page.keyboard.press("Enter")
+    for k in range(5):
+        page.wait_for_function(
+            f"window.quadprobeState.step === 'blindspot' && "
+            f"(window.quadprobeState.blindSpotReadings || 0) === {k} && "
+            f"window.quadprobeState.blindSpotOffsetCss >= {blind_css}",
+            timeout=60_000,
+        )
+        page.keyboard.press("Space")
+    page.wait_for_function("window.quadprobeState.step === 'instructions'", timeout=60_000)
+    geometry = page.evaluate("window.quadprobeState")
+    page.keyboard.press("Space")
+    observer = SimulatedObserver(noise_deg=noise, seed=seed)
+    truths = truths_of(exp_probes)
+    scale = None
+    trials = page.evaluate("fetch('/api/' + location.pathname.split('/')[2] + '/session')"
+                           ".then(r => r.json())")["trials"]  # fmt: skip
+    for t in trials:
+        page.wait_for_function(
+            f"window.quadprobeState.step === 'gauge' && "
+            f"window.quadprobeState.trial === {t['index']}",
+            timeout=60_000,
+        )
+        if scale is None:
+            scale = page.evaluate("window.quadprobeScale")
+        normal, point = truths[t["probe_id"]]
+        observer.begin_trial(t["index"])
+        target = observer.perceive(normal, point)
+        qx, qy = GaugeSetting(*t["initial"]).disc
+        tx, ty = target.disc
+        dx = round((tx - qx) * DRAG_PX_PER_UNIT * scale)
+        dy = round(-(ty - qy) * DRAG_PX_PER_UNIT * scale)
+        page.mouse.move(300, 300)
+        page.mouse.down()
+        page.mouse.move(300 + dx, 300 + dy)
+        page.mouse.up()
+        page.keyboard.press("Space")
+    page.wait_for_function("window.quadprobeState.step === 'done'", timeout=120_000)
+    geometry["scale"] = scale
+    return geometry
+
+
+def test_a_participant_in_the_browser_records_what_simulate_records(tmp_path) -> None:
+    """The page's session through real events; the server's CSV equals `simulate` of the same
+    participant and seed, whose observer's mouse moves in whole pixels of the same screen
+    (`--pointer-scale`), in every column but the times; the sidecar holds the page's checks
+    and its measured geometry."""
+    from quadprobe.config import build_experiment
+    from quadprobe.web.browser import chromium
+
+    export_bundle(DEMO, tmp_path / "bundle")
+    server = Server(tmp_path / "bundle", tmp_path / "web", ["P01"])
+    _, probes = build_experiment(DEMO)
+    try:
+        with chromium() as browser:
+            page = browser.new_page(viewport={"width": 1280, "height": 800},
+                                    device_scale_factor=1)  # fmt: skip
+            page.goto(server.url("P01"))
+            geometry = _participant(page, probes, card_css=100, blind_css=112.0, noise=5.0,
+                                    seed=7)  # fmt: skip
+    finally:
+        server.stop()
+    scale = geometry["scale"]
+    # the card: 100 CSS px over 85.60 mm; the blind spot at 112 px (+ up to a frame's motion)
+    assert math.isclose(geometry["cardWidthCss"], 100)
+    code, _, err = run("simulate", str(DEMO), "--participant", "P01", "--out-dir",
+                       str(tmp_path / "sim"), "--noise-deg", "5", "--seed", "7", "--no-draw",
+                       "--pointer-scale", repr(scale))  # fmt: skip
+    assert code == 0, err
+    with open(next((tmp_path / "web").glob("*.csv"))) as f:
+        web = list(csv.DictReader(f))
+    with open(next((tmp_path / "sim").glob("*.csv"))) as f:
+        sim = list(csv.DictReader(f))
+    assert len(web) == len(sim) == 14
+    for a, b in zip(web, sim, strict=True):
+        assert {k: v for k, v in a.items() if k not in TIMES} == {
+            k: v for k, v in b.items() if k not in TIMES
+        }
+    sidecar = json.loads(next((tmp_path / "web").glob("sub-*.json")).read_text())
+    reports = {r["kind"]: r for r in sidecar["starts"][-1]["browser_reports"]}
+    assert all(r["pass"] for r in reports["checks"]["scenes"].values())
+    g = reports["geometry"]
+    assert math.isclose(g["device_px_per_mm"], 100 / 85.6)
+    assert g["scale"] == scale and sidecar["trials_on_disk"] == 14
+
+
+# -- the server's rules, through its application (Starlette's test client) -------------------
+
+
+def _client(tmp_path):
+    from starlette.testclient import TestClient
+
+    export_bundle(DEMO, tmp_path / "bundle")
+    links = read_links(tmp_path / "web", ["P01", "P02"], 1)
+    study = Study(tmp_path / "bundle", DEMO, tmp_path / "web", links)
+    token = next(t for t, v in links.items() if v["participant"] == "P01")
+    return TestClient(make_app(study)), token
+
+
+def _report(trial: dict, **change) -> dict:
+    body = {"trial_index": trial["index"], "probe_id": trial["probe_id"],
+            "stimulus_onset_s": 1.0, "gauge_shown_s": 1.6, "response_s": 2.5,
+            "frames_dropped": 0, "events": [["drag", 12.5, -3.0], ["key", "left", True]]}  # fmt: skip
+    body.update(change)
+    return body
+
+
+def test_each_trial_is_stored_once_and_out_of_schedule_reports_are_refused(tmp_path) -> None:
+    client, token = _client(tmp_path / "b")
+    with client:
+        info = client.get(f"/api/{token}/session").json()
+        assert info["participant"] == "P01" and info["next"] == 0 and len(info["trials"]) == 14
+        assert "true_slant_deg" not in json.dumps(info)  # no truth goes to the page
+        first, second = info["trials"][0], info["trials"][1]
+        r = client.post(f"/api/{token}/trial", json=_report(first))
+        assert r.status_code == 200 and r.json() == {"status": "recorded", "next": 1, "done": False}
+        r = client.post(f"/api/{token}/trial", json=_report(first))  # a send retried
+        assert r.status_code == 200 and r.json()["status"] == "duplicate"
+        refused = {
+            "ahead": _report(info["trials"][3]),
+            "beyond": _report(first, trial_index=99),
+            "probe": _report(second, probe_id="elsewhere"),
+            "time": _report(second, response_s=float("nan")),
+            "event": _report(second, events=[["jump", 1, 2]]),
+            "index": _report(second, trial_index="1"),
+        }
+        for why, body in refused.items():
+            r = client.post(f"/api/{token}/trial", content=json.dumps(body).encode())
+            assert r.status_code == 409 and r.json()["next"] == 1, why
+        assert "comes first" in client.post(f"/api/{token}/trial",
+                                             json=refused["ahead"]).json()["error"]  # fmt: skip
+        assert client.post(f"/api/{token}/trial", content=b"{not json").status_code == 400
+        assert client.get("/api/unknown/session").status_code == 404
+        assert client.get(f"/p/{token}/").headers["content-type"].startswith("text/html")
+        assert client.get(f"/p/{token}/links.json").status_code == 404  # only the bundle
+        assert client.get(f"/p/{token}/../web/links.json").status_code == 404
+    rows = next((tmp_path / "b" / "web").glob("*.csv")).read_text().splitlines()
+    assert len(rows) == 2  # the header and trial 0, once
+
+
+def test_a_restarted_server_keeps_the_links_and_resumes_the_session(tmp_path) -> None:
+    client, token = _client(tmp_path)
+    with client:
+        info = client.get(f"/api/{token}/session").json()
+        client.post(f"/api/{token}/trial", json=_report(info["trials"][0]))
+    again, token2 = _client(tmp_path)  # the same folder: links.json read back
+    assert token2 == token
+    with again:
+        info = again.get(f"/api/{token}/session").json()
+        assert info["next"] == 1
+        r = again.post(f"/api/{token}/trial", json=_report(info["trials"][1]))
+        assert r.json()["status"] == "recorded"
+    sidecar = json.loads(next((tmp_path / "web").glob("sub-P01*.json")).read_text())
+    assert [s["kind"] for s in sidecar["starts"]] == ["start", "resume"]
+    assert sidecar["trials_on_disk"] == 2
+
+
+def test_export_refuses_what_a_browser_cannot_run(tmp_path) -> None:
+    for name, why in (("stiff.yaml", "float32 would draw it"), ("stereo.yaml", "display.stereo"),
+                      ("depth_pairs.yaml", "design.task depth_pairs"),
+                      ("motion.yaml", "moving scenes")):  # fmt: skip
+        code, _, err = run("export-web", str(ROOT / "experiments" / name), "--out",
+                           str(tmp_path / name))  # fmt: skip
+        assert code == 2 and why in err, (name, err)
+    (tmp_path / "file").write_text("x")
+    code, _, err = run("export-web", str(DEMO), "--out", str(tmp_path / "file"))
+    assert code == 2 and "is a file" in err
+    code, out, _ = run("export-web", str(DEMO), "--out", str(tmp_path / "ok"))
+    assert code == 0 and "study.json" in out
+    study = json.loads((tmp_path / "ok" / "study.json").read_text())
+    assert set(study["scenes"]) == {"egg", "saddle"} and study["task"] == "gauge"
+    assert len(study["scenes"]["egg"]["samples"]) == 600
+    code, _, err = run("serve", str(DEMO), "--bundle", str(tmp_path), "--participants", "P1",
+                       "--out-dir", str(tmp_path / "d"))  # fmt: skip
+    assert code == 2 and "not an exported study" in err
+    code, _, err = run("serve", str(DEMO), "--bundle", str(tmp_path / "ok"), "--participants",
+                       "P-1", "--out-dir", str(tmp_path / "d"))  # fmt: skip
+    assert code == 2 and "letters and digits" in err
