@@ -174,7 +174,7 @@ def test_bench_cli_rejects_bad_arguments(tmp_path: Path) -> None:
 def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     """reference, session and validation (quick variants) as `quadprobe bench --study`."""
     for study in ("reference", "session", "validation", "startup", "stereo", "motion", "kernel",
-                  "shadows", "slant", "output"):  # fmt: skip
+                  "shadows", "slant", "output", "web"):  # fmt: skip
         code, out, err = run("bench", "--study", study, "--quick", "--out", str(tmp_path))
         assert code == 0, err
         assert (tmp_path / f"{study}.md").read_text() == out.rstrip("\n") + "\n"
@@ -194,6 +194,8 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     assert "| monocular |" in stereo and "| interleaved_columns |" in stereo
     assert "| frame_sequential |" in stereo and "| two_windows |" in stereo
     assert "| monocular, moving |" in stereo and "| anaglyph, moving |" in stereo
+    web = (tmp_path / "web.md").read_text()
+    assert "| demo/egg |" in web and "0 lost, 0 stored twice" in web
     output = (tmp_path / "output.md").read_text()
     assert "| mono++ | 264,240 | 0 | 0 | 16,384 | 14 |" in output  # every level, both backends
     assert "| pseudo_gray | 264,240 | 0 | 0 | 1,786 | 8 |" in output

@@ -251,3 +251,19 @@ def test_export_refuses_what_a_browser_cannot_run(tmp_path) -> None:
     code, _, err = run("serve", str(DEMO), "--bundle", str(tmp_path / "ok"), "--participants",
                        "P-1", "--out-dir", str(tmp_path / "d"))  # fmt: skip
     assert code == 2 and "letters and digits" in err
+
+
+def test_two_hundred_participants_at_once_store_every_trial_once(tmp_path) -> None:
+    """`quadprobe serve` (its own process, loopback) under 200 simulated participants released
+    together, every fifth trial sent twice: all 2,800 trials stored once, none lost, every
+    repeat acknowledged as a duplicate; the acknowledgement times are measured (figures in
+    `bench --study web`, not asserted: the machine is shared)."""
+    from quadprobe.online.load import load_test
+
+    export_bundle(DEMO, tmp_path / "bundle")
+    r = load_test(DEMO, tmp_path / "bundle", tmp_path / "data", 200)
+    assert r.errors == []
+    assert r.scheduled == r.trials_sent == r.stored == 200 * 14
+    assert r.lost == 0 and r.duplicated == 0
+    assert r.repeats_sent == r.repeats_acknowledged == 200 * 2
+    assert len(r.ack_ms) == 2800 and r.p99_ms >= r.median_ms > 0

@@ -498,7 +498,7 @@ def cmd_examples(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
 #: The studies of `quadprobe bench`, in the order `--study all` runs them.
 STUDIES = ("accuracy", "reference", "session", "validation", "startup", "stereo", "motion",
-           "kernel", "shadows", "slant", "output")  # fmt: skip
+           "kernel", "shadows", "slant", "output", "web")  # fmt: skip
 
 
 def cmd_bench(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -549,6 +549,10 @@ def _run_study(
         from quadprobe.benchmarks import startup
 
         return startup.run(out_dir, repeat=3 if args.quick else 5)
+    if study == "web":
+        from quadprobe.benchmarks import web
+
+        return web.run(out_dir, quick=args.quick)
     if study == "output":
         from quadprobe.benchmarks import output
 

@@ -335,7 +335,8 @@ def _add_bench(sub: Any) -> None:
         "moving frames against the refresh budgets; kernel: what each step of the robust "
         "kernel costs, one left out at a time; shadows: frames with and without cast "
         "shadows; slant: the JND that slant_2afc's procedures measure in simulated runs; output: "
-        "every output encoding checked on EGL and OSMesa, its levels and its cost; all: "
+        "every output encoding checked on EGL and OSMesa, its levels and its cost; web: the "
+        "browser's kernel against the engine, and serve under 200 participants; all: "
         "each in turn",
     )
     p.add_argument("--quick", action="store_true", help="fewer scenes and repeats (about a minute)")
