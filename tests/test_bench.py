@@ -196,6 +196,7 @@ def test_the_other_studies_write_their_reports(tmp_path: Path) -> None:
     assert "| monocular, moving |" in stereo and "| anaglyph, moving |" in stereo
     web = (tmp_path / "web.md").read_text()
     assert "| demo/egg |" in web and "0 lost, 0 stored twice" in web
+    assert "each tab closed at a random trial and reopened: 0 trials lost, 0 stored twice" in web
     output = (tmp_path / "output.md").read_text()
     assert "| mono++ | 264,240 | 0 | 0 | 16,384 | 14 |" in output  # every level, both backends
     assert "| pseudo_gray | 264,240 | 0 | 0 | 1,786 | 8 |" in output

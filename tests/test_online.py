@@ -14,9 +14,9 @@ import time
 from pathlib import Path
 
 from quadprobe.online.bundle import export_bundle
+from quadprobe.online.drive import answer_trials, drill, stored_once, take_geometry
 from quadprobe.online.server import Study, make_app, read_links
-from quadprobe.session.gauge import DRAG_PX_PER_UNIT, GaugeSetting
-from quadprobe.session.observer import SimulatedObserver, truths_of
+from quadprobe.session.observer import SimulatedObserver
 from tests.cli_run import run
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,11 +34,12 @@ def _free_port() -> int:
 class Server:
     """`quadprobe serve`'s application on uvicorn in a thread of the test."""
 
-    def __init__(self, bundle: Path, out_dir: Path, participants: list[str]) -> None:
+    def __init__(self, bundle: Path, out_dir: Path, participants: list[str],
+                 experiment: Path = DEMO) -> None:  # fmt: skip
         import uvicorn
 
         self.links = read_links(out_dir, participants, 1)
-        self.study = Study(bundle, DEMO, out_dir, self.links)
+        self.study = Study(bundle, experiment, out_dir, self.links)
         self.port = _free_port()
         config = uvicorn.Config(make_app(self.study), host="127.0.0.1", port=self.port,
                                 log_level="warning")  # fmt: skip
@@ -59,62 +60,6 @@ class Server:
         self.thread.join(timeout=30)
 
 
-def _participant(page, exp_probes, *, card_css: int, blind_css: float, noise: float,
-                 seed: int) -> dict:  # fmt: skip
-    """Take the page through the card, the blind spot, the instructions and every trial with
-    real keys and mouse moves, as a simulated observer (its noise and seed) would set the
-    gauge, its mouse moving in whole CSS pixels (devicePixelRatio 1)."""
-    page.wait_for_function("window.quadprobeState && window.quadprobeState.step === 'card'",
-                           timeout=120_000)  # fmt: skip
-    width = 320
-    while width - card_css >= 10:
-        page.keyboard.press("Shift+ArrowLeft")
-        width -= 10
-    while width > card_css:
-        page.keyboard.press("ArrowLeft")
-        width -= 1
-    page.keyboard.press("Enter")
-    for k in range(5):
-        page.wait_for_function(
-            f"window.quadprobeState.step === 'blindspot' && "
-            f"(window.quadprobeState.blindSpotReadings || 0) === {k} && "
-            f"window.quadprobeState.blindSpotOffsetCss >= {blind_css}",
-            timeout=60_000,
-        )
-        page.keyboard.press("Space")
-    page.wait_for_function("window.quadprobeState.step === 'instructions'", timeout=60_000)
-    geometry = page.evaluate("window.quadprobeState")
-    page.keyboard.press("Space")
-    observer = SimulatedObserver(noise_deg=noise, seed=seed)
-    truths = truths_of(exp_probes)
-    scale = None
-    trials = page.evaluate("fetch('/api/' + location.pathname.split('/')[2] + '/session')"
-                           ".then(r => r.json())")["trials"]  # fmt: skip
-    for t in trials:
-        page.wait_for_function(
-            f"window.quadprobeState.step === 'gauge' && "
-            f"window.quadprobeState.trial === {t['index']}",
-            timeout=60_000,
-        )
-        if scale is None:
-            scale = page.evaluate("window.quadprobeScale")
-        normal, point = truths[t["probe_id"]]
-        observer.begin_trial(t["index"])
-        target = observer.perceive(normal, point)
-        qx, qy = GaugeSetting(*t["initial"]).disc
-        tx, ty = target.disc
-        dx = round((tx - qx) * DRAG_PX_PER_UNIT * scale)
-        dy = round(-(ty - qy) * DRAG_PX_PER_UNIT * scale)
-        page.mouse.move(300, 300)
-        page.mouse.down()
-        page.mouse.move(300 + dx, 300 + dy)
-        page.mouse.up()
-        page.keyboard.press("Space")
-    page.wait_for_function("window.quadprobeState.step === 'done'", timeout=120_000)
-    geometry["scale"] = scale
-    return geometry
-
-
 def test_a_participant_in_the_browser_records_what_simulate_records(tmp_path) -> None:
     """The page's session through real events; the server's CSV equals `simulate` of the same
     participant and seed, whose observer's mouse moves in whole pixels of the same screen
@@ -131,13 +76,10 @@ def test_a_participant_in_the_browser_records_what_simulate_records(tmp_path) ->
             page = browser.new_page(viewport={"width": 1280, "height": 800},
                                     device_scale_factor=1)  # fmt: skip
             page.goto(server.url("P01"))
-            geometry = _participant(page, probes, card_css=100, blind_css=112.0, noise=5.0,
-                                    seed=7)  # fmt: skip
+            take_geometry(page, card_css=100, blind_css=112.0)
+            scale = answer_trials(page, probes, SimulatedObserver(noise_deg=5.0, seed=7))
     finally:
         server.stop()
-    scale = geometry["scale"]
-    # the card: 100 CSS px over 85.60 mm; the blind spot at 112 px (+ up to a frame's motion)
-    assert math.isclose(geometry["cardWidthCss"], 100)
     code, _, err = run("simulate", str(DEMO), "--participant", "P01", "--out-dir",
                        str(tmp_path / "sim"), "--noise-deg", "5", "--seed", "7", "--no-draw",
                        "--pointer-scale", repr(scale))  # fmt: skip
@@ -155,7 +97,12 @@ def test_a_participant_in_the_browser_records_what_simulate_records(tmp_path) ->
     reports = {r["kind"]: r for r in sidecar["starts"][-1]["browser_reports"]}
     assert all(r["pass"] for r in reports["checks"]["scenes"].values())
     g = reports["geometry"]
-    assert math.isclose(g["device_px_per_mm"], 100 / 85.6)
+    # the card: 100 CSS px over 85.60 mm; the blind spot pressed once the dot is 112 CSS px off,
+    # reaching the page within half a second of its sweep (60 px a second: 30 px) on a busy
+    # machine: the distance is the offset over tan(13.5 deg)
+    assert math.isclose(g["device_px_per_mm"], 100 / 85.6) and g["blind_spot_readings"] == 5
+    lo, hi = (o / (100 / 85.6) / math.tan(math.radians(13.5)) for o in (112.0, 142.0))
+    assert lo <= g["viewing_distance_mm"] <= hi
     assert g["scale"] == scale and sidecar["trials_on_disk"] == 14
 
 
@@ -267,3 +214,60 @@ def test_two_hundred_participants_at_once_store_every_trial_once(tmp_path) -> No
     assert r.lost == 0 and r.duplicated == 0
     assert r.repeats_sent == r.repeats_acknowledged == 200 * 2
     assert len(r.ack_ms) == 2800 and r.p99_ms >= r.median_ms > 0
+
+
+QUICK_EGG = """schema_version: 1
+name: egg_online
+seed: 20261220
+display:
+  resolution_px: [1920, 1080]
+  size_cm: [52.7, 29.6]
+  viewing_distance_cm: 57.0
+  calibration: {eotf: sRGB}
+scenes:
+  - id: egg
+    light: {slant_deg: 30, tilt_deg: 135, ambient: 0.1, intensity: 0.9}
+    surfaces:
+      - type: ellipsoid
+        semi_axes_px: [240, 180, 150]
+        rotate_deg: [[z, 30], [x, 10]]
+        translate_px: [0, 0, 2400]
+probes:
+  - {id: centre, scene: egg, pixel: [960, 540]}
+  - {id: upper_left, scene: egg, pixel: [880, 460]}
+  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}
+  - {id: B, scene: egg, normal: {slant_deg: 50, tilt_deg: 200}}
+design: {repetitions: 3, order: random, practice_trials: 2, break_every: 40}
+trial:
+  blank_s: 0.1
+  probe: {blink_hz: 4.0, radius_px: 3, duration_s: 0.3}
+output: {dir: data}
+"""
+
+
+def test_sends_dropped_and_a_tab_closed_mid_session_lose_and_repeat_nothing(tmp_path) -> None:
+    """Quick variant of the drill (`bench --study web` runs 20 sessions): 3 sessions whose trial
+    reports are dropped 10 % of the time (half before the server, half with the answer lost
+    after it stored the trial) and whose tab is closed at a random trial's gauge and reopened:
+    every trial stored once; the reopened page keeps the measured geometry and resumes."""
+    from quadprobe.config import build_experiment
+    from quadprobe.web.browser import chromium
+
+    exp_path = tmp_path / "egg_online.yaml"
+    exp_path.write_text(QUICK_EGG)
+    export_bundle(exp_path, tmp_path / "bundle")
+    ids = ["D1", "D2", "D3"]
+    server = Server(tmp_path / "bundle", tmp_path / "web", ids, experiment=exp_path)
+    _, probes = build_experiment(exp_path)
+    try:
+        with chromium() as browser:
+            report = drill(browser, server.url, ids, probes, drop_rate=0.1, seed=3)
+    finally:
+        server.stop()
+    count = stored_once(tmp_path / "web", 14)
+    assert count == {"sessions": 3, "lost": 0, "duplicated": 0}, report
+    assert sum(report["dropped"].values()) > 0
+    sidecars = [json.loads(p.read_text()) for p in (tmp_path / "web").glob("sub-*.json")]
+    for sc in sidecars:
+        kinds = [r["kind"] for r in sc["starts"][-1]["browser_reports"]]
+        assert kinds.count("checks") == 2 and "geometry kept" in kinds

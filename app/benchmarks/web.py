@@ -6,6 +6,9 @@
 2. `quadprobe serve` under N participants at once on the loopback address (`load_test`): the
    trials stored, lost, duplicated, and the median and 99th-percentile time to acknowledge a
    trial.
+3. The drill (`quadprobe.online.drive.drill`): sessions in the browser whose trial reports are
+   dropped 10 % of the time and whose tab is closed at a random trial and reopened (20; 3 with
+   --quick): the trials lost and stored twice.
 
     quadprobe bench --study web [--quick] [--out DIR]
 """
@@ -83,6 +86,78 @@ def _browser_rows(quick: bool) -> tuple[list[list[str]], str, int]:
     return rows, str(renderer), refused
 
 
+#: The drill's experiment: the demo's egg alone, a short blank and probe (a session in seconds).
+DRILL_EXPERIMENT = """schema_version: 1
+name: drill
+seed: 20261220
+display:
+  resolution_px: [1920, 1080]
+  size_cm: [52.7, 29.6]
+  viewing_distance_cm: 57.0
+  calibration: {eotf: sRGB}
+scenes:
+  - id: egg
+    light: {slant_deg: 30, tilt_deg: 135, ambient: 0.1, intensity: 0.9}
+    surfaces:
+      - type: ellipsoid
+        semi_axes_px: [240, 180, 150]
+        rotate_deg: [[z, 30], [x, 10]]
+        translate_px: [0, 0, 2400]
+probes:
+  - {id: centre, scene: egg, pixel: [960, 540]}
+  - {id: upper_left, scene: egg, pixel: [880, 460]}
+  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}
+  - {id: B, scene: egg, normal: {slant_deg: 50, tilt_deg: 200}}
+design: {repetitions: 3, order: random, practice_trials: 2, break_every: 40}
+trial:
+  blank_s: 0.1
+  probe: {blink_hz: 4.0, radius_px: 3, duration_s: 0.3}
+output: {dir: data}
+"""
+
+
+def _drill(work: Path, sessions: int) -> dict[str, Any]:
+    """The drill's sessions against `quadprobe serve`'s application (uvicorn, in a thread)."""
+    import socket
+    import threading
+
+    import uvicorn
+
+    from quadprobe.config import build_experiment
+    from quadprobe.online.bundle import export_bundle
+    from quadprobe.online.drive import drill, stored_once
+    from quadprobe.online.server import Study, make_app, read_links
+    from quadprobe.web.browser import chromium
+
+    exp_path = work / "drill.yaml"
+    exp_path.write_text(DRILL_EXPERIMENT, encoding="utf-8")
+    export_bundle(exp_path, work / "drill-bundle")
+    ids = [f"R{k:02d}" for k in range(sessions)]
+    links = read_links(work / "drill-data", ids, 1)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = int(s.getsockname()[1])
+    app = make_app(Study(work / "drill-bundle", exp_path, work / "drill-data", links))
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    while not server.started:
+        time.sleep(0.05)
+    tokens = {v["participant"]: t for t, v in links.items()}
+    _, probes = build_experiment(exp_path)
+    t0 = time.perf_counter()
+    try:
+        with chromium() as browser:
+            report = drill(browser, lambda p: f"http://127.0.0.1:{port}/p/{tokens[p]}/", ids,
+                           probes, drop_rate=0.1, seed=11)  # fmt: skip
+    finally:
+        server.should_exit = True
+        thread.join(timeout=30)
+    trials = 14
+    return {**stored_once(work / "drill-data", trials), "trials": trials,
+            "dropped": report["dropped"], "seconds": time.perf_counter() - t0}  # fmt: skip
+
+
 def run(out: Path, *, quick: bool = False) -> str:
     """Run both parts; write out/web.md; return its text."""
     from quadprobe.examples import example_path
@@ -99,6 +174,7 @@ def run(out: Path, *, quick: bool = False) -> str:
         t0 = time.perf_counter()
         load = load_test(demo, work / "bundle", work / "data", participants)
         wall = time.perf_counter() - t0
+        drilled = _drill(work, 3 if quick else 20)
     worst_depth = max(float(r[3]) for r in rows)
     worst_normal = max(float(r[4]) for r in rows)
     lines: list[Any] = [
@@ -131,6 +207,12 @@ def run(out: Path, *, quick: bool = False) -> str:
         f"(median), {load.p99_ms:.0f} ms (99th percentile); {load.wall_s:.1f} s for all, "
         f"{wall:.1f} s with the server's start."
         + (f" Errors: {'; '.join(load.errors[:5])}" if load.errors else ""),
+        "",
+        f"The drill: {drilled['sessions']} sessions of {drilled['trials']} trials in the browser, "
+        f"10 % of the trial reports dropped ({drilled['dropped']['before']} before the server, "
+        f"{drilled['dropped']['after']} with the answer lost after it), each tab closed at a "
+        f"random trial and reopened: {drilled['lost']} trials lost, {drilled['duplicated']} "
+        f"stored twice ({drilled['seconds']:.0f} s).",
     ]
     text = "\n".join(lines) + "\n"
     (out / "web.md").write_text(text, encoding="utf-8")

@@ -126,7 +126,8 @@ def load_test(experiment: Path, bundle: Path, out_dir: Path, participants: int, 
                 break
             except OSError:
                 if server.poll() is not None:
-                    raise RuntimeError(f"quadprobe serve exited: {server.stderr.read()}") from None
+                    _, why = server.communicate()
+                    raise RuntimeError(f"quadprobe serve exited: {why}") from None
                 time.sleep(0.1)
         start = threading.Barrier(participants)
         lock = threading.Lock()

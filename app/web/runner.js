@@ -426,15 +426,32 @@
       state.step = "refused";
       return;
     }
-    const ppmm = await cardStep();
-    const distance = await blindSpotStep(ppmm);
+    // a reload (a closed tab reopened) keeps the geometry measured earlier in this session
+    const geoKey = storeKey + ":geometry";
+    let measured = null;
+    try {
+      measured = JSON.parse(localStorage.getItem(geoKey) || "null");
+    } catch (e) {
+      measured = null;
+    }
+    if (!measured || measured.dpr !== window.devicePixelRatio) {
+      const px = await cardStep();
+      measured = { ppmm: px, distance: await blindSpotStep(px), dpr: window.devicePixelRatio,
+        card: state.cardWidthCss };
+      localStorage.setItem(geoKey, JSON.stringify(measured));
+    } else {
+      state.cardWidthCss = measured.card;
+      state.geometryKept = true;
+    }
+    const ppmm = measured.ppmm, distance = measured.distance;
     const scale = K.stimulusScale(study.design.z_p, ppmm, distance.distanceMm);
     const width = Math.round(study.design.width * scale), height = Math.round(study.design.height * scale);
     const dpr = window.devicePixelRatio;
     const refreshHz = await measureRefresh();
     const geo = { scale, refreshHz, pxPerMm: ppmm, distance };
     window.quadprobeScale = scale;
-    await post("report", { kind: "geometry", device_px_per_mm: ppmm, card_width_css: state.cardWidthCss,
+    await post("report", { kind: state.geometryKept ? "geometry kept" : "geometry",
+      device_px_per_mm: ppmm, card_width_css: state.cardWidthCss,
       device_pixel_ratio: dpr, viewing_distance_mm: distance.distanceMm, viewing_distance_sd_mm: distance.sdMm,
       blind_spot_readings: distance.n, scale, refresh_hz_measured: refreshHz,
       window_device_px: [window.innerWidth * dpr, window.innerHeight * dpr], stimulus_device_px: [width, height] });
