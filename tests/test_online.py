@@ -271,3 +271,33 @@ def test_sends_dropped_and_a_tab_closed_mid_session_lose_and_repeat_nothing(tmp_
     for sc in sidecars:
         kinds = [r["kind"] for r in sc["starts"][-1]["browser_reports"]]
         assert kinds.count("checks") == 2 and "geometry kept" in kinds
+
+
+def test_the_page_refuses_a_browser_whose_highp_has_10_bits(tmp_path) -> None:
+    """The served page in a browser told (before any script runs) that highp has 10 mantissa
+    bits: it shows no stimulus, tells the participant why, and the server's sidecar records the
+    refusal; no trial is run."""
+    from quadprobe.web.browser import chromium
+
+    export_bundle(DEMO, tmp_path / "bundle")
+    server = Server(tmp_path / "bundle", tmp_path / "web", ["P09"])
+    fake = """
+    const real = WebGL2RenderingContext.prototype.getShaderPrecisionFormat;
+    WebGL2RenderingContext.prototype.getShaderPrecisionFormat = function (shader, kind) {
+        const f = real.call(this, shader, kind);
+        return kind === this.HIGH_FLOAT ? {precision: 10, rangeMin: 15, rangeMax: 15} : f;
+    };"""
+    try:
+        with chromium() as browser:
+            page = browser.new_page()
+            page.add_init_script(fake)
+            page.goto(server.url("P09"))
+            page.wait_for_function("window.quadprobeState.step === 'refused'", timeout=60_000)
+            text = page.inner_text("#page")
+    finally:
+        server.stop()
+    assert "cannot show the study exactly" in text and "10 mantissa bits" in text
+    sidecar = json.loads(next((tmp_path / "web").glob("sub-P09*.json")).read_text())
+    reports = sidecar["starts"][-1]["browser_reports"]
+    assert reports[0]["kind"] == "refused" and "10 mantissa bits" in reports[0]["problems"][0]
+    assert sidecar["trials_on_disk"] == 0
