@@ -71,8 +71,11 @@ def _browser_rows(quick: bool) -> tuple[list[list[str]], str, int]:
         page = browser.new_page()
         page.set_content("<canvas id=c></canvas>")
         page.add_script_tag(content=web_file("kernel.js").decode())
-        renderer = page.evaluate("document.getElementById('c').getContext('webgl2')"
-                                 ".getParameter(0x1F01)")  # fmt: skip
+        renderer = page.evaluate("""() => {
+            const gl = document.getElementById('c').getContext('webgl2');
+            const info = gl.getExtension('WEBGL_debug_renderer_info');
+            return info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER);
+        }""")
         for label, exp, scene in scenes:
             camera = scene.camera_of(exp.camera)
             samples = reference_samples(scene, camera, count=1500)
