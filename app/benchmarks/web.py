@@ -74,7 +74,8 @@ def _browser_rows(quick: bool) -> tuple[list[list[str]], str, int]:
         renderer = page.evaluate("""() => {
             const gl = document.getElementById('c').getContext('webgl2');
             const info = gl.getExtension('WEBGL_debug_renderer_info');
-            return info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER);
+            const which = info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER;
+            return gl.getParameter(which);
         }""")
         for label, exp, scene in scenes:
             camera = scene.camera_of(exp.camera)
