@@ -13,8 +13,9 @@ import threading
 import time
 from pathlib import Path
 
+from quadprobe.benchmarks.web import DRILL_EXPERIMENT
 from quadprobe.online.bundle import export_bundle
-from quadprobe.online.drive import answer_trials, drill, stored_once, take_geometry
+from quadprobe.online.drive import answer_trials, drill, step_is, stored_once, take_geometry
 from quadprobe.online.server import Study, make_app, read_links
 from quadprobe.session.observer import SimulatedObserver
 from tests.cli_run import run
@@ -216,35 +217,6 @@ def test_two_hundred_participants_at_once_store_every_trial_once(tmp_path) -> No
     assert len(r.ack_ms) == 2800 and r.p99_ms >= r.median_ms > 0
 
 
-QUICK_EGG = """schema_version: 1
-name: egg_online
-seed: 20261220
-display:
-  resolution_px: [1920, 1080]
-  size_cm: [52.7, 29.6]
-  viewing_distance_cm: 57.0
-  calibration: {eotf: sRGB}
-scenes:
-  - id: egg
-    light: {slant_deg: 30, tilt_deg: 135, ambient: 0.1, intensity: 0.9}
-    surfaces:
-      - type: ellipsoid
-        semi_axes_px: [240, 180, 150]
-        rotate_deg: [[z, 30], [x, 10]]
-        translate_px: [0, 0, 2400]
-probes:
-  - {id: centre, scene: egg, pixel: [960, 540]}
-  - {id: upper_left, scene: egg, pixel: [880, 460]}
-  - {id: A, scene: egg, normal: {slant_deg: 30, tilt_deg: 90}}
-  - {id: B, scene: egg, normal: {slant_deg: 50, tilt_deg: 200}}
-design: {repetitions: 3, order: random, practice_trials: 2, break_every: 40}
-trial:
-  blank_s: 0.1
-  probe: {blink_hz: 4.0, radius_px: 3, duration_s: 0.3}
-output: {dir: data}
-"""
-
-
 def test_sends_dropped_and_a_tab_closed_mid_session_lose_and_repeat_nothing(tmp_path) -> None:
     """Quick variant of the drill (`bench --study web` runs 20 sessions): 3 sessions whose trial
     reports are dropped 10 % of the time (half before the server, half with the answer lost
@@ -254,7 +226,7 @@ def test_sends_dropped_and_a_tab_closed_mid_session_lose_and_repeat_nothing(tmp_
     from quadprobe.web.browser import chromium
 
     exp_path = tmp_path / "egg_online.yaml"
-    exp_path.write_text(QUICK_EGG)
+    exp_path.write_text(DRILL_EXPERIMENT)
     export_bundle(exp_path, tmp_path / "bundle")
     ids = ["D1", "D2", "D3"]
     server = Server(tmp_path / "bundle", tmp_path / "web", ids, experiment=exp_path)
@@ -292,7 +264,7 @@ def test_the_page_refuses_a_browser_whose_highp_has_10_bits(tmp_path) -> None:
             page = browser.new_page()
             page.add_init_script(fake)
             page.goto(server.url("P09"))
-            page.wait_for_function("window.quadprobeState.step === 'refused'", timeout=60_000)
+            page.wait_for_function(step_is("refused"), timeout=60_000)
             text = page.inner_text("#page")
     finally:
         server.stop()

@@ -20,12 +20,7 @@ from quadprobe.benchmarks.cases import TYPE_CASES
 from quadprobe.meters.emulator import DisplayModel
 from quadprobe.stimuli.colour import DisplayEncoding, load_lut
 from quadprobe.stimuli.gl.context import headless_context
-from quadprobe.stimuli.gl.output import (
-    OutputFormatter,
-    drive_texture,
-    output_framebuffer,
-    read_rgb,
-)
+from quadprobe.stimuli.gl.output_check import format_image
 from quadprobe.stimuli.gl.renderer import GLRenderer
 from quadprobe.stimuli.output import (
     OUTPUT_MODES,
@@ -61,25 +56,7 @@ def _fmt(mode: str) -> OutputFormat:
 def _drawn(ctx, fmt: OutputFormat, img: np.ndarray, dx: int, dy: int, clut=None) -> np.ndarray:
     """Format `img` (rows top first) into a window 2 px larger each way, its texel (0, 0) at
     window pixel (dx, dy) from the bottom left; return the window's bytes, rows top first."""
-    with ctx:  # current: a renderer leaves none current after its draws
-        return _draw_current(ctx, fmt, img, dx, dy, clut)
-
-
-def _draw_current(ctx, fmt: OutputFormat, img: np.ndarray, dx: int, dy: int, clut) -> np.ndarray:
-    h, w = img.shape
-    size = (w + 2, h + 2)
-    fbo = output_framebuffer(ctx, fmt, size)
-    formatter = OutputFormatter(ctx, fmt)
-    if clut is not None:
-        formatter.set_clut(clut)
-    data = np.zeros((h, w, 4), dtype=np.float32)
-    data[..., 0] = img[::-1]
-    tex = drive_texture(ctx, (w, h), data.tobytes())
-    formatter.draw(tex, fbo, origin=(dx, dy))
-    got = read_rgb(fbo, fmt)
-    tex.release()
-    fbo.release()
-    return got
+    return format_image(ctx, fmt, img.astype(np.float32), dx, dy, clut)
 
 
 def _image_part(got: np.ndarray, h: int, w: int, dx: int, dy: int) -> np.ndarray:

@@ -143,9 +143,10 @@ def load_test(experiment: Path, bundle: Path, out_dir: Path, participants: int, 
     finally:
         server.terminate()
         try:
-            server.wait(timeout=60)
+            server.communicate(timeout=60)  # waits, and closes its pipes
         except subprocess.TimeoutExpired:
             server.kill()
+            server.communicate()
     for path in out_dir.glob("sub-*_ses-1_task-*.csv"):
         rows = read_session(path)
         indices = [r.trial_index for r in rows]

@@ -117,16 +117,24 @@ def make_app(study: Study) -> Any:
                              "experiment": s.plan.exp.name, "next": s.next_index,
                              "trials": s.schedule()})  # fmt: skip
 
-    async def trial(request: Request) -> Response:
+    async def posted(request: Request, what: str, limit: int) -> tuple[Any, Any]:
+        """The session and the JSON object posted to it, or the answer that refuses them."""
         s = with_session(request)
         if isinstance(s, JSONResponse):
-            return s
+            return None, s
         try:
             payload = await request.json()
         except ValueError:
-            return JSONResponse({"error": "the trial report is not JSON"}, status_code=400)
-        if not isinstance(payload, dict):
-            return JSONResponse({"error": "the trial report is a JSON object"}, status_code=400)
+            return None, JSONResponse({"error": f"the {what} is not JSON"}, status_code=400)
+        if not isinstance(payload, dict) or len(json.dumps(payload)) > limit:
+            why = f"the {what} is a JSON object under {limit // 1_000_000} MB"
+            return None, JSONResponse({"error": why}, status_code=400)
+        return s, payload
+
+    async def trial(request: Request) -> Response:
+        s, payload = await posted(request, "trial report", 8_000_000)
+        if s is None:
+            return payload  # type: ignore[no-any-return]
         from starlette.concurrency import run_in_threadpool
 
         try:
@@ -137,15 +145,9 @@ def make_app(study: Study) -> Any:
         return JSONResponse({"status": status, "next": s.next_index, "done": done})
 
     async def report(request: Request) -> Response:
-        s = with_session(request)
-        if isinstance(s, JSONResponse):
-            return s
-        try:
-            payload = await request.json()
-        except ValueError:
-            return JSONResponse({"error": "the report is not JSON"}, status_code=400)
-        if not isinstance(payload, dict) or len(json.dumps(payload)) > 1_000_000:
-            return JSONResponse({"error": "a report is a JSON object under 1 MB"}, status_code=400)
+        s, payload = await posted(request, "report", 1_000_000)
+        if s is None:
+            return payload  # type: ignore[no-any-return]
         from starlette.concurrency import run_in_threadpool
 
         await run_in_threadpool(s.note_browser, payload)

@@ -417,9 +417,9 @@
     say("Checking that this browser draws the stimuli exactly...");
     const checks = await checkScenes(study);
     const failed = Object.entries(checks).filter(([, r]) => !r.pass).map(([id]) => id);
-    const info = gl.getExtension("WEBGL_debug_renderer_info");
+    const debugInfo = gl.getExtension("WEBGL_debug_renderer_info");
     await post("report", { kind: "checks", scenes: checks, renderer: gl.getParameter(gl.RENDERER),
-      unmasked_renderer: info ? gl.getParameter(info.UNMASKED_RENDERER_WEBGL) : null,
+      unmasked_renderer: debugInfo ? gl.getParameter(debugInfo.UNMASKED_RENDERER_WEBGL) : null,
       user_agent: navigator.userAgent, highp: K.highpPrecision(gl) });
     if (failed.length) {
       state.problems = failed;
