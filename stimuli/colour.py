@@ -78,12 +78,17 @@ class DisplayEncoding:
         """Return 8-bit code values (rounded to nearest) for relative luminance."""
         return np.round(self.encode(luminance) * 255.0).astype(np.uint8)
 
-    def key(self) -> tuple[object, ...]:
-        """Return a hashable identity of this encoding (for caching its LUT texture)."""
+    def curve_key(self) -> tuple[object, ...]:
+        """Return a hashable identity of the curve this encoding inverts (what its LUT holds:
+        whether frames keep drive values or codes does not change it)."""
         table: tuple[bytes, ...] = ()
         if self.table_codes is not None and self.table_relative is not None:
             table = (self.table_codes.tobytes(), self.table_relative.tobytes())
-        return (self.eotf, self.gamma, self.gain, self.drive, *table)
+        return (self.eotf, self.gamma, self.gain, *table)
+
+    def key(self) -> tuple[object, ...]:
+        """Return a hashable identity of this encoding (for caching its LUT texture)."""
+        return (*self.curve_key(), self.drive)
 
     def lut(self, size: int = LUT_SIZE) -> NDArray[np.float32]:
         """Return the 1D LUT of normalised code values at relative luminance u^4, u in [0, 1].
@@ -94,7 +99,7 @@ class DisplayEncoding:
         from the package's tables (colour-science's values, see the module's docstring). The
         returned array is read-only: it is shared.
         """
-        key = (self.eotf, self.gamma, self.gain, *self.key()[4:], size)
+        key = (*self.curve_key(), size)
         table = _LUT_MEMO.get(key)
         if table is None:
             packaged = packaged_lut(self.eotf) if size == LUT_SIZE and self.gain == 1.0 else None

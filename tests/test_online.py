@@ -8,15 +8,12 @@ from __future__ import annotations
 import csv
 import json
 import math
-import socket
-import threading
-import time
 from pathlib import Path
 
 from quadprobe.benchmarks.web import DRILL_EXPERIMENT
 from quadprobe.online.bundle import export_bundle
 from quadprobe.online.drive import answer_trials, drill, step_is, stored_once, take_geometry
-from quadprobe.online.server import Study, make_app, read_links
+from quadprobe.online.server import Study, ThreadServer, make_app, read_links
 from quadprobe.session.observer import SimulatedObserver
 from tests.cli_run import run
 
@@ -26,39 +23,11 @@ DEMO = ROOT / "experiments" / "demo.yaml"
 TIMES = {"rt_s", "stimulus_onset_s", "response_s", "frames_dropped", "timestamp_utc"}
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class Server:
+def serve_study(
+    bundle: Path, out_dir: Path, participants: list[str], experiment: Path = DEMO
+) -> ThreadServer:
     """`quadprobe serve`'s application on uvicorn in a thread of the test."""
-
-    def __init__(self, bundle: Path, out_dir: Path, participants: list[str],
-                 experiment: Path = DEMO) -> None:  # fmt: skip
-        import uvicorn
-
-        self.links = read_links(out_dir, participants, 1)
-        self.study = Study(bundle, experiment, out_dir, self.links)
-        self.port = _free_port()
-        config = uvicorn.Config(make_app(self.study), host="127.0.0.1", port=self.port,
-                                log_level="warning")  # fmt: skip
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
-        self.thread.start()
-        for _ in range(200):
-            if self.server.started:
-                break
-            time.sleep(0.05)
-
-    def url(self, participant: str) -> str:
-        token = next(t for t, v in self.links.items() if v["participant"] == participant)
-        return f"http://127.0.0.1:{self.port}/p/{token}/"
-
-    def stop(self) -> None:
-        self.server.should_exit = True
-        self.thread.join(timeout=30)
+    return ThreadServer(Study(bundle, experiment, out_dir, read_links(out_dir, participants, 1)))
 
 
 def test_a_participant_in_the_browser_records_what_simulate_records(tmp_path) -> None:
@@ -70,7 +39,7 @@ def test_a_participant_in_the_browser_records_what_simulate_records(tmp_path) ->
     from quadprobe.web.browser import chromium
 
     export_bundle(DEMO, tmp_path / "bundle")
-    server = Server(tmp_path / "bundle", tmp_path / "web", ["P01"])
+    server = serve_study(tmp_path / "bundle", tmp_path / "web", ["P01"])
     _, probes = build_experiment(DEMO)
     try:
         with chromium() as browser:
@@ -229,7 +198,7 @@ def test_sends_dropped_and_a_tab_closed_mid_session_lose_and_repeat_nothing(tmp_
     exp_path.write_text(DRILL_EXPERIMENT)
     export_bundle(exp_path, tmp_path / "bundle")
     ids = ["D1", "D2", "D3"]
-    server = Server(tmp_path / "bundle", tmp_path / "web", ids, experiment=exp_path)
+    server = serve_study(tmp_path / "bundle", tmp_path / "web", ids, experiment=exp_path)
     _, probes = build_experiment(exp_path)
     try:
         with chromium() as browser:
@@ -252,7 +221,7 @@ def test_the_page_refuses_a_browser_whose_highp_has_10_bits(tmp_path) -> None:
     from quadprobe.web.browser import chromium
 
     export_bundle(DEMO, tmp_path / "bundle")
-    server = Server(tmp_path / "bundle", tmp_path / "web", ["P09"])
+    server = serve_study(tmp_path / "bundle", tmp_path / "web", ["P09"])
     fake = """
     const real = WebGL2RenderingContext.prototype.getShaderPrecisionFormat;
     WebGL2RenderingContext.prototype.getShaderPrecisionFormat = function (shader, kind) {

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from quadprobe.benchmarks.cases import TYPE_CASES
-from quadprobe.meters.emulator import DisplayModel
+from quadprobe.benchmarks.output import distinct_luminances
 from quadprobe.stimuli.colour import DisplayEncoding, load_lut
 from quadprobe.stimuli.gl.context import headless_context
 from quadprobe.stimuli.gl.output_check import format_image
@@ -242,18 +242,6 @@ def test_the_tlock_check_catches_dithering(ctx) -> None:
 # -- the levels a display shows: through the emulated DAC ------------------------------------
 
 
-def _distinct_luminances(values: np.ndarray, dac_bits: int) -> int:
-    """Distinct luminances a DisplayModel with the given DAC shows for per-channel values."""
-    model = DisplayModel(dac_bits=dac_bits)
-    flat = values.reshape(-1, 3)
-    unique = np.unique(flat, axis=0)
-    lum = set()
-    for rgb in unique:
-        model.show((float(rgb[0]), float(rgb[1]), float(rgb[2])))
-        lum.add(round(float(model.true_xyz()[1]), 9))
-    return len(lum)
-
-
 @pytest.mark.parametrize(
     ("mode", "dac_bits", "levels"),
     [("pseudo_gray", 8, 1786), ("rgb10", 10, 1024), ("mono++", 14, 16384), ("m16", 16, 65536),
@@ -268,7 +256,7 @@ def test_distinct_levels_through_the_emulated_dac(ctx, mode: str, dac_bits: int,
     img = np.repeat(RAMP, 2, axis=1) if fmt.kind == 4 else RAMP
     got = _image_part(_drawn(ctx, fmt, img, 0, 0), *img.shape, 0, 0)
     dac = device_levels(got, fmt)
-    assert _distinct_luminances(dac, dac_bits) == levels
+    assert distinct_luminances(dac, dac_bits) == levels
 
 
 def test_eight_bits_after_a_calibration_lose_levels_that_mono_keeps() -> None:

@@ -18,25 +18,11 @@ from quadprobe.stimuli.gl.webgl import (
     NORMAL_TOLERANCE_DEG,
     reference_samples,
     web_drawable,
-    web_features,
-    web_fragment_source,
-    web_uniforms,
-    web_vertex_source,
 )
+from quadprobe.web.browser import gbuffer_check
 
 ROOT = Path(__file__).resolve().parent.parent
 KERNEL_JS = (ROOT / "app" / "web" / "kernel.js").read_text()
-
-CHECK = """([vert, frag, unis, w, h, samples, scale]) => {
-    const gl = document.getElementById('c').getContext('webgl2');
-    const K = window.QuadprobeKernel;
-    const prog = K.program(gl, vert, frag);
-    K.setUniforms(gl, prog, unis);
-    K.setScale(gl, prog, scale, w, h);
-    const words = K.drawGBuffer(gl, prog, w, h);
-    gl.deleteProgram(prog);
-    return K.compareSamples(words, w, h, samples);
-}"""
 
 
 @pytest.fixture(scope="module")
@@ -49,10 +35,9 @@ def browser():
 
 @pytest.fixture(scope="module")
 def page(browser):
-    p = browser.new_page()
-    p.set_content("<canvas id=c></canvas>")
-    p.add_script_tag(content=KERNEL_JS)
-    yield p
+    from quadprobe.web.browser import kernel_page
+
+    yield kernel_page(browser)
 
 
 def _scenes(drawable: bool):
@@ -85,10 +70,7 @@ def test_the_scenes_float32_cannot_draw_are_the_stiff_ones_and_say_why() -> None
 def test_every_example_scene_in_the_browser_matches_the_engine(page, label, exp, scene) -> None:
     camera = scene.camera_of(exp.camera)
     samples = reference_samples(scene, camera, count=1500)
-    got = page.evaluate(CHECK, [web_vertex_source(),
-                                web_fragment_source(web_features(scene, gbuffer=True)),
-                                web_uniforms(scene, camera), camera.width, camera.height,
-                                samples, 1.0])  # fmt: skip
+    got = gbuffer_check(page, scene, camera, samples)
     assert got["samples"] == len(samples) >= 500, label
     assert got["wrong"] == 0, (label, got)
     assert got["depth"] <= DEPTH_TOLERANCE, (label, got)
@@ -108,11 +90,8 @@ def test_a_scaled_image_shows_the_designs_points(page, label, scale) -> None:
         pytest.fail(f"{label}: no such example scene (the examples changed?)")
     _, exp, scene = found[0]
     camera = scene.camera_of(exp.camera)
-    w, h = round(camera.width * scale), round(camera.height * scale)
     samples = reference_samples(scene, camera, count=1500, scale=scale)
-    got = page.evaluate(CHECK, [web_vertex_source(),
-                                web_fragment_source(web_features(scene, gbuffer=True)),
-                                web_uniforms(scene, camera), w, h, samples, scale])  # fmt: skip
+    got = gbuffer_check(page, scene, camera, samples, scale)
     assert got["samples"] >= 500 and got["wrong"] == 0, (label, got)
     assert got["depth"] <= DEPTH_TOLERANCE and got["normal"] <= NORMAL_TOLERANCE_DEG, got
 

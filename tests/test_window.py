@@ -695,6 +695,32 @@ def test_the_shape_scale_on_a_real_window_takes_the_mouse_and_the_keys(xserver, 
         assert r.shape_index_error == pytest.approx(r.response_shape_index - r.shape_index)
 
 
+def _window_box(xserver: str, name: str) -> tuple[int, int, int, int]:
+    """The position and size of the first window of that name on the X server."""
+    win = _xdotool(xserver, "search", "--name", name).split()[0]
+    geometry = _xdotool(xserver, "getwindowgeometry", win)
+    x0, y0 = (int(v) for v in geometry.split("Position:")[1].split()[0].split(","))
+    w, h = (int(v) for v in geometry.split("Geometry:")[1].split()[0].split("x"))
+    return x0, y0, w, h
+
+
+def _patch_pixels(xserver: str, child: str) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Run a child that opens a 640 x 360 patch window and prints 'shown'; return the screen's
+    pixels at the patch's centre and near the window's corner, as X scans them out."""
+    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", child], env=env, stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "shown"
+        x0, y0, _, _ = _window_box(xserver, "quadprobe calibration")
+        centre = ImageGrab.grab(bbox=(x0 + 320, y0 + 180, x0 + 321, y0 + 181), xdisplay=xserver)
+        corner = ImageGrab.grab(bbox=(x0 + 10, y0 + 10, x0 + 11, y0 + 11), xdisplay=xserver)
+    finally:
+        _, err = proc.communicate(input="\n", timeout=30)
+    assert proc.returncode == 0, err[-2000:]
+    return centre.convert("RGB").getpixel((0, 0)), corner.convert("RGB").getpixel((0, 0))
+
+
 def test_calibration_patches_on_a_real_window_are_the_codes_asked_for(xserver, tmp_path) -> None:
     """The patch window, in a child process on Xvfb: the screen's pixels at the patch's centre
     are its codes, those outside the background's."""
@@ -707,21 +733,9 @@ def test_calibration_patches_on_a_real_window_are_the_codes_asked_for(xserver, t
         "sys.stdin.readline()\n"
         "w.close()\n"
     )
-    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-c", child], env=env, stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-    try:
-        assert proc.stdout is not None and proc.stdout.readline().strip() == "shown"
-        win = _xdotool(xserver, "search", "--name", "quadprobe calibration").split()[0]
-        geometry = _xdotool(xserver, "getwindowgeometry", win)
-        x0, y0 = (int(v) for v in geometry.split("Position:")[1].split()[0].split(","))
-        centre = ImageGrab.grab(bbox=(x0 + 320, y0 + 180, x0 + 321, y0 + 181), xdisplay=xserver)
-        corner = ImageGrab.grab(bbox=(x0 + 10, y0 + 10, x0 + 11, y0 + 11), xdisplay=xserver)
-        assert centre.convert("RGB").getpixel((0, 0)) == (200, 100, 17)
-        assert corner.convert("RGB").getpixel((0, 0)) == (40, 40, 40)
-    finally:
-        proc.communicate(input="\n", timeout=30)
-    assert proc.returncode == 0, proc.stderr
+    centre, corner = _patch_pixels(xserver, child)
+    assert centre == (200, 100, 17)
+    assert corner == (40, 40, 40)
 
 
 def _output_experiment(tmp_path: Path, output: str) -> Path:
@@ -795,9 +809,7 @@ def test_a_mono_plus_plus_frame_on_a_real_window_is_what_the_device_reads(xserve
         assert proc.stdout is not None
         assert proc.stdout.readline().split() == ["bits", "8"], proc.stderr
         assert proc.stdout.readline().strip() == "shown"
-        win = _xdotool(xserver, "search", "--name", "quadprobe").split()[0]
-        geometry = _xdotool(xserver, "getwindowgeometry", win)
-        x0, y0 = (int(v) for v in geometry.split("Position:")[1].split()[0].split(","))
+        x0, y0, _, _ = _window_box(xserver, "quadprobe")
         grab = ImageGrab.grab(bbox=(x0, y0, x0 + 1920, y0 + 1080), xdisplay=xserver)
         shown = np.asarray(grab.convert("RGB"), dtype=np.int64)
     finally:
@@ -874,21 +886,9 @@ def test_calibration_patches_through_mono_plus_plus_on_a_real_window(xserver, tm
         "sys.stdin.readline()\n"
         "w.close()\n"
     )
-    env = {**os.environ, "DISPLAY": xserver, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-c", child], env=env, stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-    try:
-        assert proc.stdout is not None and proc.stdout.readline().strip() == "shown"
-        win = _xdotool(xserver, "search", "--name", "quadprobe calibration").split()[0]
-        geometry = _xdotool(xserver, "getwindowgeometry", win)
-        x0, y0 = (int(v) for v in geometry.split("Position:")[1].split()[0].split(","))
-        centre = ImageGrab.grab(bbox=(x0 + 320, y0 + 180, x0 + 321, y0 + 181), xdisplay=xserver)
-        corner = ImageGrab.grab(bbox=(x0 + 10, y0 + 10, x0 + 11, y0 + 11), xdisplay=xserver)
-        assert centre.convert("RGB").getpixel((0, 0)) == (12345 >> 8, 12345 & 255, 0)
-        assert corner.convert("RGB").getpixel((0, 0)) == (40, 40, 0)  # 40 x 257 = 10280
-    finally:
-        _, err = proc.communicate(input="\n", timeout=30)
-    assert proc.returncode == 0, err[-2000:]
+    centre, corner = _patch_pixels(xserver, child)
+    assert centre == (12345 >> 8, 12345 & 255, 0)
+    assert corner == (40, 40, 0)  # 40 x 257 = 10280
 
 
 @pytest.mark.parametrize("output", ["rgb8", "mono++"])
@@ -905,11 +905,8 @@ def test_a_calibration_on_a_real_window_with_a_meter_watching_its_pixels(xserver
     where: dict[str, int] = {}
 
     def grab() -> tuple[float, float, float]:
-        if "x0" not in where:
-            win = _xdotool(xserver, "search", "--name", "quadprobe calibration").split()[0]
-            geometry = _xdotool(xserver, "getwindowgeometry", win)
-            x0, y0 = (int(v) for v in geometry.split("Position:")[1].split()[0].split(","))
-            w, h = (int(v) for v in geometry.split("Geometry:")[1].split()[0].split("x"))
+        if "x" not in where:
+            x0, y0, w, h = _window_box(xserver, "quadprobe calibration")
             where.update(x=x0 + w // 2, y=y0 + h // 2)  # the patch's centre
         x, y = where["x"], where["y"]
         pixel = ImageGrab.grab(bbox=(x, y, x + 1, y + 1), xdisplay=xserver).convert("RGB")

@@ -25,33 +25,12 @@ from quadprobe.benchmarks.machine import cpu_model
 from quadprobe.markdown import markdown_table
 from quadprobe.progress import Progress
 
-CHECK = """([vert, frag, unis, w, h, samples]) => {
-    const gl = document.getElementById('c').getContext('webgl2');
-    const K = window.QuadprobeKernel;
-    const prog = K.program(gl, vert, frag);
-    K.setUniforms(gl, prog, unis);
-    K.setScale(gl, prog, 1, w, h);
-    const t0 = performance.now();
-    const words = K.drawGBuffer(gl, prog, w, h);
-    const ms = performance.now() - t0;
-    gl.deleteProgram(prog);
-    return Object.assign(K.compareSamples(words, w, h, samples), {ms});
-}"""
-
 
 def _browser_rows(quick: bool) -> tuple[list[list[str]], str, int]:
     from quadprobe.config import build_experiment
     from quadprobe.examples import example_files
-    from quadprobe.online.bundle import web_file
-    from quadprobe.stimuli.gl.webgl import (
-        reference_samples,
-        web_drawable,
-        web_features,
-        web_fragment_source,
-        web_uniforms,
-        web_vertex_source,
-    )
-    from quadprobe.web.browser import chromium
+    from quadprobe.stimuli.gl.webgl import reference_samples, web_drawable
+    from quadprobe.web.browser import chromium, gbuffer_check, kernel_page
 
     scenes = []
     refused = 0
@@ -68,9 +47,7 @@ def _browser_rows(quick: bool) -> tuple[list[list[str]], str, int]:
     rows = []
     progress = Progress(len(scenes), sys.stderr, label="browser G-buffers")
     with chromium() as browser:
-        page = browser.new_page()
-        page.set_content("<canvas id=c></canvas>")
-        page.add_script_tag(content=web_file("kernel.js").decode())
+        page = kernel_page(browser)
         renderer = page.evaluate("""() => {
             const gl = document.getElementById('c').getContext('webgl2');
             const info = gl.getExtension('WEBGL_debug_renderer_info');
@@ -80,10 +57,7 @@ def _browser_rows(quick: bool) -> tuple[list[list[str]], str, int]:
         for label, exp, scene in scenes:
             camera = scene.camera_of(exp.camera)
             samples = reference_samples(scene, camera, count=1500)
-            got = page.evaluate(CHECK, [web_vertex_source(),
-                                        web_fragment_source(web_features(scene, gbuffer=True)),
-                                        web_uniforms(scene, camera), camera.width, camera.height,
-                                        samples])  # fmt: skip
+            got = gbuffer_check(page, scene, camera, samples)
             rows.append([label, str(got["samples"]), str(got["wrong"]), f"{got['depth']:.2e}",
                          f"{got['normal']:.2e}", f"{got['ms']:.0f}"])  # fmt: skip
             progress.step(label)
@@ -122,15 +96,10 @@ output: {dir: data}
 
 def _drill(work: Path, sessions: int) -> dict[str, Any]:
     """The drill's sessions against `quadprobe serve`'s application (uvicorn, in a thread)."""
-    import socket
-    import threading
-
-    import uvicorn
-
     from quadprobe.config import build_experiment
     from quadprobe.online.bundle import export_bundle
     from quadprobe.online.drive import drill, stored_once
-    from quadprobe.online.server import Study, make_app, read_links
+    from quadprobe.online.server import Study, ThreadServer, read_links
     from quadprobe.web.browser import chromium
 
     exp_path = work / "drill.yaml"
@@ -138,25 +107,14 @@ def _drill(work: Path, sessions: int) -> dict[str, Any]:
     export_bundle(exp_path, work / "drill-bundle")
     ids = [f"R{k:02d}" for k in range(sessions)]
     links = read_links(work / "drill-data", ids, 1)
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = int(s.getsockname()[1])
-    app = make_app(Study(work / "drill-bundle", exp_path, work / "drill-data", links))
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    while not server.started:
-        time.sleep(0.05)
-    tokens = {v["participant"]: t for t, v in links.items()}
+    server = ThreadServer(Study(work / "drill-bundle", exp_path, work / "drill-data", links))
     _, probes = build_experiment(exp_path)
     t0 = time.perf_counter()
     try:
         with chromium() as browser:
-            report = drill(browser, lambda p: f"http://127.0.0.1:{port}/p/{tokens[p]}/", ids,
-                           probes, drop_rate=0.1, seed=11)  # fmt: skip
+            report = drill(browser, server.url, ids, probes, drop_rate=0.1, seed=11)
     finally:
-        server.should_exit = True
-        thread.join(timeout=30)
+        server.stop()
     trials = 14
     return {**stored_once(work / "drill-data", trials), "trials": trials,
             "dropped": report["dropped"], "seconds": time.perf_counter() - t0}  # fmt: skip

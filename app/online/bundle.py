@@ -3,7 +3,7 @@
 The bundle is four files: ``index.html``, the page's scripts ``kernel.js`` and ``runner.js``
 (package data of `quadprobe.web`), and ``study.json``, everything the engine computed for the
 page: per scene the WebGL2 kernel (display image and G-buffer, from quadric.frag: webgl.py),
-its uniforms, the display's LUT and the sampled pixels the page checks its G-buffer against;
+its uniforms and the sampled pixels the page checks its G-buffer against; the display's LUT;
 the grey codes of the background and the marks; the design's geometry; the trial's timing and
 marks; the instructions. The schedule and every truth stay with the server (`serve`), which
 gives the page each trial's scene, probe point and the gauge's initial setting.
@@ -105,12 +105,10 @@ def study_of(source: Path) -> dict[str, Any]:
             problems.append(f"scene {sid}: {why}")
             continue
         camera = scene.camera_of(exp.camera)
-        lut = exp.encoding.lut().astype(np.float64)
         scenes[sid] = {
             "display": web_fragment_source(web_features(scene, gbuffer=False)),
             "gbuffer": web_fragment_source(web_features(scene, gbuffer=True)),
             "uniforms": web_uniforms(scene, camera),
-            "lut": [float(v) for v in lut],
             "samples": reference_samples(scene, camera, count=CHECK_SAMPLES),
             "background_code": _code(exp, scene.background_luminance),
         }
@@ -136,6 +134,7 @@ def study_of(source: Path) -> dict[str, Any]:
             "gauge": {"radius_px": t.gauge.radius_px, "line_width_px": t.gauge.line_width_px,
                       "stick_length": t.gauge.stick_length, "outline_px": t.gauge.outline_px}},
         "marks": marks, "vertex": web_vertex_source(), "scenes": scenes,
+        "lut": [float(v) for v in exp.encoding.lut().astype(np.float64)],
         "tolerances": {"depth": DEPTH_TOLERANCE, "normal_deg": NORMAL_TOLERANCE_DEG},
     }  # fmt: skip
 

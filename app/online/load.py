@@ -50,12 +50,6 @@ class LoadResult:
         return ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _request(conn: http.client.HTTPConnection, method: str, path: str,
              body: dict[str, Any] | None = None) -> tuple[int, dict[str, Any]]:  # fmt: skip
     data = None if body is None else json.dumps(body).encode()
@@ -107,12 +101,12 @@ def load_test(experiment: Path, bundle: Path, out_dir: Path, participants: int, 
               repeat_every: int = 5) -> LoadResult:  # fmt: skip
     """Run `participants` simulated participants at once against a served study (module
     docstring); the sessions go into `out_dir`."""
-    from quadprobe.online.server import read_links
+    from quadprobe.online.server import free_port, read_links
     from quadprobe.session.recording import read_session
 
     ids = [f"L{k:04d}" for k in range(participants)]
     links = read_links(out_dir, ids, 1)
-    port = _free_port()
+    port = free_port()
     server = subprocess.Popen(
         [sys.executable, "-m", "quadprobe", "serve", str(experiment), "--bundle", str(bundle),
          "--participants", ",".join(ids), "--out-dir", str(out_dir), "--port", str(port)],

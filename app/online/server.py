@@ -22,7 +22,9 @@ import contextlib
 import json
 import re
 import secrets
+import socket
 import threading
+import time
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
@@ -167,3 +169,39 @@ def make_app(study: Study) -> Any:
         study.close()  # every open session's sidecar says how it ended; its lock is let go
 
     return Starlette(routes=routes, lifespan=lifespan, max_body_size=8_000_000)
+
+
+def free_port() -> int:
+    """A TCP port free on the loopback address now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class ThreadServer:
+    """A study's application on uvicorn in a thread of this process, on the loopback address
+    (the tests and the bench; `quadprobe serve` runs uvicorn in its own process)."""
+
+    def __init__(self, study: Study) -> None:
+        import uvicorn
+
+        self.study = study
+        self.port = free_port()
+        config = uvicorn.Config(make_app(study), host="127.0.0.1", port=self.port,
+                                log_level="warning")  # fmt: skip
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        for _ in range(400):
+            if self.server.started:
+                break
+            time.sleep(0.05)
+
+    def url(self, participant: str) -> str:
+        """The participant's link."""
+        token = next(t for t, v in self.study.links.items() if v["participant"] == participant)
+        return f"http://127.0.0.1:{self.port}/p/{token}/"
+
+    def stop(self) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=30)

@@ -50,3 +50,47 @@ def chromium(headless: bool = True) -> Iterator[Any]:
             yield browser
         finally:
             browser.close()
+
+
+#: The page-side G-buffer check (kernel.js loaded): compile, set the engine's uniforms, draw at
+#: a scale, compare the sampled pixels; with the draw's milliseconds.
+_GBUFFER_CHECK = """([vert, frag, unis, w, h, samples, scale]) => {
+    const gl = document.getElementById('c').getContext('webgl2');
+    const K = window.QuadprobeKernel;
+    const prog = K.program(gl, vert, frag);
+    K.setUniforms(gl, prog, unis);
+    K.setScale(gl, prog, scale, w, h);
+    const t0 = performance.now();
+    const words = K.drawGBuffer(gl, prog, w, h);
+    const ms = performance.now() - t0;
+    gl.deleteProgram(prog);
+    return Object.assign(K.compareSamples(words, w, h, samples), {ms});
+}"""
+
+
+def kernel_page(browser: Any) -> Any:
+    """A page with a canvas and the kernel's script, for `gbuffer_check`."""
+    from importlib import resources
+
+    page = browser.new_page()
+    page.set_content("<canvas id=c></canvas>")
+    script = resources.files("quadprobe.web").joinpath("kernel.js").read_text(encoding="utf-8")
+    page.add_script_tag(content=script)
+    return page
+
+
+def gbuffer_check(page: Any, scene: Any, camera: Any, samples: list[list[float]],
+                  scale: float = 1.0) -> dict[str, Any]:  # fmt: skip
+    """Draw a scene's G-buffer in the page (`kernel_page`) at `scale` times the design's size
+    and compare it with `reference_samples`: samples, wrong, depth, normal (deg), ms."""
+    from quadprobe.stimuli.gl.webgl import (
+        web_features,
+        web_fragment_source,
+        web_uniforms,
+        web_vertex_source,
+    )
+
+    w, h = round(camera.width * scale), round(camera.height * scale)
+    source = web_fragment_source(web_features(scene, gbuffer=True))
+    args = [web_vertex_source(), source, web_uniforms(scene, camera), w, h, samples, scale]
+    return dict(page.evaluate(_GBUFFER_CHECK, args))

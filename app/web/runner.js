@@ -103,26 +103,32 @@
   // -- drawing --------------------------------------------------------------------------------
   let gl = null;
   const programs = {};
+  let lut = null; // the display's LUT texture: texel i holds entries i and i + 1
+  function lutTexture(study) {
+    if (lut) return lut;
+    const n = study.lut.length;
+    const pairs = new Float32Array(n * 2);
+    for (let i = 0; i < n; i++) {
+      pairs[2 * i] = study.lut[i];
+      pairs[2 * i + 1] = study.lut[Math.min(i + 1, n - 1)];
+    }
+    lut = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE0);
+    gl.bindTexture(gl.TEXTURE_2D, lut);
+    gl.texImage2D(gl.TEXTURE_2D, 0, gl.RG32F, n, 1, 0, gl.RG, gl.FLOAT, pairs);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+    return lut;
+  }
   function sceneProgram(study, id, scale, width, height) {
     let p = programs[id];
     if (!p) {
       const s = study.scenes[id];
       p = K.program(gl, study.vertex, s.display);
       K.setUniforms(gl, p, s.uniforms);
-      const pairs = new Float32Array(s.lut.length * 2);
-      for (let i = 0; i < s.lut.length; i++) {
-        pairs[2 * i] = s.lut[i];
-        pairs[2 * i + 1] = s.lut[Math.min(i + 1, s.lut.length - 1)];
-      }
-      const tex = gl.createTexture();
-      gl.activeTexture(gl.TEXTURE0);
-      gl.bindTexture(gl.TEXTURE_2D, tex);
-      gl.texImage2D(gl.TEXTURE_2D, 0, gl.RG32F, s.lut.length, 1, 0, gl.RG, gl.FLOAT, pairs);
-      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
-      gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
       K.setUniforms(gl, p, [{ name: "u_lut", type: "sampler2D", count: 1, values: [0] },
-        { name: "u_lut_size", type: "int", count: 1, values: [s.lut.length] }]);
-      programs[id] = p = { prog: p, tex };
+        { name: "u_lut_size", type: "int", count: 1, values: [study.lut.length] }]);
+      programs[id] = p = { prog: p, tex: lutTexture(study) };
     }
     K.setScale(gl, p.prog, scale, width, height);
     return p;

@@ -264,7 +264,7 @@ class GLRenderer:
     def lut_texture(self, encoding: DisplayEncoding) -> moderngl.Texture:
         """Return (building once) the LUT texture of a display encoding: texel i holds entries
         i and i + 1 (the last entry twice), the two that the kernel interpolates between."""
-        key = encoding.key()
+        key = encoding.curve_key()  # a drive-value encoding reads the same table
         tex = self._lut.get(key)
         if tex is None:
             table = encoding.lut().astype(np.float32)
