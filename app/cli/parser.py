@@ -501,11 +501,25 @@ def _check_output(args: argparse.Namespace, out: Any, err: Any) -> int:
 
 
 def _add_online(sub: Any) -> None:
-    """The `export-web` and `serve` commands' arguments."""
+    """The `export-web`, `import-jatos` and `serve` commands' arguments."""
     p = sub.add_parser("export-web", help="the experiment as a study for the browser")
     p.add_argument("experiment", metavar="EXP.yaml")
     p.add_argument("--out", required=True, metavar="DIR", help="the bundle's folder")
+    p.add_argument("--jatos", action="store_true", help="write a JATOS study archive (.jzip) "
+                   "into DIR instead, carrying each participant's schedule")  # fmt: skip
+    p.add_argument("--participants", metavar="ID[,ID...]",
+                   help="--jatos: the participants the study runs (each study link names one "
+                   "with ?participant=ID)")  # fmt: skip
+    p.add_argument("--session", type=_bounded(1, 10_000), default=1, metavar="N",
+                   help="--jatos: the session the study runs (default 1)")  # fmt: skip
     p.set_defaults(func=_online("cmd_export_web"))
+    p = sub.add_parser("import-jatos", help="JATOS's result data as the lab's session files")
+    p.add_argument("results", metavar="RESULTS", help="JATOS's results archive (.zip, .jrzip), "
+                   "its unpacked folder, or the plain-text export")  # fmt: skip
+    p.add_argument("--experiment", required=True, metavar="EXP.yaml",
+                   help="the experiment the study was exported from")  # fmt: skip
+    p.add_argument("--out-dir", required=True, metavar="DIR", help="where the sessions go")
+    p.set_defaults(func=_online("cmd_import_jatos"))
     p = sub.add_parser("serve", help="serve an exported study; record each participant's session")
     p.add_argument("experiment", metavar="EXP.yaml", help="the experiment it was exported from")
     p.add_argument("--bundle", required=True, metavar="DIR", help="export-web's folder")

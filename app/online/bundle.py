@@ -47,11 +47,17 @@ INDEX_HTML = """<!doctype html>
 <canvas id="stage"></canvas>
 <canvas id="marks"></canvas>
 <div id="page">Loading the study...</div>
-<script src="kernel.js"></script>
+{jatos}<script src="kernel.js"></script>
 <script src="runner.js"></script>
 </body>
 </html>
 """
+
+
+def index_html(*, jatos: bool = False) -> str:
+    """The page; in a JATOS study it loads ``jatos.js`` first (JATOS serves it beside the
+    component), and runner.js then talks to JATOS instead of `quadprobe serve`."""
+    return INDEX_HTML.replace("{jatos}", '<script src="jatos.js"></script>\n' if jatos else "")
 
 
 class ExportError(ValueError):
@@ -154,7 +160,7 @@ def export_bundle(source: Path, out: Path) -> dict[str, str]:
         raise ExportError(f"--out {out}: is a file; give a folder")
     out.mkdir(parents=True, exist_ok=True)
     files = {
-        "index.html": INDEX_HTML.encode(),
+        "index.html": index_html().encode(),
         "kernel.js": web_file("kernel.js"),
         "runner.js": web_file("runner.js"),
         "study.json": (json.dumps(study, separators=(",", ":")) + "\n").encode(),

@@ -51,11 +51,10 @@ def answer_trials(page: Any, probes: Any, observer: SimulatedObserver,
     page.wait_for_function(step_is("instructions"), timeout=180_000)
     page.keyboard.press("Space")
     truths = truths_of(probes)
-    info = page.evaluate("fetch('/api/' + location.pathname.split('/')[2] + '/session')"
-                         ".then(r => r.json())")  # fmt: skip
+    trials = page.evaluate("window.quadprobeTrials")
     scale = float(page.evaluate("window.quadprobeScale"))
     start = int(page.evaluate("window.quadprobeState.next"))
-    for t in info["trials"][start:]:
+    for t in trials[start:]:
         page.wait_for_function(f"{step_is('gauge')} && window.quadprobeState.trial === "
                                f"{t['index']}", timeout=120_000)  # fmt: skip
         if stop_before is not None and t["index"] == stop_before:
@@ -76,12 +75,20 @@ def answer_trials(page: Any, probes: Any, observer: SimulatedObserver,
     return scale
 
 
+#: The requests a drill drops: the page's trial reports (quadprobe serve), or its result data
+#: and study session data (JATOS).
+SERVE_SENDS = ("**/api/*/trial",)
+JATOS_SENDS = ("**/resultData", "**/studySessionData")
+
+
 def drill(browser: Any, url_of: Any, participants: list[str], probes: Any, *,
-          drop_rate: float = 0.1, seed: int = 0) -> dict[str, Any]:  # fmt: skip
-    """For each participant: a session whose trial reports are dropped with `drop_rate` (the
-    request aborted before it reaches the server, or its answer lost after: half each), the
-    tab closed at a random trial's gauge and reopened in the same browser profile, then the
-    rest of the session; return what was dropped and where each tab was closed."""
+          drop_rate: float = 0.1, seed: int = 0,
+          sends: tuple[str, ...] = SERVE_SENDS) -> dict[str, Any]:  # fmt: skip
+    """For each participant: a session whose sends (`sends`: URL patterns) are dropped with
+    `drop_rate` (the request aborted before it reaches the server, or its answer lost after:
+    half each), the tab closed at a random trial's gauge and the page it showed reopened in the
+    same browser profile, then the rest of the session; return what was dropped and where each
+    tab was closed."""
     rng = random.Random(seed)
     dropped = {"before": 0, "after": 0}
     closed_at = {}
@@ -90,7 +97,7 @@ def drill(browser: Any, url_of: Any, participants: list[str], probes: Any, *,
                                       device_scale_factor=1)  # fmt: skip
 
         def lossy(route: Any, request: Any) -> None:
-            if request.method == "POST" and rng.random() < drop_rate:
+            if request.method in ("POST", "PUT") and rng.random() < drop_rate:
                 if rng.random() < 0.5:
                     dropped["before"] += 1
                     route.abort()  # never reached the server
@@ -101,16 +108,18 @@ def drill(browser: Any, url_of: Any, participants: list[str], probes: Any, *,
                 return
             route.continue_()
 
-        context.route("**/api/*/trial", lossy)
+        for pattern in sends:
+            context.route(pattern, lossy)
         page = context.new_page()
         page.goto(url_of(p))
         take_geometry(page, card_css=100, blind_css=112.0)
         stop = rng.randrange(1, 13)
         closed_at[p] = stop
         answer_trials(page, probes, SimulatedObserver(noise_deg=5.0, seed=7), stop_before=stop)
+        where = page.url
         page.close()  # the tab killed at a gauge: what it had not sent stays in its storage
         again = context.new_page()
-        again.goto(url_of(p))
+        again.goto(where)
         answer_trials(again, probes, SimulatedObserver(noise_deg=5.0, seed=7))
         context.close()
     return {"dropped": dropped, "closed_at": closed_at}

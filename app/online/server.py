@@ -180,14 +180,16 @@ def free_port() -> int:
 
 class ThreadServer:
     """A study's application on uvicorn in a thread of this process, on the loopback address
-    (the tests and the bench; `quadprobe serve` runs uvicorn in its own process)."""
+    (the tests and the bench; `quadprobe serve` runs uvicorn in its own process); or another
+    application (`app`: the JATOS stand-in)."""
 
-    def __init__(self, study: Study) -> None:
+    def __init__(self, study: Study | None = None, *, app: Any = None) -> None:
         import uvicorn
 
         self.study = study
         self.port = free_port()
-        config = uvicorn.Config(make_app(study), host="127.0.0.1", port=self.port,
+        application = make_app(study) if study is not None else app
+        config = uvicorn.Config(application, host="127.0.0.1", port=self.port,
                                 log_level="warning")  # fmt: skip
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)
@@ -199,6 +201,7 @@ class ThreadServer:
 
     def url(self, participant: str) -> str:
         """The participant's link."""
+        assert self.study is not None
         token = next(t for t, v in self.study.links.items() if v["participant"] == participant)
         return f"http://127.0.0.1:{self.port}/p/{token}/"
 

@@ -29,6 +29,7 @@ from quadprobe.session.lock import SessionLock
 from quadprobe.session.machine import Session
 from quadprobe.session.recording import write_sidecar
 from quadprobe.session.runner import (
+    SessionPlan,
     SessionSetupError,
     decide_start,
     open_writer,
@@ -98,6 +99,27 @@ def replay(initial: GaugeSetting, events: object) -> GaugeSetting:
     return setting
 
 
+def page_schedule(plan: SessionPlan) -> list[dict[str, Any]]:
+    """What the page shows of each trial of a planned session: its scene and probe (the
+    engine's image point and eye-frame point, for the dot and the gauge), practice and breaks,
+    the gauge's initial setting; never a truth value it could compute from."""
+    from quadprobe.tasks.gauge import initial_of
+
+    probes = {p.spec.id: p for p in plan.probes}
+    out = []
+    for trial in plan.trials:
+        point = probes[trial.probe_id].point
+        initial = initial_of(plan.exp, plan.seed, trial)
+        out.append({
+            "index": trial.index, "scene_id": trial.scene_id, "probe_id": trial.probe_id,
+            "practice": trial.practice, "break_before": trial.break_before,
+            "probe_xy": [float(point.image_xy[0]), float(point.image_xy[1])],
+            "probe_point": [float(v) for v in point.point],
+            "initial": [initial.slant_deg, initial.tilt_deg],
+        })  # fmt: skip
+    return out
+
+
 class OnlineSession:
     """A browser session's recording (module docstring); `close` ends it."""
 
@@ -137,24 +159,8 @@ class OnlineSession:
         return len(self.writer.completed)
 
     def schedule(self) -> list[dict[str, Any]]:
-        """What the page shows of each trial: its scene and probe (the engine's image point and
-        eye-frame point, for the dot and the gauge), practice and breaks, the gauge's initial
-        setting; never a truth value it could compute from."""
-        from quadprobe.tasks.gauge import initial_setting
-
-        out = []
-        probes = self.session.probes
-        for trial in self.plan.trials:
-            point = probes[trial.probe_id].point
-            initial = initial_setting(self.session, trial)
-            out.append({
-                "index": trial.index, "scene_id": trial.scene_id, "probe_id": trial.probe_id,
-                "practice": trial.practice, "break_before": trial.break_before,
-                "probe_xy": [float(point.image_xy[0]), float(point.image_xy[1])],
-                "probe_point": [float(v) for v in point.point],
-                "initial": [initial.slant_deg, initial.tilt_deg],
-            })  # fmt: skip
-        return out
+        """What the page shows of each trial (`page_schedule`)."""
+        return page_schedule(self.plan)
 
     def record(self, payload: dict[str, Any]) -> str:
         """Record one trial the page reports; return "recorded" or "duplicate" (already on

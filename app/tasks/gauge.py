@@ -50,10 +50,16 @@ INSTRUCTIONS = (
 
 
 def initial_setting(session: Session, trial: Trial) -> GaugeSetting:
-    g = session.exp.trial.gauge
+    return initial_of(session.exp, session.seed, trial)
+
+
+def initial_of(exp: Experiment, seed: int, trial: Trial) -> GaugeSetting:
+    """The gauge's setting when a trial's gauge appears: fixed, or drawn from the session's
+    seed and the trial's index."""
+    g = exp.trial.gauge
     if g.initial == "fixed":
         return GaugeSetting(g.initial_slant_deg, g.initial_tilt_deg)
-    rng = np.random.default_rng([session.seed, trial.index])
+    rng = np.random.default_rng([seed, trial.index])
     return GaugeSetting(float(rng.uniform(10.0, 70.0)), float(rng.uniform(0.0, 360.0)))
 
 

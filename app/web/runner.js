@@ -11,10 +11,9 @@
   const page = document.getElementById("page");
   const stage = document.getElementById("stage");
   const marks = document.getElementById("marks");
-  const token = location.pathname.split("/")[2];
-  const api = (what) => "/api/" + token + "/" + what;
   // what the tests (and a curious participant) can read of the page's state
   const state = (window.quadprobeState = { step: "loading", sent: 0, problems: [] });
+  let transport = null; // where the trials go (serveTransport or jatosTransport)
 
   function say(text) {
     page.style.display = "flex";
@@ -39,28 +38,104 @@
   }
   const frame = () => new Promise((resolve) => requestAnimationFrame(resolve));
 
+  // -- where the trials go: quadprobe serve, or JATOS through jatos.js ------------------------
+  // A transport gives the session (its schedule and the next trial), sends one trial ("stored":
+  // the server holds it; "again": not confirmed, to be sent again), reports what the page
+  // measured of itself, and ends the session.
+  function serveTransport() {
+    const token = location.pathname.split("/")[2];
+    const api = (what) => "/api/" + token + "/" + what;
+    async function post(what, body) {
+      const r = await fetch(api(what), {
+        method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body),
+      });
+      return { status: r.status, body: await r.json().catch(() => ({})) };
+    }
+    return {
+      storeKey: "quadprobe:" + token,
+      problem: () => null,
+      session: async () => (await fetch(api("session"))).json(),
+      async sendTrial(trial) {
+        const answer = await post("trial", trial).catch(() => null);
+        if (answer && answer.status === 200) return "stored";
+        // a 409 whose next trial is past this one: on disk already (its answer was lost)
+        if (answer && answer.status === 409 && answer.body.next > trial.trial_index) return "stored";
+        return "again";
+      },
+      report: (body) => post("report", body).catch(() => null),
+      finish: async () => null,
+    };
+  }
+  // In JATOS the study file carries each participant's schedule; the study link names the
+  // participant (?participant=ID); each trial is a line appended to the component's result
+  // data, and the next trial is kept in the study session data once JATOS confirms a line.
+  function jatosTransport(study) {
+    const j = study.jatos, jt = window.jatos;
+    const participant = String((jt.urlQueryParameters || {}).participant || "");
+    const load = Math.random().toString(36).slice(2) + Date.now().toString(36);
+    let seq = 0, next = 0;
+    const line = (kind, body) => JSON.stringify(Object.assign({
+      [j.line_mark]: kind, format: j.line_format, experiment: study.experiment,
+      config_sha256: j.config_sha256, participant, session: j.session, load, seq: seq++,
+    }, body)) + "\n";
+    const append = (text) => new Promise((resolve) => {
+      try {
+        jt.appendResultData(text).then(() => resolve(true), () => resolve(false));
+      } catch (e) {
+        resolve(false);
+      }
+    });
+    const ids = () => ({ study_result_id: jt.studyResultId || null,
+      component_result_id: jt.componentResultId || null, worker_id: jt.workerId || null,
+      worker_type: jt.workerType || null, jatos_version: jt.version || null });
+    return {
+      storeKey: "quadprobe:jatos:" + study.experiment + ":" + participant + ":" + j.session,
+      problem() {
+        if (!participant) return "this study link names no participant (it needs ?participant=ID)";
+        if (!j.schedules[participant]) return "participant " + participant + " is not in this study";
+        return null;
+      },
+      async session() {
+        const kept = (jt.studySessionData || {})[j.line_mark];
+        if (kept && kept.participant === participant && kept.session === j.session) next = kept.next;
+        return { participant, session: j.session, next, trials: j.schedules[participant] };
+      },
+      async sendTrial(trial) {
+        if (!(await append(line("trial", { trial })))) return "again";
+        next = Math.max(next, trial.trial_index + 1);
+        const kept = {};
+        kept[j.line_mark] = { participant, session: j.session, next, experiment: study.experiment };
+        // not waited for: the next trial's confirmation sets it again if this one fails
+        Promise.resolve(jt.setStudySessionData(kept)).catch(() => null);
+        return "stored";
+      },
+      report: (body) => append(line("report", { report: body, jatos: ids() })),
+      async finish() {
+        const end = jt.endStudyAjax || jt.endStudyWithoutRedirect;
+        if (end) await Promise.resolve(end.call(jt, true)).catch(() => null);
+      },
+    };
+  }
+
   // -- sending, kept until confirmed --------------------------------------------------------
-  const storeKey = "quadprobe:" + token;
   function unsent() {
     try {
-      return JSON.parse(localStorage.getItem(storeKey) || "[]");
+      return JSON.parse(localStorage.getItem(transport.storeKey) || "[]");
     } catch (e) {
       return [];
     }
   }
-  function keep(list) {
-    localStorage.setItem(storeKey, JSON.stringify(list));
+  // the trial after the last one the server confirmed: a reload resumes there even if the
+  // server's own record of it (JATOS's study session data) was not updated
+  function confirmedNext() {
+    return Number(localStorage.getItem(transport.storeKey + ":next") || 0);
   }
-  async function post(what, body) {
-    const r = await fetch(api(what), {
-      method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body),
-    });
-    return { status: r.status, body: await r.json().catch(() => ({})) };
+  function keep(list) {
+    localStorage.setItem(transport.storeKey, JSON.stringify(list));
   }
   let sending = null;
   // Send every kept trial in order; a failed send is tried again after a back-off (0.5 s,
-  // doubling, at most 30 s) and never given up; the server's 409 for a trial it holds
-  // already ("duplicate") or one past its next is resolved by its answer.
+  // doubling, at most 30 s) and never given up.
   function flush() {
     if (sending) return sending;
     const run = async () => {
@@ -70,22 +145,15 @@
         const list = unsent();
         if (list.length === 0) break;
         const head = list[0];
-        let answer = null;
-        try {
-          answer = await post("trial", head);
-        } catch (e) {
-          answer = null;
-        }
-        if (answer && answer.status === 200) {
+        if ((await transport.sendTrial(head)) === "stored") {
           keep(unsent().filter((t) => t.trial_index !== head.trial_index));
+          localStorage.setItem(transport.storeKey + ":next",
+            String(Math.max(confirmedNext(), head.trial_index + 1)));
           state.sent += 1;
           wait = 500;
           continue;
         }
-        if (answer && answer.status === 409 && answer.body.next > head.trial_index) {
-          keep(unsent().filter((t) => t.trial_index !== head.trial_index)); // on disk already
-          continue;
-        }
+        state.retries = (state.retries || 0) + 1;
         await new Promise((r) => setTimeout(r, wait));
         wait = Math.min(30000, wait * 2);
       }
@@ -410,11 +478,26 @@
 
   async function main() {
     const study = await (await fetch("study.json")).json();
+    if (Boolean(study.jatos) !== Boolean(window.jatos)) {
+      say(study.jatos ? "This study runs in JATOS: open it with its JATOS study link."
+        : "This study runs on quadprobe serve: open it with the link you were given.");
+      state.step = "refused";
+      return;
+    }
+    transport = study.jatos ? jatosTransport(study) : serveTransport();
+    const wrongLink = transport.problem();
+    if (wrongLink) {
+      state.problems = [wrongLink];
+      await transport.report({ kind: "refused", problems: [wrongLink] });
+      say("This link cannot start the study: " + wrongLink + ".\nPlease ask for your link again.");
+      state.step = "refused";
+      return;
+    }
     gl = stage.getContext("webgl2", { antialias: false, preserveDrawingBuffer: true });
     const problems = K.browserProblems(gl);
     if (problems.length) {
       state.problems = problems;
-      await post("report", { kind: "refused", problems }).catch(() => null);
+      await transport.report({ kind: "refused", problems });
       say("This browser cannot show the study exactly: " + problems.join("; ") + ".\n" +
         "Please try another browser or computer.");
       state.step = "refused";
@@ -424,7 +507,7 @@
     const checks = await checkScenes(study);
     const failed = Object.entries(checks).filter(([, r]) => !r.pass).map(([id]) => id);
     const debugInfo = gl.getExtension("WEBGL_debug_renderer_info");
-    await post("report", { kind: "checks", scenes: checks, renderer: gl.getParameter(gl.RENDERER),
+    await transport.report({ kind: "checks", scenes: checks, renderer: gl.getParameter(gl.RENDERER),
       unmasked_renderer: debugInfo ? gl.getParameter(debugInfo.UNMASKED_RENDERER_WEBGL) : null,
       user_agent: navigator.userAgent, highp: K.highpPrecision(gl) });
     if (failed.length) {
@@ -435,7 +518,7 @@
       return;
     }
     // a reload (a closed tab reopened) keeps the geometry measured earlier in this session
-    const geoKey = storeKey + ":geometry";
+    const geoKey = transport.storeKey + ":geometry";
     let measured = null;
     try {
       measured = JSON.parse(localStorage.getItem(geoKey) || "null");
@@ -458,7 +541,7 @@
     const refreshHz = await measureRefresh();
     const geo = { scale, refreshHz, pxPerMm: ppmm, distance };
     window.quadprobeScale = scale;
-    await post("report", { kind: state.geometryKept ? "geometry kept" : "geometry",
+    await transport.report({ kind: state.geometryKept ? "geometry kept" : "geometry",
       device_px_per_mm: ppmm, card_width_css: state.cardWidthCss,
       device_pixel_ratio: dpr, viewing_distance_mm: distance.distanceMm, viewing_distance_sd_mm: distance.sdMm,
       blind_spot_readings: distance.n, scale, refresh_hz_measured: refreshHz,
@@ -480,10 +563,11 @@
       c.style.top = (window.innerHeight - height / dpr) / 2 + "px";
     }
     document.body.style.background = grey(study.design.background_code); // the screen's, all over
-    const info = await (await fetch(api("session"))).json();
+    const info = await transport.session();
+    window.quadprobeTrials = info.trials;
     flush(); // what a closed tab left unsent
     const kept = unsent().map((t) => t.trial_index);
-    let next = Math.max(info.next, kept.length ? Math.max(...kept) + 1 : 0);
+    let next = Math.max(info.next, confirmedNext(), kept.length ? Math.max(...kept) + 1 : 0);
     state.next = next;
     say(study.instructions);
     state.step = "instructions";
@@ -506,13 +590,16 @@
     say("Sending the last trials...");
     state.step = "sending";
     await flush();
+    await transport.finish();
     say("Thank you: the study is complete.");
     state.step = "done";
   }
 
-  main().catch((e) => {
+  const start = () => main().catch((e) => {
     state.step = "failed";
     state.problems = [String(e)];
     say("The study stopped: " + e);
   });
+  if (window.jatos) window.jatos.onLoad(start);
+  else start();
 })();
