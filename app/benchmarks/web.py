@@ -9,6 +9,9 @@
 3. The drill (`quadprobe.online.drive.drill`): sessions in the browser whose trial reports are
    dropped 10 % of the time and whose tab is closed at a random trial and reopened (20; 3 with
    --quick): the trials lost and stored twice.
+4. The same drill through JATOS (`quadprobe.online.standin`), the sends of result data and
+   study session data dropped; the trials JATOS held, and after `import-jatos` the trials lost
+   and stored twice.
 
     quadprobe bench --study web [--quick] [--out DIR]
 """
@@ -120,6 +123,40 @@ def _drill(work: Path, sessions: int) -> dict[str, Any]:
             "dropped": report["dropped"], "seconds": time.perf_counter() - t0}  # fmt: skip
 
 
+def _jatos_drill(work: Path, sessions: int) -> dict[str, Any]:
+    """The drill's sessions through JATOS (the stand-in on the publix routes), then
+    `import-jatos` of its results."""
+    from quadprobe.config import build_experiment
+    from quadprobe.online.drive import JATOS_SENDS, drill, stored_once
+    from quadprobe.online.jatos import export_jatos, import_results
+    from quadprobe.online.server import ThreadServer
+    from quadprobe.online.standin import STUDY_CODE, JatosStandIn, make_standin_app
+    from quadprobe.web.browser import chromium
+
+    exp_path = work / "drill.yaml"
+    exp_path.write_text(DRILL_EXPERIMENT, encoding="utf-8")
+    ids = [f"J{k:02d}" for k in range(sessions)]
+    standin = JatosStandIn(export_jatos(exp_path, work / "jatos", ids, 1), work / "jatos-results")
+    server = ThreadServer(app=make_standin_app(standin))
+    _, probes = build_experiment(exp_path)
+    t0 = time.perf_counter()
+    try:
+        with chromium() as browser:
+            report = drill(browser, lambda p: f"http://127.0.0.1:{server.port}/publix/"
+                           f"{STUDY_CODE}?participant={p}", ids, probes, drop_rate=0.1,
+                           seed=13, sends=JATOS_SENDS)  # fmt: skip
+    finally:
+        server.stop()
+    seconds = time.perf_counter() - t0
+    summary = import_results(work / "jatos-results", exp_path, work / "jatos-data")
+    trials = 14
+    held = sum(c["lines"] - c["reports"] for c in summary.sessions.values())
+    return {**stored_once(work / "jatos-data", trials), "trials": trials,
+            "dropped": report["dropped"], "seconds": seconds, "lines_held": held,
+            "repeats": sum(c["duplicate"] for c in summary.sessions.values()),
+            "refused": len(summary.refused) + len(summary.conflicts)}  # fmt: skip
+
+
 def run(out: Path, *, quick: bool = False) -> str:
     """Run both parts; write out/web.md; return its text."""
     from quadprobe.examples import example_path
@@ -137,6 +174,7 @@ def run(out: Path, *, quick: bool = False) -> str:
         load = load_test(demo, work / "bundle", work / "data", participants)
         wall = time.perf_counter() - t0
         drilled = _drill(work, 3 if quick else 20)
+        jdrilled = _jatos_drill(work, 3 if quick else 20)
     worst_depth = max(float(r[3]) for r in rows)
     worst_normal = max(float(r[4]) for r in rows)
     lines: list[Any] = [
@@ -175,6 +213,15 @@ def run(out: Path, *, quick: bool = False) -> str:
         f"{drilled['dropped']['after']} with the answer lost after it), each tab closed at a "
         f"random trial and reopened: {drilled['lost']} trials lost, {drilled['duplicated']} "
         f"stored twice ({drilled['seconds']:.0f} s).",
+        "",
+        f"The same drill through JATOS (the stand-in on the publix routes jatos.js calls): "
+        f"{jdrilled['sessions']} sessions, 10 % of the result-data and study-session-data sends "
+        f"dropped ({jdrilled['dropped']['before']} before JATOS, {jdrilled['dropped']['after']} "
+        f"with the answer lost after it), each tab closed and reopened (a reload of the "
+        f"component). JATOS held {jdrilled['lines_held']} trial lines, {jdrilled['repeats']} of "
+        f"them repeats; after `import-jatos`: {jdrilled['lost']} trials lost, "
+        f"{jdrilled['duplicated']} stored twice, {jdrilled['refused']} lines refused "
+        f"({jdrilled['seconds']:.0f} s in the browser).",
     ]
     text = "\n".join(lines) + "\n"
     (out / "web.md").write_text(text, encoding="utf-8")
