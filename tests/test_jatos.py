@@ -197,8 +197,8 @@ def _lines(participant: str, trials: list[dict], *, sha: str, session: int = 1) 
                        "report": {"kind": "checks", "scenes": {}}})]  # fmt: skip
     for k, t in enumerate(trials):
         body = {"trial_index": t["index"], "probe_id": t["probe_id"], "stimulus_onset_s": 1.0,
-                "gauge_shown_s": 1.6, "response_s": 2.5 + k, "frames_dropped": 0,
-                "events": [["drag", 12.5, -3.0]]}  # fmt: skip
+                "response_shown_s": 1.6, "response_s": 2.5 + k, "frames_dropped": 0,
+                "events": [["drag", 12.5, -3.0], ["key", "space", False]]}  # fmt: skip
         out.append(json.dumps({**base, "seq": k + 1, "trial": body}))
     return "\n".join(out) + "\n"
 

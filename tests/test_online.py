@@ -91,8 +91,9 @@ def _client(tmp_path):
 
 def _report(trial: dict, **change) -> dict:
     body = {"trial_index": trial["index"], "probe_id": trial["probe_id"],
-            "stimulus_onset_s": 1.0, "gauge_shown_s": 1.6, "response_s": 2.5,
-            "frames_dropped": 0, "events": [["drag", 12.5, -3.0], ["key", "left", True]]}  # fmt: skip
+            "stimulus_onset_s": 1.0, "response_shown_s": 1.6, "response_s": 2.5,
+            "frames_dropped": 0,
+            "events": [["drag", 12.5, -3.0], ["key", "left", True], ["key", "space", False]]}  # fmt: skip
     body.update(change)
     return body
 
@@ -114,6 +115,9 @@ def test_each_trial_is_stored_once_and_out_of_schedule_reports_are_refused(tmp_p
             "probe": _report(second, probe_id="elsewhere"),
             "time": _report(second, response_s=float("nan")),
             "event": _report(second, events=[["jump", 1, 2]]),
+            "unended": _report(second, events=[["drag", 1.0, 2.0]]),
+            "after the answer": _report(second, events=[["key", "enter", False], ["drag", 1, 2]]),
+            "escape": _report(second, events=[["key", "escape", False]]),
             "index": _report(second, trial_index="1"),
         }
         for why, body in refused.items():
@@ -149,7 +153,8 @@ def test_a_restarted_server_keeps_the_links_and_resumes_the_session(tmp_path) ->
 
 def test_export_refuses_what_a_browser_cannot_run(tmp_path) -> None:
     for name, why in (("stiff.yaml", "float32 would draw it"), ("stereo.yaml", "display.stereo"),
-                      ("depth_pairs.yaml", "design.task depth_pairs"),
+                      ("slant.yaml", "design.task slant_2afc: its QUEST+ procedures"),
+                      ("shape_setting.yaml", "does not draw its scale"),
                       ("motion.yaml", "moving scenes")):  # fmt: skip
         code, _, err = run("export-web", str(ROOT / "experiments" / name), "--out",
                            str(tmp_path / name))  # fmt: skip
@@ -160,7 +165,8 @@ def test_export_refuses_what_a_browser_cannot_run(tmp_path) -> None:
     code, out, _ = run("export-web", str(DEMO), "--out", str(tmp_path / "ok"))
     assert code == 0 and "study.json" in out
     study = json.loads((tmp_path / "ok" / "study.json").read_text())
-    assert set(study["scenes"]) == {"egg", "saddle"} and study["task"] == "gauge"
+    assert set(study["scenes"]) == {"egg", "saddle"} and study["task"] == {"name": "gauge"}
+    assert study["runner"] == "gauge" and "Escape" not in study["instructions"]
     assert len(study["scenes"]["egg"]["samples"]) == 600
     code, _, err = run("serve", str(DEMO), "--bundle", str(tmp_path), "--participants", "P1",
                        "--out-dir", str(tmp_path / "d"))  # fmt: skip

@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import Any
 
 from quadprobe.nofollow import replace_file
-from quadprobe.online.session import ONLINE_TASKS
 
 #: The study file's format, read by runner.js.
 STUDY_FORMAT = "quadprobe-web-study"
@@ -88,8 +87,10 @@ def study_of(source: Path) -> dict[str, Any]:
 
     exp, _ = build_experiment(source)
     problems = []
-    if exp.design.task not in ONLINE_TASKS:
-        problems.append(f"design.task {exp.design.task}: a browser runs {', '.join(ONLINE_TASKS)}")
+    task = task_of(exp.design.task)
+    if task.web_runner is None:
+        problems.append(f"design.task {exp.design.task}: {task.web_refusal} (a browser runs "
+                        f"{', '.join(web_tasks())})")  # fmt: skip
     if exp.display.stereo is not None:
         problems.append("display.stereo: a browser shows one image (a monocular display)")
     if exp.display.output.formatted:
@@ -130,7 +131,9 @@ def study_of(source: Path) -> dict[str, Any]:
     }
     return {
         "format": STUDY_FORMAT, "version": STUDY_VERSION, "experiment": exp.name,
-        "task": exp.design.task, "instructions": task_of(exp.design.task).instructions,
+        "task": {"name": exp.design.task, **task.web_settings(exp)}, "runner": task.web_runner,
+        # the page pauses only at the schedule's breaks (a browser's Escape leaves full screen)
+        "instructions": task.instructions.replace("Escape pauses. ", ""),
         "design": {"width": cam.width, "height": cam.height, "z_p": cam.z_p,
                    "axis": list(cam.axis_px), "refresh_hz": exp.display.refresh_hz,
                    "background_code": _code(exp, exp.display.background_luminance)},
@@ -143,6 +146,13 @@ def study_of(source: Path) -> dict[str, Any]:
         "lut": [float(v) for v in exp.encoding.lut().astype(np.float64)],
         "tolerances": {"depth": DEPTH_TOLERANCE, "normal_deg": NORMAL_TOLERANCE_DEG},
     }  # fmt: skip
+
+
+def web_tasks() -> list[str]:
+    """The tasks a browser runs: those the registry gives a page runner."""
+    from quadprobe.tasks import TASKS
+
+    return [n for n, t in TASKS.items() if t.web_runner is not None]
 
 
 def _code(exp: Any, luminance: float) -> int:

@@ -71,9 +71,9 @@ def _participant(port: int, token: str, start: threading.Barrier, repeat_every: 
         times, sent, repeats, acked = [], 0, 0, 0
         for k, trial in enumerate(info["trials"]):
             body = {"trial_index": trial["index"], "probe_id": trial["probe_id"],
-                    "stimulus_onset_s": 1.0 + k, "gauge_shown_s": 1.6 + k,
+                    "stimulus_onset_s": 1.0 + k, "response_shown_s": 1.6 + k,
                     "response_s": 2.4 + k, "frames_dropped": 0,
-                    "events": [["drag", 7.0, -4.5]]}  # fmt: skip
+                    "events": [["drag", 7.0, -4.5], ["key", "space", False]]}  # fmt: skip
             t0 = time.perf_counter()
             status, answer = _request(conn, "POST", f"/api/{token}/trial", body)
             times.append((time.perf_counter() - t0) * 1000.0)

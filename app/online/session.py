@@ -3,30 +3,31 @@
 `OnlineSession` holds what `quadprobe run` holds for a lab session: the session's lock (one
 writer), its plan (the experiment, the resolved probes, the schedule from the same seed), its
 CSV writer (fsync per trial, the torn-row rules, resume) and its sidecar. The browser reports
-each trial as it ends: the input the participant gave (the gauge's drags and keys) and the
-times; the engine replays the input from the trial's initial setting and builds the row with
-the task's own function, so every truth and response column is the engine's and the CSV reads
-as a lab session's (`analyze`, `export-bids` work on it unchanged).
+each trial as it ends: the input the participant gave (the gauge's drags and keys, a keyed
+task's answer key) and the times; the engine runs the task's own trial (`Task.run_trial`)
+against `BrowserWindow`, which hands it that input at its response screen, so every truth and
+response column is the engine's and the CSV reads as a lab session's (`analyze`, `export-bids`
+work on it unchanged); the time columns are the page's.
 
 A trial is accepted once: a repeat (a send retried after its answer was lost) is acknowledged
 and ignored; a trial past the next one the schedule expects, or one the schedule does not hold,
 is refused, so the page sends the ones before it first.
 
-Tasks: the gauge (the others are refused at export, naming this limit).
+Tasks: those the registry gives a page runner (`Task.web_runner`); the others are refused,
+with the task's reason (`Task.web_refusal`).
 """
 
 from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from quadprobe.session.gauge import GaugeSetting
 from quadprobe.session.lock import SessionLock
-from quadprobe.session.machine import Session
+from quadprobe.session.machine import Drag, Event, FrameSpec, Key, Session
 from quadprobe.session.recording import write_sidecar
 from quadprobe.session.runner import (
     SessionPlan,
@@ -37,33 +38,59 @@ from quadprobe.session.runner import (
     session_path,
     start_sidecar,
 )
+from quadprobe.session.task import timing_cells
 
-#: The tasks a browser runs.
-ONLINE_TASKS = ("gauge",)
 #: The most input events one trial may report (a participant's drags and keys).
 MAX_EVENTS = 100_000
+#: The keys a page may report besides a task's answer keys: the gauge's arrows and its Space
+#: or Enter (the page keeps Escape and the window's closing to itself).
+ARROWS = ("left", "right", "up", "down")
+PAGE_KEYS = (*ARROWS, "space", "enter")
+#: Frames of a response screen drawn after the reported input ran out: the input did not end
+#: the trial.
+_IDLE_FRAMES = 3
 
 
 class TrialRefusedError(ValueError):
     """A trial report the session does not take: why, for the page and the log."""
 
 
-@dataclass
 class BrowserWindow:
-    """The participant's browser as the session's display: what the page measured. It shows
-    frames itself, so the engine only records what it reports."""
+    """The participant's browser as the session's display: what the page measured. The page
+    shows the frames; the engine runs the task's own trial against this window, each frame a
+    refresh after the last, the trial's reported input arriving at its response screen
+    (`load`), so that every cell but the times is what the lab's session would record."""
 
-    refresh_hz: float
     stereo_output: str | None = None
+
+    def __init__(self, refresh_hz: float) -> None:
+        self.refresh_hz = refresh_hz
+        self._t = 0.0
+        self._input: list[Event] = []
+        self._responding = False
+        self._idle = 0
+
+    def load(self, events: list[Event]) -> None:
+        """The input of the next trial to replay."""
+        self._input, self._responding, self._idle = list(events), False, 0
 
     def prepare(self, scene_id: str, dot_seeds: object = None, time_s: object = None) -> None:
         """The page prepares its stimuli itself (nothing to do here)."""
 
-    def draw(self, frame: object) -> float:
-        raise TypeError("a browser session's frames are drawn by the participant's page")
+    def draw(self, frame: FrameSpec) -> float:
+        self._responding = frame.phase in ("gauge", "response")
+        if self._responding and not self._input:
+            self._idle += 1
+            if self._idle > _IDLE_FRAMES:
+                raise TrialRefusedError("the input does not end the trial (no answer key)")
+        self._t += 1.0 / self.refresh_hz
+        return self._t
 
-    def events(self) -> list[Any]:
-        return []
+    def events(self) -> list[Event]:
+        if not self._responding:
+            return []
+        out, self._input = self._input, []
+        return out
 
 
 def _finite(payload: dict[str, Any], name: str, lo: float = 0.0, hi: float = 1e7) -> float:
@@ -75,12 +102,13 @@ def _finite(payload: dict[str, Any], name: str, lo: float = 0.0, hi: float = 1e7
     return float(value)
 
 
-def replay(initial: GaugeSetting, events: object) -> GaugeSetting:
-    """The gauge's setting after a trial's input, replayed by the engine: drags of (dx, dy)
-    design pixels and arrow keys, as the lab's gauge takes them (`GaugeSetting`)."""
+def input_events(events: object, keys: Iterable[str]) -> list[Event]:
+    """A trial's reported input as the session's events: drags of (dx, dy) design pixels and
+    key presses (`keys`: the names the task and the page take)."""
     if not isinstance(events, list) or len(events) > MAX_EVENTS:
         raise TrialRefusedError(f"events: a list of at most {MAX_EVENTS} input events is needed")
-    setting = initial
+    allowed = set(keys)
+    out: list[Event] = []
     for ev in events:
         if not isinstance(ev, list) or not ev:
             raise TrialRefusedError(
@@ -91,33 +119,30 @@ def replay(initial: GaugeSetting, events: object) -> GaugeSetting:
             isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
             and abs(v) <= 1e6 for v in ev[1:]
         ):  # fmt: skip
-            setting = setting.drag(float(ev[1]), float(ev[2]))
-        elif kind == "key" and len(ev) == 3 and ev[1] in ("left", "right", "up", "down"):
-            setting = setting.key(str(ev[1]), fine=bool(ev[2]))
+            out.append(Drag(float(ev[1]), float(ev[2])))
+        elif kind == "key" and len(ev) == 3 and ev[1] in allowed and isinstance(ev[2], bool):
+            out.append(Key(str(ev[1]), shift=ev[2]))
         else:
-            raise TrialRefusedError(f"input event {ev!r}: not a drag or an arrow key")
-    return setting
+            raise TrialRefusedError(
+                f"input event {ev!r}: not a drag or a key of {', '.join(sorted(allowed))}"
+            )
+    # the arrows adjust; any other key answers, and the answer ends the trial's input
+    answers = [k for k, ev in enumerate(out) if isinstance(ev, Key) and ev.name not in ARROWS]
+    if answers != [len(out) - 1]:
+        raise TrialRefusedError("events: the input ends with its one answer key (Space or "
+                                "Enter for the gauge, the task's key otherwise)")  # fmt: skip
+    return out
 
 
 def page_schedule(plan: SessionPlan) -> list[dict[str, Any]]:
-    """What the page shows of each trial of a planned session: its scene and probe (the
-    engine's image point and eye-frame point, for the dot and the gauge), practice and breaks,
-    the gauge's initial setting; never a truth value it could compute from."""
-    from quadprobe.tasks.gauge import initial_of
-
+    """What the page shows of each trial of a planned session: its scene and probe, practice
+    and breaks, and what the task adds (`Task.web_trial`: the marks' image points, a gauge's
+    initial setting); never a truth value it could compute from."""
     probes = {p.spec.id: p for p in plan.probes}
-    out = []
-    for trial in plan.trials:
-        point = probes[trial.probe_id].point
-        initial = initial_of(plan.exp, plan.seed, trial)
-        out.append({
-            "index": trial.index, "scene_id": trial.scene_id, "probe_id": trial.probe_id,
-            "practice": trial.practice, "break_before": trial.break_before,
-            "probe_xy": [float(point.image_xy[0]), float(point.image_xy[1])],
-            "probe_point": [float(v) for v in point.point],
-            "initial": [initial.slant_deg, initial.tilt_deg],
-        })  # fmt: skip
-    return out
+    return [{"index": trial.index, "scene_id": trial.scene_id, "probe_id": trial.probe_id,
+             "practice": trial.practice, "break_before": trial.break_before,
+             **plan.task.web_trial(plan.exp, probes, trial, plan.seed)}
+            for trial in plan.trials]  # fmt: skip
 
 
 class OnlineSession:
@@ -130,9 +155,9 @@ class OnlineSession:
         try:
             self.plan = plan_session(source, participant=participant, session=session,
                                      out_dir=out_dir)  # fmt: skip
-            if self.plan.task.name not in ONLINE_TASKS:
-                raise SessionSetupError(f"task {self.plan.task.name}: a browser session runs "
-                                        f"{', '.join(ONLINE_TASKS)}")  # fmt: skip
+            task = self.plan.task
+            if task.web_runner is None:
+                raise SessionSetupError(f"task {task.name}: {task.web_refusal}")
             # the first contact starts the session; any later one (a reload, another tab, the
             # server restarted) resumes it
             state = decide_start(self.plan, resume=self.plan.csv_path.exists())
@@ -151,6 +176,7 @@ class OnlineSession:
                                participant=p.participant, session=p.session,
                                config_sha256=self.info["config_sha256"], seed=p.seed,
                                task=p.task)  # fmt: skip
+        self.keys = (*PAGE_KEYS, *self.plan.task.keys)
         self._mutex = threading.Lock()
 
     @property
@@ -166,8 +192,6 @@ class OnlineSession:
         """Record one trial the page reports; return "recorded" or "duplicate" (already on
         disk: acknowledged, not written again). Raises TrialRefusedError for a report the schedule
         does not take."""
-        from quadprobe.tasks.gauge import gauge_record, initial_setting
-
         index = payload.get("trial_index")
         if isinstance(index, bool) or not isinstance(index, int):
             raise TrialRefusedError("trial_index: a whole number is needed")
@@ -187,15 +211,14 @@ class OnlineSession:
                     f"({trial.probe_id})"
                 )
             onset = _finite(payload, "stimulus_onset_s")
-            shown = _finite(payload, "gauge_shown_s")
+            shown = _finite(payload, "response_shown_s")
             response = _finite(payload, "response_s")
             dropped = int(_finite(payload, "frames_dropped", 0, 1e7))
-            initial = initial_setting(self.session, trial)
-            setting = replay(initial, payload.get("events"))
-            probe = self.session.probes[trial.probe_id]
-            row = gauge_record(self.session, trial, probe, initial, setting, onset, shown,
-                               response, dropped)  # fmt: skip
-            self.writer.append(row)
+            self.window.load(input_events(payload.get("events"), self.keys))
+            # the task's own trial, replayed: the engine's truths, the lab's response rules
+            row = self.session.run_trial(trial)
+            cells = {**row.model_dump(), **timing_cells(shown, onset, response, dropped)}
+            self.writer.append(type(row)(**cells))
             frames = payload.get("frames")
             if isinstance(frames, dict):
                 self.info["starts"][-1].setdefault("trial_frames", {})[str(index)] = frames

@@ -111,6 +111,23 @@ class Task:
         "depth_noise_px", "shape_noise", "slant_jnd_deg", "lapse",
     )  # fmt: skip
 
+    #: the page's trial runner that runs it in a participant's browser (runner.js: "gauge",
+    #: or "keyed": marks blinking, then a response screen and a key), None where a browser does
+    #: not run it; `web_refusal` says why
+    web_runner: ClassVar[str | None] = None
+    web_refusal: ClassVar[str] = "its trials are not run in a browser"
+
+    def web_trial(self, exp: Experiment, probes: dict[str, ResolvedProbe], trial: Trial,
+                  seed: int) -> dict[str, Any]:  # fmt: skip
+        """Return what the page needs to show a trial beyond its index, scene and probe (the
+        marks' image points, a gauge's initial setting): never a truth it could answer from."""
+        return {}
+
+    def web_settings(self, exp: Experiment) -> dict[str, Any]:
+        """Return the page's settings of the task's screens (a keyed task: its prompt and the
+        keys that answer)."""
+        return {}
+
     def check(
         self, model: Any, scenes: dict[str, Scene], specs: Sequence[ProbeSpec],
         add: Callable[[Loc, str], None],

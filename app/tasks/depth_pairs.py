@@ -313,6 +313,20 @@ class DepthPairs(Task):
     unit_columns = "(block, practice, scene, probe A, probe B)"
     summary = "which of two points is closer"
     section = Section("pairs", PairsModel, "depth_pairs only: the pairs shown (default: all pairs)")
+    web_runner = "keyed"
+
+    def web_trial(self, exp: Experiment, probes: dict[str, ResolvedProbe], trial: Trial,
+                  seed: int) -> dict[str, Any]:  # fmt: skip
+        """A and B, labelled, blinking in turn (A first); both steady on the response screen."""
+        assert trial.second_probe_id is not None
+        a, b = probes[trial.probe_id].point, probes[trial.second_probe_id].point
+        return {"second_probe_id": trial.second_probe_id,
+                "marks": [[float(a.image_xy[0]), float(a.image_xy[1])],
+                          [float(b.image_xy[0]), float(b.image_xy[1])]],
+                "labels": ["A", "B"], "blink": [[0], [1]]}  # fmt: skip
+
+    def web_settings(self, exp: Experiment) -> dict[str, Any]:
+        return {"prompt": PROMPT, "keys": list(KEYS)}
 
     def check(
         self, model: Any, scenes: dict[str, Scene], specs: Sequence[ProbeSpec],

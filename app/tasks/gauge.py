@@ -335,6 +335,18 @@ class Gauge(Task):
 
     observer_options = ("noise_deg", "slant_gain", "pointer_scale")
 
+    web_runner = "gauge"
+
+    def web_trial(self, exp: Experiment, probes: dict[str, ResolvedProbe], trial: Trial,
+                  seed: int) -> dict[str, Any]:  # fmt: skip
+        """The dot's image point, the eye-frame point the gauge stands on (to draw it), the
+        gauge's initial setting."""
+        point = probes[trial.probe_id].point
+        initial = initial_of(exp, seed, trial)
+        return {"probe_xy": [float(point.image_xy[0]), float(point.image_xy[1])],
+                "probe_point": [float(v) for v in point.point],
+                "initial": [initial.slant_deg, initial.tilt_deg]}  # fmt: skip
+
     def completed_summary(self, outcome: Any) -> str:
         """The mean angular error of the main trials."""
         return (f"; mean angular error {outcome.mean_error_deg:.3g} deg over "

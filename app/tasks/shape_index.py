@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from pydantic import Field
@@ -201,6 +201,18 @@ class ShapeIndex(Task):
     demo_example = "shapes.yaml"
     demo_options = ("shape_noise",)
     demo_plots = "confusion matrices"
+
+    web_runner: ClassVar[str | None] = "keyed"
+
+    def web_trial(self, exp: Experiment, probes: dict[str, ResolvedProbe], trial: Trial,
+                  seed: int) -> dict[str, Any]:  # fmt: skip
+        """The dot, blinking, then steady on the response screen."""
+        p = probes[trial.probe_id].point
+        return {"marks": [[float(p.image_xy[0]), float(p.image_xy[1])]], "labels": [None],
+                "blink": [[0], []]}  # fmt: skip
+
+    def web_settings(self, exp: Experiment) -> dict[str, Any]:
+        return {"prompt": PROMPT, "keys": list(KEYS)}
 
     def check_point(self, exp: Experiment, spec: ProbeSpec, point: ProbePoint) -> str | None:
         """A flat point has no shape index, so no category."""

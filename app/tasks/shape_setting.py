@@ -314,6 +314,8 @@ class ShapeSetting(ShapeIndex):
     demo_options = ("shape_noise",)
     demo_plots = "settings against the true shape index"
     observer_options = ("shape_noise", "lapse")
+    web_runner = None  # not shape_index's: its answer is a setting on a scale
+    web_refusal = "the page does not draw its scale of the shape index (a lab session does)"
 
     def simulated_source(
         self, exp: Experiment, probes: Sequence[ResolvedProbe], options: dict[str, float],

@@ -458,6 +458,9 @@ class Slant2afc(Task):
     section = Section("slant_2afc", Slant2afcModel,
                       "slant_2afc only: the procedures (default: their defaults)")  # fmt: skip
 
+    web_refusal = ("its QUEST+ procedures choose each trial's comparison from the answers before "
+                   "it; a page runs a schedule fixed in advance")  # fmt: skip
+
     def check(
         self, model: Any, scenes: dict[str, Scene], specs: Sequence[ProbeSpec],
         add: Callable[[Loc, str], None],

@@ -218,10 +218,10 @@
   function clearMarks() {
     marks.getContext("2d").clearRect(0, 0, marks.width, marks.height);
   }
-  function drawProbe(study, trial, geo) {
+  function drawProbe(study, xy, geo) {
     const c = marks.getContext("2d");
     const p = study.trial.probe, m = study.marks, s = geo.scale;
-    const x = trial.probe_xy[0] * s, y = trial.probe_xy[1] * s;
+    const x = xy[0] * s, y = xy[1] * s;
     c.beginPath();
     c.arc(x, y, (p.radius_px + p.outline_px) * s, 0, 2 * Math.PI);
     c.fillStyle = grey(m.probe_outline_code);
@@ -319,33 +319,57 @@
   // -- a trial ----------------------------------------------------------------------------------
   let epoch = null; // the session clock's zero: the first frame's time (ms)
   const clock = (t) => (t - epoch) / 1000;
-  async function runTrial(study, trial, geo) {
+  // the frames of a trial: each rAF time kept, a frame later than 1.5 refreshes counted dropped
+  function frameClock(geo) {
     const frames = [];
     let last = null, dropped = 0;
     const period = 1000 / geo.refreshHz;
-    const tick = async () => {
-      const t = await frame();
-      if (last !== null && t - last > 1.5 * period) dropped += 1;
-      frames.push(+(t - epoch).toFixed(3));
-      last = t;
-      return t;
+    return {
+      frames,
+      dropped: () => dropped,
+      async tick() {
+        const t = await frame();
+        if (last !== null && t - last > 1.5 * period) dropped += 1;
+        frames.push(+(t - epoch).toFixed(3));
+        last = t;
+        return t;
+      },
     };
+  }
+  // the blank, then the stimulus with its marks blinking (`draw(k)`: the k-th half-cycle's
+  // marks); return the stimulus onset (ms)
+  async function present(study, trial, geo, fc, draw) {
     clearMarks();
     clearStage(study.scenes[trial.scene_id].background_code);
     const blankEnd = performance.now() + study.trial.blank_s * 1000;
-    while ((await tick()) < blankEnd);
+    while ((await fc.tick()) < blankEnd);
     drawScene(study, trial.scene_id, geo);
     const p = study.trial.probe;
     let onset = null;
     for (;;) {
-      const t = await tick();
+      const t = await fc.tick();
       if (onset === null) onset = t;
       const since = (t - onset) / 1000;
       if (since >= p.duration_s) break;
       clearMarks();
-      if (Math.floor(since * p.blink_hz * 2) % 2 === 0) drawProbe(study, trial, geo);
+      draw(Math.floor(since * p.blink_hz * 2));
     }
-    // the gauge: drags and arrow keys until Space or Enter
+    return onset;
+  }
+  function report(trial, events, onset, shown, response, fc, geo) {
+    return {
+      trial_index: trial.index, probe_id: trial.probe_id, events,
+      stimulus_onset_s: clock(onset), response_shown_s: clock(shown), response_s: clock(response),
+      frames_dropped: fc.dropped(), frames: { times_ms: fc.frames, refresh_hz: geo.refreshHz },
+    };
+  }
+
+  // the gauge task: the dot blinking, then the gauge (drags and arrow keys until Space or Enter)
+  async function gaugeTrial(study, trial, geo) {
+    const fc = frameClock(geo);
+    const onset = await present(study, trial, geo, fc, (k) => {
+      if (k % 2 === 0) drawProbe(study, trial.probe_xy, geo);
+    });
     let st = setting(trial.initial[0], trial.initial[1]);
     const events = [];
     let shown = null, response = null, dragging = false;
@@ -360,11 +384,13 @@
     };
     const keydown = (ev) => {
       const name = { ArrowLeft: "left", ArrowRight: "right", ArrowUp: "up", ArrowDown: "down" }[ev.key];
+      if (response !== null) return;
       if (name) {
         events.push(["key", name, ev.shiftKey]);
         st = key(st, name, ev.shiftKey);
         ev.preventDefault();
       } else if (ev.key === " " || ev.key === "Enter") {
+        events.push(["key", ev.key === " " ? "space" : "enter", false]);
         response = ev.timeStamp;
         ev.preventDefault();
       }
@@ -377,7 +403,7 @@
     state.trial = trial.index;
     while (response === null) {
       drawGauge(study, trial, st, geo);
-      const t = await tick();
+      const t = await fc.tick();
       if (shown === null) shown = t;
     }
     window.removeEventListener("pointerdown", down);
@@ -385,12 +411,69 @@
     window.removeEventListener("pointermove", move);
     window.removeEventListener("keydown", keydown);
     state.step = "between";
-    return {
-      trial_index: trial.index, probe_id: trial.probe_id, events,
-      stimulus_onset_s: clock(onset), gauge_shown_s: clock(shown), response_s: clock(response),
-      frames_dropped: dropped, frames: { times_ms: frames, refresh_hz: geo.refreshHz },
-    };
+    return report(trial, events, onset, shown, response, fc, geo);
   }
+
+  // a keyed task (depth pairs, shape categories): the trial's marks blinking as its schedule
+  // says (`blink`: the marks of each half-cycle), then all of them steady with their labels
+  // and the task's prompt until one of its keys
+  function drawLabel(text, x, y, geo, beside) {
+    const c = marks.getContext("2d"), m = study_.marks, s = geo.scale;
+    const size = Math.max(14, Math.floor(study_.design.height / 40));
+    const pad = Math.max(3, Math.floor(size / 4));
+    c.font = size * s + "px sans-serif";
+    c.textBaseline = "top";
+    const w = c.measureText(text).width / s + 2 * pad, h = size + 2 * pad;
+    let left, top;
+    if (beside !== null) {
+      left = Math.min(Math.max(x + beside + 2, 0), study_.design.width - w);
+      top = Math.min(Math.max(y - beside - 2 - h, 0), study_.design.height - h);
+    } else {
+      left = x - w / 2;
+      top = study_.design.height - h - Math.max(8, study_.design.height / 40);
+    }
+    c.fillStyle = grey(m.probe_outline_code);
+    c.fillRect(left * s, top * s, w * s, h * s);
+    c.fillStyle = grey(m.probe_code);
+    c.fillText(text, (left + pad) * s, (top + pad) * s);
+  }
+  function drawMarks(study, trial, which, geo, prompt) {
+    const beside = study.trial.probe.radius_px + study.trial.probe.outline_px;
+    which.forEach((k) => drawProbe(study, trial.marks[k], geo));
+    trial.labels.forEach((text, k) => {
+      if (text !== null) drawLabel(text, trial.marks[k][0], trial.marks[k][1], geo, beside);
+    });
+    if (prompt) drawLabel(study.task.prompt, study.design.width / 2, 0, geo, null);
+  }
+  async function keyedTrial(study, trial, geo) {
+    const fc = frameClock(geo);
+    const onset = await present(study, trial, geo, fc, (k) => {
+      drawMarks(study, trial, trial.blink[k % trial.blink.length], geo, false);
+    });
+    clearMarks();
+    drawMarks(study, trial, trial.marks.map((_, k) => k), geo, true);
+    let shown = null, answer = null, response = null;
+    const keydown = (ev) => {
+      const name = ev.key.length === 1 ? ev.key.toLowerCase() : "";
+      if (response === null && study.task.keys.includes(name)) {
+        answer = name;
+        response = ev.timeStamp;
+        ev.preventDefault();
+      }
+    };
+    window.addEventListener("keydown", keydown);
+    state.step = "response";
+    state.trial = trial.index;
+    while (response === null) {
+      const t = await fc.tick();
+      if (shown === null) shown = t;
+    }
+    window.removeEventListener("keydown", keydown);
+    state.step = "between";
+    return report(trial, [["key", answer, false]], onset, shown, response, fc, geo);
+  }
+  let study_ = null; // the study, for the label drawing
+  const RUNNERS = { gauge: gaugeTrial, keyed: keyedTrial };
 
   // -- the steps before the trials ------------------------------------------------------------
   async function measureRefresh() {
@@ -477,7 +560,7 @@
   }
 
   async function main() {
-    const study = await (await fetch("study.json")).json();
+    const study = (study_ = await (await fetch("study.json")).json());
     if (Boolean(study.jatos) !== Boolean(window.jatos)) {
       say(study.jatos ? "This study runs in JATOS: open it with its JATOS study link."
         : "This study runs on quadprobe serve: open it with the link you were given.");
@@ -584,7 +667,7 @@
         await nextKey([" ", "Space"]);
         hide();
       }
-      send(await runTrial(study, trial, geo));
+      send(await RUNNERS[study.runner](study, trial, geo));
     }
     clearMarks();
     say("Sending the last trials...");
