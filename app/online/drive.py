@@ -75,6 +75,20 @@ def answer_trials(page: Any, probes: Any, observer: SimulatedObserver,
     return scale
 
 
+def answer_keyed(page: Any, choose: Any) -> None:
+    """Start the trials and answer each keyed trial (depth pairs, shape categories) with the
+    key `choose(trial)` gives for the page's trial, once its response screen is up."""
+    page.wait_for_function(step_is("instructions"), timeout=180_000)
+    page.keyboard.press("Space")
+    trials = page.evaluate("window.quadprobeTrials")
+    start = int(page.evaluate("window.quadprobeState.next"))
+    for t in trials[start:]:
+        page.wait_for_function(f"{step_is('response')} && window.quadprobeState.trial === "
+                               f"{t['index']}", timeout=120_000)  # fmt: skip
+        page.keyboard.press(choose(t))
+    page.wait_for_function(step_is("done"), timeout=300_000)
+
+
 #: The requests a drill drops: the page's trial reports (quadprobe serve), or its result data
 #: and study session data (JATOS).
 SERVE_SENDS = ("**/api/*/trial",)

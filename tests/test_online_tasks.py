@@ -1,0 +1,117 @@
+"""The keyed tasks in the participant's browser, reached through the task registry: depth pairs
+through `quadprobe serve`, shape categories through JATOS (the stand-in); the page answers with
+real key presses, and each server's CSV equals `simulate` of the same participant and seed
+(a noiseless observer: the same answers) in every column but the times."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+from quadprobe.benchmarks.web import DRILL_EXPERIMENT
+from quadprobe.online.bundle import export_bundle, web_tasks
+from quadprobe.online.drive import answer_keyed, step_is, take_geometry
+from quadprobe.online.jatos import export_jatos, import_results
+from quadprobe.tasks import TASKS
+from tests.cli_run import run
+from tests.test_jatos import Jatos
+from tests.test_online import DEMO, TIMES, serve_study
+
+
+def _rows(folder: Path) -> list[dict[str, str]]:
+    with open(next(folder.glob("*.csv"))) as f:
+        return list(csv.DictReader(f))
+
+
+def _same_but_times(web: list[dict[str, str]], sim: list[dict[str, str]]) -> None:
+    assert len(web) == len(sim) > 0
+    for a, b in zip(web, sim, strict=True):
+        assert {k: v for k, v in a.items() if k not in TIMES} == {
+            k: v for k, v in b.items() if k not in TIMES
+        }
+
+
+def test_the_registry_says_which_tasks_a_browser_runs() -> None:
+    assert web_tasks() == ["gauge", "depth_pairs", "shape_index"]
+    for name, task in TASKS.items():
+        if name not in web_tasks():
+            assert task.web_refusal != "its trials are not run in a browser", name  # its own
+
+
+def test_depth_pairs_in_the_browser_records_what_simulate_records(tmp_path) -> None:
+    """Each trial's two labelled dots blink in turn, then the question; the participant presses
+    1 when A is the closer point and B otherwise (the page's keys: 1, A, 2, B)."""
+    from quadprobe.config import build_experiment
+    from quadprobe.web.browser import chromium
+
+    exp_path = tmp_path / "pairs.yaml"
+    exp_path.write_text(DRILL_EXPERIMENT.replace("design: {repetitions: 3,", "design: "
+                        "{task: depth_pairs, repetitions: 1,").replace("name: drill",
+                        "name: pairs"))  # fmt: skip
+    export_bundle(exp_path, tmp_path / "bundle")
+    study = json.loads((tmp_path / "bundle" / "study.json").read_text())
+    assert study["runner"] == "keyed" and study["task"]["keys"] == ["1", "a", "2", "b"]
+    _, probes = build_experiment(exp_path)
+    depth = {p.spec.id: float(p.point.point[2]) for p in probes}
+    server = serve_study(tmp_path / "bundle", tmp_path / "web", ["P05"], experiment=exp_path)
+    try:
+        with chromium() as browser:
+            page = browser.new_page(viewport={"width": 1280, "height": 800},
+                                    device_scale_factor=1)  # fmt: skip
+            page.goto(server.url("P05"))
+            take_geometry(page, card_css=100, blind_css=112.0)
+            trials = []
+
+            def choose(t: dict) -> str:
+                trials.append(t)
+                assert set(t) >= {"marks", "labels", "blink"} and "a_point_z_px" not in t
+                near_a = depth[t["probe_id"]] < depth[t["second_probe_id"]]
+                return "1" if near_a else ("b" if len(trials) % 2 else "2")
+
+            answer_keyed(page, choose)
+    finally:
+        server.stop()
+    assert len(trials) == 14 and all(t["labels"] == ["A", "B"] for t in trials)
+    code, _, err = run("simulate", str(exp_path), "--participant", "P05", "--out-dir",
+                       str(tmp_path / "sim"), "--depth-noise-px", "0", "--no-draw")  # fmt: skip
+    assert code == 0, err
+    web = _rows(tmp_path / "web")
+    _same_but_times(web, _rows(tmp_path / "sim"))
+    assert all(r["correct"] == "true" for r in web)
+
+
+def test_shape_categories_in_the_browser_through_jatos(tmp_path) -> None:
+    """The demo as a shape_index study in JATOS: the participant names each dot's true shape
+    with its key; after `import-jatos` the CSV is `simulate`'s."""
+    from quadprobe.config import build_experiment
+    from quadprobe.tasks.shape_index import KEYS, shape_truth
+    from quadprobe.web.browser import chromium
+
+    exp_path = tmp_path / "shapes.yaml"
+    exp_path.write_text(DEMO.read_text().replace("design: {repetitions: 2,", "design: "
+                        "{task: shape_index, repetitions: 1,"))  # fmt: skip
+    exp, probes = build_experiment(exp_path)
+    key_of = {c: k for k, c in KEYS.items()}
+    truth = {p.spec.id: key_of[shape_truth(exp, p)["true_category"]] for p in probes}
+    jatos = Jatos(export_jatos(exp_path, tmp_path, ["P06"], 1), tmp_path / "results")
+    try:
+        with chromium() as browser:
+            page = browser.new_page(viewport={"width": 1280, "height": 800},
+                                    device_scale_factor=1)  # fmt: skip
+            page.goto(jatos.link("P06"))
+            take_geometry(page, card_css=100, blind_css=112.0)
+            page.wait_for_function(step_is("instructions"), timeout=180_000)
+            assert "Escape" not in page.inner_text("#page")  # the page has no pause key
+            answer_keyed(page, lambda t: truth[t["probe_id"]])
+    finally:
+        jatos.stop()
+    s = import_results(tmp_path / "results", exp_path, tmp_path / "data")
+    assert s.refused == s.conflicts == [] and s.sessions["P06/1"]["recorded"] == 8
+    code, _, err = run("simulate", str(exp_path), "--participant", "P06", "--out-dir",
+                       str(tmp_path / "sim"), "--shape-noise", "0", "--no-draw")  # fmt: skip
+    assert code == 0, err
+    web = _rows(tmp_path / "data")
+    _same_but_times(web, _rows(tmp_path / "sim"))
+    assert all(r["correct"] == "true" for r in web)
+    assert len({r["response_category"] for r in web}) >= 2  # more than one key pressed
