@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import time
 import zipfile
@@ -13,7 +12,14 @@ from pathlib import Path
 import pytest
 
 from quadprobe.benchmarks.web import DRILL_EXPERIMENT
-from quadprobe.online.drive import JATOS_SENDS, answer_trials, drill, stored_once, take_geometry
+from quadprobe.online.drive import (
+    JATOS_SENDS,
+    answer_trials,
+    drill,
+    open_participant,
+    stored_once,
+    take_geometry,
+)
 from quadprobe.online.jatos import LINE_FORMAT, export_jatos, import_results
 from quadprobe.online.server import ThreadServer
 from quadprobe.online.session import page_schedule
@@ -27,7 +33,7 @@ from quadprobe.online.standin import (
 from quadprobe.session.observer import SimulatedObserver
 from quadprobe.session.runner import plan_session
 from tests.cli_run import run
-from tests.test_online import TIMES
+from tests.test_online import matches_simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = ROOT / "experiments" / "demo.yaml"
@@ -148,10 +154,7 @@ def test_a_participant_through_jatos_records_what_simulate_records(tmp_path) -> 
     _, probes = build_experiment(DEMO)
     try:
         with chromium() as browser:
-            page = browser.new_page(viewport={"width": 1280, "height": 800},
-                                    device_scale_factor=1)  # fmt: skip
-            page.goto(jatos.link("P02"))
-            take_geometry(page, card_css=100, blind_css=112.0)
+            page = open_participant(browser, jatos.link("P02"))
             scale = answer_trials(page, probes, SimulatedObserver(noise_deg=5.0, seed=7))
     finally:
         jatos.stop()
@@ -164,19 +167,8 @@ def test_a_participant_through_jatos_records_what_simulate_records(tmp_path) -> 
                          str(tmp_path / "data"))  # fmt: skip
     assert code == 0, err
     assert "P02 session 1: 14 trials recorded, 0 repeats ignored, 2 page reports" in out
-    code, _, err = run("simulate", str(DEMO), "--participant", "P02", "--out-dir",
-                       str(tmp_path / "sim"), "--noise-deg", "5", "--seed", "7", "--no-draw",
-                       "--pointer-scale", repr(scale))  # fmt: skip
-    assert code == 0, err
-    with open(next((tmp_path / "data").glob("*.csv"))) as f:
-        web = list(csv.DictReader(f))
-    with open(next((tmp_path / "sim").glob("*.csv"))) as f:
-        sim = list(csv.DictReader(f))
-    assert len(web) == len(sim) == 14
-    for a, b in zip(web, sim, strict=True):
-        assert {k: v for k, v in a.items() if k not in TIMES} == {
-            k: v for k, v in b.items() if k not in TIMES
-        }
+    assert matches_simulate(DEMO, "P02", tmp_path / "data", tmp_path / "sim", "--noise-deg",
+                            "5", "--seed", "7", "--pointer-scale", repr(scale)) == 14  # fmt: skip
     sidecar = json.loads(next((tmp_path / "data").glob("sub-P02*.json")).read_text())
     reports = {r["kind"]: r for r in sidecar["starts"][-1]["browser_reports"]}
     assert all(r["pass"] for r in reports["checks"]["scenes"].values())

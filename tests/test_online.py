@@ -12,7 +12,7 @@ from pathlib import Path
 
 from quadprobe.benchmarks.web import DRILL_EXPERIMENT
 from quadprobe.online.bundle import export_bundle
-from quadprobe.online.drive import answer_trials, drill, step_is, stored_once, take_geometry
+from quadprobe.online.drive import answer_trials, drill, open_participant, step_is, stored_once
 from quadprobe.online.server import Study, ThreadServer, make_app, read_links
 from quadprobe.session.observer import SimulatedObserver
 from tests.cli_run import run
@@ -21,6 +21,35 @@ ROOT = Path(__file__).resolve().parent.parent
 DEMO = ROOT / "experiments" / "demo.yaml"
 #: Columns that hold times (the browser's clock, not the simulation's) and may differ.
 TIMES = {"rt_s", "stimulus_onset_s", "response_s", "frames_dropped", "timestamp_utc"}
+
+
+def csv_rows(folder: Path) -> list[dict[str, str]]:
+    """The rows of the one session CSV in a folder."""
+    with open(next(folder.glob("*.csv"))) as f:
+        return list(csv.DictReader(f))
+
+
+def same_but_times(online: Path, simulated: Path) -> int:
+    """Assert that the session CSVs of two folders agree in every column but the times; return
+    how many rows they hold."""
+    web, sim = csv_rows(online), csv_rows(simulated)
+    assert len(web) == len(sim) > 0
+    for a, b in zip(web, sim, strict=True):
+        assert {k: v for k, v in a.items() if k not in TIMES} == {
+            k: v for k, v in b.items() if k not in TIMES
+        }
+    return len(web)
+
+
+def matches_simulate(experiment: Path, participant: str, online: Path, sim: Path,
+                     *options: str) -> int:  # fmt: skip
+    """Run `simulate` of the participant's session 1 (with `options`, the observer's) into
+    `sim`; assert the online session's CSV in `online` equals it in every column but the times;
+    return how many rows they hold."""
+    code, _, err = run("simulate", str(experiment), "--participant", participant, "--out-dir",
+                       str(sim), "--no-draw", *options)  # fmt: skip
+    assert code == 0, err
+    return same_but_times(online, sim)
 
 
 def serve_study(
@@ -43,26 +72,12 @@ def test_a_participant_in_the_browser_records_what_simulate_records(tmp_path) ->
     _, probes = build_experiment(DEMO)
     try:
         with chromium() as browser:
-            page = browser.new_page(viewport={"width": 1280, "height": 800},
-                                    device_scale_factor=1)  # fmt: skip
-            page.goto(server.url("P01"))
-            take_geometry(page, card_css=100, blind_css=112.0)
+            page = open_participant(browser, server.url("P01"))
             scale = answer_trials(page, probes, SimulatedObserver(noise_deg=5.0, seed=7))
     finally:
         server.stop()
-    code, _, err = run("simulate", str(DEMO), "--participant", "P01", "--out-dir",
-                       str(tmp_path / "sim"), "--noise-deg", "5", "--seed", "7", "--no-draw",
-                       "--pointer-scale", repr(scale))  # fmt: skip
-    assert code == 0, err
-    with open(next((tmp_path / "web").glob("*.csv"))) as f:
-        web = list(csv.DictReader(f))
-    with open(next((tmp_path / "sim").glob("*.csv"))) as f:
-        sim = list(csv.DictReader(f))
-    assert len(web) == len(sim) == 14
-    for a, b in zip(web, sim, strict=True):
-        assert {k: v for k, v in a.items() if k not in TIMES} == {
-            k: v for k, v in b.items() if k not in TIMES
-        }
+    assert matches_simulate(DEMO, "P01", tmp_path / "web", tmp_path / "sim", "--noise-deg", "5",
+                            "--seed", "7", "--pointer-scale", repr(scale)) == 14  # fmt: skip
     sidecar = json.loads(next((tmp_path / "web").glob("sub-*.json")).read_text())
     reports = {r["kind"]: r for r in sidecar["starts"][-1]["browser_reports"]}
     assert all(r["pass"] for r in reports["checks"]["scenes"].values())

@@ -5,31 +5,15 @@ real key presses, and each server's CSV equals `simulate` of the same participan
 
 from __future__ import annotations
 
-import csv
 import json
-from pathlib import Path
 
 from quadprobe.benchmarks.web import DRILL_EXPERIMENT
 from quadprobe.online.bundle import export_bundle, web_tasks
-from quadprobe.online.drive import answer_keyed, step_is, take_geometry
+from quadprobe.online.drive import answer_keyed, open_participant, step_is
 from quadprobe.online.jatos import export_jatos, import_results
 from quadprobe.tasks import TASKS
-from tests.cli_run import run
 from tests.test_jatos import Jatos
-from tests.test_online import DEMO, TIMES, serve_study
-
-
-def _rows(folder: Path) -> list[dict[str, str]]:
-    with open(next(folder.glob("*.csv"))) as f:
-        return list(csv.DictReader(f))
-
-
-def _same_but_times(web: list[dict[str, str]], sim: list[dict[str, str]]) -> None:
-    assert len(web) == len(sim) > 0
-    for a, b in zip(web, sim, strict=True):
-        assert {k: v for k, v in a.items() if k not in TIMES} == {
-            k: v for k, v in b.items() if k not in TIMES
-        }
+from tests.test_online import DEMO, csv_rows, matches_simulate, serve_study
 
 
 def test_the_registry_says_which_tasks_a_browser_runs() -> None:
@@ -57,10 +41,7 @@ def test_depth_pairs_in_the_browser_records_what_simulate_records(tmp_path) -> N
     server = serve_study(tmp_path / "bundle", tmp_path / "web", ["P05"], experiment=exp_path)
     try:
         with chromium() as browser:
-            page = browser.new_page(viewport={"width": 1280, "height": 800},
-                                    device_scale_factor=1)  # fmt: skip
-            page.goto(server.url("P05"))
-            take_geometry(page, card_css=100, blind_css=112.0)
+            page = open_participant(browser, server.url("P05"))
             trials = []
 
             def choose(t: dict) -> str:
@@ -73,11 +54,9 @@ def test_depth_pairs_in_the_browser_records_what_simulate_records(tmp_path) -> N
     finally:
         server.stop()
     assert len(trials) == 14 and all(t["labels"] == ["A", "B"] for t in trials)
-    code, _, err = run("simulate", str(exp_path), "--participant", "P05", "--out-dir",
-                       str(tmp_path / "sim"), "--depth-noise-px", "0", "--no-draw")  # fmt: skip
-    assert code == 0, err
-    web = _rows(tmp_path / "web")
-    _same_but_times(web, _rows(tmp_path / "sim"))
+    assert matches_simulate(exp_path, "P05", tmp_path / "web", tmp_path / "sim",
+                            "--depth-noise-px", "0") == 14  # fmt: skip
+    web = csv_rows(tmp_path / "web")
     assert all(r["correct"] == "true" for r in web)
 
 
@@ -97,10 +76,7 @@ def test_shape_categories_in_the_browser_through_jatos(tmp_path) -> None:
     jatos = Jatos(export_jatos(exp_path, tmp_path, ["P06"], 1), tmp_path / "results")
     try:
         with chromium() as browser:
-            page = browser.new_page(viewport={"width": 1280, "height": 800},
-                                    device_scale_factor=1)  # fmt: skip
-            page.goto(jatos.link("P06"))
-            take_geometry(page, card_css=100, blind_css=112.0)
+            page = open_participant(browser, jatos.link("P06"))
             page.wait_for_function(step_is("instructions"), timeout=180_000)
             assert "Escape" not in page.inner_text("#page")  # the page has no pause key
             answer_keyed(page, lambda t: truth[t["probe_id"]])
@@ -108,10 +84,8 @@ def test_shape_categories_in_the_browser_through_jatos(tmp_path) -> None:
         jatos.stop()
     s = import_results(tmp_path / "results", exp_path, tmp_path / "data")
     assert s.refused == s.conflicts == [] and s.sessions["P06/1"]["recorded"] == 8
-    code, _, err = run("simulate", str(exp_path), "--participant", "P06", "--out-dir",
-                       str(tmp_path / "sim"), "--shape-noise", "0", "--no-draw")  # fmt: skip
-    assert code == 0, err
-    web = _rows(tmp_path / "data")
-    _same_but_times(web, _rows(tmp_path / "sim"))
+    assert matches_simulate(exp_path, "P06", tmp_path / "data", tmp_path / "sim",
+                            "--shape-noise", "0") == 8  # fmt: skip
+    web = csv_rows(tmp_path / "data")
     assert all(r["correct"] == "true" for r in web)
     assert len({r["response_category"] for r in web}) >= 2  # more than one key pressed

@@ -5,11 +5,14 @@ The bundle is four files: ``index.html``, the page's scripts ``kernel.js`` and `
 page: per scene the WebGL2 kernel (display image and G-buffer, from quadric.frag: webgl.py),
 its uniforms and the sampled pixels the page checks its G-buffer against; the display's LUT;
 the grey codes of the background and the marks; the design's geometry; the trial's timing and
-marks; the instructions. The schedule and every truth stay with the server (`serve`), which
-gives the page each trial's scene, probe point and the gauge's initial setting.
+marks; the task's page runner and settings; the instructions. The schedule and every truth
+stay with the server (`serve`), which gives the page each trial's scene, probe and what the
+task adds (`Task.web_trial`); in a JATOS study (`quadprobe.online.jatos`) the study file
+carries each participant's schedule instead, and the truths stay with the engine all the same.
 
-What a browser runs: the gauge task, on a monocular display, with still scenes drawn in
-float32 at the rgb8 output. Anything else is refused at export, saying which and why.
+What a browser runs: the tasks the registry gives a page runner (`web_tasks`), on a monocular
+display, with still scenes drawn in float32 at the rgb8 output. Anything else is refused at
+export, saying which and why.
 """
 
 from __future__ import annotations

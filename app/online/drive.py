@@ -44,6 +44,15 @@ def take_geometry(page: Any, *, card_css: int, blind_css: float) -> None:
         page.keyboard.press("Space")
 
 
+def open_participant(browser: Any, url: str) -> Any:
+    """A participant's page at `url` in a 1280 x 800 window at devicePixelRatio 1, its
+    geometry taken (the card 100 CSS px wide, the blind spot at 112 CSS px)."""
+    page = browser.new_page(viewport={"width": 1280, "height": 800}, device_scale_factor=1)
+    page.goto(url)
+    take_geometry(page, card_css=100, blind_css=112.0)
+    return page
+
+
 def answer_trials(page: Any, probes: Any, observer: SimulatedObserver,
                   stop_before: int | None = None) -> float:  # fmt: skip
     """Start the trials (Space on the instructions) and set each gauge as the observer would,
