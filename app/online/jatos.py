@@ -24,6 +24,7 @@ and a line the schedule does not hold is refused, as `quadprobe serve` does.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import re
@@ -195,7 +196,7 @@ def _lines(
 
 def import_results(results: Path, experiment: Path, out_dir: Path) -> ImportSummary:
     """Record every participant's session found in JATOS's results (module docstring)."""
-    from quadprobe.session.runner import plan_session
+    from quadprobe.config import read_experiment_text
 
     summary = ImportSummary()
     lines = _lines(result_texts(results), summary)
@@ -210,21 +211,26 @@ def import_results(results: Path, experiment: Path, out_dir: Path) -> ImportSumm
             summary.refused.append(f"{line['_where']}: no participant and session")
             continue
         by_session.setdefault((p, s), []).append(line)
+    started = {}
     for (p, s), own in sorted(by_session.items()):
-        if not any(ln.get(LINE_MARK) == "trial" for ln in own):
+        if any(ln.get(LINE_MARK) == "trial" for ln in own):
+            started[(p, s)] = own
+        else:
             summary.unstarted[f"{p}/{s}"] = [
                 "; ".join(str(v) for v in (ln.get("report") or {}).get("problems", []))
                 or str((ln.get("report") or {}).get("kind")) for ln in own
             ]  # fmt: skip
-            continue
-        plan = plan_session(experiment, participant=p, session=s, out_dir=str(out_dir))
-        wrong = {ln.get("config_sha256") for ln in own} - {plan.config_sha256}
+    # every session's experiment text checked before any is recorded
+    sha = hashlib.sha256(read_experiment_text(experiment).encode("utf-8")).hexdigest()
+    for (p, s), own in started.items():
+        wrong = {ln.get("config_sha256") for ln in own} - {sha}
         if wrong:
             raise ResultsError(
                 f"participant {p} session {s}: exported from another text of the experiment "
                 f"(sha256 {', '.join(sorted(str(w)[:12] for w in wrong))}, {experiment} is "
-                f"{plan.config_sha256[:12]}): give the experiment file the study was exported from"
+                f"{sha[:12]}): give the experiment file the study was exported from"
             )
+    for (p, s), own in started.items():
         summary.sessions[f"{p}/{s}"] = _record(experiment, p, s, out_dir, own, summary)
     return summary
 
