@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import tempfile
 import time
@@ -128,7 +129,7 @@ def _jatos_drill(work: Path, sessions: int) -> dict[str, Any]:
     `import-jatos` of its results."""
     from quadprobe.config import build_experiment
     from quadprobe.online.drive import JATOS_SENDS, drill, stored_once
-    from quadprobe.online.jatos import export_jatos, import_results
+    from quadprobe.online.jatos import export_jatos, import_results, result_texts
     from quadprobe.online.server import ThreadServer
     from quadprobe.online.standin import STUDY_CODE, JatosStandIn, make_standin_app
     from quadprobe.web.browser import chromium
@@ -150,7 +151,8 @@ def _jatos_drill(work: Path, sessions: int) -> dict[str, Any]:
     seconds = time.perf_counter() - t0
     summary = import_results(work / "jatos-results", exp_path, work / "jatos-data")
     trials = 14
-    held = sum(c["lines"] - c["reports"] for c in summary.sessions.values())
+    held = sum(json.loads(ln).get("quadprobe") == "trial" for _, text in
+               result_texts(work / "jatos-results") for ln in text.splitlines())  # fmt: skip
     return {**stored_once(work / "jatos-data", trials), "trials": trials,
             "dropped": report["dropped"], "seconds": seconds, "lines_held": held,
             "repeats": sum(c["duplicate"] for c in summary.sessions.values()),
@@ -218,8 +220,9 @@ def run(out: Path, *, quick: bool = False) -> str:
         f"{jdrilled['sessions']} sessions, 10 % of the result-data and study-session-data sends "
         f"dropped ({jdrilled['dropped']['before']} before JATOS, {jdrilled['dropped']['after']} "
         f"with the answer lost after it), each tab closed and reopened (a reload of the "
-        f"component). JATOS held {jdrilled['lines_held']} trial lines, {jdrilled['repeats']} of "
-        f"them repeats; after `import-jatos`: {jdrilled['lost']} trials lost, "
+        f"component). JATOS held {jdrilled['lines_held']} trial lines for "
+        f"{jdrilled['sessions'] * jdrilled['trials']} trials, {jdrilled['repeats']} of them "
+        f"repeats; after `import-jatos`: {jdrilled['lost']} trials lost, "
         f"{jdrilled['duplicated']} stored twice, {jdrilled['refused']} lines refused "
         f"({jdrilled['seconds']:.0f} s in the browser).",
     ]
