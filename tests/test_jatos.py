@@ -233,12 +233,18 @@ def test_import_reads_each_jatos_export_and_takes_each_trial_once(tmp_path) -> N
     ahead = json.loads(text[14])
     ahead["trial"]["trial_index"] = 40
     bad = tmp_path / "bad.txt"
-    bad.write_text("".join(text[:6]) + json.dumps(changed) + "\n{torn\n" + json.dumps(ahead) + "\n")
+    odd = [json.dumps({**json.loads(text[1]), "trial": 5}),
+           json.dumps({**json.loads(text[1]), "quadprobe": "other"})]  # fmt: skip
+    bad.write_text("".join(text[:6]) + json.dumps(changed) + "\n{torn\n" + json.dumps(ahead)
+                   + "\n" + "\n".join(odd) + "\n")  # fmt: skip
+    with open(bad, "ab") as f:
+        f.write(b"\xff\xfe not UTF-8\n")  # a byte JATOS would not hold: read, then skipped
     code, out, err = run("import-jatos", str(bad), "--experiment", str(DEMO), "--out-dir",
                          str(tmp_path / "bad"))  # fmt: skip
     assert code == 1 and "P01 session 1: 5 trials recorded, 1 repeats ignored" in out
-    assert "1 lines were not JSON" in err and "trial 2 sent again with other content" in err
+    assert "trial 2 sent again with other content" in err
     assert "trial 40: the schedule has trials 0 to 13" in err
+    assert err.count("not a trial or a report line") == 2 and "2 lines were not JSON" in err
     edited = tmp_path / "edited.yaml"
     edited.write_text(DEMO.read_text() + "\n# edited\n")
     code, _, err = run("import-jatos", str(archive), "--experiment", str(edited), "--out-dir",

@@ -140,7 +140,9 @@ def result_texts(path: Path) -> list[tuple[tuple[int, int], str]]:
         for f in sorted(path.rglob("data.txt")):
             m = _RESULT_PATH.search(f.relative_to(path).as_posix())
             if m:
-                found.append(((int(m[1]), int(m[2])), f.read_text(encoding="utf-8")))
+                found.append(
+                    ((int(m[1]), int(m[2])), f.read_text(encoding="utf-8", errors="replace"))
+                )
         if not found:
             raise ResultsError(f"{path}: no study_result_*/comp-result_*/data.txt in it")
     elif zipfile.is_zipfile(path):
@@ -148,12 +150,14 @@ def result_texts(path: Path) -> list[tuple[tuple[int, int], str]]:
             for info in z.infolist():
                 m = _RESULT_PATH.search(PurePosixPath(info.filename).as_posix())
                 if m:
-                    found.append(((int(m[1]), int(m[2])), z.read(info).decode("utf-8")))
+                    found.append(
+                        ((int(m[1]), int(m[2])), z.read(info).decode("utf-8", errors="replace"))
+                    )
         if not found:
             raise ResultsError(f"{path}: a zip without JATOS result data "
                                "(study_result_*/comp-result_*/data.txt)")  # fmt: skip
     elif path.is_file():
-        found.append(((0, 0), path.read_text(encoding="utf-8")))
+        found.append(((0, 0), path.read_text(encoding="utf-8", errors="replace")))
     else:
         raise ResultsError(f"{path}: no such file or folder")
     return sorted(found, key=lambda item: item[0])
@@ -206,6 +210,10 @@ def import_results(results: Path, experiment: Path, out_dir: Path) -> ImportSumm
             summary.refused.append(f"{line['_where']}: line format {line.get('format')!r}, "
                                    f"this quadprobe reads {LINE_FORMAT}")  # fmt: skip
             continue
+        kind = line[LINE_MARK]
+        if kind not in ("trial", "report") or not isinstance(line.get(kind), dict):
+            summary.refused.append(f"{line['_where']}: not a trial or a report line")
+            continue
         p, s = line.get("participant"), line.get("session")
         if not isinstance(p, str) or not PARTICIPANT.match(p) or not isinstance(s, int):
             summary.refused.append(f"{line['_where']}: no participant and session")
@@ -250,11 +258,11 @@ def _record(experiment: Path, participant: str, session: int, out_dir: Path,
                 key = json.dumps([line.get("load"), line.get("seq")])
                 if key not in known:
                     known.add(key)
-                    s.note_browser({**dict(line.get("report") or {}), "line": [line.get("load"),
+                    s.note_browser({**line["report"], "line": [line.get("load"),
                                    line.get("seq")], "jatos": line.get("jatos")})  # fmt: skip
                     counts["reports"] += 1
                 continue
-            trial = dict(line.get("trial") or {})
+            trial = dict(line["trial"])
             index = trial.get("trial_index")
             body = json.dumps(trial, sort_keys=True)
             try:
