@@ -29,6 +29,7 @@ from quadprobe.online.standin import (
     JatosStandIn,
     make_standin_app,
     read_archive,
+    study_link,
 )
 from quadprobe.session.observer import SimulatedObserver
 from quadprobe.session.runner import plan_session
@@ -57,8 +58,7 @@ class Jatos:
         self.server = ThreadServer(app=make_standin_app(self.standin))
 
     def link(self, participant: str | None) -> str:
-        query = "" if participant is None else f"?participant={participant}"
-        return f"http://127.0.0.1:{self.server.port}/publix/{STUDY_CODE}{query}"
+        return study_link(self.server.port, participant)
 
     def stop(self) -> None:
         self.server.stop()

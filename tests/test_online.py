@@ -16,6 +16,7 @@ from quadprobe.online.drive import answer_trials, drill, open_participant, step_
 from quadprobe.online.server import Study, ThreadServer, make_app, read_links
 from quadprobe.session.observer import SimulatedObserver
 from tests.cli_run import run
+from tests.test_web_kernel import TEN_BIT_HIGHP
 
 ROOT = Path(__file__).resolve().parent.parent
 DEMO = ROOT / "experiments" / "demo.yaml"
@@ -243,16 +244,10 @@ def test_the_page_refuses_a_browser_whose_highp_has_10_bits(tmp_path) -> None:
 
     export_bundle(DEMO, tmp_path / "bundle")
     server = serve_study(tmp_path / "bundle", tmp_path / "web", ["P09"])
-    fake = """
-    const real = WebGL2RenderingContext.prototype.getShaderPrecisionFormat;
-    WebGL2RenderingContext.prototype.getShaderPrecisionFormat = function (shader, kind) {
-        const f = real.call(this, shader, kind);
-        return kind === this.HIGH_FLOAT ? {precision: 10, rangeMin: 15, rangeMax: 15} : f;
-    };"""
     try:
         with chromium() as browser:
             page = browser.new_page()
-            page.add_init_script(fake)
+            page.add_init_script(TEN_BIT_HIGHP)
             page.goto(server.url("P09"))
             page.wait_for_function(step_is("refused"), timeout=60_000)
             text = page.inner_text("#page")

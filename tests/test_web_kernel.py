@@ -129,15 +129,19 @@ def test_the_browser_reports_highp_as_float32(page) -> None:
     assert got[1].startswith("WebGL 2.0")
 
 
+#: A script run before the page's: the browser answers that highp floats have 10 mantissa bits
+#: (as mediump has on many phones), its other answers unchanged.
+TEN_BIT_HIGHP = """
+const real = WebGL2RenderingContext.prototype.getShaderPrecisionFormat;
+WebGL2RenderingContext.prototype.getShaderPrecisionFormat = function (shader, kind) {
+    const f = real.call(this, shader, kind);
+    return kind === this.HIGH_FLOAT ? {precision: 10, rangeMin: 15, rangeMax: 15} : f;
+};"""
+
+
 def test_a_browser_whose_highp_has_10_bits_is_refused(browser) -> None:
     """A page told (by a stand-in for the browser's answer) that highp has 10 mantissa bits, as
     mediump has on many phones: the kernel's check names the problem; the real answer passes."""
-    fake = """
-    const real = WebGL2RenderingContext.prototype.getShaderPrecisionFormat;
-    WebGL2RenderingContext.prototype.getShaderPrecisionFormat = function (shader, kind) {
-        const f = real.call(this, shader, kind);
-        return kind === this.HIGH_FLOAT ? {precision: 10, rangeMin: 15, rangeMax: 15} : f;
-    };"""
     ask = """() => window.QuadprobeKernel.browserProblems(
         document.getElementById('c').getContext('webgl2'))"""
     honest = browser.new_page()
@@ -146,7 +150,7 @@ def test_a_browser_whose_highp_has_10_bits_is_refused(browser) -> None:
     assert honest.evaluate(ask) == []
     told = browser.new_page()
     told.set_content("<canvas id=c></canvas>")
-    told.evaluate(f"() => {{ {fake} }}")
+    told.evaluate(f"() => {{ {TEN_BIT_HIGHP} }}")
     told.add_script_tag(content=KERNEL_JS)
     problems = told.evaluate(ask)
     assert len(problems) == 1 and "10 mantissa bits" in problems[0] and "float32" in problems[0]

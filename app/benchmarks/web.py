@@ -98,13 +98,33 @@ output: {dir: data}
 """
 
 
+def _browser_drill(exp_path: Path, server: Any, url_of: Any, ids: list[str], seed: int,
+                   sends: tuple[str, ...]) -> tuple[dict[str, Any], float]:  # fmt: skip
+    """The drill's sessions in the browser against a server in a thread (stopped after); what
+    was dropped, and the seconds it took."""
+    from quadprobe.config import build_experiment
+    from quadprobe.online.drive import drill
+    from quadprobe.web.browser import chromium
+
+    _, probes = build_experiment(exp_path)
+    t0 = time.perf_counter()
+    try:
+        with chromium() as browser:
+            report = drill(browser, url_of, ids, probes, drop_rate=0.1, seed=seed, sends=sends)
+    finally:
+        server.stop()
+    return report, time.perf_counter() - t0
+
+
+#: The drill's trials per session (DRILL_EXPERIMENT's).
+DRILL_TRIALS = 14
+
+
 def _drill(work: Path, sessions: int) -> dict[str, Any]:
     """The drill's sessions against `quadprobe serve`'s application (uvicorn, in a thread)."""
-    from quadprobe.config import build_experiment
     from quadprobe.online.bundle import export_bundle
-    from quadprobe.online.drive import drill, stored_once
+    from quadprobe.online.drive import SERVE_SENDS, stored_once
     from quadprobe.online.server import Study, ThreadServer, read_links
-    from quadprobe.web.browser import chromium
 
     exp_path = work / "drill.yaml"
     exp_path.write_text(DRILL_EXPERIMENT, encoding="utf-8")
@@ -112,48 +132,30 @@ def _drill(work: Path, sessions: int) -> dict[str, Any]:
     ids = [f"R{k:02d}" for k in range(sessions)]
     links = read_links(work / "drill-data", ids, 1)
     server = ThreadServer(Study(work / "drill-bundle", exp_path, work / "drill-data", links))
-    _, probes = build_experiment(exp_path)
-    t0 = time.perf_counter()
-    try:
-        with chromium() as browser:
-            report = drill(browser, server.url, ids, probes, drop_rate=0.1, seed=11)
-    finally:
-        server.stop()
-    trials = 14
-    return {**stored_once(work / "drill-data", trials), "trials": trials,
-            "dropped": report["dropped"], "seconds": time.perf_counter() - t0}  # fmt: skip
+    report, seconds = _browser_drill(exp_path, server, server.url, ids, 11, SERVE_SENDS)
+    return {**stored_once(work / "drill-data", DRILL_TRIALS), "trials": DRILL_TRIALS,
+            "dropped": report["dropped"], "seconds": seconds}  # fmt: skip
 
 
 def _jatos_drill(work: Path, sessions: int) -> dict[str, Any]:
     """The drill's sessions through JATOS (the stand-in on the publix routes), then
     `import-jatos` of its results."""
-    from quadprobe.config import build_experiment
-    from quadprobe.online.drive import JATOS_SENDS, drill, stored_once
+    from quadprobe.online.drive import JATOS_SENDS, stored_once
     from quadprobe.online.jatos import export_jatos, import_results, result_texts
     from quadprobe.online.server import ThreadServer
-    from quadprobe.online.standin import STUDY_CODE, JatosStandIn, make_standin_app
-    from quadprobe.web.browser import chromium
+    from quadprobe.online.standin import JatosStandIn, make_standin_app, study_link
 
     exp_path = work / "drill.yaml"
     exp_path.write_text(DRILL_EXPERIMENT, encoding="utf-8")
     ids = [f"J{k:02d}" for k in range(sessions)]
     standin = JatosStandIn(export_jatos(exp_path, work / "jatos", ids, 1), work / "jatos-results")
     server = ThreadServer(app=make_standin_app(standin))
-    _, probes = build_experiment(exp_path)
-    t0 = time.perf_counter()
-    try:
-        with chromium() as browser:
-            report = drill(browser, lambda p: f"http://127.0.0.1:{server.port}/publix/"
-                           f"{STUDY_CODE}?participant={p}", ids, probes, drop_rate=0.1,
-                           seed=13, sends=JATOS_SENDS)  # fmt: skip
-    finally:
-        server.stop()
-    seconds = time.perf_counter() - t0
+    report, seconds = _browser_drill(exp_path, server, lambda p: study_link(server.port, p),
+                                     ids, 13, JATOS_SENDS)  # fmt: skip
     summary = import_results(work / "jatos-results", exp_path, work / "jatos-data")
-    trials = 14
     held = sum(json.loads(ln).get("quadprobe") == "trial" for _, text in
                result_texts(work / "jatos-results") for ln in text.splitlines())  # fmt: skip
-    return {**stored_once(work / "jatos-data", trials), "trials": trials,
+    return {**stored_once(work / "jatos-data", DRILL_TRIALS), "trials": DRILL_TRIALS,
             "dropped": report["dropped"], "seconds": seconds, "lines_held": held,
             "repeats": sum(c["duplicate"] for c in summary.sessions.values()),
             "refused": len(summary.refused) + len(summary.conflicts)}  # fmt: skip

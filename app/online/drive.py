@@ -53,17 +53,22 @@ def open_participant(browser: Any, url: str) -> Any:
     return page
 
 
+def _begin(page: Any) -> list[dict[str, Any]]:
+    """Press Space on the instructions; return the page's trials from the one it starts at."""
+    page.wait_for_function(step_is("instructions"), timeout=180_000)
+    page.keyboard.press("Space")
+    trials = page.evaluate("window.quadprobeTrials")
+    return list(trials[int(page.evaluate("window.quadprobeState.next")) :])
+
+
 def answer_trials(page: Any, probes: Any, observer: SimulatedObserver,
                   stop_before: int | None = None) -> float:  # fmt: skip
     """Start the trials (Space on the instructions) and set each gauge as the observer would,
     up to the end or until trial `stop_before` shows its gauge; return the page's scale."""
-    page.wait_for_function(step_is("instructions"), timeout=180_000)
-    page.keyboard.press("Space")
+    trials = _begin(page)
     truths = truths_of(probes)
-    trials = page.evaluate("window.quadprobeTrials")
     scale = float(page.evaluate("window.quadprobeScale"))
-    start = int(page.evaluate("window.quadprobeState.next"))
-    for t in trials[start:]:
+    for t in trials:
         page.wait_for_function(f"{step_is('gauge')} && window.quadprobeState.trial === "
                                f"{t['index']}", timeout=120_000)  # fmt: skip
         if stop_before is not None and t["index"] == stop_before:
@@ -87,11 +92,7 @@ def answer_trials(page: Any, probes: Any, observer: SimulatedObserver,
 def answer_keyed(page: Any, choose: Any) -> None:
     """Start the trials and answer each keyed trial (depth pairs, shape categories) with the
     key `choose(trial)` gives for the page's trial, once its response screen is up."""
-    page.wait_for_function(step_is("instructions"), timeout=180_000)
-    page.keyboard.press("Space")
-    trials = page.evaluate("window.quadprobeTrials")
-    start = int(page.evaluate("window.quadprobeState.next"))
-    for t in trials[start:]:
+    for t in _begin(page):
         page.wait_for_function(f"{step_is('response')} && window.quadprobeState.trial === "
                                f"{t['index']}", timeout=120_000)  # fmt: skip
         page.keyboard.press(choose(t))

@@ -38,12 +38,19 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
+from quadprobe.nofollow import replace_file
 from quadprobe.online.bundle import web_file
 
 _TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
           ".json": "application/json"}  # fmt: skip
 #: The study link's code (a General Multiple link).
 STUDY_CODE = "standin"
+
+
+def study_link(port: int, participant: str | None) -> str:
+    """The stand-in's study link on the loopback address, naming a participant (or none)."""
+    query = "" if participant is None else f"?participant={participant}"
+    return f"http://127.0.0.1:{port}/publix/{STUDY_CODE}{query}"
 
 
 class ArchiveError(ValueError):
@@ -175,7 +182,7 @@ class JatosStandIn:
                     "id": run.id, "uuid": run.uuid, "studyState": run.state,
                     "urlQueryParameters": run.query, "componentResults": comps})  # fmt: skip
             z.writestr("metadata.json", json.dumps(meta, indent=2))
-        path.write_bytes(buffer.getvalue())
+        replace_file(path, buffer.getvalue())
         return path
 
 

@@ -417,20 +417,20 @@
   // a keyed task (depth pairs, shape categories): the trial's marks blinking as its schedule
   // says (`blink`: the marks of each half-cycle), then all of them steady with their labels
   // and the task's prompt until one of its keys
-  function drawLabel(text, x, y, geo, beside) {
-    const c = marks.getContext("2d"), m = study_.marks, s = geo.scale;
-    const size = Math.max(14, Math.floor(study_.design.height / 40));
+  function drawLabel(study, text, x, y, geo, beside) {
+    const c = marks.getContext("2d"), m = study.marks, d = study.design, s = geo.scale;
+    const size = Math.max(14, Math.floor(d.height / 40));
     const pad = Math.max(3, Math.floor(size / 4));
     c.font = size * s + "px sans-serif";
     c.textBaseline = "top";
     const w = c.measureText(text).width / s + 2 * pad, h = size + 2 * pad;
     let left, top;
     if (beside !== null) {
-      left = Math.min(Math.max(x + beside + 2, 0), study_.design.width - w);
-      top = Math.min(Math.max(y - beside - 2 - h, 0), study_.design.height - h);
+      left = Math.min(Math.max(x + beside + 2, 0), d.width - w);
+      top = Math.min(Math.max(y - beside - 2 - h, 0), d.height - h);
     } else {
       left = x - w / 2;
-      top = study_.design.height - h - Math.max(8, study_.design.height / 40);
+      top = d.height - h - Math.max(8, d.height / 40);
     }
     c.fillStyle = grey(m.probe_outline_code);
     c.fillRect(left * s, top * s, w * s, h * s);
@@ -441,9 +441,9 @@
     const beside = study.trial.probe.radius_px + study.trial.probe.outline_px;
     which.forEach((k) => drawProbe(study, trial.marks[k], geo));
     trial.labels.forEach((text, k) => {
-      if (text !== null) drawLabel(text, trial.marks[k][0], trial.marks[k][1], geo, beside);
+      if (text !== null) drawLabel(study, text, trial.marks[k][0], trial.marks[k][1], geo, beside);
     });
-    if (prompt) drawLabel(study.task.prompt, study.design.width / 2, 0, geo, null);
+    if (prompt) drawLabel(study, study.task.prompt, study.design.width / 2, 0, geo, null);
   }
   async function keyedTrial(study, trial, geo) {
     const fc = frameClock(geo);
@@ -472,7 +472,6 @@
     state.step = "between";
     return report(trial, [["key", answer, false]], onset, shown, response, fc, geo);
   }
-  let study_ = null; // the study, for the label drawing
   const RUNNERS = { gauge: gaugeTrial, keyed: keyedTrial };
 
   // -- the steps before the trials ------------------------------------------------------------
@@ -560,7 +559,7 @@
   }
 
   async function main() {
-    const study = (study_ = await (await fetch("study.json")).json());
+    const study = await (await fetch("study.json")).json();
     if (Boolean(study.jatos) !== Boolean(window.jatos)) {
       say(study.jatos ? "This study runs in JATOS: open it with its JATOS study link."
         : "This study runs on quadprobe serve: open it with the link you were given.");
